@@ -1,0 +1,39 @@
+"""npe2 reader: a localization file opens as a render (Image) and, when not huge, a Points layer."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+
+from smlm_drift._napari.layers import POINTS_LIMIT, LayerDataTuple, points_layer_data, render_layer_data
+from smlm_drift.io import LocalizationFileError, detect_format, read_localizations
+
+
+def get_reader(path: str | list[str]) -> Callable[[str | list[str]], list[LayerDataTuple]] | None:
+    """Return a reader when `path` is a localization file this plugin understands."""
+    paths = [path] if isinstance(path, (str, os.PathLike)) else list(path)
+    for p in paths:
+        if not os.path.isfile(p):
+            return None
+        try:
+            detect_format(p)
+        except LocalizationFileError:
+            # a file of the right extension that is broken: still ours, so the user gets our error
+            if os.path.splitext(p)[1].lower() not in (".hdf5", ".smlm", ".mat"):
+                return None
+        except OSError:
+            return None
+    return read_layers
+
+
+def read_layers(path: str | list[str]) -> list[LayerDataTuple]:
+    """Read each file into layer-data tuples (raises our clear error for a broken file)."""
+    paths = [path] if isinstance(path, (str, os.PathLike)) else list(path)
+    layers: list[LayerDataTuple] = []
+    for p in paths:
+        locs = read_localizations(p)
+        stem = os.path.splitext(os.path.basename(p))[0]
+        layers.append(render_layer_data(locs, name=f"{stem} render"))
+        if len(locs) <= POINTS_LIMIT:
+            layers.append(points_layer_data(locs, name=stem))
+    return layers

@@ -1,0 +1,1 @@
+"""The ``smlm-drift`` command line."""

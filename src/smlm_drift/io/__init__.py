@@ -1,0 +1,252 @@
+"""Reading and writing localization tables.
+
+``read_localizations`` detects the format from the extension and the header;
+``write_localizations`` picks the writer from the output extension.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from typing import Literal
+
+from smlm_drift.io._atomic import OverwriteError, check_not_source
+from smlm_drift.io._common import LocalizationFileError, check_readable, read_first_line
+from smlm_drift.io.decode import read_decode
+from smlm_drift.io.picasso import read_picasso, write_picasso
+from smlm_drift.io.smap import read_smap
+from smlm_drift.io.smlm_zip import read_smlm_zip
+from smlm_drift.io.text_tables import LAYOUTS, detect_layout, read_rapidstorm, read_text_table
+from smlm_drift.io.thunderstorm import looks_like_thunderstorm, read_thunderstorm, write_thunderstorm
+from smlm_drift.table import LocalizationTable
+
+__all__ = [
+    "read_localizations",
+    "write_localizations",
+    "detect_format",
+    "READ_FORMATS",
+    "WRITE_FORMATS",
+    "LocalizationFileError",
+    "OverwriteError",
+]
+
+#: Formats ``read_localizations`` understands, with what identifies them.
+READ_FORMATS: dict[str, str] = {
+    "thunderstorm": "ThunderSTORM CSV (.csv)",
+    "picasso": "Picasso HDF5 + YAML (.hdf5)",
+    "smap": "SMAP _sml.mat (v7.3)",
+    "decode": "DECODE emitter set (.h5)",
+    "epfl": "EPFL challenge CSV (.csv)",
+    "nanoimager": "ONI Nanoimager CSV (.csv)",
+    "elyra": "Zeiss Elyra (.txt)",
+    "rapidstorm": "rapidSTORM (.txt)",
+    "smlm": "smlm zip (.smlm)",
+    "csv": "generic CSV/TSV with a column mapping",
+}
+WRITE_FORMATS: dict[str, tuple[str, ...]] = {
+    "thunderstorm": (".csv",),
+    "picasso": (".hdf5", ".h5"),
+}
+
+FormatName = Literal["auto", "thunderstorm", "picasso", "smap", "decode", "epfl", "nanoimager", "elyra", "rapidstorm", "smlm", "csv"]
+
+
+def _supported() -> str:
+    return ", ".join(READ_FORMATS.values())
+
+
+def _hdf5_kind(path: str) -> str | None:
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as fh:
+            if "locs" in fh:
+                return "picasso"
+            if "data" in fh and "xyz" in fh["data"]:
+                return "decode"
+            if "saveloc" in fh:
+                return "smap"
+    except OSError:
+        return None
+    return None
+
+
+def detect_format(path: str | os.PathLike) -> str:
+    """Name of the format of `path`, from its extension and contents.
+
+    Raises
+    ------
+    LocalizationFileError
+        When the file matches no supported format (the message lists them).
+    """
+    path = check_readable(path)
+    ext = os.path.splitext(path)[1].lower()
+    with open(path, "rb") as fh:
+        magic = fh.read(8)
+    if magic.startswith(b"\x89HDF\r\n\x1a\n") or ext in (".hdf5", ".h5", ".mat"):
+        kind = _hdf5_kind(path)
+        if kind:
+            return kind
+        if ext == ".mat":
+            raise LocalizationFileError(
+                f"{path!r} is not a MATLAB v7.3 (HDF5) SMAP file; re-save it with -v7.3 or export CSV"
+            )
+        raise LocalizationFileError(
+            f"{path!r} is not a localization file of a supported HDF5 format (or it is truncated); "
+            f"supported formats: {_supported()}"
+        )
+    if ext == ".smlm" or magic.startswith(b"PK\x03\x04"):
+        return "smlm"
+    if ext in (".csv", ".txt", ".tsv", ".dat", ".xls"):
+        first = read_first_line(path)
+        if first.lstrip().startswith("# <localizations"):
+            return "rapidstorm"
+        if looks_like_thunderstorm(first):
+            return "thunderstorm"
+        layout = detect_layout(first)
+        if layout is not None:
+            return layout.name
+        raise LocalizationFileError(
+            f"{path!r}: header {first[:120]!r} matches no known layout; read it with format='csv' and "
+            "columns={'frame': ..., 'x': ..., 'y': ...} (command line: --format csv --columns frame=..,x=..,y=..)"
+        )
+    raise LocalizationFileError(f"{path!r}: unknown file type {ext or '(no extension)'!r}; supported: {_supported()}")
+
+
+def read_localizations(
+    path: str | os.PathLike,
+    *,
+    format: FormatName = "auto",
+    pixel_size_nm: float | None = None,
+    columns: Mapping[str, str] | None = None,
+    units: str = "nm",
+    frame_origin: int | None = None,
+    delimiter: str | None = None,
+    drop_invalid: bool = False,
+    missing_frames: Literal["error", "row", "zero"] = "error",
+) -> LocalizationTable:
+    """Read a localization table from any supported file.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.  See ``READ_FORMATS`` for the formats.
+    format : str
+        ``"auto"`` (default) detects the format from the extension and header.
+    pixel_size_nm : float, optional
+        Camera pixel size in nm, for formats that store pixels (Picasso's YAML
+        ``Pixelsize`` is used when this is not given).
+    columns : mapping, optional
+        Generic tables: role → column name, e.g. ``{"frame": "Frame", "x": "X", "y": "Y"}``.
+    units : {"nm", "um", "px"}
+        Generic tables: unit of the position columns.
+    frame_origin : int, optional
+        Generic tables: number of the first frame in the file.
+    delimiter : str, optional
+        Generic tables: column separator (guessed when omitted).
+    drop_invalid : bool
+        Drop localizations with missing/NaN/inf positions (with a warning)
+        instead of raising.
+    missing_frames : {"error", "row", "zero"}
+        ThunderSTORM files without a frame column: raise (default), number rows
+        as frames, or put everything in one frame.
+
+    Returns
+    -------
+    LocalizationTable
+        Frames 0-based, positions in nm, every file column kept.
+
+    Raises
+    ------
+    FileNotFoundError
+        The path does not exist.
+    LocalizationFileError
+        Unknown format, missing columns, non-numeric cells, invalid values.
+    """
+    path = check_readable(path)
+    if pixel_size_nm is not None and not (float(pixel_size_nm) > 0):
+        raise ValueError(f"pixel_size_nm must be > 0, got {pixel_size_nm}")
+    kind = detect_format(path) if format == "auto" else format
+    if kind == "thunderstorm":
+        return read_thunderstorm(
+            path, pixel_size_nm=pixel_size_nm, drop_invalid=drop_invalid, missing_frames=missing_frames
+        )
+    if kind == "picasso":
+        return read_picasso(path, pixel_size_nm=pixel_size_nm, drop_invalid=drop_invalid)
+    if kind == "smap":
+        return read_smap(path, drop_invalid=drop_invalid)
+    if kind == "decode":
+        return read_decode(path, pixel_size_nm=pixel_size_nm, drop_invalid=drop_invalid)
+    if kind == "smlm":
+        return read_smlm_zip(path, drop_invalid=drop_invalid)
+    if kind == "rapidstorm":
+        return read_rapidstorm(path, pixel_size_nm=pixel_size_nm, drop_invalid=drop_invalid)
+    if kind in LAYOUTS:
+        return read_text_table(
+            path, layout=LAYOUTS[kind], frame_origin=frame_origin, pixel_size_nm=pixel_size_nm, drop_invalid=drop_invalid
+        )
+    if kind == "csv":
+        return read_text_table(
+            path,
+            columns=columns,
+            units=units,
+            frame_origin=frame_origin,
+            delimiter=delimiter,
+            pixel_size_nm=pixel_size_nm,
+            drop_invalid=drop_invalid,
+        )
+    raise ValueError(f"format must be 'auto' or one of {list(READ_FORMATS)}, got {format!r}")
+
+
+def output_format(path: str | os.PathLike, default: str | None = None) -> str:
+    """Writer format implied by an output path's extension."""
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    for name, exts in WRITE_FORMATS.items():
+        if ext in exts:
+            return name
+    if default in WRITE_FORMATS:
+        return default
+    raise ValueError(
+        f"cannot write {os.fspath(path)!r}: unknown extension {ext!r}; use .csv (ThunderSTORM) or .hdf5 (Picasso)"
+    )
+
+
+def write_localizations(
+    locs: LocalizationTable,
+    path: str | os.PathLike,
+    *,
+    format: Literal["auto", "thunderstorm", "picasso"] = "auto",
+    pixel_size_nm: float | None = None,
+    overwrite: bool = False,
+) -> str:
+    """Write a localization table; returns the format written.
+
+    Parameters
+    ----------
+    locs : LocalizationTable
+        The table; every column it has is written.
+    path : path-like
+        Target.  ``.csv`` → ThunderSTORM CSV, ``.hdf5``/``.h5`` → Picasso HDF5 + YAML.
+    format : str
+        Force a writer instead of choosing by extension.
+    pixel_size_nm : float, optional
+        Picasso output of a table without a pixel size.
+    overwrite : bool
+        Allow replacing the file the table was read from (refused by default).
+        The write is atomic either way: a failed write leaves no partial file.
+    """
+    kind = output_format(path) if format == "auto" else format
+    if kind not in WRITE_FORMATS:
+        raise ValueError(f"format must be 'auto' or one of {list(WRITE_FORMATS)}, got {format!r}")
+    sources = [locs.source_path] if locs.source_path else []
+    if kind == "picasso" and locs.source_path:
+        from smlm_drift.io.picasso import yaml_path_for
+
+        sources.append(yaml_path_for(locs.source_path))
+        check_not_source(yaml_path_for(path), sources, overwrite=overwrite)
+    check_not_source(path, sources, overwrite=overwrite)
+    if kind == "thunderstorm":
+        write_thunderstorm(locs, path)
+    else:
+        write_picasso(locs, path, pixel_size_nm=pixel_size_nm)
+    return kind

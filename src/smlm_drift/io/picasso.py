@@ -1,0 +1,199 @@
+"""Picasso HDF5 (dataset ``locs``, camera pixels) with its companion multi-document YAML."""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import h5py
+import numpy as np
+import yaml
+
+from smlm_drift.io._atomic import atomic_path
+from smlm_drift.io._common import LocalizationFileError, finish_table
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["read_picasso", "write_picasso", "yaml_path_for", "read_picasso_yaml"]
+
+FRAME_ORIGIN = 0
+
+
+def yaml_path_for(path: str | os.PathLike) -> str:
+    """Companion YAML of a Picasso HDF5 file (same name, ``.yaml``)."""
+    return os.path.splitext(os.fspath(path))[0] + ".yaml"
+
+
+def read_picasso_yaml(path: str) -> list[dict[str, Any]]:
+    """All documents of a Picasso YAML file (a list of dicts)."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            docs = [d for d in yaml.safe_load_all(fh) if d is not None]
+    except yaml.YAMLError as exc:
+        raise LocalizationFileError(f"{path!r} is not valid YAML: {str(exc).splitlines()[0]}") from None
+    except UnicodeDecodeError:
+        raise LocalizationFileError(f"{path!r} is not a text (YAML) file") from None
+    bad = [type(d).__name__ for d in docs if not isinstance(d, dict)]
+    if bad:
+        raise LocalizationFileError(f"{path!r}: every YAML document must be a mapping of keys to values, found {bad}")
+    return docs
+
+
+def _merged(docs: list[dict[str, Any]]) -> dict[str, Any]:
+    info: dict[str, Any] = {}
+    for doc in docs:  # the last document that sets a key wins
+        info.update(doc)
+    return info
+
+
+def read_picasso(
+    path: str | os.PathLike,
+    *,
+    pixel_size_nm: float | None = None,
+    drop_invalid: bool = False,
+) -> LocalizationTable:
+    """Read a Picasso ``*_locs.hdf5`` file.
+
+    Parameters
+    ----------
+    path : path-like
+        HDF5 file with a structured dataset ``locs`` (``frame`` 0-based, ``x``,
+        ``y`` in camera pixels, optional ``z`` in nm, ``lpx``/``lpy`` in pixels).
+    pixel_size_nm : float, optional
+        Camera pixel size in nm.  By default the ``Pixelsize`` of the companion
+        YAML (the last YAML document that sets it wins).
+    drop_invalid : bool
+        Drop rows with NaN/inf positions instead of raising.
+    """
+    path = os.fspath(path)
+    try:
+        with h5py.File(path, "r") as fh:
+            if "locs" not in fh or not isinstance(fh["locs"], h5py.Dataset):
+                raise LocalizationFileError(f"{path!r} is HDF5 but has no 'locs' dataset; it is not a Picasso file")
+            locs = fh["locs"][...]
+    except OSError as exc:
+        raise LocalizationFileError(f"{path!r} is not a readable HDF5 file ({exc}); is it truncated?") from None
+    if locs.dtype.names is None:
+        raise LocalizationFileError(f"{path!r}: 'locs' must be a table with named fields (frame, x, y, ...)")
+    names = list(locs.dtype.names)
+    missing = [n for n in ("frame", "x", "y") if n not in names]
+    if missing:
+        raise LocalizationFileError(f"{path!r}: 'locs' lacks fields {missing}; found {names}")
+    yaml_path = yaml_path_for(path)
+    docs: list[dict[str, Any]] = []
+    if os.path.exists(yaml_path):
+        docs = read_picasso_yaml(yaml_path)
+    info = _merged(docs)
+    if pixel_size_nm is None:
+        pixel_size_nm = info.get("Pixelsize")
+        if pixel_size_nm is None:
+            where = f"{yaml_path!r} has no 'Pixelsize'" if docs else f"its companion {yaml_path!r} is missing"
+            raise LocalizationFileError(
+                f"cannot convert {path!r} from camera pixels to nm: {where}; pass pixel_size_nm=... "
+                "(--pixel-size-nm on the command line) or restore the YAML file"
+            )
+    try:
+        pixel_size_nm = float(pixel_size_nm)
+    except (TypeError, ValueError):
+        raise LocalizationFileError(f"{yaml_path!r}: Pixelsize {pixel_size_nm!r} is not a number") from None
+    if not (pixel_size_nm > 0 and math.isfinite(pixel_size_nm)):
+        raise LocalizationFileError(f"pixel size must be a positive number of nm, got {pixel_size_nm}")
+    columns = {name: np.asarray(locs[name]) for name in names}
+    roles = {"frame": "frame", "x": "x", "y": "y"}
+    scale = {"x": pixel_size_nm, "y": pixel_size_nm, "uncertainty": pixel_size_nm}
+    if "z" in names:
+        roles["z"] = "z"
+        scale["z"] = 1.0  # Picasso stores z in nm
+    uncertainty_from = tuple(n for n in ("lpx", "lpy") if n in names)
+    n_frames = info.get("Frames")
+    return finish_table(
+        path=path,
+        source_format="picasso",
+        columns=columns,
+        roles=roles,
+        scale_to_nm=scale,
+        frame_origin=FRAME_ORIGIN,
+        pixel_size_nm=pixel_size_nm,
+        n_frames=int(n_frames) if isinstance(n_frames, (int, float)) else None,
+        metadata={"picasso_info": docs},
+        uncertainty_from=uncertainty_from,
+        drop_invalid=drop_invalid,
+    )
+
+
+def _picasso_record(locs: LocalizationTable, pixel_size_nm: float) -> np.ndarray:
+    if locs.source_format == "picasso":
+        names = list(locs.columns)
+        arrays = [np.asarray(locs.columns[n]) for n in names]
+    else:
+        cols: dict[str, np.ndarray] = {
+            "frame": (locs.frame + FRAME_ORIGIN).astype(np.uint32),
+            "x": (locs.x_nm / pixel_size_nm).astype(np.float32),
+            "y": (locs.y_nm / pixel_size_nm).astype(np.float32),
+        }
+        if locs.has_z:
+            cols["z"] = locs.z_nm.astype(np.float32)
+        if locs.uncertainty_nm is not None:
+            cols["lpx"] = cols["lpy"] = (locs.uncertainty_nm / pixel_size_nm).astype(np.float32)
+        for name in locs.extra_columns:
+            key = name
+            while key in cols:
+                key = f"{key}_"
+            values = np.asarray(locs.columns[name])
+            if values.dtype.kind in "OUT":
+                values = values.astype(str).astype("S")
+            cols[key] = values
+        names, arrays = list(cols), list(cols.values())
+    out = np.empty(len(locs), dtype=[(n, a.dtype) for n, a in zip(names, arrays)])
+    for n, a in zip(names, arrays):
+        out[n] = a
+    return out
+
+
+def write_picasso(
+    locs: LocalizationTable,
+    path: str | os.PathLike,
+    *,
+    pixel_size_nm: float | None = None,
+) -> None:
+    """Write `locs` as Picasso HDF5 + YAML, atomically.
+
+    The YAML keeps every document of the source file and gains one that records
+    the drift correction applied (when the table carries one).
+    """
+    path = os.fspath(path)
+    pixel_size_nm = pixel_size_nm or locs.pixel_size_nm
+    if pixel_size_nm is None:
+        raise ValueError(
+            "Picasso files store camera pixels: pass pixel_size_nm=... (--pixel-size-nm) to write "
+            f"{path!r}, the table has no pixel size"
+        )
+    record = _picasso_record(locs, float(pixel_size_nm))
+    docs = [dict(d) for d in locs.metadata.get("picasso_info", [])]
+    if not docs:
+        width = int(math.ceil(float(np.max(locs.x_nm)) / pixel_size_nm)) + 1 if len(locs) else 0
+        height = int(math.ceil(float(np.max(locs.y_nm)) / pixel_size_nm)) + 1 if len(locs) else 0
+        docs.append(
+            {
+                "Byte Order": "<",
+                "Data Type": "uint16",
+                "Frames": int(locs.frame_count),
+                "Width": width,
+                "Height": height,
+                "Pixelsize": float(pixel_size_nm),
+                "Generated by": f"napari-smlm-drift (from {locs.source_format})",
+            }
+        )
+    elif _merged(docs).get("Pixelsize") != pixel_size_nm:
+        docs.append({"Pixelsize": float(pixel_size_nm)})
+    correction = locs.metadata.get("drift_correction")
+    if correction:
+        from smlm_drift import __version__
+
+        docs.append({"Generated by": f"napari-smlm-drift {__version__} drift correction", "Drift correction": correction})
+    yaml_target = yaml_path_for(path)
+    with atomic_path(path, suffix=".hdf5") as tmp_h5, atomic_path(yaml_target, suffix=".yaml") as tmp_yaml:
+        with h5py.File(tmp_h5, "w") as fh:
+            fh.create_dataset("locs", data=record)
+        with open(tmp_yaml, "w", encoding="utf-8") as fh:
+            yaml.safe_dump_all(docs, fh, default_flow_style=False, sort_keys=False)

@@ -1,0 +1,78 @@
+"""SMAP ``*_sml.mat`` (MATLAB v7.3, i.e. HDF5): ``saveloc.loc.*`` in nm, frames from 1."""
+
+from __future__ import annotations
+
+import os
+
+import h5py
+import numpy as np
+
+from smlm_drift.io._common import LocalizationFileError, finish_table
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["read_smap"]
+
+FRAME_ORIGIN = 1
+
+
+def _scalar(group: h5py.Group, key: str) -> float | None:
+    obj = group.get(key)
+    if isinstance(obj, h5py.Dataset) and obj.dtype.kind in "fiu" and obj.size >= 1:
+        return float(np.ravel(obj[...])[0])
+    return None
+
+
+def read_smap(path: str | os.PathLike, *, drop_invalid: bool = False) -> LocalizationTable:
+    """Read an SMAP localization file saved by MATLAB in v7.3 (HDF5) format.
+
+    Positions ``xnm``, ``ynm`` (and ``znm`` when it is not all zero) in nm,
+    ``frame`` from 1, uncertainty from ``locprecnm``; pixel size and frame count
+    from ``saveloc.file.info`` when present.  Older (v5) ``.mat`` files are not
+    HDF5: re-save them from SMAP/MATLAB with ``-v7.3``.
+    """
+    path = os.fspath(path)
+    try:
+        fh = h5py.File(path, "r")
+    except OSError:
+        raise LocalizationFileError(
+            f"{path!r} is not a MATLAB v7.3 (HDF5) file; SMAP files saved in the older format must be "
+            "re-saved with -v7.3, or exported as CSV"
+        ) from None
+    with fh:
+        loc = fh.get("saveloc/loc")
+        if not isinstance(loc, h5py.Group):
+            raise LocalizationFileError(f"{path!r} has no 'saveloc.loc' structure; it is not an SMAP localization file")
+        columns: dict[str, np.ndarray] = {}
+        n = None
+        for key in loc:
+            obj = loc[key]
+            if isinstance(obj, h5py.Dataset) and obj.dtype.kind in "fiub" and obj.ndim <= 2:
+                values = np.ravel(obj[...])
+                if n is None or len(values) == n:
+                    n = len(values) if n is None else n
+                    columns[key] = values
+        missing = [k for k in ("frame", "xnm", "ynm") if k not in columns]
+        if missing:
+            raise LocalizationFileError(f"{path!r}: saveloc.loc lacks {missing}; found {sorted(columns)}")
+        pixel_um = n_frames = None
+        info = fh.get("saveloc/file/info")
+        if isinstance(info, h5py.Group):
+            pixel_um = _scalar(info, "cam_pixelsize_um")
+            n_frames = _scalar(info, "numberOfFrames")
+    roles = {"frame": "frame", "x": "xnm", "y": "ynm"}
+    scale = {"x": 1.0, "y": 1.0}
+    if "znm" in columns and np.any(columns["znm"] != 0):
+        roles["z"], scale["z"] = "znm", 1.0
+    if "locprecnm" in columns:
+        roles["uncertainty"], scale["uncertainty"] = "locprecnm", 1.0
+    return finish_table(
+        path=path,
+        source_format="smap",
+        columns=columns,
+        roles=roles,
+        scale_to_nm=scale,
+        frame_origin=FRAME_ORIGIN,
+        pixel_size_nm=pixel_um * 1000.0 if pixel_um else None,
+        n_frames=int(n_frames) if n_frames else None,
+        drop_invalid=drop_invalid,
+    )

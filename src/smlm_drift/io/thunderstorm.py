@@ -1,0 +1,168 @@
+"""ThunderSTORM CSV: ``"frame","x [nm]","y [nm]",...`` with units in the header, frames from 1."""
+
+from __future__ import annotations
+
+import csv
+import os
+import re
+
+import numpy as np
+import pandas as pd
+
+from smlm_drift.io._atomic import atomic_path
+from smlm_drift.io._common import (
+    LocalizationFileError,
+    finish_table,
+    parse_numeric_table,
+    read_first_line,
+    split_header,
+)
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["read_thunderstorm", "write_thunderstorm", "looks_like_thunderstorm", "unit_scale_nm"]
+
+FRAME_ORIGIN = 1
+_NAME_UNIT = re.compile(r"^(?P<base>.*?)\s*\[(?P<unit>[^\]]*)\]\s*$")
+_UNCERTAINTY_BASES = ("uncertainty_xy", "uncertainty")
+
+
+def _split_name(name: str) -> tuple[str, str | None]:
+    match = _NAME_UNIT.match(name)
+    if match:
+        return match["base"].strip().lower(), match["unit"].strip()
+    return name.strip().lower(), None
+
+
+def unit_scale_nm(unit: str | None, *, column: str, path: str, pixel_size_nm: float | None) -> float:
+    """Factor converting a length unit named in a header to nm."""
+    key = (unit or "nm").strip().lower()
+    if key in ("nm", "nanometer", "nanometre", "nanometers"):
+        return 1.0
+    if key in ("um", "µm", "μm", "micron", "microns", "micrometer"):
+        return 1000.0
+    if key in ("px", "pixel", "pixels", "camera px"):
+        if pixel_size_nm is None:
+            raise LocalizationFileError(
+                f"{path!r}: column {column!r} is in camera pixels; pass pixel_size_nm=... "
+                "(--pixel-size-nm on the command line) to convert it to nm"
+            )
+        return float(pixel_size_nm)
+    raise LocalizationFileError(f"{path!r}: column {column!r} has unknown length unit {unit!r}; expected nm, um or px")
+
+
+def looks_like_thunderstorm(first_line: str) -> bool:
+    try:
+        names = split_header(first_line, ",")
+    except (csv.Error, StopIteration):
+        return False
+    bases = dict(_split_name(n) for n in names)
+    with_units = [b for b, u in bases.items() if u is not None]
+    return bases.get("x") is not None or bases.get("y") is not None or ("frame" in bases and len(with_units) > 0)
+
+
+def read_thunderstorm(
+    path: str | os.PathLike,
+    *,
+    pixel_size_nm: float | None = None,
+    drop_invalid: bool = False,
+    missing_frames: str = "error",
+) -> LocalizationTable:
+    """Read a ThunderSTORM CSV export.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file.  Quoted or unquoted header, 2D or 3D column sets; the unit
+        of each position column is read from its header (``[nm]``, ``[um]`` or
+        ``[px]``).
+    pixel_size_nm : float, optional
+        Needed only when positions are in camera pixels.
+    drop_invalid : bool
+        Drop rows with missing/NaN/inf positions instead of raising.
+    missing_frames : {"error", "row", "zero"}
+        What to do when the file has no ``frame`` column: raise, number the
+        rows as consecutive frames, or put every localization in frame 0.
+    """
+    path = os.fspath(path)
+    header = split_header(read_first_line(path), ",")
+    if len(set(header)) != len(header):
+        dup = sorted({n for n in header if header.count(n) > 1})
+        raise LocalizationFileError(f"{path!r}: duplicate column names {dup}; rename them")
+    df = parse_numeric_table(path, header, skiprows=1, delimiter=",")
+    roles: dict[str, str] = {}
+    scale: dict[str, float] = {}
+    for name in header:
+        base, unit = _split_name(name)
+        if base == "frame" and "frame" not in roles:
+            roles["frame"] = name
+        elif base in ("x", "y", "z") and base not in roles:
+            roles[base] = name
+            scale[base] = unit_scale_nm(unit, column=name, path=path, pixel_size_nm=pixel_size_nm)
+    for base in _UNCERTAINTY_BASES:
+        name = next((n for n in header if _split_name(n)[0] == base), None)
+        if name is not None:
+            roles["uncertainty"] = name
+            scale["uncertainty"] = unit_scale_nm(
+                _split_name(name)[1], column=name, path=path, pixel_size_nm=pixel_size_nm
+            )
+            break
+    missing = [r for r in ("x", "y") if r not in roles]
+    if missing:
+        raise LocalizationFileError(
+            f"{path!r}: no {' or '.join(missing)} position column; found columns {header}, "
+            "need 'x [nm]' and 'y [nm]' (or [um]/[px]) and 'frame'"
+        )
+    columns = {name: df[name].to_numpy() for name in header}
+    metadata = {}
+    if "frame" not in roles:
+        if missing_frames == "error":
+            raise LocalizationFileError(
+                f"{path!r} has no 'frame' column (found {header}); pass missing_frames='row' to number the rows "
+                "as consecutive frames or missing_frames='zero' to treat all as one frame"
+            )
+        n = len(df)
+        columns = {"frame": (np.arange(n) if missing_frames == "row" else np.zeros(n, int)) + FRAME_ORIGIN, **columns}
+        roles["frame"] = "frame"
+        metadata["frames_synthesised"] = missing_frames
+    return finish_table(
+        path=path,
+        source_format="thunderstorm",
+        columns=columns,
+        roles=roles,
+        scale_to_nm=scale,
+        frame_origin=FRAME_ORIGIN,
+        pixel_size_nm=pixel_size_nm,
+        metadata=metadata,
+        drop_invalid=drop_invalid,
+    )
+
+
+def thunderstorm_columns(locs: LocalizationTable) -> pd.DataFrame:
+    """The columns a ThunderSTORM CSV of `locs` holds, in order.
+
+    A table read from ThunderSTORM keeps its own names, units and numbering;
+    any other table gets ThunderSTORM's names in nm and frames from 1, followed
+    by all its other columns.
+    """
+    if locs.source_format == "thunderstorm":
+        return pd.DataFrame({k: np.asarray(v) for k, v in locs.columns.items()})
+    data: dict[str, np.ndarray] = {"frame": locs.frame + FRAME_ORIGIN, "x [nm]": locs.x_nm, "y [nm]": locs.y_nm}
+    if locs.has_z:
+        data["z [nm]"] = locs.z_nm
+    if locs.uncertainty_nm is not None and "uncertainty" in locs.roles:
+        data["uncertainty [nm]"] = locs.uncertainty_nm
+    for name in locs.extra_columns:
+        key = name
+        while key in data:
+            key = f"{key}_"
+        data[key] = np.asarray(locs.columns[name])
+    return pd.DataFrame(data)
+
+
+def write_thunderstorm(locs: LocalizationTable, path: str | os.PathLike) -> None:
+    """Write `locs` as a ThunderSTORM CSV (quoted header), atomically."""
+    df = thunderstorm_columns(locs)
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", newline="", encoding="utf-8") as fh:
+            fh.write(",".join('"' + c.replace('"', '""') + '"' for c in df.columns) + "\n")
+            df.to_csv(fh, index=False, header=False, lineterminator="\n")

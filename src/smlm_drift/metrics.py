@@ -1,0 +1,156 @@
+"""Accuracy of a drift estimate, and the Fourier ring correlation resolution."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from smlm_drift.drift import DriftResult
+from smlm_drift.render import render_histogram
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["drift_rmse_nm", "drift_errors_nm", "FRCCurve", "frc_curve", "FRC_THRESHOLD"]
+
+#: The customary fixed FRC threshold (Nieuwenhuizen et al. 2013).
+FRC_THRESHOLD = 1.0 / 7.0
+
+
+def _as_drift(value: DriftResult | npt.ArrayLike, axes: tuple[str, ...]) -> tuple[np.ndarray | None, np.ndarray]:
+    if isinstance(value, DriftResult):
+        return value.frames, value.at(value.frames, axes=axes)
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    return None, arr[:, : len(axes)]
+
+
+def drift_errors_nm(
+    estimate: DriftResult | npt.ArrayLike,
+    truth: DriftResult | npt.ArrayLike,
+    *,
+    axes: tuple[str, ...] = ("x", "y"),
+) -> np.ndarray:
+    """Per-frame error of `estimate` against `truth` after removing the mean offset per axis.
+
+    Both may be :class:`DriftResult` (compared on their common frames) or arrays
+    of shape (n_frames, n_axes) for the same frames.
+
+    Returns
+    -------
+    ndarray of shape (n_common_frames, n_axes), nm
+    """
+    fe, de = _as_drift(estimate, axes)
+    ft, dt = _as_drift(truth, axes)
+    if fe is not None and ft is not None:
+        common, ie, it = np.intersect1d(fe, ft, return_indices=True)
+        if len(common) == 0:
+            raise ValueError("estimate and truth share no frames")
+        de, dt = de[ie], dt[it]
+    elif de.shape != dt.shape:
+        raise ValueError(f"estimate {de.shape} and truth {dt.shape} must cover the same frames")
+    err = de - dt
+    return err - err.mean(axis=0)
+
+
+def drift_rmse_nm(
+    estimate: DriftResult | npt.ArrayLike,
+    truth: DriftResult | npt.ArrayLike,
+    *,
+    axes: tuple[str, ...] = ("x", "y"),
+) -> float:
+    """RMS error of a drift trace in nm (ALGORITHMS.md section 0).
+
+    The mean difference per axis is removed (a global offset is not
+    identifiable), then ``sqrt(mean_k (ex^2 + ey^2) / 2)``: the per-axis RMS
+    error over all frames.
+    """
+    err = drift_errors_nm(estimate, truth, axes=axes)
+    return float(np.sqrt(np.mean(err**2)))
+
+
+@dataclass(frozen=True, eq=False)
+class FRCCurve:
+    """Fourier ring correlation of two half data sets.
+
+    Attributes
+    ----------
+    frequency_per_nm : ndarray, shape (n_rings,)
+        Spatial frequency of each ring (1/nm).
+    frc : ndarray, shape (n_rings,)
+        Correlation per ring.
+    resolution_nm : float
+        1 / (first frequency where the FRC drops below the threshold); NaN if it never does.
+    """
+
+    frequency_per_nm: np.ndarray
+    frc: np.ndarray
+    resolution_nm: float
+
+
+def frc_curve(
+    locs: LocalizationTable,
+    *,
+    pixel_nm: float = 5.0,
+    threshold: float = FRC_THRESHOLD,
+    rng: np.random.Generator | int | None = None,
+    max_pixels: int = 4096,
+) -> FRCCurve:
+    """Fourier ring correlation resolution of a localization table.
+
+    The localizations are split at random into two halves, each rendered as a
+    histogram with pixel `pixel_nm`; the FRC is the normalised correlation of
+    their Fourier transforms over rings of equal frequency.  A better drift
+    correction gives a smaller resolution (Nieuwenhuizen et al., Nat. Methods
+    2013).
+
+    Parameters
+    ----------
+    locs : LocalizationTable
+    pixel_nm : float
+        Render pixel (nm); must be well below the expected resolution.
+    threshold : float
+        FRC threshold (default 1/7).
+    rng : Generator or seed, optional
+        Random split.
+    max_pixels : int
+        Largest side of the rendered images; larger fields use a coarser pixel.
+    """
+    rng = np.random.default_rng(rng)
+    if len(locs) < 2:
+        raise ValueError(f"FRC needs at least 2 localizations, got {len(locs)}")
+    xy = locs.positions_nm(("x", "y"))
+    lo = xy.min(axis=0)
+    side = float(np.max(xy.max(axis=0) - lo))
+    pixel_nm = max(float(pixel_nm), side / max_pixels)
+    n = int(np.ceil(side / pixel_nm)) + 1
+    region = (lo[0], lo[0] + n * pixel_nm - 1e-9, lo[1], lo[1] + n * pixel_nm - 1e-9)
+    half = rng.random(len(xy)) < 0.5
+    a = render_histogram(xy[half], pixel_nm=pixel_nm, region_nm=region).image
+    b = render_histogram(xy[~half], pixel_nm=pixel_nm, region_nm=region).image
+    size = max(a.shape)
+    window = np.outer(np.hanning(a.shape[0]), np.hanning(a.shape[1]))
+    fa = np.fft.fftshift(np.fft.fft2(a * window, s=(size, size)))
+    fb = np.fft.fftshift(np.fft.fft2(b * window, s=(size, size)))
+    yy, xx = np.indices((size, size)) - size // 2
+    ring = np.rint(np.hypot(xx, yy)).astype(int).ravel()
+    n_rings = size // 2
+    num = np.bincount(ring, (fa * np.conj(fb)).real.ravel(), minlength=n_rings)[:n_rings]
+    den = np.sqrt(
+        np.bincount(ring, (np.abs(fa) ** 2).ravel(), minlength=n_rings)[:n_rings]
+        * np.bincount(ring, (np.abs(fb) ** 2).ravel(), minlength=n_rings)[:n_rings]
+    )
+    frc = np.divide(num, den, out=np.zeros(n_rings), where=den > 0)
+    freq = np.arange(n_rings) / (size * pixel_nm)
+    # smooth lightly (3-ring moving average) before reading the crossing
+    smooth = np.convolve(frc, np.ones(3) / 3, mode="same")
+    below = np.flatnonzero((smooth < threshold) & (np.arange(n_rings) > 1))
+    if len(below) == 0:
+        resolution = float("nan")
+    else:
+        k = below[0]
+        f0, f1, v0, v1 = freq[k - 1], freq[k], smooth[k - 1], smooth[k]
+        f_cross = f0 + (v0 - threshold) * (f1 - f0) / (v0 - v1) if v0 != v1 else f1
+        resolution = float(1.0 / f_cross)
+    return FRCCurve(frequency_per_nm=freq, frc=frc, resolution_nm=resolution)

@@ -1,0 +1,75 @@
+"""``smlm-drift info`` / ``convert``: right counts, one-line errors, exit codes."""
+
+import subprocess
+import sys
+
+import pytest
+
+from smlm_drift import read_localizations
+from smlm_drift.cli.main import main
+
+
+def test_info_reports_counts(shared_data, capsys):
+    assert main(["info", str(shared_data / "picasso-testdata/testdata_locs.hdf5")]) == 0
+    out = capsys.readouterr().out
+    assert "localizations: 564" in out
+    assert "frames:        11..990" in out
+    assert "pixel size:    130 nm" in out
+
+
+def test_info_3d_file(shared_data, capsys):
+    assert main(["info", str(shared_data / "thunderstorm-3d-leterrier/ThunderSTORM_TS3D.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "localizations: 11,195" in out and "z (nm):" in out
+
+
+def test_info_file_without_frames(shared_data, capsys):
+    assert main(["info", str(shared_data / "beads-cage-drift-tang2024/5.csv")]) == 0
+    assert "localizations: 59" in capsys.readouterr().out
+
+
+def test_convert(shared_data, tmp_path, capsys):
+    out = tmp_path / "o_locs.hdf5"
+    assert main(["convert", str(shared_data / "locan-format-examples/smap_dstorm_data.mat"), str(out)]) == 0
+    assert len(read_localizations(out)) == 4884
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["info", "/no/such/file.csv"], "does not exist"),
+        (["info", "/"], "is a folder"),
+        (["info", "--pixel-size-nm", "-5", "/no/such/file.csv"], "does not exist"),
+    ],
+)
+def test_errors_are_one_line_without_traceback(args, message, capsys):
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert message in err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_bad_file_via_subprocess(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text('"frame","x [nm]","y [nm]"\n1,2,oops\n')
+    proc = subprocess.run([sys.executable, "-m", "smlm_drift.cli.main", "info", str(bad)], capture_output=True, text=True)
+    assert proc.returncode == 1
+    assert "line 2, column 'y [nm]': 'oops' is not a number" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_convert_refuses_overwrite(shared_data, tmp_path, capsys):
+    src = tmp_path / "b.csv"
+    src.write_bytes((shared_data / "beads-cage-drift-tang2024/bead_locs_3.csv").read_bytes())
+    assert main(["convert", str(src), str(src)]) == 1
+    assert "refusing to overwrite" in capsys.readouterr().err
+
+
+def test_generic_columns_option(tmp_path, capsys):
+    path = tmp_path / "g.csv"
+    path.write_text("t,a,b\n3,2,3\n4,5,6\n")
+    assert main(["info", str(path), "--format", "csv", "--columns", "frame=t,x=a,y=b", "--units", "um"]) == 0
+    assert "localizations: 2" in capsys.readouterr().out
+    assert main(["info", str(path), "--format", "csv", "--columns", "frame"]) == 1
+    assert "is not role=column" in capsys.readouterr().err

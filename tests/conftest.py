@@ -1,0 +1,36 @@
+"""Shared fixtures: the real files in ../shared/data and small synthetic tables."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smlm_drift import LocalizationTable
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+SHARED_DATA = Path(os.environ.get("SMLM_DRIFT_SHARED_DATA", REPO_ROOT.parent / "shared" / "data"))
+
+
+@pytest.fixture
+def shared_data() -> Path:
+    """Folder of the real reference files (skips when this checkout has no ../shared)."""
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"reference data not found at {SHARED_DATA}")
+    return SHARED_DATA
+
+
+@pytest.fixture
+def small_table() -> LocalizationTable:
+    rng = np.random.default_rng(1)
+    n = 500
+    return LocalizationTable.from_arrays(
+        frame=np.sort(rng.integers(0, 100, n)),
+        x_nm=rng.uniform(0, 5000, n),
+        y_nm=rng.uniform(0, 4000, n),
+        uncertainty_nm=rng.uniform(5, 15, n),
+        extra={"photons": rng.uniform(100, 1000, n), "id": np.arange(n)},
+        pixel_size_nm=100.0,
+    )

@@ -1,0 +1,130 @@
+"""Writers: lossless round trips, the file's own numbering and units, atomic writes, no overwrite."""
+
+import os
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+from smlm_drift import DriftResult, apply_drift, read_localizations, write_localizations
+from smlm_drift.io import OverwriteError
+
+
+def _same_columns(a, b):
+    assert list(a.columns) == list(b.columns)
+    for name in a.columns:
+        np.testing.assert_array_equal(a.columns[name], b.columns[name], err_msg=name)
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "thunderstorm-3d-leterrier/ThunderSTORM_TS3D.csv",
+        "beads-cage-drift-tang2024/bead_locs_3.csv",
+        "locan-format-examples/Thunderstorm_dstorm_data.csv",
+    ],
+)
+def test_thunderstorm_round_trip_is_lossless(shared_data, tmp_path, name):
+    locs = read_localizations(shared_data / name)
+    out = tmp_path / "copy.csv"
+    write_localizations(locs, out)
+    back = read_localizations(out)
+    _same_columns(locs, back)
+    assert back.frame_origin == 1
+    np.testing.assert_array_equal(back.frame, locs.frame)
+
+
+@pytest.mark.parametrize("name", ["picasso-testdata/testdata_locs.hdf5", "picasso-sample-origami-sim/raw_movie_locs_picked.hdf5"])
+def test_picasso_round_trip_is_lossless(shared_data, tmp_path, name):
+    locs = read_localizations(shared_data / name)
+    out = tmp_path / "copy_locs.hdf5"
+    write_localizations(locs, out)
+    back = read_localizations(out)
+    _same_columns(locs, back)
+    src = h5py.File(shared_data / name)["locs"]
+    assert h5py.File(out)["locs"].dtype == src.dtype
+    docs = list(yaml.safe_load_all((tmp_path / "copy_locs.yaml").read_text()))
+    assert docs == locs.metadata["picasso_info"]
+
+
+def test_corrected_picasso_gains_yaml_document(shared_data, tmp_path):
+    locs = read_localizations(shared_data / "picasso-testdata/testdata_locs.hdf5")
+    frames = np.arange(locs.first_frame, locs.last_frame + 1)
+    drift = DriftResult(frames=frames, drift_nm=np.column_stack([frames * 0.1, frames * -0.05]), method="test")
+    corrected = apply_drift(locs, drift)
+    out = tmp_path / "corrected_locs.hdf5"
+    write_localizations(corrected, out)
+    back = read_localizations(out)
+    np.testing.assert_allclose(back.x_nm, locs.x_nm - 0.1 * locs.frame, atol=1e-3)
+    np.testing.assert_array_equal(back.columns["photons"], locs.columns["photons"])
+    docs = list(yaml.safe_load_all((tmp_path / "corrected_locs.yaml").read_text()))
+    assert len(docs) == len(locs.metadata["picasso_info"]) + 1
+    assert docs[-1]["Drift correction"]["method"] == "test"
+
+
+def test_memory_table_to_both_formats(small_table, tmp_path):
+    write_localizations(small_table, tmp_path / "t.csv")
+    ts = read_localizations(tmp_path / "t.csv")
+    assert ts.frame_origin == 1 and tmp_path.joinpath("t.csv").read_text().splitlines()[0].startswith('"frame","x [nm]"')
+    np.testing.assert_array_equal(ts.frame, small_table.frame)
+    np.testing.assert_array_equal(ts.x_nm, small_table.x_nm)
+    np.testing.assert_array_equal(ts.columns["photons"], small_table.columns["photons"])
+    write_localizations(small_table, tmp_path / "t.hdf5")
+    pic = read_localizations(tmp_path / "t.hdf5")
+    np.testing.assert_allclose(pic.x_nm, small_table.x_nm, atol=1e-3)
+    np.testing.assert_allclose(pic.uncertainty_nm, small_table.uncertainty_nm, rtol=1e-6)
+    np.testing.assert_array_equal(pic.frame, small_table.frame)
+    np.testing.assert_array_equal(pic.columns["id"], small_table.columns["id"])
+
+
+def test_cross_format_keeps_every_column(shared_data, tmp_path):
+    locs = read_localizations(shared_data / "picasso-testdata/testdata_locs.hdf5")
+    write_localizations(locs, tmp_path / "as.csv")
+    back = read_localizations(tmp_path / "as.csv")
+    assert set(locs.extra_columns) <= set(back.columns)
+    np.testing.assert_allclose(back.x_nm, locs.x_nm)
+    np.testing.assert_array_equal(back.frame, locs.frame)
+
+
+def test_picasso_writer_needs_pixel_size(tmp_path):
+    from smlm_drift import LocalizationTable
+
+    t = LocalizationTable.from_arrays(frame=[0, 1], x_nm=[1.0, 2.0], y_nm=[1.0, 2.0])
+    with pytest.raises(ValueError, match="pixel_size_nm"):
+        write_localizations(t, tmp_path / "x.hdf5")
+    write_localizations(t, tmp_path / "x.hdf5", pixel_size_nm=100)
+    assert read_localizations(tmp_path / "x.hdf5").pixel_size_nm == 100
+
+
+def test_refuses_to_overwrite_source(shared_data, tmp_path):
+    src = tmp_path / "in.csv"
+    shutil.copy(shared_data / "beads-cage-drift-tang2024/bead_locs_3.csv", src)
+    before = src.read_bytes()
+    locs = read_localizations(src)
+    with pytest.raises(OverwriteError, match="refusing to overwrite"):
+        write_localizations(locs, src)
+    assert src.read_bytes() == before
+    write_localizations(locs, src, overwrite=True)
+    assert len(read_localizations(src)) == len(locs)
+
+
+def test_failed_write_leaves_no_partial_file(small_table, tmp_path, monkeypatch):
+    target = tmp_path / "out.csv"
+    target.write_text("old content")
+    import pandas as pd
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(pd.DataFrame, "to_csv", boom)
+    with pytest.raises(RuntimeError, match="disk full"):
+        write_localizations(small_table, target)
+    assert target.read_text() == "old content"
+    assert os.listdir(tmp_path) == ["out.csv"]
+
+
+def test_unknown_output_extension(small_table, tmp_path):
+    with pytest.raises(ValueError, match="unknown extension '.xyz'"):
+        write_localizations(small_table, tmp_path / "a.xyz")

@@ -1,0 +1,68 @@
+import numpy as np
+import pytest
+
+from smlm_drift import DriftResult, apply_drift, read_drift_csv
+
+
+def _drift(n=50, axes=("x", "y"), std=False):
+    frames = np.arange(10, 10 + n)
+    d = np.column_stack([np.linspace(0, 20, n), np.linspace(0, -10, n)] + ([np.linspace(0, 5, n)] if "z" in axes else []))
+    return DriftResult(frames=frames, drift_nm=d, axes=axes, std_nm=np.ones_like(d) if std else None, method="test")
+
+
+def test_interpolation_and_ends():
+    d = _drift()
+    np.testing.assert_allclose(d.at([10, 59]), [[0, 0], [20, -10]])
+    np.testing.assert_allclose(d.at([10.5])[0, 0], 20 / 49 / 2)
+    np.testing.assert_allclose(d.at([0, 1000]), [[0, 0], [20, -10]])  # constant beyond the ends
+    np.testing.assert_allclose(d.at([20], axes=("x", "y", "z"))[0, 2], 0.0)
+
+
+def test_apply_drift_subtracts_and_keeps_input(small_table):
+    frames = np.arange(0, 100)
+    d = DriftResult(frames=frames, drift_nm=np.column_stack([frames * 1.0, -frames * 2.0]), method="linear")
+    before = small_table.x_nm.copy()
+    out = apply_drift(small_table, d)
+    np.testing.assert_allclose(out.x_nm, small_table.x_nm - small_table.frame)
+    np.testing.assert_allclose(out.y_nm, small_table.y_nm + 2 * small_table.frame)
+    np.testing.assert_array_equal(small_table.x_nm, before)
+    assert out.metadata["drift_correction"]["method"] == "linear"
+
+
+@pytest.mark.parametrize("origin", [0, 1])
+def test_csv_round_trip(tmp_path, origin):
+    d = _drift(axes=("x", "y", "z"), std=True)
+    path = tmp_path / "drift.csv"
+    d.to_csv(path, frame_origin=origin)
+    header = path.read_text().splitlines()[0]
+    assert header == "frame,x_nm,y_nm,z_nm,x_std_nm,y_std_nm,z_std_nm"
+    first_frame = int(path.read_text().splitlines()[1].split(",")[0])
+    assert first_frame == 10 + origin
+    back = read_drift_csv(path, frame_origin=origin)
+    np.testing.assert_array_equal(back.frames, d.frames)
+    np.testing.assert_array_equal(back.drift_nm, d.drift_nm)
+    np.testing.assert_array_equal(back.std_nm, d.std_nm)
+
+
+def test_result_is_immutable():
+    d = _drift()
+    with pytest.raises(ValueError):
+        d.drift_nm[0, 0] = 1
+    with pytest.raises(AttributeError):
+        d.method = "x"
+
+
+def test_bad_shapes_rejected():
+    with pytest.raises(ValueError, match="drift_nm must have shape"):
+        DriftResult(frames=np.arange(3), drift_nm=np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="strictly increasing"):
+        DriftResult(frames=[0, 0, 1], drift_nm=np.zeros((3, 2)))
+
+
+def test_read_drift_csv_errors(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b\n1,2\n")
+    with pytest.raises(ValueError, match="needs columns"):
+        read_drift_csv(bad)
+    with pytest.raises(FileNotFoundError):
+        read_drift_csv(tmp_path / "missing.csv")

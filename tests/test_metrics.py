@@ -1,0 +1,44 @@
+import numpy as np
+import pytest
+
+from smlm_drift import DriftResult, LocalizationTable, drift_rmse_nm, frc_curve
+
+
+def test_rmse_ignores_global_offset():
+    frames = np.arange(100)
+    truth = np.column_stack([np.sin(frames / 10) * 50, frames * 0.3])
+    est = truth + np.array([17.0, -4.0])
+    assert drift_rmse_nm(est, truth) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_rmse_analytic_value():
+    truth = np.zeros((4, 2))
+    est = np.array([[1.0, 0], [-1, 0], [1, 0], [-1, 0]])  # x errors +-1 (mean 0), y 0
+    assert drift_rmse_nm(est, truth) == pytest.approx(np.sqrt(0.5))
+
+
+def test_rmse_on_common_frames_of_results():
+    a = DriftResult(frames=np.arange(0, 10), drift_nm=np.zeros((10, 2)))
+    b = DriftResult(frames=np.arange(5, 15), drift_nm=np.column_stack([np.arange(10.0), np.zeros(10)]))
+    # common frames 5..9: b's x is 0..4, error spread about the mean: std of 0..4 = sqrt(2)
+    assert drift_rmse_nm(a, b) == pytest.approx(np.sqrt(2.0 / 2))
+
+
+def test_frc_resolution_tracks_blur():
+    rng = np.random.default_rng(3)
+    sites = rng.uniform(0, 4000, (400, 2))
+    idx = rng.integers(0, len(sites), 40000)
+    res = []
+    for sigma in (5.0, 20.0):
+        xy = sites[idx] + rng.normal(0, sigma, (len(idx), 2))
+        t = LocalizationTable.from_arrays(frame=np.zeros(len(idx), int), x_nm=xy[:, 0], y_nm=xy[:, 1])
+        res.append(frc_curve(t, pixel_nm=2.0, rng=1).resolution_nm)
+    assert res[0] < res[1]
+    # FRC resolution of point sites blurred by sigma is of the order of a few sigma
+    assert 5 < res[0] < 40 and 20 < res[1] < 120
+
+
+def test_frc_needs_data():
+    t = LocalizationTable.from_arrays(frame=[0], x_nm=[1.0], y_nm=[1.0])
+    with pytest.raises(ValueError, match="at least 2"):
+        frc_curve(t)
