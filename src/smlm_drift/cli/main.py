@@ -8,7 +8,7 @@ import sys
 import warnings
 
 #: Modules that each add their subcommands with ``register(subparsers)``.
-COMMAND_MODULES = ("smlm_drift.cli.io_commands",)
+COMMAND_MODULES = ("smlm_drift.cli.io_commands", "smlm_drift.cli.simulate_command")
 
 
 def build_parser() -> argparse.ArgumentParser:
