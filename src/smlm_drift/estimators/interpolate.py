@@ -1,0 +1,49 @@
+"""From drift at segment centres to drift at every frame."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+__all__ = ["segments_to_frames"]
+
+
+def segments_to_frames(centres: np.ndarray, values: np.ndarray, frames: np.ndarray, *, kind: str = "cubic") -> np.ndarray:
+    """Interpolate per-segment drift to every frame.
+
+    Parameters
+    ----------
+    centres : ndarray, shape (n_segments,)
+        Frame at which each segment's drift applies (its mean frame), increasing.
+    values : ndarray, shape (n_segments, n_axes)
+        Drift of each segment (nm).
+    frames : ndarray, shape (n_frames,)
+        Frames to evaluate.
+    kind : {"cubic", "linear"}
+        Cubic spline (not-a-knot; natural for 3 points) between the centres, or
+        piecewise linear.  Beyond the first/last centre the drift continues
+        linearly with the slope of the end interval (the ends are not fitted by
+        the cubic, which would swing).
+
+    Returns
+    -------
+    ndarray, shape (n_frames, n_axes)
+    """
+    centres = np.asarray(centres, dtype=float)
+    values = np.asarray(values, dtype=float)
+    frames = np.asarray(frames, dtype=float)
+    if kind not in ("cubic", "linear"):
+        raise ValueError(f"interpolation must be 'cubic' or 'linear', got {kind!r}")
+    if len(centres) == 1:
+        return np.repeat(values[:1], len(frames), axis=0)
+    if kind == "cubic" and len(centres) >= 3:
+        spline = CubicSpline(centres, values, axis=0, bc_type="natural" if len(centres) == 3 else "not-a-knot")
+        out = spline(np.clip(frames, centres[0], centres[-1]))
+    else:
+        out = np.column_stack([np.interp(frames, centres, values[:, j]) for j in range(values.shape[1])])
+    slope_lo = (values[1] - values[0]) / (centres[1] - centres[0])
+    slope_hi = (values[-1] - values[-2]) / (centres[-1] - centres[-2])
+    before, after = frames < centres[0], frames > centres[-1]
+    out[before] = values[0] + (frames[before] - centres[0])[:, None] * slope_lo
+    out[after] = values[-1] + (frames[after] - centres[-1])[:, None] * slope_hi
+    return out

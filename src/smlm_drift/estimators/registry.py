@@ -1,0 +1,91 @@
+"""The registry of estimators behind ``estimate_drift(locs, method=...)``."""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.cross_correlation import estimate_drift_dcc, estimate_drift_mcc, estimate_drift_rcc
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["METHODS", "estimate_drift", "method_options", "resolve_auto", "OptionSpec"]
+
+#: name -> estimator function ``f(locs, *, options..., progress=None) -> DriftResult``.
+METHODS: dict[str, Callable[..., DriftResult]] = {
+    "dcc": estimate_drift_dcc,
+    "mcc": estimate_drift_mcc,
+    "rcc": estimate_drift_rcc,
+}
+
+
+@dataclass(frozen=True)
+class OptionSpec:
+    """One option of an estimator, for command lines and widgets."""
+
+    name: str
+    default: Any
+    annotation: str
+
+
+def method_options(method: str) -> list[OptionSpec]:
+    """Options of an estimator (everything but the table and ``progress``)."""
+    func = METHODS[_check_method(method)]
+    out = []
+    for name, p in inspect.signature(func).parameters.items():
+        if p.kind is inspect.Parameter.KEYWORD_ONLY and name != "progress":
+            out.append(OptionSpec(name=name, default=p.default, annotation=str(p.annotation)))
+    return out
+
+
+def _check_method(method: str) -> str:
+    if method == "auto" or method in METHODS:
+        return method
+    raise ValueError(f"method must be 'auto' or one of {sorted(METHODS)}, got {method!r}")
+
+
+def resolve_auto(locs: LocalizationTable) -> str:
+    """The method ``auto`` runs on this data: the most accurate one available (for now RCC)."""
+    return "rcc"
+
+
+def estimate_drift(
+    locs: LocalizationTable,
+    *,
+    method: str = "auto",
+    progress: Callable[[int, int], None] | None = None,
+    **options: Any,
+) -> DriftResult:
+    """Estimate the drift of `locs` with the named method.
+
+    Parameters
+    ----------
+    locs : LocalizationTable
+        Localizations (nm, 0-based frames).  Not modified.
+    method : str
+        ``"auto"`` (the best method for this data, see :func:`resolve_auto`) or
+        one of ``METHODS``.
+    progress : callable(done, total), optional
+        Progress callback; raise from it to cancel.
+    **options
+        Options of the chosen method (see its function, e.g.
+        :func:`estimate_drift_rcc`); unknown names raise ``ValueError``.
+
+    Returns
+    -------
+    DriftResult
+        Drift of every frame from the first to the last, ``d(first) = 0``.
+    """
+    name = _check_method(method)
+    if name == "auto":
+        name = resolve_auto(locs)
+    allowed = {o.name for o in method_options(name)}
+    unknown = sorted(set(options) - allowed)
+    if unknown:
+        raise ValueError(f"unknown option(s) {unknown} for method {name!r}; its options are {sorted(allowed)}")
+    result = METHODS[name](locs, progress=progress, **options)
+    if method == "auto":
+        result = result.replace(parameters={**result.parameters, "auto": name})
+    return result
