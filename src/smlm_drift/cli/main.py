@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import warnings
 
 #: Modules that each add their subcommands with ``register(subparsers)``.
-COMMAND_MODULES = ("smlm_drift.cli.io_commands", "smlm_drift.cli.simulate_command")
+COMMAND_MODULES = (
+    "smlm_drift.cli.io_commands",
+    "smlm_drift.cli.simulate_command",
+    "smlm_drift.cli.estimate_commands",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,12 +36,16 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):  #
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    if extra and not getattr(args, "accepts_extra", False):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
     warnings.showwarning = _show_warning
     try:
+        if getattr(args, "accepts_extra", False):
+            return int(args.func(args, extra) or 0)
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print("smlm-drift: interrupted", file=sys.stderr)
@@ -45,6 +54,15 @@ def main(argv: list[str] | None = None) -> int:
         message = str(exc).strip() or type(exc).__name__
         print(f"smlm-drift: error: {message}", file=sys.stderr)
         return 1
+    except Exception as exc:  # noqa: BLE001 - the command line never shows a traceback unless asked
+        if os.environ.get("SMLM_DRIFT_DEBUG"):
+            raise
+        print(
+            f"smlm-drift: internal error ({type(exc).__name__}: {exc}); please report it, with SMLM_DRIFT_DEBUG=1 "
+            "set for the traceback",
+            file=sys.stderr,
+        )
+        return 3
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ import numpy as np
 from scipy import fft
 
 from smlm_drift.estimators.segments import Segments
-from smlm_drift.estimators.xcorr import MIN_PEAK_SIGNIFICANCE, peak_significance, refine_peaks
+from smlm_drift.estimators.xcorr import peak_significance, refine_peaks
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["z_pair_shifts"]
@@ -22,6 +22,11 @@ __all__ = ["z_pair_shifts"]
 LATERAL_CELL_RENDER_PX = 4.0
 #: Axial bin in render pixels (axial precision is about twice the lateral one).
 Z_PIXEL_RENDER_PX = 1.0
+#: Scale (axial bins) of the high-pass applied to the z profiles.
+HIGH_PASS_Z_PX = 4.0
+#: Least peak significance of a z-profile correlation: the high-pass leaves side lobes about a third of
+#: the peak, which inflate the robust spread, so the bar is lower than for 2D renders.
+MIN_Z_PEAK_SIGNIFICANCE = 2.0
 #: Search window as a fraction of the z extent of the data.
 Z_WINDOW_FRACTION = 0.4
 
@@ -49,7 +54,9 @@ def z_pair_shifts(
     iz = np.clip(((z - z.min()) / z_pixel).astype(np.int64) + w, 0, nz - 1)
     n_cells = len(cell_ids)
     fz = fft.rfftfreq(nz)
-    gauss = np.exp(-2 * np.pi**2 * fz**2)  # one-pixel blur
+    # one-pixel blur, and a high-pass that removes the broad pedestal of the z distribution itself, so the
+    # correlation keeps only the sharp peak of matching structure
+    gauss = np.exp(-2 * np.pi**2 * fz**2) * (1 - np.exp(-2 * np.pi**2 * (HIGH_PASS_Z_PX * fz) ** 2))
     spectra = np.empty((segs.n, n_cells, len(fz)), dtype=np.complex64)
     for s in range(segs.n):
         sel = segs.index == s
@@ -63,5 +70,5 @@ def z_pair_shifts(
     stack = np.stack([0.5 * profiles, profiles, 0.5 * profiles], axis=1)  # a 3-row window per pair
     _, dz, inside = refine_peaks(stack)
     shifts = dz * z_pixel
-    valid = inside & (peak_significance(profiles[:, None, :]) >= MIN_PEAK_SIGNIFICANCE)
+    valid = inside & (peak_significance(profiles[:, None, :]) >= MIN_Z_PEAK_SIGNIFICANCE)
     return shifts, valid, {"z_pixel_nm": z_pixel, "z_window_nm": window_nm, "z_cell_nm": cell_nm}

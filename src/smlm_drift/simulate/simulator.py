@@ -179,6 +179,7 @@ def simulate(
     Simulation
         ``.locs`` (LocalizationTable, frames 0-based) and ``.truth``.
     """
+    parameters = {k: v for k, v in locals().items() if k not in ("rng", "image")}
     rng = np.random.default_rng(rng)
     for name, value in {"n_frames": n_frames, "field_nm": field_nm, "sigma_nm": sigma_nm,
                         "pixel_size_nm": pixel_size_nm}.items():
@@ -189,7 +190,6 @@ def simulate(
     if sigma_spread < 0:
         raise ValueError(f"sigma_spread must be >= 0, got {sigma_spread}")
     n_frames = int(n_frames)
-    parameters = {k: v for k, v in locals().items() if k not in ("rng", "image")}
     sites = _make_sites(structure, rng=rng, field_nm=field_nm, n_filaments=n_filaments, site_spacing_nm=site_spacing_nm,
                         n_clusters=n_clusters, sites_per_cluster=sites_per_cluster, cluster_radius_nm=cluster_radius_nm,
                         n_origami=n_origami, origami_spacing_nm=origami_spacing_nm, image=image,

@@ -1,0 +1,153 @@
+"""``smlm-drift estimate`` and ``smlm-drift correct``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+
+import numpy as np
+
+from smlm_drift.cli._common import add_read_options, read_input
+from smlm_drift.cli._progress import ProgressBar
+from smlm_drift.drift import DriftResult, apply_drift, read_drift_csv
+from smlm_drift.estimators import METHODS, estimate_drift, method_options, resolve_auto
+from smlm_drift.io import output_format, write_localizations
+from smlm_drift.table import LocalizationTable
+
+
+def _convert(text: str, annotation: str, name: str) -> object:
+    flag = f"--{name.replace('_', '-')}"
+    if text.lower() in ("none", "auto") and ("None" in annotation or "auto" in annotation):
+        return None if text.lower() == "none" or "auto" not in annotation else "auto"
+    choices = re.findall(r"'([^']+)'|\"([^\"]+)\"", annotation)
+    literals = [a or b for a, b in choices]
+    if literals and text in literals:
+        return text
+    try:
+        if "bool" in annotation:
+            if text.lower() in ("1", "true", "yes"):
+                return True
+            if text.lower() in ("0", "false", "no"):
+                return False
+            raise ValueError
+        if "int" in annotation and "float" not in annotation:
+            return int(text)
+        if "float" in annotation:
+            return float(text)
+    except ValueError:
+        pass
+    words = []
+    if "bool" in annotation:
+        words.append("true/false")
+    elif "int" in annotation and "float" not in annotation:
+        words.append("a whole number")
+    elif "float" in annotation:
+        words.append("a number")
+    words.extend(literals)
+    raise ValueError(f"{flag}: cannot use {text!r}; expected {' or '.join(words) or annotation}")
+
+
+def parse_method_options(method: str, tokens: list[str]) -> dict[str, object]:
+    """``--segment-frames 500 --rmax-nm 20`` → ``{"segment_frames": 500, "rmax_nm": 20.0}`` for `method`."""
+    specs = {o.name: o for o in method_options(method)}
+    out: dict[str, object] = {}
+    i = 0
+    while i < len(tokens):
+        token = tokens[i]
+        if not token.startswith("--"):
+            raise ValueError(f"unexpected argument {token!r}")
+        key, _, value = token[2:].partition("=")
+        name = key.replace("-", "_")
+        if name not in specs:
+            valid = ", ".join(f"--{n.replace('_', '-')}" for n in specs)
+            raise ValueError(f"{token.split('=')[0]} is not an option of method {method!r}; its options: {valid}")
+        if not value:
+            if i + 1 >= len(tokens):
+                raise ValueError(f"{token} needs a value")
+            value = tokens[i + 1]
+            i += 1
+        out[name] = _convert(value, specs[name].annotation, name)
+        i += 1
+    return out
+
+
+def _estimate(args: argparse.Namespace, extra: list[str], locs: LocalizationTable) -> DriftResult:
+    method = resolve_auto(locs) if args.method == "auto" else args.method
+    options = parse_method_options(method, extra)
+    bar = ProgressBar(f"{method}", enabled=not args.quiet)
+    try:
+        return estimate_drift(locs, method=args.method, progress=bar, **options)
+    finally:
+        bar.close()
+
+
+def run_estimate(args: argparse.Namespace, extra: list[str]) -> int:
+    locs = read_input(args)
+    drift = _estimate(args, extra, locs)
+    drift.to_csv(args.output, frame_origin=locs.frame_origin)
+    if not args.quiet:
+        span = ", ".join(f"{a} {v:.1f} nm" for a, v in zip(drift.axes, np.ptp(drift.drift_nm, axis=0)))
+        print(f"{drift.parameters.get('auto', drift.method)}: drift range {span}; {drift.n_frames:,} frames "
+              f"in {drift.seconds:.2f} s -> {args.output}")
+    return 0
+
+
+def run_correct(args: argparse.Namespace, extra: list[str]) -> int:
+    locs = read_input(args)
+    if args.drift:
+        if extra:
+            raise ValueError(f"options {extra} apply to an estimate; they cannot be combined with --drift")
+        drift = read_drift_csv(args.drift, frame_origin=locs.frame_origin)
+    else:
+        drift = _estimate(args, extra, locs)
+    corrected = apply_drift(locs, drift)
+    kind = output_format(args.output, default=locs.source_format)
+    write_localizations(corrected, args.output, format=kind, pixel_size_nm=args.pixel_size_nm, overwrite=args.overwrite)
+    if args.save_drift:
+        drift.to_csv(args.save_drift, frame_origin=locs.frame_origin)
+    if not args.quiet:
+        print(f"corrected {len(corrected):,} localizations with {drift.method} -> {os.fspath(args.output)} ({kind})")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    methods = ["auto", *METHODS]
+    option_help = "; ".join(
+        f"{m}: " + " ".join(f"--{o.name.replace('_', '-')}" for o in method_options(m)) for m in METHODS
+    )
+    est = subparsers.add_parser(
+        "estimate",
+        help="estimate the drift and write it as CSV",
+        description=(
+            "Estimate the drift of a localization file. Writes frame,x_nm,y_nm[,z_nm][,x_std_nm,...], one row per "
+            "frame from the first to the last, frame numbers in the input file's own numbering. Method options "
+            f"follow as --option value ({option_help})."
+        ),
+    )
+    est.add_argument("input", help="localization file")
+    est.add_argument("-o", "--output", required=True, help="drift CSV to write")
+    est.add_argument("--method", default="auto", choices=methods, help="estimator (default: auto)")
+    est.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    add_read_options(est)
+    est.set_defaults(func=run_estimate, accepts_extra=True)
+
+    cor = subparsers.add_parser(
+        "correct",
+        help="correct the drift and write the corrected table",
+        description=(
+            "Correct a localization file, with a drift estimated now (--method, options as for estimate) or read "
+            "from a CSV (--drift). The output format follows OUTPUT's extension (.csv ThunderSTORM, .hdf5 Picasso), "
+            "default the input's; every column is kept."
+        ),
+    )
+    cor.add_argument("input", help="localization file")
+    cor.add_argument("-o", "--output", required=True, help="corrected file to write")
+    group = cor.add_mutually_exclusive_group()
+    group.add_argument("--method", default="auto", choices=methods, help="estimator (default: auto)")
+    group.add_argument("--drift", default=None, help="apply this drift CSV instead of estimating")
+    cor.add_argument("--save-drift", default=None, help="also write the drift used as CSV")
+    cor.add_argument("--overwrite", action="store_true", help="allow replacing the input file")
+    cor.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    add_read_options(cor)
+    cor.set_defaults(func=run_correct, accepts_extra=True)

@@ -1,0 +1,66 @@
+"""``smlm-drift estimate`` / ``correct``: the CSV contract, file numbering, no lost columns."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from smlm_drift import drift_rmse_nm, read_drift_csv, read_localizations
+from smlm_drift.cli.main import main
+from smlm_drift.simulate import simulate
+
+TOL_CLI_NM = 5.0
+
+
+@pytest.fixture(scope="module")
+def sim_files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sim")
+    sim = simulate(n_frames=2000, locs_per_frame=30, drift="smooth", drift_max_nm=150, rng=21)
+    paths = sim.write(folder / "s")
+    return sim, paths
+
+
+def test_estimate_writes_contract_csv(sim_files, tmp_path):
+    sim, paths = sim_files
+    out = tmp_path / "drift.csv"
+    assert main(["estimate", paths["locs"], "-o", str(out), "--quiet", "--segment-frames", "100"]) == 0
+    df = pd.read_csv(out)
+    assert list(df.columns) == ["frame", "x_nm", "y_nm"]
+    locs = read_localizations(paths["locs"])
+    # one row per frame from the input's first to last frame, in the file's own numbering (ThunderSTORM: from 1)
+    np.testing.assert_array_equal(df["frame"], np.arange(locs.first_frame, locs.last_frame + 1) + 1)
+    drift = read_drift_csv(out, frame_origin=1)
+    assert drift_rmse_nm(drift, sim.truth.drift) < TOL_CLI_NM
+
+
+def test_correct_with_method_keeps_columns(sim_files, tmp_path, capsys):
+    sim, paths = sim_files
+    out = tmp_path / "corrected.csv"
+    assert main(["correct", paths["locs"], "-o", str(out), "--method", "rcc", "--save-drift", str(tmp_path / "d.csv")]) == 0
+    before = read_localizations(paths["locs"])
+    after = read_localizations(out)
+    assert list(after.columns) == list(before.columns) and len(after) == len(before)
+    np.testing.assert_array_equal(after.columns["site"], before.columns["site"])
+    # the corrected positions scatter around the sites (up to a global offset)
+    residual = after.positions_nm() - sim.truth.sites_nm[sim.truth.site]
+    assert np.std(residual - residual.mean(axis=0), axis=0).max() < 12.0
+    assert "corrected" in capsys.readouterr().out
+
+
+def test_correct_with_drift_file_and_picasso_output(sim_files, tmp_path):
+    sim, paths = sim_files
+    assert main(["correct", paths["locs"], "-o", str(tmp_path / "c_locs.hdf5"), "--drift", paths["drift"], "--quiet"]) == 0
+    corrected = read_localizations(tmp_path / "c_locs.hdf5")
+    expected = sim.locs.x_nm - sim.truth.drift.drift_nm[sim.locs.frame, 0]
+    np.testing.assert_allclose(corrected.x_nm, expected, atol=1e-2)  # float32 camera pixels
+
+
+def test_errors(sim_files, tmp_path, capsys):
+    _, paths = sim_files
+    assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--bogus", "1"]) == 1
+    assert "--bogus is not an option of method 'rcc'" in capsys.readouterr().err
+    assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--segment-frames", "x"]) == 1
+    assert "expected a whole number" in capsys.readouterr().err
+    assert main(["correct", paths["locs"], "-o", paths["locs"], "--drift", paths["drift"]]) == 1
+    assert "refusing to overwrite" in capsys.readouterr().err
+    assert main(["correct", paths["locs"], "-o", str(tmp_path / "y.csv"), "--drift", paths["drift"], "--render-nm", "3"]) == 1
+    assert "cannot be combined with --drift" in capsys.readouterr().err
