@@ -48,7 +48,8 @@ def test_correct_with_method_keeps_columns(sim_files, tmp_path, capsys):
 
 def test_correct_with_drift_file_and_picasso_output(sim_files, tmp_path):
     sim, paths = sim_files
-    assert main(["correct", paths["locs"], "-o", str(tmp_path / "c_locs.hdf5"), "--drift", paths["drift"], "--quiet"]) == 0
+    assert main(["correct", paths["locs"], "-o", str(tmp_path / "c_locs.hdf5"), "--drift", paths["drift"], "--quiet",
+                 "--pixel-size-nm", "100"]) == 0
     corrected = read_localizations(tmp_path / "c_locs.hdf5")
     expected = sim.locs.x_nm - sim.truth.drift.drift_nm[sim.locs.frame, 0]
     np.testing.assert_allclose(corrected.x_nm, expected, atol=1e-2)  # float32 camera pixels
