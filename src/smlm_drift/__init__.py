@@ -10,6 +10,7 @@ numpy, scipy, pandas, h5py and PyYAML.
 """
 
 from smlm_drift.drift import DriftResult, apply_drift, read_drift_csv
+from smlm_drift.estimators import METHODS, estimate_drift
 from smlm_drift.io import (
     READ_FORMATS,
     WRITE_FORMATS,
@@ -28,6 +29,8 @@ __all__ = [
     "LocalizationTable",
     "DriftResult",
     "apply_drift",
+    "estimate_drift",
+    "METHODS",
     "read_drift_csv",
     "read_localizations",
     "write_localizations",

@@ -9,6 +9,8 @@ from typing import Any
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.cross_correlation import estimate_drift_dcc, estimate_drift_mcc, estimate_drift_rcc
+from smlm_drift.estimators.plss import estimate_drift_plss
+from smlm_drift.estimators.plss_tracks import estimate_drift_plss_tracks
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["METHODS", "estimate_drift", "method_options", "resolve_auto", "OptionSpec"]
@@ -18,7 +20,12 @@ METHODS: dict[str, Callable[..., DriftResult]] = {
     "dcc": estimate_drift_dcc,
     "mcc": estimate_drift_mcc,
     "rcc": estimate_drift_rcc,
+    "plss": estimate_drift_plss,
+    "plss-tracks": estimate_drift_plss_tracks,
 }
+
+#: Methods whose diagnostics carry links (row-index pairs) the viewer can draw.
+LINKING_METHODS = ("plss",)
 
 
 @dataclass(frozen=True)

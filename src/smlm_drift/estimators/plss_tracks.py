@@ -1,0 +1,402 @@
+"""Track-based PLSS: the absolute drift as state, constrained by tracks that span many frames
+(ALGORITHMS.md §3.5, **beyond** the thesis).
+
+Model per axis, for localization ``i`` of group ``g`` in frame ``k``::
+
+    x_i = p_g + D(k) + noise_i,     noise_i ~ N(0, sigma_i^2)
+    D(k+1) = D(k) + w(k),           w ~ N(0, q)
+
+Groups are tracks (links across gaps of up to ``max_gap_frames``) and, when
+``site_radius_nm > 0``, tracks whose mean positions coincide (the same binding
+site revisited).  The group positions ``p_g`` are nuisance parameters.  The
+MAP estimate of ``D`` solves a sparse linear system; ``p`` is eliminated and
+the reduced system is solved by preconditioned conjugate gradients (the
+tridiagonal part is the preconditioner).  Groups are rebuilt on the corrected
+positions and the estimate repeated until the grouping no longer changes.
+Because every group ties together all the frames it spans, the error stays
+bounded instead of growing like the square root of time.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+
+import numpy as np
+from scipy.linalg import solveh_banded
+from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.sparse.linalg import LinearOperator, cg
+from scipy.spatial import cKDTree
+
+from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.defaults import median_uncertainty_nm, validate_positive
+from smlm_drift.estimators.kalman import random_walk_smoother
+from smlm_drift.estimators.linking import default_link_radius_nm, link_frames, tracks_from_links
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["estimate_drift_plss_tracks", "group_tracks", "solve_track_drift"]
+
+#: Default largest gap (frames) a track may bridge: blinking molecules are often off for a frame or two.
+DEFAULT_MAX_GAP_FRAMES = 3
+#: Default site radius in localization-precision units: track means of one site (precision sigma/sqrt(L))
+#: lie well within it; neighbouring sites of an origami or nanocluster (10-20 nm apart) mostly do not.
+SITE_RADIUS_SIGMAS = 1.0
+#: Floor of the random-walk step variance (nm^2 per frame): keeps the system definite for still samples.
+MIN_STEP_VARIANCE_NM2 = 1e-6
+#: Residual drift step assumed when linking on first-pass corrected positions (nm per frame).
+RESIDUAL_STEP_NM = 2.0
+
+
+def group_tracks(
+    positions_nm: np.ndarray,
+    frames: np.ndarray,
+    *,
+    link_radius_nm: float,
+    max_gap_frames: int,
+    site_radius_nm: float,
+) -> np.ndarray:
+    """Group label per localization (-1: ungrouped) from gap-bridging links and coinciding track means."""
+    links = [link_frames(positions_nm, frames, link_radius_nm=link_radius_nm, gap_frames=g)
+             for g in range(1, int(max_gap_frames) + 1)]
+    all_links = np.concatenate(links) if links else np.empty((0, 2), np.int64)
+    track = tracks_from_links(len(frames), all_links)
+    if site_radius_nm <= 0 or track.max() < 1:
+        return track
+    linked = track >= 0
+    n_tracks = int(track.max()) + 1
+    counts = np.bincount(track[linked], minlength=n_tracks)
+    means = np.column_stack([np.bincount(track[linked], weights=positions_nm[linked, j], minlength=n_tracks) / counts
+                             for j in range(positions_nm.shape[1])])
+    site = _density_peak_clusters(means, site_radius_nm)
+    # a chain of tracks along a filament is not one site: keep only compact groups merged
+    n_sites = int(site.max()) + 1
+    size = np.bincount(site, minlength=n_sites)
+    centre = np.column_stack([np.bincount(site, weights=means[:, j], minlength=n_sites) / size
+                              for j in range(means.shape[1])])
+    spread = np.sqrt(np.bincount(site, weights=np.sum((means - centre[site]) ** 2, axis=1), minlength=n_sites) / size)
+    compact = spread[site] <= site_radius_nm
+    label = np.where(compact, site, n_sites + np.arange(n_tracks))
+    _, label = np.unique(label, return_inverse=True)
+    out = np.full(len(frames), -1, dtype=np.int64)
+    out[linked] = label[track[linked]]
+    return out
+
+
+#: Neighbours examined per track mean when clustering (more than a site's share of close tracks is not needed).
+_CLUSTER_NEIGHBOURS = 16
+
+
+def _density_peak_clusters(points: np.ndarray, radius: float) -> np.ndarray:
+    """Cluster label per point: each point joins its nearest denser neighbour within `radius`
+    (density-peak clustering, Rodriguez & Laio, Science 2014), so sites are split at density saddles."""
+    tree = cKDTree(points)
+    density = tree.query_ball_point(points, radius, return_length=True).astype(float)
+    density += np.arange(len(points)) * 1e-9  # strict order breaks ties
+    k = min(_CLUSTER_NEIGHBOURS, len(points))
+    dist, nbr = tree.query(points, k=k, distance_upper_bound=radius)
+    if dist.ndim == 1:
+        dist, nbr = dist[:, None], nbr[:, None]
+    valid = np.isfinite(dist) & (nbr < len(points))
+    nbr_safe = np.where(valid, nbr, 0)
+    denser = valid & (density[nbr_safe] > density[:, None])
+    dist_denser = np.where(denser, dist, np.inf)
+    best = np.argmin(dist_denser, axis=1)
+    has_parent = np.isfinite(dist_denser[np.arange(len(points)), best])
+    parent = np.where(has_parent, nbr_safe[np.arange(len(points)), best], np.arange(len(points)))
+    while True:  # pointer jumping to the roots
+        grand = parent[parent]
+        if np.array_equal(grand, parent):
+            break
+        parent = grand
+    _, label = np.unique(parent, return_inverse=True)
+    return label
+
+
+def solve_track_drift(
+    values_nm: np.ndarray,
+    weights: np.ndarray,
+    frame_index: np.ndarray,
+    group: np.ndarray,
+    *,
+    n_frames: int,
+    step_variance_nm2: float,
+    initial_nm: np.ndarray | None = None,
+) -> np.ndarray:
+    """MAP drift ``D`` (n_frames,) of one axis given grouped observations ``x = p_g + D(k) + noise``.
+
+    The prior is a random walk with a free mean velocity: steps ``D(k+1) - D(k)``
+    are ``N(v, q)`` with ``v`` maximised out, so a steady drift is not shrunk.
+
+    Parameters
+    ----------
+    values_nm : ndarray, shape (n_obs,)
+        Observed positions of the grouped localizations.
+    weights : ndarray, shape (n_obs,)
+        Inverse variances ``1 / sigma_i^2``.
+    frame_index : ndarray of int, shape (n_obs,)
+        Frame of each observation, ``0 .. n_frames - 1``.
+    group : ndarray of int, shape (n_obs,)
+        Group of each observation, ``0 .. n_groups - 1``.
+    step_variance_nm2 : float
+        Random-walk step variance ``q`` of the prior.
+    initial_nm : ndarray, shape (n_frames,), optional
+        Starting point for the iterations (e.g. a first-pass estimate).
+    """
+    n_groups = int(group.max()) + 1
+    w_d = np.bincount(frame_index, weights=weights, minlength=n_frames)
+    w_p = np.bincount(group, weights=weights, minlength=n_groups)
+    b_d = np.bincount(frame_index, weights=weights * values_nm, minlength=n_frames)
+    b_p = np.bincount(group, weights=weights * values_nm, minlength=n_groups)
+    coupling = csr_matrix((weights, (frame_index, group)), shape=(n_frames, n_groups))  # duplicates are summed
+    inv_wp = 1.0 / w_p
+    lam = 1.0 / step_variance_nm2
+    ridge = 1e-9 * max(float(w_d.mean()), 1e-12)
+    lap_diag = np.full(n_frames, 2 * lam)
+    lap_diag[[0, -1]] = lam
+    if n_frames == 1:
+        lap_diag[:] = 0
+    schur_diag = w_d - np.asarray(coupling.multiply(coupling).dot(inv_wp)).ravel()
+
+    def matvec(v: np.ndarray) -> np.ndarray:
+        out = (w_d + ridge) * v - coupling @ (inv_wp * (coupling.T @ v))
+        out += lap_diag * v
+        out[:-1] -= lam * v[1:]
+        out[1:] -= lam * v[:-1]
+        if n_frames > 2:
+            # the prior penalises steps about their mean (a free drift velocity): minus the rank-one part
+            # lam / (n - 1) * u u^T with u = e_last - e_first, since sum of steps = D(last) - D(first)
+            t = lam / (n_frames - 1) * (v[-1] - v[0])
+            out[-1] -= t
+            out[0] += t
+        return out
+
+    rhs = b_d - coupling @ (inv_wp * b_p)
+    # preconditioner: the tridiagonal part (prior + the per-frame diagonal of the Schur complement)
+    banded = np.zeros((2, n_frames))
+    banded[1] = np.maximum(schur_diag, 0) + lap_diag + ridge + 1e-12
+    banded[0, 1:] = -lam
+    precond = LinearOperator((n_frames, n_frames), matvec=lambda v: solveh_banded(banded, v, lower=False))
+    operator = LinearOperator((n_frames, n_frames), matvec=matvec)
+    x0 = None if initial_nm is None else np.asarray(initial_nm, dtype=float)
+    solution, info = cg(operator, rhs, x0=x0, M=precond, rtol=1e-10, maxiter=2000)
+    if info > 0:
+        warnings.warn(f"track drift solver stopped after {info} iterations before full convergence", stacklevel=3)
+    return solution
+
+
+def whittle_step_variance(y: np.ndarray, noise_variance: float) -> float:
+    """Step variance ``q`` of a random walk seen through white noise, by Whittle's likelihood.
+
+    The increments of ``y(k) = D(k) + v(k)`` have the spectrum
+    ``q + 2 R (1 - cos 2 pi f)``; ``q`` maximises the Whittle likelihood of their
+    periodogram, with ``R`` fixed at `noise_variance`.  One FFT instead of a
+    Kalman pass per trial value.  NaN entries are filled by interpolation.
+    """
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(y)
+    if ok.sum() < 8:
+        return MIN_STEP_VARIANCE_NM2
+    k = np.arange(len(y))
+    y = np.interp(k, k[ok], y[ok])
+    dy = np.diff(y)
+    periodogram = np.abs(np.fft.rfft(dy - dy.mean())) ** 2 / len(dy)
+    f = np.fft.rfftfreq(len(dy))[1:]
+    periodogram = periodogram[1:]
+    noise = 2 * noise_variance * (1 - np.cos(2 * np.pi * f))
+
+    def cost(log_q: float) -> float:
+        spectrum = np.exp(log_q) + noise
+        return float(np.sum(np.log(spectrum) + periodogram / spectrum))
+
+    from scipy.optimize import minimize_scalar
+
+    best = minimize_scalar(cost, bounds=(np.log(MIN_STEP_VARIANCE_NM2), np.log(1e4)), method="bounded")
+    return float(np.exp(best.x))
+
+
+def _frame_measurements(values: np.ndarray, weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray,
+                        drift: np.ndarray, n_frames: int) -> tuple[np.ndarray, float]:
+    """Per-frame drift measurements ``mean(x - p_g)`` given the current drift, and their mean variance."""
+    n_groups = int(group.max()) + 1
+    p = np.bincount(group, weights=weights * (values - drift[frame_index]), minlength=n_groups) / np.bincount(
+        group, weights=weights, minlength=n_groups)
+    info = np.bincount(frame_index, weights=weights, minlength=n_frames)
+    y = np.bincount(frame_index, weights=weights * (values - p[group]), minlength=n_frames)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        y = np.where(info > 0, y / info, np.nan)
+    return y, float(np.mean(1.0 / info[info > 0])) if np.any(info > 0) else 1.0
+
+
+def _step_variance(pos: np.ndarray, frames: np.ndarray, sigma2: float, radius: float) -> np.ndarray:
+    """Method-of-moments step variance per axis from consecutive-frame links:
+    ``E[y(k)^2] = q + R(k)``, with ``y`` the mean link displacement and ``R = 2 sigma^2 / m``."""
+    links = link_frames(pos, frames, link_radius_nm=radius, gap_frames=1)
+    if len(links) < 10:
+        return np.full(pos.shape[1], MIN_STEP_VARIANCE_NM2)
+    k = frames[links[:, 0]] - frames.min()
+    n = int(frames.max() - frames.min()) + 1
+    m = np.bincount(k, minlength=n)
+    seen = m > 0
+    out = []
+    for j in range(pos.shape[1]):
+        disp = pos[links[:, 1], j] - pos[links[:, 0], j]
+        y = np.bincount(k, weights=disp, minlength=n)[seen] / m[seen]
+        out.append(max(float(np.mean(y**2 - 2 * sigma2 / m[seen])), MIN_STEP_VARIANCE_NM2))
+    return np.array(out)
+
+
+def estimate_drift_plss_tracks(
+    locs: LocalizationTable,
+    *,
+    link_radius_nm: float | None = None,
+    max_gap_frames: int = DEFAULT_MAX_GAP_FRAMES,
+    site_radius_nm: float | None = None,
+    step_nm: float | None = None,
+    first_pass: str = "rcc",
+    max_iter: int = 5,
+    estimate_z: bool | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> DriftResult:
+    """Absolute drift from tracks (fiducials, long on-times, revisited sites): no cumulative error.
+
+    Parameters
+    ----------
+    locs : LocalizationTable
+        Localizations (nm, 0-based frames).
+    link_radius_nm : float, optional
+        Link radius on the first-pass-corrected positions (nm).  Default from
+        the localization precision (:func:`default_link_radius_nm` with a 2 nm
+        residual step).
+    max_gap_frames : int
+        Links bridge up to this many frames (a molecule off for a few frames
+        continues its track).
+    site_radius_nm : float, optional
+        Tracks whose mean positions lie within this distance of each other form
+        one group (the same binding site revisited), provided the group stays
+        compact (spread of its track means at most this radius: chains along a
+        filament stay separate tracks).  Default 1 × the localization
+        precision; 0 disables the merging.
+    step_nm : float, optional
+        Standard deviation of the random-walk prior per frame (nm).  Default
+        learned from the data each round: Whittle maximum likelihood on the
+        per-frame measurements (started from a method-of-moments value).
+    first_pass : {"rcc", "none"}
+        Drift removed before linking (so tracks and sites line up).
+    max_iter : int
+        Rounds of grouping and estimation (stops early when the grouping no
+        longer changes).
+    estimate_z : bool, optional
+        Also estimate z (default: when the table has z).
+    progress : callable(done, total), optional
+        Called after each round; raise from it to cancel.
+
+    Returns
+    -------
+    DriftResult
+        Every frame from first to last, ``d(first) = 0``; ``std_nm`` from the
+        per-frame information of the grouped localizations; diagnostics hold
+        the groups, the links of the last round, rounds run and groups used.
+    """
+    start = time.perf_counter()
+    if len(locs) == 0:
+        raise ValueError("the localization table is empty")
+    if int(max_gap_frames) != max_gap_frames or max_gap_frames < 1:
+        raise ValueError(f"max_gap_frames must be a whole number >= 1, got {max_gap_frames}")
+    if int(max_iter) != max_iter or max_iter < 1:
+        raise ValueError(f"max_iter must be a whole number >= 1, got {max_iter}")
+    if first_pass not in ("rcc", "none"):
+        raise ValueError(f"first_pass must be 'rcc' or 'none', got {first_pass!r}")
+    do_z = locs.has_z if estimate_z is None else bool(estimate_z)
+    if do_z and not locs.has_z:
+        raise ValueError("estimate_z=True but the table has no z column")
+    axes = ("x", "y", "z") if do_z else ("x", "y")
+    sigma = median_uncertainty_nm(locs)
+    radius = default_link_radius_nm(sigma_nm=sigma, step_nm=RESIDUAL_STEP_NM) if link_radius_nm is None else link_radius_nm
+    validate_positive(link_radius_nm=radius)
+    site_radius = SITE_RADIUS_SIGMAS * sigma if site_radius_nm is None else float(site_radius_nm)
+    if site_radius < 0:
+        raise ValueError(f"site_radius_nm must be >= 0, got {site_radius_nm}")
+    if step_nm is not None:
+        validate_positive(step_nm=step_nm)
+    frames = np.arange(locs.first_frame, locs.last_frame + 1)
+    n_frames = len(frames)
+    pos = locs.positions_nm(axes)
+    frame_index = locs.frame - frames[0]
+    sig = locs.uncertainty_nm if locs.uncertainty_nm is not None else np.full(len(locs), sigma)
+    weights = 1.0 / np.maximum(sig, 1e-3) ** 2
+    if "z" in axes:
+        weights_axes = [weights, weights, weights / 4.0]  # axial precision ~ half the lateral one
+    else:
+        weights_axes = [weights, weights]
+    drift = np.zeros((n_frames, len(axes)))
+    if first_pass == "rcc" and n_frames > 1:
+        from smlm_drift.estimators.cross_correlation import estimate_drift_rcc
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            first = estimate_drift_rcc(locs, estimate_z=do_z)
+        drift = first.at(frames, axes=axes)
+    q = (np.full(len(axes), float(step_nm) ** 2) if step_nm is not None
+         else _step_variance(pos - drift[frame_index], locs.frame, sigma**2, radius * 2)).astype(float)
+    group = None
+    rounds = 0
+    for rounds in range(1, int(max_iter) + 1):
+        corrected = pos - drift[frame_index]
+        new_group = group_tracks(corrected[:, :2], locs.frame, link_radius_nm=radius, max_gap_frames=max_gap_frames,
+                                 site_radius_nm=site_radius)
+        converged = group is not None and _same_partition(group, new_group)
+        group = new_group
+        if converged:
+            break
+        used = group >= 0
+        if used.sum() < 2:
+            warnings.warn(
+                "no localizations could be linked into tracks; increase link_radius_nm or max_gap_frames - "
+                "returning the first-pass drift",
+                stacklevel=2,
+            )
+            break
+        _, g = np.unique(group[used], return_inverse=True)
+        for j in range(len(axes)):
+            args = (pos[used, j], weights_axes[j][used], frame_index[used], g)
+            drift[:, j] = solve_track_drift(*args, n_frames=n_frames, step_variance_nm2=float(q[j]),
+                                            initial_nm=drift[:, j])
+            if step_nm is None:
+                # re-learn the prior's step from the per-frame measurements, then solve again with it
+                y, noise = _frame_measurements(*args, drift[:, j], n_frames)
+                q[j] = whittle_step_variance(y, noise)
+                drift[:, j] = solve_track_drift(*args, n_frames=n_frames, step_variance_nm2=float(q[j]),
+                                                initial_nm=drift[:, j])
+        if progress is not None:
+            progress(rounds, int(max_iter))
+    drift -= drift[0]
+    used = group >= 0 if group is not None else np.zeros(len(locs), bool)
+    info = np.column_stack([np.bincount(frame_index[used], weights=w[used], minlength=n_frames) for w in weights_axes])
+    variance = np.where(info > 0, 1.0 / np.maximum(info, 1e-300), np.inf)
+    _, smoothed_var, _ = random_walk_smoother(np.where(info > 0, 0.0, np.nan), variance, step_variance=q)
+    std = np.sqrt(smoothed_var)
+    n_groups = int(len(np.unique(group[used]))) if used.any() else 0
+    return DriftResult(
+        frames=frames,
+        drift_nm=drift,
+        axes=axes,
+        std_nm=std,
+        method="plss-tracks",
+        parameters={"link_radius_nm": float(radius), "max_gap_frames": int(max_gap_frames),
+                    "site_radius_nm": site_radius, "step_nm": [float(np.sqrt(v)) for v in q], "first_pass": first_pass,
+                    "max_iter": int(max_iter), "estimate_z": do_z},
+        diagnostics={"groups": group, "n_groups": n_groups, "grouped_fraction": float(used.mean()), "rounds": rounds},
+        seconds=time.perf_counter() - start,
+        frame_origin=locs.frame_origin,
+    )
+
+
+def _same_partition(a: np.ndarray, b: np.ndarray) -> bool:
+    """True when two labelings group the same localizations together (labels may differ)."""
+    if not np.array_equal(a >= 0, b >= 0):
+        return False
+    used = a >= 0
+    pairs = np.unique(np.column_stack([a[used], b[used]]), axis=0)
+    return len(pairs) == len(np.unique(a[used])) == len(np.unique(b[used]))

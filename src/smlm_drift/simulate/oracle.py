@@ -1,0 +1,61 @@
+"""The oracle bound: the best drift estimate possible when the site of every localization is known.
+
+Per frame, the measurement is the precision-weighted mean of ``observed - true site`` over that
+frame's localizations (variance ``1 / sum(1 / sigma_i^2)``, i.e. ``sigma^2 / m``); a random-walk
+prior links frames.  The step variance is the true one for random-walk drift, otherwise the one
+that maximises the likelihood.  No blind method can beat this on average.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.kalman import random_walk_smoother
+from smlm_drift.simulate.simulator import Simulation
+
+__all__ = ["oracle_drift"]
+
+
+def oracle_drift(sim: Simulation) -> DriftResult:
+    """Kalman/RTS smoother told which binding site produced each localization."""
+    locs, truth = sim.locs, sim.truth
+    axes = truth.drift.axes
+    frames = np.arange(locs.first_frame, locs.last_frame + 1)
+    offset = locs.positions_nm(axes) - truth.sites_nm[truth.site]
+    sigma = locs.uncertainty_nm if locs.uncertainty_nm is not None else np.full(len(locs), 10.0)
+    weight = 1.0 / sigma**2
+    idx = locs.frame - frames[0]
+    wsum = np.bincount(idx, weights=weight, minlength=len(frames))
+    y = np.full((len(frames), len(axes)), np.nan)
+    seen = wsum > 0
+    for j in range(len(axes)):
+        y[seen, j] = np.bincount(idx, weights=weight * offset[:, j], minlength=len(frames))[seen] / wsum[seen]
+    var = np.where(seen, 1.0 / np.maximum(wsum, 1e-300), np.inf)
+    if "z" in axes:
+        var = np.column_stack([var, var, var * 4.0])  # simulated axial error is twice the lateral one
+    else:
+        var = np.column_stack([var] * len(axes))
+    params = truth.parameters
+    if params.get("drift") == "random_walk":
+        q = float(params["drift_step_nm"]) ** 2
+        how = "true step"
+    else:
+
+        def negative_loglik(log_q: float) -> float:
+            return -random_walk_smoother(y, var, step_variance=np.exp(log_q))[2]
+
+        best = minimize_scalar(negative_loglik, bounds=(np.log(1e-8), np.log(1e4)), method="bounded")
+        q = float(np.exp(best.x))
+        how = "maximum likelihood"
+    mean, variance, _ = random_walk_smoother(y, var, step_variance=q)
+    return DriftResult(
+        frames=frames,
+        drift_nm=mean - mean[0],
+        axes=axes,
+        std_nm=np.sqrt(variance),
+        method="oracle",
+        parameters={"step_variance_nm2": q, "step_from": how},
+        frame_origin=locs.frame_origin,
+    )
