@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 
 import numpy as np
 
@@ -12,40 +11,9 @@ from smlm_drift.cli._common import add_read_options, read_input
 from smlm_drift.cli._progress import ProgressBar
 from smlm_drift.drift import DriftResult, apply_drift, read_drift_csv
 from smlm_drift.estimators import METHODS, estimate_drift, method_options, resolve_auto
+from smlm_drift.estimators.options import parse_option_value
 from smlm_drift.io import output_format, write_localizations
 from smlm_drift.table import LocalizationTable
-
-
-def _convert(text: str, annotation: str, name: str) -> object:
-    flag = f"--{name.replace('_', '-')}"
-    if text.lower() in ("none", "auto") and ("None" in annotation or "auto" in annotation):
-        return None if text.lower() == "none" or "auto" not in annotation else "auto"
-    choices = re.findall(r"'([^']+)'|\"([^\"]+)\"", annotation)
-    literals = [a or b for a, b in choices]
-    if literals and text in literals:
-        return text
-    try:
-        if "bool" in annotation:
-            if text.lower() in ("1", "true", "yes"):
-                return True
-            if text.lower() in ("0", "false", "no"):
-                return False
-            raise ValueError
-        if "int" in annotation and "float" not in annotation:
-            return int(text)
-        if "float" in annotation:
-            return float(text)
-    except ValueError:
-        pass
-    words = []
-    if "bool" in annotation:
-        words.append("true/false")
-    elif "int" in annotation and "float" not in annotation:
-        words.append("a whole number")
-    elif "float" in annotation:
-        words.append("a number")
-    words.extend(literals)
-    raise ValueError(f"{flag}: cannot use {text!r}; expected {' or '.join(words) or annotation}")
 
 
 def parse_method_options(method: str, tokens: list[str]) -> dict[str, object]:
@@ -67,7 +35,7 @@ def parse_method_options(method: str, tokens: list[str]) -> dict[str, object]:
                 raise ValueError(f"{token} needs a value")
             value = tokens[i + 1]
             i += 1
-        out[name] = _convert(value, specs[name].annotation, name)
+        out[name] = parse_option_value(value, specs[name].annotation, name)
         i += 1
     return out
 
