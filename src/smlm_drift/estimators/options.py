@@ -19,6 +19,8 @@ def parse_option_value(text: str, annotation: str, name: str) -> object:
     literals = [a or b for a, b in choices]
     if literals and text in literals:
         return text
+    if annotation.strip() == "str":
+        return text
     try:
         if "bool" in annotation:
             if text.lower() in ("1", "true", "yes"):

@@ -11,6 +11,8 @@ from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.cross_correlation import estimate_drift_dcc, estimate_drift_mcc, estimate_drift_rcc
 from smlm_drift.estimators.plss import estimate_drift_plss
 from smlm_drift.estimators.plss_tracks import estimate_drift_plss_tracks
+from smlm_drift.estimators.smss import estimate_drift_smss1d, estimate_drift_smss2d
+from smlm_drift.estimators.smss_bayes import estimate_drift_smss_bayes
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["METHODS", "estimate_drift", "method_options", "resolve_auto", "OptionSpec"]
@@ -22,6 +24,9 @@ METHODS: dict[str, Callable[..., DriftResult]] = {
     "rcc": estimate_drift_rcc,
     "plss": estimate_drift_plss,
     "plss-tracks": estimate_drift_plss_tracks,
+    "smss1d": estimate_drift_smss1d,
+    "smss2d": estimate_drift_smss2d,
+    "smss-bayes": estimate_drift_smss_bayes,
 }
 
 #: Methods whose diagnostics carry links (row-index pairs) the viewer can draw.

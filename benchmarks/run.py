@@ -1,0 +1,202 @@
+"""Regenerate every benchmark table and plot into benchmarks/results/.
+
+    .venv-bench/bin/python benchmarks/run.py            # full run (several minutes on 2 cores)
+    .venv-bench/bin/python benchmarks/run.py --quick    # smaller data, for a smoke test
+
+Accuracy is the drift RMSE of ALGORITHMS.md §0 (mean offset removed per axis, then the per-axis RMS over
+all frames) against the simulator's truth; seconds are the wall-clock time of the estimation call.
+Peers (Picasso RCC and AIM) run when ``picassosr`` is installed (``pip install -e ".[bench]"``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import peers  # noqa: E402
+
+import smlm_drift  # noqa: E402
+from smlm_drift import drift_rmse_nm, estimate_drift  # noqa: E402
+from smlm_drift.estimators.linking import link_frames  # noqa: E402
+from smlm_drift.simulate import score_links, simulate_preset  # noqa: E402
+from smlm_drift.simulate.oracle import oracle_drift  # noqa: E402
+
+SEED = 1
+OURS = ("dcc", "mcc", "rcc", "smss1d", "smss2d", "smss-bayes", "plss", "plss-tracks")
+PICASSO_RCC_SEGMENTS = (250, 500, 1000)
+PICASSO_AIM_SEGMENTS = (50, 100, 200)
+
+
+def datasets(quick: bool) -> dict[str, dict]:
+    frames = {"n_frames": 3000} if quick else {}
+    paint_frames = {"n_frames": 6000} if quick else {}
+    return {
+        "thesis (random walk 4 nm/frame)": {"preset": "thesis", **frames},
+        "thesis sample, smooth 300 nm drift": {"preset": "thesis", "drift": "smooth", "drift_max_nm": 300.0, **frames},
+        "DNA-PAINT-like, smooth drift": {"preset": "dna-paint", **paint_frames},
+    }
+
+
+def machine() -> str:
+    import scipy
+
+    versions = f"numpy {np.__version__}, scipy {scipy.__version__}, smlm_drift {smlm_drift.__version__}"
+    if peers.available():
+        from importlib.metadata import version
+
+        versions += f", picassosr {version('picassosr')}"
+    return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
+            f"{versions}")
+
+
+def run_ours(sim, method: str, **options) -> dict:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        start = time.perf_counter()
+        result = estimate_drift(sim.locs, method=method, **options)
+        seconds = time.perf_counter() - start
+    return {"method": method, "setting": "defaults" if not options else str(options),
+            "rmse": drift_rmse_nm(result, sim.truth.drift), "seconds": seconds}
+
+
+def run_peers(sim) -> list[dict]:
+    rows = []
+    if not peers.available():
+        return rows
+    px = sim.locs.pixel_size_nm
+    for seg in PICASSO_RCC_SEGMENTS:
+        r = peers.picasso_rcc(sim.locs, segmentation=seg, pixel_size_nm=px)
+        rows.append({"method": "picasso-rcc", "setting": f"segmentation={seg}", "rmse": drift_rmse_nm(r, sim.truth.drift),
+                     "seconds": r.seconds})
+    for seg in PICASSO_AIM_SEGMENTS:
+        r = peers.picasso_aim(sim.locs, segmentation=seg, pixel_size_nm=px)
+        rows.append({"method": "picasso-aim", "setting": f"segmentation={seg}", "rmse": drift_rmse_nm(r, sim.truth.drift),
+                     "seconds": r.seconds})
+    return rows
+
+
+def table(rows: list[dict], columns: list[tuple[str, str, str]]) -> str:
+    head = "| " + " | ".join(c[1] for c in columns) + " |\n|" + "---|" * len(columns) + "\n"
+    body = "".join("| " + " | ".join(format(r[c[0]], c[2]) if c[2] else str(r[c[0]]) for c in columns) + " |\n"
+                   for r in rows)
+    return head + body
+
+
+def plot_rmse_seconds(name: str, rows: list[dict], oracle: float, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4), tight_layout=True)
+    for r in rows:
+        marker = "o" if r["method"] in OURS else "s"
+        ax.scatter(r["seconds"], r["rmse"], marker=marker)
+        ax.annotate(f"{r['method']}\n{r['setting'] if r['setting'] != 'defaults' else ''}", (r["seconds"], r["rmse"]),
+                    fontsize=6)
+    ax.axhline(oracle, color="black", ls="--", lw=0.8, label=f"oracle bound {oracle:.2f} nm")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("seconds")
+    ax.set_ylabel("drift RMSE (nm)")
+    ax.set_title(name, fontsize=9)
+    ax.legend(fontsize=7)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def comparison(quick: bool, out: Path) -> str:
+    text = ["# Every estimator against the peers and the oracle bound (thesis Fig. 5-2 and beyond)\n",
+            f"Machine: {machine()}. Seed {SEED}. RMSE: ALGORITHMS.md §0. Our methods run with their data-derived "
+            "defaults; each peer with every segment setting listed (its best is the fair comparison).\n"]
+    for n, (name, params) in enumerate(datasets(quick).items()):
+        params = dict(params)
+        preset = params.pop("preset")
+        sim = simulate_preset(preset, rng=SEED, **params)
+        oracle = drift_rmse_nm(oracle_drift(sim), sim.truth.drift)
+        rows = [run_ours(sim, m) for m in OURS] + run_peers(sim)
+        rows.sort(key=lambda r: r["rmse"])
+        text.append(f"\n## {name}\n\n{len(sim.locs):,} localizations, {sim.locs.frame_count:,} frames, preset "
+                    f"`{preset}` with {params or 'no overrides'}. Oracle bound (sites known): **{oracle:.2f} nm**.\n\n")
+        text.append(table(rows, [("method", "method", ""), ("setting", "setting", ""), ("rmse", "RMSE (nm)", ".2f"),
+                                 ("seconds", "seconds", ".2f")]))
+        png = out / f"rmse_vs_seconds_{n}.png"
+        plot_rmse_seconds(name, rows, oracle, png)
+        text.append(f"\n![RMSE vs seconds]({png.name})\n")
+    return "".join(text)
+
+
+def plss_study(quick: bool) -> str:
+    text = ["# PLSS versus link radius and on-time (thesis §5-5)\n",
+            f"Machine: {machine()}. Preset `thesis` (random walk 4 nm/frame), seed {SEED}; fraction of correct links "
+            "scored against the truth.\n\n"]
+    rows = []
+    for on_time in (2.0, 5.0, 10.0):
+        sim = simulate_preset("thesis", rng=SEED, on_time_frames=on_time, **({"n_frames": 3000} if quick else {}))
+        for radius in (10.0, 20.0, 40.0, 80.0):
+            r = run_ours(sim, "plss", link_radius_nm=radius)
+            links = link_frames(sim.locs.positions_nm(("x", "y")), sim.locs.frame, link_radius_nm=radius)
+            score = score_links(links, sim.truth)
+            rows.append({"on_time": on_time, "radius": radius, "links": score.n_links,
+                         "correct": score.fraction_correct, "rmse": r["rmse"], "seconds": r["seconds"]})
+    text.append(table(rows, [("on_time", "on-time (frames)", ".0f"), ("radius", "link radius (nm)", ".0f"),
+                             ("links", "links", ",d"), ("correct", "fraction correct", ".3f"),
+                             ("rmse", "plss RMSE (nm)", ".1f"), ("seconds", "seconds", ".2f")]))
+    return "".join(text)
+
+
+def scaling(quick: bool) -> str:
+    import tracemalloc
+
+    text = ["# Scaling: seconds and peak traced memory per estimator\n",
+            f"Machine: {machine()}. Preset `dna-paint` with n_frames scaled; memory is the peak of Python-traced "
+            "allocations (numpy included) during the estimation call.\n\n"]
+    rows = []
+    sizes = (3_000, 30_000) if quick else (3_000, 30_000, 300_000)
+    for n_frames in sizes:
+        sim = simulate_preset("dna-paint", rng=SEED, n_frames=n_frames)
+        for method in ("rcc", "plss"):
+            tracemalloc.start()
+            r = run_ours(sim, method)
+            peak = tracemalloc.get_traced_memory()[1]
+            tracemalloc.stop()
+            rows.append({"locs": len(sim.locs), "method": method, "seconds": r["seconds"], "peak": peak / 2**20,
+                         "rmse": r["rmse"]})
+    text.append(table(rows, [("locs", "localizations", ",d"), ("method", "method", ""), ("seconds", "seconds", ".2f"),
+                             ("peak", "peak memory (MiB)", ".0f"), ("rmse", "RMSE (nm)", ".2f")]))
+    return "".join(text)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="smaller data sets (smoke test)")
+    parser.add_argument("--out", default=str(HERE / "results"), help="output folder")
+    parser.add_argument("--only", choices=["comparison", "plss", "scaling"], default=None)
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = {"comparison": lambda: comparison(args.quick, out), "plss": lambda: plss_study(args.quick),
+            "scaling": lambda: scaling(args.quick)}
+    for name, job in jobs.items():
+        if args.only and name != args.only:
+            continue
+        start = time.perf_counter()
+        text = job()
+        (out / f"{name}.md").write_text(text + f"\n_Generated by `benchmarks/run.py{' --quick' if args.quick else ''}` "
+                                        f"in {time.perf_counter() - start:.0f} s._\n")
+        print(f"wrote {out / (name + '.md')}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,247 @@
+"""SMSS with the absolute drift as hidden state: forward–backward over a window of shifts (ALGORITHMS.md §2,
+**beyond** the thesis; BaSDI's model at SMSS's cost).
+
+State: the absolute drift of bin ``k`` on a grid of offsets ``delta`` (grid steps, within ``±window``)
+around a pre-estimate ``D0(k)`` (RCC).  Prior: a random walk, ``D(k+1) - D(k) ~ N(0, sigma_w^2)`` per
+axis (separable, so each transition is two small matrix products).  Emissions: the SMSS likelihood
+``exp(sum_i log theta(p_i - D0(k) - delta))`` of the bin's localizations.  Forward–backward (scaled, the
+numerically stable equivalent of log space) gives the posterior of every bin; its mean is the estimate,
+its standard deviation the uncertainty.  EM: ``sigma_w`` from the expected squared steps, ``theta`` from the
+posterior-weighted reconstruction.  The window is widened when posterior mass presses against its edge.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+
+import numpy as np
+
+from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.defaults import median_uncertainty_nm
+from smlm_drift.estimators.interpolate import segments_to_frames
+from smlm_drift.estimators.smss import _check, _pre_estimate, _prepare, density_grid, make_grid, smss_defaults
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["estimate_drift_smss_bayes"]
+
+#: Localizations per bin: the prior links bins, so bins can be short (fast drift is followed).
+BAYES_LOCS_PER_BIN = 10
+#: Posterior mass on the window edge above which the window is widened.
+EDGE_MASS = 1e-3
+#: Widenings allowed per EM iteration.
+MAX_WIDENINGS = 3
+#: Posterior weights below this fraction of a bin's maximum are dropped from the reconstruction.
+RECONSTRUCTION_CUTOFF = 1e-3
+
+
+def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, n_bins: int, d0_px: np.ndarray,
+               w: int) -> np.ndarray:
+    """log L_k(delta) for all bins and offsets, shape (n_bins, 2w+1, 2w+1) (delta_y, delta_x).
+
+    Localizations are first aggregated by (bin, cell) so repeated visits of one site cost one lookup.
+    """
+    ny, nx = log_theta.shape
+    base = coords - d0_px[b][:, ::-1]  # (y, x) grid coordinates with the pre-estimate removed
+    cy = np.floor(base[:, 0]).astype(np.int64)
+    cx = np.floor(base[:, 1]).astype(np.int64)
+    key = (b.astype(np.int64) * ny + cy) * nx + cx
+    uniq, counts = np.unique(key, return_counts=True)
+    ub = uniq // (ny * nx)
+    rem = uniq % (ny * nx)
+    uy, ux = rem // nx, rem % nx
+    steps = np.arange(-w, w + 1)
+    out = np.zeros((n_bins, len(steps), len(steps)))
+    floor = float(log_theta.min())
+    for i, dy in enumerate(steps):
+        yy = uy - dy
+        oky = (yy >= 0) & (yy < ny)
+        for j, dx in enumerate(steps):
+            xx = ux - dx
+            ok = oky & (xx >= 0) & (xx < nx)
+            values = np.full(len(uniq), floor)
+            values[ok] = log_theta[yy[ok], xx[ok]]
+            out[:, i, j] = np.bincount(ub, weights=counts * values, minlength=n_bins)
+    return out
+
+
+def _transition(n: int, shift_px: float, sigma_px: float) -> np.ndarray:
+    """T[a, b] = p(offset b at k+1 | offset a at k) for one axis; ``shift_px = (D0(k+1) - D0(k)) / grid``."""
+    steps = np.arange(n) - n // 2
+    diff = shift_px + steps[None, :] - steps[:, None]
+    t = np.exp(-0.5 * (diff / max(sigma_px, 1e-3)) ** 2)
+    return t / np.maximum(t.sum(axis=1, keepdims=True), 1e-300)
+
+
+def _forward_backward(log_e: np.ndarray, shift_px: np.ndarray, sigma_px: np.ndarray):
+    """Posterior marginals (n_bins, n, n) and expected squared steps per axis (in px^2)."""
+    n_bins, n, _ = log_e.shape
+    e = np.exp(log_e - log_e.max(axis=(1, 2), keepdims=True))
+    alpha = np.empty_like(e)
+    ty = [_transition(n, shift_px[k, 1], sigma_px[1]) for k in range(n_bins - 1)]
+    tx = [_transition(n, shift_px[k, 0], sigma_px[0]) for k in range(n_bins - 1)]
+    a = e[0] / e[0].sum()
+    alpha[0] = a
+    for k in range(1, n_bins):
+        a = ty[k - 1].T @ alpha[k - 1] @ tx[k - 1] * e[k]
+        alpha[k] = a / a.sum()
+    beta = np.empty_like(e)
+    beta[-1] = 1.0 / (n * n)
+    sq = np.zeros(2)
+    steps = np.arange(n) - n // 2
+    for k in range(n_bins - 2, -1, -1):
+        lb = e[k + 1] * beta[k + 1]
+        bk = ty[k] @ lb @ tx[k].T
+        beta[k] = bk / bk.sum()
+        # pairwise marginals per axis for the expected squared step (EM for sigma_w)
+        xi_x = (alpha[k].T @ (ty[k] @ lb)) * tx[k]  # (x_a, x_b), up to normalisation
+        xi_y = (alpha[k] @ (tx[k] @ lb.T)) * ty[k]  # (y_a, y_b)
+        dx = shift_px[k, 0] + steps[None, :] - steps[:, None]
+        dy = shift_px[k, 1] + steps[None, :] - steps[:, None]
+        sq[0] += float(np.sum(xi_x * dx**2) / xi_x.sum())
+        sq[1] += float(np.sum(xi_y * dy**2) / xi_y.sum())
+    post = alpha * beta
+    post /= post.sum(axis=(1, 2), keepdims=True)
+    return post, sq / max(n_bins - 1, 1)
+
+
+def estimate_drift_smss_bayes(
+    locs: LocalizationTable,
+    *,
+    bin_frames: int | None = None,
+    grid_nm: float | None = None,
+    smooth_nm: float | None = None,
+    window_nm: float | None = None,
+    step_nm: float | None = None,
+    tol_nm: float = 0.1,
+    max_iter: int = 6,
+    progress: Callable[[int, int], None] | None = None,
+) -> DriftResult:
+    """SMSS smoother: posterior of the absolute drift of every bin under a random-walk prior.
+
+    Parameters
+    ----------
+    locs : LocalizationTable
+        Localizations (nm, 0-based frames).
+    bin_frames : int, optional
+        Frames per bin (default: bins of about 10 localizations; the prior
+        carries information between bins).
+    grid_nm : float, optional
+        Density grid and state-grid pixel (default 0.67 × precision).
+    smooth_nm : float, optional
+        Smoothing of the reference density (default the precision).
+    window_nm : float, optional
+        Half-width of the window of states around the RCC pre-estimate
+        (default 6 × precision, at least 4 grid steps); widened automatically
+        when the posterior presses against its edge.
+    step_nm : float, optional
+        Random-walk step per bin (nm); default learned by EM.
+    tol_nm : float
+        Stop when the RMS change of the drift between EM iterations is below this.
+    max_iter : int
+        Most EM iterations.
+    progress : callable(done, total), optional
+        Called after each EM iteration; raise from it to cancel.
+
+    Returns
+    -------
+    DriftResult
+        Posterior mean per frame (linear between bin centres), posterior std,
+        diagnostics: per-iteration drift change, learned step, window, the
+        posterior and log-likelihood surface of every bin, reconstructed density.
+    """
+    start = time.perf_counter()
+    if len(locs) == 0:
+        raise ValueError("the localization table is empty")
+    pre = _pre_estimate(locs)
+    d = smss_defaults(locs, locs_per_bin=BAYES_LOCS_PER_BIN, pre=pre)
+    grid_nm = d.grid_nm if grid_nm is None else float(grid_nm)
+    smooth_nm = d.smooth_nm if smooth_nm is None else float(smooth_nm)
+    bin_frames = d.bin_frames if bin_frames is None else bin_frames
+    sigma = median_uncertainty_nm(locs)
+    window_nm = max(6.0 * sigma, 4 * grid_nm) if window_nm is None else float(window_nm)
+    _check(grid_nm, smooth_nm, bin_frames, window_nm, tol_nm, max_iter)
+    if step_nm is not None and not step_nm > 0:
+        raise ValueError(f"step_nm must be > 0, got {step_nm}")
+    bin_frames = int(bin_frames)
+    frames = np.arange(locs.first_frame, locs.last_frame + 1)
+    xy = locs.positions_nm(("x", "y"))
+    b, centres, n_bins, _, _ = _prepare(locs, bin_frames)
+    d0 = pre.at(centres) if pre is not None else np.zeros((n_bins, 2))
+    grid = make_grid(xy, pixel_nm=grid_nm, pad_nm=float(np.max(np.abs(d0))) + 3 * window_nm + 3 * smooth_nm)
+    coords = np.column_stack([(xy[:, 1] - grid.y0) / grid_nm, (xy[:, 0] - grid.x0) / grid_nm])
+    w = max(int(np.ceil(window_nm / grid_nm)), 1)
+    sigma_px = np.full(2, (step_nm if step_nm is not None else max(sigma, grid_nm)) / grid_nm)
+    drift_bins = d0.copy()
+    history: list[float] = []
+    widenings = 0
+    post = log_e = log_theta = None
+    for iteration in range(1, int(max_iter) + 1):
+        per_loc = segments_to_frames(centres, drift_bins, locs.frame, kind="linear")
+        log_theta = _posterior_density(xy, per_loc, grid, smooth_nm, post, b, w) if post is not None else \
+            density_grid(xy - per_loc, grid, smooth_nm=smooth_nm)
+        while True:
+            d0_px = d0 / grid_nm
+            log_e = _emissions(log_theta, coords, b, n_bins, d0_px, w)
+            shift_px = np.diff(d0_px, axis=0)
+            post, sq = _forward_backward(log_e, shift_px, sigma_px)
+            edge = post[:, [0, -1], :].sum(axis=(1, 2)) + post[:, :, [0, -1]].sum(axis=(1, 2))
+            if edge.max() <= EDGE_MASS or widenings >= MAX_WIDENINGS:
+                break
+            w = int(np.ceil(w * 1.5))
+            widenings += 1
+        steps = np.arange(-w, w + 1)
+        mean_y = np.einsum("kij,i->k", post, steps)
+        mean_x = np.einsum("kij,j->k", post, steps)
+        new = d0 + np.column_stack([mean_x, mean_y]) * grid_nm
+        if step_nm is None:
+            sigma_px = np.sqrt(np.maximum(sq, 1e-4))
+        change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))
+        history.append(change)
+        drift_bins = new
+        if progress is not None:
+            progress(iteration, int(max_iter))
+        if change < tol_nm:
+            break
+    if widenings >= MAX_WIDENINGS and edge.max() > EDGE_MASS:
+        warnings.warn(f"the drift posterior still presses against the ±{w * grid_nm:.0f} nm window after "
+                      f"{widenings} widenings; pass a larger window_nm", stacklevel=2)
+    steps = np.arange(-w, w + 1)
+    var_x = np.einsum("kij,j->k", post, steps**2) - np.einsum("kij,j->k", post, steps) ** 2
+    var_y = np.einsum("kij,i->k", post, steps**2) - np.einsum("kij,i->k", post, steps) ** 2
+    std_bins = np.sqrt(np.maximum(np.column_stack([var_x, var_y]), 0)) * grid_nm
+    drift = segments_to_frames(centres, drift_bins, frames, kind="linear")
+    std = segments_to_frames(centres, std_bins, frames, kind="linear")
+    drift -= drift[0]
+    return DriftResult(
+        frames=frames, drift_nm=drift, axes=("x", "y"), std_nm=std, method="smss-bayes",
+        parameters={"bin_frames": bin_frames, "grid_nm": grid_nm, "smooth_nm": smooth_nm, "window_nm": w * grid_nm,
+                    "step_nm": [float(v * grid_nm) for v in sigma_px], "tol_nm": tol_nm, "max_iter": int(max_iter)},
+        diagnostics={"bin_centres": centres, "bin_drift_nm": drift_bins, "drift_change_nm": history,
+                     "iterations": len(history), "window_widenings": widenings, "posterior": post,
+                     "likelihood_surfaces": log_e, "log_density": log_theta, "grid": grid},
+        seconds=time.perf_counter() - start, frame_origin=locs.frame_origin,
+    )
+
+
+def _posterior_density(xy, per_loc, grid, smooth_nm, post, b, w):
+    """M-step: every localization spread over its bin's posterior offsets (weights below a cutoff dropped)."""
+    steps = np.arange(-w, w + 1)
+    keep = post >= RECONSTRUCTION_CUTOFF * post.max(axis=(1, 2), keepdims=True)
+    pts, wts = [], []
+    base = xy - per_loc
+    # offsets relative to the posterior mean, which per_loc already removed
+    mean_y = np.einsum("kij,i->k", post, steps)
+    mean_x = np.einsum("kij,j->k", post, steps)
+    for i in range(len(steps)):
+        for j in range(len(steps)):
+            sel = keep[b, i, j]
+            if not sel.any():
+                continue
+            off = np.column_stack([steps[j] - mean_x[b[sel]], steps[i] - mean_y[b[sel]]]) * grid.pixel_nm
+            pts.append(base[sel] - off)
+            wts.append(post[b[sel], i, j])
+    weights = np.concatenate(wts)
+    points = np.concatenate(pts)
+    return density_grid(points, grid, smooth_nm=smooth_nm, weights=weights)
