@@ -35,6 +35,7 @@ def test_open_estimate_and_layers(make_napari_viewer, qtbot, sim_file, small_sim
     points = layers[1]
     assert points.units[0] == "nm" or str(points.units[0]) == "nanometer"
     assert {"frame", "x_nm", "site"} <= set(points.features.columns)
+    assert points.metadata[TRUTH_KEY].n_frames == 1500  # the simulator's PREFIX_drift.csv travels along
     widget = _widget(viewer, qtbot)
     assert widget.layer_combo.currentText() == points.name
     widget.method_combo.setCurrentText("rcc")
@@ -48,6 +49,7 @@ def test_open_estimate_and_layers(make_napari_viewer, qtbot, sim_file, small_sim
     corrected = viewer.layers[f"{points.name} corrected"]
     np.testing.assert_allclose(corrected.data[:, 1], widget.corrected.x_nm)
     assert widget.plot is not None and len(widget.plot.series) == 1
+    assert widget.plot.series[0].truth_nm is not None and "RMSE vs truth" in widget.status.text()
 
 
 def test_live_preview_updates_layers_in_place(make_napari_viewer, qtbot, sim_file):

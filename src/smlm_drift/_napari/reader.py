@@ -6,6 +6,8 @@ import os
 from collections.abc import Callable
 
 from smlm_drift._napari.layers import POINTS_LIMIT, LayerDataTuple, points_layer_data, render_layer_data
+from smlm_drift._napari.results import TRUTH_KEY
+from smlm_drift.drift import read_drift_csv
 from smlm_drift.io import LocalizationFileError, detect_format, read_localizations
 
 
@@ -33,7 +35,26 @@ def read_layers(path: str | list[str]) -> list[LayerDataTuple]:
     for p in paths:
         locs = read_localizations(p)
         stem = os.path.splitext(os.path.basename(p))[0]
-        layers.append(render_layer_data(locs, name=f"{stem} render"))
+        new = [render_layer_data(locs, name=f"{stem} render")]
         if len(locs) <= POINTS_LIMIT:
-            layers.append(points_layer_data(locs, name=stem))
+            new.append(points_layer_data(locs, name=stem))
+        truth = _companion_truth(p, locs.frame_origin)
+        for _, kwargs, _ in new:
+            if truth is not None:
+                kwargs["metadata"][TRUTH_KEY] = truth
+        layers.extend(new)
     return layers
+
+
+def _companion_truth(path: str, frame_origin: int):
+    """The true drift written by ``smlm-drift simulate`` beside ``PREFIX_locs.csv`` (``PREFIX_drift.csv``)."""
+    base, ext = os.path.splitext(path)
+    if not base.endswith("_locs"):
+        return None
+    candidate = base[: -len("_locs")] + "_drift.csv"
+    if not os.path.isfile(candidate):
+        return None
+    try:
+        return read_drift_csv(candidate, frame_origin=frame_origin)
+    except (ValueError, OSError):
+        return None
