@@ -43,3 +43,16 @@ def test_scalar_smoother_matches_general_one():
 def test_shape_errors():
     with pytest.raises(ValueError, match="inconsistent shapes"):
         kalman_smoother(np.zeros((5, 2)), A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0=[0.0], P0=[[1.0]])
+
+
+def test_ar1_fast_path_matches_general_smoother():
+    from smlm_drift.estimators.kalman import ar1_smoother
+
+    rng = np.random.default_rng(1)
+    y = rng.normal(0, 1, 300)
+    y[[3, 100, 101, 102]] = np.nan
+    r = rng.uniform(0.5, 2.0, 300)
+    mean, var = ar1_smoother(y, r, transition=0.7, step_variance=0.3, prior_variance=0.6)
+    res = kalman_smoother(y[:, None], A=[[0.7]], C=[[1.0]], Q=[[0.3]], R=r[:, None, None], x0=[0.0], P0=[[0.6]])
+    np.testing.assert_allclose(mean, res.mean[:, 0], atol=1e-10)
+    np.testing.assert_allclose(var, res.cov[:, 0, 0], atol=1e-10)

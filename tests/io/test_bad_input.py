@@ -147,3 +147,9 @@ def test_input_file_is_never_modified(shared_data, tmp_path):
     before = src.read_bytes()
     read_localizations(src)
     assert src.read_bytes() == before
+
+
+def test_row_with_extra_values_is_an_error_not_a_silent_loss(tmp_path):
+    path = _write(tmp_path, HEADER + "1,10,20,5\n2,1,1,5,99\n")
+    with pytest.raises(LocalizationFileError, match=r"line 3: more values (\(5\) )?than the 4 columns"):
+        read_localizations(path)

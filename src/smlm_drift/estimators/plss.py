@@ -22,7 +22,7 @@ from scipy.signal import lfilter
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.defaults import median_uncertainty_nm, validate_positive
-from smlm_drift.estimators.kalman import kalman_smoother
+from smlm_drift.estimators.kalman import ar1_smoother
 from smlm_drift.estimators.linking import default_link_radius_nm, link_frames
 from smlm_drift.table import LocalizationTable
 
@@ -213,10 +213,8 @@ def estimate_drift_plss(
             a = 0.0
         r_mean = float(np.mean(r_k[np.isfinite(r_k)]))
         q, _ = _steady_state_noise(a, gain, s, r_mean)
-        result = kalman_smoother(y[:, None], A=[[a]], C=[[1.0]], Q=[[q]], R=np.where(np.isfinite(r_k), r_k, 1.0)[:, None, None],
-                                 x0=[0.0], P0=[[q / max(1 - a * a, 1e-3)]])
-        relative[:, j] = result.mean[:, 0]
-        rel_var[:, j] = result.cov[:, 0, 0]
+        relative[:, j], rel_var[:, j] = ar1_smoother(y, r_k, transition=a, step_variance=q,
+                                                     prior_variance=q / max(1 - a * a, 1e-3))
         identified[axis] = {"A": a, "K": gain, "Q": q, "R_link": float(obs.link_var[j]), "innovation_var": s}
         if progress is not None:
             progress(j + 1, len(axes))

@@ -66,7 +66,7 @@ def _hdf5_kind(path: str) -> str | None:
                 return "decode"
             if "saveloc" in fh:
                 return "smap"
-    except OSError:
+    except (OSError, KeyError, RuntimeError, ValueError, TypeError):  # unreadable or damaged HDF5
         return None
     return None
 

@@ -45,22 +45,38 @@ def parse_numeric_table(
     sep = r"\s+" if delimiter is None else delimiter
     encoding = sniff_encoding(path)
     try:
-        df = pd.read_csv(
-            path,
-            sep=sep,
-            skiprows=skiprows,
-            header=None,
-            names=header,
-            index_col=False,
-            engine="c" if delimiter is not None else "python",
-            skip_blank_lines=True,
-            nrows=nrows,
-            encoding=encoding,
-            on_bad_lines="error",
-        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", pd.errors.ParserWarning)
+            df = pd.read_csv(
+                path,
+                sep=sep,
+                skiprows=skiprows,
+                header=None,
+                names=header,
+                index_col=False,
+                engine="c" if delimiter is not None else "python",
+                skip_blank_lines=True,
+                nrows=nrows,
+                encoding=encoding,
+                on_bad_lines="error",
+            )
     except pd.errors.EmptyDataError:
         return pd.DataFrame({name: np.empty(0) for name in header})
+    except pd.errors.ParserWarning:
+        line = _first_long_row(path, skiprows, len(header), delimiter)
+        raise LocalizationFileError(
+            f"{path!r}, line {line}: more values than the {len(header)} columns of the header; fix that row "
+            "(a value with a stray delimiter?) - nothing is dropped silently"
+        ) from None
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        import re
+
+        match = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", str(exc))
+        if match:
+            raise LocalizationFileError(
+                f"{path!r}, line {match[2]}: more values ({match[3]}) than the {len(header)} columns of the header; "
+                "fix that row (a value with a stray delimiter?) - nothing is dropped silently"
+            ) from None
         raise LocalizationFileError(f"{path!r} is not a readable table: {str(exc).strip()}") from None
     for name in header:
         col = df[name]
@@ -78,6 +94,22 @@ def parse_numeric_table(
             )
         df[name] = numbers.astype(float)
     return df
+
+
+def _first_long_row(path: str, skiprows: int, n_columns: int, delimiter: str | None) -> int | str:
+    """1-based number of the first data line with more fields than the header."""
+    import csv
+
+    with open(path, encoding=sniff_encoding(path), errors="replace", newline="") as fh:
+        if delimiter is None:
+            for number, line in enumerate(fh, start=1):
+                if number > skiprows and len(line.split()) > n_columns:
+                    return number
+        else:
+            for number, row in enumerate(csv.reader(fh, delimiter=delimiter), start=1):
+                if number > skiprows and len(row) > n_columns:
+                    return number
+    return "?"
 
 
 def _line_number(path: str, skiprows: int, row: int) -> int | str:
@@ -155,7 +187,7 @@ def finish_table(
         roles = {r: c for r, c in roles.items() if r != "z"}
     if np.issubdtype(columns[frame_name].dtype, np.floating):
         columns[frame_name] = rounded.astype(np.int64)
-    return LocalizationTable(
+    table = LocalizationTable(
         columns=columns,
         roles=roles,
         scale_to_nm=scale_to_nm,
@@ -167,6 +199,43 @@ def finish_table(
         metadata=metadata or {},
         uncertainty_from=uncertainty_from,
     )
+    warn_implausible_units(table, path=path)
+    return table
+
+
+#: Fields of view smaller than this (nm) with sub-nm precision are camera pixels or um read as nm.
+_SMALL_FIELD_NM = 2_000.0
+#: Fields larger than this (nm, 2 cm) are nm scaled twice (px x pixel size applied to nm values).
+_HUGE_FIELD_NM = 2e7
+
+
+def warn_implausible_units(locs: LocalizationTable, *, path: str) -> None:
+    """Warn when positions look like camera pixels (or um) read as nm, or nm converted again.
+
+    Heuristics: a field of view under 2 um whose localization precision (or,
+    without one, nearest-neighbour spacing) is below 1 nm is almost surely
+    pixels or um; a field over 2 cm is not a microscope's.
+    """
+    if len(locs) < 3:
+        return
+    extent = float(max(np.ptp(locs.x_nm), np.ptp(locs.y_nm)))
+    if locs.uncertainty_nm is not None:
+        fine = float(np.median(locs.uncertainty_nm)) < 1.0
+    else:
+        sample = np.sort(locs.x_nm[:10_000])
+        fine = float(np.median(np.diff(sample))) < 0.01 if len(sample) > 2 else False
+    if extent < _SMALL_FIELD_NM and fine:
+        warnings.warn(
+            f"{path!r}: the localizations span only {extent:.3g} nm with sub-nm precision - the coordinates are "
+            "probably camera pixels or um read as nm; pass pixel_size_nm=... (units='px') or units='um'",
+            stacklevel=4,
+        )
+    elif extent > _HUGE_FIELD_NM:
+        warnings.warn(
+            f"{path!r}: the localizations span {extent / 1e6:.3g} mm - the coordinates are probably nm converted "
+            "again as if they were pixels; check pixel_size_nm and the units",
+            stacklevel=4,
+        )
 
 
 def sniff_encoding(path: str) -> str:

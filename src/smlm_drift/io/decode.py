@@ -30,6 +30,16 @@ def read_decode(
         fh = h5py.File(path, "r")
     except OSError:
         raise LocalizationFileError(f"{path!r} is not a readable HDF5 file; is it truncated?") from None
+    try:
+        columns, meta = _read_decode_arrays(fh, path)
+    except (KeyError, RuntimeError, ValueError, TypeError, OSError) as exc:
+        if isinstance(exc, LocalizationFileError):
+            raise
+        raise LocalizationFileError(f"{path!r} is a damaged DECODE file ({exc})") from None
+    return _decode_table(path, columns, meta, pixel_size_nm=pixel_size_nm, drop_invalid=drop_invalid)
+
+
+def _read_decode_arrays(fh: h5py.File, path: str) -> tuple[dict[str, np.ndarray], dict]:
     with fh:
         data = fh.get("data")
         if not isinstance(data, h5py.Group) or "xyz" not in data or "frame_ix" not in data:
@@ -48,6 +58,10 @@ def read_decode(
                     columns[f"{axis}{suffix}"] = values[:, j]
             elif values.ndim == 1:
                 columns[key] = values
+    return columns, meta
+
+
+def _decode_table(path: str, columns: dict, meta: dict, *, pixel_size_nm: float | None, drop_invalid: bool):
     unit = meta.get("xy_unit", "px")
     unit = unit.decode() if isinstance(unit, bytes) else str(unit)
     if unit == "nm":

@@ -71,7 +71,9 @@ def read_picasso(
             if "locs" not in fh or not isinstance(fh["locs"], h5py.Dataset):
                 raise LocalizationFileError(f"{path!r} is HDF5 but has no 'locs' dataset; it is not a Picasso file")
             locs = fh["locs"][...]
-    except OSError as exc:
+    except (OSError, KeyError, RuntimeError, ValueError, TypeError) as exc:
+        if isinstance(exc, LocalizationFileError):
+            raise
         raise LocalizationFileError(f"{path!r} is not a readable HDF5 file ({exc}); is it truncated?") from None
     if locs.dtype.names is None:
         raise LocalizationFileError(f"{path!r}: 'locs' must be a table with named fields (frame, x, y, ...)")

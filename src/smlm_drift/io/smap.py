@@ -38,6 +38,16 @@ def read_smap(path: str | os.PathLike, *, drop_invalid: bool = False) -> Localiz
             f"{path!r} is not a MATLAB v7.3 (HDF5) file; SMAP files saved in the older format must be "
             "re-saved with -v7.3, or exported as CSV"
         ) from None
+    try:
+        columns, pixel_um, n_frames = _read_smap_arrays(fh, path)
+    except (KeyError, RuntimeError, ValueError, TypeError, OSError) as exc:
+        if isinstance(exc, LocalizationFileError):
+            raise
+        raise LocalizationFileError(f"{path!r} is a damaged SMAP file ({exc})") from None
+    return _smap_table(path, columns, pixel_um, n_frames, drop_invalid=drop_invalid)
+
+
+def _read_smap_arrays(fh: h5py.File, path: str):
     with fh:
         loc = fh.get("saveloc/loc")
         if not isinstance(loc, h5py.Group):
@@ -59,6 +69,10 @@ def read_smap(path: str | os.PathLike, *, drop_invalid: bool = False) -> Localiz
         if isinstance(info, h5py.Group):
             pixel_um = _scalar(info, "cam_pixelsize_um")
             n_frames = _scalar(info, "numberOfFrames")
+    return columns, pixel_um, n_frames
+
+
+def _smap_table(path: str, columns: dict, pixel_um: float | None, n_frames: float | None, *, drop_invalid: bool):
     roles = {"frame": "frame", "x": "xnm", "y": "ynm"}
     scale = {"x": 1.0, "y": 1.0}
     if "znm" in columns and np.any(columns["znm"] != 0):
