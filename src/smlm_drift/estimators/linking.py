@@ -30,7 +30,7 @@ def link_frames(
     frames: npt.ArrayLike,
     *,
     link_radius_nm: float,
-    gap_frames: int = 1,
+    gap_frames: int | tuple[int, ...] = 1,
 ) -> np.ndarray:
     """Mutual nearest-neighbour links between frames ``k`` and ``k + gap_frames``.
 
@@ -42,8 +42,9 @@ def link_frames(
         Frame of each localization.
     link_radius_nm : float
         Largest distance between linked localizations.
-    gap_frames : int
-        Frame difference of the links (1: consecutive frames).
+    gap_frames : int or tuple of int
+        Frame difference of the links (1: consecutive frames); several gaps
+        are linked with one KD-tree and their links concatenated.
 
     Returns
     -------
@@ -60,8 +61,10 @@ def link_frames(
     """
     if not (link_radius_nm > 0):
         raise ValueError(f"link_radius_nm must be > 0, got {link_radius_nm}")
-    if int(gap_frames) != gap_frames or gap_frames < 1:
-        raise ValueError(f"gap_frames must be a whole number >= 1, got {gap_frames}")
+    gaps = (gap_frames,) if np.ndim(gap_frames) == 0 else tuple(gap_frames)
+    for gap in gaps:
+        if int(gap) != gap or gap < 1:
+            raise ValueError(f"gap_frames must be a whole number >= 1, got {gap}")
     pos = np.asarray(positions_nm, dtype=float)
     frames = np.asarray(frames, dtype=np.int64)
     if len(pos) < 2:
@@ -69,17 +72,19 @@ def link_frames(
     # frame spacing far larger than any lateral distance, but small enough to keep float precision
     spacing = 10.0 * (float(np.max(np.ptp(pos, axis=0))) + link_radius_nm)
     f0 = frames - frames.min()
-    points = np.column_stack([pos, f0 * spacing])
-    tree = cKDTree(points)
-    forward = np.column_stack([pos, (f0 + gap_frames) * spacing])
-    backward = np.column_stack([pos, (f0 - gap_frames) * spacing])
-    d_fwd, j_fwd = tree.query(forward, k=1, distance_upper_bound=link_radius_nm)
-    d_bwd, i_bwd = tree.query(backward, k=1, distance_upper_bound=link_radius_nm)
+    tree = cKDTree(np.column_stack([pos, f0 * spacing]))
     n = len(pos)
-    i = np.flatnonzero(np.isfinite(d_fwd))
-    j = j_fwd[i]
-    mutual = (j < n) & np.isfinite(d_bwd[j]) & (i_bwd[j] == i)
-    return np.column_stack([i[mutual], j[mutual]]).astype(np.int64)
+    out = []
+    for gap in gaps:
+        forward = np.column_stack([pos, (f0 + gap) * spacing])
+        backward = np.column_stack([pos, (f0 - gap) * spacing])
+        d_fwd, j_fwd = tree.query(forward, k=1, distance_upper_bound=link_radius_nm, workers=-1)
+        d_bwd, i_bwd = tree.query(backward, k=1, distance_upper_bound=link_radius_nm, workers=-1)
+        i = np.flatnonzero(np.isfinite(d_fwd))
+        j = j_fwd[i]
+        mutual = (j < n) & np.isfinite(d_bwd[np.minimum(j, n - 1)]) & (i_bwd[np.minimum(j, n - 1)] == i)
+        out.append(np.column_stack([i[mutual], j[mutual]]).astype(np.int64))
+    return np.concatenate(out)
 
 
 def tracks_from_links(n_locs: int, links: np.ndarray) -> np.ndarray:

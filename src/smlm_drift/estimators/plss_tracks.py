@@ -45,6 +45,8 @@ DEFAULT_MAX_GAP_FRAMES = 3
 SITE_RADIUS_SIGMAS = 1.0
 #: Floor of the random-walk step variance (nm^2 per frame): keeps the system definite for still samples.
 MIN_STEP_VARIANCE_NM2 = 1e-6
+#: Regrouping stops when fewer than this fraction of localizations change group between rounds.
+REGROUPING_TOLERANCE = 0.01
 #: Residual drift step assumed when linking on first-pass corrected positions (nm per frame).
 RESIDUAL_STEP_NM = 2.0
 
@@ -58,9 +60,8 @@ def group_tracks(
     site_radius_nm: float,
 ) -> np.ndarray:
     """Group label per localization (-1: ungrouped) from gap-bridging links and coinciding track means."""
-    links = [link_frames(positions_nm, frames, link_radius_nm=link_radius_nm, gap_frames=g)
-             for g in range(1, int(max_gap_frames) + 1)]
-    all_links = np.concatenate(links) if links else np.empty((0, 2), np.int64)
+    all_links = link_frames(positions_nm, frames, link_radius_nm=link_radius_nm,
+                            gap_frames=tuple(range(1, int(max_gap_frames) + 1)))
     track = tracks_from_links(len(frames), all_links)
     if site_radius_nm <= 0 or track.max() < 1:
         return track
@@ -285,8 +286,8 @@ def estimate_drift_plss_tracks(
     first_pass : {"rcc", "none"}
         Drift removed before linking (so tracks and sites line up).
     max_iter : int
-        Rounds of grouping and estimation (stops early when the grouping no
-        longer changes).
+        Rounds of grouping and estimation (stops early when fewer than 1% of
+        the localizations change group between rounds).
     estimate_z : bool, optional
         Also estimate z (default: when the table has z).
     progress : callable(done, total), optional
@@ -346,7 +347,7 @@ def estimate_drift_plss_tracks(
         corrected = pos - drift[frame_index]
         new_group = group_tracks(corrected[:, :2], locs.frame, link_radius_nm=radius, max_gap_frames=max_gap_frames,
                                  site_radius_nm=site_radius)
-        converged = group is not None and _same_partition(group, new_group)
+        converged = group is not None and _partition_change(group, new_group) < REGROUPING_TOLERANCE
         group = new_group
         if converged:
             break
@@ -393,10 +394,18 @@ def estimate_drift_plss_tracks(
     )
 
 
-def _same_partition(a: np.ndarray, b: np.ndarray) -> bool:
-    """True when two labelings group the same localizations together (labels may differ)."""
-    if not np.array_equal(a >= 0, b >= 0):
-        return False
-    used = a >= 0
-    pairs = np.unique(np.column_stack([a[used], b[used]]), axis=0)
-    return len(pairs) == len(np.unique(a[used])) == len(np.unique(b[used]))
+def _partition_change(a: np.ndarray, b: np.ndarray) -> float:
+    """Fraction of localizations whose grouping differs between two labelings (labels may be renamed).
+
+    Each new group is matched to the old group it shares most localizations
+    with; everything outside those matches (and changes between grouped and
+    ungrouped) counts as changed.  0 means the same partition.
+    """
+    both = (a >= 0) & (b >= 0)
+    n = max(int(np.count_nonzero((a >= 0) | (b >= 0))), 1)
+    if not both.any():
+        return 1.0 if n > 1 else 0.0
+    pairs, counts = np.unique(np.column_stack([b[both], a[both]]), axis=0, return_counts=True)
+    best = np.zeros(int(b.max()) + 1, dtype=np.int64)
+    np.maximum.at(best, pairs[:, 0], counts)
+    return 1.0 - float(best.sum()) / n
