@@ -28,10 +28,16 @@ __all__ = ["estimate_drift_smss_bayes"]
 
 #: Localizations per bin: the prior links bins, so bins can be short (fast drift is followed).
 BAYES_LOCS_PER_BIN = 10
+#: Drift movement per bin wanted by the default bin length, in grid steps.
+HALF_STEP_FRACTION = 0.5
 #: Posterior mass on the window edge above which the window is widened.
 EDGE_MASS = 1e-3
 #: Widenings allowed per EM iteration.
 MAX_WIDENINGS = 3
+#: After an iteration the window is re-centred and shrunk to this many posterior standard deviations.
+WINDOW_STDS = 5.0
+#: ... but never below this many grid steps.
+MIN_WINDOW_STEPS = 3
 #: Posterior weights below this fraction of a bin's maximum are dropped from the reconstruction.
 RECONSTRUCTION_CUTOFF = 1e-3
 
@@ -66,12 +72,13 @@ def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, n_bins:
     return out
 
 
-def _transition(n: int, shift_px: float, sigma_px: float) -> np.ndarray:
-    """T[a, b] = p(offset b at k+1 | offset a at k) for one axis; ``shift_px = (D0(k+1) - D0(k)) / grid``."""
+def _transitions(n: int, shift_px: np.ndarray, sigma_px: float) -> np.ndarray:
+    """T[k, a, b] = p(offset b at k+1 | offset a at k) for one axis, all bins at once;
+    ``shift_px[k] = (D0(k+1) - D0(k)) / grid``."""
     steps = np.arange(n) - n // 2
-    diff = shift_px + steps[None, :] - steps[:, None]
+    diff = shift_px[:, None, None] + steps[None, None, :] - steps[None, :, None]
     t = np.exp(-0.5 * (diff / max(sigma_px, 1e-3)) ** 2)
-    return t / np.maximum(t.sum(axis=1, keepdims=True), 1e-300)
+    return t / np.maximum(t.sum(axis=2, keepdims=True), 1e-300)
 
 
 def _forward_backward(log_e: np.ndarray, shift_px: np.ndarray, sigma_px: np.ndarray):
@@ -79,8 +86,8 @@ def _forward_backward(log_e: np.ndarray, shift_px: np.ndarray, sigma_px: np.ndar
     n_bins, n, _ = log_e.shape
     e = np.exp(log_e - log_e.max(axis=(1, 2), keepdims=True))
     alpha = np.empty_like(e)
-    ty = [_transition(n, shift_px[k, 1], sigma_px[1]) for k in range(n_bins - 1)]
-    tx = [_transition(n, shift_px[k, 0], sigma_px[0]) for k in range(n_bins - 1)]
+    ty = _transitions(n, shift_px[:, 1], sigma_px[1])
+    tx = _transitions(n, shift_px[:, 0], sigma_px[0])
     a = e[0] / e[0].sum()
     alpha[0] = a
     for k in range(1, n_bins):
@@ -106,6 +113,25 @@ def _forward_backward(log_e: np.ndarray, shift_px: np.ndarray, sigma_px: np.ndar
     return post, sq / max(n_bins - 1, 1)
 
 
+def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin_frames: int) -> int:
+    """Bins long enough that the drift moves about half a grid step per bin (a discrete state cannot follow
+    sub-grid steps), at least `min_bin_frames`, at most 1/50 of the acquisition.
+
+    The per-frame step comes from consecutive-frame links (method of moments, as
+    in ``plss-tracks``): fast random-walk drift gets single-frame bins, slow
+    thermal drift long ones.
+    """
+    from smlm_drift.estimators.linking import default_link_radius_nm
+    from smlm_drift.estimators.plss_tracks import _step_variance
+
+    sigma = median_uncertainty_nm(locs)
+    radius = 2 * default_link_radius_nm(sigma_nm=sigma, step_nm=5.0)
+    q = float(np.mean(_step_variance(locs.positions_nm(("x", "y")), locs.frame, sigma**2, radius)))
+    span = locs.last_frame - locs.first_frame + 1
+    wanted = int(np.ceil((HALF_STEP_FRACTION * grid_nm) ** 2 / max(q, 1e-9)))
+    return int(np.clip(wanted, min_bin_frames, max(span // 50, min_bin_frames)))
+
+
 def estimate_drift_smss_bayes(
     locs: LocalizationTable,
     *,
@@ -125,8 +151,9 @@ def estimate_drift_smss_bayes(
     locs : LocalizationTable
         Localizations (nm, 0-based frames).
     bin_frames : int, optional
-        Frames per bin (default: bins of about 10 localizations; the prior
-        carries information between bins).
+        Frames per bin.  Default :func:`default_bayes_bin_frames`: about half a
+        grid step of drift per bin (fast drift: single frames, slow drift:
+        long bins), at least 10 localizations per bin.
     grid_nm : float, optional
         Density grid and state-grid pixel (default 0.67 × precision).
     smooth_nm : float, optional
@@ -158,8 +185,9 @@ def estimate_drift_smss_bayes(
     d = smss_defaults(locs, locs_per_bin=BAYES_LOCS_PER_BIN, pre=pre)
     grid_nm = d.grid_nm if grid_nm is None else float(grid_nm)
     smooth_nm = d.smooth_nm if smooth_nm is None else float(smooth_nm)
-    bin_frames = d.bin_frames if bin_frames is None else bin_frames
     sigma = median_uncertainty_nm(locs)
+    if bin_frames is None:
+        bin_frames = default_bayes_bin_frames(locs, grid_nm=grid_nm, min_bin_frames=d.bin_frames)
     window_nm = max(6.0 * sigma, 4 * grid_nm) if window_nm is None else float(window_nm)
     _check(grid_nm, smooth_nm, bin_frames, window_nm, tol_nm, max_iter)
     if step_nm is not None and not step_nm > 0:
@@ -177,9 +205,10 @@ def estimate_drift_smss_bayes(
     history: list[float] = []
     widenings = 0
     post = log_e = log_theta = None
+    post_w = w
     for iteration in range(1, int(max_iter) + 1):
         per_loc = segments_to_frames(centres, drift_bins, locs.frame, kind="linear")
-        log_theta = _posterior_density(xy, per_loc, grid, smooth_nm, post, b, w) if post is not None else \
+        log_theta = _posterior_density(xy, per_loc, grid, smooth_nm, post, b, post_w) if post is not None else \
             density_grid(xy - per_loc, grid, smooth_nm=smooth_nm)
         while True:
             d0_px = d0 / grid_nm
@@ -191,12 +220,18 @@ def estimate_drift_smss_bayes(
                 break
             w = int(np.ceil(w * 1.5))
             widenings += 1
+        post_w = w
         steps = np.arange(-w, w + 1)
         mean_y = np.einsum("kij,i->k", post, steps)
         mean_x = np.einsum("kij,j->k", post, steps)
         new = d0 + np.column_stack([mean_x, mean_y]) * grid_nm
         if step_nm is None:
             sigma_px = np.sqrt(np.maximum(sq, 1e-4))
+        # next iteration: states centred on the new estimate, window shrunk to the posterior's spread
+        spread = np.sqrt(max(float(np.max(np.einsum("kij,j->k", post, steps**2) - mean_x**2)),
+                             float(np.max(np.einsum("kij,i->k", post, steps**2) - mean_y**2)), 0.0))
+        d0 = new.copy()
+        w = int(np.clip(np.ceil(WINDOW_STDS * spread) + 2, MIN_WINDOW_STEPS, w))
         change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))
         history.append(change)
         drift_bins = new
@@ -207,7 +242,7 @@ def estimate_drift_smss_bayes(
     if widenings >= MAX_WIDENINGS and edge.max() > EDGE_MASS:
         warnings.warn(f"the drift posterior still presses against the ±{w * grid_nm:.0f} nm window after "
                       f"{widenings} widenings; pass a larger window_nm", stacklevel=2)
-    steps = np.arange(-w, w + 1)
+    steps = np.arange(-post_w, post_w + 1)
     var_x = np.einsum("kij,j->k", post, steps**2) - np.einsum("kij,j->k", post, steps) ** 2
     var_y = np.einsum("kij,i->k", post, steps**2) - np.einsum("kij,i->k", post, steps) ** 2
     std_bins = np.sqrt(np.maximum(np.column_stack([var_x, var_y]), 0)) * grid_nm
@@ -216,7 +251,7 @@ def estimate_drift_smss_bayes(
     drift -= drift[0]
     return DriftResult(
         frames=frames, drift_nm=drift, axes=("x", "y"), std_nm=std, method="smss-bayes",
-        parameters={"bin_frames": bin_frames, "grid_nm": grid_nm, "smooth_nm": smooth_nm, "window_nm": w * grid_nm,
+        parameters={"bin_frames": bin_frames, "grid_nm": grid_nm, "smooth_nm": smooth_nm, "window_nm": post_w * grid_nm,
                     "step_nm": [float(v * grid_nm) for v in sigma_px], "tol_nm": tol_nm, "max_iter": int(max_iter)},
         diagnostics={"bin_centres": centres, "bin_drift_nm": drift_bins, "drift_change_nm": history,
                      "iterations": len(history), "window_widenings": widenings, "posterior": post,
