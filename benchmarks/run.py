@@ -155,6 +155,28 @@ def plss_study(quick: bool) -> str:
     return "".join(text)
 
 
+def smss_complexity(quick: bool) -> str:
+    text = ["# SMSS 1D versus 2D as the sample grows more complex (thesis §5-3)\n",
+            f"Machine: {machine()}. Preset `thesis` on a 200 x 200 px field (20 µm, as in thesis Fig. 5-3), random walk "
+            f"4 nm/frame, seed {SEED}, number of microtubules varied. e_x, e_y: the likelihood mismatch of eq. 5-1 "
+            "(total-variation distance between the 2D shift likelihood marginalised over one axis and the 1D one; "
+            "0 = the projection loses nothing).\n\n"]
+    rows = []
+    for n_filaments in (10, 20, 30, 40):
+        sim = simulate_preset("thesis", rng=SEED, n_filaments=n_filaments, field_nm=20_000.0,
+                              **({"n_frames": 2000} if quick else {"n_frames": 5000}))
+        one = estimate_drift(sim.locs, method="smss1d")
+        two = run_ours(sim, "smss2d")
+        rows.append({"n": n_filaments, "locs": len(sim.locs), "rmse1": drift_rmse_nm(one, sim.truth.drift),
+                     "rmse2": two["rmse"], "ex": one.diagnostics["e_x"], "ey": one.diagnostics["e_y"],
+                     "s1": one.seconds, "s2": two["seconds"]})
+    text.append(table(rows, [("n", "microtubules", "d"), ("locs", "localizations", ",d"),
+                             ("rmse1", "smss1d RMSE (nm)", ".1f"), ("rmse2", "smss2d RMSE (nm)", ".1f"),
+                             ("ex", "e_x", ".3f"), ("ey", "e_y", ".3f"), ("s1", "smss1d s", ".1f"),
+                             ("s2", "smss2d s", ".1f")]))
+    return "".join(text)
+
+
 def scaling(quick: bool) -> str:
     import tracemalloc
 
@@ -181,12 +203,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="smaller data sets (smoke test)")
     parser.add_argument("--out", default=str(HERE / "results"), help="output folder")
-    parser.add_argument("--only", choices=["comparison", "plss", "scaling"], default=None)
+    parser.add_argument("--only", choices=["comparison", "plss", "smss", "scaling"], default=None)
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = {"comparison": lambda: comparison(args.quick, out), "plss": lambda: plss_study(args.quick),
-            "scaling": lambda: scaling(args.quick)}
+            "smss": lambda: smss_complexity(args.quick), "scaling": lambda: scaling(args.quick)}
     for name, job in jobs.items():
         if args.only and name != args.only:
             continue

@@ -90,6 +90,7 @@ def test_bad_option_is_a_notification_not_a_crash(make_napari_viewer, qtbot, sim
     viewer = make_napari_viewer()
     _open(viewer, sim_file["locs"])
     widget = _widget(viewer, qtbot)
+    widget.method_combo.setCurrentText("rcc")
     widget.set_option("segment_frames", "lots")
     widget.estimate()
     assert "expected a whole number" in widget.status.text()
@@ -98,6 +99,19 @@ def test_bad_option_is_a_notification_not_a_crash(make_napari_viewer, qtbot, sim
     widget.estimate()
     _wait_done(qtbot, widget)
     assert "segment_frames must be >= 1" in widget.status.text() or "must be > 0" in widget.status.text()
+
+
+def test_auto_has_no_options_and_runs(make_napari_viewer, qtbot, sim_file):
+    viewer = make_napari_viewer()
+    _open(viewer, sim_file["locs"])
+    widget = _widget(viewer, qtbot)
+    assert widget.method_combo.currentText() == "auto" and widget.option_fields == {}
+    widget.method_combo.setCurrentText("plss-tracks")
+    assert "max_gap_frames" in widget.option_fields  # the chosen method's options appear
+    widget.method_combo.setCurrentText("auto")
+    widget.estimate()
+    _wait_done(qtbot, widget)
+    assert widget.result is not None and widget.result.parameters["auto"] in ("smss-bayes", "plss-tracks", "rcc")
 
 
 def test_linking_method_adds_vectors(make_napari_viewer, qtbot, sim_file):

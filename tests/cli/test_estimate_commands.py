@@ -22,7 +22,7 @@ def sim_files(tmp_path_factory):
 def test_estimate_writes_contract_csv(sim_files, tmp_path):
     sim, paths = sim_files
     out = tmp_path / "drift.csv"
-    assert main(["estimate", paths["locs"], "-o", str(out), "--quiet", "--segment-frames", "100"]) == 0
+    assert main(["estimate", paths["locs"], "-o", str(out), "--quiet", "--method", "rcc", "--segment-frames", "100"]) == 0
     df = pd.read_csv(out)
     assert list(df.columns) == ["frame", "x_nm", "y_nm"]
     locs = read_localizations(paths["locs"])
@@ -57,9 +57,10 @@ def test_correct_with_drift_file_and_picasso_output(sim_files, tmp_path):
 
 def test_errors(sim_files, tmp_path, capsys):
     _, paths = sim_files
-    assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--bogus", "1"]) == 1
+    assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--method", "rcc", "--bogus", "1"]) == 1
     assert "--bogus is not an option of method 'rcc'" in capsys.readouterr().err
-    assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--segment-frames", "x"]) == 1
+    assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--method", "rcc", "--segment-frames",
+                 "x"]) == 1
     assert "expected a whole number" in capsys.readouterr().err
     assert main(["correct", paths["locs"], "-o", paths["locs"], "--drift", paths["drift"]]) == 1
     assert "refusing to overwrite" in capsys.readouterr().err

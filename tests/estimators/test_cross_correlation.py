@@ -84,8 +84,11 @@ def test_rcc_reports_parameters_and_diagnostics(smooth_sim):
 
 
 def test_auto_is_recorded(smooth_sim):
+    from smlm_drift.estimators import METHODS, resolve_auto
+
     result = estimate_drift(smooth_sim.locs, method="auto")
-    assert result.parameters["auto"] in ("rcc",)
+    assert result.parameters["auto"] == resolve_auto(smooth_sim.locs) and result.parameters["auto"] in METHODS
+    assert result.method == result.parameters["auto"]
 
 
 def test_sparse_segments_are_merged_with_warning():

@@ -135,7 +135,7 @@ def test_real_beads_common_motion(shared_data):
         ("plss-tracks", {"max_gap_frames": 0}, "max_gap_frames must be a whole number >= 1"),
         ("plss-tracks", {"max_gap_frames": 1.5}, "max_gap_frames must be a whole number >= 1"),
         ("plss-tracks", {"site_radius_nm": -1}, "site_radius_nm must be >= 0"),
-        ("plss-tracks", {"first_pass": "aim"}, "first_pass must be 'rcc' or 'none'"),
+        ("plss-tracks", {"first_pass": "aim"}, "first_pass must be 'rcc', 'none' or a DriftResult"),
         ("plss-tracks", {"max_iter": 0}, "max_iter must be a whole number >= 1"),
     ],
 )
@@ -148,3 +148,19 @@ def test_bad_options(method, options, message):
 def test_gap_validation_in_linking():
     with pytest.raises(ValueError, match="gap_frames must be a whole number >= 1"):
         link_frames(np.zeros((2, 2)), np.array([0, 1]), link_radius_nm=1, gap_frames=0)
+
+
+def test_wrong_first_pass_is_corrected():
+    """Unlike AIM's second round (a reference containing the segment, so a no-op), a deliberately wrong
+    starting estimate is revised: tracks and revisited sites pull the drift back."""
+    from smlm_drift import DriftResult
+
+    sim = simulate(structure="clusters", n_clusters=60, sites_per_cluster=6, field_nm=6000, n_frames=3000,
+                   locs_per_frame=20, on_time_frames=5, sigma_nm=6, drift="smooth", drift_max_nm=100, rng=14)
+    truth = sim.truth.drift
+    wrong = truth.drift_nm.copy()
+    wrong[1500:] += [9.0, -7.0]  # a false 11 nm jump half-way (within the link radius)
+    bad = DriftResult(frames=truth.frames, drift_nm=wrong, method="wrong")
+    assert drift_rmse_nm(bad, truth) > 3.5
+    fixed = estimate_drift(sim.locs, method="plss-tracks", first_pass=bad)
+    assert drift_rmse_nm(fixed, truth) < TOL_TRACKS_SMOOTH_NM

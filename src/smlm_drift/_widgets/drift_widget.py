@@ -130,8 +130,12 @@ class DriftCorrectionWidget(QWidget):
         while self.options_form.rowCount():
             self.options_form.removeRow(0)
         self.option_fields = {}
-        name = "rcc" if method == "auto" else method
-        for spec in method_options(name):
+        if method == "auto":
+            self.options_form.addRow(QLabel("auto chooses the method and all its options from the data;\n"
+                                            "pick a method to tune its options"))
+            self._option_changed()
+            return
+        for spec in method_options(method):
             field = QLineEdit()
             default = spec.default
             field.setPlaceholderText("auto (from the data)" if default in (None, "auto") else str(default))
@@ -147,7 +151,9 @@ class DriftCorrectionWidget(QWidget):
     def options(self) -> dict[str, Any]:
         """The options typed in; empty fields keep their (data-derived) defaults."""
         method = self.method_combo.currentText()
-        specs = {o.name: o for o in method_options("rcc" if method == "auto" else method)}
+        if method == "auto":
+            return {}
+        specs = {o.name: o for o in method_options(method)}
         out = {}
         for name, field in self.option_fields.items():
             text = field.text().strip()

@@ -45,9 +45,12 @@ def _estimate(args: argparse.Namespace, extra: list[str], locs: LocalizationTabl
     options = parse_method_options(method, extra)
     bar = ProgressBar(f"{method}", enabled=not args.quiet)
     try:
-        return estimate_drift(locs, method=args.method, progress=bar, **options)
+        result = estimate_drift(locs, method=method, progress=bar, **options)
     finally:
         bar.close()
+    if args.method == "auto":
+        result = result.replace(parameters={**result.parameters, "auto": method})
+    return result
 
 
 def run_estimate(args: argparse.Namespace, extra: list[str]) -> int:

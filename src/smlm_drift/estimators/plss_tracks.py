@@ -255,7 +255,7 @@ def estimate_drift_plss_tracks(
     max_gap_frames: int = DEFAULT_MAX_GAP_FRAMES,
     site_radius_nm: float | None = None,
     step_nm: float | None = None,
-    first_pass: str = "rcc",
+    first_pass: str | DriftResult = "rcc",
     max_iter: int = 5,
     estimate_z: bool | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -283,8 +283,12 @@ def estimate_drift_plss_tracks(
         Standard deviation of the random-walk prior per frame (nm).  Default
         learned from the data each round: Whittle maximum likelihood on the
         per-frame measurements (started from a method-of-moments value).
-    first_pass : {"rcc", "none"}
-        Drift removed before linking (so tracks and sites line up).
+    first_pass : {"rcc", "none"} or DriftResult
+        Drift removed before linking (so tracks and sites line up): an RCC
+        estimate, nothing, or a given estimate (e.g. from another method).  It
+        is only a starting point: grouping and estimation are iterated, so an
+        error in it smaller than the link radius is corrected by the tracks that
+        span it.
     max_iter : int
         Rounds of grouping and estimation (stops early when fewer than 1% of
         the localizations change group between rounds).
@@ -307,8 +311,8 @@ def estimate_drift_plss_tracks(
         raise ValueError(f"max_gap_frames must be a whole number >= 1, got {max_gap_frames}")
     if int(max_iter) != max_iter or max_iter < 1:
         raise ValueError(f"max_iter must be a whole number >= 1, got {max_iter}")
-    if first_pass not in ("rcc", "none"):
-        raise ValueError(f"first_pass must be 'rcc' or 'none', got {first_pass!r}")
+    if not isinstance(first_pass, DriftResult) and first_pass not in ("rcc", "none"):
+        raise ValueError(f"first_pass must be 'rcc', 'none' or a DriftResult, got {first_pass!r}")
     do_z = locs.has_z if estimate_z is None else bool(estimate_z)
     if do_z and not locs.has_z:
         raise ValueError("estimate_z=True but the table has no z column")
@@ -332,7 +336,9 @@ def estimate_drift_plss_tracks(
     else:
         weights_axes = [weights, weights]
     drift = np.zeros((n_frames, len(axes)))
-    if first_pass == "rcc" and n_frames > 1:
+    if isinstance(first_pass, DriftResult):
+        drift = first_pass.at(frames, axes=axes)
+    elif first_pass == "rcc" and n_frames > 1:
         from smlm_drift.estimators.cross_correlation import estimate_drift_rcc
 
         with warnings.catch_warnings():
@@ -386,7 +392,7 @@ def estimate_drift_plss_tracks(
         std_nm=std,
         method="plss-tracks",
         parameters={"link_radius_nm": float(radius), "max_gap_frames": int(max_gap_frames),
-                    "site_radius_nm": site_radius, "step_nm": [float(np.sqrt(v)) for v in q], "first_pass": first_pass,
+                    "site_radius_nm": site_radius, "step_nm": [float(np.sqrt(v)) for v in q], "first_pass": first_pass if isinstance(first_pass, str) else first_pass.method,
                     "max_iter": int(max_iter), "estimate_z": do_z},
         diagnostics={"groups": group, "n_groups": n_groups, "grouped_fraction": float(used.mean()), "rounds": rounds},
         seconds=time.perf_counter() - start,

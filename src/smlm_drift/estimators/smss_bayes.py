@@ -21,7 +21,15 @@ import numpy as np
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.defaults import median_uncertainty_nm
 from smlm_drift.estimators.interpolate import segments_to_frames
-from smlm_drift.estimators.smss import _check, _pre_estimate, _prepare, density_grid, make_grid, smss_defaults
+from smlm_drift.estimators.smss import (
+    DENSITY_FLOOR,
+    _check,
+    _pre_estimate,
+    _prepare,
+    density_grid,
+    make_grid,
+    smss_defaults,
+)
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["estimate_drift_smss_bayes"]
@@ -34,6 +42,10 @@ HALF_STEP_FRACTION = 0.5
 EDGE_MASS = 1e-3
 #: Widenings allowed per EM iteration.
 MAX_WIDENINGS = 3
+#: EM iterations that update the random-walk step (all of them; kept as a named knob because later densities
+#: hold each molecule at the drift of neighbouring frames too, which couples neighbouring bins: measured,
+#: freezing the step after two rounds did not help - see the closing note of the SMSS issue).
+STEP_LEARNING_ITERATIONS = 1_000
 #: After an iteration the window is re-centred and shrunk to this many posterior standard deviations.
 WINDOW_STDS = 5.0
 #: ... but never below this many grid steps.
@@ -43,10 +55,16 @@ RECONSTRUCTION_CUTOFF = 1e-3
 
 
 def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, n_bins: int, d0_px: np.ndarray,
-               w: int) -> np.ndarray:
+               w: int, *, self_offset_px: np.ndarray, self_sigma_px: np.ndarray, n_weight: float) -> np.ndarray:
     """log L_k(delta) for all bins and offsets, shape (n_bins, 2w+1, 2w+1) (delta_y, delta_x).
 
     Localizations are first aggregated by (bin, cell) so repeated visits of one site cost one lookup.
+
+    Leave-one-out: the reconstructed density contains every localization at its current estimate, so a bin
+    would find its own kernel at the current offset and be pulled back to it (the blind spot of a
+    reference that contains the segment being aligned).  Each localization's own contribution, a Gaussian
+    of std `self_sigma_px` centred on the bin's current offset `self_offset_px` (x, y), weight
+    ``1 / n_weight`` of the normalised density, is removed before the logarithm.
     """
     ny, nx = log_theta.shape
     base = coords - d0_px[b][:, ::-1]  # (y, x) grid coordinates with the pre-estimate removed
@@ -60,15 +78,20 @@ def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, n_bins:
     steps = np.arange(-w, w + 1)
     out = np.zeros((n_bins, len(steps), len(steps)))
     floor = float(log_theta.min())
+    floor_lin = float(np.exp(floor))
+    var = np.maximum(self_sigma_px, 0.3) ** 2  # (n_bins,)
     for i, dy in enumerate(steps):
         yy = uy - dy
         oky = (yy >= 0) & (yy < ny)
         for j, dx in enumerate(steps):
             xx = ux - dx
             ok = oky & (xx >= 0) & (xx < nx)
-            values = np.full(len(uniq), floor)
-            values[ok] = log_theta[yy[ok], xx[ok]]
-            out[:, i, j] = np.bincount(ub, weights=counts * values, minlength=n_bins)
+            lin = np.full(len(uniq), floor_lin)
+            lin[ok] = np.exp(log_theta[yy[ok], xx[ok]])
+            r2 = (dx - self_offset_px[:, 0]) ** 2 + (dy - self_offset_px[:, 1]) ** 2
+            own = np.exp(-0.5 * r2 / var) / (2 * np.pi * var) / n_weight  # per localization, by bin
+            lin = np.maximum(lin - counts * own[ub], floor_lin)
+            out[:, i, j] = np.bincount(ub, weights=counts * np.log(lin), minlength=n_bins)
     return out
 
 
@@ -206,13 +229,17 @@ def estimate_drift_smss_bayes(
     widenings = 0
     post = log_e = log_theta = None
     post_w = w
+    self_offset = np.zeros((n_bins, 2))  # current estimate relative to d0, px (x, y)
+    self_sigma = np.full(n_bins, smooth_nm / grid_nm)  # the density's kernel around each localization, px
+    n_weight = float(len(locs)) * (1 + DENSITY_FLOOR)
     for iteration in range(1, int(max_iter) + 1):
         per_loc = segments_to_frames(centres, drift_bins, locs.frame, kind="linear")
         log_theta = _posterior_density(xy, per_loc, grid, smooth_nm, post, b, post_w) if post is not None else \
             density_grid(xy - per_loc, grid, smooth_nm=smooth_nm)
         while True:
             d0_px = d0 / grid_nm
-            log_e = _emissions(log_theta, coords, b, n_bins, d0_px, w)
+            log_e = _emissions(log_theta, coords, b, n_bins, d0_px, w, self_offset_px=self_offset,
+                               self_sigma_px=self_sigma, n_weight=n_weight)
             shift_px = np.diff(d0_px, axis=0)
             post, sq = _forward_backward(log_e, shift_px, sigma_px)
             edge = post[:, [0, -1], :].sum(axis=(1, 2)) + post[:, :, [0, -1]].sum(axis=(1, 2))
@@ -225,13 +252,19 @@ def estimate_drift_smss_bayes(
         mean_y = np.einsum("kij,i->k", post, steps)
         mean_x = np.einsum("kij,j->k", post, steps)
         new = d0 + np.column_stack([mean_x, mean_y]) * grid_nm
-        if step_nm is None:
+        if step_nm is None and iteration <= STEP_LEARNING_ITERATIONS:
             sigma_px = np.sqrt(np.maximum(sq, 1e-4))
         # next iteration: states centred on the new estimate, window shrunk to the posterior's spread
         spread = np.sqrt(max(float(np.max(np.einsum("kij,j->k", post, steps**2) - mean_x**2)),
                              float(np.max(np.einsum("kij,i->k", post, steps**2) - mean_y**2)), 0.0))
         d0 = new.copy()
         w = int(np.clip(np.ceil(WINDOW_STDS * spread) + 2, MIN_WINDOW_STEPS, w))
+        # the next density holds each localization at the posterior mean (offset 0 from the new d0), spread
+        # by the smoothing kernel and the bin's posterior
+        var_bins = np.maximum(np.einsum("kij,j->k", post, steps**2) - mean_x**2, 0) + np.maximum(
+            np.einsum("kij,i->k", post, steps**2) - mean_y**2, 0)
+        self_offset = np.zeros((n_bins, 2))
+        self_sigma = np.sqrt((smooth_nm / grid_nm) ** 2 + 0.5 * var_bins)
         change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))
         history.append(change)
         drift_bins = new
