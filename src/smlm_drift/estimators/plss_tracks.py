@@ -70,7 +70,7 @@ def group_tracks(
     counts = np.bincount(track[linked], minlength=n_tracks)
     means = np.column_stack([np.bincount(track[linked], weights=positions_nm[linked, j], minlength=n_tracks) / counts
                              for j in range(positions_nm.shape[1])])
-    site = _density_peak_clusters(means, site_radius_nm)
+    site = _mean_shift_clusters(means, site_radius_nm, counts.astype(float))
     # a chain of tracks along a filament is not one site: keep only compact groups merged
     n_sites = int(site.max()) + 1
     size = np.bincount(site, minlength=n_sites)
@@ -85,34 +85,39 @@ def group_tracks(
     return out
 
 
-#: Neighbours examined per track mean when clustering (more than a site's share of close tracks is not needed).
+#: Neighbours averaged per mean-shift step (a site's share of close tracks; more is not needed).
 _CLUSTER_NEIGHBOURS = 16
 
 
-def _density_peak_clusters(points: np.ndarray, radius: float) -> np.ndarray:
-    """Cluster label per point: each point joins its nearest denser neighbour within `radius`
-    (density-peak clustering, Rodriguez & Laio, Science 2014), so sites are split at density saddles."""
+#: Mean-shift iterations for grouping track means into sites.
+_MEAN_SHIFT_ITERATIONS = 5
+
+
+def _mean_shift_clusters(points: np.ndarray, radius: float, weights: np.ndarray) -> np.ndarray:
+    """Cluster label per point by mean shift with a flat kernel of `radius` (weights: track lengths).
+
+    Every point climbs to the weighted mean of the original points within `radius` of it; points that
+    arrive at the same mode (within a tenth of the radius) form one cluster.
+    """
     tree = cKDTree(points)
-    density = tree.query_ball_point(points, radius, return_length=True).astype(float)
-    density += np.arange(len(points)) * 1e-9  # strict order breaks ties
-    k = min(_CLUSTER_NEIGHBOURS, len(points))
-    dist, nbr = tree.query(points, k=k, distance_upper_bound=radius)
-    if dist.ndim == 1:
-        dist, nbr = dist[:, None], nbr[:, None]
-    valid = np.isfinite(dist) & (nbr < len(points))
-    nbr_safe = np.where(valid, nbr, 0)
-    denser = valid & (density[nbr_safe] > density[:, None])
-    dist_denser = np.where(denser, dist, np.inf)
-    best = np.argmin(dist_denser, axis=1)
-    has_parent = np.isfinite(dist_denser[np.arange(len(points)), best])
-    parent = np.where(has_parent, nbr_safe[np.arange(len(points)), best], np.arange(len(points)))
-    while True:  # pointer jumping to the roots
-        grand = parent[parent]
-        if np.array_equal(grand, parent):
-            break
-        parent = grand
-    _, label = np.unique(parent, return_inverse=True)
-    return label
+    k = min(2 * _CLUSTER_NEIGHBOURS, len(points))
+    modes = points.copy()
+    for _ in range(_MEAN_SHIFT_ITERATIONS):
+        dist, nbr = tree.query(modes, k=k, distance_upper_bound=radius, workers=-1)
+        if dist.ndim == 1:
+            dist, nbr = dist[:, None], nbr[:, None]
+        valid = np.isfinite(dist)
+        idx = np.where(valid, nbr, 0)
+        w = np.where(valid, weights[idx], 0.0)
+        total = w.sum(axis=1)
+        moved = np.column_stack([(w * points[idx, j]).sum(axis=1) / np.maximum(total, 1e-300)
+                                 for j in range(points.shape[1])])
+        modes = np.where(total[:, None] > 0, moved, modes)
+    pairs = cKDTree(modes).query_pairs(0.1 * radius, output_type="ndarray")
+    if len(pairs) == 0:
+        return np.arange(len(points))
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(points), len(points)))
+    return connected_components(graph, directed=False)[1]
 
 
 def solve_track_drift(
@@ -219,12 +224,21 @@ def whittle_step_variance(y: np.ndarray, noise_variance: float) -> float:
 
 def _frame_measurements(values: np.ndarray, weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray,
                         drift: np.ndarray, n_frames: int) -> tuple[np.ndarray, float]:
-    """Per-frame drift measurements ``mean(x - p_g)`` given the current drift, and their mean variance."""
+    """Per-frame drift measurements ``mean(x - p_g)`` given the current drift, and their mean variance.
+
+    ``p_g`` is estimated leaving the observation itself out, so a measurement is not pulled towards the
+    current drift through its own group (which would make the learned step too small).
+    """
     n_groups = int(group.max()) + 1
-    p = np.bincount(group, weights=weights * (values - drift[frame_index]), minlength=n_groups) / np.bincount(
-        group, weights=weights, minlength=n_groups)
-    info = np.bincount(frame_index, weights=weights, minlength=n_frames)
-    y = np.bincount(frame_index, weights=weights * (values - p[group]), minlength=n_frames)
+    w_g = np.bincount(group, weights=weights, minlength=n_groups)
+    s_g = np.bincount(group, weights=weights * (values - drift[frame_index]), minlength=n_groups)
+    rest = w_g[group] - weights
+    usable = rest > 1e-12 * w_g[group]
+    p_other = np.where(usable, (s_g[group] - weights * (values - drift[frame_index])) / np.where(usable, rest, 1.0), 0.0)
+    # the variance of a measurement includes the uncertainty of its group position
+    w_eff = np.where(usable, 1.0 / (1.0 / weights + 1.0 / np.where(usable, rest, 1.0)), 0.0)
+    info = np.bincount(frame_index, weights=w_eff, minlength=n_frames)
+    y = np.bincount(frame_index, weights=w_eff * (values - p_other), minlength=n_frames)
     with np.errstate(invalid="ignore", divide="ignore"):
         y = np.where(info > 0, y / info, np.nan)
     return y, float(np.mean(1.0 / info[info > 0])) if np.any(info > 0) else 1.0
