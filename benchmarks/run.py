@@ -35,6 +35,7 @@ SEED = 1
 OURS = ("dcc", "mcc", "rcc", "smss1d", "smss2d", "smss-bayes", "plss", "plss-tracks")
 PICASSO_RCC_SEGMENTS = (250, 500, 1000)
 PICASSO_AIM_SEGMENTS = (50, 100, 200)
+PLSS_RADII_NM = (20.0, 80.0)
 
 
 def datasets(quick: bool) -> dict[str, dict]:
@@ -43,6 +44,8 @@ def datasets(quick: bool) -> dict[str, dict]:
     return {
         "thesis (random walk 4 nm/frame)": {"preset": "thesis", **frames},
         "thesis sample, smooth 300 nm drift": {"preset": "thesis", "drift": "smooth", "drift_max_nm": 300.0, **frames},
+        "thesis sample, smooth drift with a 60 nm step": {"preset": "thesis", "drift": "step", "drift_max_nm": 200.0,
+                                                          "step_nm": 60.0, **frames},
         "DNA-PAINT-like, smooth drift": {"preset": "dna-paint", **paint_frames},
     }
 
@@ -125,6 +128,7 @@ def comparison(quick: bool, out: Path) -> str:
         sim = simulate_preset(preset, rng=SEED, **params)
         oracle = drift_rmse_nm(oracle_drift(sim), sim.truth.drift)
         rows = [run_ours(sim, m) for m in OURS] + run_peers(sim)
+        rows += [run_ours(sim, "plss", link_radius_nm=r) for r in PLSS_RADII_NM]
         rows.sort(key=lambda r: r["rmse"])
         text.append(f"\n## {name}\n\n{len(sim.locs):,} localizations, {sim.locs.frame_count:,} frames, preset "
                     f"`{preset}` with {params or 'no overrides'}. Oracle bound (sites known): **{oracle:.2f} nm**.\n\n")

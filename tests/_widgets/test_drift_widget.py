@@ -168,3 +168,20 @@ def test_sample_data_opens(make_napari_viewer):
     assert {l._type_string for l in viewer.layers} == {"image", "points"}
     viewer.open_sample(PLUGIN, "thesis")
     assert any(TRUTH_KEY in l.metadata for l in viewer.layers)
+
+
+def test_smss_shows_likelihood_surface_of_chosen_bin(make_napari_viewer, qtbot, sim_file):
+    viewer = make_napari_viewer()
+    _open(viewer, sim_file["locs"])
+    widget = _widget(viewer, qtbot)
+    widget.method_combo.setCurrentText("smss2d")
+    widget.set_option("max_iter", 2)
+    widget.estimate()
+    _wait_done(qtbot, widget)
+    layers = [l for l in viewer.layers if l.name.endswith("likelihood (bin)")]
+    assert len(layers) == 1
+    surfaces = widget.result.diagnostics["likelihood_surfaces"]
+    np.testing.assert_allclose(layers[0].data, surfaces[0] - surfaces[0].max())
+    widget.bin_spin.setValue(3)
+    assert layers[0].metadata["bin"] == 3
+    np.testing.assert_allclose(layers[0].data, surfaces[3] - surfaces[3].max())

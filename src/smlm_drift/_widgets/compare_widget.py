@@ -17,11 +17,10 @@ from qtpy.QtWidgets import (
     QWidget,
 )
 
-from smlm_drift._napari.layers import table_from_layer
 from smlm_drift._napari.results import TRUTH_KEY, drift_series
 from smlm_drift._widgets._worker import EstimateRunner
 from smlm_drift._widgets.drift_plot import DriftPlot
-from smlm_drift._widgets.drift_widget import localization_layers
+from smlm_drift._widgets.drift_widget import layer_table, localization_layers
 from smlm_drift.estimators import METHODS, estimate_drift
 from smlm_drift.metrics import drift_rmse_nm
 
@@ -83,8 +82,12 @@ class CompareMethodsWidget(QWidget):
             show_error("choose a localizations layer first")
             return
         layer = self.viewer.layers[name]
-        locs = table_from_layer(getattr(layer, "data", None) if layer._type_string == "points" else None,
-                                {"metadata": layer.metadata, "features": getattr(layer, "features", None)})
+        try:
+            locs = layer_table(layer)
+        except ValueError as exc:
+            show_error(str(exc))
+            self.status.setText(f"error: {exc}")
+            return
         truth = layer.metadata.get(TRUTH_KEY)
         methods = [m for m, box in self.checks.items() if box.isChecked()]
 

@@ -9,6 +9,7 @@ import numpy as np
 from qtpy.QtCore import QTimer
 from qtpy.QtWidgets import (
     QCheckBox,
+    QSpinBox,
     QComboBox,
     QFileDialog,
     QFormLayout,
@@ -22,7 +23,7 @@ from qtpy.QtWidgets import (
 )
 
 from smlm_drift._napari.layers import POINTS_LIMIT, TABLE_KEY, points_layer_data, render_layer_data, table_from_layer
-from smlm_drift._napari.results import DRIFT_KEY, TRUTH_KEY, drift_series, links_layer_data
+from smlm_drift._napari.results import DRIFT_KEY, TRUTH_KEY, drift_series, likelihood_layer_data, links_layer_data
 from smlm_drift._widgets._worker import EstimateRunner
 from smlm_drift._widgets.drift_plot import DriftPlot
 from smlm_drift.drift import DriftResult, apply_drift
@@ -55,6 +56,12 @@ def localization_layers(viewer: napari.Viewer) -> list[Any]:
     return sorted(out, key=lambda layer: layer._type_string != "points")
 
 
+def layer_table(layer: Any) -> LocalizationTable:
+    """The localization table behind a layer (positions from the layer's data when it is Points)."""
+    data = getattr(layer, "data", None) if layer._type_string == "points" else None
+    return table_from_layer(data, {"metadata": layer.metadata, "features": getattr(layer, "features", None)})
+
+
 class DriftCorrectionWidget(QWidget):
     """Estimate drift of a localizations layer, preview the correction live, save the corrected table."""
 
@@ -72,6 +79,9 @@ class DriftCorrectionWidget(QWidget):
         self.method_combo = QComboBox()
         self.method_combo.addItems(["auto", *METHODS])
         self.options_form = QFormLayout()
+        self.bin_spin = QSpinBox()
+        self.bin_spin.setRange(0, 10**7)
+        self.bin_spin.setToolTip("SMSS methods: the bin whose likelihood surface is shown as an image layer")
         self.preview_check = QCheckBox("live preview")
         self.preview_check.setChecked(True)
         self.estimate_button = QPushButton("Estimate")
@@ -93,6 +103,9 @@ class DriftCorrectionWidget(QWidget):
         layout = QVBoxLayout(self)
         layout.addLayout(top)
         layout.addLayout(self.options_form)
+        bin_row = QFormLayout()
+        bin_row.addRow("likelihood of bin", self.bin_spin)
+        layout.addLayout(bin_row)
         layout.addWidget(self.preview_check)
         layout.addLayout(buttons)
         layout.addWidget(self.progress)
@@ -107,6 +120,7 @@ class DriftCorrectionWidget(QWidget):
         self.debounce.timeout.connect(self._preview)
 
         self.method_combo.currentTextChanged.connect(self._rebuild_options)
+        self.bin_spin.valueChanged.connect(self._show_likelihood)
         self.estimate_button.clicked.connect(self.estimate)
         self.cancel_button.clicked.connect(self.cancel)
         self.save_button.clicked.connect(self._save_dialog)
@@ -182,8 +196,7 @@ class DriftCorrectionWidget(QWidget):
 
         try:
             layer = self.current_layer()
-            locs = table_from_layer(getattr(layer, "data", None) if layer._type_string == "points" else None,
-                                    {"metadata": layer.metadata, "features": getattr(layer, "features", None)})
+            locs = layer_table(layer)
             method = self.method_combo.currentText()
             options = self.options()
         except (ValueError, KeyError) as exc:
@@ -255,6 +268,7 @@ class DriftCorrectionWidget(QWidget):
             vectors[1]["metadata"] = dict(meta)
             self._update_or_add(vectors)
         self._show_plot([drift_series(result, truth=truth, label=result.parameters.get("auto", result.method))])
+        self._show_likelihood()
         used = ", ".join(f"{k}={_short(v)}" for k, v in result.parameters.items() if k in self.option_fields)
         text = f"{result.parameters.get('auto', result.method)}: {result.seconds:.2f} s; {used}"
         if truth is not None:
@@ -264,6 +278,23 @@ class DriftCorrectionWidget(QWidget):
         for name, field in self.option_fields.items():
             if name in result.parameters and not field.text():
                 field.setPlaceholderText(f"auto (= {_short(result.parameters[name])})")
+
+    def _show_likelihood(self, *_: Any) -> None:
+        """SMSS results: the log-likelihood surface over candidate shifts of the chosen bin, as an Image."""
+        if self.result is None:
+            return
+        surfaces = self.result.diagnostics.get("likelihood_surfaces")
+        grid = self.result.diagnostics.get("grid")
+        if surfaces is None or grid is None or len(surfaces) == 0:
+            return
+        k = min(self.bin_spin.value(), len(surfaces) - 1)
+        surface = np.asarray(surfaces[k], dtype=float)
+        if surface.ndim != 2 or not np.all(np.isfinite(surface)):
+            return
+        base = self.source_name or "localizations"
+        layer = likelihood_layer_data(surface, step_nm=grid.pixel_nm, name=f"{base} likelihood (bin)")
+        layer[1]["metadata"] = {OWNER_KEY: base, "bin": k}
+        self._update_or_add(layer)
 
     def _update_or_add(self, layer_data: tuple) -> Any:
         data, kwargs, kind = layer_data
