@@ -1,0 +1,33 @@
+"""Result adapters (drift plot series, links, likelihood surface) without Qt."""
+
+import numpy as np
+
+from smlm_drift import DriftResult, LocalizationTable
+from smlm_drift._napari.results import drift_series, likelihood_layer_data, links_layer_data
+
+
+def test_drift_series_offsets_truth_and_uses_file_numbering():
+    frames = np.arange(5)
+    est = DriftResult(frames=frames, drift_nm=np.column_stack([frames * 1.0, -frames * 1.0]),
+                      std_nm=np.ones((5, 2)), method="m", frame_origin=1)
+    truth = DriftResult(frames=frames, drift_nm=np.column_stack([frames + 10.0, -frames + 3.0]))
+    s = drift_series(est, truth=truth)
+    np.testing.assert_array_equal(s.frames, frames + 1)
+    np.testing.assert_allclose(s.truth_nm, est.drift_nm)  # same shape, offset removed
+    np.testing.assert_allclose(s.upper_nm - s.lower_nm, 2.0)
+
+
+def test_links_as_vectors_from_first_to_second():
+    locs = LocalizationTable.from_arrays(frame=[0, 1, 1], x_nm=[0.0, 5.0, 100.0], y_nm=[0.0, 2.0, 50.0])
+    data, kwargs, kind = links_layer_data(locs, np.array([[0, 1]]))
+    assert kind == "vectors"
+    np.testing.assert_allclose(data[0], [[0.0, 0.0], [2.0, 5.0]])  # (y, x) start, (dy, dx)
+    assert list(kwargs["features"]["frame"]) == [0]
+
+
+def test_likelihood_surface_is_centred_on_zero_shift():
+    surface = np.zeros((5, 5))
+    surface[2, 2] = 3.0
+    data, kwargs, kind = likelihood_layer_data(surface, step_nm=4.0)
+    assert kind == "image" and data.max() == 0.0
+    assert kwargs["translate"] == (-8.0, -8.0) and kwargs["scale"] == (4.0, 4.0)
