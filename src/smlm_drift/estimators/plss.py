@@ -43,8 +43,19 @@ class LinkObservations:
         self.link_var = link_var  # per-axis variance of one link displacement (nm^2)
 
 
+def truncated_variance(variance: float, radius: float) -> float:
+    """Per-axis variance of an isotropic 2D Gaussian displacement (per-axis `variance`) kept only within
+    `radius`: ``s^2 (1 - a e^-a / (1 - e^-a))`` with ``a = radius^2 / (2 s^2)``.  Links are made only
+    within the link radius, so their scatter is that much smaller than ``2 sigma^2``."""
+    a = radius**2 / (2 * variance)
+    if a > 50:
+        return float(variance)
+    return float(variance * (1 - a * np.exp(-a) / (1 - np.exp(-a))))
+
+
 def link_observations(
-    locs: LocalizationTable, links: np.ndarray, *, frames: np.ndarray, axes: tuple[str, ...]
+    locs: LocalizationTable, links: np.ndarray, *, frames: np.ndarray, axes: tuple[str, ...],
+    link_radius_nm: float | None = None,
 ) -> LinkObservations:
     """Mean displacement per consecutive frame pair and the variance of one displacement.
 
@@ -63,8 +74,11 @@ def link_observations(
         y[seen, j] = np.bincount(k, weights=disp[:, j], minlength=n_pairs)[:n_pairs][seen] / m[seen]
     if locs.uncertainty_nm is not None and "z" not in axes:
         u = locs.uncertainty_nm
-        link_var = np.full(len(axes), float(np.mean(u[links[:, 0]] ** 2 + u[links[:, 1]] ** 2))) if len(links) else \
-            np.full(len(axes), 2 * median_uncertainty_nm(locs) ** 2)
+        full = float(np.mean(u[links[:, 0]] ** 2 + u[links[:, 1]] ** 2)) if len(links) else \
+            2 * median_uncertainty_nm(locs) ** 2
+        if link_radius_nm is not None:
+            full = truncated_variance(full, link_radius_nm)
+        link_var = np.full(len(axes), full)
     else:
         resid = disp - y[k]
         dof = max(len(links) - int(seen.sum()), 1)
@@ -198,7 +212,7 @@ def estimate_drift_plss(
         return DriftResult(frames=frames, drift_nm=np.zeros((1, len(axes))), axes=axes, std_nm=np.zeros((1, len(axes))),
                            method="plss", parameters=params, diagnostics={"links": links},
                            seconds=time.perf_counter() - start, frame_origin=locs.frame_origin)
-    obs = link_observations(locs, links, frames=frames, axes=axes)
+    obs = link_observations(locs, links, frames=frames, axes=axes, link_radius_nm=radius)
     relative = np.zeros((len(frames) - 1, len(axes)))
     rel_var = np.zeros_like(relative)
     identified = {}

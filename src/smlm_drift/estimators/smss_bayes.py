@@ -104,6 +104,30 @@ def _transitions(n: int, shift_px: np.ndarray, sigma_px: float) -> np.ndarray:
     return t / np.maximum(t.sum(axis=2, keepdims=True), 1e-300)
 
 
+#: A marginal posterior whose largest grid probability exceeds this is treated as one peak: its centre is
+#: read by a log-parabola through the peak and its neighbours (exact for a Gaussian sampled on the grid),
+#: so a posterior narrower than a grid step still gives a sub-grid estimate.
+CONCENTRATED = 0.5
+
+
+def _posterior_centre(marginal: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """Centre (grid steps) of each row of per-bin marginal posteriors over `steps`."""
+    mean = marginal @ steps
+    peak = marginal.argmax(axis=1)
+    rows = np.arange(len(marginal))
+    inner = (peak > 0) & (peak < len(steps) - 1) & (marginal[rows, peak] > CONCENTRATED)
+    lo = marginal[rows, np.clip(peak - 1, 0, len(steps) - 1)]
+    mid = marginal[rows, peak]
+    hi = marginal[rows, np.clip(peak + 1, 0, len(steps) - 1)]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        la, lb, lc = np.log(lo), np.log(mid), np.log(hi)
+        denom = la - 2 * lb + lc
+        vertex = np.where(denom < 0, 0.5 * (la - lc) / denom, 0.0)
+    ok = inner & np.isfinite(vertex) & (lo > 0) & (hi > 0)
+    refined = steps[peak] + np.clip(np.nan_to_num(vertex), -0.5, 0.5)
+    return np.where(ok, refined, mean)
+
+
 def _forward_backward(log_e: np.ndarray, shift_px: np.ndarray, sigma_px: np.ndarray):
     """Posterior marginals (n_bins, n, n) and expected squared steps per axis (in px^2)."""
     n_bins, n, _ = log_e.shape
@@ -249,8 +273,8 @@ def estimate_drift_smss_bayes(
             widenings += 1
         post_w = w
         steps = np.arange(-w, w + 1)
-        mean_y = np.einsum("kij,i->k", post, steps)
-        mean_x = np.einsum("kij,j->k", post, steps)
+        mean_y = _posterior_centre(post.sum(axis=2), steps)
+        mean_x = _posterior_centre(post.sum(axis=1), steps)
         new = d0 + np.column_stack([mean_x, mean_y]) * grid_nm
         if step_nm is None and iteration <= STEP_LEARNING_ITERATIONS:
             sigma_px = np.sqrt(np.maximum(sq, 1e-4))
