@@ -77,17 +77,16 @@ def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, n_bins:
     uy, ux = rem // nx, rem % nx
     steps = np.arange(-w, w + 1)
     out = np.zeros((n_bins, len(steps), len(steps)))
-    floor = float(log_theta.min())
-    floor_lin = float(np.exp(floor))
+    floor_lin = float(np.exp(log_theta.min()))
+    # linear density with a one-cell border of floor, so shifted lookups need no bounds masks
+    theta = np.pad(np.exp(log_theta), 1, constant_values=floor_lin).ravel()
+    width = nx + 2
     var = np.maximum(self_sigma_px, 0.3) ** 2  # (n_bins,)
     for i, dy in enumerate(steps):
-        yy = uy - dy
-        oky = (yy >= 0) & (yy < ny)
+        yy = np.clip(uy - dy + 1, 0, ny + 1)
         for j, dx in enumerate(steps):
-            xx = ux - dx
-            ok = oky & (xx >= 0) & (xx < nx)
-            lin = np.full(len(uniq), floor_lin)
-            lin[ok] = np.exp(log_theta[yy[ok], xx[ok]])
+            xx = np.clip(ux - dx + 1, 0, nx + 1)
+            lin = theta[yy * width + xx]
             r2 = (dx - self_offset_px[:, 0]) ** 2 + (dy - self_offset_px[:, 1]) ** 2
             own = np.exp(-0.5 * r2 / var) / (2 * np.pi * var) / n_weight  # per localization, by bin
             lin = np.maximum(lin - counts * own[ub], floor_lin)
