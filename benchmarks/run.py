@@ -36,6 +36,9 @@ OURS = ("dcc", "mcc", "rcc", "smss1d", "smss2d", "smss-bayes", "plss", "plss-tra
 PICASSO_RCC_SEGMENTS = (250, 500, 1000)
 PICASSO_AIM_SEGMENTS = (50, 100, 200)
 PLSS_RADII_NM = (20.0, 80.0)
+SCALING_METHODS = ("rcc", "smss1d", "smss2d", "smss-bayes", "plss", "plss-tracks")
+#: At ~9 M localizations the greedy SMSS variants take minutes per run; they are left out there.
+SCALING_METHODS_LARGEST = ("rcc", "smss-bayes", "plss", "plss-tracks")
 
 
 def datasets(quick: bool) -> dict[str, dict]:
@@ -191,7 +194,8 @@ def scaling(quick: bool) -> str:
     sizes = (3_000, 30_000) if quick else (3_000, 30_000, 300_000)
     for n_frames in sizes:
         sim = simulate_preset("dna-paint", rng=SEED, n_frames=n_frames)
-        for method in ("rcc", "plss"):
+        methods = SCALING_METHODS if n_frames < 300_000 else SCALING_METHODS_LARGEST
+        for method in methods:
             tracemalloc.start()
             r = run_ours(sim, method)
             peak = tracemalloc.get_traced_memory()[1]
