@@ -27,7 +27,7 @@ from typing import Literal
 import numpy as np
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.defaults import default_render_nm, validate_positive
+from smlm_drift.estimators.defaults import default_render_nm, estimation_axes, validate_positive
 from smlm_drift.estimators.interpolate import segments_to_frames
 from smlm_drift.estimators.pair_solver import solve_pairs
 from smlm_drift.estimators.segments import (
@@ -122,8 +122,8 @@ def _estimate(
     progress: Progress,
 ) -> DriftResult:
     start_time = time.perf_counter()
-    if len(locs) == 0:
-        raise ValueError("the localization table is empty")
+    axes = estimation_axes(locs, estimate_z)
+    do_z = "z" in axes
     span = locs.last_frame - locs.first_frame + 1
     segment_frames = default_segment_frames(span, len(locs)) if segment_frames is None else int(segment_frames)
     validate_positive(segment_frames=segment_frames)
@@ -143,13 +143,9 @@ def _estimate(
         validate_positive(rmax_nm=rmax_nm)
     if interpolation not in ("cubic", "linear"):
         raise ValueError(f"interpolation must be 'cubic' or 'linear', got {interpolation!r}")
-    do_z = locs.has_z if estimate_z is None else bool(estimate_z)
-    if do_z and not locs.has_z:
-        raise ValueError("estimate_z=True but the table has no z column")
 
     segs: Segments = split_segments(locs, segment_frames=segment_frames)
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
-    axes = ("x", "y", "z") if do_z else ("x", "y")
     parameters = {
         "segment_frames": segment_frames,
         "render_nm": render_nm,

@@ -21,7 +21,7 @@ from scipy.optimize import minimize
 from scipy.signal import lfilter
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.defaults import median_uncertainty_nm, validate_positive
+from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_nm, validate_positive
 from smlm_drift.estimators.kalman import ar1_smoother
 from smlm_drift.estimators.linking import default_link_radius_nm, link_frames
 from smlm_drift.table import LocalizationTable
@@ -196,12 +196,8 @@ def estimate_drift_plss(
     of time (the thesis's Fig. 5-5a); ``plss-tracks`` removes that.
     """
     start = time.perf_counter()
-    if len(locs) == 0:
-        raise ValueError("the localization table is empty")
-    do_z = locs.has_z if estimate_z is None else bool(estimate_z)
-    if do_z and not locs.has_z:
-        raise ValueError("estimate_z=True but the table has no z column")
-    axes = ("x", "y", "z") if do_z else ("x", "y")
+    axes = estimation_axes(locs, estimate_z)
+    do_z = "z" in axes
     sigma = median_uncertainty_nm(locs)
     radius = default_link_radius_nm(sigma_nm=sigma, step_nm=PRIOR_STEP_NM) if link_radius_nm is None else link_radius_nm
     validate_positive(link_radius_nm=radius)

@@ -31,7 +31,7 @@ from scipy.sparse.linalg import LinearOperator, cg
 from scipy.spatial import cKDTree
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.defaults import median_uncertainty_nm, validate_positive
+from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_nm, validate_count, validate_positive
 from smlm_drift.estimators.kalman import random_walk_smoother
 from smlm_drift.estimators.linking import default_link_radius_nm, link_frames, tracks_from_links
 from smlm_drift.table import LocalizationTable
@@ -319,18 +319,11 @@ def estimate_drift_plss_tracks(
         the groups, the links of the last round, rounds run and groups used.
     """
     start = time.perf_counter()
-    if len(locs) == 0:
-        raise ValueError("the localization table is empty")
-    if int(max_gap_frames) != max_gap_frames or max_gap_frames < 1:
-        raise ValueError(f"max_gap_frames must be a whole number >= 1, got {max_gap_frames}")
-    if int(max_iter) != max_iter or max_iter < 1:
-        raise ValueError(f"max_iter must be a whole number >= 1, got {max_iter}")
+    axes = estimation_axes(locs, estimate_z)
+    do_z = "z" in axes
+    validate_count(max_gap_frames=max_gap_frames, max_iter=max_iter)
     if not isinstance(first_pass, DriftResult) and first_pass not in ("rcc", "none"):
         raise ValueError(f"first_pass must be 'rcc', 'none' or a DriftResult, got {first_pass!r}")
-    do_z = locs.has_z if estimate_z is None else bool(estimate_z)
-    if do_z and not locs.has_z:
-        raise ValueError("estimate_z=True but the table has no z column")
-    axes = ("x", "y", "z") if do_z else ("x", "y")
     sigma = median_uncertainty_nm(locs)
     radius = default_link_radius_nm(sigma_nm=sigma, step_nm=RESIDUAL_STEP_NM) if link_radius_nm is None else link_radius_nm
     validate_positive(link_radius_nm=radius)

@@ -24,7 +24,7 @@ import numpy as np
 from scipy import ndimage
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.defaults import median_uncertainty_nm, validate_positive
+from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_nm, validate_count, validate_positive
 from smlm_drift.estimators.interpolate import segments_to_frames
 from smlm_drift.table import LocalizationTable
 
@@ -166,8 +166,7 @@ def _check(grid_nm, smooth_nm, bin_frames, max_step_nm, tol_nm, max_iter) -> Non
     if max_step_nm < grid_nm:
         raise ValueError(f"max_step_nm={max_step_nm} is smaller than one grid step (grid_nm={grid_nm}); "
                          "increase max_step_nm or decrease grid_nm")
-    if int(max_iter) != max_iter or max_iter < 1:
-        raise ValueError(f"max_iter must be a whole number >= 1, got {max_iter}")
+    validate_count(max_iter=max_iter)
 
 
 def _pre_estimate(locs: LocalizationTable) -> DriftResult | None:
@@ -194,8 +193,7 @@ def _run_smss(
     progress: Callable[[int, int], None] | None,
 ) -> DriftResult:
     start = time.perf_counter()
-    if len(locs) == 0:
-        raise ValueError("the localization table is empty")
+    estimation_axes(locs, False)
     if initial not in ("rcc", "none"):
         raise ValueError(f"initial must be 'rcc' or 'none', got {initial!r}")
     pre = _pre_estimate(locs)

@@ -19,7 +19,7 @@ from collections.abc import Callable
 import numpy as np
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.defaults import median_uncertainty_nm
+from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_nm
 from smlm_drift.estimators.interpolate import segments_to_frames
 from smlm_drift.estimators.smss import (
     DENSITY_FLOOR,
@@ -225,8 +225,7 @@ def estimate_drift_smss_bayes(
         posterior and log-likelihood surface of every bin, reconstructed density.
     """
     start = time.perf_counter()
-    if len(locs) == 0:
-        raise ValueError("the localization table is empty")
+    estimation_axes(locs, False)
     pre = _pre_estimate(locs)
     d = smss_defaults(locs, locs_per_bin=BAYES_LOCS_PER_BIN, pre=pre)
     grid_nm = d.grid_nm if grid_nm is None else float(grid_nm)
