@@ -162,6 +162,40 @@ def plss_study(quick: bool) -> str:
     return "".join(text)
 
 
+def controlled_links(sim, fraction_correct: float, rng: np.random.Generator) -> np.ndarray:
+    """Links of a chosen correctness: the true consecutive links of each binding event, with a share replaced
+    by wrong ones (mutual nearest neighbours within 200 nm that join different sites)."""
+    event, frame = sim.truth.event, sim.locs.frame
+    order = np.lexsort((frame, event))
+    same = (event[order][1:] == event[order][:-1]) & (frame[order][1:] == frame[order][:-1] + 1)
+    correct = np.column_stack([order[:-1][same], order[1:][same]])
+    candidates = link_frames(sim.locs.positions_nm(("x", "y")), frame, link_radius_nm=200.0)
+    wrong = candidates[sim.truth.site[candidates[:, 0]] != sim.truth.site[candidates[:, 1]]]
+    n_wrong = min(int(round(len(correct) * (1 - fraction_correct))), len(wrong))
+    keep = rng.permutation(len(correct))[: len(correct) - n_wrong]
+    return np.concatenate([correct[keep], wrong[rng.permutation(len(wrong))[:n_wrong]]])
+
+
+def links_study(quick: bool) -> str:
+    text = ["# PLSS versus the fraction of correct links (thesis §5-5, Fig. 5-5c)\n",
+            f"Machine: {machine()}. Preset `thesis` (on-time 2 frames), seed {SEED}; links built from the truth "
+            "(consecutive frames of one binding event) with a share replaced by wrong links (nearest neighbours "
+            "within 200 nm from other sites), then PLSS identification and smoothing on them.\n\n"]
+    sim = simulate_preset("thesis", rng=SEED, **({"n_frames": 3000} if quick else {}))
+    rng = np.random.default_rng(SEED)
+    rows = []
+    for fraction in (1.0, 0.99, 0.95, 0.9, 0.8):
+        links = controlled_links(sim, fraction, rng)
+        score = score_links(links, sim.truth)
+        r = run_ours(sim, "plss", links=links, link_radius_nm=200.0)
+        rows.append({"target": fraction, "links": score.n_links, "correct": score.fraction_correct,
+                     "jaccard": score.jaccard_index, "rmse": r["rmse"]})
+    text.append(table(rows, [("target", "target fraction", ".2f"), ("links", "links", ",d"),
+                             ("correct", "fraction correct", ".3f"), ("jaccard", "correct / incorrect", ".1f"),
+                             ("rmse", "plss RMSE (nm)", ".1f")]))
+    return "".join(text)
+
+
 def smss_complexity(quick: bool) -> str:
     text = ["# SMSS 1D versus 2D as the sample grows more complex (thesis §5-3)\n",
             f"Machine: {machine()}. Preset `thesis` on a 200 x 200 px field (20 µm, as in thesis Fig. 5-3), random walk "
@@ -211,12 +245,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="smaller data sets (smoke test)")
     parser.add_argument("--out", default=str(HERE / "results"), help="output folder")
-    parser.add_argument("--only", choices=["comparison", "plss", "smss", "scaling"], default=None)
+    parser.add_argument("--only", choices=["comparison", "plss", "links", "smss", "scaling"], default=None)
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = {"comparison": lambda: comparison(args.quick, out), "plss": lambda: plss_study(args.quick),
-            "smss": lambda: smss_complexity(args.quick), "scaling": lambda: scaling(args.quick)}
+            "links": lambda: links_study(args.quick), "smss": lambda: smss_complexity(args.quick),
+            "scaling": lambda: scaling(args.quick)}
     for name, job in jobs.items():
         if args.only and name != args.only:
             continue

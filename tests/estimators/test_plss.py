@@ -164,3 +164,19 @@ def test_wrong_first_pass_is_corrected():
     assert drift_rmse_nm(bad, truth) > 3.5
     fixed = estimate_drift(sim.locs, method="plss-tracks", first_pass=bad)
     assert drift_rmse_nm(fixed, truth) < TOL_TRACKS_SMOOTH_NM
+
+
+def test_plss_with_given_links():
+    rng = np.random.default_rng(9)
+    sites = rng.uniform(0, 5000, (50, 2))
+    frame = np.repeat(np.arange(100), 50)
+    xy = np.tile(sites, (100, 1)) + frame[:, None] * np.array([0.5, 0.2]) + rng.normal(0, 2.0, (5000, 2))
+    locs = LocalizationTable.from_arrays(frame=frame, x_nm=xy[:, 0], y_nm=xy[:, 1], uncertainty_nm=np.full(5000, 2.0))
+    idx = np.arange(5000 - 50)
+    given = np.column_stack([idx, idx + 50])  # the true links: same molecule, next frame
+    result = estimate_drift(locs, method="plss", links=given)
+    assert drift_rmse_nm(result.drift_nm, np.arange(100)[:, None] * [0.5, 0.2]) < TOL_TRANSLATION_NM
+    with pytest.raises(ValueError, match="consecutive frames"):
+        estimate_drift(locs, method="plss", links=np.array([[0, 100]]))
+    with pytest.raises(ValueError, match="must index rows"):
+        estimate_drift(locs, method="plss", links=np.array([[0, 99999]]))

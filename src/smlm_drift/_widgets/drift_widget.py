@@ -27,8 +27,8 @@ from smlm_drift._napari.results import DRIFT_KEY, TRUTH_KEY, drift_series, likel
 from smlm_drift._widgets._worker import EstimateRunner
 from smlm_drift._widgets.drift_plot import DriftPlot
 from smlm_drift.drift import DriftResult, apply_drift
-from smlm_drift.estimators import METHODS, estimate_drift, method_options
-from smlm_drift.estimators.options import parse_option_value
+from smlm_drift.estimators import METHODS, estimate_drift
+from smlm_drift.estimators.options import parse_option_value, text_options
 from smlm_drift.io import write_localizations
 from smlm_drift.metrics import drift_rmse_nm
 from smlm_drift.table import LocalizationTable
@@ -149,7 +149,7 @@ class DriftCorrectionWidget(QWidget):
                                             "pick a method to tune its options"))
             self._option_changed()
             return
-        for spec in method_options(method):
+        for spec in text_options(method):
             field = QLineEdit()
             default = spec.default
             field.setPlaceholderText("auto (from the data)" if default in (None, "auto") else str(default))
@@ -167,7 +167,7 @@ class DriftCorrectionWidget(QWidget):
         method = self.method_combo.currentText()
         if method == "auto":
             return {}
-        specs = {o.name: o for o in method_options(method)}
+        specs = {o.name: o for o in text_options(method)}
         out = {}
         for name, field in self.option_fields.items():
             text = field.text().strip()

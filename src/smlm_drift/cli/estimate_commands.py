@@ -10,15 +10,15 @@ import numpy as np
 from smlm_drift.cli._common import add_read_options, read_input
 from smlm_drift.cli._progress import ProgressBar
 from smlm_drift.drift import DriftResult, apply_drift, read_drift_csv
-from smlm_drift.estimators import METHODS, estimate_drift, method_options, resolve_auto
-from smlm_drift.estimators.options import parse_option_value
+from smlm_drift.estimators import METHODS, estimate_drift, resolve_auto
+from smlm_drift.estimators.options import parse_option_value, text_options
 from smlm_drift.io import output_format, write_localizations
 from smlm_drift.table import LocalizationTable
 
 
 def parse_method_options(method: str, tokens: list[str]) -> dict[str, object]:
     """``--segment-frames 500 --rmax-nm 20`` → ``{"segment_frames": 500, "rmax_nm": 20.0}`` for `method`."""
-    specs = {o.name: o for o in method_options(method)}
+    specs = {o.name: o for o in text_options(method)}
     out: dict[str, object] = {}
     i = 0
     while i < len(tokens):
@@ -85,7 +85,7 @@ def run_correct(args: argparse.Namespace, extra: list[str]) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     methods = ["auto", *METHODS]
     option_help = "; ".join(
-        f"{m}: " + " ".join(f"--{o.name.replace('_', '-')}" for o in method_options(m)) for m in METHODS
+        f"{m}: " + " ".join(f"--{o.name.replace('_', '-')}" for o in text_options(m)) for m in METHODS
     )
     est = subparsers.add_parser(
         "estimate",

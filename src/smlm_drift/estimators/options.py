@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import re
 
-__all__ = ["parse_option_value"]
+__all__ = ["parse_option_value", "text_options"]
+
+
+def text_options(method: str) -> list:
+    """The options of `method` that can be typed as text (arrays and results passed from Python are not)."""
+    from smlm_drift.estimators.registry import method_options
+
+    return [o for o in method_options(method) if "ndarray" not in o.annotation and o.annotation != "DriftResult"]
 
 
 def parse_option_value(text: str, annotation: str, name: str) -> object:
@@ -19,7 +26,7 @@ def parse_option_value(text: str, annotation: str, name: str) -> object:
     literals = [a or b for a, b in choices]
     if literals and text in literals:
         return text
-    if annotation.strip() == "str":
+    if annotation.strip() == "str" or annotation.startswith("str |"):
         return text
     try:
         if "bool" in annotation:

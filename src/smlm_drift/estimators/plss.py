@@ -165,6 +165,7 @@ def estimate_drift_plss(
     locs: LocalizationTable,
     *,
     link_radius_nm: float | None = None,
+    links: np.ndarray | None = None,
     estimate_z: bool | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> DriftResult:
@@ -178,6 +179,11 @@ def estimate_drift_plss(
         Largest displacement of a link (nm).  Default
         :func:`default_link_radius_nm` from the localization precision and a
         5 nm/frame drift step.
+    links : ndarray of int, shape (n_links, 2), optional
+        Use these links (row indices ``(i, j)`` with ``frame[j] = frame[i] + 1``)
+        instead of linking, e.g. links from a tracking tool or a controlled
+        experiment; `link_radius_nm` then only corrects the displacement
+        variance for the truncation.
     estimate_z : bool, optional
         Also estimate z (default: when the table has z).
     progress : callable(done, total), optional
@@ -202,7 +208,14 @@ def estimate_drift_plss(
     radius = default_link_radius_nm(sigma_nm=sigma, step_nm=PRIOR_STEP_NM) if link_radius_nm is None else link_radius_nm
     validate_positive(link_radius_nm=radius)
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
-    links = link_frames(locs.positions_nm(("x", "y")), locs.frame, link_radius_nm=radius, gap_frames=1)
+    if links is None:
+        links = link_frames(locs.positions_nm(("x", "y")), locs.frame, link_radius_nm=radius, gap_frames=1)
+    else:
+        links = np.asarray(links, dtype=np.int64).reshape(-1, 2)
+        if len(links) and (links.min() < 0 or links.max() >= len(locs)):
+            raise ValueError(f"links must index rows 0..{len(locs) - 1} of the table")
+        if np.any(locs.frame[links[:, 1]] - locs.frame[links[:, 0]] != 1):
+            raise ValueError("links must join consecutive frames: frame[j] == frame[i] + 1 for every (i, j)")
     params = {"link_radius_nm": float(radius), "estimate_z": do_z}
     if len(frames) == 1:
         return DriftResult(frames=frames, drift_nm=np.zeros((1, len(axes))), axes=axes, std_nm=np.zeros((1, len(axes))),
