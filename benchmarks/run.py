@@ -164,30 +164,46 @@ def plss_study(quick: bool) -> str:
 
 def controlled_links(sim, fraction_correct: float, rng: np.random.Generator) -> np.ndarray:
     """Links of a chosen correctness: the true consecutive links of each binding event, with a share replaced
-    by wrong ones (mutual nearest neighbours within 200 nm that join different sites)."""
-    event, frame = sim.truth.event, sim.locs.frame
+    by wrong ones (each from a localization to the nearest localization of another site in the next frame)."""
+    from scipy.spatial import cKDTree
+
+    event, frame, site = sim.truth.event, sim.locs.frame, sim.truth.site
     order = np.lexsort((frame, event))
     same = (event[order][1:] == event[order][:-1]) & (frame[order][1:] == frame[order][:-1] + 1)
     correct = np.column_stack([order[:-1][same], order[1:][same]])
-    candidates = link_frames(sim.locs.positions_nm(("x", "y")), frame, link_radius_nm=200.0)
-    wrong = candidates[sim.truth.site[candidates[:, 0]] != sim.truth.site[candidates[:, 1]]]
-    n_wrong = min(int(round(len(correct) * (1 - fraction_correct))), len(wrong))
-    keep = rng.permutation(len(correct))[: len(correct) - n_wrong]
-    return np.concatenate([correct[keep], wrong[rng.permutation(len(wrong))[:n_wrong]]])
+    n_wrong = int(round(len(correct) * (1 - fraction_correct)))
+    if n_wrong == 0:
+        return correct
+    xy = sim.locs.positions_nm(("x", "y"))
+    spacing = 10 * float(np.ptp(xy, axis=0).max())
+    tree = cKDTree(np.column_stack([xy, frame * spacing]))
+    sources = rng.choice(np.flatnonzero(frame < frame.max()), size=3 * n_wrong, replace=True)
+    _, nbr = tree.query(np.column_stack([xy[sources], (frame[sources] + 1) * spacing]), k=4)
+    wrong = []
+    for src, candidates in zip(sources, nbr):
+        for c in candidates:
+            if c < len(frame) and frame[c] == frame[src] + 1 and site[c] != site[src]:
+                wrong.append((src, c))
+                break
+        if len(wrong) == n_wrong:
+            break
+    keep = rng.permutation(len(correct))[: len(correct) - len(wrong)]
+    return np.concatenate([correct[keep], np.array(wrong, dtype=np.int64).reshape(-1, 2)])
 
 
 def links_study(quick: bool) -> str:
     text = ["# PLSS versus the fraction of correct links (thesis §5-5, Fig. 5-5c)\n",
             f"Machine: {machine()}. Preset `thesis` (on-time 2 frames), seed {SEED}; links built from the truth "
-            "(consecutive frames of one binding event) with a share replaced by wrong links (nearest neighbours "
-            "within 200 nm from other sites), then PLSS identification and smoothing on them.\n\n"]
+            "(consecutive frames of one binding event) with a share replaced by wrong links (to the nearest "
+            "localization of another site in the next frame), then PLSS identification and smoothing on them. "
+            "Wrong links are outliers PLSS does not reject, so a few percent ruin the cumulative sum.\n\n"]
     sim = simulate_preset("thesis", rng=SEED, **({"n_frames": 3000} if quick else {}))
     rng = np.random.default_rng(SEED)
     rows = []
     for fraction in (1.0, 0.99, 0.95, 0.9, 0.8):
         links = controlled_links(sim, fraction, rng)
         score = score_links(links, sim.truth)
-        r = run_ours(sim, "plss", links=links, link_radius_nm=200.0)
+        r = run_ours(sim, "plss", links=links, link_radius_nm=1e6)
         rows.append({"target": fraction, "links": score.n_links, "correct": score.fraction_correct,
                      "jaccard": score.jaccard_index, "rmse": r["rmse"]})
     text.append(table(rows, [("target", "target fraction", ".2f"), ("links", "links", ",d"),
