@@ -142,8 +142,10 @@ def test_z_drift_from_profiles():
 
 
 def test_window_too_small_is_reported(smooth_sim):
-    with pytest.warns(UserWarning, match="edge of the"):
+    with pytest.warns(UserWarning) as record:
         estimate_drift(smooth_sim.locs, method="rcc", max_drift_nm=60.0, render_nm=20.0)
+    messages = " ".join(str(w.message) for w in record)
+    assert "edge of the" in messages and "could not be measured" in messages
 
 
 def test_progress_is_reported_and_can_cancel(smooth_sim):

@@ -114,7 +114,13 @@ def solve_pairs(
     res = np.linalg.norm(shifts_nm - (d[pairs[:, 1]] - d[pairs[:, 0]]), axis=1)
     res[~used] = np.nan
     lost = int(np.isnan(d[:, 0]).sum())
-    if lost:
+    if lost == n:
+        warnings.warn(
+            "no pair of segments has a usable correlation, so the drift could not be measured and is returned as "
+            "zero - use longer segments (segment_frames) or a larger max_drift_nm",
+            stacklevel=3,
+        )
+    elif lost:
         warnings.warn(
             f"{lost} of {n} segments have no usable correlation with the others; their drift was interpolated "
             "from neighbouring segments - use longer segments (segment_frames) or a larger max_drift_nm",
