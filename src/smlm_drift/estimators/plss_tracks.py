@@ -271,6 +271,7 @@ def estimate_drift_plss_tracks(
     step_nm: float | None = None,
     first_pass: str | DriftResult = "rcc",
     max_iter: int = 5,
+    tol_nm: float = 0.05,
     estimate_z: bool | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> DriftResult:
@@ -306,6 +307,8 @@ def estimate_drift_plss_tracks(
     max_iter : int
         Rounds of grouping and estimation (stops early when fewer than 1% of
         the localizations change group between rounds).
+    tol_nm : float
+        ... or when the RMS change of the drift between rounds is below this (nm).
     estimate_z : bool, optional
         Also estimate z (default: when the table has z).
     progress : callable(done, total), optional
@@ -322,6 +325,7 @@ def estimate_drift_plss_tracks(
     axes = estimation_axes(locs, estimate_z)
     do_z = "z" in axes
     validate_count(max_gap_frames=max_gap_frames, max_iter=max_iter)
+    validate_positive(tol_nm=tol_nm)
     if not isinstance(first_pass, DriftResult) and first_pass not in ("rcc", "none"):
         raise ValueError(f"first_pass must be 'rcc', 'none' or a DriftResult, got {first_pass!r}")
     sigma = median_uncertainty_nm(locs)
@@ -356,6 +360,7 @@ def estimate_drift_plss_tracks(
          else _step_variance(pos - drift[frame_index], locs.frame, sigma**2, radius * 2)).astype(float)
     group = None
     rounds = 0
+    changes: list[float] = []
     for rounds in range(1, int(max_iter) + 1):
         corrected = pos - drift[frame_index]
         new_group = group_tracks(corrected[:, :2], locs.frame, link_radius_nm=radius, max_gap_frames=max_gap_frames,
@@ -373,6 +378,7 @@ def estimate_drift_plss_tracks(
             )
             break
         _, g = np.unique(group[used], return_inverse=True)
+        previous = drift.copy()
         for j in range(len(axes)):
             args = (pos[used, j], weights_axes[j][used], frame_index[used], g)
             drift[:, j] = solve_track_drift(*args, n_frames=n_frames, step_variance_nm2=float(q[j]),
@@ -385,6 +391,10 @@ def estimate_drift_plss_tracks(
                                                 initial_nm=drift[:, j])
         if progress is not None:
             progress(rounds, int(max_iter))
+        change = float(np.sqrt(np.mean(((drift - drift[0]) - (previous - previous[0])) ** 2)))
+        changes.append(change)
+        if rounds > 1 and change < tol_nm:
+            break
     drift -= drift[0]
     used = group >= 0 if group is not None else np.zeros(len(locs), bool)
     info = np.column_stack([np.bincount(frame_index[used], weights=w[used], minlength=n_frames) for w in weights_axes])
@@ -400,8 +410,9 @@ def estimate_drift_plss_tracks(
         method="plss-tracks",
         parameters={"link_radius_nm": float(radius), "max_gap_frames": int(max_gap_frames),
                     "site_radius_nm": site_radius, "step_nm": [float(np.sqrt(v)) for v in q], "first_pass": first_pass if isinstance(first_pass, str) else first_pass.method,
-                    "max_iter": int(max_iter), "estimate_z": do_z},
-        diagnostics={"groups": group, "n_groups": n_groups, "grouped_fraction": float(used.mean()), "rounds": rounds},
+                    "max_iter": int(max_iter), "tol_nm": float(tol_nm), "estimate_z": do_z},
+        diagnostics={"groups": group, "n_groups": n_groups, "grouped_fraction": float(used.mean()), "rounds": rounds,
+                     "drift_change_nm": changes},
         seconds=time.perf_counter() - start,
         frame_origin=locs.frame_origin,
     )
