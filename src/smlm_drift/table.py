@@ -9,6 +9,7 @@ the file exactly (round trip) and only the corrected position columns change.
 from __future__ import annotations
 
 from collections.abc import Mapping
+import dataclasses
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
@@ -274,20 +275,8 @@ class LocalizationTable:
         return self._replace(columns={k: v[index] for k, v in self.columns.items()})
 
     def _replace(self, **changes: Any) -> LocalizationTable:
-        fields = {
-            "columns": self.columns,
-            "roles": self.roles,
-            "scale_to_nm": self.scale_to_nm,
-            "frame_origin": self.frame_origin,
-            "pixel_size_nm": self.pixel_size_nm,
-            "n_frames": self.n_frames,
-            "source_format": self.source_format,
-            "source_path": self.source_path,
-            "metadata": self.metadata,
-            "uncertainty_from": self.uncertainty_from,
-        }
-        fields.update(changes)
-        return LocalizationTable(**fields)
+        # the derived arrays are recomputed by __post_init__ from the new columns
+        return dataclasses.replace(self, **changes)
 
     def to_dataframe(self) -> pd.DataFrame:
         """Canonical columns (``frame`` 0-based, ``x_nm``, ``y_nm``[, ``z_nm``,

@@ -21,6 +21,7 @@ __all__ = [
     "points_layer_data",
     "render_layer_data",
     "table_from_layer",
+    "table_layer_data",
     "default_render_pixel_nm",
 ]
 
@@ -83,6 +84,19 @@ def render_layer_data(
         "metadata": {TABLE_KEY: locs, "pixel_nm": pixel_nm},
     }
     return (image, kwargs, "image")
+
+
+def table_layer_data(
+    locs: LocalizationTable, *, name: str, metadata: dict[str, Any] | None = None
+) -> list[LayerDataTuple]:
+    """How a table is shown: its render (``"<name> render"``, always) and, up to ``POINTS_LIMIT``
+    localizations, a Points layer `name`; `metadata` is added to both."""
+    layers = [render_layer_data(locs, name=f"{name} render")]
+    if len(locs) <= POINTS_LIMIT:
+        layers.append(points_layer_data(locs, name=name))
+    for _, kwargs, _ in layers:
+        kwargs["metadata"].update(metadata or {})
+    return layers
 
 
 def table_from_layer(data: np.ndarray | None, attributes: dict[str, Any]) -> LocalizationTable:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 
-from smlm_drift._napari.layers import POINTS_LIMIT, LayerDataTuple, points_layer_data, render_layer_data
+from smlm_drift._napari.layers import LayerDataTuple, table_layer_data
 from smlm_drift._napari.results import TRUTH_KEY
 from smlm_drift.drift import read_drift_csv
 from smlm_drift.io import LocalizationFileError, detect_format, read_localizations
@@ -35,14 +35,8 @@ def read_layers(path: str | list[str]) -> list[LayerDataTuple]:
     for p in paths:
         locs = read_localizations(p)
         stem = os.path.splitext(os.path.basename(p))[0]
-        new = [render_layer_data(locs, name=f"{stem} render")]
-        if len(locs) <= POINTS_LIMIT:
-            new.append(points_layer_data(locs, name=stem))
         truth = _companion_truth(p, locs.frame_origin)
-        for _, kwargs, _ in new:
-            if truth is not None:
-                kwargs["metadata"][TRUTH_KEY] = truth
-        layers.extend(new)
+        layers.extend(table_layer_data(locs, name=stem, metadata={TRUTH_KEY: truth} if truth is not None else None))
     return layers
 
 

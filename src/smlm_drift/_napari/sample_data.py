@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from smlm_drift._napari.layers import POINTS_LIMIT, LayerDataTuple, points_layer_data, render_layer_data
+from smlm_drift._napari.layers import LayerDataTuple, table_layer_data
 from smlm_drift._napari.results import TRUTH_KEY
 from smlm_drift.io import read_localizations
 from smlm_drift.simulate import simulate_preset
@@ -16,12 +16,7 @@ BEADS_FILE = SAMPLE_FOLDER / "beads-cage-drift-tang2024" / "bead_locs_3.csv"
 
 def _simulated(preset: str, name: str) -> list[LayerDataTuple]:
     sim = simulate_preset(preset, rng=1)
-    layers = [render_layer_data(sim.locs, name=f"{name} render")]
-    if len(sim.locs) <= POINTS_LIMIT:
-        layers.append(points_layer_data(sim.locs, name=name))
-    for _, kwargs, _ in layers:
-        kwargs["metadata"][TRUTH_KEY] = sim.truth.drift
-    return layers
+    return table_layer_data(sim.locs, name=name, metadata={TRUTH_KEY: sim.truth.drift})
 
 
 def thesis_sample() -> list[LayerDataTuple]:
@@ -41,4 +36,4 @@ def beads_sample() -> list[LayerDataTuple]:
             f"bundled sample {BEADS_FILE} is missing; it ships with the source tree (install from a checkout)"
         )
     locs = read_localizations(BEADS_FILE)
-    return [render_layer_data(locs, name="beads render"), points_layer_data(locs, name="beads")]
+    return table_layer_data(locs, name="beads")

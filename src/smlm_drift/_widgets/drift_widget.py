@@ -22,7 +22,7 @@ from qtpy.QtWidgets import (
     QWidget,
 )
 
-from smlm_drift._napari.layers import POINTS_LIMIT, TABLE_KEY, points_layer_data, render_layer_data, table_from_layer
+from smlm_drift._napari.layers import TABLE_KEY, table_from_layer, table_layer_data
 from smlm_drift._napari.results import DRIFT_KEY, TRUTH_KEY, drift_series, likelihood_layer_data, links_layer_data
 from smlm_drift._widgets._worker import EstimateRunner
 from smlm_drift._widgets.drift_plot import DriftPlot
@@ -255,13 +255,8 @@ class DriftCorrectionWidget(QWidget):
         meta = {OWNER_KEY: base, DRIFT_KEY: result}
         if truth is not None:
             meta[TRUTH_KEY] = truth
-        render = render_layer_data(self.corrected, name=f"{base} corrected render")
-        render[1]["metadata"].update(meta)
-        self._update_or_add(render)
-        if len(self.corrected) <= POINTS_LIMIT:
-            points = points_layer_data(self.corrected, name=f"{base} corrected")
-            points[1]["metadata"].update(meta)
-            self._update_or_add(points)
+        for layer_data in table_layer_data(self.corrected, name=f"{base} corrected", metadata=meta):
+            self._update_or_add(layer_data)
         links = result.diagnostics.get("links")
         if links is not None:
             vectors = links_layer_data(locs, links, name=f"{base} links")

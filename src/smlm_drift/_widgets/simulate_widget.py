@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 from magicgui.widgets import ComboBox, Container, FloatSpinBox, PushButton, SpinBox
 
-from smlm_drift._napari.layers import POINTS_LIMIT, points_layer_data, render_layer_data
+from smlm_drift._napari.layers import table_layer_data
 from smlm_drift._napari.results import TRUTH_KEY
 from smlm_drift.simulate import PRESETS, simulate_preset
 
@@ -55,11 +55,5 @@ class SimulateWidget(Container):
             show_error(f"simulation failed: {exc}")
             return []
         name = f"sim {self.preset.value} seed {self.seed.value}"
-        tuples = [render_layer_data(sim.locs, name=f"{name} render")]
-        if len(sim.locs) <= POINTS_LIMIT:
-            tuples.append(points_layer_data(sim.locs, name=name))
-        layers = []
-        for data, kwargs, kind in tuples:
-            kwargs["metadata"][TRUTH_KEY] = sim.truth.drift
-            layers.append(getattr(self.viewer, f"add_{kind}")(data, **kwargs))
-        return layers
+        return [getattr(self.viewer, f"add_{kind}")(data, **kwargs)
+                for data, kwargs, kind in table_layer_data(sim.locs, name=name, metadata={TRUTH_KEY: sim.truth.drift})]

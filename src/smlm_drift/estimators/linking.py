@@ -8,7 +8,13 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-__all__ = ["link_frames", "tracks_from_links", "default_link_radius_nm", "LINK_RADIUS_SIGMAS"]
+__all__ = [
+    "link_frames",
+    "tracks_from_links",
+    "mean_link_displacement",
+    "default_link_radius_nm",
+    "LINK_RADIUS_SIGMAS",
+]
 
 #: Default link radius in units of the combined spread of a displacement: sqrt(2 sigma_loc^2 + step^2).
 LINK_RADIUS_SIGMAS = 3.0
@@ -105,3 +111,23 @@ def tracks_from_links(n_locs: int, links: np.ndarray) -> np.ndarray:
     out = np.full(n_locs, -1, dtype=np.int64)
     out[linked] = compact
     return out
+
+
+def mean_link_displacement(
+    positions_nm: np.ndarray, frames: np.ndarray, links: np.ndarray, *, first_frame: int, n_pairs: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Mean displacement of the consecutive-frame links of every frame pair ``k -> k+1``.
+
+    Returns
+    -------
+    (y, m)
+        ``y`` of shape (n_pairs, n_axes), NaN where a frame pair has no link, and the link counts ``m``.
+    """
+    k = frames[links[:, 0]] - first_frame
+    disp = positions_nm[links[:, 1]] - positions_nm[links[:, 0]]
+    m = np.bincount(k, minlength=n_pairs)[:n_pairs]
+    y = np.full((n_pairs, positions_nm.shape[1]), np.nan)
+    seen = m > 0
+    for j in range(positions_nm.shape[1]):
+        y[seen, j] = np.bincount(k, weights=disp[:, j], minlength=n_pairs)[:n_pairs][seen] / m[seen]
+    return y, m

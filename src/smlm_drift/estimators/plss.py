@@ -23,7 +23,7 @@ from scipy.signal import lfilter
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_nm, validate_positive
 from smlm_drift.estimators.kalman import ar1_smoother
-from smlm_drift.estimators.linking import default_link_radius_nm, link_frames
+from smlm_drift.estimators.linking import default_link_radius_nm, link_frames, mean_link_displacement
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["estimate_drift_plss", "link_observations", "identify_pem", "LinkObservations"]
@@ -64,14 +64,7 @@ def link_observations(
     their frame-pair mean (which also absorbs wrong links).
     """
     pos = locs.positions_nm(axes)
-    n_pairs = len(frames) - 1
-    k = locs.frame[links[:, 0]] - frames[0]
-    disp = pos[links[:, 1]] - pos[links[:, 0]]
-    m = np.bincount(k, minlength=n_pairs)[:n_pairs]
-    y = np.full((n_pairs, len(axes)), np.nan)
-    seen = m > 0
-    for j in range(len(axes)):
-        y[seen, j] = np.bincount(k, weights=disp[:, j], minlength=n_pairs)[:n_pairs][seen] / m[seen]
+    y, m = mean_link_displacement(pos, locs.frame, links, first_frame=int(frames[0]), n_pairs=len(frames) - 1)
     if locs.uncertainty_nm is not None and "z" not in axes:
         u = locs.uncertainty_nm
         full = float(np.mean(u[links[:, 0]] ** 2 + u[links[:, 1]] ** 2)) if len(links) else \
@@ -80,8 +73,8 @@ def link_observations(
             full = truncated_variance(full, link_radius_nm)
         link_var = np.full(len(axes), full)
     else:
-        resid = disp - y[k]
-        dof = max(len(links) - int(seen.sum()), 1)
+        resid = pos[links[:, 1]] - pos[links[:, 0]] - y[locs.frame[links[:, 0]] - frames[0]]
+        dof = max(len(links) - int(np.count_nonzero(m)), 1)
         link_var = np.sum(resid**2, axis=0) / dof if len(links) else np.full(len(axes), 2 * 10.0**2)
     return LinkObservations(y=y, m=m, link_var=np.asarray(link_var, dtype=float))
 

@@ -33,7 +33,7 @@ from scipy.spatial import cKDTree
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_nm, validate_count, validate_positive
 from smlm_drift.estimators.kalman import random_walk_smoother
-from smlm_drift.estimators.linking import default_link_radius_nm, link_frames, tracks_from_links
+from smlm_drift.estimators.linking import default_link_radius_nm, link_frames, mean_link_displacement, tracks_from_links
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["estimate_drift_plss_tracks", "group_tracks", "solve_track_drift"]
@@ -250,16 +250,11 @@ def _step_variance(pos: np.ndarray, frames: np.ndarray, sigma2: float, radius: f
     links = link_frames(pos, frames, link_radius_nm=radius, gap_frames=1)
     if len(links) < 10:
         return np.full(pos.shape[1], MIN_STEP_VARIANCE_NM2)
-    k = frames[links[:, 0]] - frames.min()
-    n = int(frames.max() - frames.min()) + 1
-    m = np.bincount(k, minlength=n)
+    y, m = mean_link_displacement(pos, frames, links, first_frame=int(frames.min()),
+                                  n_pairs=int(frames.max() - frames.min()))
     seen = m > 0
-    out = []
-    for j in range(pos.shape[1]):
-        disp = pos[links[:, 1], j] - pos[links[:, 0], j]
-        y = np.bincount(k, weights=disp, minlength=n)[seen] / m[seen]
-        out.append(max(float(np.mean(y**2 - 2 * sigma2 / m[seen])), MIN_STEP_VARIANCE_NM2))
-    return np.array(out)
+    q = np.mean(y[seen] ** 2 - (2 * sigma2 / m[seen])[:, None], axis=0)
+    return np.maximum(q, MIN_STEP_VARIANCE_NM2)
 
 
 def estimate_drift_plss_tracks(

@@ -110,13 +110,32 @@ def _vertex(a: float, b: float, c: float) -> float:
     return 0.0 if denom >= 0 else float(np.clip(0.5 * (a - c) / denom, -0.5, 0.5))
 
 
+def _shift_candidates(dims: int, d_max: int) -> np.ndarray:
+    """Candidate shifts (grid steps) within ±d_max per axis, shape (n_candidates, dims), row-major order."""
+    steps = np.arange(-d_max, d_max + 1)
+    return np.stack(np.meshgrid(*([steps] * dims), indexing="ij"), axis=-1).reshape(-1, dims)
+
+
+def _shift_surface(log_theta: np.ndarray, base: np.ndarray, d_max: int) -> np.ndarray:
+    """``sum_i log theta(base_i - d)`` for every candidate shift d, as a (2 d_max + 1)^dims surface.
+
+    `base` holds the localizations' continuous grid coordinates (axis order of `log_theta`); the density
+    is looked up at their own cells, O(localizations x candidates).  Outside the grid: the floor.
+    """
+    dims = base.shape[1]
+    cand = _shift_candidates(dims, d_max)
+    shape = np.array(log_theta.shape)
+    pos = np.floor(base).astype(np.int64)[:, None, :] - cand[None, :, :]  # (n_locs, n_candidates, dims)
+    inside = np.all((pos >= 0) & (pos < shape), axis=2)
+    values = np.where(inside, log_theta[tuple(np.moveaxis(np.clip(pos, 0, shape - 1), 2, 0))], log_theta.min())
+    return values.sum(axis=0).reshape((2 * d_max + 1,) * dims)
+
+
 def _greedy_pass(log_theta: np.ndarray, grid: Grid, coords: np.ndarray, order: np.ndarray, starts: np.ndarray,
                  n_bins: int, d_max: int, start_nm: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
     """One sweep of the thesis's greedy argmax over bins, for a density of any dimension (1 or 2 axes)."""
     dims = coords.shape[1]
     steps = np.arange(-d_max, d_max + 1)
-    cand = np.stack(np.meshgrid(*([steps] * dims), indexing="ij"), axis=-1).reshape(-1, dims)
-    shape = log_theta.shape
     drift = np.zeros((n_bins, dims))
     surfaces = []
     previous = start_nm[0].copy()
@@ -128,13 +147,7 @@ def _greedy_pass(log_theta: np.ndarray, grid: Grid, coords: np.ndarray, order: n
             continue
         # continuous grid coordinates after removing D(k-1); 2D coords are (y, x), drift is (x, y)
         base = coords[idx] - (previous[::-1] if dims == 2 else previous) / grid.pixel_nm
-        cells = np.floor(base).astype(np.int64)
-        pos = cells[:, None, :] - cand[None, :, :]  # (n_locs, n_candidates, dims)
-        inside = np.all((pos >= 0) & (pos < np.array(shape)), axis=2)
-        clipped = np.clip(pos, 0, np.array(shape) - 1)
-        values = np.where(inside, log_theta[tuple(np.moveaxis(clipped, 2, 0))], log_theta.min())
-        total = values.sum(axis=0)
-        surface = total.reshape((len(steps),) * dims)
+        surface = _shift_surface(log_theta, base, d_max)
         best = np.unravel_index(int(np.argmax(surface)), surface.shape)
         offset = np.array(best, dtype=float) - d_max
         for axis in range(dims):
@@ -262,19 +275,8 @@ def _marginal_log_density(values: np.ndarray, grid: Grid, axis: int, smooth_nm: 
 def _surfaces_at(log_theta: np.ndarray, coords: np.ndarray, order: np.ndarray, starts: np.ndarray, n_bins: int,
                  d_max: int, centre_px: np.ndarray) -> list[np.ndarray]:
     """Log-likelihood surface of each bin over shifts (grid steps) around its own drift `centre_px`."""
-    dims = coords.shape[1]
-    steps = np.arange(-d_max, d_max + 1)
-    cand = np.stack(np.meshgrid(*([steps] * dims), indexing="ij"), axis=-1).reshape(-1, dims)
-    shape = np.array(log_theta.shape)
-    out = []
-    for k in range(n_bins):
-        idx = order[starts[k] : starts[k + 1]]
-        cells = np.floor(coords[idx] - centre_px[k]).astype(np.int64)
-        pos = cells[:, None, :] - cand[None, :, :]
-        inside = np.all((pos >= 0) & (pos < shape), axis=2)
-        values = np.where(inside, log_theta[tuple(np.moveaxis(np.clip(pos, 0, shape - 1), 2, 0))], log_theta.min())
-        out.append(values.sum(axis=0).reshape((len(steps),) * dims))
-    return out
+    return [_shift_surface(log_theta, coords[order[starts[k] : starts[k + 1]]] - centre_px[k], d_max)
+            for k in range(n_bins)]
 
 
 def _softmax(values: np.ndarray) -> np.ndarray:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import warnings
 from collections.abc import Mapping
 from typing import Any
@@ -69,8 +70,6 @@ def parse_numeric_table(
             "(a value with a stray delimiter?) - nothing is dropped silently"
         ) from None
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        import re
-
         match = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", str(exc))
         if match:
             raise LocalizationFileError(
