@@ -28,7 +28,7 @@ from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_n
 from smlm_drift.estimators.interpolate import segments_to_frames
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["estimate_drift_smss2d", "estimate_drift_smss1d", "Grid", "density_grid", "SmssDefaults", "smss_defaults"]
+__all__ = ["estimate_drift_smss2d", "estimate_drift_smss1d", "Grid", "density_grid", "log_density_from_histogram", "SmssDefaults", "smss_defaults"]
 
 #: Floor added to the density (relative to its mean) so log theta stays finite off the structure.
 DENSITY_FLOOR = 1e-3
@@ -64,6 +64,11 @@ def density_grid(xy: np.ndarray, grid: Grid, *, smooth_nm: float, weights: np.nd
     ix = np.clip(((xy[:, 0] - grid.x0) / grid.pixel_nm).astype(np.int64), 0, grid.nx - 1)
     iy = np.clip(((xy[:, 1] - grid.y0) / grid.pixel_nm).astype(np.int64), 0, grid.ny - 1)
     hist = np.bincount(iy * grid.nx + ix, weights=weights, minlength=grid.ny * grid.nx).reshape(grid.ny, grid.nx)
+    return log_density_from_histogram(hist, grid, smooth_nm=smooth_nm)
+
+
+def log_density_from_histogram(hist: np.ndarray, grid: Grid, *, smooth_nm: float) -> np.ndarray:
+    """log of a (ny, nx) histogram smoothed by a Gaussian of `smooth_nm`, plus a floor, normalised to sum 1."""
     theta = ndimage.gaussian_filter(hist.astype(float), smooth_nm / grid.pixel_nm, mode="constant")
     theta += DENSITY_FLOOR * max(float(theta.mean()), 1e-12)
     return np.log(theta / theta.sum())

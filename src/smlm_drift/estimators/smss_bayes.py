@@ -20,13 +20,16 @@ import numpy as np
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_nm
+from smlm_drift.estimators._smss_kernels import emission_surfaces, forward_backward, scatter_posterior
 from smlm_drift.estimators.interpolate import segments_to_frames
+from smlm_drift.estimators.linking import link_frames, mean_link_displacement, tracks_from_links
 from smlm_drift.estimators.smss import (
     DENSITY_FLOOR,
     _check,
     _pre_estimate,
     _prepare,
     density_grid,
+    log_density_from_histogram,
     make_grid,
     smss_defaults,
 )
@@ -37,15 +40,15 @@ __all__ = ["estimate_drift_smss_bayes"]
 #: Localizations per bin: the prior links bins, so bins can be short (fast drift is followed).
 BAYES_LOCS_PER_BIN = 10
 #: Drift movement per bin wanted by the default bin length, in grid steps.
+BIN_MOVE_FRACTION = 0.3
+#: ... for drift that is smooth on the bin scale (moves linearly within a segment of the pre-estimate).
 HALF_STEP_FRACTION = 0.5
+#: Links and segments agree on a random walk when ``q Delta`` is at most this many times ``M^2``.
+LINKS_AGREE = 2.0
 #: Posterior mass on the window edge above which the window is widened.
 EDGE_MASS = 1e-3
 #: Widenings allowed per EM iteration.
 MAX_WIDENINGS = 3
-#: EM iterations that update the random-walk step (all of them; kept as a named knob because later densities
-#: hold each molecule at the drift of neighbouring frames too, which couples neighbouring bins: measured,
-#: freezing the step after two rounds did not help - see the closing note of the SMSS issue).
-STEP_LEARNING_ITERATIONS = 1_000
 #: After an iteration the window is re-centred and shrunk to this many posterior standard deviations.
 WINDOW_STDS = 5.0
 #: ... but never below this many grid steps.
@@ -54,53 +57,51 @@ MIN_WINDOW_STEPS = 3
 RECONSTRUCTION_CUTOFF = 1e-3
 
 
+def event_neighbours(n_locs: int, links: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """CSR lists (pointers, indices) of every localization's event partners: itself and every localization
+    of the same track of consecutive-frame `links` (one blinking event of one molecule)."""
+    track = tracks_from_links(n_locs, links)
+    track[track < 0] = track.max() + 1 + np.flatnonzero(track < 0)  # unlinked: a track of its own
+    order = np.argsort(track, kind="stable")
+    size = np.bincount(track)
+    first = np.concatenate([[0], np.cumsum(size)])[:-1]
+    count = size[track]  # partners of each localization, itself included
+    indptr = np.concatenate([[0], np.cumsum(count)])
+    # localization i's partners: order[first[t] : first[t] + size[t]] for its track t
+    owner = np.repeat(np.arange(n_locs), count)
+    within = np.arange(indptr[-1]) - indptr[owner]
+    return indptr.astype(np.int64), order[first[track[owner]] + within].astype(np.int64)
+
+
+def _bin_kernels(var_px: np.ndarray, weight: float) -> np.ndarray:
+    """Per-bin 1D sampled Gaussian of variance `var_px` (px^2) at integer offsets, normalised to sum 1 and
+    scaled so the separable 2D kernel sums to `weight`; shape (n_bins, 2 reach + 1)."""
+    reach = int(np.ceil(4 * np.sqrt(float(var_px.max())))) + 1
+    m = np.arange(-reach, reach + 1)
+    k = np.exp(-0.5 * m[None, :] ** 2 / var_px[:, None])
+    return k / k.sum(axis=1, keepdims=True) * np.sqrt(weight)
+
+
 def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, n_bins: int, d0_px: np.ndarray,
-               w: int, *, self_offset_px: np.ndarray, self_sigma_px: np.ndarray, n_weight: float) -> np.ndarray:
+               w: int, *, kernel_var_px: np.ndarray, neighbours: tuple[np.ndarray, np.ndarray],
+               n_weight: float) -> np.ndarray:
     """log L_k(delta) for all bins and offsets, shape (n_bins, 2w+1, 2w+1) (delta_y, delta_x).
 
-    Localizations are first aggregated by (bin, cell) so repeated visits of one site cost one lookup.
-
-    Leave-one-out: the reconstructed density contains every localization at its current estimate, so a bin
-    would find its own kernel at the current offset and be pulled back to it (the blind spot of a
-    reference that contains the segment being aligned).  Each localization's own contribution, a Gaussian
-    of std `self_sigma_px` centred on the bin's current offset `self_offset_px` (x, y), weight
-    ``1 / n_weight`` of the normalised density, is removed before the logarithm.
+    Leave-neighbourhood-out: the reconstructed density holds every localization at its current estimate, so
+    a localization finds its own kernel, and those of the same molecule in the neighbouring frames (one
+    blinking event spans several frames), at the current offset and is pulled back to it: the reference
+    would contain the data being aligned and the drift would be smoothed towards itself.  The
+    contributions of each localization's `neighbours` (a sampled Gaussian of variance `kernel_var_px` of
+    their bin, weight ``1 / n_weight`` of the normalised density each) are subtracted before the logarithm.
     """
     ny, nx = log_theta.shape
     base = coords - d0_px[b][:, ::-1]  # (y, x) grid coordinates with the pre-estimate removed
-    cy = np.floor(base[:, 0]).astype(np.int64)
-    cx = np.floor(base[:, 1]).astype(np.int64)
-    key = (b.astype(np.int64) * ny + cy) * nx + cx
-    uniq, counts = np.unique(key, return_counts=True)
-    ub = uniq // (ny * nx)
-    rem = uniq % (ny * nx)
-    uy, ux = rem // nx, rem % nx
-    steps = np.arange(-w, w + 1)
-    out = np.zeros((n_bins, len(steps), len(steps)))
+    cy = np.clip(np.floor(base[:, 0]).astype(np.int64), -1, ny) + 1
+    cx = np.clip(np.floor(base[:, 1]).astype(np.int64), -1, nx) + 1
     floor_lin = float(np.exp(log_theta.min()))
-    # linear density with a one-cell border of floor, so shifted lookups need no bounds masks
     theta = np.pad(np.exp(log_theta), 1, constant_values=floor_lin).ravel()
-    width = nx + 2
-    var = np.maximum(self_sigma_px, 0.3) ** 2  # (n_bins,)
-    for i, dy in enumerate(steps):
-        yy = np.clip(uy - dy + 1, 0, ny + 1)
-        for j, dx in enumerate(steps):
-            xx = np.clip(ux - dx + 1, 0, nx + 1)
-            lin = theta[yy * width + xx]
-            r2 = (dx - self_offset_px[:, 0]) ** 2 + (dy - self_offset_px[:, 1]) ** 2
-            own = np.exp(-0.5 * r2 / var) / (2 * np.pi * var) / n_weight  # per localization, by bin
-            lin = np.maximum(lin - counts * own[ub], floor_lin)
-            out[:, i, j] = np.bincount(ub, weights=counts * np.log(lin), minlength=n_bins)
-    return out
-
-
-def _transitions(n: int, shift_px: np.ndarray, sigma_px: float) -> np.ndarray:
-    """T[k, a, b] = p(offset b at k+1 | offset a at k) for one axis, all bins at once;
-    ``shift_px[k] = (D0(k+1) - D0(k)) / grid``."""
-    steps = np.arange(n) - n // 2
-    diff = shift_px[:, None, None] + steps[None, None, :] - steps[None, :, None]
-    t = np.exp(-0.5 * (diff / max(sigma_px, 1e-3)) ** 2)
-    return t / np.maximum(t.sum(axis=2, keepdims=True), 1e-300)
+    return emission_surfaces(theta, nx + 2, ny + 2, b, cy, cx, n_bins, w, neighbours[0], neighbours[1],
+                             _bin_kernels(kernel_var_px, 1.0 / n_weight), floor_lin)
 
 
 #: A marginal posterior whose largest grid probability exceeds this is treated as one peak: its centre is
@@ -109,73 +110,90 @@ def _transitions(n: int, shift_px: np.ndarray, sigma_px: float) -> np.ndarray:
 CONCENTRATED = 0.5
 
 
-def _posterior_centre(marginal: np.ndarray, steps: np.ndarray) -> np.ndarray:
-    """Centre (grid steps) of each row of per-bin marginal posteriors over `steps`."""
+def _posterior_centre(marginal: np.ndarray, steps: np.ndarray, log_profile: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Centre and standard deviation (grid steps) of each row of per-bin marginal posteriors over `steps`.
+
+    A concentrated posterior is read by a log-parabola through its peak and the two neighbours (vertex
+    and curvature: exact for a Gaussian sampled on the grid, so a posterior narrower than a grid step
+    still gives a sub-grid centre and its width); where a neighbour's probability underflowed to zero
+    (the prior negligible) the bin's own log-likelihood profile through the peak, `log_profile` (same
+    shape), is used.  Otherwise: the posterior mean and standard deviation.
+    """
     mean = marginal @ steps
+    std = np.sqrt(np.maximum(marginal @ steps**2 - mean**2, 0.0))
     peak = marginal.argmax(axis=1)
     rows = np.arange(len(marginal))
     inner = (peak > 0) & (peak < len(steps) - 1) & (marginal[rows, peak] > CONCENTRATED)
-    lo = marginal[rows, np.clip(peak - 1, 0, len(steps) - 1)]
-    mid = marginal[rows, peak]
-    hi = marginal[rows, np.clip(peak + 1, 0, len(steps) - 1)]
+    lo_i, hi_i = np.clip(peak - 1, 0, len(steps) - 1), np.clip(peak + 1, 0, len(steps) - 1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        la, lb, lc = np.log(lo), np.log(mid), np.log(hi)
+        logm = np.log(marginal)
+        underflow = ~(np.isfinite(logm[rows, lo_i]) & np.isfinite(logm[rows, hi_i]))
+        logm = np.where(underflow[:, None], log_profile, logm)
+        la, lb, lc = logm[rows, lo_i], logm[rows, peak], logm[rows, hi_i]
         denom = la - 2 * lb + lc
         vertex = np.where(denom < 0, 0.5 * (la - lc) / denom, 0.0)
-    ok = inner & np.isfinite(vertex) & (lo > 0) & (hi > 0)
+        width = np.sqrt(-1.0 / denom)
+    ok = inner & np.isfinite(vertex) & (denom < 0)
     refined = steps[peak] + np.clip(np.nan_to_num(vertex), -0.5, 0.5)
-    return np.where(ok, refined, mean)
+    return np.where(ok, refined, mean), np.where(ok, np.minimum(np.nan_to_num(width), std + 1.0), std)
 
 
-def _forward_backward(log_e: np.ndarray, shift_px: np.ndarray, sigma_px: np.ndarray):
-    """Posterior marginals (n_bins, n, n) and expected squared steps per axis (in px^2)."""
-    n_bins, n, _ = log_e.shape
-    e = np.exp(log_e - log_e.max(axis=(1, 2), keepdims=True))
-    alpha = np.empty_like(e)
-    ty = _transitions(n, shift_px[:, 1], sigma_px[1])
-    tx = _transitions(n, shift_px[:, 0], sigma_px[0])
-    a = e[0] / e[0].sum()
-    alpha[0] = a
-    for k in range(1, n_bins):
-        a = ty[k - 1].T @ alpha[k - 1] @ tx[k - 1] * e[k]
-        alpha[k] = a / a.sum()
-    beta = np.empty_like(e)
-    beta[-1] = 1.0 / (n * n)
-    sq = np.zeros(2)
-    steps = np.arange(n) - n // 2
-    for k in range(n_bins - 2, -1, -1):
-        lb = e[k + 1] * beta[k + 1]
-        bk = ty[k] @ lb @ tx[k].T
-        beta[k] = bk / bk.sum()
-        # pairwise marginals per axis for the expected squared step (EM for sigma_w)
-        xi_x = (alpha[k].T @ (ty[k] @ lb)) * tx[k]  # (x_a, x_b), up to normalisation
-        xi_y = (alpha[k] @ (tx[k] @ lb.T)) * ty[k]  # (y_a, y_b)
-        dx = shift_px[k, 0] + steps[None, :] - steps[:, None]
-        dy = shift_px[k, 1] + steps[None, :] - steps[:, None]
-        sq[0] += float(np.sum(xi_x * dx**2) / xi_x.sum())
-        sq[1] += float(np.sum(xi_y * dy**2) / xi_y.sum())
-    post = alpha * beta
-    post /= post.sum(axis=(1, 2), keepdims=True)
-    return post, sq / max(n_bins - 1, 1)
-
-
-def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin_frames: int) -> int:
-    """Bins long enough that the drift moves about half a grid step per bin (a discrete state cannot follow
-    sub-grid steps), at least `min_bin_frames`, at most 1/50 of the acquisition.
-
-    The per-frame step comes from consecutive-frame links (method of moments, as
-    in ``plss-tracks``): fast random-walk drift gets single-frame bins, slow
-    thermal drift long ones.
-    """
+def consecutive_links(locs: LocalizationTable) -> np.ndarray:
+    """Mutual-nearest links between consecutive frames within twice the default link radius."""
     from smlm_drift.estimators.linking import default_link_radius_nm
-    from smlm_drift.estimators.plss_tracks import _step_variance
 
+    radius = 2 * default_link_radius_nm(sigma_nm=median_uncertainty_nm(locs), step_nm=5.0)
+    return link_frames(locs.positions_nm(("x", "y")), locs.frame, link_radius_nm=radius, gap_frames=1)
+
+
+def link_step_variance_nm2(locs: LocalizationTable, links: np.ndarray) -> float:
+    """Per-frame drift step variance (nm^2, mean over x and y) from consecutive-frame `links`:
+    ``E[y(k)^2] = q + 2 sigma^2 / m(k)`` for the mean link displacement ``y`` (method of moments, as in
+    ``plss-tracks``)."""
+    from smlm_drift.estimators.plss_tracks import MIN_STEP_VARIANCE_NM2
+
+    if len(links) < 10:
+        return MIN_STEP_VARIANCE_NM2
     sigma = median_uncertainty_nm(locs)
-    radius = 2 * default_link_radius_nm(sigma_nm=sigma, step_nm=5.0)
-    q = float(np.mean(_step_variance(locs.positions_nm(("x", "y")), locs.frame, sigma**2, radius)))
+    y, m = mean_link_displacement(locs.positions_nm(("x", "y")), locs.frame, links, first_frame=locs.first_frame,
+                                  n_pairs=locs.last_frame - locs.first_frame)
+    seen = m > 0
+    q = np.mean(y[seen] ** 2 - (2 * sigma**2 / m[seen])[:, None], axis=0)
+    return float(np.mean(np.maximum(q, MIN_STEP_VARIANCE_NM2)))
+
+
+def segment_motion(pre: DriftResult | None) -> tuple[float, float]:
+    """Mean squared drift change between the pre-estimate's segments (nm^2, mean over x and y) and their
+    mean spacing (frames); ``(nan, nan)`` without segments."""
+    if pre is None or len(pre.diagnostics.get("segment_centres", ())) < 3:
+        return float("nan"), float("nan")
+    centres = np.asarray(pre.diagnostics["segment_centres"], float)
+    change = np.diff(pre.at(centres)[:, :2], axis=0)
+    return float(np.mean(change**2)), float(np.mean(np.diff(centres)))
+
+
+def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin_frames: int,
+                             step_variance_nm2: float, pre: DriftResult | None) -> int:
+    """Bins in which the drift moves a fraction of a grid step (a discrete state cannot follow much smaller
+    moves per bin), at least `min_bin_frames`, at most 1/50 of the acquisition.
+
+    Two views of the motion: consecutive-frame links give the per-frame step variance ``q`` (sensitive
+    to fast random-walk drift, but biased by the noise correction when the steps are small); the
+    pre-estimate's segments give the mean squared change ``M^2`` over their spacing ``Delta``.  If the
+    links agree with the segments (``q Delta <= LINKS_AGREE x M^2``) the drift is a random walk: bins
+    of ``(BIN_MOVE_FRACTION grid)^2 / q`` frames.  Otherwise the links saw noise and the drift is smooth
+    on the bin scale: it moves linearly, ``M / Delta`` per frame, and bins last ``HALF_STEP_FRACTION grid
+    Delta / M`` frames.
+    """
     span = locs.last_frame - locs.first_frame + 1
-    wanted = int(np.ceil((HALF_STEP_FRACTION * grid_nm) ** 2 / max(q, 1e-9)))
-    return int(np.clip(wanted, min_bin_frames, max(span // 50, min_bin_frames)))
+    m2, spacing = segment_motion(pre)
+    if np.isfinite(m2) and step_variance_nm2 * spacing > LINKS_AGREE * m2:
+        wanted = HALF_STEP_FRACTION * grid_nm * spacing / max(np.sqrt(m2), 1e-9)
+    else:
+        q = step_variance_nm2 if not np.isfinite(m2) else min(step_variance_nm2, m2 / spacing)
+        wanted = (BIN_MOVE_FRACTION * grid_nm) ** 2 / max(q, 1e-9)
+    return int(np.clip(np.ceil(wanted), min_bin_frames, max(span // 50, min_bin_frames)))
 
 
 def estimate_drift_smss_bayes(
@@ -186,6 +204,7 @@ def estimate_drift_smss_bayes(
     smooth_nm: float | None = None,
     window_nm: float | None = None,
     step_nm: float | None = None,
+    exclude_events: bool = True,
     tol_nm: float = 0.1,
     max_iter: int = 6,
     progress: Callable[[int, int], None] | None = None,
@@ -210,6 +229,10 @@ def estimate_drift_smss_bayes(
         when the posterior presses against its edge.
     step_nm : float, optional
         Random-walk step per bin (nm); default learned by EM.
+    exclude_events : bool
+        Score each localization against a reference density without itself
+        and without the localizations linked to it in consecutive frames
+        (its blinking event); False leaves out only the localization itself.
     tol_nm : float
         Stop when the RMS change of the drift between EM iterations is below this.
     max_iter : int
@@ -231,8 +254,10 @@ def estimate_drift_smss_bayes(
     grid_nm = d.grid_nm if grid_nm is None else float(grid_nm)
     smooth_nm = d.smooth_nm if smooth_nm is None else float(smooth_nm)
     sigma = median_uncertainty_nm(locs)
+    links = consecutive_links(locs)
     if bin_frames is None:
-        bin_frames = default_bayes_bin_frames(locs, grid_nm=grid_nm, min_bin_frames=d.bin_frames)
+        bin_frames = default_bayes_bin_frames(locs, grid_nm=grid_nm, min_bin_frames=d.bin_frames,
+                                              step_variance_nm2=link_step_variance_nm2(locs, links), pre=pre)
     window_nm = max(6.0 * sigma, 4 * grid_nm) if window_nm is None else float(window_nm)
     _check(grid_nm, smooth_nm, bin_frames, window_nm, tol_nm, max_iter)
     if step_nm is not None and not step_nm > 0:
@@ -251,19 +276,21 @@ def estimate_drift_smss_bayes(
     widenings = 0
     post = log_e = log_theta = None
     post_w = w
-    self_offset = np.zeros((n_bins, 2))  # current estimate relative to d0, px (x, y)
-    self_sigma = np.full(n_bins, smooth_nm / grid_nm)  # the density's kernel around each localization, px
+    # the density's kernel around each localization (px^2 per axis): the smoothing, later plus its bin's posterior
+    kernel_var = np.full(n_bins, (smooth_nm / grid_nm) ** 2)
     n_weight = float(len(locs)) * (1 + DENSITY_FLOOR)
+    neighbours = event_neighbours(len(locs), links if exclude_events else np.empty((0, 2), np.int64))
     for iteration in range(1, int(max_iter) + 1):
         per_loc = segments_to_frames(centres, drift_bins, locs.frame, kind="linear")
-        log_theta = _posterior_density(xy, per_loc, grid, smooth_nm, post, b, post_w) if post is not None else \
+        log_theta = _posterior_density(xy, per_loc, grid, smooth_nm, post, b) if post is not None else \
             density_grid(xy - per_loc, grid, smooth_nm=smooth_nm)
         while True:
             d0_px = d0 / grid_nm
-            log_e = _emissions(log_theta, coords, b, n_bins, d0_px, w, self_offset_px=self_offset,
-                               self_sigma_px=self_sigma, n_weight=n_weight)
+            log_e = _emissions(log_theta, coords, b, n_bins, d0_px, w, kernel_var_px=kernel_var,
+                               neighbours=neighbours, n_weight=n_weight)
             shift_px = np.diff(d0_px, axis=0)
-            post, sq = _forward_backward(log_e, shift_px, sigma_px)
+            post, sq, _ = forward_backward(log_e, shift_px[:, 0].copy(), shift_px[:, 1].copy(),
+                                           float(sigma_px[0]), float(sigma_px[1]))
             edge = post[:, [0, -1], :].sum(axis=(1, 2)) + post[:, :, [0, -1]].sum(axis=(1, 2))
             if edge.max() <= EDGE_MASS or widenings >= MAX_WIDENINGS:
                 break
@@ -271,22 +298,21 @@ def estimate_drift_smss_bayes(
             widenings += 1
         post_w = w
         steps = np.arange(-w, w + 1)
-        mean_y = _posterior_centre(post.sum(axis=2), steps)
-        mean_x = _posterior_centre(post.sum(axis=1), steps)
+        peak_y, peak_x = np.unravel_index(post.reshape(n_bins, -1).argmax(axis=1), post.shape[1:])
+        rows = np.arange(n_bins)
+        mean_y, std_y = _posterior_centre(post.sum(axis=2), steps, log_e[rows, :, peak_x])
+        mean_x, std_x = _posterior_centre(post.sum(axis=1), steps, log_e[rows, peak_y, :])
         new = d0 + np.column_stack([mean_x, mean_y]) * grid_nm
-        if step_nm is None and iteration <= STEP_LEARNING_ITERATIONS:
+        if step_nm is None:
             sigma_px = np.sqrt(np.maximum(sq, 1e-4))
         # next iteration: states centred on the new estimate, window shrunk to the posterior's spread
-        spread = np.sqrt(max(float(np.max(np.einsum("kij,j->k", post, steps**2) - mean_x**2)),
-                             float(np.max(np.einsum("kij,i->k", post, steps**2) - mean_y**2)), 0.0))
+        var_x = np.maximum(np.einsum("kij,j->k", post, steps**2) - mean_x**2, 0)
+        var_y = np.maximum(np.einsum("kij,i->k", post, steps**2) - mean_y**2, 0)
+        spread = float(np.sqrt(max(var_x.max(), var_y.max())))
         d0 = new.copy()
         w = int(np.clip(np.ceil(WINDOW_STDS * spread) + 2, MIN_WINDOW_STEPS, w))
-        # the next density holds each localization at the posterior mean (offset 0 from the new d0), spread
-        # by the smoothing kernel and the bin's posterior
-        var_bins = np.maximum(np.einsum("kij,j->k", post, steps**2) - mean_x**2, 0) + np.maximum(
-            np.einsum("kij,i->k", post, steps**2) - mean_y**2, 0)
-        self_offset = np.zeros((n_bins, 2))
-        self_sigma = np.sqrt((smooth_nm / grid_nm) ** 2 + 0.5 * var_bins)
+        # the next density holds each localization at its bin's posterior, spread by the smoothing kernel
+        kernel_var = (smooth_nm / grid_nm) ** 2 + 0.5 * (var_x + var_y)
         change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))
         history.append(change)
         drift_bins = new
@@ -297,17 +323,15 @@ def estimate_drift_smss_bayes(
     if widenings >= MAX_WIDENINGS and edge.max() > EDGE_MASS:
         warnings.warn(f"the drift posterior still presses against the ±{w * grid_nm:.0f} nm window after "
                       f"{widenings} widenings; pass a larger window_nm", stacklevel=2)
-    steps = np.arange(-post_w, post_w + 1)
-    var_x = np.einsum("kij,j->k", post, steps**2) - np.einsum("kij,j->k", post, steps) ** 2
-    var_y = np.einsum("kij,i->k", post, steps**2) - np.einsum("kij,i->k", post, steps) ** 2
-    std_bins = np.sqrt(np.maximum(np.column_stack([var_x, var_y]), 0)) * grid_nm
+    std_bins = np.column_stack([std_x, std_y]) * grid_nm
     drift = segments_to_frames(centres, drift_bins, frames, kind="linear")
-    std = segments_to_frames(centres, std_bins, frames, kind="linear")
+    std = np.clip(segments_to_frames(centres, std_bins, frames, kind="linear"), std_bins.min(axis=0), None)
     drift -= drift[0]
     return DriftResult(
         frames=frames, drift_nm=drift, axes=("x", "y"), std_nm=std, method="smss-bayes",
         parameters={"bin_frames": bin_frames, "grid_nm": grid_nm, "smooth_nm": smooth_nm, "window_nm": post_w * grid_nm,
-                    "step_nm": [float(v * grid_nm) for v in sigma_px], "tol_nm": tol_nm, "max_iter": int(max_iter)},
+                    "step_nm": [float(v * grid_nm) for v in sigma_px], "exclude_events": bool(exclude_events),
+                    "tol_nm": tol_nm, "max_iter": int(max_iter)},
         diagnostics={"bin_centres": centres, "bin_drift_nm": drift_bins, "drift_change_nm": history,
                      "iterations": len(history), "window_widenings": widenings, "posterior": post,
                      "likelihood_surfaces": log_e, "log_density": log_theta, "grid": grid},
@@ -315,23 +339,13 @@ def estimate_drift_smss_bayes(
     )
 
 
-def _posterior_density(xy, per_loc, grid, smooth_nm, post, b, w):
+def _posterior_density(xy, per_loc, grid, smooth_nm, post, b):
     """M-step: every localization spread over its bin's posterior offsets (weights below a cutoff dropped)."""
+    w = post.shape[1] // 2
     steps = np.arange(-w, w + 1)
-    keep = post >= RECONSTRUCTION_CUTOFF * post.max(axis=(1, 2), keepdims=True)
-    pts, wts = [], []
-    base = xy - per_loc
-    # offsets relative to the posterior mean, which per_loc already removed
     mean_y = np.einsum("kij,i->k", post, steps)
     mean_x = np.einsum("kij,j->k", post, steps)
-    for i in range(len(steps)):
-        for j in range(len(steps)):
-            sel = keep[b, i, j]
-            if not sel.any():
-                continue
-            off = np.column_stack([steps[j] - mean_x[b[sel]], steps[i] - mean_y[b[sel]]]) * grid.pixel_nm
-            pts.append(base[sel] - off)
-            wts.append(post[b[sel], i, j])
-    weights = np.concatenate(wts)
-    points = np.concatenate(pts)
-    return density_grid(points, grid, smooth_nm=smooth_nm, weights=weights)
+    base = xy - per_loc  # per_loc already removed the posterior centre
+    hist = scatter_posterior((base[:, 1] - grid.y0) / grid.pixel_nm, (base[:, 0] - grid.x0) / grid.pixel_nm,
+                             b, post, mean_y, mean_x, RECONSTRUCTION_CUTOFF, grid.ny, grid.nx)
+    return log_density_from_histogram(hist, grid, smooth_nm=smooth_nm)

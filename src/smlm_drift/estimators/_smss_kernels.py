@@ -1,0 +1,163 @@
+"""Compiled inner loops of the SMSS smoother (numba): emission surfaces, forward-backward, posterior scatter.
+
+Each function is the loop over bins or localizations that numpy cannot vectorise without materialising
+(bins x states x states) temporaries; the algorithms are documented in :mod:`smlm_drift.estimators.smss_bayes`.
+``cache=True`` keeps the compiled code next to the module, so only the first call on a machine compiles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["emission_surfaces", "forward_backward", "scatter_posterior"]
+
+
+@njit(cache=True)
+def emission_surfaces(theta_pad, width, height, loc_bin, cell_y, cell_x, n_bins, w, pair_start, pair_other,
+                      bin_kernel, floor_lin):  # pragma: no cover
+    """log L_k(delta) for every bin and offset, shape (n_bins, 2w+1, 2w+1) ordered (delta_y, delta_x).
+
+    theta_pad : linear density with a one-cell border, raveled (height x width).
+    loc_bin, cell_y, cell_x : every localization's bin and padded cell (pre-estimate removed).
+    pair_start, pair_other : CSR lists; localization ``i``'s reference density loses the contributions of
+        localizations ``pair_other[pair_start[i]:pair_start[i + 1]]`` (itself and its temporal
+        neighbours), each a separable sampled kernel of its bin centred on its cell:
+        ``bin_kernel[bin, reach + m]`` at integer offset ``m`` per axis (``reach = bin_kernel.shape[1] // 2``).
+    """
+    n = 2 * w + 1
+    reach = bin_kernel.shape[1] // 2
+    out = np.zeros((n_bins, n, n))
+    sub = np.empty((n, n))
+    ky = np.empty(n)
+    kx = np.empty(n)
+    for a in range(len(loc_bin)):
+        sub[:, :] = 0.0
+        for p in range(pair_start[a], pair_start[a + 1]):
+            o = pair_other[p]
+            kern = bin_kernel[loc_bin[o]]
+            dy = cell_y[a] - cell_y[o]
+            dx = cell_x[a] - cell_x[o]
+            for i in range(n):
+                r = dy - (i - w)
+                ky[i] = kern[reach + r] if -reach <= r <= reach else 0.0
+                r = dx - (i - w)
+                kx[i] = kern[reach + r] if -reach <= r <= reach else 0.0
+            for i in range(n):
+                if ky[i] == 0.0:
+                    continue
+                for j in range(n):
+                    sub[i, j] += ky[i] * kx[j]
+        k = loc_bin[a]
+        for i in range(n):
+            yy = min(max(cell_y[a] - (i - w), 0), height - 1)
+            row = yy * width
+            for j in range(n):
+                xx = min(max(cell_x[a] - (j - w), 0), width - 1)
+                lin = theta_pad[row + xx] - sub[i, j]
+                if lin < floor_lin:
+                    lin = floor_lin
+                out[k, i, j] += np.log(lin)
+    return out
+
+
+@njit(cache=True)
+def _transition(n, shift, sigma, t):  # pragma: no cover
+    """t[a, b] = p(offset b at k+1 | offset a at k) on one axis; `shift` = D0(k+1) - D0(k) in grid steps."""
+    inv = 0.5 / max(sigma, 1e-3) ** 2
+    half = n // 2
+    for a in range(n):
+        total = 0.0
+        for b in range(n):
+            d = shift + (b - half) - (a - half)
+            t[a, b] = np.exp(-d * d * inv)
+            total += t[a, b]
+        total = max(total, 1e-300)
+        for b in range(n):
+            t[a, b] /= total
+
+
+@njit(cache=True)
+def forward_backward(log_e, shift_x, shift_y, sigma_x, sigma_y):  # pragma: no cover
+    """Posterior marginals (n_bins, n, n), expected squared steps per axis (x, y) in px^2, log-likelihood.
+
+    Separable random-walk transitions: the state (y, x) moves by ``Ty^T . alpha . Tx`` between bins.
+    Scaled recursions (each message normalised), the stable equivalent of log space.
+    """
+    n_bins, n, _ = log_e.shape
+    e = np.empty_like(log_e)
+    loglik = 0.0
+    for k in range(n_bins):
+        top = log_e[k].max()
+        loglik += top
+        for i in range(n):
+            for j in range(n):
+                e[k, i, j] = np.exp(log_e[k, i, j] - top)
+    ty = np.empty((max(n_bins - 1, 1), n, n))
+    tx = np.empty((max(n_bins - 1, 1), n, n))
+    for k in range(n_bins - 1):
+        _transition(n, shift_y[k], sigma_y, ty[k])
+        _transition(n, shift_x[k], sigma_x, tx[k])
+    alpha = np.empty_like(e)
+    total = e[0].sum()
+    loglik += np.log(total)
+    alpha[0] = e[0] / total
+    for k in range(1, n_bins):
+        a = (ty[k - 1].T @ alpha[k - 1] @ tx[k - 1]) * e[k]
+        total = max(a.sum(), 1e-300)
+        loglik += np.log(total)
+        alpha[k] = a / total
+    beta = np.empty_like(e)
+    beta[n_bins - 1] = 1.0 / (n * n)
+    sq = np.zeros(2)
+    for k in range(n_bins - 2, -1, -1):
+        lb = e[k + 1] * beta[k + 1]
+        bk = ty[k] @ lb @ tx[k].T
+        beta[k] = bk / max(bk.sum(), 1e-300)
+        # pairwise marginals per axis give the expected squared step (EM for the random-walk step)
+        xi_x = (alpha[k].T @ (ty[k] @ lb)) * tx[k]  # (x at k, x at k+1)
+        xi_y = (alpha[k] @ (tx[k] @ lb.T)) * ty[k]  # (y at k, y at k+1)
+        sx = 0.0
+        sy = 0.0
+        for a in range(n):
+            for b in range(n):
+                dx = shift_x[k] + b - a
+                dy = shift_y[k] + b - a
+                sx += xi_x[a, b] * dx * dx
+                sy += xi_y[a, b] * dy * dy
+        sq[0] += sx / max(xi_x.sum(), 1e-300)
+        sq[1] += sy / max(xi_y.sum(), 1e-300)
+    post = alpha * beta
+    for k in range(n_bins):
+        post[k] /= max(post[k].sum(), 1e-300)
+    return post, sq / max(n_bins - 1, 1), loglik
+
+
+@njit(cache=True)
+def scatter_posterior(base_y, base_x, b, post, centre_y, centre_x, cutoff, ny, nx):  # pragma: no cover
+    """Histogram (ny, nx) of every localization spread over its bin's posterior offsets.
+
+    base_y, base_x : continuous grid coordinates with the bin's posterior centre already removed.
+    post : (n_bins, n, n) posterior over offsets (delta_y, delta_x); offsets are taken relative to
+        the centre ``(centre_y, centre_x)`` of each bin; weights below ``cutoff`` x the bin's largest
+        are dropped.
+    """
+    n_bins, n, _ = post.shape
+    w = n // 2
+    hist = np.zeros(ny * nx)
+    peak = np.empty(n_bins)
+    for k in range(n_bins):
+        peak[k] = post[k].max() * cutoff
+    for m in range(len(b)):
+        k = b[m]
+        for i in range(n):
+            for j in range(n):
+                weight = post[k, i, j]
+                if weight < peak[k]:
+                    continue
+                y = int(np.floor(base_y[m] - (i - w - centre_y[k])))
+                x = int(np.floor(base_x[m] - (j - w - centre_x[k])))
+                y = min(max(y, 0), ny - 1)
+                x = min(max(x, 0), nx - 1)
+                hist[y * nx + x] += weight
+    return hist.reshape(ny, nx)

@@ -1,0 +1,120 @@
+"""The Bayesian SMSS smoother's parts: event partners, leave-event-out emissions, default bins, posterior centre."""
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from smlm_drift import drift_rmse_nm
+from smlm_drift.estimators import estimate_drift
+from smlm_drift.estimators.smss import DENSITY_FLOOR, _prepare, density_grid, make_grid
+from smlm_drift.estimators.smss_bayes import (
+    _emissions,
+    _posterior_centre,
+    consecutive_links,
+    event_neighbours,
+)
+from smlm_drift.simulate import simulate
+
+#: The subtracted kernels approximate the smoothed histogram's (continuous vs cell positions): the
+#: relative log-likelihood of a bin at shifts of up to 2 cells agrees with a brute-force density to this.
+TOL_LOGLIK = 1.0
+#: Smooth drift, tracked by long bins: recovered to this (nm).
+TOL_SMOOTH_NM = 2.0
+#: Random-walk drift of 4 nm per frame (the thesis's regime), 10 localizations per frame.
+TOL_RANDOM_WALK_NM = 6.0
+
+
+def test_event_neighbours_are_the_linked_partners():
+    # five localizations: 0-1-2 one event (linked), 3 alone, 4 another event of one localization
+    links = np.array([[0, 1], [1, 2]])
+    start, other = event_neighbours(5, links)
+    partners = [sorted(other[start[i]:start[i + 1]].tolist()) for i in range(5)]
+    assert partners == [[0, 1, 2], [0, 1, 2], [0, 1, 2], [3], [4]]
+
+
+def test_leave_event_out_matches_a_density_without_the_event():
+    sim = simulate(n_frames=300, locs_per_frame=30, on_time_frames=3.0, drift="none", n_filaments=5,
+                   field_nm=4000, rng=3)
+    locs = sim.locs
+    xy = locs.positions_nm(("x", "y"))
+    grid_nm, smooth_nm, w = 6.7, 10.0, 4
+    b, _, n_bins, _, _ = _prepare(locs, 1)
+    grid = make_grid(xy, pixel_nm=grid_nm, pad_nm=100.0)
+    coords = np.column_stack([(xy[:, 1] - grid.y0) / grid_nm, (xy[:, 0] - grid.x0) / grid_nm])
+    log_theta = density_grid(xy, grid, smooth_nm=smooth_nm)
+    links = consecutive_links(locs)
+    neighbours = event_neighbours(len(locs), links)
+    n_weight = len(locs) * (1 + DENSITY_FLOOR)
+    kernel_var = np.full(n_bins, (smooth_nm / grid_nm) ** 2)
+    log_e = _emissions(log_theta, coords, b, n_bins, np.zeros((n_bins, 2)), w, kernel_var_px=kernel_var,
+                       neighbours=neighbours, n_weight=n_weight)
+    ix = ((xy[:, 0] - grid.x0) / grid_nm).astype(int)
+    iy = ((xy[:, 1] - grid.y0) / grid_nm).astype(int)
+
+    def smoothed(select):
+        hist = np.bincount(iy[select] * grid.nx + ix[select], minlength=grid.ny * grid.nx)
+        return ndimage.gaussian_filter(hist.reshape(grid.ny, grid.nx).astype(float), smooth_nm / grid_nm,
+                                       mode="constant")
+
+    full = smoothed(np.ones(len(locs), bool))
+    floor = DENSITY_FLOOR * full.mean()
+    total = (full + floor).sum()
+    checked = 0
+    for k in (40, 150, 260):
+        members = np.flatnonzero(b == k)
+        brute = np.zeros((5, 5))
+        for i in members:
+            partners = neighbours[1][neighbours[0][i]:neighbours[0][i + 1]]
+            keep = np.ones(len(locs), bool)
+            keep[partners] = False
+            theta = (smoothed(keep) + floor) / total
+            for a, dy in enumerate(range(-2, 3)):
+                for c, dx in enumerate(range(-2, 3)):
+                    brute[a, c] += np.log(max(theta[iy[i] - dy, ix[i] - dx], floor / total))
+        ours = log_e[k, w - 2:w + 3, w - 2:w + 3]
+        assert np.max(np.abs((ours - ours[2, 2]) - (brute - brute[2, 2]))) < TOL_LOGLIK * max(len(members), 1) ** 0.5
+        checked += len(members) > 0
+    assert checked == 3
+
+
+def test_posterior_centre_reads_a_narrow_gaussian_between_grid_points():
+    steps = np.arange(-4, 5)
+    centre, std = 0.3, 0.4  # grid steps: narrower than one step
+    log_p = -0.5 * ((steps - centre) / std) ** 2
+    marginal = np.exp(log_p - log_p.max())
+    marginal /= marginal.sum()
+    got_centre, got_std = _posterior_centre(marginal[None, :], steps, log_p[None, :])
+    assert got_centre[0] == pytest.approx(centre, abs=1e-9)
+    assert got_std[0] == pytest.approx(std, abs=1e-9)
+
+
+def test_posterior_centre_uses_the_likelihood_when_the_posterior_underflows():
+    steps = np.arange(-3, 4)
+    marginal = np.zeros((1, 7))
+    marginal[0, 3] = 1.0  # neighbours underflowed
+    log_profile = -0.5 * ((steps - (-0.2)) / 0.05) ** 2
+    got_centre, got_std = _posterior_centre(marginal, steps, log_profile[None, :])
+    assert got_centre[0] == pytest.approx(-0.2, abs=1e-9)
+    assert got_std[0] == pytest.approx(0.05, abs=1e-9)
+
+
+def test_smooth_drift_gets_long_bins_and_random_walk_short_ones():
+    smooth = simulate(n_frames=3000, locs_per_frame=15, drift="smooth", drift_max_nm=100, n_filaments=8,
+                      field_nm=5000, rng=5)
+    walk = simulate(n_frames=3000, locs_per_frame=10, drift="random_walk", drift_step_nm=4.0, n_filaments=10,
+                    field_nm=5000, rng=6)
+    r_smooth = estimate_drift(smooth.locs, method="smss-bayes")
+    r_walk = estimate_drift(walk.locs, method="smss-bayes")
+    assert r_smooth.parameters["bin_frames"] >= 10
+    assert r_walk.parameters["bin_frames"] <= 2
+    assert drift_rmse_nm(r_smooth, smooth.truth.drift) < TOL_SMOOTH_NM
+    assert drift_rmse_nm(r_walk, walk.truth.drift) < TOL_RANDOM_WALK_NM
+    assert np.all(r_walk.std_nm > 0) and np.all(r_smooth.std_nm > 0)
+
+
+def test_exclusion_can_be_switched_off():
+    sim = simulate(n_frames=800, locs_per_frame=20, drift="smooth", drift_max_nm=80, n_filaments=8,
+                   field_nm=5000, rng=8)
+    result = estimate_drift(sim.locs, method="smss-bayes", exclude_events=False, max_iter=2)
+    assert result.parameters["exclude_events"] is False
+    assert drift_rmse_nm(result, sim.truth.drift) < TOL_SMOOTH_NM
