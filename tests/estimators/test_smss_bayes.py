@@ -6,6 +6,7 @@ from scipy import ndimage
 
 from smlm_drift import drift_rmse_nm
 from smlm_drift.estimators import estimate_drift
+from smlm_drift.estimators.linking import tracks_from_links
 from smlm_drift.estimators.smss import DENSITY_FLOOR, _prepare, density_grid, make_grid
 from smlm_drift.estimators.smss_bayes import (
     _emissions,
@@ -15,9 +16,10 @@ from smlm_drift.estimators.smss_bayes import (
 )
 from smlm_drift.simulate import simulate
 
-#: The subtracted kernels approximate the smoothed histogram's (continuous vs cell positions): the
-#: relative log-likelihood of a bin at shifts of up to 2 cells agrees with a brute-force density to this.
-TOL_LOGLIK = 1.0
+#: Relative log-likelihood (nats) of a bin at shifts of up to 2 cells: leave-event-out emissions agree with
+#: a brute-force density built without each localization's event to this (leaving the event in differs
+#: by several nats).
+TOL_LOGLIK = 0.05
 #: Smooth drift, tracked by long bins: recovered to this (nm).
 TOL_SMOOTH_NM = 2.0
 #: Random-walk drift of 4 nm per frame (the thesis's regime), 10 localizations per frame.
@@ -44,6 +46,7 @@ def test_leave_event_out_matches_a_density_without_the_event():
     log_theta = density_grid(xy, grid, smooth_nm=smooth_nm)
     links = consecutive_links(locs)
     neighbours = event_neighbours(len(locs), links)
+    track = tracks_from_links(len(locs), links)
     n_weight = len(locs) * (1 + DENSITY_FLOOR)
     kernel_var = np.full(n_bins, (smooth_nm / grid_nm) ** 2)
     log_e = _emissions(log_theta, coords, b, n_bins, np.zeros((n_bins, 2)), w, kernel_var_px=kernel_var,
@@ -64,15 +67,14 @@ def test_leave_event_out_matches_a_density_without_the_event():
         members = np.flatnonzero(b == k)
         brute = np.zeros((5, 5))
         for i in members:
-            partners = neighbours[1][neighbours[0][i]:neighbours[0][i + 1]]
             keep = np.ones(len(locs), bool)
-            keep[partners] = False
+            keep[track == track[i] if track[i] >= 0 else i] = False
             theta = (smoothed(keep) + floor) / total
             for a, dy in enumerate(range(-2, 3)):
                 for c, dx in enumerate(range(-2, 3)):
                     brute[a, c] += np.log(max(theta[iy[i] - dy, ix[i] - dx], floor / total))
         ours = log_e[k, w - 2:w + 3, w - 2:w + 3]
-        assert np.max(np.abs((ours - ours[2, 2]) - (brute - brute[2, 2]))) < TOL_LOGLIK * max(len(members), 1) ** 0.5
+        assert np.max(np.abs((ours - ours[2, 2]) - (brute - brute[2, 2]))) < TOL_LOGLIK
         checked += len(members) > 0
     assert checked == 3
 
