@@ -78,11 +78,14 @@ def _transition(n, shift, sigma, t):  # pragma: no cover
 
 
 @njit(cache=True)
-def forward_backward(log_e, shift_x, shift_y, sigma_x, sigma_y):  # pragma: no cover
+def forward_backward(log_e, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y):  # pragma: no cover
     """Posterior marginals (n_bins, n, n), expected squared steps per axis (x, y) in px^2, log-likelihood.
 
-    Separable random-walk transitions: the state (y, x) moves by ``Ty^T . alpha . Tx`` between bins.
-    Scaled recursions (each message normalised), the stable equivalent of log space.
+    The step between bins ``k`` and ``k+1`` is ``shift[k] + b - a`` (px) for offsets ``a -> b``; its
+    transition density is Gaussian with mean ``mean[k]`` and std ``sigma[k]`` per axis (the random-walk
+    prior, possibly combined with a measurement of the step).  Separable: the state (y, x) moves by
+    ``Ty^T . alpha . Tx`` between bins.  Scaled recursions (each message normalised), the stable
+    equivalent of log space.
     """
     n_bins, n, _ = log_e.shape
     e = np.empty_like(log_e)
@@ -96,8 +99,8 @@ def forward_backward(log_e, shift_x, shift_y, sigma_x, sigma_y):  # pragma: no c
     ty = np.empty((max(n_bins - 1, 1), n, n))
     tx = np.empty((max(n_bins - 1, 1), n, n))
     for k in range(n_bins - 1):
-        _transition(n, shift_y[k], sigma_y, ty[k])
-        _transition(n, shift_x[k], sigma_x, tx[k])
+        _transition(n, shift_y[k] - mean_y[k], sigma_y[k], ty[k])
+        _transition(n, shift_x[k] - mean_x[k], sigma_x[k], tx[k])
     alpha = np.empty_like(e)
     total = e[0].sum()
     loglik += np.log(total)

@@ -53,6 +53,10 @@ MAX_WIDENINGS = 3
 WINDOW_STDS = 5.0
 #: ... but never below this many grid steps.
 MIN_WINDOW_STEPS = 3
+#: Link step measurements count at half weight (variance x 2): across a structure, a link's displacement
+#: repeats what its two localizations' emissions already say; only its component along the structure is
+#: new, on average half of it.
+LINK_WEIGHT_FACTOR = 2.0
 #: Posterior weights below this fraction of a bin's maximum are dropped from the reconstruction.
 RECONSTRUCTION_CUTOFF = 1e-3
 
@@ -205,6 +209,7 @@ def estimate_drift_smss_bayes(
     window_nm: float | None = None,
     step_nm: float | None = None,
     exclude_events: bool = True,
+    use_links: bool = True,
     tol_nm: float = 0.1,
     max_iter: int = 6,
     progress: Callable[[int, int], None] | None = None,
@@ -233,6 +238,10 @@ def estimate_drift_smss_bayes(
         Score each localization against a reference density without itself
         and without the localizations linked to it in consecutive frames
         (its blinking event); False leaves out only the localization itself.
+    use_links : bool
+        With single-frame bins, use the mean displacement of the
+        consecutive-frame links as a measurement of each step between bins
+        (the information of the events left out of the reference density).
     tol_nm : float
         Stop when the RMS change of the drift between EM iterations is below this.
     max_iter : int
@@ -280,6 +289,8 @@ def estimate_drift_smss_bayes(
     kernel_var = np.full(n_bins, (smooth_nm / grid_nm) ** 2)
     n_weight = float(len(locs)) * (1 + DENSITY_FLOOR)
     neighbours = event_neighbours(len(locs), links if exclude_events else np.empty((0, 2), np.int64))
+    link_steps = _link_step_measurements(xy, locs.frame, links, first_frame=locs.first_frame, n_bins=n_bins,
+                                         sigma_nm=sigma, grid_nm=grid_nm) if (use_links and bin_frames == 1) else None
     for iteration in range(1, int(max_iter) + 1):
         per_loc = segments_to_frames(centres, drift_bins, locs.frame, kind="linear")
         log_theta = _posterior_density(xy, per_loc, grid, smooth_nm, post, b) if post is not None else \
@@ -289,8 +300,9 @@ def estimate_drift_smss_bayes(
             log_e = _emissions(log_theta, coords, b, n_bins, d0_px, w, kernel_var_px=kernel_var,
                                neighbours=neighbours, n_weight=n_weight)
             shift_px = np.diff(d0_px, axis=0)
-            post, sq, _ = forward_backward(log_e, shift_px[:, 0].copy(), shift_px[:, 1].copy(),
-                                           float(sigma_px[0]), float(sigma_px[1]))
+            mu, tau = _step_potentials(link_steps, sigma_px, n_bins)
+            post, sq, _ = forward_backward(log_e, shift_px[:, 0].copy(), shift_px[:, 1].copy(), mu[:, 0].copy(),
+                                           mu[:, 1].copy(), tau[:, 0].copy(), tau[:, 1].copy())
             edge = post[:, [0, -1], :].sum(axis=(1, 2)) + post[:, :, [0, -1]].sum(axis=(1, 2))
             if edge.max() <= EDGE_MASS or widenings >= MAX_WIDENINGS:
                 break
@@ -331,12 +343,38 @@ def estimate_drift_smss_bayes(
         frames=frames, drift_nm=drift, axes=("x", "y"), std_nm=std, method="smss-bayes",
         parameters={"bin_frames": bin_frames, "grid_nm": grid_nm, "smooth_nm": smooth_nm, "window_nm": post_w * grid_nm,
                     "step_nm": [float(v * grid_nm) for v in sigma_px], "exclude_events": bool(exclude_events),
+                    "use_links": bool(use_links and bin_frames == 1),
                     "tol_nm": tol_nm, "max_iter": int(max_iter)},
         diagnostics={"bin_centres": centres, "bin_drift_nm": drift_bins, "drift_change_nm": history,
                      "iterations": len(history), "window_widenings": widenings, "posterior": post,
                      "likelihood_surfaces": log_e, "log_density": log_theta, "grid": grid},
         seconds=time.perf_counter() - start, frame_origin=locs.frame_origin,
     )
+
+
+def _link_step_measurements(xy: np.ndarray, frames: np.ndarray, links: np.ndarray, *, first_frame: int,
+                            n_bins: int, sigma_nm: float, grid_nm: float) -> tuple[np.ndarray, np.ndarray]:
+    """Single-frame bins: the mean displacement ``y(k)`` of the links from frame k to k+1 measures the drift
+    step between bins k and k+1 (px), with variance ``LINK_WEIGHT_FACTOR x 2 sigma^2 / m(k)`` (px^2; inf
+    without links).  Returns (y of shape (n_bins - 1, 2), variance of shape (n_bins - 1,))."""
+    y, m = mean_link_displacement(xy, frames, links, first_frame=first_frame, n_pairs=max(n_bins - 1, 1))
+    var = np.where(m > 0, LINK_WEIGHT_FACTOR * 2 * sigma_nm**2 / np.maximum(m, 1), np.inf)
+    return np.nan_to_num(y) / grid_nm, var / grid_nm**2
+
+
+def _step_potentials(link_steps, sigma_px: np.ndarray, n_bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std (px, shape (n_bins - 1, 2)) of the Gaussian transition of each step: the random-walk
+    prior ``N(0, sigma^2)``, times the link measurement ``N(y; step, r)`` where there is one."""
+    q = np.asarray(sigma_px, float) ** 2
+    rows = max(n_bins - 1, 1)
+    if link_steps is None:
+        return np.zeros((rows, 2)), np.tile(np.sqrt(q), (rows, 1))
+    y, r = link_steps
+    seen = np.isfinite(r)[:, None]
+    r = np.where(seen, r[:, None], 1.0)
+    mu = np.where(seen, y * q / (q + r), 0.0)
+    var = np.where(seen, q * r / (q + r), q)
+    return mu, np.sqrt(var)
 
 
 def _posterior_density(xy, per_loc, grid, smooth_nm, post, b):
