@@ -34,6 +34,7 @@ from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_nm, validate_count, validate_positive
 from smlm_drift.estimators.kalman import random_walk_smoother
 from smlm_drift.estimators.linking import default_link_radius_nm, link_frames, mean_link_displacement, tracks_from_links
+from smlm_drift.estimators.motion import drift_is_smooth
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["estimate_drift_plss_tracks", "group_tracks", "solve_track_drift"]
@@ -47,6 +48,12 @@ SITE_RADIUS_SIGMAS = 1.0
 MIN_STEP_VARIANCE_NM2 = 1e-6
 #: Regrouping stops when fewer than this fraction of localizations change group between rounds.
 REGROUPING_TOLERANCE = 0.01
+
+#: The Whittle fit lets the per-frame measurement noise be up to exp(1.4) = 4x its nominal variance (never
+#: less): wrongly grouped localizations add noise, but drift must not be explained away as noise.
+NOISE_LOG_RANGE = 1.4
+#: Rounds stop when the drift changed by less than this fraction of the site radius (or link radius).
+REGROUP_FRACTION = 0.05
 #: Residual drift step assumed when linking on first-pass corrected positions (nm per frame).
 RESIDUAL_STEP_NM = 2.0
 
@@ -90,7 +97,7 @@ _CLUSTER_NEIGHBOURS = 16
 
 
 #: Mean-shift iterations for grouping track means into sites.
-_MEAN_SHIFT_ITERATIONS = 5
+_MEAN_SHIFT_ITERATIONS = 3
 
 
 def _mean_shift_clusters(points: np.ndarray, radius: float, weights: np.ndarray) -> np.ndarray:
@@ -110,8 +117,7 @@ def _mean_shift_clusters(points: np.ndarray, radius: float, weights: np.ndarray)
         idx = np.where(valid, nbr, 0)
         w = np.where(valid, weights[idx], 0.0)
         total = w.sum(axis=1)
-        moved = np.column_stack([(w * points[idx, j]).sum(axis=1) / np.maximum(total, 1e-300)
-                                 for j in range(points.shape[1])])
+        moved = np.einsum("nk,nkd->nd", w, points[idx]) / np.maximum(total, 1e-300)[:, None]
         modes = np.where(total[:, None] > 0, moved, modes)
     pairs = cKDTree(modes).query_pairs(0.1 * radius, output_type="ndarray")
     if len(pairs) == 0:
@@ -129,6 +135,7 @@ def solve_track_drift(
     n_frames: int,
     step_variance_nm2: float,
     initial_nm: np.ndarray | None = None,
+    order: int = 1,
 ) -> np.ndarray:
     """MAP drift ``D`` (n_frames,) of one axis given grouped observations ``x = p_g + D(k) + noise``.
 
@@ -146,9 +153,12 @@ def solve_track_drift(
     group : ndarray of int, shape (n_obs,)
         Group of each observation, ``0 .. n_groups - 1``.
     step_variance_nm2 : float
-        Random-walk step variance ``q`` of the prior.
+        Variance ``q`` of the prior: random-walk step (order 1) or change of the per-frame velocity (order 2).
     initial_nm : ndarray, shape (n_frames,), optional
         Starting point for the iterations (e.g. a first-pass estimate).
+    order : {1, 2}
+        Prior: random walk with a free mean velocity (1) or integrated random walk (2), see
+        :func:`prior_precision`.
     """
     n_groups = int(group.max()) + 1
     w_d = np.bincount(frame_index, weights=weights, minlength=n_frames)
@@ -157,20 +167,14 @@ def solve_track_drift(
     b_p = np.bincount(group, weights=weights * values_nm, minlength=n_groups)
     coupling = csr_matrix((weights, (frame_index, group)), shape=(n_frames, n_groups))  # duplicates are summed
     inv_wp = 1.0 / w_p
-    lam = 1.0 / step_variance_nm2
     ridge = 1e-9 * max(float(w_d.mean()), 1e-12)
-    lap_diag = np.full(n_frames, 2 * lam)
-    lap_diag[[0, -1]] = lam
-    if n_frames == 1:
-        lap_diag[:] = 0
+    penalty = prior_precision(n_frames, step_variance_nm2=step_variance_nm2, order=order)
+    lam = 1.0 / step_variance_nm2
     schur_diag = w_d - np.asarray(coupling.multiply(coupling).dot(inv_wp)).ravel()
 
     def matvec(v: np.ndarray) -> np.ndarray:
-        out = (w_d + ridge) * v - coupling @ (inv_wp * (coupling.T @ v))
-        out += lap_diag * v
-        out[:-1] -= lam * v[1:]
-        out[1:] -= lam * v[:-1]
-        if n_frames > 2:
+        out = (w_d + ridge) * v - coupling @ (inv_wp * (coupling.T @ v)) + penalty @ v
+        if order == 1 and n_frames > 2:
             # the prior penalises steps about their mean (a free drift velocity): minus the rank-one part
             # lam / (n - 1) * u u^T with u = e_last - e_first, since sum of steps = D(last) - D(first)
             t = lam / (n_frames - 1) * (v[-1] - v[0])
@@ -179,10 +183,12 @@ def solve_track_drift(
         return out
 
     rhs = b_d - coupling @ (inv_wp * b_p)
-    # preconditioner: the tridiagonal part (prior + the per-frame diagonal of the Schur complement)
-    banded = np.zeros((2, n_frames))
-    banded[1] = np.maximum(schur_diag, 0) + lap_diag + ridge + 1e-12
-    banded[0, 1:] = -lam
+    # preconditioner: the banded part (prior + the per-frame diagonal of the Schur complement)
+    banded = np.zeros((order + 1, n_frames))
+    for offset in range(order + 1):
+        band = penalty.diagonal(offset)
+        banded[order - offset, offset:] = band
+    banded[order] += np.maximum(schur_diag, 0) + ridge + 1e-12
     precond = LinearOperator((n_frames, n_frames), matvec=lambda v: solveh_banded(banded, v, lower=False))
     operator = LinearOperator((n_frames, n_frames), matvec=matvec)
     x0 = None if initial_nm is None else np.asarray(initial_nm, dtype=float)
@@ -192,34 +198,60 @@ def solve_track_drift(
     return solution
 
 
-def whittle_step_variance(y: np.ndarray, noise_variance: float) -> float:
-    """Step variance ``q`` of a random walk seen through white noise, by Whittle's likelihood.
+def prior_precision(n_frames: int, *, step_variance_nm2: float, order: int):
+    """Sparse precision (n_frames, n_frames) of the smoothness prior: ``sum (Delta^order D)^2 / q``, i.e. a
+    random walk (order 1: steps ``N(0, q)``) or an integrated random walk (order 2: changes of the
+    per-frame velocity ``N(0, q)``, for smooth drift; a steady velocity costs nothing)."""
+    from scipy.sparse import diags
 
-    The increments of ``y(k) = D(k) + v(k)`` have the spectrum
-    ``q + 2 R (1 - cos 2 pi f)``; ``q`` maximises the Whittle likelihood of their
-    periodogram, with ``R`` fixed at `noise_variance`.  One FFT instead of a
-    Kalman pass per trial value.  NaN entries are filled by interpolation.
+    if n_frames <= order:
+        return csr_matrix((n_frames, n_frames))
+    stencil = (np.array([-1.0, 1.0]) if order == 1 else np.array([1.0, -2.0, 1.0]))
+    diff = diags([np.full(n_frames - order, c) for c in stencil], offsets=list(range(order + 1)),
+                 shape=(n_frames - order, n_frames))
+    return (diff.T @ diff).tocsr() / step_variance_nm2
+
+
+def whittle_prior(y: np.ndarray, noise_variance: float, *, orders: tuple[int, ...] = (1, 2)) -> tuple[int, float]:
+    """Smoothness prior of a drift seen through white noise, by Whittle's likelihood: ``(order, q)``.
+
+    The increments of ``y(k) = D(k) + v(k)`` have the spectrum ``q + R s(f)`` for a random walk (order 1)
+    and ``q / s(f) + R s(f)`` for an integrated random walk (order 2: smooth drift), with
+    ``s(f) = 2 (1 - cos 2 pi f)``.  Both models are fitted to the periodogram of the increments (one FFT
+    instead of a Kalman pass per trial value) and the one of `orders` with the higher likelihood is returned.  ``R``
+    is fitted too, between `noise_variance` and ``exp(NOISE_LOG_RANGE)`` times it: measurements noisier
+    than their nominal variance (wrongly grouped localizations) would otherwise be read as drift.  NaN
+    entries are interpolated.
     """
+    from scipy.optimize import minimize
+
     y = np.asarray(y, dtype=float)
     ok = np.isfinite(y)
     if ok.sum() < 8:
-        return MIN_STEP_VARIANCE_NM2
+        return 1, MIN_STEP_VARIANCE_NM2
     k = np.arange(len(y))
     y = np.interp(k, k[ok], y[ok])
     dy = np.diff(y)
     periodogram = np.abs(np.fft.rfft(dy - dy.mean())) ** 2 / len(dy)
     f = np.fft.rfftfreq(len(dy))[1:]
     periodogram = periodogram[1:]
-    noise = 2 * noise_variance * (1 - np.cos(2 * np.pi * f))
+    shape = 2 * (1 - np.cos(2 * np.pi * f))
+    r0 = max(float(noise_variance), 1e-12)
+    low = float(np.mean(periodogram[: max(len(f) // 50, 1)]))
+    fits = []
+    for order, signal, q0 in ((1, np.ones_like(f), low), (2, 1.0 / shape, low * float(shape[max(len(f) // 100, 0)]))):
+        if order not in orders:
+            continue
+        def cost(log_qr: np.ndarray, signal=signal) -> float:
+            spectrum = np.exp(log_qr[0]) * signal + np.exp(log_qr[1]) * shape
+            return float(np.sum(np.log(spectrum) + periodogram / spectrum))
 
-    def cost(log_q: float) -> float:
-        spectrum = np.exp(log_q) + noise
-        return float(np.sum(np.log(spectrum) + periodogram / spectrum))
-
-    from scipy.optimize import minimize_scalar
-
-    best = minimize_scalar(cost, bounds=(np.log(MIN_STEP_VARIANCE_NM2), np.log(1e4)), method="bounded")
-    return float(np.exp(best.x))
+        bounds = [(np.log(1e-14), np.log(1e4)), (np.log(r0), np.log(r0) + NOISE_LOG_RANGE)]
+        start = np.clip([np.log(max(q0, 1e-14)), np.log(r0)], [b[0] for b in bounds], [b[1] for b in bounds])
+        best = minimize(cost, start, method="L-BFGS-B", bounds=bounds)
+        fits.append((float(best.fun), order, float(np.exp(best.x[0]))))
+    _, order, q = min(fits)
+    return order, max(q, 1e-14) if order == 2 else max(q, MIN_STEP_VARIANCE_NM2)
 
 
 def _frame_measurements(values: np.ndarray, weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray,
@@ -265,7 +297,7 @@ def estimate_drift_plss_tracks(
     site_radius_nm: float | None = None,
     step_nm: float | None = None,
     first_pass: str | DriftResult = "rcc",
-    max_iter: int = 5,
+    max_iter: int = 10,
     tol_nm: float = 0.05,
     estimate_z: bool | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -303,7 +335,9 @@ def estimate_drift_plss_tracks(
         Rounds of grouping and estimation (stops early when fewer than 1% of
         the localizations change group between rounds).
     tol_nm : float
-        ... or when the RMS change of the drift between rounds is below this (nm).
+        ... or when the RMS change of the drift between rounds is below this (nm)
+        or below 5% of the site radius (too little to move localizations
+        between groups).
     estimate_z : bool, optional
         Also estimate z (default: when the table has z).
     progress : callable(done, total), optional
@@ -342,8 +376,9 @@ def estimate_drift_plss_tracks(
     else:
         weights_axes = [weights, weights]
     drift = np.zeros((n_frames, len(axes)))
-    if isinstance(first_pass, DriftResult):
-        drift = first_pass.at(frames, axes=axes)
+    first = first_pass if isinstance(first_pass, DriftResult) else None
+    if first is not None:
+        drift = first.at(frames, axes=axes)
     elif first_pass == "rcc" and n_frames > 1:
         from smlm_drift.estimators.cross_correlation import estimate_drift_rcc
 
@@ -351,8 +386,13 @@ def estimate_drift_plss_tracks(
             warnings.simplefilter("ignore")
             first = estimate_drift_rcc(locs, estimate_z=do_z)
         drift = first.at(frames, axes=axes)
-    q = (np.full(len(axes), float(step_nm) ** 2) if step_nm is not None
-         else _step_variance(pos - drift[frame_index], locs.frame, sigma**2, radius * 2)).astype(float)
+    link_q = _step_variance(pos - drift[frame_index], locs.frame, sigma**2, radius * 2).astype(float)
+    q = np.full(len(axes), float(step_nm) ** 2) if step_nm is not None else link_q.copy()
+    # prior: a random walk when links and first-pass segments agree on one, else also the smooth prior
+    # (chosen by likelihood); the per-frame measurements alone cannot tell, they follow the current estimate
+    smooth = drift_is_smooth(link_step_variance_nm2=float(np.mean(link_q[:2])), pre=first)
+    orders = (1,) if (smooth is False or step_nm is not None) else (1, 2)
+    order = np.ones(len(axes), dtype=np.int64)
     group = None
     rounds = 0
     changes: list[float] = []
@@ -377,24 +417,28 @@ def estimate_drift_plss_tracks(
         for j in range(len(axes)):
             args = (pos[used, j], weights_axes[j][used], frame_index[used], g)
             drift[:, j] = solve_track_drift(*args, n_frames=n_frames, step_variance_nm2=float(q[j]),
-                                            initial_nm=drift[:, j])
+                                            initial_nm=drift[:, j], order=int(order[j]))
             if step_nm is None:
-                # re-learn the prior's step from the per-frame measurements, then solve again with it
+                # re-learn the prior from the per-frame measurements, then solve again with it
                 y, noise = _frame_measurements(*args, drift[:, j], n_frames)
-                q[j] = whittle_step_variance(y, noise)
+                order[j], q[j] = whittle_prior(y, noise, orders=orders)
                 drift[:, j] = solve_track_drift(*args, n_frames=n_frames, step_variance_nm2=float(q[j]),
-                                                initial_nm=drift[:, j])
+                                                initial_nm=drift[:, j], order=int(order[j]))
         if progress is not None:
             progress(rounds, int(max_iter))
         change = float(np.sqrt(np.mean(((drift - drift[0]) - (previous - previous[0])) ** 2)))
         changes.append(change)
-        if rounds > 1 and change < tol_nm:
+        # a drift change far below the site radius cannot move localizations between groups: no regrouping
+        if rounds > 1 and change < max(tol_nm, REGROUP_FRACTION * (site_radius if site_radius > 0 else radius)):
             break
     drift -= drift[0]
     used = group >= 0 if group is not None else np.zeros(len(locs), bool)
     info = np.column_stack([np.bincount(frame_index[used], weights=w[used], minlength=n_frames) for w in weights_axes])
     variance = np.where(info > 0, 1.0 / np.maximum(info, 1e-300), np.inf)
-    _, smoothed_var, _ = random_walk_smoother(np.where(info > 0, 0.0, np.nan), variance, step_variance=q)
+    # std under a random walk; for the smooth (order 2) prior, one with the estimate's own mean squared step
+    q_std = np.where(order == 1, q, np.maximum(np.mean(np.diff(drift, axis=0) ** 2, axis=0) if n_frames > 1 else q,
+                                               MIN_STEP_VARIANCE_NM2))
+    _, smoothed_var, _ = random_walk_smoother(np.where(info > 0, 0.0, np.nan), variance, step_variance=q_std)
     std = np.sqrt(smoothed_var)
     n_groups = int(len(np.unique(group[used]))) if used.any() else 0
     return DriftResult(
@@ -404,7 +448,8 @@ def estimate_drift_plss_tracks(
         std_nm=std,
         method="plss-tracks",
         parameters={"link_radius_nm": float(radius), "max_gap_frames": int(max_gap_frames),
-                    "site_radius_nm": site_radius, "step_nm": [float(np.sqrt(v)) for v in q], "first_pass": first_pass if isinstance(first_pass, str) else first_pass.method,
+                    "site_radius_nm": site_radius, "step_nm": [float(np.sqrt(v)) for v in q],
+                    "prior_order": [int(o) for o in order], "first_pass": first_pass if isinstance(first_pass, str) else first_pass.method,
                     "max_iter": int(max_iter), "tol_nm": float(tol_nm), "estimate_z": do_z},
         diagnostics={"groups": group, "n_groups": n_groups, "grouped_fraction": float(used.mean()), "rounds": rounds,
                      "drift_change_nm": changes},

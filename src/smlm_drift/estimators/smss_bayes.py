@@ -23,6 +23,7 @@ from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_n
 from smlm_drift.estimators._smss_kernels import emission_surfaces, forward_backward, scatter_posterior
 from smlm_drift.estimators.interpolate import segments_to_frames
 from smlm_drift.estimators.linking import link_frames, mean_link_displacement, tracks_from_links
+from smlm_drift.estimators.motion import drift_is_smooth, segment_motion
 from smlm_drift.estimators.smss import (
     DENSITY_FLOOR,
     _check,
@@ -43,8 +44,6 @@ BAYES_LOCS_PER_BIN = 10
 BIN_MOVE_FRACTION = 0.3
 #: ... for drift that is smooth on the bin scale (moves linearly within a segment of the pre-estimate).
 HALF_STEP_FRACTION = 0.5
-#: Links and segments agree on a random walk when ``q Delta`` is at most this many times ``M^2``.
-LINKS_AGREE = 2.0
 #: Posterior mass on the window edge above which the window is widened.
 EDGE_MASS = 1e-3
 #: Widenings allowed per EM iteration.
@@ -167,32 +166,19 @@ def link_step_variance_nm2(locs: LocalizationTable, links: np.ndarray) -> float:
     return float(np.mean(np.maximum(q, MIN_STEP_VARIANCE_NM2)))
 
 
-def segment_motion(pre: DriftResult | None) -> tuple[float, float]:
-    """Mean squared drift change between the pre-estimate's segments (nm^2, mean over x and y) and their
-    mean spacing (frames); ``(nan, nan)`` without segments."""
-    if pre is None or len(pre.diagnostics.get("segment_centres", ())) < 3:
-        return float("nan"), float("nan")
-    centres = np.asarray(pre.diagnostics["segment_centres"], float)
-    change = np.diff(pre.at(centres)[:, :2], axis=0)
-    return float(np.mean(change**2)), float(np.mean(np.diff(centres)))
-
-
 def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin_frames: int,
                              step_variance_nm2: float, pre: DriftResult | None) -> int:
     """Bins in which the drift moves a fraction of a grid step (a discrete state cannot follow much smaller
     moves per bin), at least `min_bin_frames`, at most 1/50 of the acquisition.
 
-    Two views of the motion: consecutive-frame links give the per-frame step variance ``q`` (sensitive
-    to fast random-walk drift, but biased by the noise correction when the steps are small); the
-    pre-estimate's segments give the mean squared change ``M^2`` over their spacing ``Delta``.  If the
-    links agree with the segments (``q Delta <= LINKS_AGREE x M^2``) the drift is a random walk: bins
-    of ``(BIN_MOVE_FRACTION grid)^2 / q`` frames.  Otherwise the links saw noise and the drift is smooth
-    on the bin scale: it moves linearly, ``M / Delta`` per frame, and bins last ``HALF_STEP_FRACTION grid
-    Delta / M`` frames.
+    With the links' per-frame step variance ``q`` and the pre-estimate's segment motion ``M^2`` over
+    ``Delta`` frames (:mod:`smlm_drift.estimators.motion`): a random walk gets bins of
+    ``(BIN_MOVE_FRACTION grid)^2 / q`` frames; smooth drift moves linearly, ``M / Delta`` per frame, and
+    gets bins of ``HALF_STEP_FRACTION grid Delta / M`` frames.
     """
     span = locs.last_frame - locs.first_frame + 1
     m2, spacing = segment_motion(pre)
-    if np.isfinite(m2) and step_variance_nm2 * spacing > LINKS_AGREE * m2:
+    if drift_is_smooth(link_step_variance_nm2=step_variance_nm2, pre=pre):
         wanted = HALF_STEP_FRACTION * grid_nm * spacing / max(np.sqrt(m2), 1e-9)
     else:
         q = step_variance_nm2 if not np.isfinite(m2) else min(step_variance_nm2, m2 / spacing)
