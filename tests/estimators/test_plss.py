@@ -178,5 +178,12 @@ def test_plss_with_given_links():
     assert drift_rmse_nm(result.drift_nm, np.arange(100)[:, None] * [0.5, 0.2]) < TOL_TRANSLATION_NM
     with pytest.raises(ValueError, match="consecutive frames"):
         estimate_drift(locs, method="plss", links=np.array([[0, 100]]))
+    # wrong links (to another molecule, ~microns away) in 2% of the rows are rejected, not summed up
+    wrong = given.copy()
+    bad = rng.choice(len(given), size=len(given) // 50, replace=False)
+    wrong[bad, 1] = (wrong[bad, 1] // 50) * 50 + (wrong[bad, 1] % 50 + 7) % 50
+    robust = estimate_drift(locs, method="plss", links=wrong)
+    assert drift_rmse_nm(robust.drift_nm, np.arange(100)[:, None] * [0.5, 0.2]) < TOL_TRANSLATION_NM
+    assert np.array_equal(np.flatnonzero(~robust.diagnostics["links_kept"]), np.sort(bad))
     with pytest.raises(ValueError, match="must index rows"):
         estimate_drift(locs, method="plss", links=np.array([[0, 99999]]))

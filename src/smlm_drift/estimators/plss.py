@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+import pandas as pd
 from scipy.optimize import minimize
 from scipy.signal import lfilter
 
@@ -34,13 +35,19 @@ PRIOR_STEP_NM = 5.0
 MIN_GAIN = 0.02
 
 
+#: Wrong-link threshold: squared distance of a displacement from its frame pair's median, in units of the
+#: per-axis displacement variance, beyond which a link is rejected (chi-square, 2 dof: 1 in 10^6 of
+#: correct links).
+REJECT_CHI2 = 27.6
+
 class LinkObservations:
     """Per frame pair k -> k+1: mean link displacement ``y`` (n_pairs, n_axes), link count ``m``."""
 
-    def __init__(self, y: np.ndarray, m: np.ndarray, link_var: np.ndarray) -> None:
+    def __init__(self, y: np.ndarray, m: np.ndarray, link_var: np.ndarray, kept: np.ndarray) -> None:
         self.y = y
         self.m = m
         self.link_var = link_var  # per-axis variance of one link displacement (nm^2)
+        self.kept = kept  # per link: used (True) or rejected as an outlier of its frame pair
 
 
 def truncated_variance(variance: float, radius: float) -> float:
@@ -61,10 +68,29 @@ def link_observations(
 
     The displacement variance is ``2 sigma^2`` from the uncertainty column when
     the table has one, else the pooled scatter of the displacements about
-    their frame-pair mean (which also absorbs wrong links).
+    their frame-pair mean (which also absorbs wrong links).  A link whose
+    displacement lies further than ``REJECT_CHI2`` (in units of that variance)
+    from its frame pair's median displacement is a wrong link (to another
+    molecule) and is left out: one such link among a few moves the mean by
+    tens of nm, and the cumulative sum keeps the error for ever.
     """
     pos = locs.positions_nm(axes)
     y, m = mean_link_displacement(pos, locs.frame, links, first_frame=int(frames[0]), n_pairs=len(frames) - 1)
+    link_var = _link_variance(locs, links, pos, y, m, frames=frames, axes=axes, link_radius_nm=link_radius_nm)
+    kept = np.ones(len(links), bool)
+    if len(links):
+        disp = pos[links[:, 1]] - pos[links[:, 0]]
+        pair = locs.frame[links[:, 0]] - frames[0]
+        median = pd.DataFrame(disp).groupby(pair).transform("median").to_numpy()
+        kept = np.sum((disp - median) ** 2 / link_var, axis=1) <= REJECT_CHI2
+        if not kept.all():
+            y, m = mean_link_displacement(pos, locs.frame, links[kept], first_frame=int(frames[0]),
+                                          n_pairs=len(frames) - 1)
+    return LinkObservations(y=y, m=m, link_var=link_var, kept=kept)
+
+
+def _link_variance(locs, links, pos, y, m, *, frames, axes, link_radius_nm) -> np.ndarray:
+    """Per-axis variance of one link displacement (nm^2), see :func:`link_observations`."""
     if locs.uncertainty_nm is not None and "z" not in axes:
         u = locs.uncertainty_nm
         full = float(np.mean(u[links[:, 0]] ** 2 + u[links[:, 1]] ** 2)) if len(links) else \
@@ -76,7 +102,7 @@ def link_observations(
         resid = pos[links[:, 1]] - pos[links[:, 0]] - y[locs.frame[links[:, 0]] - frames[0]]
         dof = max(len(links) - int(np.count_nonzero(m)), 1)
         link_var = np.sum(resid**2, axis=0) / dof if len(links) else np.full(len(axes), 2 * 10.0**2)
-    return LinkObservations(y=y, m=m, link_var=np.asarray(link_var, dtype=float))
+    return np.asarray(link_var, dtype=float)
 
 
 def _runs(observed: np.ndarray) -> list[tuple[int, int, bool]]:
@@ -243,7 +269,7 @@ def estimate_drift_plss(
         std_nm=std,
         method="plss",
         parameters=params,
-        diagnostics={"links": links, "links_per_frame": obs.m, "identified": identified},
+        diagnostics={"links": links, "links_kept": obs.kept, "links_per_frame": obs.m, "identified": identified},
         seconds=time.perf_counter() - start,
         frame_origin=locs.frame_origin,
     )
