@@ -130,11 +130,16 @@ def comparison(quick: bool, out: Path) -> str:
         preset = params.pop("preset")
         sim = simulate_preset(preset, rng=SEED, **params)
         oracle = drift_rmse_nm(oracle_drift(sim), sim.truth.drift)
+        smooth_oracle = None if sim.truth.parameters.get("drift") == "random_walk" else \
+            drift_rmse_nm(oracle_drift(sim, prior="smooth"), sim.truth.drift)
         rows = [run_ours(sim, m) for m in OURS] + run_peers(sim)
         rows += [run_ours(sim, "plss", link_radius_nm=r) for r in PLSS_RADII_NM]
         rows.sort(key=lambda r: r["rmse"])
         text.append(f"\n## {name}\n\n{len(sim.locs):,} localizations, {sim.locs.frame_count:,} frames, preset "
-                    f"`{preset}` with {params or 'no overrides'}. Oracle bound (sites known): **{oracle:.2f} nm**.\n\n")
+                    f"`{preset}` with {params or 'no overrides'}. Oracle bound (sites known, random-walk prior): "
+                    f"**{oracle:.2f} nm**" + ("" if smooth_oracle is None else
+                                              f"; the same oracle with a smooth (integrated random walk) prior, "
+                                              f"the better prior for this drift: **{smooth_oracle:.2f} nm**") + ".\n\n")
         text.append(table(rows, [("method", "method", ""), ("setting", "setting", ""), ("rmse", "RMSE (nm)", ".2f"),
                                  ("seconds", "seconds", ".2f")]))
         png = out / f"rmse_vs_seconds_{n}.png"

@@ -8,56 +8,60 @@ Each function is the loop over bins or localizations that numpy cannot vectorise
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 __all__ = ["emission_surfaces", "forward_backward", "scatter_posterior"]
 
 
-@njit(cache=True)
-def emission_surfaces(theta_pad, width, height, loc_bin, cell_y, cell_x, n_bins, w, pair_start, pair_other,
-                      bin_kernel, floor_lin):  # pragma: no cover
+@njit(cache=True, parallel=True)
+def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, cell_x, loc_bin, w, pair_start,
+                      pair_other, bin_kernel, floor_lin):  # pragma: no cover
     """log L_k(delta) for every bin and offset, shape (n_bins, 2w+1, 2w+1) ordered (delta_y, delta_x).
 
     theta_pad : linear density with a one-cell border, raveled (height x width).
-    loc_bin, cell_y, cell_x : every localization's bin and padded cell (pre-estimate removed).
+    bin_start, loc_order : localizations of bin ``k`` are ``loc_order[bin_start[k]:bin_start[k + 1]]``
+        (bins run in parallel).
+    cell_y, cell_x, loc_bin : every localization's padded cell (pre-estimate removed) and bin.
     pair_start, pair_other : CSR lists; localization ``i``'s reference density loses the contributions of
         localizations ``pair_other[pair_start[i]:pair_start[i + 1]]`` (itself and its temporal
         neighbours), each a separable sampled kernel of its bin centred on its cell:
         ``bin_kernel[bin, reach + m]`` at integer offset ``m`` per axis (``reach = bin_kernel.shape[1] // 2``).
     """
     n = 2 * w + 1
+    n_bins = len(bin_start) - 1
     reach = bin_kernel.shape[1] // 2
     out = np.zeros((n_bins, n, n))
-    sub = np.empty((n, n))
-    ky = np.empty(n)
-    kx = np.empty(n)
-    for a in range(len(loc_bin)):
-        sub[:, :] = 0.0
-        for p in range(pair_start[a], pair_start[a + 1]):
-            o = pair_other[p]
-            kern = bin_kernel[loc_bin[o]]
-            dy = cell_y[a] - cell_y[o]
-            dx = cell_x[a] - cell_x[o]
+    for k in prange(n_bins):
+        sub = np.empty((n, n))
+        ky = np.empty(n)
+        kx = np.empty(n)
+        for t in range(bin_start[k], bin_start[k + 1]):
+            a = loc_order[t]
+            sub[:, :] = 0.0
+            for p in range(pair_start[a], pair_start[a + 1]):
+                o = pair_other[p]
+                kern = bin_kernel[loc_bin[o]]
+                dy = cell_y[a] - cell_y[o]
+                dx = cell_x[a] - cell_x[o]
+                for i in range(n):
+                    r = dy - (i - w)
+                    ky[i] = kern[reach + r] if -reach <= r <= reach else 0.0
+                    r = dx - (i - w)
+                    kx[i] = kern[reach + r] if -reach <= r <= reach else 0.0
+                for i in range(n):
+                    if ky[i] == 0.0:
+                        continue
+                    for j in range(n):
+                        sub[i, j] += ky[i] * kx[j]
             for i in range(n):
-                r = dy - (i - w)
-                ky[i] = kern[reach + r] if -reach <= r <= reach else 0.0
-                r = dx - (i - w)
-                kx[i] = kern[reach + r] if -reach <= r <= reach else 0.0
-            for i in range(n):
-                if ky[i] == 0.0:
-                    continue
+                yy = min(max(cell_y[a] - (i - w), 0), height - 1)
+                row = yy * width
                 for j in range(n):
-                    sub[i, j] += ky[i] * kx[j]
-        k = loc_bin[a]
-        for i in range(n):
-            yy = min(max(cell_y[a] - (i - w), 0), height - 1)
-            row = yy * width
-            for j in range(n):
-                xx = min(max(cell_x[a] - (j - w), 0), width - 1)
-                lin = theta_pad[row + xx] - sub[i, j]
-                if lin < floor_lin:
-                    lin = floor_lin
-                out[k, i, j] += np.log(lin)
+                    xx = min(max(cell_x[a] - (j - w), 0), width - 1)
+                    lin = theta_pad[row + xx] - sub[i, j]
+                    if lin < floor_lin:
+                        lin = floor_lin
+                    out[k, i, j] += np.log(lin)
     return out
 
 

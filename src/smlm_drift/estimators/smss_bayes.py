@@ -5,9 +5,20 @@ State: the absolute drift of bin ``k`` on a grid of offsets ``delta`` (grid step
 around a pre-estimate ``D0(k)`` (RCC).  Prior: a random walk, ``D(k+1) - D(k) ~ N(0, sigma_w^2)`` per
 axis (separable, so each transition is two small matrix products).  Emissions: the SMSS likelihood
 ``exp(sum_i log theta(p_i - D0(k) - delta))`` of the bin's localizations.  Forward–backward (scaled, the
-numerically stable equivalent of log space) gives the posterior of every bin; its mean is the estimate,
-its standard deviation the uncertainty.  EM: ``sigma_w`` from the expected squared steps, ``theta`` from the
+numerically stable equivalent of log space) gives the posterior of every bin; its centre is the estimate,
+its width the uncertainty.  EM: ``sigma_w`` from the expected squared steps, ``theta`` from the
 posterior-weighted reconstruction.  The window is widened when posterior mass presses against its edge.
+
+Two refinements measured on the benchmarks (benchmarks/results/comparison.md):
+
+- leave-event-out: each localization is scored against the density without itself and without the
+  localizations linked to it in consecutive frames (the same blinking event), whose kernels would
+  otherwise sit at the current estimate and pull the drift back to it;
+- with single-frame bins, the mean displacement of those links measures each step between bins (the
+  information of the left-out events, at half weight because part of it repeats the emissions).
+
+Default bins follow the data's motion (:func:`default_bayes_bin_frames`).  The loops over bins and
+localizations are compiled (:mod:`smlm_drift.estimators._smss_kernels`).
 """
 
 from __future__ import annotations
@@ -103,7 +114,9 @@ def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, n_bins:
     cx = np.clip(np.floor(base[:, 1]).astype(np.int64), -1, nx) + 1
     floor_lin = float(np.exp(log_theta.min()))
     theta = np.pad(np.exp(log_theta), 1, constant_values=floor_lin).ravel()
-    return emission_surfaces(theta, nx + 2, ny + 2, b, cy, cx, n_bins, w, neighbours[0], neighbours[1],
+    order = np.argsort(b, kind="stable")
+    bin_start = np.searchsorted(b[order], np.arange(n_bins + 1))
+    return emission_surfaces(theta, nx + 2, ny + 2, bin_start, order, cy, cx, b, w, neighbours[0], neighbours[1],
                              _bin_kernels(kernel_var_px, 1.0 / n_weight), floor_lin)
 
 

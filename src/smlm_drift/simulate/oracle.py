@@ -18,8 +18,16 @@ from smlm_drift.simulate.simulator import Simulation
 __all__ = ["oracle_drift"]
 
 
-def oracle_drift(sim: Simulation) -> DriftResult:
-    """Kalman/RTS smoother told which binding site produced each localization."""
+def oracle_drift(sim: Simulation, *, prior: str = "random_walk") -> DriftResult:
+    """Kalman/RTS smoother told which binding site produced each localization.
+
+    `prior` ``"random_walk"`` is the bound of the benchmarks (the SMSS issue's definition); ``"smooth"``
+    replaces the random walk by an integrated random walk (changes of the per-frame velocity ``N(0, q)``,
+    ``q`` by Whittle maximum likelihood, MAP by :func:`~smlm_drift.estimators.plss_tracks.solve_track_drift`):
+    for smooth drift that prior is the better one, so this oracle is lower.
+    """
+    if prior not in ("random_walk", "smooth"):
+        raise ValueError(f"prior must be 'random_walk' or 'smooth', got {prior!r}")
     locs, truth = sim.locs, sim.truth
     axes = truth.drift.axes
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
@@ -38,6 +46,20 @@ def oracle_drift(sim: Simulation) -> DriftResult:
     else:
         var = np.column_stack([var] * len(axes))
     params = truth.parameters
+    if prior == "smooth":
+        from smlm_drift.estimators.plss_tracks import solve_track_drift, whittle_prior
+
+        mean = np.zeros((len(frames), len(axes)))
+        qs = []
+        for j in range(len(axes)):
+            _, q = whittle_prior(y[:, j], float(np.mean(var[seen, j])), orders=(2,))
+            k = np.flatnonzero(seen)
+            mean[:, j] = solve_track_drift(y[seen, j], 1.0 / var[seen, j], k, np.zeros(len(k), dtype=np.int64),
+                                           n_frames=len(frames), step_variance_nm2=q, order=2)
+            qs.append(q)
+        return DriftResult(frames=frames, drift_nm=mean - mean[0], axes=axes, method="oracle-smooth",
+                           parameters={"velocity_change_variance_nm2": qs, "step_from": "Whittle"},
+                           frame_origin=locs.frame_origin)
     if params.get("drift") == "random_walk":
         q = float(params["drift_step_nm"]) ** 2
         how = "true step"
