@@ -12,7 +12,7 @@ from smlm_drift.estimators.smss_bayes import (
     _emissions,
     _posterior_centre,
     consecutive_links,
-    event_neighbours,
+    blinking_events,
 )
 from smlm_drift.simulate import simulate
 
@@ -26,11 +26,11 @@ TOL_SMOOTH_NM = 2.0
 TOL_RANDOM_WALK_NM = 6.0
 
 
-def test_event_neighbours_are_the_linked_partners():
+def test_blinking_events_are_the_linked_partners():
     # five localizations: 0-1-2 one event (linked), 3 alone, 4 another event of one localization
     links = np.array([[0, 1], [1, 2]])
-    start, other = event_neighbours(5, links)
-    partners = [sorted(other[start[i]:start[i + 1]].tolist()) for i in range(5)]
+    event, start, members = blinking_events(5, links)
+    partners = [sorted(members[start[event[i]]:start[event[i] + 1]].tolist()) for i in range(5)]
     assert partners == [[0, 1, 2], [0, 1, 2], [0, 1, 2], [3], [4]]
 
 
@@ -45,12 +45,12 @@ def test_leave_event_out_matches_a_density_without_the_event():
     coords = np.column_stack([(xy[:, 1] - grid.y0) / grid_nm, (xy[:, 0] - grid.x0) / grid_nm])
     log_theta = density_grid(xy, grid, smooth_nm=smooth_nm)
     links = consecutive_links(locs)
-    neighbours = event_neighbours(len(locs), links)
+    events = blinking_events(len(locs), links)
     track = tracks_from_links(len(locs), links)
     n_weight = len(locs) * (1 + DENSITY_FLOOR)
     kernel_var = np.full(n_bins, (smooth_nm / grid_nm) ** 2)
     log_e = _emissions(log_theta, coords, b, n_bins, np.zeros((n_bins, 2)), w, kernel_var_px=kernel_var,
-                       neighbours=neighbours, n_weight=n_weight)
+                       events=events, n_weight=n_weight)
     ix = ((xy[:, 0] - grid.x0) / grid_nm).astype(int)
     iy = ((xy[:, 1] - grid.y0) / grid_nm).astype(int)
 

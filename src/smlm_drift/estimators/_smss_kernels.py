@@ -14,17 +14,17 @@ __all__ = ["emission_surfaces", "forward_backward", "scatter_posterior"]
 
 
 @njit(cache=True, parallel=True)
-def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, cell_x, loc_bin, w, pair_start,
-                      pair_other, bin_kernel, floor_lin):  # pragma: no cover
+def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, cell_x, loc_bin, w, event,
+                      event_start, event_members, bin_kernel, floor_lin):  # pragma: no cover
     """log L_k(delta) for every bin and offset, shape (n_bins, 2w+1, 2w+1) ordered (delta_y, delta_x).
 
     theta_pad : linear density with a one-cell border, raveled (height x width).
     bin_start, loc_order : localizations of bin ``k`` are ``loc_order[bin_start[k]:bin_start[k + 1]]``
         (bins run in parallel).
     cell_y, cell_x, loc_bin : every localization's padded cell (pre-estimate removed) and bin.
-    pair_start, pair_other : CSR lists; localization ``i``'s reference density loses the contributions of
-        localizations ``pair_other[pair_start[i]:pair_start[i + 1]]`` (itself and its temporal
-        neighbours), each a separable sampled kernel of its bin centred on its cell:
+    event, event_start, event_members : localization ``i``'s reference density loses the contributions of
+        the members of its event, ``event_members[event_start[e]:event_start[e + 1]]`` with
+        ``e = event[i]`` (itself included), each a separable sampled kernel of its bin centred on its cell:
         ``bin_kernel[bin, reach + m]`` at integer offset ``m`` per axis (``reach = bin_kernel.shape[1] // 2``).
     """
     n = 2 * w + 1
@@ -38,8 +38,9 @@ def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, ce
         for t in range(bin_start[k], bin_start[k + 1]):
             a = loc_order[t]
             sub[:, :] = 0.0
-            for p in range(pair_start[a], pair_start[a + 1]):
-                o = pair_other[p]
+            e = event[a]
+            for p in range(event_start[e], event_start[e + 1]):
+                o = event_members[p]
                 kern = bin_kernel[loc_bin[o]]
                 dy = cell_y[a] - cell_y[o]
                 dx = cell_x[a] - cell_x[o]

@@ -71,20 +71,16 @@ LINK_WEIGHT_FACTOR = 2.0
 RECONSTRUCTION_CUTOFF = 1e-3
 
 
-def event_neighbours(n_locs: int, links: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """CSR lists (pointers, indices) of every localization's event partners: itself and every localization
-    of the same track of consecutive-frame `links` (one blinking event of one molecule)."""
-    track = tracks_from_links(n_locs, links)
-    track[track < 0] = track.max() + 1 + np.flatnonzero(track < 0)  # unlinked: a track of its own
-    order = np.argsort(track, kind="stable")
-    size = np.bincount(track)
-    first = np.concatenate([[0], np.cumsum(size)])[:-1]
-    count = size[track]  # partners of each localization, itself included
-    indptr = np.concatenate([[0], np.cumsum(count)])
-    # localization i's partners: order[first[t] : first[t] + size[t]] for its track t
-    owner = np.repeat(np.arange(n_locs), count)
-    within = np.arange(indptr[-1]) - indptr[owner]
-    return indptr.astype(np.int64), order[first[track[owner]] + within].astype(np.int64)
+def blinking_events(n_locs: int, links: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every localization's blinking event (a track of consecutive-frame `links`; unlinked localizations
+    are events of their own) as CSR lists: ``(event, start, members)`` with the members of event ``e``
+    ``members[start[e]:start[e + 1]]``."""
+    event = tracks_from_links(n_locs, links)
+    lonely = event < 0
+    event[lonely] = event.max() + 1 + np.arange(int(lonely.sum()))
+    members = np.argsort(event, kind="stable").astype(np.int64)
+    start = np.concatenate([[0], np.cumsum(np.bincount(event))]).astype(np.int64)
+    return event.astype(np.int64), start, members
 
 
 def _bin_kernels(var_px: np.ndarray, weight: float) -> np.ndarray:
@@ -97,7 +93,7 @@ def _bin_kernels(var_px: np.ndarray, weight: float) -> np.ndarray:
 
 
 def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, n_bins: int, d0_px: np.ndarray,
-               w: int, *, kernel_var_px: np.ndarray, neighbours: tuple[np.ndarray, np.ndarray],
+               w: int, *, kernel_var_px: np.ndarray, events: tuple[np.ndarray, np.ndarray, np.ndarray],
                n_weight: float) -> np.ndarray:
     """log L_k(delta) for all bins and offsets, shape (n_bins, 2w+1, 2w+1) (delta_y, delta_x).
 
@@ -105,8 +101,9 @@ def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, n_bins:
     a localization finds its own kernel, and those of the same molecule in the neighbouring frames (one
     blinking event spans several frames), at the current offset and is pulled back to it: the reference
     would contain the data being aligned and the drift would be smoothed towards itself.  The
-    contributions of each localization's `neighbours` (a sampled Gaussian of variance `kernel_var_px` of
-    their bin, weight ``1 / n_weight`` of the normalised density each) are subtracted before the logarithm.
+    contributions of the members of each localization's event (:func:`blinking_events`; a sampled
+    Gaussian of variance `kernel_var_px` of their bin, weight ``1 / n_weight`` of the normalised density
+    each) are subtracted before the logarithm.
     """
     ny, nx = log_theta.shape
     base = coords - d0_px[b][:, ::-1]  # (y, x) grid coordinates with the pre-estimate removed
@@ -116,7 +113,7 @@ def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, n_bins:
     theta = np.pad(np.exp(log_theta), 1, constant_values=floor_lin).ravel()
     order = np.argsort(b, kind="stable")
     bin_start = np.searchsorted(b[order], np.arange(n_bins + 1))
-    return emission_surfaces(theta, nx + 2, ny + 2, bin_start, order, cy, cx, b, w, neighbours[0], neighbours[1],
+    return emission_surfaces(theta, nx + 2, ny + 2, bin_start, order, cy, cx, b, w, *events,
                              _bin_kernels(kernel_var_px, 1.0 / n_weight), floor_lin)
 
 
@@ -287,7 +284,7 @@ def estimate_drift_smss_bayes(
     # the density's kernel around each localization (px^2 per axis): the smoothing, later plus its bin's posterior
     kernel_var = np.full(n_bins, (smooth_nm / grid_nm) ** 2)
     n_weight = float(len(locs)) * (1 + DENSITY_FLOOR)
-    neighbours = event_neighbours(len(locs), links if exclude_events else np.empty((0, 2), np.int64))
+    events = blinking_events(len(locs), links if exclude_events else np.empty((0, 2), np.int64))
     link_steps = _link_step_measurements(xy, locs.frame, links, first_frame=locs.first_frame, n_bins=n_bins,
                                          sigma_nm=sigma, grid_nm=grid_nm) if (use_links and bin_frames == 1) else None
     for iteration in range(1, int(max_iter) + 1):
@@ -297,7 +294,7 @@ def estimate_drift_smss_bayes(
         while True:
             d0_px = d0 / grid_nm
             log_e = _emissions(log_theta, coords, b, n_bins, d0_px, w, kernel_var_px=kernel_var,
-                               neighbours=neighbours, n_weight=n_weight)
+                               events=events, n_weight=n_weight)
             shift_px = np.diff(d0_px, axis=0)
             mu, tau = _step_potentials(link_steps, sigma_px, n_bins)
             post, sq, _ = forward_backward(log_e, shift_px[:, 0].copy(), shift_px[:, 1].copy(), mu[:, 0].copy(),
