@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 __all__ = [
     "link_frames",
@@ -60,10 +60,11 @@ def link_frames(
 
     Notes
     -----
-    One KD-tree over ``(x, y, frame * S)`` with ``S`` far larger than the radius
-    answers every frame pair at once: a query point moved by ``gap_frames * S``
-    along the frame axis can only find localizations of that frame.
-    Cost O(n log n).
+    Localizations are sorted by frame and, within a frame, by x; the nearest
+    neighbour of each one in frame ``k +- gap`` is found in the strip of that
+    frame with ``|dx| <= radius`` (binary search, then a scan), compiled with
+    numba.  Cost O(n log n) plus the strip sizes (a few candidates at SMLM
+    densities).
     """
     if not (link_radius_nm > 0):
         raise ValueError(f"link_radius_nm must be > 0, got {link_radius_nm}")
@@ -75,22 +76,49 @@ def link_frames(
     frames = np.asarray(frames, dtype=np.int64)
     if len(pos) < 2:
         return np.empty((0, 2), dtype=np.int64)
-    # frame spacing far larger than any lateral distance, but small enough to keep float precision
-    spacing = 10.0 * (float(np.max(np.ptp(pos, axis=0))) + link_radius_nm)
-    f0 = frames - frames.min()
-    tree = cKDTree(np.column_stack([pos, f0 * spacing]))
-    n = len(pos)
+    order = np.lexsort((pos[:, 0], frames))
+    pos_s = np.ascontiguousarray(pos[order])
+    f_s = frames[order] - frames.min()
+    n_frames = int(f_s[-1]) + 1
+    start = np.searchsorted(f_s, np.arange(n_frames + 1)).astype(np.int64)
+    x_s = np.ascontiguousarray(pos_s[:, 0])
     out = []
     for gap in gaps:
-        forward = np.column_stack([pos, (f0 + gap) * spacing])
-        backward = np.column_stack([pos, (f0 - gap) * spacing])
-        d_fwd, j_fwd = tree.query(forward, k=1, distance_upper_bound=link_radius_nm, workers=-1)
-        d_bwd, i_bwd = tree.query(backward, k=1, distance_upper_bound=link_radius_nm, workers=-1)
-        i = np.flatnonzero(np.isfinite(d_fwd))
-        j = j_fwd[i]
-        mutual = (j < n) & np.isfinite(d_bwd[np.minimum(j, n - 1)]) & (i_bwd[np.minimum(j, n - 1)] == i)
-        out.append(np.column_stack([i[mutual], j[mutual]]).astype(np.int64))
+        forward = _nearest_in_frame(pos_s, x_s, f_s, start, int(gap), float(link_radius_nm))
+        backward = _nearest_in_frame(pos_s, x_s, f_s, start, -int(gap), float(link_radius_nm))
+        i = np.flatnonzero(forward >= 0)
+        j = forward[i]
+        mutual = backward[j] == i
+        out.append(np.column_stack([order[i[mutual]], order[j[mutual]]]).astype(np.int64))
     return np.concatenate(out)
+
+
+@njit(cache=True)
+def _nearest_in_frame(pos, x, frame, start, gap, radius):  # pragma: no cover
+    """Index (sorted order) of each localization's nearest neighbour in frame ``frame + gap`` within
+    `radius`, or -1; `pos`/`x`/`frame` sorted by frame then x, `start` the frame offsets."""
+    n, dims = pos.shape
+    n_frames = len(start) - 1
+    out = np.full(n, -1, dtype=np.int64)
+    r2 = radius * radius
+    for i in range(n):
+        g = frame[i] + gap
+        if g < 0 or g >= n_frames:
+            continue
+        lo, hi = start[g], start[g + 1]
+        if lo >= hi:
+            continue
+        j = lo + np.searchsorted(x[lo:hi], x[i] - radius)
+        best = r2
+        while j < hi and x[j] - x[i] <= radius:
+            d = 0.0
+            for c in range(dims):
+                d += (pos[j, c] - pos[i, c]) ** 2
+            if d < best:
+                best = d
+                out[i] = j
+            j += 1
+    return out
 
 
 def tracks_from_links(n_locs: int, links: np.ndarray) -> np.ndarray:
