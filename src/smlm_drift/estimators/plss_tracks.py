@@ -24,6 +24,7 @@ import warnings
 from collections.abc import Callable
 
 import numpy as np
+from numba import njit
 from scipy.linalg import solveh_banded
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
@@ -92,38 +93,59 @@ def group_tracks(
     return out
 
 
-#: Neighbours averaged per mean-shift step (a site's share of close tracks; more is not needed).
-_CLUSTER_NEIGHBOURS = 16
-
-
 #: Mean-shift iterations for grouping track means into sites.
 _MEAN_SHIFT_ITERATIONS = 3
 
 
 def _mean_shift_clusters(points: np.ndarray, radius: float, weights: np.ndarray) -> np.ndarray:
-    """Cluster label per point by mean shift with a flat kernel of `radius` (weights: track lengths).
+    """Cluster label per 2D point by mean shift with a flat kernel of `radius` (weights: track lengths).
 
     Every point climbs to the weighted mean of the original points within `radius` of it; points that
-    arrive at the same mode (within a tenth of the radius) form one cluster.
+    arrive at the same mode (within a tenth of the radius) form one cluster.  The points are hashed into
+    cells of `radius` (compiled loop over the 3 x 3 neighbouring cells).
     """
-    tree = cKDTree(points)
-    k = min(2 * _CLUSTER_NEIGHBOURS, len(points))
-    modes = points.copy()
-    for _ in range(_MEAN_SHIFT_ITERATIONS):
-        dist, nbr = tree.query(modes, k=k, distance_upper_bound=radius, workers=-1)
-        if dist.ndim == 1:
-            dist, nbr = dist[:, None], nbr[:, None]
-        valid = np.isfinite(dist)
-        idx = np.where(valid, nbr, 0)
-        w = np.where(valid, weights[idx], 0.0)
-        total = w.sum(axis=1)
-        moved = np.einsum("nk,nkd->nd", w, points[idx]) / np.maximum(total, 1e-300)[:, None]
-        modes = np.where(total[:, None] > 0, moved, modes)
+    pts = np.ascontiguousarray(points[:, :2], dtype=float)
+    cell = np.floor((pts - pts.min(axis=0)) / radius).astype(np.int64)
+    width = int(cell[:, 0].max()) + 3
+    key = (cell[:, 1] + 1) * width + cell[:, 0] + 1
+    order = np.argsort(key, kind="stable")
+    modes = _mean_shift_modes(pts, np.ascontiguousarray(weights, dtype=float), key[order], order, width,
+                              pts.min(axis=0), float(radius), _MEAN_SHIFT_ITERATIONS)
     pairs = cKDTree(modes).query_pairs(0.1 * radius, output_type="ndarray")
     if len(pairs) == 0:
         return np.arange(len(points))
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(points), len(points)))
     return connected_components(graph, directed=False)[1]
+
+
+@njit(cache=True)
+def _mean_shift_modes(points, weights, sorted_key, order, width, origin, radius, iterations):  # pragma: no cover
+    modes = points.copy()
+    r2 = radius * radius
+    for _ in range(iterations):
+        moved = modes.copy()
+        for m in range(len(modes)):
+            cx = int(np.floor((modes[m, 0] - origin[0]) / radius)) + 1
+            cy = int(np.floor((modes[m, 1] - origin[1]) / radius)) + 1
+            sx = 0.0
+            sy = 0.0
+            total = 0.0
+            for dy in range(-1, 2):
+                k = (cy + dy) * width + cx  # the row's three cells are consecutive keys
+                lo = np.searchsorted(sorted_key, k - 1)
+                hi = np.searchsorted(sorted_key, k + 1, side="right")
+                for t in range(lo, hi):
+                    q = order[t]
+                    d = (points[q, 0] - modes[m, 0]) ** 2 + (points[q, 1] - modes[m, 1]) ** 2
+                    if d <= r2:
+                        sx += weights[q] * points[q, 0]
+                        sy += weights[q] * points[q, 1]
+                        total += weights[q]
+            if total > 0:
+                moved[m, 0] = sx / total
+                moved[m, 1] = sy / total
+        modes = moved
+    return modes
 
 
 def solve_track_drift(
@@ -469,7 +491,8 @@ def _partition_change(a: np.ndarray, b: np.ndarray) -> float:
     n = max(int(np.count_nonzero((a >= 0) | (b >= 0))), 1)
     if not both.any():
         return 1.0 if n > 1 else 0.0
-    pairs, counts = np.unique(np.column_stack([b[both], a[both]]), axis=0, return_counts=True)
+    width = int(a.max()) + 1
+    pairs, counts = np.unique(b[both].astype(np.int64) * width + a[both], return_counts=True)
     best = np.zeros(int(b.max()) + 1, dtype=np.int64)
-    np.maximum.at(best, pairs[:, 0], counts)
+    np.maximum.at(best, pairs // width, counts)
     return 1.0 - float(best.sum()) / n
