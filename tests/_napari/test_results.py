@@ -25,6 +25,13 @@ def test_links_as_vectors_from_first_to_second():
     assert list(kwargs["features"]["frame"]) == [0]
 
 
+def test_rejected_links_are_marked_and_red():
+    locs = LocalizationTable.from_arrays(frame=[0, 0, 1, 1], x_nm=[0.0, 50.0, 5.0, 900.0], y_nm=[0.0, 0.0, 2.0, 0.0])
+    data, kwargs, _ = links_layer_data(locs, np.array([[0, 2], [1, 3]]), kept=np.array([True, False]))
+    assert list(kwargs["features"]["rejected"]) == [False, True]
+    np.testing.assert_allclose(kwargs["edge_color"][1], [1.0, 0.2, 0.2, 1.0])
+
+
 def test_likelihood_surface_is_centred_on_zero_shift():
     surface = np.zeros((5, 5))
     surface[2, 2] = 3.0

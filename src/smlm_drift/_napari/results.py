@@ -48,25 +48,32 @@ def drift_series(drift: DriftResult, *, truth: DriftResult | None = None, label:
 
 
 def links_layer_data(
-    locs: LocalizationTable, links: np.ndarray, *, name: str = "links", max_links: int = 50_000
+    locs: LocalizationTable, links: np.ndarray, *, kept: np.ndarray | None = None, name: str = "links",
+    max_links: int = 50_000,
 ) -> LayerDataTuple:
     """Vectors layer of links: from each link's first localization to its second, (y, x) nm.
 
-    At most `max_links` are drawn (evenly subsampled) so the viewer stays responsive.
+    `kept` (bool per link) marks the links the estimator used; rejected ones (wrong links) are drawn red
+    and carry ``rejected = True`` in the features.  At most `max_links` are drawn (evenly subsampled)
+    so the viewer stays responsive.
     """
     links = np.asarray(links, dtype=np.int64).reshape(-1, 2)
+    kept = np.ones(len(links), bool) if kept is None else np.asarray(kept, bool)
     if len(links) > max_links:
-        links = links[np.linspace(0, len(links) - 1, max_links).astype(int)]
+        pick = np.linspace(0, len(links) - 1, max_links).astype(int)
+        links, kept = links[pick], kept[pick]
     start = np.column_stack([locs.y_nm[links[:, 0]], locs.x_nm[links[:, 0]]])
     end = np.column_stack([locs.y_nm[links[:, 1]], locs.x_nm[links[:, 1]]])
     data = np.stack([start, end - start], axis=1) if len(links) else np.zeros((0, 2, 2))
     kwargs: dict[str, Any] = {
         "name": name,
         "edge_width": 2.0,
-        "edge_color": "cyan",
+        "edge_color": np.where(kept[:, None], [[0.0, 1.0, 1.0, 1.0]], [[1.0, 0.2, 0.2, 1.0]]) if len(links)
+        else "cyan",
         "vector_style": "line",
         "units": ("nm", "nm"),
-        "features": {"frame": locs.frame[links[:, 0]] + locs.frame_origin} if len(links) else {"frame": np.zeros(0)},
+        "features": {"frame": locs.frame[links[:, 0]] + locs.frame_origin, "rejected": ~kept} if len(links)
+        else {"frame": np.zeros(0), "rejected": np.zeros(0, bool)},
     }
     return (data, kwargs, "vectors")
 

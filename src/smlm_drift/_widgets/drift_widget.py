@@ -259,7 +259,7 @@ class DriftCorrectionWidget(QWidget):
             self._update_or_add(layer_data)
         links = result.diagnostics.get("links")
         if links is not None:
-            vectors = links_layer_data(locs, links, name=f"{base} links")
+            vectors = links_layer_data(locs, links, kept=result.diagnostics.get("links_kept"), name=f"{base} links")
             vectors[1]["metadata"] = dict(meta)
             self._update_or_add(vectors)
         self._show_plot([drift_series(result, truth=truth, label=result.parameters.get("auto", result.method))])
