@@ -221,8 +221,9 @@ def smss_complexity(quick: bool) -> str:
     text = ["# SMSS 1D versus 2D as the sample grows more complex (thesis §5-3)\n",
             f"Machine: {machine()}. RMSE: ALGORITHMS.md §0 (mean offset removed per axis, per-axis RMS over all frames). Preset `thesis` on a 200 x 200 px field (20 µm, as in thesis Fig. 5-3), random walk "
             f"4 nm/frame, seed {SEED}, number of microtubules varied. e_x, e_y: the likelihood mismatch of eq. 5-1 "
-            "(total-variation distance between the 2D shift likelihood marginalised over one axis and the 1D one; "
-            "0 = the projection loses nothing).\n\n"]
+            "(total-variation distance between the 2D shift likelihood marginalised over one axis and the 1D one, "
+            "both per localization - a bin's log-likelihood over its number of localizations - at convergence, "
+            "averaged over bins; 0 = the projection loses nothing, 2 = disjoint).\n\n"]
     rows = []
     for n_filaments in (10, 20, 30, 40):
         sim = simulate_preset("thesis", rng=SEED, n_filaments=n_filaments, field_nm=20_000.0,

@@ -77,3 +77,19 @@ def test_bad_parameters(method, options, message):
     locs = _exact_shift_table(np.zeros(2)).take(np.arange(2000))
     with pytest.raises(ValueError, match=message):
         estimate_drift(locs, method=method, **options)
+
+
+def test_likelihood_mismatch_small_for_lines_along_an_axis_and_grows_with_complexity():
+    # vertical lines: the x projection keeps all the x information, so e_x is small
+    rng = np.random.default_rng(12)
+    n_frames, per_frame = 600, 30
+    frame = np.repeat(np.arange(n_frames), per_frame)
+    line_x = rng.choice(np.arange(0, 6000, 400.0), size=len(frame))
+    x = line_x + rng.normal(0, 10, len(frame))
+    y = rng.uniform(0, 6000, len(frame))
+    lines = LocalizationTable.from_arrays(frame=frame, x_nm=x, y_nm=y, uncertainty_nm=np.full(len(frame), 10.0))
+    simple = estimate_drift(lines, method="smss1d", max_iter=2).diagnostics["e_x"]
+    tangled = simulate(n_frames=600, locs_per_frame=30, drift="none", n_filaments=40, field_nm=6000, rng=13)
+    complex_e = estimate_drift(tangled.locs, method="smss1d", max_iter=2).diagnostics["e_x"]
+    assert 0 <= simple < complex_e <= 2
+    assert simple < 0.3

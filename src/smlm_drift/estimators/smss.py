@@ -295,11 +295,14 @@ def likelihood_mismatch(xy: np.ndarray, drift_bins: np.ndarray, centres: np.ndar
     """The likelihood mismatch ``e_x, e_y`` of thesis eq. 5-1, at convergence.
 
     For each bin, the 2D shift likelihood marginalised over the other axis is
-    compared with the 1D likelihood of the projection.  Both are normalised to
-    distributions over the candidate shifts (eq. 5-1 subtracts raw
-    likelihoods, whose scale differs between the models); the mismatch is their
-    total-variation distance (0 = the 1D model loses nothing, up to 2),
-    averaged over bins.
+    compared with the 1D likelihood of the projection.  Both are taken per
+    localization (the bin's log-likelihood divided by its number of
+    localizations: the likelihood of one localization, geometric mean over the
+    bin; the bin's full likelihood is so peaked that any two models either
+    agree or disagree completely) and normalised to distributions over the
+    candidate shifts (eq. 5-1 subtracts raw likelihoods, whose scale differs
+    between the models); the mismatch is their total-variation distance (0 =
+    the 1D model loses nothing, up to 2), averaged over bins.
     """
     per_loc = segments_to_frames(centres, drift_bins, frames, kind="linear")
     corrected = xy - per_loc
@@ -317,8 +320,9 @@ def likelihood_mismatch(xy: np.ndarray, drift_bins: np.ndarray, centres: np.ndar
         for k in range(len(centres)):
             if starts[k + 1] == starts[k]:
                 continue
-            p2 = _softmax(s2[k]).sum(axis=0 if axis == 0 else 1)  # surfaces are (y, x): sum out the other axis
-            tv.append(float(np.abs(p2 - _softmax(s1[k])).sum()))
+            n_k = starts[k + 1] - starts[k]
+            p2 = _softmax(s2[k] / n_k).sum(axis=0 if axis == 0 else 1)  # surfaces are (y, x): sum out the other axis
+            tv.append(float(np.abs(p2 - _softmax(s1[k] / n_k)).sum()))
         mismatch.append(float(np.mean(tv)) if tv else float("nan"))
     return mismatch[0], mismatch[1]
 
