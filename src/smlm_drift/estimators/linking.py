@@ -76,7 +76,10 @@ def link_frames(
     frames = np.asarray(frames, dtype=np.int64)
     if len(pos) < 2:
         return np.empty((0, 2), dtype=np.int64)
-    order = np.lexsort((pos[:, 0], frames))
+    # by frame, then x: one sort of a composite key (frame * span + x; float64 keeps x to ~1e-6 nm
+    # for a million frames over 100 um) is several times faster than lexsort
+    x0 = pos[:, 0] - pos[:, 0].min()
+    order = np.argsort((frames - frames.min()) * (float(x0.max()) + 1.0) + x0)
     pos_s = np.ascontiguousarray(pos[order])
     f_s = frames[order] - frames.min()
     n_frames = int(f_s[-1]) + 1

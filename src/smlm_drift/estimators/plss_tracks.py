@@ -53,6 +53,8 @@ REGROUPING_TOLERANCE = 0.01
 #: The Whittle fit lets the per-frame measurement noise be up to exp(1.4) = 4x its nominal variance (never
 #: less): wrongly grouped localizations add noise, but drift must not be explained away as noise.
 NOISE_LOG_RANGE = 1.4
+#: Relative residual at which the conjugate-gradient solve stops (drift changes far below 0.01 nm).
+CG_RTOL = 1e-6
 #: Rounds stop when the drift changed by less than this fraction of the site radius (or link radius).
 REGROUP_FRACTION = 0.05
 #: Residual drift step assumed when linking on first-pass corrected positions (nm per frame).
@@ -97,25 +99,37 @@ def group_tracks(
 _MEAN_SHIFT_ITERATIONS = 3
 
 
+#: Points are first pooled into cells of this fraction of the radius (weighted centroids), so the cost
+#: per mode stays bounded however many tracks revisit one site.
+_POOL_FRACTION = 0.25
+
+
 def _mean_shift_clusters(points: np.ndarray, radius: float, weights: np.ndarray) -> np.ndarray:
     """Cluster label per 2D point by mean shift with a flat kernel of `radius` (weights: track lengths).
 
-    Every point climbs to the weighted mean of the original points within `radius` of it; points that
-    arrive at the same mode (within a tenth of the radius) form one cluster.  The points are hashed into
-    cells of `radius` (compiled loop over the 3 x 3 neighbouring cells).
+    Points are pooled into cells of ``_POOL_FRACTION x radius`` (weighted centroids); every pooled point
+    climbs to the weighted mean of the pooled points within `radius` of it; pooled points that arrive at
+    the same mode (within a tenth of the radius) form one cluster, and every point takes its pool's
+    cluster.  The pooled points are hashed into cells of `radius` (compiled loop over the 3 x 3
+    neighbouring cells).
     """
     pts = np.ascontiguousarray(points[:, :2], dtype=float)
-    cell = np.floor((pts - pts.min(axis=0)) / radius).astype(np.int64)
+    origin = pts.min(axis=0)
+    fine = np.floor((pts - origin) / (_POOL_FRACTION * radius)).astype(np.int64)
+    _, pool = np.unique(fine[:, 1] * (int(fine[:, 0].max()) + 1) + fine[:, 0], return_inverse=True)
+    pool_w = np.bincount(pool, weights=weights)
+    pooled = np.column_stack([np.bincount(pool, weights=weights * pts[:, j]) for j in range(2)]) / pool_w[:, None]
+    cell = np.floor((pooled - origin) / radius).astype(np.int64)
     width = int(cell[:, 0].max()) + 3
     key = (cell[:, 1] + 1) * width + cell[:, 0] + 1
     order = np.argsort(key, kind="stable")
-    modes = _mean_shift_modes(pts, np.ascontiguousarray(weights, dtype=float), key[order], order, width,
-                              pts.min(axis=0), float(radius), _MEAN_SHIFT_ITERATIONS)
+    modes = _mean_shift_modes(np.ascontiguousarray(pooled), pool_w, key[order], order, width, origin,
+                              float(radius), _MEAN_SHIFT_ITERATIONS)
     pairs = cKDTree(modes).query_pairs(0.1 * radius, output_type="ndarray")
     if len(pairs) == 0:
-        return np.arange(len(points))
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(points), len(points)))
-    return connected_components(graph, directed=False)[1]
+        return pool
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(modes), len(modes)))
+    return connected_components(graph, directed=False)[1][pool]
 
 
 @njit(cache=True)
@@ -214,7 +228,7 @@ def solve_track_drift(
     precond = LinearOperator((n_frames, n_frames), matvec=lambda v: solveh_banded(banded, v, lower=False))
     operator = LinearOperator((n_frames, n_frames), matvec=matvec)
     x0 = None if initial_nm is None else np.asarray(initial_nm, dtype=float)
-    solution, info = cg(operator, rhs, x0=x0, M=precond, rtol=1e-10, maxiter=2000)
+    solution, info = cg(operator, rhs, x0=x0, M=precond, rtol=CG_RTOL, maxiter=2000)
     if info > 0:
         warnings.warn(f"track drift solver stopped after {info} iterations before full convergence", stacklevel=3)
     return solution
