@@ -244,16 +244,17 @@ def scaling(quick: bool) -> str:
     import tracemalloc
 
     text = ["# Scaling: seconds and peak traced memory per estimator\n",
-            f"Machine: {machine()}. RMSE: ALGORITHMS.md §0 (mean offset removed per axis, per-axis RMS over all frames). Preset `dna-paint` with n_frames scaled; memory is the peak of Python-traced "
-            "allocations (numpy included) during the estimation call.\n\n"]
+            f"Machine: {machine()}. RMSE: ALGORITHMS.md §0 (mean offset removed per axis, per-axis RMS over all frames). Preset `dna-paint` with n_frames scaled; seconds from an untraced run, memory "
+            "the peak of Python-traced allocations (numpy included) during a second, traced run of the same call.\n\n"]
     rows = []
     sizes = (3_000, 30_000) if quick else (3_000, 30_000, 300_000)
     for n_frames in sizes:
         sim = simulate_preset("dna-paint", rng=SEED, n_frames=n_frames)
         methods = SCALING_METHODS if n_frames < 300_000 else SCALING_METHODS_LARGEST
         for method in methods:
+            r = run_ours(sim, method)  # timed without tracing (tracemalloc slows allocation-heavy code)
             tracemalloc.start()
-            r = run_ours(sim, method)
+            run_ours(sim, method)
             peak = tracemalloc.get_traced_memory()[1]
             tracemalloc.stop()
             rows.append({"locs": len(sim.locs), "method": method, "seconds": r["seconds"], "peak": peak / 2**20,
