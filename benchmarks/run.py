@@ -138,8 +138,8 @@ def comparison(quick: bool, out: Path) -> str:
         text.append(f"\n## {name}\n\n{len(sim.locs):,} localizations, {sim.locs.frame_count:,} frames, preset "
                     f"`{preset}` with {params or 'no overrides'}. Oracle bound (sites known, random-walk prior): "
                     f"**{oracle:.2f} nm**" + ("" if smooth_oracle is None else
-                                              f"; the same oracle with a smooth (integrated random walk) prior, "
-                                              f"the better prior for this drift: **{smooth_oracle:.2f} nm**") + ".\n\n")
+                                              f"; the same oracle with a smooth (integrated random walk) prior: "
+                                              f"**{smooth_oracle:.2f} nm**") + ".\n\n")
         text.append(table(rows, [("method", "method", ""), ("setting", "setting", ""), ("rmse", "RMSE (nm)", ".2f"),
                                  ("seconds", "seconds", ".2f")]))
         png = out / f"rmse_vs_seconds_{n}.png"
