@@ -56,3 +56,28 @@ def test_links_and_segments_agreeing_means_a_random_walk():
                        diagnostics={"segment_centres": centres})
     assert drift_is_smooth(link_step_variance_nm2=4.0, pre=slow) is True
     assert drift_is_smooth(link_step_variance_nm2=4.0, pre=None) is None
+
+
+def test_velocity_prior_stops_a_short_track_from_extrapolating():
+    # one molecule seen in frames 0-2 moving 5 nm per frame, nothing else in 1000 frames
+    frames = np.arange(3)
+    values = 5.0 * frames
+    free = solve_track_drift(values, np.ones(3), frames, np.zeros(3, int), n_frames=1000, step_variance_nm2=1e-4)
+    held = solve_track_drift(values, np.ones(3), frames, np.zeros(3, int), n_frames=1000, step_variance_nm2=1e-4,
+                             velocity_std_nm=1.0 / 999)
+    assert np.ptp(free) > 1000  # the free mean velocity carries 5 nm/frame through the acquisition
+    assert np.ptp(held) < 50
+
+
+def test_too_few_tracked_frames_keep_the_first_pass():
+    import pytest
+
+    from smlm_drift import LocalizationTable
+    from smlm_drift.estimators import estimate_drift
+
+    frame = np.array([10, 11, 12, 3000, 3001, 0, 4000])
+    x = np.array([100.0, 101.0, 102.0, 5000.0, 5003.0, 9000.0, 20.0])
+    locs = LocalizationTable.from_arrays(frame=frame, x_nm=x, y_nm=x[::-1].copy(), uncertainty_nm=np.full(7, 5.0))
+    with pytest.warns(UserWarning, match="frames have localizations linked into tracks"):
+        result = estimate_drift(locs, method="plss-tracks", first_pass="none")
+    assert np.all(result.drift_nm == 0)

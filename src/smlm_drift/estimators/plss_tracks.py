@@ -53,6 +53,11 @@ REGROUPING_TOLERANCE = 0.01
 #: The Whittle fit lets the per-frame measurement noise be up to exp(1.4) = 4x its nominal variance (never
 #: less): wrongly grouped localizations add noise, but drift must not be explained away as noise.
 NOISE_LOG_RANGE = 1.4
+#: Fewer frames with tracked localizations than this fraction: too little to estimate from, first pass kept.
+MIN_COVERED_FRACTION = 0.05
+#: Scale of the prior on the mean drift velocity: this many nm over the whole acquisition (see
+#: ``velocity_std_nm`` of :func:`solve_track_drift`).
+VELOCITY_PRIOR_NM = 1000.0
 #: Relative residual at which the conjugate-gradient solve stops (drift changes far below 0.01 nm).
 CG_RTOL = 1e-6
 #: Rounds stop when the drift changed by less than this fraction of the site radius (or link radius).
@@ -172,6 +177,7 @@ def solve_track_drift(
     step_variance_nm2: float,
     initial_nm: np.ndarray | None = None,
     order: int = 1,
+    velocity_std_nm: float | None = None,
 ) -> np.ndarray:
     """MAP drift ``D`` (n_frames,) of one axis given grouped observations ``x = p_g + D(k) + noise``.
 
@@ -195,6 +201,9 @@ def solve_track_drift(
     order : {1, 2}
         Prior: random walk with a free mean velocity (1) or integrated random walk (2), see
         :func:`prior_precision`.
+    velocity_std_nm : float, optional
+        Standard deviation of the mean drift velocity (nm per frame); None leaves it free.  With a few
+        short tracks a free velocity extrapolates their displacement over the whole acquisition.
     """
     n_groups = int(group.max()) + 1
     w_d = np.bincount(frame_index, weights=weights, minlength=n_frames)
@@ -207,15 +216,22 @@ def solve_track_drift(
     penalty = prior_precision(n_frames, step_variance_nm2=step_variance_nm2, order=order)
     lam = 1.0 / step_variance_nm2
     schur_diag = w_d - np.asarray(coupling.multiply(coupling).dot(inv_wp)).ravel()
+    steps = max(n_frames - 1, 1)
+    if order == 1:
+        s2 = np.inf if velocity_std_nm is None else float(velocity_std_nm) ** 2
+        velocity_coupling = -lam / steps if not np.isfinite(s2) else -lam * s2 / (step_variance_nm2 + steps * s2)
+    else:
+        velocity_coupling = 0.0 if velocity_std_nm is None else 1.0 / (float(velocity_std_nm) ** 2 * steps**2)
 
     def matvec(v: np.ndarray) -> np.ndarray:
         out = (w_d + ridge) * v - coupling @ (inv_wp * (coupling.T @ v)) + penalty @ v
-        if order == 1 and n_frames > 2:
-            # the prior penalises steps about their mean (a free drift velocity): minus the rank-one part
-            # lam / (n - 1) * u u^T with u = e_last - e_first, since sum of steps = D(last) - D(first)
-            t = lam / (n_frames - 1) * (v[-1] - v[0])
-            out[-1] -= t
-            out[0] += t
+        if n_frames > 2:
+            # the mean velocity v = (D(last) - D(first)) / (n - 1) has the prior N(0, s^2); order 1: steps are
+            # N(v, q), v marginalised (Sherman-Morrison: minus c u u^T, u = e_last - e_first); order 2: the
+            # integrated random walk leaves v free, plus u u^T / (s^2 (n - 1)^2)
+            t = velocity_coupling * (v[-1] - v[0])
+            out[-1] += t
+            out[0] -= t
         return out
 
     rhs = b_d - coupling @ (inv_wp * b_p)
@@ -428,6 +444,10 @@ def estimate_drift_plss_tracks(
     # (chosen by likelihood); the per-frame measurements alone cannot tell, they follow the current estimate
     smooth = drift_is_smooth(link_step_variance_nm2=float(np.mean(link_q[:2])), pre=first)
     orders = (1,) if (smooth is False or step_nm is not None) else (1, 2)
+    # the mean drift velocity may carry the drift by up to VELOCITY_PRIOR_NM over the acquisition, or 3x
+    # what the first pass saw, whichever is larger
+    span = max(n_frames - 1, 1)
+    velocity_std = np.maximum(VELOCITY_PRIOR_NM, 3 * np.abs(drift[-1] - drift[0])) / span
     order = np.ones(len(axes), dtype=np.int64)
     group = None
     rounds = 0
@@ -441,10 +461,12 @@ def estimate_drift_plss_tracks(
         if converged:
             break
         used = group >= 0
-        if used.sum() < 2:
+        covered = np.unique(frame_index[used]).size
+        if used.sum() < 2 or covered < MIN_COVERED_FRACTION * n_frames:
             warnings.warn(
-                "no localizations could be linked into tracks; increase link_radius_nm or max_gap_frames - "
-                "returning the first-pass drift",
+                f"only {covered} of {n_frames} frames have localizations linked into tracks (at least "
+                f"{MIN_COVERED_FRACTION:.0%} needed to tie the drift together); increase link_radius_nm or "
+                "max_gap_frames - returning the first-pass drift",
                 stacklevel=2,
             )
             break
@@ -453,13 +475,15 @@ def estimate_drift_plss_tracks(
         for j in range(len(axes)):
             args = (pos[used, j], weights_axes[j][used], frame_index[used], g)
             drift[:, j] = solve_track_drift(*args, n_frames=n_frames, step_variance_nm2=float(q[j]),
-                                            initial_nm=drift[:, j], order=int(order[j]))
+                                            initial_nm=drift[:, j], order=int(order[j]),
+                                            velocity_std_nm=velocity_std[j])
             if step_nm is None:
                 # re-learn the prior from the per-frame measurements, then solve again with it
                 y, noise = _frame_measurements(*args, drift[:, j], n_frames)
                 order[j], q[j] = whittle_prior(y, noise, orders=orders)
                 drift[:, j] = solve_track_drift(*args, n_frames=n_frames, step_variance_nm2=float(q[j]),
-                                                initial_nm=drift[:, j], order=int(order[j]))
+                                                initial_nm=drift[:, j], order=int(order[j]),
+                                            velocity_std_nm=velocity_std[j])
         if progress is not None:
             progress(rounds, int(max_iter))
         change = float(np.sqrt(np.mean(((drift - drift[0]) - (previous - previous[0])) ** 2)))
