@@ -36,7 +36,7 @@ JITTER_NM = 3.4  # about the smss-bayes error on this preset
 def run(sim, density: str, grid_nm: float, smooth_nm: float) -> float:
     locs = sim.locs
     xy = locs.positions_nm(("x", "y"))
-    b, centres, n_bins, _, _ = _prepare(locs, 1)
+    b, centres, n_bins, order, starts = _prepare(locs, 1)
     true = sim.truth.drift.at(centres)[:, :2]
     grid = make_grid(xy, pixel_nm=grid_nm, pad_nm=200.0)
     coords = np.column_stack([(xy[:, 1] - grid.y0) / grid_nm, (xy[:, 0] - grid.x0) / grid_nm])
@@ -58,7 +58,7 @@ def run(sim, density: str, grid_nm: float, smooth_nm: float) -> float:
     d0 = true + np.random.default_rng(0).normal(0, 3.0, true.shape)
     w = int(np.ceil(25.0 / grid_nm))
     kernel_var = np.full(n_bins, ((10.0 if density == "sites" else smooth_nm) / grid_nm) ** 2)
-    log_e = sb._emissions(log_theta, coords, b, n_bins, d0 / grid_nm, w, kernel_var_px=kernel_var, events=events,
+    log_e = sb._emissions(log_theta, coords, b, order, starts, d0 / grid_nm, w, kernel_var_px=kernel_var, events=events,
                           n_weight=n_weight)
     shift_px = np.diff(d0 / grid_nm, axis=0)
     zeros = np.zeros(len(shift_px))

@@ -40,7 +40,7 @@ def test_leave_event_out_matches_a_density_without_the_event():
     locs = sim.locs
     xy = locs.positions_nm(("x", "y"))
     grid_nm, smooth_nm, w = 6.7, 10.0, 4
-    b, _, n_bins, _, _ = _prepare(locs, 1)
+    b, _, n_bins, order, starts = _prepare(locs, 1)
     grid = make_grid(xy, pixel_nm=grid_nm, pad_nm=100.0)
     coords = np.column_stack([(xy[:, 1] - grid.y0) / grid_nm, (xy[:, 0] - grid.x0) / grid_nm])
     log_theta = density_grid(xy, grid, smooth_nm=smooth_nm)
@@ -49,7 +49,7 @@ def test_leave_event_out_matches_a_density_without_the_event():
     track = tracks_from_links(len(locs), links)
     n_weight = len(locs) * (1 + DENSITY_FLOOR)
     kernel_var = np.full(n_bins, (smooth_nm / grid_nm) ** 2)
-    log_e = _emissions(log_theta, coords, b, n_bins, np.zeros((n_bins, 2)), w, kernel_var_px=kernel_var,
+    log_e = _emissions(log_theta, coords, b, order, starts, np.zeros((n_bins, 2)), w, kernel_var_px=kernel_var,
                        events=events, n_weight=n_weight)
     ix = ((xy[:, 0] - grid.x0) / grid_nm).astype(int)
     iy = ((xy[:, 1] - grid.y0) / grid_nm).astype(int)

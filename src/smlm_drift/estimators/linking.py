@@ -13,6 +13,7 @@ __all__ = [
     "tracks_from_links",
     "mean_link_displacement",
     "default_link_radius_nm",
+    "link_step_variance_nm2",
     "LINK_RADIUS_SIGMAS",
 ]
 
@@ -162,3 +163,18 @@ def mean_link_displacement(
     for j in range(positions_nm.shape[1]):
         y[seen, j] = np.bincount(k, weights=disp[:, j], minlength=n_pairs)[:n_pairs][seen] / m[seen]
     return y, m
+
+
+def link_step_variance_nm2(
+    positions_nm: np.ndarray, frames: np.ndarray, links: np.ndarray, *, sigma_nm: float, floor_nm2: float
+) -> np.ndarray:
+    """Per-frame drift step variance per axis (nm^2) from consecutive-frame `links`, by the method of
+    moments: ``E[y(k)^2] = q + 2 sigma^2 / m(k)`` for the mean link displacement ``y`` of ``m(k)`` links.
+    At least `floor_nm2`; the floor itself with fewer than 10 links."""
+    if len(links) < 10:
+        return np.full(positions_nm.shape[1], float(floor_nm2))
+    y, m = mean_link_displacement(positions_nm, frames, links, first_frame=int(frames.min()),
+                                  n_pairs=int(frames.max() - frames.min()))
+    seen = m > 0
+    q = np.mean(y[seen] ** 2 - (2 * sigma_nm**2 / m[seen])[:, None], axis=0)
+    return np.maximum(q, floor_nm2)

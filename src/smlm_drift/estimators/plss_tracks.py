@@ -31,7 +31,7 @@ from scipy.sparse.linalg import LinearOperator, cg
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_nm, validate_count, validate_positive
 from smlm_drift.estimators.kalman import random_walk_smoother
-from smlm_drift.estimators.linking import default_link_radius_nm, link_frames, mean_link_displacement
+from smlm_drift.estimators.linking import default_link_radius_nm, link_frames, link_step_variance_nm2
 from smlm_drift.estimators.motion import drift_is_smooth
 from smlm_drift.estimators.track_groups import group_tracks, partition_change
 from smlm_drift.table import LocalizationTable
@@ -225,19 +225,6 @@ def _frame_measurements(values: np.ndarray, weights: np.ndarray, frame_index: np
     return y, float(np.mean(1.0 / info[info > 0])) if np.any(info > 0) else 1.0
 
 
-def _step_variance(pos: np.ndarray, frames: np.ndarray, sigma2: float, radius: float) -> np.ndarray:
-    """Method-of-moments step variance per axis from consecutive-frame links:
-    ``E[y(k)^2] = q + R(k)``, with ``y`` the mean link displacement and ``R = 2 sigma^2 / m``."""
-    links = link_frames(pos, frames, link_radius_nm=radius, gap_frames=1)
-    if len(links) < 10:
-        return np.full(pos.shape[1], MIN_STEP_VARIANCE_NM2)
-    y, m = mean_link_displacement(pos, frames, links, first_frame=int(frames.min()),
-                                  n_pairs=int(frames.max() - frames.min()))
-    seen = m > 0
-    q = np.mean(y[seen] ** 2 - (2 * sigma2 / m[seen])[:, None], axis=0)
-    return np.maximum(q, MIN_STEP_VARIANCE_NM2)
-
-
 def estimate_drift_plss_tracks(
     locs: LocalizationTable,
     *,
@@ -335,7 +322,10 @@ def estimate_drift_plss_tracks(
             warnings.simplefilter("ignore")
             first = estimate_drift_rcc(locs, estimate_z=do_z)
         drift = first.at(frames, axes=axes)
-    link_q = _step_variance(pos - drift[frame_index], locs.frame, sigma**2, radius * 2).astype(float)
+    corrected = pos - drift[frame_index]
+    link_q = link_step_variance_nm2(corrected, locs.frame,
+                                    link_frames(corrected, locs.frame, link_radius_nm=radius * 2, gap_frames=1),
+                                    sigma_nm=sigma, floor_nm2=MIN_STEP_VARIANCE_NM2)
     q = np.full(len(axes), float(step_nm) ** 2) if step_nm is not None else link_q.copy()
     # prior: a random walk when links and first-pass segments agree on one, else also the smooth prior
     # (chosen by likelihood); the per-frame measurements alone cannot tell, they follow the current estimate

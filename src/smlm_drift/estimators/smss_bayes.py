@@ -33,8 +33,14 @@ from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_nm
 from smlm_drift.estimators._smss_kernels import emission_surfaces, forward_backward, scatter_posterior
 from smlm_drift.estimators.interpolate import segments_to_frames
-from smlm_drift.estimators.linking import link_frames, mean_link_displacement, tracks_from_links
+from smlm_drift.estimators.linking import (
+    link_frames,
+    link_step_variance_nm2,
+    mean_link_displacement,
+    tracks_from_links,
+)
 from smlm_drift.estimators.motion import drift_is_smooth, segment_motion
+from smlm_drift.estimators.plss_tracks import MIN_STEP_VARIANCE_NM2
 from smlm_drift.estimators.smss import (
     DENSITY_FLOOR,
     _check,
@@ -92,8 +98,8 @@ def _bin_kernels(var_px: np.ndarray, weight: float) -> np.ndarray:
     return k / k.sum(axis=1, keepdims=True) * np.sqrt(weight)
 
 
-def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, n_bins: int, d0_px: np.ndarray,
-               w: int, *, kernel_var_px: np.ndarray, events: tuple[np.ndarray, np.ndarray, np.ndarray],
+def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, order: np.ndarray, starts: np.ndarray,
+               d0_px: np.ndarray, w: int, *, kernel_var_px: np.ndarray, events: tuple[np.ndarray, np.ndarray, np.ndarray],
                n_weight: float) -> np.ndarray:
     """log L_k(delta) for all bins and offsets, shape (n_bins, 2w+1, 2w+1) (delta_y, delta_x).
 
@@ -111,9 +117,7 @@ def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, n_bins:
     cx = np.clip(np.floor(base[:, 1]).astype(np.int64), -1, nx) + 1
     floor_lin = float(np.exp(log_theta.min()))
     theta = np.pad(np.exp(log_theta), 1, constant_values=floor_lin).ravel()
-    order = np.argsort(b, kind="stable")
-    bin_start = np.searchsorted(b[order], np.arange(n_bins + 1))
-    return emission_surfaces(theta, nx + 2, ny + 2, bin_start, order, cy, cx, b, w, *events,
+    return emission_surfaces(theta, nx + 2, ny + 2, starts, order, cy, cx, b, w, *events,
                              _bin_kernels(kernel_var_px, 1.0 / n_weight), floor_lin)
 
 
@@ -160,22 +164,6 @@ def consecutive_links(locs: LocalizationTable) -> np.ndarray:
     return link_frames(locs.positions_nm(("x", "y")), locs.frame, link_radius_nm=radius, gap_frames=1)
 
 
-def link_step_variance_nm2(locs: LocalizationTable, links: np.ndarray) -> float:
-    """Per-frame drift step variance (nm^2, mean over x and y) from consecutive-frame `links`:
-    ``E[y(k)^2] = q + 2 sigma^2 / m(k)`` for the mean link displacement ``y`` (method of moments, as in
-    ``plss-tracks``)."""
-    from smlm_drift.estimators.plss_tracks import MIN_STEP_VARIANCE_NM2
-
-    if len(links) < 10:
-        return MIN_STEP_VARIANCE_NM2
-    sigma = median_uncertainty_nm(locs)
-    y, m = mean_link_displacement(locs.positions_nm(("x", "y")), locs.frame, links, first_frame=locs.first_frame,
-                                  n_pairs=locs.last_frame - locs.first_frame)
-    seen = m > 0
-    q = np.mean(y[seen] ** 2 - (2 * sigma**2 / m[seen])[:, None], axis=0)
-    return float(np.mean(np.maximum(q, MIN_STEP_VARIANCE_NM2)))
-
-
 def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin_frames: int,
                              step_variance_nm2: float, pre: DriftResult | None) -> int:
     """Bins in which the drift moves a fraction of a grid step (a discrete state cannot follow much smaller
@@ -217,9 +205,10 @@ def estimate_drift_smss_bayes(
     locs : LocalizationTable
         Localizations (nm, 0-based frames).
     bin_frames : int, optional
-        Frames per bin.  Default :func:`default_bayes_bin_frames`: about half a
-        grid step of drift per bin (fast drift: single frames, slow drift:
-        long bins), at least 10 localizations per bin.
+        Frames per bin.  Default :func:`default_bayes_bin_frames`: a fraction
+        of a grid step of drift per bin, from the links and the RCC segments
+        (fast random-walk drift: single frames, slow drift: long bins), at
+        least 10 localizations per bin.
     grid_nm : float, optional
         Density grid and state-grid pixel (default 0.67 × precision).
     smooth_nm : float, optional
@@ -262,7 +251,9 @@ def estimate_drift_smss_bayes(
     links = consecutive_links(locs)
     if bin_frames is None:
         bin_frames = default_bayes_bin_frames(locs, grid_nm=grid_nm, min_bin_frames=d.bin_frames,
-                                              step_variance_nm2=link_step_variance_nm2(locs, links), pre=pre)
+                                              step_variance_nm2=float(np.mean(link_step_variance_nm2(
+                                                  locs.positions_nm(("x", "y")), locs.frame, links, sigma_nm=sigma,
+                                                  floor_nm2=MIN_STEP_VARIANCE_NM2))), pre=pre)
     window_nm = max(6.0 * sigma, 4 * grid_nm) if window_nm is None else float(window_nm)
     _check(grid_nm, smooth_nm, bin_frames, window_nm, tol_nm, max_iter)
     if step_nm is not None and not step_nm > 0:
@@ -270,7 +261,7 @@ def estimate_drift_smss_bayes(
     bin_frames = int(bin_frames)
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     xy = locs.positions_nm(("x", "y"))
-    b, centres, n_bins, _, _ = _prepare(locs, bin_frames)
+    b, centres, n_bins, order, starts = _prepare(locs, bin_frames)
     d0 = pre.at(centres) if pre is not None else np.zeros((n_bins, 2))
     grid = make_grid(xy, pixel_nm=grid_nm, pad_nm=float(np.max(np.abs(d0))) + 3 * window_nm + 3 * smooth_nm)
     coords = np.column_stack([(xy[:, 1] - grid.y0) / grid_nm, (xy[:, 0] - grid.x0) / grid_nm])
@@ -293,7 +284,7 @@ def estimate_drift_smss_bayes(
             density_grid(xy - per_loc, grid, smooth_nm=smooth_nm)
         while True:
             d0_px = d0 / grid_nm
-            log_e = _emissions(log_theta, coords, b, n_bins, d0_px, w, kernel_var_px=kernel_var,
+            log_e = _emissions(log_theta, coords, b, order, starts, d0_px, w, kernel_var_px=kernel_var,
                                events=events, n_weight=n_weight)
             shift_px = np.diff(d0_px, axis=0)
             mu, tau = _step_potentials(link_steps, sigma_px, n_bins)
