@@ -120,16 +120,3 @@ def test_exclusion_can_be_switched_off():
     result = estimate_drift(sim.locs, method="smss-bayes", exclude_events=False, max_iter=2)
     assert result.parameters["exclude_events"] is False
     assert drift_rmse_nm(result, sim.truth.drift) < TOL_SMOOTH_NM
-
-
-def test_link_step_potentials_combine_prior_and_measurement():
-    from smlm_drift.estimators.smss_bayes import _step_potentials
-
-    sigma_px = np.array([2.0, 2.0])  # prior variance 4 px^2
-    y = np.array([[1.0, -2.0], [5.0, 5.0]])
-    r = np.array([4.0, np.inf])  # a link measurement of variance 4, then no link
-    mu, tau = _step_potentials((y, r), sigma_px, 3)
-    np.testing.assert_allclose(mu[0], [0.5, -1.0])  # y q / (q + r)
-    np.testing.assert_allclose(tau[0], [np.sqrt(2.0)] * 2)  # q r / (q + r)
-    np.testing.assert_allclose(mu[1], [0.0, 0.0])
-    np.testing.assert_allclose(tau[1], [2.0, 2.0])

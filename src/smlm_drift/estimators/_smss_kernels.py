@@ -10,7 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["emission_surfaces", "forward_backward", "scatter_posterior"]
+__all__ = ["emission_surfaces", "oriented_emission_surfaces", "forward_backward", "scatter_posterior"]
+
+#: Kernel tails beyond this Mahalanobis distance squared (exp(-12.5) = 4e-6 of the peak) are not subtracted.
+KERNEL_CUTOFF_D2 = 25.0
 
 
 @njit(cache=True, parallel=True)
@@ -60,6 +63,57 @@ def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, ce
                 for j in range(n):
                     xx = min(max(cell_x[a] - (j - w), 0), width - 1)
                     lin = theta_pad[row + xx] - sub[i, j]
+                    if lin < floor_lin:
+                        lin = floor_lin
+                    out[k, i, j] += np.log(lin)
+    return out
+
+
+@njit(cache=True, parallel=True)
+def oriented_emission_surfaces(theta_pad, width, height, kernel_pad, cos_k, sin_k, var_along, var_across, bin_var,
+                               weight, bin_start, loc_order, cell_y, cell_x, loc_bin, w, event, event_start,
+                               event_members, floor_lin):  # pragma: no cover
+    """:func:`emission_surfaces` for a density with a kernel per pixel (:mod:`~smlm_drift.estimators.oriented_density`).
+
+    kernel_pad : every padded cell's kernel index (raveled like `theta_pad`); kernel ``k`` is a Gaussian
+        with variances ``var_along[k]``, ``var_across[k]`` (px^2) along and across the direction
+        ``(cos_k[k], sin_k[k])`` (x, y).
+    bin_var : per bin, the isotropic variance (px^2) added to the kernel of its localizations (their
+        posterior spread in the reconstruction).
+    weight : each localization's share of the normalised density.
+
+    A member's left-out contribution at a cell is its kernel evaluated in closed form with the cell's
+    kernel index — the same Gaussian the density was smoothed with there.
+    """
+    n = 2 * w + 1
+    n_bins = len(bin_start) - 1
+    out = np.zeros((n_bins, n, n))
+    for k in prange(n_bins):
+        for t in range(bin_start[k], bin_start[k + 1]):
+            a = loc_order[t]
+            e = event[a]
+            for i in range(n):
+                yy = min(max(cell_y[a] - (i - w), 0), height - 1)
+                row = yy * width
+                for j in range(n):
+                    xx = min(max(cell_x[a] - (j - w), 0), width - 1)
+                    kk = kernel_pad[row + xx]
+                    c = cos_k[kk]
+                    sn = sin_k[kk]
+                    sub = 0.0
+                    for p in range(event_start[e], event_start[e + 1]):
+                        o = event_members[p]
+                        v = bin_var[loc_bin[o]]
+                        va = var_along[kk] + v
+                        vc = var_across[kk] + v
+                        dy = yy - cell_y[o]
+                        dx = xx - cell_x[o]
+                        u = dx * c + dy * sn
+                        q = -dx * sn + dy * c
+                        d2 = u * u / va + q * q / vc
+                        if d2 < KERNEL_CUTOFF_D2:
+                            sub += np.exp(-0.5 * d2) / (2.0 * np.pi * np.sqrt(va * vc))
+                    lin = theta_pad[row + xx] - sub * weight
                     if lin < floor_lin:
                         lin = floor_lin
                     out[k, i, j] += np.log(lin)

@@ -28,7 +28,7 @@ from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_n
 from smlm_drift.estimators.interpolate import segments_to_frames
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["estimate_drift_smss2d", "estimate_drift_smss1d", "Grid", "density_grid", "log_density_from_histogram", "SmssDefaults", "smss_defaults"]
+__all__ = ["estimate_drift_smss2d", "estimate_drift_smss1d", "Grid", "histogram_grid", "density_grid", "log_density_from_histogram", "log_normalised", "SmssDefaults", "smss_defaults"]
 
 #: Floor added to the density (relative to its mean) so log theta stays finite off the structure.
 DENSITY_FLOOR = 1e-3
@@ -59,18 +59,27 @@ def make_grid(xy: np.ndarray, *, pixel_nm: float, pad_nm: float) -> Grid:
     return Grid(float(lo[0]), float(lo[1]), float(pixel_nm), ny, nx)
 
 
-def density_grid(xy: np.ndarray, grid: Grid, *, smooth_nm: float, weights: np.ndarray | None = None) -> np.ndarray:
-    """log of the Gaussian-smoothed histogram density on `grid`, with a floor (shape (ny, nx))."""
+def histogram_grid(xy: np.ndarray, grid: Grid, *, weights: np.ndarray | None = None) -> np.ndarray:
+    """Counts (or summed `weights`) of the positions `xy` (nm, (n, 2)) in the cells of `grid`, shape (ny, nx);
+    positions outside fall in the border cells."""
     ix = np.clip(((xy[:, 0] - grid.x0) / grid.pixel_nm).astype(np.int64), 0, grid.nx - 1)
     iy = np.clip(((xy[:, 1] - grid.y0) / grid.pixel_nm).astype(np.int64), 0, grid.ny - 1)
-    hist = np.bincount(iy * grid.nx + ix, weights=weights, minlength=grid.ny * grid.nx).reshape(grid.ny, grid.nx)
-    return log_density_from_histogram(hist, grid, smooth_nm=smooth_nm)
+    return np.bincount(iy * grid.nx + ix, weights=weights, minlength=grid.ny * grid.nx).reshape(grid.ny, grid.nx)
+
+
+def density_grid(xy: np.ndarray, grid: Grid, *, smooth_nm: float, weights: np.ndarray | None = None) -> np.ndarray:
+    """log of the Gaussian-smoothed histogram density on `grid`, with a floor (shape (ny, nx))."""
+    return log_density_from_histogram(histogram_grid(xy, grid, weights=weights), grid, smooth_nm=smooth_nm)
 
 
 def log_density_from_histogram(hist: np.ndarray, grid: Grid, *, smooth_nm: float) -> np.ndarray:
     """log of a (ny, nx) histogram smoothed by a Gaussian of `smooth_nm`, plus a floor, normalised to sum 1."""
-    theta = ndimage.gaussian_filter(hist.astype(float), smooth_nm / grid.pixel_nm, mode="constant")
-    theta += DENSITY_FLOOR * max(float(theta.mean()), 1e-12)
+    return log_normalised(ndimage.gaussian_filter(hist.astype(float), smooth_nm / grid.pixel_nm, mode="constant"))
+
+
+def log_normalised(theta: np.ndarray) -> np.ndarray:
+    """log of a smoothed histogram plus a floor (``DENSITY_FLOOR`` x its mean), normalised to sum 1."""
+    theta = theta + DENSITY_FLOOR * max(float(theta.mean()), 1e-12)
     return np.log(theta / theta.sum())
 
 

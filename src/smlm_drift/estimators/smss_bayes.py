@@ -31,23 +31,33 @@ import numpy as np
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_nm
-from smlm_drift.estimators._smss_kernels import emission_surfaces, forward_backward, scatter_posterior
-from smlm_drift.estimators.interpolate import segments_to_frames
-from smlm_drift.estimators.linking import (
-    link_frames,
-    link_step_variance_nm2,
-    mean_link_displacement,
-    tracks_from_links,
+from smlm_drift.estimators._smss_kernels import (
+    emission_surfaces,
+    forward_backward,
+    oriented_emission_surfaces,
+    scatter_posterior,
 )
+from smlm_drift.estimators.interpolate import segments_to_frames
+from smlm_drift.estimators.link_steps import link_information, linked_fraction, step_potentials
+from smlm_drift.estimators.linking import link_frames, link_step_variance_nm2, tracks_from_links
 from smlm_drift.estimators.motion import drift_is_smooth, segment_motion
+from smlm_drift.estimators.oriented_density import (
+    LINE_COHERENCE,
+    ORIENTATIONS,
+    OrientedKernels,
+    line_coherence,
+    oriented_density,
+    oriented_kernels,
+)
 from smlm_drift.estimators.plss_tracks import MIN_STEP_VARIANCE_NM2
 from smlm_drift.estimators.smss import (
     DENSITY_FLOOR,
     _check,
     _pre_estimate,
     _prepare,
-    density_grid,
+    histogram_grid,
     log_density_from_histogram,
+    log_normalised,
     make_grid,
     smss_defaults,
 )
@@ -69,10 +79,16 @@ MAX_WIDENINGS = 3
 WINDOW_STDS = 5.0
 #: ... but never below this many grid steps.
 MIN_WINDOW_STEPS = 3
-#: Link step measurements count at half weight (variance x 2): across a structure, a link's displacement
-#: repeats what its two localizations' emissions already say; only its component along the structure is
-#: new, on average half of it.
-LINK_WEIGHT_FACTOR = 2.0
+#: The oriented density's directions are recomputed when the drift moved by more than this fraction of the
+#: smoothing since they were (RMS over bins): in practice after the first iteration only.
+ORIENTATION_REFRESH = 0.25
+#: With single-frame bins and links between at least this fraction of consecutive frames, the random-walk
+#: step is the links' method-of-moments variance (:func:`~smlm_drift.estimators.linking.link_step_variance_nm2`)
+#: instead of EM's.  EM's estimate shrinks with every iteration on the thesis preset (true 4.0 nm: 3.5 nm
+#: after 6 iterations, 1.8 nm after 10, the RMSE rising from 3.06 to 3.36 nm) because the reference density
+#: is built from the current estimate and makes the emissions over-confident; the links' estimate does not
+#: depend on the density (4.0 / 4.2 nm) and the iterations then converge (3.07 nm after 6 or 10).
+LINKED_STEPS_FOR_Q = 0.5
 #: Posterior weights below this fraction of a bin's maximum are dropped from the reconstruction.
 RECONSTRUCTION_CUTOFF = 1e-3
 
@@ -100,7 +116,8 @@ def _bin_kernels(var_px: np.ndarray, weight: float) -> np.ndarray:
 
 def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, order: np.ndarray, starts: np.ndarray,
                d0_px: np.ndarray, w: int, *, kernel_var_px: np.ndarray, events: tuple[np.ndarray, np.ndarray, np.ndarray],
-               n_weight: float) -> np.ndarray:
+               n_weight: float, kernels: OrientedKernels | None = None,
+               post_var_px: np.ndarray | None = None) -> np.ndarray:
     """log L_k(delta) for all bins and offsets, shape (n_bins, 2w+1, 2w+1) (delta_y, delta_x).
 
     Leave-neighbourhood-out: the reconstructed density holds every localization at its current estimate, so
@@ -109,7 +126,8 @@ def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, order: 
     would contain the data being aligned and the drift would be smoothed towards itself.  The
     contributions of the members of each localization's event (:func:`blinking_events`; a sampled
     Gaussian of variance `kernel_var_px` of their bin, weight ``1 / n_weight`` of the normalised density
-    each) are subtracted before the logarithm.
+    each) are subtracted before the logarithm.  With `kernels` (an oriented density) each contribution is
+    the kernel of the cell it is read at, widened by its bin's posterior variance `post_var_px`.
     """
     ny, nx = log_theta.shape
     base = coords - d0_px[b][:, ::-1]  # (y, x) grid coordinates with the pre-estimate removed
@@ -117,6 +135,12 @@ def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, order: 
     cx = np.clip(np.floor(base[:, 1]).astype(np.int64), -1, nx) + 1
     floor_lin = float(np.exp(log_theta.min()))
     theta = np.pad(np.exp(log_theta), 1, constant_values=floor_lin).ravel()
+    if kernels is not None:
+        index = np.pad(kernels.index, 1, constant_values=ORIENTATIONS).ravel()
+        post_var = np.zeros(len(starts) - 1) if post_var_px is None else post_var_px
+        return oriented_emission_surfaces(theta, nx + 2, ny + 2, index, kernels.cos, kernels.sin,
+                                          kernels.var_along_px, kernels.var_across_px, post_var, 1.0 / n_weight,
+                                          starts, order, cy, cx, b, w, *events, floor_lin)
     return emission_surfaces(theta, nx + 2, ny + 2, starts, order, cy, cx, b, w, *events,
                              _bin_kernels(kernel_var_px, 1.0 / n_weight), floor_lin)
 
@@ -194,6 +218,7 @@ def estimate_drift_smss_bayes(
     step_nm: float | None = None,
     exclude_events: bool = True,
     use_links: bool = True,
+    density: str = "auto",
     tol_nm: float = 0.1,
     max_iter: int = 6,
     progress: Callable[[int, int], None] | None = None,
@@ -218,7 +243,9 @@ def estimate_drift_smss_bayes(
         (default 6 × precision, at least 4 grid steps); widened automatically
         when the posterior presses against its edge.
     step_nm : float, optional
-        Random-walk step per bin (nm); default learned by EM.
+        Random-walk step per bin (nm, both axes).  Default: with single-frame
+        bins measured by consecutive-frame links, the links' step variance;
+        otherwise learned by EM.
     exclude_events : bool
         Score each localization against a reference density without itself
         and without the localizations linked to it in consecutive frames
@@ -227,6 +254,14 @@ def estimate_drift_smss_bayes(
         With single-frame bins, use the mean displacement of the
         consecutive-frame links as a measurement of each step between bins
         (the information of the events left out of the reference density).
+    density : {"auto", "isotropic", "oriented"}
+        Reference density: the histogram smoothed by `smooth_nm`, or smoothed
+        along line-like structures and sharpened across them
+        (:mod:`~smlm_drift.estimators.oriented_density`).  ``"auto"``
+        considers the oriented one when the data look like lines (median
+        structure coherence >= 0.6 at the localizations) and takes, every
+        iteration, the one under which the localizations are more likely
+        (each scored without its own blinking event).
     tol_nm : float
         Stop when the RMS change of the drift between EM iterations is below this.
     max_iter : int
@@ -249,15 +284,17 @@ def estimate_drift_smss_bayes(
     smooth_nm = d.smooth_nm if smooth_nm is None else float(smooth_nm)
     sigma = median_uncertainty_nm(locs)
     links = consecutive_links(locs)
+    link_q = link_step_variance_nm2(locs.positions_nm(("x", "y")), locs.frame, links, sigma_nm=sigma,
+                                    floor_nm2=MIN_STEP_VARIANCE_NM2)
     if bin_frames is None:
         bin_frames = default_bayes_bin_frames(locs, grid_nm=grid_nm, min_bin_frames=d.bin_frames,
-                                              step_variance_nm2=float(np.mean(link_step_variance_nm2(
-                                                  locs.positions_nm(("x", "y")), locs.frame, links, sigma_nm=sigma,
-                                                  floor_nm2=MIN_STEP_VARIANCE_NM2))), pre=pre)
+                                              step_variance_nm2=float(np.mean(link_q)), pre=pre)
     window_nm = max(6.0 * sigma, 4 * grid_nm) if window_nm is None else float(window_nm)
     _check(grid_nm, smooth_nm, bin_frames, window_nm, tol_nm, max_iter)
     if step_nm is not None and not step_nm > 0:
         raise ValueError(f"step_nm must be > 0, got {step_nm}")
+    if density not in ("auto", "isotropic", "oriented"):
+        raise ValueError(f"density must be 'auto', 'isotropic' or 'oriented', got {density!r}")
     bin_frames = int(bin_frames)
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     xy = locs.positions_nm(("x", "y"))
@@ -267,27 +304,74 @@ def estimate_drift_smss_bayes(
     coords = np.column_stack([(xy[:, 1] - grid.y0) / grid_nm, (xy[:, 0] - grid.x0) / grid_nm])
     w = max(int(np.ceil(window_nm / grid_nm)), 1)
     sigma_px = np.full(2, (step_nm if step_nm is not None else max(sigma, grid_nm)) / grid_nm)
+    step_source = "given" if step_nm is not None else "em"
     drift_bins = d0.copy()
     history: list[float] = []
     widenings = 0
     post = log_e = log_theta = None
     post_w = w
-    # the density's kernel around each localization (px^2 per axis): the smoothing, later plus its bin's posterior
-    kernel_var = np.full(n_bins, (smooth_nm / grid_nm) ** 2)
+    # each bin's posterior variance (px^2 per axis), added to the density's kernel around its localizations
+    post_var = np.zeros(n_bins)
+    smooth_px = smooth_nm / grid_nm
+    consider_oriented = density == "oriented"  # "auto": once the data's coherence says they are line-like
+    used: list[str] = []
+    oriented = oriented_at = None
+    n_weight_oriented = np.nan
+
     n_weight = float(len(locs)) * (1 + DENSITY_FLOOR)
     events = blinking_events(len(locs), links if exclude_events else np.empty((0, 2), np.int64))
-    link_steps = _link_step_measurements(xy, locs.frame, links, first_frame=locs.first_frame, n_bins=n_bins,
-                                         sigma_nm=sigma, grid_nm=grid_nm) if (use_links and bin_frames == 1) else None
+    use_links = bool(use_links and bin_frames == 1)
+
+    def links_measured(kernels):  # the links' step measurements, oriented along the structure where there is one
+        directions = None if kernels is None else _link_directions(kernels, _cells(coords, d0[b] / grid_nm,
+                                                                                    kernels.index.shape), links)
+        return link_information(xy, locs.frame, links, first_frame=locs.first_frame, n_pairs=max(n_bins - 1, 1),
+                                sigma_nm=sigma, grid_nm=grid_nm, directions=directions)
+
+    link_info = links_measured(None) if use_links else None
+    if step_nm is None and use_links and linked_fraction(link_info) >= LINKED_STEPS_FOR_Q:
+        # single-frame bins measured by links throughout: their step variance, not EM's (see LINKED_STEPS_FOR_Q)
+        sigma_px, step_source = np.sqrt(link_q) / grid_nm, "links"
+
+    def emissions(log_theta, kernels, width):  # at the current states' centres d0, this iteration's posterior spread
+        return _emissions(log_theta, coords, b, order, starts, d0 / grid_nm, width,
+                          kernel_var_px=smooth_px**2 + post_var, events=events,
+                          n_weight=n_weight if kernels is None else n_weight_oriented, kernels=kernels,
+                          post_var_px=post_var)
+
     for iteration in range(1, int(max_iter) + 1):
         per_loc = segments_to_frames(centres, drift_bins, locs.frame, kind="linear")
-        log_theta = _posterior_density(xy, per_loc, grid, smooth_nm, post, b) if post is not None else \
-            density_grid(xy - per_loc, grid, smooth_nm=smooth_nm)
+        hist = _posterior_histogram(xy, per_loc, grid, post, b) if post is not None else \
+            histogram_grid(xy - per_loc, grid).astype(float)
+        if density == "auto" and not consider_oriented:
+            # cheap (a crop); repeated because the first, pre-estimate-corrected histogram can be too blurred
+            consider_oriented = line_coherence(hist, _cells(coords, d0[b] / grid_nm, hist.shape),
+                                               smooth_px=smooth_px) >= LINE_COHERENCE
+        kernels = None
+        if consider_oriented:
+            # the structure's directions change little once the drift is known to a fraction of the smoothing
+            if oriented is None or np.sqrt(np.mean((drift_bins - oriented_at) ** 2)) > ORIENTATION_REFRESH * smooth_nm:
+                oriented, oriented_at = oriented_kernels(hist, smooth_px=smooth_px), drift_bins
+            kernels = oriented
+        log_theta = log_density_from_histogram(hist, grid, smooth_nm=smooth_nm) if density != "oriented" else None
+        if kernels is not None:
+            theta_oriented = oriented_density(hist, kernels)
+            # a kernel per pixel does not conserve the total: each localization's share is of the actual one
+            n_weight_oriented = float(theta_oriented.sum()) * (1 + DENSITY_FLOOR)
+            log_oriented = log_normalised(theta_oriented)
+            # held-out likelihood of the localizations (each without its event) at the current estimate
+            if log_theta is None or emissions(log_oriented, kernels, 0).sum() > emissions(log_theta, None, 0).sum():
+                log_theta = log_oriented
+            else:
+                kernels = None
+        used.append("oriented" if kernels is not None else "isotropic")
+        if use_links and kernels is not None:
+            link_info = links_measured(kernels)
         while True:
             d0_px = d0 / grid_nm
-            log_e = _emissions(log_theta, coords, b, order, starts, d0_px, w, kernel_var_px=kernel_var,
-                               events=events, n_weight=n_weight)
+            log_e = emissions(log_theta, kernels, w)
             shift_px = np.diff(d0_px, axis=0)
-            mu, tau = _step_potentials(link_steps, sigma_px, n_bins)
+            mu, tau = step_potentials(link_info, sigma_px, n_bins, shift_px)
             post, sq, _ = forward_backward(log_e, shift_px[:, 0].copy(), shift_px[:, 1].copy(), mu[:, 0].copy(),
                                            mu[:, 1].copy(), tau[:, 0].copy(), tau[:, 1].copy())
             edge = post[:, [0, -1], :].sum(axis=(1, 2)) + post[:, :, [0, -1]].sum(axis=(1, 2))
@@ -302,7 +386,7 @@ def estimate_drift_smss_bayes(
         mean_y, std_y = _posterior_centre(post.sum(axis=2), steps, log_e[rows, :, peak_x])
         mean_x, std_x = _posterior_centre(post.sum(axis=1), steps, log_e[rows, peak_y, :])
         new = d0 + np.column_stack([mean_x, mean_y]) * grid_nm
-        if step_nm is None:
+        if step_source == "em":
             sigma_px = np.sqrt(np.maximum(sq, 1e-4))
         # next iteration: states centred on the new estimate, window shrunk to the posterior's spread
         var_x = np.maximum(np.einsum("kij,j->k", post, steps**2) - mean_x**2, 0)
@@ -311,7 +395,7 @@ def estimate_drift_smss_bayes(
         d0 = new.copy()
         w = int(np.clip(np.ceil(WINDOW_STDS * spread) + 2, MIN_WINDOW_STEPS, w))
         # the next density holds each localization at its bin's posterior, spread by the smoothing kernel
-        kernel_var = (smooth_nm / grid_nm) ** 2 + 0.5 * (var_x + var_y)
+        post_var = 0.5 * (var_x + var_y)
         change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))
         history.append(change)
         drift_bins = new
@@ -329,48 +413,37 @@ def estimate_drift_smss_bayes(
     return DriftResult(
         frames=frames, drift_nm=drift, axes=("x", "y"), std_nm=std, method="smss-bayes",
         parameters={"bin_frames": bin_frames, "grid_nm": grid_nm, "smooth_nm": smooth_nm, "window_nm": post_w * grid_nm,
-                    "step_nm": [float(v * grid_nm) for v in sigma_px], "exclude_events": bool(exclude_events),
-                    "use_links": bool(use_links and bin_frames == 1),
+                    "step_nm": [float(v * grid_nm) for v in sigma_px], "step_source": step_source, "exclude_events": bool(exclude_events),
+                    "use_links": use_links, "density": density,
                     "tol_nm": tol_nm, "max_iter": int(max_iter)},
         diagnostics={"bin_centres": centres, "bin_drift_nm": drift_bins, "drift_change_nm": history,
-                     "iterations": len(history), "window_widenings": widenings, "posterior": post,
+                     "iterations": len(history), "density_used": used, "window_widenings": widenings, "posterior": post,
                      "likelihood_surfaces": log_e, "log_density": log_theta, "grid": grid},
         seconds=time.perf_counter() - start, frame_origin=locs.frame_origin,
     )
 
 
-def _link_step_measurements(xy: np.ndarray, frames: np.ndarray, links: np.ndarray, *, first_frame: int,
-                            n_bins: int, sigma_nm: float, grid_nm: float) -> tuple[np.ndarray, np.ndarray]:
-    """Single-frame bins: the mean displacement ``y(k)`` of the links from frame k to k+1 measures the drift
-    step between bins k and k+1 (px), with variance ``LINK_WEIGHT_FACTOR x 2 sigma^2 / m(k)`` (px^2; inf
-    without links).  Returns (y of shape (n_bins - 1, 2), variance of shape (n_bins - 1,))."""
-    y, m = mean_link_displacement(xy, frames, links, first_frame=first_frame, n_pairs=max(n_bins - 1, 1))
-    var = np.where(m > 0, LINK_WEIGHT_FACTOR * 2 * sigma_nm**2 / np.maximum(m, 1), np.inf)
-    return np.nan_to_num(y) / grid_nm, var / grid_nm**2
+def _link_directions(kernels: OrientedKernels, cells: tuple[np.ndarray, np.ndarray], links: np.ndarray) -> np.ndarray:
+    """Unit vector (x, y) of the oriented kernel at each link's first localization; NaN where isotropic."""
+    k = kernels.index[cells[0][links[:, 0]], cells[1][links[:, 0]]]
+    out = np.column_stack([kernels.cos[k], kernels.sin[k]])
+    out[k == ORIENTATIONS] = np.nan
+    return out
 
 
-def _step_potentials(link_steps, sigma_px: np.ndarray, n_bins: int) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and std (px, shape (n_bins - 1, 2)) of the Gaussian transition of each step: the random-walk
-    prior ``N(0, sigma^2)``, times the link measurement ``N(y; step, r)`` where there is one."""
-    q = np.asarray(sigma_px, float) ** 2
-    rows = max(n_bins - 1, 1)
-    if link_steps is None:
-        return np.zeros((rows, 2)), np.tile(np.sqrt(q), (rows, 1))
-    y, r = link_steps
-    seen = np.isfinite(r)[:, None]
-    r = np.where(seen, r[:, None], 1.0)
-    mu = np.where(seen, y * q / (q + r), 0.0)
-    var = np.where(seen, q * r / (q + r), q)
-    return mu, np.sqrt(var)
+def _cells(coords: np.ndarray, shift_px: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Grid cells (iy, ix) of grid coordinates `coords` (y, x) minus `shift_px` (x, y), clipped to `shape`."""
+    iy = np.clip(np.floor(coords[:, 0] - shift_px[:, 1]).astype(np.int64), 0, shape[0] - 1)
+    ix = np.clip(np.floor(coords[:, 1] - shift_px[:, 0]).astype(np.int64), 0, shape[1] - 1)
+    return iy, ix
 
 
-def _posterior_density(xy, per_loc, grid, smooth_nm, post, b):
+def _posterior_histogram(xy, per_loc, grid, post, b):
     """M-step: every localization spread over its bin's posterior offsets (weights below a cutoff dropped)."""
     w = post.shape[1] // 2
     steps = np.arange(-w, w + 1)
     mean_y = np.einsum("kij,i->k", post, steps)
     mean_x = np.einsum("kij,j->k", post, steps)
     base = xy - per_loc  # per_loc already removed the posterior centre
-    hist = scatter_posterior((base[:, 1] - grid.y0) / grid.pixel_nm, (base[:, 0] - grid.x0) / grid.pixel_nm,
+    return scatter_posterior((base[:, 1] - grid.y0) / grid.pixel_nm, (base[:, 0] - grid.x0) / grid.pixel_nm,
                              b, post, mean_y, mean_x, RECONSTRUCTION_CUTOFF, grid.ny, grid.nx)
-    return log_density_from_histogram(hist, grid, smooth_nm=smooth_nm)
