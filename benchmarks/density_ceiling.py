@@ -58,7 +58,7 @@ def run(sim, density: str, grid_nm: float, smooth_nm: float) -> float:
     d0 = true + np.random.default_rng(0).normal(0, 3.0, true.shape)
     w = int(np.ceil(25.0 / grid_nm))
     kernel_var = np.full(n_bins, ((10.0 if density == "sites" else smooth_nm) / grid_nm) ** 2)
-    log_e = sb._emissions(log_theta, coords, b, order, starts, d0 / grid_nm, w, kernel_var_px=kernel_var, events=events,
+    log_e = sb._emissions(np.exp(log_theta), coords, b, order, starts, d0 / grid_nm, w, kernel_var_px=kernel_var, events=events,
                           n_weight=n_weight)
     shift_px = np.diff(d0 / grid_nm, axis=0)
     zeros = np.zeros(len(shift_px))

@@ -16,7 +16,7 @@ from smlm_drift.estimators.oriented_density import (
     oriented_kernels,
     structure_tensor_field,
 )
-from smlm_drift.estimators.smss import DENSITY_FLOOR, _prepare, histogram_grid, log_normalised, make_grid
+from smlm_drift.estimators.smss import DENSITY_FLOOR, _prepare, histogram_grid, make_grid, normalised
 from smlm_drift.estimators.smss_bayes import _emissions, blinking_events, consecutive_links
 from smlm_drift.simulate import simulate
 
@@ -115,11 +115,11 @@ def test_oriented_leave_event_out_matches_a_density_without_the_event():
     kernels = oriented_kernels(hist, smooth_px=smooth_nm / grid_nm)
     assert (kernels.index < ORIENTATIONS).mean() > 0.05  # the filaments got oriented kernels
     full = oriented_density(hist, kernels)
-    log_theta = log_normalised(full)
+    theta = normalised(full)
     links = consecutive_links(locs)
     track = tracks_from_links(len(locs), links)
     n_weight = full.sum() * (1 + DENSITY_FLOOR)  # a kernel per pixel: the total is not the count
-    log_e = _emissions(log_theta, coords, b, order, starts, np.zeros((n_bins, 2)), w,
+    log_e = _emissions(theta, coords, b, order, starts, np.zeros((n_bins, 2)), w,
                        kernel_var_px=np.full(n_bins, (smooth_nm / grid_nm) ** 2),
                        events=blinking_events(len(locs), links), n_weight=n_weight, kernels=kernels)
     ix = ((xy[:, 0] - grid.x0) / grid_nm).astype(int)

@@ -49,7 +49,7 @@ def test_leave_event_out_matches_a_density_without_the_event():
     track = tracks_from_links(len(locs), links)
     n_weight = len(locs) * (1 + DENSITY_FLOOR)
     kernel_var = np.full(n_bins, (smooth_nm / grid_nm) ** 2)
-    log_e = _emissions(log_theta, coords, b, order, starts, np.zeros((n_bins, 2)), w, kernel_var_px=kernel_var,
+    log_e = _emissions(np.exp(log_theta), coords, b, order, starts, np.zeros((n_bins, 2)), w, kernel_var_px=kernel_var,
                        events=events, n_weight=n_weight)
     ix = ((xy[:, 0] - grid.x0) / grid_nm).astype(int)
     iy = ((xy[:, 1] - grid.y0) / grid_nm).astype(int)

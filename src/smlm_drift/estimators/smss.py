@@ -28,7 +28,7 @@ from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_n
 from smlm_drift.estimators.interpolate import segments_to_frames
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["estimate_drift_smss2d", "estimate_drift_smss1d", "Grid", "histogram_grid", "density_grid", "log_density_from_histogram", "log_normalised", "SmssDefaults", "smss_defaults"]
+__all__ = ["estimate_drift_smss2d", "estimate_drift_smss1d", "Grid", "histogram_grid", "density_grid", "log_density_from_histogram", "log_normalised", "normalised", "SmssDefaults", "smss_defaults"]
 
 #: Floor added to the density (relative to its mean) so log theta stays finite off the structure.
 DENSITY_FLOOR = 1e-3
@@ -79,8 +79,13 @@ def log_density_from_histogram(hist: np.ndarray, grid: Grid, *, smooth_nm: float
 
 def log_normalised(theta: np.ndarray) -> np.ndarray:
     """log of a smoothed histogram plus a floor (``DENSITY_FLOOR`` x its mean), normalised to sum 1."""
+    return np.log(normalised(theta))
+
+
+def normalised(theta: np.ndarray) -> np.ndarray:
+    """A smoothed histogram plus a floor (``DENSITY_FLOOR`` x its mean), normalised to sum 1."""
     theta = theta + DENSITY_FLOOR * max(float(theta.mean()), 1e-12)
-    return np.log(theta / theta.sum())
+    return theta / theta.sum()
 
 
 @dataclass(frozen=True)
@@ -196,14 +201,15 @@ def _check(grid_nm, smooth_nm, bin_frames, max_step_nm, tol_nm, max_iter) -> Non
     validate_count(max_iter=max_iter)
 
 
-def _pre_estimate(locs: LocalizationTable) -> DriftResult | None:
+def _pre_estimate(locs: LocalizationTable, *, max_pair_separation: int | None = None) -> DriftResult | None:
+    """RCC drift (x, y) to start from; None for a single frame."""
     if locs.last_frame == locs.first_frame:
         return None
     from smlm_drift.estimators.cross_correlation import estimate_drift_rcc
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return estimate_drift_rcc(locs, estimate_z=False)
+        return estimate_drift_rcc(locs, estimate_z=False, max_pair_separation=max_pair_separation)
 
 
 def _run_smss(

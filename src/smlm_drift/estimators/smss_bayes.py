@@ -28,6 +28,7 @@ import warnings
 from collections.abc import Callable
 
 import numpy as np
+from scipy import ndimage
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.defaults import estimation_axes, median_uncertainty_nm
@@ -56,15 +57,18 @@ from smlm_drift.estimators.smss import (
     _pre_estimate,
     _prepare,
     histogram_grid,
-    log_density_from_histogram,
-    log_normalised,
     make_grid,
+    normalised,
     smss_defaults,
 )
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["estimate_drift_smss_bayes"]
 
+#: The RCC pre-estimate correlates segments at most this far apart (RCC's own default: up to 1,000 pairs).
+#: It only has to bring the drift within the window of states: on the DNA-PAINT-like preset it costs 0.55
+#: instead of 0.9 s at 1.4 instead of 0.8 nm, and the result is the same to 0.01 nm.
+PRE_PAIR_SEPARATION = 3
 #: Localizations per bin: the prior links bins, so bins can be short (fast drift is followed).
 BAYES_LOCS_PER_BIN = 10
 #: Drift movement per bin wanted by the default bin length, in grid steps.
@@ -114,11 +118,12 @@ def _bin_kernels(var_px: np.ndarray, weight: float) -> np.ndarray:
     return k / k.sum(axis=1, keepdims=True) * np.sqrt(weight)
 
 
-def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, order: np.ndarray, starts: np.ndarray,
+def _emissions(theta: np.ndarray, coords: np.ndarray, b: np.ndarray, order: np.ndarray, starts: np.ndarray,
                d0_px: np.ndarray, w: int, *, kernel_var_px: np.ndarray, events: tuple[np.ndarray, np.ndarray, np.ndarray],
                n_weight: float, kernels: OrientedKernels | None = None,
                post_var_px: np.ndarray | None = None) -> np.ndarray:
-    """log L_k(delta) for all bins and offsets, shape (n_bins, 2w+1, 2w+1) (delta_y, delta_x).
+    """log L_k(delta) for all bins and offsets, shape (n_bins, 2w+1, 2w+1) (delta_y, delta_x), under the
+    normalised density `theta` (ny, nx; :func:`~smlm_drift.estimators.smss.normalised`).
 
     Leave-neighbourhood-out: the reconstructed density holds every localization at its current estimate, so
     a localization finds its own kernel, and those of the same molecule in the neighbouring frames (one
@@ -129,12 +134,12 @@ def _emissions(log_theta: np.ndarray, coords: np.ndarray, b: np.ndarray, order: 
     each) are subtracted before the logarithm.  With `kernels` (an oriented density) each contribution is
     the kernel of the cell it is read at, widened by its bin's posterior variance `post_var_px`.
     """
-    ny, nx = log_theta.shape
+    ny, nx = theta.shape
     base = coords - d0_px[b][:, ::-1]  # (y, x) grid coordinates with the pre-estimate removed
     cy = np.clip(np.floor(base[:, 0]).astype(np.int64), -1, ny) + 1
     cx = np.clip(np.floor(base[:, 1]).astype(np.int64), -1, nx) + 1
-    floor_lin = float(np.exp(log_theta.min()))
-    theta = np.pad(np.exp(log_theta), 1, constant_values=floor_lin).ravel()
+    floor_lin = float(theta.min())
+    theta = np.pad(theta, 1, constant_values=floor_lin).ravel()
     if kernels is not None:
         index = np.pad(kernels.index, 1, constant_values=ORIENTATIONS).ravel()
         post_var = np.zeros(len(starts) - 1) if post_var_px is None else post_var_px
@@ -278,7 +283,7 @@ def estimate_drift_smss_bayes(
     """
     start = time.perf_counter()
     estimation_axes(locs, False)
-    pre = _pre_estimate(locs)
+    pre = _pre_estimate(locs, max_pair_separation=PRE_PAIR_SEPARATION)
     d = smss_defaults(locs, locs_per_bin=BAYES_LOCS_PER_BIN, pre=pre)
     grid_nm = d.grid_nm if grid_nm is None else float(grid_nm)
     smooth_nm = d.smooth_nm if smooth_nm is None else float(smooth_nm)
@@ -308,7 +313,7 @@ def estimate_drift_smss_bayes(
     drift_bins = d0.copy()
     history: list[float] = []
     widenings = 0
-    post = log_e = log_theta = None
+    post = log_e = theta = None
     post_w = w
     # each bin's posterior variance (px^2 per axis), added to the density's kernel around its localizations
     post_var = np.zeros(n_bins)
@@ -333,8 +338,8 @@ def estimate_drift_smss_bayes(
         # single-frame bins measured by links throughout: their step variance, not EM's (see LINKED_STEPS_FOR_Q)
         sigma_px, step_source = np.sqrt(link_q) / grid_nm, "links"
 
-    def emissions(log_theta, kernels, width):  # at the current states' centres d0, this iteration's posterior spread
-        return _emissions(log_theta, coords, b, order, starts, d0 / grid_nm, width,
+    def emissions(theta, kernels, width):  # at the current states' centres d0, this iteration's posterior spread
+        return _emissions(theta, coords, b, order, starts, d0 / grid_nm, width,
                           kernel_var_px=smooth_px**2 + post_var, events=events,
                           n_weight=n_weight if kernels is None else n_weight_oriented, kernels=kernels,
                           post_var_px=post_var)
@@ -353,15 +358,16 @@ def estimate_drift_smss_bayes(
             if oriented is None or np.sqrt(np.mean((drift_bins - oriented_at) ** 2)) > ORIENTATION_REFRESH * smooth_nm:
                 oriented, oriented_at = oriented_kernels(hist, smooth_px=smooth_px), drift_bins
             kernels = oriented
-        log_theta = log_density_from_histogram(hist, grid, smooth_nm=smooth_nm) if density != "oriented" else None
+        theta = None if density == "oriented" else \
+            normalised(ndimage.gaussian_filter(hist, smooth_px, mode="constant"))
         if kernels is not None:
             theta_oriented = oriented_density(hist, kernels)
             # a kernel per pixel does not conserve the total: each localization's share is of the actual one
             n_weight_oriented = float(theta_oriented.sum()) * (1 + DENSITY_FLOOR)
-            log_oriented = log_normalised(theta_oriented)
+            theta_oriented = normalised(theta_oriented)
             # held-out likelihood of the localizations (each without its event) at the current estimate
-            if log_theta is None or emissions(log_oriented, kernels, 0).sum() > emissions(log_theta, None, 0).sum():
-                log_theta = log_oriented
+            if theta is None or emissions(theta_oriented, kernels, 0).sum() > emissions(theta, None, 0).sum():
+                theta = theta_oriented
             else:
                 kernels = None
         used.append("oriented" if kernels is not None else "isotropic")
@@ -369,7 +375,7 @@ def estimate_drift_smss_bayes(
             link_info = links_measured(kernels)
         while True:
             d0_px = d0 / grid_nm
-            log_e = emissions(log_theta, kernels, w)
+            log_e = emissions(theta, kernels, w)
             shift_px = np.diff(d0_px, axis=0)
             mu, tau = step_potentials(link_info, sigma_px, n_bins, shift_px)
             post, sq, _ = forward_backward(log_e, shift_px[:, 0].copy(), shift_px[:, 1].copy(), mu[:, 0].copy(),
@@ -418,7 +424,7 @@ def estimate_drift_smss_bayes(
                     "tol_nm": tol_nm, "max_iter": int(max_iter)},
         diagnostics={"bin_centres": centres, "bin_drift_nm": drift_bins, "drift_change_nm": history,
                      "iterations": len(history), "density_used": used, "window_widenings": widenings, "posterior": post,
-                     "likelihood_surfaces": log_e, "log_density": log_theta, "grid": grid},
+                     "likelihood_surfaces": log_e, "log_density": np.log(theta), "grid": grid},
         seconds=time.perf_counter() - start, frame_origin=locs.frame_origin,
     )
 
