@@ -9,7 +9,9 @@ random-walk step, started near the truth, against three reference densities:
   localization precision): what the estimator could reach with a perfect density;
 - ``corrected``: the localizations corrected by the true drift, smoothed as smss-bayes does
   (leave-event-out): the best density the data themselves can give;
-- ``jittered``: the same, corrected by the true drift plus white noise of the size of our error.
+- ``jittered``: the same, corrected by the true drift plus white noise of the size of our error;
+- ``oriented``: the corrected data smoothed along the filaments and sharpened across them
+  (:mod:`smlm_drift.estimators.oriented_density`, what smss-bayes uses on line-like data).
 
 Prints the drift RMSE (nm) of each, for the default grid/smoothing and a finer one.  No link step
 measurements (they would lower every row alike).
@@ -25,7 +27,8 @@ from smlm_drift import drift_rmse_nm
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators import smss_bayes as sb
 from smlm_drift.estimators._smss_kernels import forward_backward
-from smlm_drift.estimators.smss import DENSITY_FLOOR, _prepare, density_grid, make_grid
+from smlm_drift.estimators.oriented_density import oriented_density, oriented_kernels
+from smlm_drift.estimators.smss import DENSITY_FLOOR, _prepare, density_grid, histogram_grid, make_grid, normalised
 from smlm_drift.simulate import simulate_preset
 from smlm_drift.simulate.oracle import oracle_drift
 
@@ -45,6 +48,13 @@ def run(sim, density: str, grid_nm: float, smooth_nm: float) -> float:
         log_theta = density_grid(sim.truth.sites_nm[sim.truth.site][:, :2], grid, smooth_nm=10.0)
         events = sb.blinking_events(len(locs), np.empty((0, 2), np.int64))
         n_weight = 1e30  # the generating density holds no localization: nothing to leave out
+    elif density == "oriented":
+        hist = histogram_grid(xy - truth_per_loc, grid).astype(float)
+        kernels = oriented_kernels(hist, smooth_px=smooth_nm / grid_nm)
+        theta = oriented_density(hist, kernels)
+        n_weight = float(theta.sum()) * (1 + DENSITY_FLOOR)
+        log_theta = np.log(normalised(theta))
+        events = sb.blinking_events(len(locs), sb.consecutive_links(locs))
     else:
         shift = truth_per_loc
         if density == "jittered":
@@ -59,7 +69,7 @@ def run(sim, density: str, grid_nm: float, smooth_nm: float) -> float:
     w = int(np.ceil(25.0 / grid_nm))
     kernel_var = np.full(n_bins, ((10.0 if density == "sites" else smooth_nm) / grid_nm) ** 2)
     log_e = sb._emissions(np.exp(log_theta), coords, b, order, starts, d0 / grid_nm, w, kernel_var_px=kernel_var, events=events,
-                          n_weight=n_weight)
+                          n_weight=n_weight, kernels=kernels if density == "oriented" else None)
     shift_px = np.diff(d0 / grid_nm, axis=0)
     zeros = np.zeros(len(shift_px))
     sigma = np.full(len(shift_px), STEP_NM / grid_nm)
@@ -75,7 +85,7 @@ def main() -> None:
     sim = simulate_preset("thesis", rng=np.random.default_rng(1))
     print(f"oracle bound {drift_rmse_nm(oracle_drift(sim), sim.truth.drift):.2f} nm")
     for grid_nm, smooth_nm in ((6.7, 10.0), (3.0, 5.0)):
-        for density in ("sites", "corrected", "jittered"):
+        for density in ("sites", "corrected", "jittered", "oriented"):
             print(f"grid {grid_nm} nm, smoothing {smooth_nm} nm, {density:9s} density: "
                   f"{run(sim, density, grid_nm, smooth_nm):.2f} nm")
 
