@@ -6,16 +6,20 @@ around a pre-estimate ``D0(k)`` (RCC).  Prior: a random walk, ``D(k+1) - D(k) ~ 
 axis (separable, so each transition is two small matrix products).  Emissions: the SMSS likelihood
 ``exp(sum_i log theta(p_i - D0(k) - delta))`` of the bin's localizations.  Forward–backward (scaled, the
 numerically stable equivalent of log space) gives the posterior of every bin; its centre is the estimate,
-its width the uncertainty.  EM: ``sigma_w`` from the expected squared steps, ``theta`` from the
-posterior-weighted reconstruction.  The window is widened when posterior mass presses against its edge.
+its width the uncertainty.  EM: ``theta`` from the posterior-weighted reconstruction, ``sigma_w`` from
+the expected squared steps (or, with single-frame bins, from the links: ``LINKED_STEPS_FOR_Q``).  The
+window is widened when posterior mass presses against its edge.
 
-Two refinements measured on the benchmarks (benchmarks/results/comparison.md):
+Refinements measured on the benchmarks (benchmarks/results/comparison.md, density_ceiling.md):
 
 - leave-event-out: each localization is scored against the density without itself and without the
   localizations linked to it in consecutive frames (the same blinking event), whose kernels would
   otherwise sit at the current estimate and pull the drift back to it;
-- with single-frame bins, the mean displacement of those links measures each step between bins (the
-  information of the left-out events, at half weight because part of it repeats the emissions).
+- on line-like data the density is smoothed along the structure and sharpened across it
+  (:mod:`~smlm_drift.estimators.oriented_density`) when the localizations are more likely under it;
+- with single-frame bins, the displacements of those links measure each step between bins
+  (:mod:`~smlm_drift.estimators.link_steps`: the information of the left-out events, down-weighted
+  where it repeats the emissions).
 
 Default bins follow the data's motion (:func:`default_bayes_bin_frames`).  The loops over bins and
 localizations are compiled (:mod:`smlm_drift.estimators._smss_kernels`).
@@ -75,6 +79,10 @@ BAYES_LOCS_PER_BIN = 10
 BIN_MOVE_FRACTION = 0.3
 #: ... for drift that is smooth on the bin scale (moves linearly within a segment of the pre-estimate).
 HALF_STEP_FRACTION = 0.5
+#: The first window spans this many expected errors of the pre-estimate (:func:`default_window_nm`) ...
+PRE_WINDOW_STDS = 4.0
+#: ... and at least this many grid steps.
+MIN_PRE_WINDOW_STEPS = 2
 #: Posterior mass on the window edge above which the window is widened.
 EDGE_MASS = 1e-3
 #: Widenings allowed per EM iteration.
@@ -111,8 +119,10 @@ def blinking_events(n_locs: int, links: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 def _bin_kernels(var_px: np.ndarray, weight: float) -> np.ndarray:
     """Per-bin 1D sampled Gaussian of variance `var_px` (px^2) at integer offsets, normalised to sum 1 and
-    scaled so the separable 2D kernel sums to `weight`; shape (n_bins, 2 reach + 1)."""
-    reach = int(np.ceil(4 * np.sqrt(float(var_px.max())))) + 1
+    scaled so the separable 2D kernel sums to `weight`; shape (n_bins, 2 reach + 1).  The reach is that of
+    :func:`scipy.ndimage.gaussian_filter` (4 std, rounded), so without posterior spread the kernel is the
+    density's smoothing kernel itself."""
+    reach = int(4 * np.sqrt(float(var_px.max())) + 0.5)
     m = np.arange(-reach, reach + 1)
     k = np.exp(-0.5 * m[None, :] ** 2 / var_px[:, None])
     return k / k.sum(axis=1, keepdims=True) * np.sqrt(weight)
@@ -213,6 +223,26 @@ def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin
     return int(np.clip(np.ceil(wanted), min_bin_frames, max(span // 50, min_bin_frames)))
 
 
+def default_window_nm(pre: DriftResult | None, *, sigma_nm: float, grid_nm: float, step_variance_nm2: float) -> float:
+    """Half-width of the first window of states: ``PRE_WINDOW_STDS`` x the pre-estimate's expected error,
+    between ``MIN_PRE_WINDOW_STEPS`` grid steps and ``max(6 sigma, 4 grid)``.
+
+    The error per axis combines the RCC pair residuals (RMS of their norms / sqrt 2) and the drift's motion
+    between segment centres, ``q Delta / 4`` (a random walk's deviation from the line between two points
+    ``Delta`` apart, at its middle; ``q`` the smaller of the links' per-frame step variance and the
+    segments' ``M^2 / Delta``).  Measured: DNA-PAINT-like 3.5 nm expected (1.4 nm RMS, 4.1 nm at most),
+    thesis 18 nm (18 nm RMS).  A window that turns out too small is widened (``EDGE_MASS``).
+    """
+    largest = max(6.0 * sigma_nm, 4 * grid_nm)
+    residuals = None if pre is None else pre.diagnostics.get("residuals_nm")
+    m2, spacing = segment_motion(pre)
+    if residuals is None or not np.isfinite(residuals).any() or not np.isfinite(m2):
+        return largest
+    fit_var = float(np.nanmean(np.asarray(residuals, float) ** 2)) / 2
+    motion_var = min(step_variance_nm2, m2 / spacing) * spacing / 4
+    return float(np.clip(PRE_WINDOW_STDS * np.sqrt(fit_var + motion_var), MIN_PRE_WINDOW_STEPS * grid_nm, largest))
+
+
 def estimate_drift_smss_bayes(
     locs: LocalizationTable,
     *,
@@ -245,8 +275,9 @@ def estimate_drift_smss_bayes(
         Smoothing of the reference density (default the precision).
     window_nm : float, optional
         Half-width of the window of states around the RCC pre-estimate
-        (default 6 × precision, at least 4 grid steps); widened automatically
-        when the posterior presses against its edge.
+        (default :func:`default_window_nm`: 4 × the pre-estimate's expected
+        error, between 2 grid steps and max(6 × precision, 4 grid steps));
+        widened automatically when the posterior presses against its edge.
     step_nm : float, optional
         Random-walk step per bin (nm, both axes).  Default: with single-frame
         bins measured by consecutive-frame links, the links' step variance;
@@ -294,7 +325,8 @@ def estimate_drift_smss_bayes(
     if bin_frames is None:
         bin_frames = default_bayes_bin_frames(locs, grid_nm=grid_nm, min_bin_frames=d.bin_frames,
                                               step_variance_nm2=float(np.mean(link_q)), pre=pre)
-    window_nm = max(6.0 * sigma, 4 * grid_nm) if window_nm is None else float(window_nm)
+    window_nm = default_window_nm(pre, sigma_nm=sigma, grid_nm=grid_nm, step_variance_nm2=float(np.mean(link_q))) \
+        if window_nm is None else float(window_nm)
     _check(grid_nm, smooth_nm, bin_frames, window_nm, tol_nm, max_iter)
     if step_nm is not None and not step_nm > 0:
         raise ValueError(f"step_nm must be > 0, got {step_nm}")
@@ -371,7 +403,7 @@ def estimate_drift_smss_bayes(
             else:
                 kernels = None
         used.append("oriented" if kernels is not None else "isotropic")
-        if use_links and kernels is not None:
+        if use_links:
             link_info = links_measured(kernels)
         while True:
             d0_px = d0 / grid_nm
