@@ -24,6 +24,11 @@ TOL_LOGLIK = 0.05
 TOL_SMOOTH_NM = 2.0
 #: Random-walk drift of 4 nm per frame (the thesis's regime), 10 localizations per frame.
 TOL_RANDOM_WALK_NM = 6.0
+#: The links' method-of-moments random-walk step, relative to the true one.  At 10 localizations per frame
+#: the noise correction 2 sigma^2 / m (~40 nm^2) exceeds q itself (16 nm^2); on this data set the y step
+#: comes out 4.9 nm against a realised 4.0 (x: 4.1), a bias not explained by wrong links (rejecting them
+#: as PLSS does changes it by 2 %).  The drift is insensitive to it: 3.21 nm RMSE, 3.21 with the true step.
+TOL_STEP_FRACTION = 0.25
 
 
 def test_blinking_events_are_the_linked_partners():
@@ -112,6 +117,10 @@ def test_smooth_drift_gets_long_bins_and_random_walk_short_ones():
     assert drift_rmse_nm(r_smooth, smooth.truth.drift) < TOL_SMOOTH_NM
     assert drift_rmse_nm(r_walk, walk.truth.drift) < TOL_RANDOM_WALK_NM
     assert np.all(r_walk.std_nm > 0) and np.all(r_smooth.std_nm > 0)
+    # single-frame bins: the random-walk step comes from the links (true 4 nm per axis)
+    assert r_walk.parameters["step_source"] == "links"
+    np.testing.assert_allclose(r_walk.parameters["step_nm"], 4.0, rtol=TOL_STEP_FRACTION)
+    assert r_smooth.parameters["step_source"] == "em"
 
 
 def test_exclusion_can_be_switched_off():
@@ -120,3 +129,25 @@ def test_exclusion_can_be_switched_off():
     result = estimate_drift(sim.locs, method="smss-bayes", exclude_events=False, max_iter=2)
     assert result.parameters["exclude_events"] is False
     assert drift_rmse_nm(result, sim.truth.drift) < TOL_SMOOTH_NM
+
+
+def test_first_window_spans_four_expected_errors_of_the_pre_estimate():
+    from smlm_drift.drift import DriftResult
+    from smlm_drift.estimators.smss_bayes import default_window_nm
+
+    frames = np.arange(301)
+    # drift 10 nm per 100 frames in x: segments' mean squared change (10^2 + 0) / 2 = 50 nm^2 over 100 frames
+    drift = np.column_stack([0.1 * frames, np.zeros(301)])
+
+    def pre(residual_norm_nm):
+        return DriftResult(frames=frames, drift_nm=drift, axes=("x", "y"),
+                           diagnostics={"segment_centres": np.array([0.0, 100.0, 200.0, 300.0]),
+                                        "residuals_nm": np.full(6, residual_norm_nm)})
+
+    # fit variance (2 sqrt 2)^2 / 2 = 4; motion min(0.2, 50 / 100) x 100 / 4 = 5; 4 x sqrt(9) = 12 nm
+    assert default_window_nm(pre(2 * np.sqrt(2)), sigma_nm=10.0, grid_nm=1.0, step_variance_nm2=0.2) == \
+        pytest.approx(12.0)
+    # bounded below by two grid steps and above by max(6 sigma, 4 grid steps)
+    assert default_window_nm(pre(0.0), sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=1e-6) == pytest.approx(10.0)
+    assert default_window_nm(pre(100.0), sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=0.2) == pytest.approx(60.0)
+    assert default_window_nm(None, sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=0.2) == pytest.approx(60.0)
