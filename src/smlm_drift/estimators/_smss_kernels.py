@@ -87,11 +87,29 @@ def oriented_emission_surfaces(theta_pad, width, height, kernel_pad, cos_k, sin_
     """
     n = 2 * w + 1
     n_bins = len(bin_start) - 1
+    n_kernels = len(cos_k)
+    most = 1
+    for e in range(len(event_start) - 1):
+        most = max(most, event_start[e + 1] - event_start[e])
     out = np.zeros((n_bins, n, n))
     for k in prange(n_bins):
+        # per member of the current event and per kernel: 1 / variances and the normalisation
+        inv_a = np.empty((most, n_kernels))
+        inv_c = np.empty((most, n_kernels))
+        scale = np.empty((most, n_kernels))
         for t in range(bin_start[k], bin_start[k + 1]):
             a = loc_order[t]
             e = event[a]
+            first = event_start[e]
+            count = event_start[e + 1] - first
+            for p in range(count):
+                v = bin_var[loc_bin[event_members[first + p]]]
+                for kk in range(n_kernels):
+                    va = var_along[kk] + v
+                    vc = var_across[kk] + v
+                    inv_a[p, kk] = 1.0 / va
+                    inv_c[p, kk] = 1.0 / vc
+                    scale[p, kk] = weight / (2.0 * np.pi * np.sqrt(va * vc))
             for i in range(n):
                 yy = min(max(cell_y[a] - (i - w), 0), height - 1)
                 row = yy * width
@@ -101,19 +119,16 @@ def oriented_emission_surfaces(theta_pad, width, height, kernel_pad, cos_k, sin_
                     c = cos_k[kk]
                     sn = sin_k[kk]
                     sub = 0.0
-                    for p in range(event_start[e], event_start[e + 1]):
-                        o = event_members[p]
-                        v = bin_var[loc_bin[o]]
-                        va = var_along[kk] + v
-                        vc = var_across[kk] + v
+                    for p in range(count):
+                        o = event_members[first + p]
                         dy = yy - cell_y[o]
                         dx = xx - cell_x[o]
                         u = dx * c + dy * sn
                         q = -dx * sn + dy * c
-                        d2 = u * u / va + q * q / vc
+                        d2 = u * u * inv_a[p, kk] + q * q * inv_c[p, kk]
                         if d2 < KERNEL_CUTOFF_D2:
-                            sub += np.exp(-0.5 * d2) / (2.0 * np.pi * np.sqrt(va * vc))
-                    lin = theta_pad[row + xx] - sub * weight
+                            sub += np.exp(-0.5 * d2) * scale[p, kk]
+                    lin = theta_pad[row + xx] - sub
                     if lin < floor_lin:
                         lin = floor_lin
                     out[k, i, j] += np.log(lin)

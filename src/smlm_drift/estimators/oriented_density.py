@@ -108,6 +108,23 @@ def oriented_kernels(hist: np.ndarray, *, smooth_px: float) -> OrientedKernels:
                            var_along_px=along, var_across_px=across)
 
 
+def _transfer(kernels: OrientedKernels, k: int, reach: int, shape: tuple[int, int], cache: dict) -> np.ndarray:
+    """rfft2 of kernel `k` centred on the origin of a circular grid of `shape`; real (the kernel is
+    point-symmetric).  Direction ``pi - phi`` is direction ``phi`` mirrored: its transform is the same with
+    ``fy -> -fy``, so only half the directions are transformed."""
+    key = (k, reach, shape)
+    if key not in cache:
+        mirror = (ORIENTATIONS - k) % ORIENTATIONS if k < ORIENTATIONS else k
+        if mirror < k:
+            rows = (-np.arange(shape[0])) % shape[0]
+            cache[key] = _transfer(kernels, mirror, reach, shape, cache)[rows]
+        else:
+            patch = np.zeros(shape, dtype=np.float32)
+            patch[:2 * reach + 1, :2 * reach + 1] = sampled_kernel(kernels, k, reach)
+            cache[key] = fft.rfft2(np.roll(patch, (-reach, -reach), axis=(0, 1)), workers=-1).real.copy()
+    return cache[key]
+
+
 def sampled_kernel(kernels: OrientedKernels, k: int, reach: int) -> np.ndarray:
     """Kernel `k` sampled at integer offsets within ``±reach`` px, shape (2 reach + 1,) * 2 (dy, dx): the
     Gaussian density (continuous normalisation), cut where its Mahalanobis distance squared reaches
@@ -120,9 +137,10 @@ def sampled_kernel(kernels: OrientedKernels, k: int, reach: int) -> np.ndarray:
     return np.where(d2 < KERNEL_CUTOFF_D2, np.exp(-0.5 * d2) / (2 * np.pi * np.sqrt(va * vc)), 0.0)
 
 
-def oriented_density(hist: np.ndarray, kernels: OrientedKernels) -> np.ndarray:
+def oriented_density(hist: np.ndarray, kernels: OrientedKernels, *, transfers: dict | None = None) -> np.ndarray:
     """`hist` (ny, nx) smoothed by every pixel's own kernel (:func:`sampled_kernel`; zero outside the grid);
-    same shape."""
+    same shape.  `transfers`: a dict kept between calls with the same kernel variances and grid shape (the
+    EM iterations), to reuse the kernels' transforms (real, float32, about 2 bytes per pixel and kernel)."""
     ny, nx = hist.shape
     reach = int(np.ceil(np.sqrt(KERNEL_CUTOFF_D2 * kernels.var_along_px.max())))
     shape = (fft.next_fast_len(ny + reach, real=True), fft.next_fast_len(nx + reach, real=True))
@@ -134,14 +152,11 @@ def oriented_density(hist: np.ndarray, kernels: OrientedKernels) -> np.ndarray:
     bounds = np.searchsorted(kernels.index.ravel()[order], np.arange(len(kernels.cos) + 1))
     padded_at = (order // nx) * shape[1] + order % nx
     out = np.zeros(ny * nx)
-    patch = np.zeros(shape, dtype=np.float32)
+    transfers = {} if transfers is None else transfers
     for k in range(len(kernels.cos)):
         if bounds[k] == bounds[k + 1]:
             continue
-        # the sampled kernel centred on the origin of the (circular) transform grid
-        patch[:] = 0.0
-        patch[:2 * reach + 1, :2 * reach + 1] = sampled_kernel(kernels, k, reach)
-        transfer = fft.rfft2(np.roll(patch, (-reach, -reach), axis=(0, 1)), workers=-1)
+        transfer = _transfer(kernels, k, reach, shape, transfers)
         # circular convolution: the padding of `reach` keeps the wrap-around outside the grid
         smoothed = fft.irfft2(spectrum * transfer, s=shape, workers=-1).ravel()
         here = order[bounds[k]:bounds[k + 1]]
