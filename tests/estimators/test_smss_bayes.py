@@ -147,7 +147,7 @@ def test_first_window_spans_four_expected_errors_of_the_pre_estimate():
     # fit variance (2 sqrt 2)^2 / 2 = 4; motion min(0.2, 50 / 100) x 100 / 4 = 5; 4 x sqrt(9) = 12 nm
     assert default_window_nm(pre(2 * np.sqrt(2)), sigma_nm=10.0, grid_nm=1.0, step_variance_nm2=0.2) == \
         pytest.approx(12.0)
-    # bounded below by three grid steps and above by max(6 sigma, 4 grid steps)
-    assert default_window_nm(pre(0.0), sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=1e-6) == pytest.approx(15.0)
+    # bounded below by two grid steps and above by max(6 sigma, 4 grid steps)
+    assert default_window_nm(pre(0.0), sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=1e-6) == pytest.approx(10.0)
     assert default_window_nm(pre(100.0), sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=0.2) == pytest.approx(60.0)
     assert default_window_nm(None, sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=0.2) == pytest.approx(60.0)

@@ -81,6 +81,8 @@ BIN_MOVE_FRACTION = 0.3
 HALF_STEP_FRACTION = 0.5
 #: The first window spans this many expected errors of the pre-estimate (:func:`default_window_nm`) ...
 PRE_WINDOW_STDS = 4.0
+#: ... and at least this many grid steps (a window that proves too small is widened).
+MIN_PRE_WINDOW_STEPS = 2
 #: Posterior mass on the window edge above which the window is widened.
 EDGE_MASS = 1e-3
 #: Widenings allowed per EM iteration.
@@ -223,7 +225,7 @@ def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin
 
 def default_window_nm(pre: DriftResult | None, *, sigma_nm: float, grid_nm: float, step_variance_nm2: float) -> float:
     """Half-width of the first window of states: ``PRE_WINDOW_STDS`` x the pre-estimate's expected error,
-    between ``MIN_WINDOW_STEPS`` grid steps and ``max(6 sigma, 4 grid)``.
+    between ``MIN_PRE_WINDOW_STEPS`` grid steps and ``max(6 sigma, 4 grid)``.
 
     The error per axis combines the RCC pair residuals (RMS of their norms / sqrt 2) and the drift's motion
     between segment centres, ``q Delta / 4`` (a random walk's deviation from the line between two points
@@ -238,7 +240,7 @@ def default_window_nm(pre: DriftResult | None, *, sigma_nm: float, grid_nm: floa
         return largest
     fit_var = float(np.nanmean(np.asarray(residuals, float) ** 2)) / 2
     motion_var = min(step_variance_nm2, m2 / spacing) * spacing / 4
-    return float(np.clip(PRE_WINDOW_STDS * np.sqrt(fit_var + motion_var), MIN_WINDOW_STEPS * grid_nm, largest))
+    return float(np.clip(PRE_WINDOW_STDS * np.sqrt(fit_var + motion_var), MIN_PRE_WINDOW_STEPS * grid_nm, largest))
 
 
 def estimate_drift_smss_bayes(
@@ -274,7 +276,7 @@ def estimate_drift_smss_bayes(
     window_nm : float, optional
         Half-width of the window of states around the RCC pre-estimate
         (default :func:`default_window_nm`: 4 × the pre-estimate's expected
-        error, between 3 grid steps and max(6 × precision, 4 grid steps));
+        error, between 2 grid steps and max(6 × precision, 4 grid steps));
         widened automatically when the posterior presses against its edge.
     step_nm : float, optional
         Random-walk step per bin (nm, both axes).  Default: with single-frame
