@@ -85,7 +85,7 @@ PRE_WINDOW_STDS = 4.0
 MIN_PRE_WINDOW_STEPS = 2
 #: Posterior mass on the window edge above which the window is widened.
 EDGE_MASS = 1e-3
-#: Widenings allowed per EM iteration.
+#: Widenings allowed in all (over the EM iterations).
 MAX_WIDENINGS = 3
 #: After an iteration the window is re-centred and shrunk to this many posterior standard deviations.
 WINDOW_STDS = 5.0
