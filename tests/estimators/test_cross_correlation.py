@@ -1,7 +1,5 @@
 """DCC/MCC/RCC recover injected drift; sparse and no-peak cases are handled, never crash."""
 
-import warnings
-
 import numpy as np
 import pytest
 

@@ -6,7 +6,6 @@ from scipy import signal
 
 from smlm_drift import drift_rmse_nm
 from smlm_drift.estimators import estimate_drift
-from smlm_drift.estimators.linking import tracks_from_links
 from smlm_drift.estimators.oriented_density import (
     ACROSS_FRACTION,
     ALONG_FACTOR,
@@ -16,8 +15,6 @@ from smlm_drift.estimators.oriented_density import (
     oriented_kernels,
     structure_tensor_field,
 )
-from smlm_drift.estimators.smss import DENSITY_FLOOR, _prepare, histogram_grid, make_grid, normalised
-from smlm_drift.estimators.smss_bayes import _emissions, blinking_events, consecutive_links
 from smlm_drift.simulate import simulate
 
 #: Direction of a straight line read from the structure tensor to this (degrees): half the kernel spacing.
@@ -102,45 +99,13 @@ def test_oriented_density_matches_a_direct_convolution():
         assert np.max(np.abs(direct[here] - theta[here])) < TOL_RELATIVE * theta.max()
 
 
-def test_oriented_leave_event_out_matches_a_density_without_the_event():
-    sim = simulate(n_frames=300, locs_per_frame=30, on_time_frames=3.0, drift="none", n_filaments=5,
-                   field_nm=4000, rng=3)
-    locs = sim.locs
-    xy = locs.positions_nm(("x", "y"))
-    grid_nm, smooth_nm, w = 6.7, 10.0, 4
-    b, _, n_bins, order, starts = _prepare(locs, 1)
-    grid = make_grid(xy, pixel_nm=grid_nm, pad_nm=150.0)
-    coords = np.column_stack([(xy[:, 1] - grid.y0) / grid_nm, (xy[:, 0] - grid.x0) / grid_nm])
-    hist = histogram_grid(xy, grid).astype(float)
-    kernels = oriented_kernels(hist, smooth_px=smooth_nm / grid_nm)
-    assert (kernels.index < ORIENTATIONS).mean() > 0.05  # the filaments got oriented kernels
-    full = oriented_density(hist, kernels)
-    theta = normalised(full)
-    links = consecutive_links(locs)
-    track = tracks_from_links(len(locs), links)
-    n_weight = full.sum() * (1 + DENSITY_FLOOR)  # a kernel per pixel: the total is not the count
-    log_e = _emissions(theta, coords, b, order, starts, np.zeros((n_bins, 2)), w,
-                       kernel_var_px=np.full(n_bins, (smooth_nm / grid_nm) ** 2),
-                       events=blinking_events(len(locs), links), n_weight=n_weight, kernels=kernels)
-    ix = ((xy[:, 0] - grid.x0) / grid_nm).astype(int)
-    iy = ((xy[:, 1] - grid.y0) / grid_nm).astype(int)
-    floor = DENSITY_FLOOR * full.mean()
-    total = (full + floor).sum()
-    checked = 0
-    for k in (40, 150, 260):
-        members = np.flatnonzero(b == k)
-        brute = np.zeros((5, 5))
-        for i in members:
-            keep = np.ones(len(locs), bool)
-            keep[track == track[i] if track[i] >= 0 else i] = False
-            theta = (oriented_density(histogram_grid(xy[keep], grid).astype(float), kernels) + floor) / total
-            for a, dy in enumerate(range(-2, 3)):
-                for c, dx in enumerate(range(-2, 3)):
-                    brute[a, c] += np.log(max(theta[iy[i] - dy, ix[i] - dx], floor / total))
-        ours = log_e[k, w - 2:w + 3, w - 2:w + 3]
-        assert np.max(np.abs((ours - ours[2, 2]) - (brute - brute[2, 2]))) < TOL_LOGLIK
-        checked += len(members) > 0
-    assert checked == 3
+def test_oriented_leave_event_out_matches_a_density_without_the_event(leave_event_out_gap):
+    def oriented(full_hist):
+        kernels = oriented_kernels(full_hist, smooth_px=10.0 / 6.7)
+        assert (kernels.index < ORIENTATIONS).mean() > 0.05  # the filaments got oriented kernels
+        return (lambda hist: oriented_density(hist, kernels)), kernels
+
+    assert leave_event_out_gap(oriented) < TOL_LOGLIK
 
 
 def test_smss_bayes_orients_on_filaments_and_not_on_clusters():

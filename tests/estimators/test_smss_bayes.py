@@ -6,20 +6,15 @@ from scipy import ndimage
 
 from smlm_drift import drift_rmse_nm
 from smlm_drift.estimators import estimate_drift
-from smlm_drift.estimators.linking import tracks_from_links
-from smlm_drift.estimators.smss import DENSITY_FLOOR, _prepare, density_grid, make_grid
-from smlm_drift.estimators.smss_bayes import (
-    _emissions,
-    _posterior_centre,
-    consecutive_links,
-    blinking_events,
-)
+from smlm_drift.estimators.smss_bayes import _posterior_centre, blinking_events
 from smlm_drift.simulate import simulate
 
 #: Relative log-likelihood (nats) of a bin at shifts of up to 2 cells: leave-event-out emissions agree with
 #: a brute-force density built without each localization's event to this (leaving the event in differs
 #: by several nats).
 TOL_LOGLIK = 0.05
+#: Isotropic smoothing of the brute-force check (the conftest's 10 nm on its 6.7 nm grid), px.
+SMOOTH_PX = 10.0 / 6.7
 #: Smooth drift, tracked by long bins: recovered to this (nm).
 TOL_SMOOTH_NM = 2.0
 #: Random-walk drift of 4 nm per frame (the thesis's regime), 10 localizations per frame.
@@ -39,49 +34,13 @@ def test_blinking_events_are_the_linked_partners():
     assert partners == [[0, 1, 2], [0, 1, 2], [0, 1, 2], [3], [4]]
 
 
-def test_leave_event_out_matches_a_density_without_the_event():
-    sim = simulate(n_frames=300, locs_per_frame=30, on_time_frames=3.0, drift="none", n_filaments=5,
-                   field_nm=4000, rng=3)
-    locs = sim.locs
-    xy = locs.positions_nm(("x", "y"))
-    grid_nm, smooth_nm, w = 6.7, 10.0, 4
-    b, _, n_bins, order, starts = _prepare(locs, 1)
-    grid = make_grid(xy, pixel_nm=grid_nm, pad_nm=100.0)
-    coords = np.column_stack([(xy[:, 1] - grid.y0) / grid_nm, (xy[:, 0] - grid.x0) / grid_nm])
-    log_theta = density_grid(xy, grid, smooth_nm=smooth_nm)
-    links = consecutive_links(locs)
-    events = blinking_events(len(locs), links)
-    track = tracks_from_links(len(locs), links)
-    n_weight = len(locs) * (1 + DENSITY_FLOOR)
-    kernel_var = np.full(n_bins, (smooth_nm / grid_nm) ** 2)
-    log_e = _emissions(np.exp(log_theta), coords, b, order, starts, np.zeros((n_bins, 2)), w, kernel_var_px=kernel_var,
-                       events=events, n_weight=n_weight)
-    ix = ((xy[:, 0] - grid.x0) / grid_nm).astype(int)
-    iy = ((xy[:, 1] - grid.y0) / grid_nm).astype(int)
+def test_leave_event_out_matches_a_density_without_the_event(leave_event_out_gap):
+    def isotropic(_):
+        return (lambda hist: ndimage.gaussian_filter(hist, SMOOTH_PX, mode="constant")), None
 
-    def smoothed(select):
-        hist = np.bincount(iy[select] * grid.nx + ix[select], minlength=grid.ny * grid.nx)
-        return ndimage.gaussian_filter(hist.reshape(grid.ny, grid.nx).astype(float), smooth_nm / grid_nm,
-                                       mode="constant")
-
-    full = smoothed(np.ones(len(locs), bool))
-    floor = DENSITY_FLOOR * full.mean()
-    total = (full + floor).sum()
-    checked = 0
-    for k in (40, 150, 260):
-        members = np.flatnonzero(b == k)
-        brute = np.zeros((5, 5))
-        for i in members:
-            keep = np.ones(len(locs), bool)
-            keep[track == track[i] if track[i] >= 0 else i] = False
-            theta = (smoothed(keep) + floor) / total
-            for a, dy in enumerate(range(-2, 3)):
-                for c, dx in enumerate(range(-2, 3)):
-                    brute[a, c] += np.log(max(theta[iy[i] - dy, ix[i] - dx], floor / total))
-        ours = log_e[k, w - 2:w + 3, w - 2:w + 3]
-        assert np.max(np.abs((ours - ours[2, 2]) - (brute - brute[2, 2]))) < TOL_LOGLIK
-        checked += len(members) > 0
-    assert checked == 3
+    assert leave_event_out_gap(isotropic) < TOL_LOGLIK
+    # leaving out only the localization itself is not enough: its event's other members pull
+    assert leave_event_out_gap(isotropic, exclude_events=False) > 10 * TOL_LOGLIK
 
 
 def test_posterior_centre_reads_a_narrow_gaussian_between_grid_points():
