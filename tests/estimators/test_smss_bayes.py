@@ -1,4 +1,4 @@
-"""The Bayesian SMSS smoother's parts: event partners, leave-event-out emissions, default bins, posterior centre."""
+"""The Bayesian SMSS smoother: leave-event-out emissions, posterior centre, bins and steps chosen from the data."""
 
 import numpy as np
 import pytest
@@ -6,7 +6,7 @@ from scipy import ndimage
 
 from smlm_drift import drift_rmse_nm
 from smlm_drift.estimators import estimate_drift
-from smlm_drift.estimators.smss_bayes import _posterior_centre, blinking_events
+from smlm_drift.estimators.smss_bayes import _posterior_centre
 from smlm_drift.simulate import simulate
 
 #: Relative log-likelihood (nats) of a bin at shifts of up to 2 cells: leave-event-out emissions agree with
@@ -24,14 +24,6 @@ TOL_RANDOM_WALK_NM = 6.0
 #: comes out 4.9 nm against a realised 4.0 (x: 4.1), a bias not explained by wrong links (rejecting them
 #: as PLSS does changes it by 2 %).  The drift is insensitive to it: 3.21 nm RMSE, 3.21 with the true step.
 TOL_STEP_FRACTION = 0.25
-
-
-def test_blinking_events_are_the_linked_partners():
-    # five localizations: 0-1-2 one event (linked), 3 alone, 4 another event of one localization
-    links = np.array([[0, 1], [1, 2]])
-    event, start, members = blinking_events(5, links)
-    partners = [sorted(members[start[event[i]]:start[event[i] + 1]].tolist()) for i in range(5)]
-    assert partners == [[0, 1, 2], [0, 1, 2], [0, 1, 2], [3], [4]]
 
 
 def test_leave_event_out_matches_a_density_without_the_event(leave_event_out_gap):
@@ -88,25 +80,3 @@ def test_exclusion_can_be_switched_off():
     result = estimate_drift(sim.locs, method="smss-bayes", exclude_events=False, max_iter=2)
     assert result.parameters["exclude_events"] is False
     assert drift_rmse_nm(result, sim.truth.drift) < TOL_SMOOTH_NM
-
-
-def test_first_window_spans_four_expected_errors_of_the_pre_estimate():
-    from smlm_drift.drift import DriftResult
-    from smlm_drift.estimators.smss_bayes import default_window_nm
-
-    frames = np.arange(301)
-    # drift 10 nm per 100 frames in x: segments' mean squared change (10^2 + 0) / 2 = 50 nm^2 over 100 frames
-    drift = np.column_stack([0.1 * frames, np.zeros(301)])
-
-    def pre(residual_norm_nm):
-        return DriftResult(frames=frames, drift_nm=drift, axes=("x", "y"),
-                           diagnostics={"segment_centres": np.array([0.0, 100.0, 200.0, 300.0]),
-                                        "residuals_nm": np.full(6, residual_norm_nm)})
-
-    # fit variance (2 sqrt 2)^2 / 2 = 4; motion min(0.2, 50 / 100) x 100 / 4 = 5; 4 x sqrt(9) = 12 nm
-    assert default_window_nm(pre(2 * np.sqrt(2)), sigma_nm=10.0, grid_nm=1.0, step_variance_nm2=0.2) == \
-        pytest.approx(12.0)
-    # bounded below by two grid steps and above by max(6 sigma, 4 grid steps)
-    assert default_window_nm(pre(0.0), sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=1e-6) == pytest.approx(10.0)
-    assert default_window_nm(pre(100.0), sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=0.2) == pytest.approx(60.0)
-    assert default_window_nm(None, sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=0.2) == pytest.approx(60.0)
