@@ -42,8 +42,9 @@ ALONG_FACTOR = 3.0
 #: Pixels with a structure-tensor coherence below this keep the isotropic kernel.
 COHERENCE_MIN = 0.3
 #: The oriented density is considered (and then chosen by held-out likelihood) when the median coherence
-#: at the localizations reaches this: filament data (thesis preset 0.77) pass, clustered DNA-PAINT-like
-#: data (0.36) do not.
+#: at the localizations reaches this.  Measured with the true drift removed: thesis preset (filaments)
+#: 0.77, DNA-PAINT-like clusters 0.36; at the first smss-bayes iteration (RCC-corrected) the thesis preset
+#: gives 0.56, a 20,000-localization filament set 0.36 and 0.57 one iteration later.
 LINE_COHERENCE = 0.45
 #: Side (px) of the window in which :func:`line_coherence` looks.
 GATE_SIDE_PX = 512
