@@ -23,7 +23,8 @@ def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, ce
 
     theta_pad : linear density with a one-cell border, raveled (height x width).
     bin_start, loc_order : localizations of bin ``k`` are ``loc_order[bin_start[k]:bin_start[k + 1]]``
-        (bins run in parallel).
+        (bins run in parallel), those of one event next to each other (they share its left-out image:
+        the cost per event is its members times the cells its localizations read, not members squared).
     cell_y, cell_x, loc_bin : every localization's padded cell (pre-estimate removed) and bin.
     event, event_start, event_members : localization ``i``'s reference density loses the contributions of
         the members of its event, ``event_members[event_start[e]:event_start[e + 1]]`` with
@@ -35,37 +36,45 @@ def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, ce
     reach = bin_kernel.shape[1] // 2
     out = np.zeros((n_bins, n, n))
     for k in prange(n_bins):
-        sub = np.empty((n, n))
-        ky = np.empty(n)
-        kx = np.empty(n)
-        for t in range(bin_start[k], bin_start[k + 1]):
-            a = loc_order[t]
-            sub[:, :] = 0.0
-            e = event[a]
+        t = bin_start[k]
+        while t < bin_start[k + 1]:
+            # the run of this bin's localizations from one event shares the event's left-out image
+            e = event[loc_order[t]]
+            end = t + 1
+            while end < bin_start[k + 1] and event[loc_order[end]] == e:
+                end += 1
+            y0 = cell_y[loc_order[t]]
+            y1 = y0
+            x0 = cell_x[loc_order[t]]
+            x1 = x0
+            for u in range(t + 1, end):
+                y0 = min(y0, cell_y[loc_order[u]])
+                y1 = max(y1, cell_y[loc_order[u]])
+                x0 = min(x0, cell_x[loc_order[u]])
+                x1 = max(x1, cell_x[loc_order[u]])
+            # cells read: (cell - offset) for offsets within +-w; the image covers them all
+            y0 -= w
+            x0 -= w
+            sub = np.zeros((y1 + w - y0 + 1, x1 + w - x0 + 1))
             for p in range(event_start[e], event_start[e + 1]):
                 o = event_members[p]
                 kern = bin_kernel[loc_bin[o]]
-                dy = cell_y[a] - cell_y[o]
-                dx = cell_x[a] - cell_x[o]
+                for yy in range(max(cell_y[o] - reach, y0), min(cell_y[o] + reach, y0 + sub.shape[0] - 1) + 1):
+                    ky = kern[reach + yy - cell_y[o]]
+                    for xx in range(max(cell_x[o] - reach, x0), min(cell_x[o] + reach, x0 + sub.shape[1] - 1) + 1):
+                        sub[yy - y0, xx - x0] += ky * kern[reach + xx - cell_x[o]]
+            for u in range(t, end):
+                a = loc_order[u]
                 for i in range(n):
-                    r = dy - (i - w)
-                    ky[i] = kern[reach + r] if -reach <= r <= reach else 0.0
-                    r = dx - (i - w)
-                    kx[i] = kern[reach + r] if -reach <= r <= reach else 0.0
-                for i in range(n):
-                    if ky[i] == 0.0:
-                        continue
+                    y = cell_y[a] - (i - w)
+                    row = min(max(y, 0), height - 1) * width
                     for j in range(n):
-                        sub[i, j] += ky[i] * kx[j]
-            for i in range(n):
-                yy = min(max(cell_y[a] - (i - w), 0), height - 1)
-                row = yy * width
-                for j in range(n):
-                    xx = min(max(cell_x[a] - (j - w), 0), width - 1)
-                    lin = theta_pad[row + xx] - sub[i, j]
-                    if lin < floor_lin:
-                        lin = floor_lin
-                    out[k, i, j] += np.log(lin)
+                        x = cell_x[a] - (j - w)
+                        lin = theta_pad[row + min(max(x, 0), width - 1)] - sub[y - y0, x - x0]
+                        if lin < floor_lin:
+                            lin = floor_lin
+                        out[k, i, j] += np.log(lin)
+            t = end
     return out
 
 

@@ -294,6 +294,8 @@ def estimate_drift_smss_bayes(
 
     n_weight = float(len(locs)) * (1 + DENSITY_FLOOR)
     events = blinking_events(len(locs), links if exclude_events else np.empty((0, 2), np.int64))
+    order = np.lexsort((events[0], b))  # by bin, and within a bin by event (the emissions share per event)
+    starts = np.searchsorted(b[order], np.arange(n_bins + 1))
     use_links = bool(use_links and bin_frames == 1)
 
     def links_measured(kernels):  # the links' step measurements, oriented along the structure where there is one
