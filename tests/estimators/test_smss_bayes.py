@@ -1,5 +1,7 @@
 """The Bayesian SMSS smoother: leave-event-out emissions, posterior centre, bins and steps chosen from the data."""
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy import ndimage
@@ -80,3 +82,21 @@ def test_exclusion_can_be_switched_off():
     result = estimate_drift(sim.locs, method="smss-bayes", exclude_events=False, max_iter=2)
     assert result.parameters["exclude_events"] is False
     assert drift_rmse_nm(result, sim.truth.drift) < TOL_SMOOTH_NM
+
+
+def test_a_single_frame_gives_zero_drift_with_a_warning(small_table):
+    one_frame = small_table.take(np.flatnonzero(small_table.frame == small_table.frame[0]))
+    with pytest.warns(UserWarning, match="in one frame: no drift can be measured"):
+        result = estimate_drift(one_frame, method="smss-bayes")
+    np.testing.assert_array_equal(result.drift_nm, np.zeros((1, 2)))
+
+
+def test_too_few_localizations_per_bin_are_warned_about():
+    # about 12 localizations: even the longest bins (a third of the acquisition) hold 4
+    sim = simulate(n_frames=2000, locs_per_frame=0.006, drift="smooth", drift_max_nm=50, n_filaments=3,
+                   field_nm=3000, rng=2)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        estimate_drift(sim.locs, method="smss-bayes", max_iter=1)
+    # (the posterior also presses against its window: that warning is expected too)
+    assert any("per bin; the smoother wants 10): the drift trace follows noise" in str(w.message) for w in caught)

@@ -79,6 +79,9 @@ __all__ = ["estimate_drift_smss_bayes"]
 #: It only has to bring the drift within the window of states: on the DNA-PAINT-like preset it costs 0.55
 #: instead of 0.9 s at 1.4 instead of 0.8 nm, and the result is the same to 0.01 nm.
 PRE_PAIR_SEPARATION = 3
+#: Fewer localizations per bin than this fraction of ``BAYES_LOCS_PER_BIN`` (on average) get a warning: the
+#: bins could not be made long enough (at most 1/50 of the acquisition) to hold them.
+SPARSE_BINS_FRACTION = 0.5
 #: Posterior mass on the window edge above which the window is widened.
 EDGE_MASS = 1e-3
 #: Widenings allowed in all (over the EM iterations).
@@ -250,6 +253,13 @@ def estimate_drift_smss_bayes(
     """
     start = time.perf_counter()
     estimation_axes(locs, False)
+    if locs.last_frame == locs.first_frame:
+        warnings.warn(f"all {len(locs)} localizations are in one frame: no drift can be measured; returning zero "
+                      "drift", stacklevel=2)
+        return DriftResult(frames=np.array([locs.first_frame]), drift_nm=np.zeros((1, 2)), axes=("x", "y"),
+                           std_nm=np.zeros((1, 2)), method="smss-bayes", parameters={"bin_frames": 1},
+                           diagnostics={"drift_change_nm": [], "iterations": 0},
+                           seconds=time.perf_counter() - start, frame_origin=locs.frame_origin)
     pre = _pre_estimate(locs, max_pair_separation=PRE_PAIR_SEPARATION)
     d = smss_defaults(locs, locs_per_bin=BAYES_LOCS_PER_BIN, pre=pre)
     grid_nm = d.grid_nm if grid_nm is None else float(grid_nm)
@@ -272,6 +282,11 @@ def estimate_drift_smss_bayes(
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     xy = locs.positions_nm(("x", "y"))
     b, centres, n_bins, order, starts = _prepare(locs, bin_frames)
+    if len(locs) < SPARSE_BINS_FRACTION * BAYES_LOCS_PER_BIN * n_bins:
+        warnings.warn(f"only {len(locs)} localizations in {n_bins} bins of {bin_frames} frames "
+                      f"({len(locs) / n_bins:.1f} per bin; the smoother wants {BAYES_LOCS_PER_BIN}): the drift trace "
+                      "follows noise; pass a larger bin_frames, or use data with more localizations per frame",
+                      stacklevel=2)
     d0 = pre.at(centres) if pre is not None else np.zeros((n_bins, 2))
     grid = make_grid(xy, pixel_nm=grid_nm, pad_nm=float(np.max(np.abs(d0))) + 3 * window_nm + 3 * smooth_nm)
     coords = np.column_stack([(xy[:, 1] - grid.y0) / grid_nm, (xy[:, 0] - grid.x0) / grid_nm])
