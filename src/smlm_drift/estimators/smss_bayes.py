@@ -79,9 +79,6 @@ __all__ = ["estimate_drift_smss_bayes"]
 #: It only has to bring the drift within the window of states: on the DNA-PAINT-like preset it costs 0.55
 #: instead of 0.9 s at 1.4 instead of 0.8 nm, and the result is the same to 0.01 nm.
 PRE_PAIR_SEPARATION = 3
-#: Fewer localizations per bin than this fraction of ``BAYES_LOCS_PER_BIN`` (on average) get a warning: the
-#: bins could not be made long enough (at most 1/50 of the acquisition) to hold them.
-SPARSE_BINS_FRACTION = 0.5
 #: Posterior mass on the window edge above which the window is widened.
 EDGE_MASS = 1e-3
 #: Widenings allowed in all (over the EM iterations).
@@ -207,7 +204,7 @@ def estimate_drift_smss_bayes(
         Frames per bin.  Default :func:`default_bayes_bin_frames`: a fraction
         of a grid step of drift per bin, from the links and the RCC segments
         (fast random-walk drift: single frames, slow drift: long bins), at
-        least 10 localizations per bin.
+        least 5 localizations per bin.
     grid_nm : float, optional
         Density grid and state-grid pixel (default 0.67 × precision).
     smooth_nm : float, optional
@@ -282,7 +279,7 @@ def estimate_drift_smss_bayes(
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     xy = locs.positions_nm(("x", "y"))
     b, centres, n_bins, order, starts = _prepare(locs, bin_frames)
-    if len(locs) < SPARSE_BINS_FRACTION * BAYES_LOCS_PER_BIN * n_bins:
+    if len(locs) < BAYES_LOCS_PER_BIN * n_bins:  # the bins could not be made long enough to hold them
         warnings.warn(f"only {len(locs)} localizations in {n_bins} bins of {bin_frames} frames "
                       f"({len(locs) / n_bins:.1f} per bin; the smoother wants {BAYES_LOCS_PER_BIN}): the drift trace "
                       "follows noise; pass a larger bin_frames, or use data with more localizations per frame",

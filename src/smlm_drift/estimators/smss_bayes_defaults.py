@@ -13,8 +13,10 @@ from smlm_drift.table import LocalizationTable
 
 __all__ = ["blinking_events", "consecutive_links", "default_bayes_bin_frames", "default_window_nm"]
 
-#: Localizations per bin: the prior links bins, so bins can be short (fast drift is followed).
-BAYES_LOCS_PER_BIN = 10
+#: Localizations per bin at least (the prior links bins, so bins can be short and fast drift is followed).
+#: Not 10: the thesis preset has 10 per frame on average, and a realisation with 9.99 got bins of 2 frames,
+#: no link steps, and 3.40 instead of 3.02 nm (seed 2).
+BAYES_LOCS_PER_BIN = 5
 #: Drift movement per bin wanted by the default bin length, in grid steps.
 BIN_MOVE_FRACTION = 0.3
 #: ... for drift that is smooth on the bin scale (moves linearly within a segment of the pre-estimate).
