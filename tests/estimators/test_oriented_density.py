@@ -3,12 +3,13 @@
 import numpy as np
 import pytest
 from scipy import signal
+from scipy.ndimage import map_coordinates
 
 from smlm_drift import drift_rmse_nm
 from smlm_drift.estimators import estimate_drift
 from smlm_drift.estimators.oriented_density import (
     ACROSS_FRACTION,
-    ALONG_FACTOR,
+    LINE_COHERENCE,
     ORIENTATIONS,
     line_coherence,
     oriented_density,
@@ -55,7 +56,7 @@ def test_scattered_points_are_not_line_like():
     line = _line_histogram(30.0, shape=(300, 300))
     scattered = line_coherence(hist, (iy, ix), smooth_px=1.5)
     on_line = np.nonzero(line)
-    assert scattered < 0.45 <= line_coherence(line, on_line, smooth_px=1.5)
+    assert scattered < LINE_COHERENCE <= line_coherence(line, on_line, smooth_px=1.5)
 
 
 def test_line_density_is_sharp_across_and_smooth_along():
@@ -68,8 +69,6 @@ def test_line_density_is_sharp_across_and_smooth_along():
     a = np.deg2rad(30.0)
     s = np.arange(-8, 8.01, 0.25)
     ys, xs = 100 + s * np.cos(a), 100 - s * np.sin(a)
-    from scipy.ndimage import map_coordinates
-
     profile = map_coordinates(theta, [ys, xs], order=1)
     std = np.sqrt(np.sum(profile * s**2) / np.sum(profile))
     expected = np.sqrt((ACROSS_FRACTION * smooth_px) ** 2 + 1 / 12 + 1 / 12)
@@ -79,7 +78,6 @@ def test_line_density_is_sharp_across_and_smooth_along():
     t = np.arange(-40, 40, 1.0)
     along = map_coordinates(theta, [100 + t * np.sin(a), 100 + t * np.cos(a)], order=1)
     assert along.std() / along.mean() < 0.05
-    assert ALONG_FACTOR > 1
 
 
 def test_oriented_density_matches_a_direct_convolution():

@@ -223,15 +223,17 @@ def estimate_drift_smss_bayes(
         and without the localizations linked to it in consecutive frames
         (its blinking event); False leaves out only the localization itself.
     use_links : bool
-        With single-frame bins, use the mean displacement of the
-        consecutive-frame links as a measurement of each step between bins
-        (the information of the events left out of the reference density).
+        With single-frame bins, use the displacements of the consecutive-frame
+        links as measurements of each step between bins (the information of
+        the events left out of the reference density; along a line-like
+        structure at full weight, across it reduced:
+        :mod:`~smlm_drift.estimators.link_steps`).
     density : {"auto", "isotropic", "oriented"}
         Reference density: the histogram smoothed by `smooth_nm`, or smoothed
         along line-like structures and sharpened across them
         (:mod:`~smlm_drift.estimators.oriented_density`).  ``"auto"``
         considers the oriented one when the data look like lines (median
-        structure coherence >= 0.6 at the localizations) and takes, every
+        structure coherence >= 0.45 at the localizations) and takes, every
         iteration, the one under which the localizations are more likely
         (each scored without its own blinking event).
     tol_nm : float
@@ -278,7 +280,7 @@ def estimate_drift_smss_bayes(
     bin_frames = int(bin_frames)
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     xy = locs.positions_nm(("x", "y"))
-    b, centres, n_bins, order, starts = _prepare(locs, bin_frames)
+    b, centres, n_bins, _, _ = _prepare(locs, bin_frames)
     if len(locs) < BAYES_LOCS_PER_BIN * n_bins:  # the bins could not be made long enough to hold them
         warnings.warn(f"only {len(locs)} localizations in {n_bins} bins of {bin_frames} frames "
                       f"({len(locs) / n_bins:.1f} per bin; the smoother wants {BAYES_LOCS_PER_BIN}): the drift trace "
@@ -316,7 +318,7 @@ def estimate_drift_smss_bayes(
         return link_information(xy, locs.frame, links, first_frame=locs.first_frame, n_pairs=max(n_bins - 1, 1),
                                 sigma_nm=sigma, grid_nm=grid_nm, directions=directions)
 
-    link_info = links_measured(None) if use_links else None
+    link_info = links_isotropic = links_measured(None) if use_links else None
     if step_nm is None and use_links and linked_fraction(link_info) >= LINKED_STEPS_FOR_Q:
         # single-frame bins measured by links throughout: their step variance, not EM's (see LINKED_STEPS_FOR_Q)
         sigma_px, step_source = np.sqrt(link_q) / grid_nm, "links"
@@ -355,7 +357,7 @@ def estimate_drift_smss_bayes(
                 kernels = None
         used.append("oriented" if kernels is not None else "isotropic")
         if use_links:
-            link_info = links_measured(kernels)
+            link_info = links_isotropic if kernels is None else links_measured(kernels)
         while True:
             d0_px = d0 / grid_nm
             log_e = emissions(theta, kernels, w)
