@@ -11,7 +11,7 @@ random-walk step, started near the truth, against three reference densities:
   (leave-event-out): the best density the data themselves can give;
 - ``jittered``: the same, corrected by the true drift plus white noise of the size of our error;
 - ``oriented``: the corrected data smoothed along the filaments and sharpened across them
-  (:mod:`smlm_drift.estimators.oriented_density`, what smss-bayes uses on line-like data).
+  (:mod:`smlm_drift.estimators.smss.oriented_density`, what smss-bayes uses on line-like data).
 
 Prints the drift RMSE (nm) of each, for the default grid/smoothing and a finer one.  No link step
 measurements (they would lower every row alike).
@@ -25,10 +25,13 @@ import numpy as np
 
 from smlm_drift import drift_rmse_nm
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators import smss_bayes as sb
-from smlm_drift.estimators._smss_kernels import forward_backward
-from smlm_drift.estimators.oriented_density import oriented_density, oriented_kernels
-from smlm_drift.estimators.smss import DENSITY_FLOOR, _prepare, density_grid, histogram_grid, make_grid, normalised
+from smlm_drift.estimators.common.grid import histogram_grid, make_grid
+from smlm_drift.estimators.smss.bayes_defaults import blinking_events, consecutive_links
+from smlm_drift.estimators.smss.bins import bin_localizations
+from smlm_drift.estimators.smss.density import DENSITY_FLOOR, density_grid, normalised
+from smlm_drift.estimators.smss.emissions import emissions
+from smlm_drift.estimators.smss.kernels import forward_backward
+from smlm_drift.estimators.smss.oriented_density import oriented_density, oriented_kernels
 from smlm_drift.simulate import simulate_preset
 from smlm_drift.simulate.oracle import oracle_drift
 
@@ -39,14 +42,15 @@ JITTER_NM = 3.4  # about the smss-bayes error on this preset
 def run(sim, density: str, grid_nm: float, smooth_nm: float) -> float:
     locs = sim.locs
     xy = locs.positions_nm(("x", "y"))
-    b, centres, n_bins, order, starts = _prepare(locs, 1)
+    bins = bin_localizations(locs, 1)
+    centres, n_bins = bins.centres, bins.n
     true = sim.truth.drift.at(centres)[:, :2]
     grid = make_grid(xy, pixel_nm=grid_nm, pad_nm=200.0)
     coords = np.column_stack([(xy[:, 1] - grid.y0) / grid_nm, (xy[:, 0] - grid.x0) / grid_nm])
     truth_per_loc = sim.truth.drift.at(locs.frame.astype(float))[:, :2]
     if density == "sites":
-        log_theta = density_grid(sim.truth.sites_nm[sim.truth.site][:, :2], grid, smooth_nm=10.0)
-        events = sb.blinking_events(len(locs), np.empty((0, 2), np.int64))
+        log_theta = density_grid(sim.truth.sites_nm[sim.truth.site][:, :2], grid, smooth_sigma_nm=10.0)
+        events = blinking_events(len(locs), np.empty((0, 2), np.int64))
         n_weight = 1e30  # the generating density holds no localization: nothing to leave out
     elif density == "oriented":
         hist = histogram_grid(xy - truth_per_loc, grid).astype(float)
@@ -54,7 +58,7 @@ def run(sim, density: str, grid_nm: float, smooth_nm: float) -> float:
         theta = oriented_density(hist, kernels)
         n_weight = float(theta.sum()) * (1 + DENSITY_FLOOR)
         log_theta = np.log(normalised(theta))
-        events = sb.blinking_events(len(locs), sb.consecutive_links(locs))
+        events = blinking_events(len(locs), consecutive_links(locs))
     else:
         shift = truth_per_loc
         if density == "jittered":
@@ -62,14 +66,14 @@ def run(sim, density: str, grid_nm: float, smooth_nm: float) -> float:
             noisy = sim.truth.drift.at(frames.astype(float))[:, :2] + np.random.default_rng(5).normal(
                 0, JITTER_NM, (len(frames), 2))
             shift = noisy[locs.frame]
-        log_theta = density_grid(xy - shift, grid, smooth_nm=smooth_nm)
-        events = sb.blinking_events(len(locs), sb.consecutive_links(locs))
+        log_theta = density_grid(xy - shift, grid, smooth_sigma_nm=smooth_nm)
+        events = blinking_events(len(locs), consecutive_links(locs))
         n_weight = len(locs) * (1 + DENSITY_FLOOR)
     d0 = true + np.random.default_rng(0).normal(0, 3.0, true.shape)
     w = int(np.ceil(25.0 / grid_nm))
     kernel_var = np.full(n_bins, ((10.0 if density == "sites" else smooth_nm) / grid_nm) ** 2)
-    log_e = sb._emissions(np.exp(log_theta), coords, b, order, starts, d0 / grid_nm, w, kernel_var_px=kernel_var, events=events,
-                          n_weight=n_weight, kernels=kernels if density == "oriented" else None)
+    log_e = emissions(np.exp(log_theta), coords, bins, d0 / grid_nm, w, kernel_var_px=kernel_var, events=events,
+                      n_weight=n_weight, kernels=kernels if density == "oriented" else None)
     shift_px = np.diff(d0 / grid_nm, axis=0)
     zeros = np.zeros(len(shift_px))
     sigma = np.full(len(shift_px), STEP_NM / grid_nm)

@@ -27,7 +27,7 @@ import peers  # noqa: E402
 
 import smlm_drift  # noqa: E402
 from smlm_drift import drift_rmse_nm, estimate_drift  # noqa: E402
-from smlm_drift.estimators.linking import link_frames  # noqa: E402
+from smlm_drift.estimators.common.linking import link_frames  # noqa: E402
 from smlm_drift.simulate import score_links, simulate_preset  # noqa: E402
 from smlm_drift.simulate.oracle import oracle_drift  # noqa: E402
 
@@ -231,7 +231,7 @@ def smss_complexity(quick: bool) -> str:
         one = estimate_drift(sim.locs, method="smss1d")
         two = run_ours(sim, "smss2d")
         rows.append({"n": n_filaments, "locs": len(sim.locs), "rmse1": drift_rmse_nm(one, sim.truth.drift),
-                     "rmse2": two["rmse"], "ex": one.diagnostics["e_x"], "ey": one.diagnostics["e_y"],
+                     "rmse2": two["rmse"], "ex": one.diagnostics.e_x, "ey": one.diagnostics.e_y,
                      "s1": one.seconds, "s2": two["seconds"]})
     text.append(table(rows, [("n", "microtubules", "d"), ("locs", "localizations", ",d"),
                              ("rmse1", "smss1d RMSE (nm)", ".1f"), ("rmse2", "smss2d RMSE (nm)", ".1f"),

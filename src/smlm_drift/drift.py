@@ -1,14 +1,15 @@
 """The one result type of every drift estimator, and its application to a table.
 
-Sign convention (ALGORITHMS.md section 0): ``observed = true + d(k) + noise``;
+Sign convention (docs/algorithms.md, "Conventions"): ``observed = true + d(k) + noise``;
 correction subtracts ``d(k)``.
 """
 
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Any
 
@@ -18,9 +19,48 @@ import pandas as pd
 
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["DriftResult", "apply_drift", "read_drift_csv"]
+__all__ = ["DriftResult", "Diagnostics", "apply_drift", "read_drift_csv"]
 
 _AXES_ALL = ("x", "y", "z")
+
+
+@dataclass(frozen=True, eq=False)
+class Diagnostics:
+    """Base of the estimators' diagnostics: each family has a frozen dataclass of its own intermediate
+    results (:class:`~smlm_drift.estimators.xcorr.XcorrDiagnostics`, ...), read as attributes.
+
+    Reading them by key (``result.diagnostics["links"]``, ``.get``), as the untyped dict of earlier
+    versions allowed, still works for this release and warns (``DeprecationWarning``).
+    """
+
+    def _names(self) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(self))
+
+    def as_dict(self) -> dict[str, Any]:
+        """The diagnostics that are set (not None), by name."""
+        return {name: getattr(self, name) for name in self._names() if getattr(self, name) is not None}
+
+    def __getitem__(self, key: str) -> Any:
+        _warn_key_access(key)
+        if key not in self._names():
+            raise KeyError(f"{type(self).__name__} has no {key!r}; it has {list(self._names())}")
+        return getattr(self, key)
+
+    def get(self, key: str, default: Any = None) -> Any:
+        _warn_key_access(key)
+        value = getattr(self, key, None) if key in self._names() else None
+        return default if value is None else value
+
+    def __contains__(self, key: object) -> bool:
+        return isinstance(key, str) and key in self._names() and getattr(self, key) is not None
+
+    def keys(self) -> list[str]:
+        return list(self.as_dict())
+
+
+def _warn_key_access(key: str) -> None:
+    warnings.warn(f"reading diagnostics by key is deprecated; use the attribute: result.diagnostics.{key}",
+                  DeprecationWarning, stacklevel=3)
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,8 +82,9 @@ class DriftResult:
         Name of the estimator.
     parameters : Mapping[str, Any]
         The parameters actually used (after data-derived defaults were filled in).
-    diagnostics : Mapping[str, Any]
-        Method-specific intermediate results (segment centres, pair shifts, ...).
+    diagnostics : Diagnostics or Mapping[str, Any]
+        Method-specific intermediate results (segment centres, pair shifts, ...): the frozen dataclass of
+        the estimator's family; results built by hand may pass a mapping.
     seconds : float
         Wall-clock time of the estimation.
     frame_origin : int
@@ -57,7 +98,7 @@ class DriftResult:
     std_nm: np.ndarray | None = None
     method: str = "unknown"
     parameters: Mapping[str, Any] = field(default_factory=dict)
-    diagnostics: Mapping[str, Any] = field(default_factory=dict)
+    diagnostics: Diagnostics | Mapping[str, Any] = field(default_factory=Diagnostics)
     seconds: float = 0.0
     frame_origin: int = 0
 
@@ -90,7 +131,8 @@ class DriftResult:
         object.__setattr__(self, "std_nm", std)
         object.__setattr__(self, "axes", axes)
         object.__setattr__(self, "parameters", MappingProxyType(dict(self.parameters)))
-        object.__setattr__(self, "diagnostics", MappingProxyType(dict(self.diagnostics)))
+        if not isinstance(self.diagnostics, Diagnostics):
+            object.__setattr__(self, "diagnostics", MappingProxyType(dict(self.diagnostics)))
 
     @property
     def n_frames(self) -> int:

@@ -60,7 +60,7 @@ def drift_rmse_nm(
     *,
     axes: tuple[str, ...] = ("x", "y"),
 ) -> float:
-    """RMS error of a drift trace in nm (ALGORITHMS.md section 0).
+    """RMS error of a drift trace in nm (docs/algorithms.md, Conventions).
 
     The mean difference per axis is removed (a global offset is not
     identifiable), then ``sqrt(mean_k (ex^2 + ey^2) / 2)``: the per-axis RMS

@@ -8,6 +8,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
+from smlm_drift.estimators.common.grid import Grid, histogram_grid
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["Render", "render_histogram", "MAX_RENDER_PIXELS"]
@@ -91,11 +92,9 @@ def render_histogram(
         raise ValueError(
             f"a render of {nx} x {ny} pixels at pixel_nm={pixel_nm} is too large; use a larger pixel_nm or a region_nm"
         )
-    ix = np.floor((xy[:, 0] - x0) / pixel_nm).astype(np.int64)
-    iy = np.floor((xy[:, 1] - y0) / pixel_nm).astype(np.int64)
-    keep = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
-    w = None if weights is None else np.asarray(weights, dtype=float)[keep]
-    image = np.bincount(iy[keep] * nx + ix[keep], weights=w, minlength=nx * ny).astype(float).reshape(ny, nx)
+    grid = Grid(x0=float(x0), y0=float(y0), pixel_nm=float(pixel_nm), ny=ny, nx=nx)
+    image = histogram_grid(xy, grid, weights=None if weights is None else np.asarray(weights, dtype=float),
+                           outside="drop")
     if blur_nm > 0:
         image = ndimage.gaussian_filter(image, blur_nm / pixel_nm, mode="constant")
     return Render(image=image, origin_nm=(float(y0), float(x0)), pixel_nm=float(pixel_nm))

@@ -1,7 +1,7 @@
 """The immutable localization table shared by readers, estimators and writers.
 
 Inside the package positions are in nm and frames are 0-based integers
-(ALGORITHMS.md section 0).  A table also keeps every column of the file it was
+(docs/algorithms.md, Conventions).  A table also keeps every column of the file it was
 read from, under the file's own names and units, so that writers can reproduce
 the file exactly (round trip) and only the corrected position columns change.
 """

@@ -98,7 +98,7 @@ def test_bad_option_is_a_notification_not_a_crash(make_napari_viewer, qtbot, sim
     widget.set_option("segment_frames", -5)
     widget.estimate()
     _wait_done(qtbot, widget)
-    assert "segment_frames must be >= 1" in widget.status.text() or "must be > 0" in widget.status.text()
+    assert "segment_frames must be a whole number >= 1" in widget.status.text()
 
 
 def test_auto_has_no_options_and_runs(make_napari_viewer, qtbot, sim_file):
@@ -122,7 +122,7 @@ def test_linking_method_adds_vectors(make_napari_viewer, qtbot, sim_file):
     widget.estimate()
     _wait_done(qtbot, widget)
     vectors = [l for l in viewer.layers if l._type_string == "vectors"]
-    assert len(vectors) == 1 and len(vectors[0].data) == len(widget.result.diagnostics["links"])
+    assert len(vectors) == 1 and len(vectors[0].data) == len(widget.result.diagnostics.links)
 
 
 def test_save_corrected_round_trip(make_napari_viewer, qtbot, sim_file, tmp_path):
@@ -180,7 +180,7 @@ def test_smss_shows_likelihood_surface_of_chosen_bin(make_napari_viewer, qtbot, 
     _wait_done(qtbot, widget)
     layers = [l for l in viewer.layers if l.name.endswith("likelihood (bin)")]
     assert len(layers) == 1
-    surfaces = widget.result.diagnostics["likelihood_surfaces"]
+    surfaces = widget.result.diagnostics.likelihood_surfaces
     np.testing.assert_allclose(layers[0].data, surfaces[0] - surfaces[0].max())
     widget.bin_spin.setValue(3)
     assert layers[0].metadata["bin"] == 3

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from smlm_drift.estimators.common.defaults import default_render_pixel_nm as default_pixel
 from smlm_drift.render import render_histogram
 from smlm_drift.table import LocalizationTable
 
@@ -34,12 +35,14 @@ POINTS_LIMIT = 200_000
 LayerDataTuple = tuple[Any, dict[str, Any], str]
 
 
-def default_render_pixel_nm(locs: LocalizationTable, *, max_side: int = 4096) -> float:
-    """Render pixel: about the median uncertainty (or 10 nm), capped so the image stays <= `max_side` px."""
-    base = float(np.median(locs.uncertainty_nm)) if locs.uncertainty_nm is not None else 10.0
-    base = min(max(base, 2.0), 50.0)
-    extent = float(max(np.ptp(locs.x_nm), np.ptp(locs.y_nm), 1.0))
-    return max(base, extent / max_side)
+#: The display render: about one localization precision per pixel, 2 to 50 nm, at most this many pixels a side.
+DISPLAY_RENDER_MAX_SIDE_PX = 4096
+
+
+def default_render_pixel_nm(locs: LocalizationTable, *, max_side: int = DISPLAY_RENDER_MAX_SIDE_PX) -> float:
+    """Display render pixel (nm): about the median precision (10 nm without one), 2 to 50 nm, capped so
+    the image stays <= `max_side` px (:func:`smlm_drift.estimators.common.defaults.default_render_pixel_nm`)."""
+    return default_pixel(locs, sigmas=1.0, max_side_px=max_side, min_nm=2.0, max_nm=50.0)
 
 
 def points_layer_data(locs: LocalizationTable, *, name: str = "localizations") -> LayerDataTuple:

@@ -34,7 +34,7 @@ class DriftSeries:
 
 def drift_series(drift: DriftResult, *, truth: DriftResult | None = None, label: str | None = None) -> DriftSeries:
     """Plot series of a drift estimate; the truth (if any) is shifted to the estimate's mean per axis
-    (a global offset is not identifiable, ALGORITHMS.md §0)."""
+    (a global offset is not identifiable, docs/algorithms.md, Conventions)."""
     d = drift.drift_nm
     lower = upper = None
     if drift.std_nm is not None and np.all(np.isfinite(drift.std_nm)):

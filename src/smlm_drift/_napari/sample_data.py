@@ -1,4 +1,10 @@
-"""npe2 sample data: simulations with their truth, and the real bead time series."""
+"""npe2 sample data: simulations with their truth, and the real bead time series.
+
+References
+----------
+Srivastava, A. Estimation of Drift in Localization Microscopy — A State Space Modelling Approach.
+MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms.md).
+"""
 
 from __future__ import annotations
 

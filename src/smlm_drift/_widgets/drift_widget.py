@@ -257,9 +257,9 @@ class DriftCorrectionWidget(QWidget):
             meta[TRUTH_KEY] = truth
         for layer_data in table_layer_data(self.corrected, name=f"{base} corrected", metadata=meta):
             self._update_or_add(layer_data)
-        links = result.diagnostics.get("links")
+        links = getattr(result.diagnostics, "links", None)
         if links is not None:
-            vectors = links_layer_data(locs, links, kept=result.diagnostics.get("links_kept"), name=f"{base} links")
+            vectors = links_layer_data(locs, links, kept=getattr(result.diagnostics, "links_kept", None), name=f"{base} links")
             vectors[1]["metadata"] = dict(meta)
             self._update_or_add(vectors)
         self._show_plot([drift_series(result, truth=truth, label=result.parameters.get("auto", result.method))])
@@ -278,8 +278,8 @@ class DriftCorrectionWidget(QWidget):
         """SMSS results: the log-likelihood surface over candidate shifts of the chosen bin, as an Image."""
         if self.result is None:
             return
-        surfaces = self.result.diagnostics.get("likelihood_surfaces")
-        grid = self.result.diagnostics.get("grid")
+        surfaces = getattr(self.result.diagnostics, "likelihood_surfaces", None)
+        grid = getattr(self.result.diagnostics, "grid", None)
         if surfaces is None or grid is None or len(surfaces) == 0:
             return
         k = min(self.bin_spin.value(), len(surfaces) - 1)

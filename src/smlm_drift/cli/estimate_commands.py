@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import warnings
 
 import numpy as np
 
@@ -12,6 +13,7 @@ from smlm_drift.cli._progress import ProgressBar
 from smlm_drift.drift import DriftResult, apply_drift, read_drift_csv
 from smlm_drift.estimators import METHODS, estimate_drift, resolve_auto
 from smlm_drift.estimators.options import parse_option_value, text_options
+from smlm_drift.estimators.registry import renamed_options_of
 from smlm_drift.io import output_format, write_localizations
 from smlm_drift.table import LocalizationTable
 
@@ -19,6 +21,7 @@ from smlm_drift.table import LocalizationTable
 def parse_method_options(method: str, tokens: list[str]) -> dict[str, object]:
     """``--segment-frames 500 --rmax-nm 20`` → ``{"segment_frames": 500, "rmax_nm": 20.0}`` for `method`."""
     specs = {o.name: o for o in text_options(method)}
+    renamed = renamed_options_of(method)
     out: dict[str, object] = {}
     i = 0
     while i < len(tokens):
@@ -27,6 +30,11 @@ def parse_method_options(method: str, tokens: list[str]) -> dict[str, object]:
             raise ValueError(f"unexpected argument {token!r}")
         key, _, value = token[2:].partition("=")
         name = key.replace("-", "_")
+        if name in renamed and renamed[name] in specs:
+            new_flag = "--" + renamed[name].replace("_", "-")
+            warnings.warn(f"--{key} is deprecated and will be removed; use {new_flag}", DeprecationWarning,
+                          stacklevel=2)
+            name = renamed[name]
         if name not in specs:
             valid = ", ".join(f"--{n.replace('_', '-')}" for n in specs)
             raise ValueError(f"{token.split('=')[0]} is not an option of method {method!r}; its options: {valid}")

@@ -43,6 +43,8 @@ def main(argv: list[str] | None = None) -> int:
     if extra and not getattr(args, "accepts_extra", False):
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     warnings.showwarning = _show_warning
+    # our own deprecations (renamed options) are for the user of the command line
+    warnings.filterwarnings("default", category=DeprecationWarning, module=r"smlm_drift\.")
     try:
         if getattr(args, "accepts_extra", False):
             return int(args.func(args, extra) or 0)

@@ -3,19 +3,21 @@
 from __future__ import annotations
 
 import inspect
+import typing
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.cross_correlation import estimate_drift_dcc, estimate_drift_mcc, estimate_drift_rcc
-from smlm_drift.estimators.plss import estimate_drift_plss
-from smlm_drift.estimators.plss_tracks import estimate_drift_plss_tracks
-from smlm_drift.estimators.smss import estimate_drift_smss1d, estimate_drift_smss2d
-from smlm_drift.estimators.smss_bayes import estimate_drift_smss_bayes
+from smlm_drift.estimators.auto import resolve_auto
+from smlm_drift.estimators.common.renames import option_renames
+from smlm_drift.estimators.plss import estimate_drift_plss, estimate_drift_plss_tracks
+from smlm_drift.estimators.smss import estimate_drift_smss1d, estimate_drift_smss2d, estimate_drift_smss_bayes
+from smlm_drift.estimators.xcorr import estimate_drift_dcc, estimate_drift_mcc, estimate_drift_rcc
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["METHODS", "estimate_drift", "method_options", "resolve_auto", "OptionSpec"]
+__all__ = ["METHODS", "MethodName", "estimate_drift", "method_options", "OptionSpec", "LINKING_METHODS"]
 
 #: name -> estimator function ``f(locs, *, options..., progress=None) -> DriftResult``.
 METHODS: dict[str, Callable[..., DriftResult]] = {
@@ -29,27 +31,32 @@ METHODS: dict[str, Callable[..., DriftResult]] = {
     "smss-bayes": estimate_drift_smss_bayes,
 }
 
+MethodName = Literal["auto", "dcc", "mcc", "rcc", "plss", "plss-tracks", "smss1d", "smss2d", "smss-bayes"]
+
 #: Methods whose diagnostics carry links (row-index pairs) the viewer can draw.
 LINKING_METHODS = ("plss",)
 
 
 @dataclass(frozen=True)
 class OptionSpec:
-    """One option of an estimator, for command lines and widgets."""
+    """One option of an estimator, for command lines and widgets.
+
+    Attributes
+    ----------
+    name : str
+        Keyword of the estimator.
+    default : Any
+        Its default (None: derived from the data).
+    annotation : str
+        The type hint as text, e.g. ``"int | None"``.
+    hint : Any
+        The type hint itself (``typing.get_type_hints``, extras included).
+    """
 
     name: str
     default: Any
     annotation: str
-
-
-def method_options(method: str) -> list[OptionSpec]:
-    """Options of an estimator (everything but the table and ``progress``)."""
-    func = METHODS[_check_method(method)]
-    out = []
-    for name, p in inspect.signature(func).parameters.items():
-        if p.kind is inspect.Parameter.KEYWORD_ONLY and name != "progress":
-            out.append(OptionSpec(name=name, default=p.default, annotation=str(p.annotation)))
-    return out
+    hint: Any = None
 
 
 def _check_method(method: str) -> str:
@@ -58,46 +65,26 @@ def _check_method(method: str) -> str:
     raise ValueError(f"method must be 'auto' or one of {sorted(METHODS)}, got {method!r}")
 
 
-#: Mean on-time (frames) from which tracks carry the most information (DNA-PAINT, beads): plss-tracks.
-AUTO_TRACKS_ON_TIME_FRAMES = 3.0
-#: Largest table the Bayesian SMSS smoother is chosen for by ``auto`` (its cost grows with the states).
-AUTO_SMSS_BAYES_MAX_LOCS = 2_000_000
+def method_options(method: str) -> list[OptionSpec]:
+    """Options of an estimator (everything but the table and ``progress``), in signature order."""
+    func = METHODS[_check_method(method)]
+    hints = typing.get_type_hints(func, include_extras=True)
+    out = []
+    for name, p in inspect.signature(func).parameters.items():
+        if p.kind is inspect.Parameter.KEYWORD_ONLY and name != "progress":
+            out.append(OptionSpec(name=name, default=p.default, annotation=str(p.annotation), hint=hints.get(name)))
+    return out
 
 
-def estimated_on_time_frames(locs: LocalizationTable) -> float:
-    """Mean on-time from the fraction ``f`` of localizations linked to the next frame: for geometric
-    on-times, ``1 / (1 - f)``."""
-    from smlm_drift.estimators.defaults import median_uncertainty_nm
-    from smlm_drift.estimators.linking import default_link_radius_nm, link_frames
-
-    if len(locs) < 2:
-        return 1.0
-    radius = default_link_radius_nm(sigma_nm=median_uncertainty_nm(locs), step_nm=5.0)
-    links = link_frames(locs.positions_nm(("x", "y")), locs.frame, link_radius_nm=radius)
-    linked = min(len(links) / len(locs), 0.999)
-    return 1.0 / (1.0 - linked)
-
-
-def resolve_auto(locs: LocalizationTable) -> str:
-    """The method ``auto`` runs on this data, from the benchmarks (benchmarks/results/comparison.md):
-
-    - long on-times (tracks, revisited DNA-PAINT sites, beads; mean on-time >= 3 frames): ``plss-tracks``;
-    - otherwise ``smss-bayes`` up to 2 M localizations (best on fast and smooth drift of blinking data);
-    - larger tables: ``rcc`` (fast at any size).
-    """
-    if locs.last_frame == locs.first_frame:
-        return "rcc"
-    if estimated_on_time_frames(locs) >= AUTO_TRACKS_ON_TIME_FRAMES:
-        return "plss-tracks"
-    if len(locs) <= AUTO_SMSS_BAYES_MAX_LOCS:
-        return "smss-bayes"
-    return "rcc"
+def renamed_options_of(method: str) -> dict[str, str]:
+    """Old option name -> new name, for the options `method` renamed (accepted for one release)."""
+    return option_renames(METHODS[_check_method(method)])
 
 
 def estimate_drift(
     locs: LocalizationTable,
     *,
-    method: str = "auto",
+    method: MethodName = "auto",
     progress: Callable[[int, int], None] | None = None,
     **options: Any,
 ) -> DriftResult:
@@ -108,23 +95,36 @@ def estimate_drift(
     locs : LocalizationTable
         Localizations (nm, 0-based frames).  Not modified.
     method : str
-        ``"auto"`` (the best method for this data, see :func:`resolve_auto`) or
-        one of ``METHODS``.
+        ``"auto"`` (the best method for this data, see :func:`~smlm_drift.estimators.auto.resolve_auto`)
+        or one of ``METHODS``.
     progress : callable(done, total), optional
         Progress callback; raise from it to cancel.
     **options
         Options of the chosen method (see its function, e.g.
-        :func:`estimate_drift_rcc`); unknown names raise ``ValueError``.
+        :func:`~smlm_drift.estimators.xcorr.estimate_drift_rcc`).
 
     Returns
     -------
     DriftResult
-        Drift of every frame from the first to the last, ``d(first) = 0``.
+        Drift of every frame from the first to the last, ``d(first) = 0``; with ``method="auto"`` its
+        ``parameters["auto"]`` names the method that ran.
+
+    Raises
+    ------
+    ValueError
+        An unknown method, an option the method does not have (the message lists its options), or what
+        the method itself raises.
     """
     name = _check_method(method)
     if name == "auto":
         name = resolve_auto(locs)
     allowed = {o.name for o in method_options(name)}
+    options = dict(options)
+    for old, new in renamed_options_of(name).items():
+        if old in options and new not in options:
+            warnings.warn(f"option {old} of {name} is deprecated and will be removed; use {new}", DeprecationWarning,
+                          stacklevel=2)
+            options[new] = options.pop(old)
     unknown = sorted(set(options) - allowed)
     if unknown:
         raise ValueError(f"unknown option(s) {unknown} for method {name!r}; its options are {sorted(allowed)}")

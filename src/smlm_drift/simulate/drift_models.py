@@ -1,6 +1,12 @@
 """Ground-truth drift traces: random walk (thesis), smooth thermal-like, step, linear.
 
 Each returns an array of shape (n_frames, n_axes) in nm with ``d[0] = 0``.
+
+
+References
+----------
+Srivastava, A. Estimation of Drift in Localization Microscopy — A State Space Modelling Approach.
+MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms.md).
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.kalman import random_walk_smoother
+from smlm_drift.estimators.common.kalman import random_walk_smoother
 from smlm_drift.simulate.simulator import Simulation
 
 __all__ = ["oracle_drift"]
@@ -23,7 +23,7 @@ def oracle_drift(sim: Simulation, *, prior: str = "random_walk") -> DriftResult:
 
     `prior` ``"random_walk"`` is the bound of the benchmarks (the SMSS issue's definition); ``"smooth"``
     replaces the random walk by an integrated random walk (changes of the per-frame velocity ``N(0, q)``,
-    ``q`` by Whittle maximum likelihood, MAP by :func:`~smlm_drift.estimators.plss_tracks.solve_track_drift`):
+    ``q`` by Whittle maximum likelihood, MAP by :func:`~smlm_drift.estimators.plss.track_solver.solve_track_drift`):
     for smooth drift that prior is the better one, so this oracle is lower.
     """
     if prior not in ("random_walk", "smooth"):
@@ -47,7 +47,7 @@ def oracle_drift(sim: Simulation, *, prior: str = "random_walk") -> DriftResult:
         var = np.column_stack([var] * len(axes))
     params = truth.parameters
     if prior == "smooth":
-        from smlm_drift.estimators.plss_tracks import solve_track_drift, whittle_prior
+        from smlm_drift.estimators.plss.track_solver import solve_track_drift, whittle_prior
 
         mean = np.zeros((len(frames), len(axes)))
         qs = []
@@ -66,12 +66,13 @@ def oracle_drift(sim: Simulation, *, prior: str = "random_walk") -> DriftResult:
     else:
 
         def negative_loglik(log_q: float) -> float:
-            return -random_walk_smoother(y, var, step_variance=np.exp(log_q))[2]
+            return -random_walk_smoother(y, var, step_variance=np.exp(log_q)).log_likelihood
 
         best = minimize_scalar(negative_loglik, bounds=(np.log(1e-8), np.log(1e4)), method="bounded")
         q = float(np.exp(best.x))
         how = "maximum likelihood"
-    mean, variance, _ = random_walk_smoother(y, var, step_variance=q)
+    smoothed = random_walk_smoother(y, var, step_variance=q)
+    mean, variance = smoothed.mean, smoothed.variance
     return DriftResult(
         frames=frames,
         drift_nm=mean - mean[0],

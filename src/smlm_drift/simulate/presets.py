@@ -1,4 +1,10 @@
-"""Named parameter sets for :func:`smlm_drift.simulate.simulate`."""
+"""Named parameter sets for :func:`smlm_drift.simulate.simulate`.
+
+References
+----------
+Srivastava, A. Estimation of Drift in Localization Microscopy — A State Space Modelling Approach.
+MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms.md).
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,10 @@
-"""``simulate``: localization tables with known drift."""
+"""``simulate``: localization tables with known drift.
+
+References
+----------
+Srivastava, A. Estimation of Drift in Localization Microscopy — A State Space Modelling Approach.
+MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms.md).
+"""
 
 from __future__ import annotations
 
@@ -140,7 +146,7 @@ def simulate(
     pixel_size_nm: float = 100.0,
     rng: np.random.Generator | int | None = None,
 ) -> Simulation:
-    """Simulate an SMLM acquisition with known drift (thesis §5-1).
+    """Simulate an SMLM acquisition with known drift (the thesis's §5-1).
 
     Parameters
     ----------

@@ -1,6 +1,12 @@
 """Binding-site layouts: filaments (microtubule-like), clusters, origami grids, image masks.
 
 Every function returns site positions in nm, shape (n_sites, 2) or (n_sites, 3).
+
+
+References
+----------
+Srivastava, A. Estimation of Drift in Localization Microscopy — A State Space Modelling Approach.
+MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms.md).
 """
 
 from __future__ import annotations

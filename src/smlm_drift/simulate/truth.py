@@ -1,4 +1,10 @@
-"""Ground truth of a simulation, and scoring of links against it."""
+"""Ground truth of a simulation, and scoring of links against it.
+
+References
+----------
+Srivastava, A. Estimation of Drift in Localization Microscopy — A State Space Modelling Approach.
+MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms.md).
+"""
 
 from __future__ import annotations
 

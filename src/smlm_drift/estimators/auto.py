@@ -1,0 +1,43 @@
+"""What ``method="auto"`` runs on a table, decided from measured properties of the data."""
+
+from __future__ import annotations
+
+from smlm_drift.estimators.common.defaults import median_uncertainty_nm
+from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["resolve_auto", "estimated_on_time_frames", "AUTO_TRACKS_ON_TIME_FRAMES", "AUTO_SMSS_BAYES_MAX_LOCS"]
+
+#: Mean on-time (frames) from which tracks carry the most information (DNA-PAINT, beads): plss-tracks.
+AUTO_TRACKS_ON_TIME_FRAMES = 3.0
+#: Largest table the Bayesian SMSS smoother is chosen for by ``auto`` (its cost grows with the states).
+AUTO_SMSS_BAYES_MAX_LOCS = 2_000_000
+#: Drift step (nm per frame) assumed for the link radius of the on-time estimate.
+ON_TIME_STEP_NM = 5.0
+
+
+def estimated_on_time_frames(locs: LocalizationTable) -> float:
+    """Mean on-time (frames) from the fraction ``f`` of localizations linked to the next frame: for
+    geometric on-times, ``1 / (1 - f)``."""
+    if len(locs) < 2:
+        return 1.0
+    radius = default_link_radius_nm(sigma_nm=median_uncertainty_nm(locs), step_nm=ON_TIME_STEP_NM)
+    links = link_frames(locs.positions_nm(("x", "y")), locs.frame, link_radius_nm=radius)
+    linked = min(len(links) / len(locs), 0.999)
+    return 1.0 / (1.0 - linked)
+
+
+def resolve_auto(locs: LocalizationTable) -> str:
+    """The method ``auto`` runs on this data, from the benchmarks (benchmarks/results/comparison.md):
+
+    - long on-times (tracks, revisited DNA-PAINT sites, beads; mean on-time >= 3 frames): ``plss-tracks``;
+    - otherwise ``smss-bayes`` up to 2 M localizations (best on fast and smooth drift of blinking data);
+    - larger tables, and a single frame: ``rcc`` (fast at any size).
+    """
+    if locs.last_frame == locs.first_frame:
+        return "rcc"
+    if estimated_on_time_frames(locs) >= AUTO_TRACKS_ON_TIME_FRAMES:
+        return "plss-tracks"
+    if len(locs) <= AUTO_SMSS_BAYES_MAX_LOCS:
+        return "smss-bayes"
+    return "rcc"

@@ -1,0 +1,236 @@
+"""A linear-Gaussian Kalman filter and Rauch–Tung–Striebel smoother.
+
+Model (time-invariant dynamics, time-varying measurement noise)::
+
+    x(k+1) = A x(k) + w(k),   w ~ N(0, Q)
+    y(k)   = C x(k) + v(k),   v ~ N(0, R(k))
+
+Observations may be missing (a NaN row of ``y``): the filter then only
+predicts.  The same code serves PLSS (relative drift), the track model and the
+oracle bound of the benchmarks.  All three smoothers return one type, :class:`SmootherResult`.
+
+References
+----------
+Rauch, H. E., Tung, F. & Striebel, C. T. Maximum likelihood estimates of linear dynamic systems.
+AIAA J. 3, 1445-1450 (1965).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = ["SmootherResult", "kalman_smoother", "random_walk_smoother", "ar1_smoother"]
+
+
+@dataclass(frozen=True, eq=False)
+class SmootherResult:
+    """The result of every smoother here: smoothed means and marginal variances, and what else the smoother
+    computes.
+
+    Attributes
+    ----------
+    mean : ndarray, shape (n,) or (n, d)
+        Smoothed means ``E[x(k) | y(0..n-1)]`` (the shape of the observations for the scalar smoothers).
+    variance : ndarray, shape of `mean`
+        Smoothed marginal variances (the diagonal of `cov`).
+    log_likelihood : float or None
+        ``log p(y)`` of the observed rows (prediction-error decomposition); None where not computed
+        (:func:`ar1_smoother`).
+    cov : ndarray of shape (n, d, d), or None
+        Smoothed covariances (:func:`kalman_smoother` only).
+    filtered_mean, filtered_cov : ndarray or None
+        Filter estimates ``E[x(k) | y(0..k)]`` and their covariances (:func:`kalman_smoother` only).
+    """
+
+    mean: np.ndarray
+    variance: np.ndarray
+    log_likelihood: float | None = None
+    cov: np.ndarray | None = None
+    filtered_mean: np.ndarray | None = None
+    filtered_cov: np.ndarray | None = None
+
+
+def kalman_smoother(
+    y: npt.ArrayLike,
+    *,
+    A: npt.ArrayLike,
+    C: npt.ArrayLike,
+    Q: npt.ArrayLike,
+    R: npt.ArrayLike,
+    x0: npt.ArrayLike,
+    P0: npt.ArrayLike,
+) -> SmootherResult:
+    """Kalman filter + RTS smoother with missing observations.
+
+    Parameters
+    ----------
+    y : array_like, shape (n, m)
+        Observations; a row with any NaN is treated as missing.
+    A : array_like, shape (d, d)
+        State transition.
+    C : array_like, shape (m, d)
+        Observation matrix.
+    Q : array_like, shape (d, d)
+        Process noise covariance.
+    R : array_like, shape (m, m) or (n, m, m)
+        Measurement noise covariance, constant or per step.
+    x0 : array_like, shape (d,)
+        Prior mean of ``x(0)``.
+    P0 : array_like, shape (d, d)
+        Prior covariance of ``x(0)``.
+
+    Returns
+    -------
+    SmootherResult
+    """
+    y = np.atleast_2d(np.asarray(y, dtype=float))
+    if y.shape[0] == 1 and y.ndim == 2 and np.ndim(C) == 2 and np.shape(C)[0] != 1:
+        y = y.T
+    n, m = y.shape
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    C = np.atleast_2d(np.asarray(C, dtype=float))
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    d = A.shape[0]
+    R = np.asarray(R, dtype=float)
+    if R.ndim <= 2:
+        R = np.broadcast_to(np.atleast_2d(R), (n, m, m))
+    if C.shape != (m, d) or Q.shape != (d, d) or R.shape != (n, m, m):
+        raise ValueError(f"inconsistent shapes: y {y.shape}, A {A.shape}, C {C.shape}, Q {Q.shape}, R {R.shape}")
+    x = np.asarray(x0, dtype=float).reshape(d)
+    P = np.atleast_2d(np.asarray(P0, dtype=float))
+    xf = np.empty((n, d))
+    Pf = np.empty((n, d, d))
+    xp = np.empty((n, d))
+    Pp = np.empty((n, d, d))
+    observed = np.all(np.isfinite(y), axis=1)
+    loglik = 0.0
+    for k in range(n):
+        if k > 0:
+            x = A @ x
+            P = A @ P @ A.T + Q
+        xp[k], Pp[k] = x, P
+        if observed[k]:
+            innovation = y[k] - C @ x
+            S = C @ P @ C.T + R[k]
+            K = np.linalg.solve(S.T, (P @ C.T).T).T
+            x = x + K @ innovation
+            P = P - K @ S @ K.T
+            P = 0.5 * (P + P.T)
+            sign, logdet = np.linalg.slogdet(S)
+            loglik -= 0.5 * (logdet + innovation @ np.linalg.solve(S, innovation) + m * np.log(2 * np.pi))
+        xf[k], Pf[k] = x, P
+    xs = xf.copy()
+    Ps = Pf.copy()
+    for k in range(n - 2, -1, -1):
+        G = np.linalg.solve(Pp[k + 1].T, (Pf[k] @ A.T).T).T
+        xs[k] = xf[k] + G @ (xs[k + 1] - xp[k + 1])
+        Ps[k] = Pf[k] + G @ (Ps[k + 1] - Pp[k + 1]) @ G.T
+    return SmootherResult(mean=xs, variance=np.diagonal(Ps, axis1=1, axis2=2).copy(), log_likelihood=float(loglik),
+                          cov=Ps, filtered_mean=xf, filtered_cov=Pf)
+
+
+def random_walk_smoother(
+    y: npt.ArrayLike,
+    variance: npt.ArrayLike,
+    *,
+    step_variance: float,
+    prior_variance: float = 1e12,
+) -> SmootherResult:
+    """Scalar random-walk smoother, vectorised over independent axes.
+
+    ``x(k+1) = x(k) + w``, ``w ~ N(0, step_variance)``; ``y(k) = x(k) + v``,
+    ``v ~ N(0, variance[k])``.  NaN observations (or infinite variance) are missing.
+
+    Parameters
+    ----------
+    y : array_like, shape (n,) or (n, n_axes)
+    variance : array_like, shape of `y`, or (n,) for the same variance on every axis
+    step_variance : float or array_like of shape (n_axes,)
+
+    Returns
+    -------
+    SmootherResult
+        Smoothed means and variances with the shape of `y`; log-likelihood summed over axes.
+    """
+    y = np.asarray(y, dtype=float)
+    squeeze = y.ndim == 1
+    y2 = y[:, None] if squeeze else y
+    r = np.asarray(variance, dtype=float)
+    r = np.broadcast_to(r.reshape(-1, 1) if (squeeze or r.ndim == 1) else r, y2.shape)
+    q = np.broadcast_to(np.asarray(step_variance, dtype=float), (y2.shape[1],))
+    n, a = y2.shape
+    xf = np.empty((n, a))
+    pf = np.empty((n, a))
+    pp = np.empty((n, a))
+    x = np.zeros(a)
+    p = np.full(a, float(prior_variance))
+    loglik = 0.0
+    obs = np.isfinite(y2) & np.isfinite(r) & (r > 0)
+    for k in range(n):
+        if k > 0:
+            p = p + q
+        pp[k] = p
+        o = obs[k]
+        if o.any():
+            s = p[o] + r[k, o]
+            innov = y2[k, o] - x[o]
+            gain = p[o] / s
+            x[o] = x[o] + gain * innov
+            p[o] = p[o] * (1 - gain)
+            if k > 0 or prior_variance < 1e11:
+                loglik -= 0.5 * float(np.sum(np.log(2 * np.pi * s) + innov**2 / s))
+        xf[k] = x
+        pf[k] = p
+    xs = xf.copy()
+    ps = pf.copy()
+    for k in range(n - 2, -1, -1):
+        g = pf[k] / pp[k + 1]
+        xs[k] = xf[k] + g * (xs[k + 1] - xf[k])
+        ps[k] = pf[k] + g**2 * (ps[k + 1] - pp[k + 1])
+    if squeeze:
+        xs, ps = xs[:, 0], ps[:, 0]
+    return SmootherResult(mean=xs, variance=ps, log_likelihood=float(loglik))
+
+
+def ar1_smoother(
+    y: npt.ArrayLike, variance: npt.ArrayLike, *, transition: float, step_variance: float, prior_variance: float
+) -> SmootherResult:
+    """Scalar Kalman/RTS smoother for ``x(k+1) = a x(k) + w``, ``y(k) = x(k) + v(k)``, NaN = missing.
+
+    The special case of :func:`kalman_smoother` with one state, written with
+    plain floats: about 20x faster per step than the general matrix code, which
+    matters for hundreds of thousands of frames.
+
+    Returns
+    -------
+    SmootherResult
+        Means and variances of shape (n,); no log-likelihood.
+    """
+    ys = np.asarray(y, dtype=float).tolist()
+    rs = np.asarray(variance, dtype=float).tolist()
+    a, q = float(transition), float(step_variance)
+    n = len(ys)
+    xf = [0.0] * n
+    pf = [0.0] * n
+    pp = [0.0] * n
+    x, p = 0.0, float(prior_variance)
+    for k in range(n):
+        if k:
+            x = a * x
+            p = a * a * p + q
+        pp[k] = p
+        yk, rk = ys[k], rs[k]
+        if yk == yk and rk > 0 and rk != float("inf"):  # observed (not NaN)
+            gain = p / (p + rk)
+            x += gain * (yk - x)
+            p *= 1.0 - gain
+        xf[k], pf[k] = x, p
+    xs, ps = xf[:], pf[:]
+    for k in range(n - 2, -1, -1):
+        g = pf[k] * a / pp[k + 1]
+        xs[k] = xf[k] + g * (xs[k + 1] - a * xf[k])
+        ps[k] = pf[k] + g * g * (ps[k + 1] - pp[k + 1])
+    return SmootherResult(mean=np.array(xs), variance=np.array(ps))

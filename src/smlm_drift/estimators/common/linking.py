@@ -1,0 +1,186 @@
+"""Linking localizations across frames: mutual nearest neighbours within a radius (docs/algorithms.md, Linking).
+
+References
+----------
+Srivastava, A. Estimation of Drift in Localization Microscopy — A State Space Modelling Approach.
+MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+__all__ = [
+    "link_frames",
+    "tracks_from_links",
+    "mean_link_displacement",
+    "default_link_radius_nm",
+    "link_step_variance_nm2",
+    "LINK_RADIUS_SIGMAS",
+]
+
+#: Default link radius in units of the combined spread of a displacement: sqrt(2 sigma_loc^2 + step^2).
+LINK_RADIUS_SIGMAS = 3.0
+
+
+def default_link_radius_nm(*, sigma_nm: float, step_nm: float) -> float:
+    """``LINK_RADIUS_SIGMAS`` standard deviations of a linked displacement.
+
+    A displacement between two localizations of one molecule in consecutive
+    frames has per-axis variance ``2 sigma^2 + step^2`` (two localization errors
+    plus the drift step); its 2D length stays within 3 of those standard
+    deviations with probability ~99% (the thesis's §4-1: "about sigma_drift + sigma_loc").
+    """
+    return float(LINK_RADIUS_SIGMAS * np.sqrt(2 * sigma_nm**2 + step_nm**2))
+
+
+def link_frames(
+    positions_nm: npt.ArrayLike,
+    frames: npt.ArrayLike,
+    *,
+    link_radius_nm: float,
+    gap_frames: int | tuple[int, ...] = 1,
+) -> np.ndarray:
+    """Mutual nearest-neighbour links between frames ``k`` and ``k + gap_frames``.
+
+    Parameters
+    ----------
+    positions_nm : array_like, shape (n_locs, n_axes)
+        Positions (nm); lateral only or with z.
+    frames : array_like of int, shape (n_locs,)
+        Frame of each localization.
+    link_radius_nm : float
+        Largest distance between linked localizations.
+    gap_frames : int or tuple of int
+        Frame difference of the links (1: consecutive frames); several gaps
+        are linked with one KD-tree and their links concatenated.
+
+    Returns
+    -------
+    ndarray of int, shape (n_links, 2)
+        Row indices ``(i, j)`` with ``frames[j] == frames[i] + gap_frames``,
+        each the other's nearest neighbour in that frame, within the radius.
+
+    Notes
+    -----
+    Localizations are sorted by frame and, within a frame, by x; the nearest
+    neighbour of each one in frame ``k +- gap`` is found in the strip of that
+    frame with ``|dx| <= radius`` (binary search, then a scan), compiled with
+    numba.  Cost O(n log n) plus the strip sizes (a few candidates at SMLM
+    densities).
+    """
+    if not (link_radius_nm > 0):
+        raise ValueError(f"link_radius_nm must be > 0, got {link_radius_nm}")
+    gaps = (gap_frames,) if np.ndim(gap_frames) == 0 else tuple(gap_frames)
+    for gap in gaps:
+        if int(gap) != gap or gap < 1:
+            raise ValueError(f"gap_frames must be a whole number >= 1, got {gap}")
+    pos = np.asarray(positions_nm, dtype=float)
+    frames = np.asarray(frames, dtype=np.int64)
+    if len(pos) < 2:
+        return np.empty((0, 2), dtype=np.int64)
+    # by frame, then x: one sort of a composite key (frame * span + x; float64 keeps x to ~1e-6 nm
+    # for a million frames over 100 um) is several times faster than lexsort
+    x0 = pos[:, 0] - pos[:, 0].min()
+    order = np.argsort((frames - frames.min()) * (float(x0.max()) + 1.0) + x0)
+    pos_s = np.ascontiguousarray(pos[order])
+    f_s = frames[order] - frames.min()
+    n_frames = int(f_s[-1]) + 1
+    start = np.searchsorted(f_s, np.arange(n_frames + 1)).astype(np.int64)
+    x_s = np.ascontiguousarray(pos_s[:, 0])
+    out = []
+    for gap in gaps:
+        forward = _nearest_in_frame(pos_s, x_s, f_s, start, int(gap), float(link_radius_nm))
+        backward = _nearest_in_frame(pos_s, x_s, f_s, start, -int(gap), float(link_radius_nm))
+        i = np.flatnonzero(forward >= 0)
+        j = forward[i]
+        mutual = backward[j] == i
+        out.append(np.column_stack([order[i[mutual]], order[j[mutual]]]).astype(np.int64))
+    return np.concatenate(out)
+
+
+@njit(cache=True)
+def _nearest_in_frame(pos, x, frame, start, gap, radius):  # pragma: no cover
+    """Index (sorted order) of each localization's nearest neighbour in frame ``frame + gap`` within
+    `radius`, or -1; `pos`/`x`/`frame` sorted by frame then x, `start` the frame offsets."""
+    n, dims = pos.shape
+    n_frames = len(start) - 1
+    out = np.full(n, -1, dtype=np.int64)
+    r2 = radius * radius
+    for i in range(n):
+        g = frame[i] + gap
+        if g < 0 or g >= n_frames:
+            continue
+        lo, hi = start[g], start[g + 1]
+        if lo >= hi:
+            continue
+        j = lo + np.searchsorted(x[lo:hi], x[i] - radius)
+        best = r2
+        while j < hi and x[j] - x[i] <= radius:
+            d = 0.0
+            for c in range(dims):
+                d += (pos[j, c] - pos[i, c]) ** 2
+            if d < best:
+                best = d
+                out[i] = j
+            j += 1
+    return out
+
+
+def tracks_from_links(n_locs: int, links: np.ndarray) -> np.ndarray:
+    """Track label of every localization: connected components of the link graph.
+
+    Returns
+    -------
+    ndarray of int, shape (n_locs,)
+        Track id, or -1 for localizations without any link.
+    """
+    if len(links) == 0:
+        return np.full(n_locs, -1, dtype=np.int64)
+    graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n_locs, n_locs))
+    _, labels = connected_components(graph, directed=False)
+    linked = np.zeros(n_locs, bool)
+    linked[links.ravel()] = True
+    _, compact = np.unique(labels[linked], return_inverse=True)
+    out = np.full(n_locs, -1, dtype=np.int64)
+    out[linked] = compact
+    return out
+
+
+def mean_link_displacement(
+    positions_nm: np.ndarray, frames: np.ndarray, links: np.ndarray, *, first_frame: int, n_pairs: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Mean displacement of the consecutive-frame links of every frame pair ``k -> k+1``.
+
+    Returns
+    -------
+    (y, m)
+        ``y`` of shape (n_pairs, n_axes), NaN where a frame pair has no link, and the link counts ``m``.
+    """
+    k = frames[links[:, 0]] - first_frame
+    disp = positions_nm[links[:, 1]] - positions_nm[links[:, 0]]
+    m = np.bincount(k, minlength=n_pairs)[:n_pairs]
+    y = np.full((n_pairs, positions_nm.shape[1]), np.nan)
+    seen = m > 0
+    for j in range(positions_nm.shape[1]):
+        y[seen, j] = np.bincount(k, weights=disp[:, j], minlength=n_pairs)[:n_pairs][seen] / m[seen]
+    return y, m
+
+
+def link_step_variance_nm2(
+    positions_nm: np.ndarray, frames: np.ndarray, links: np.ndarray, *, sigma_nm: float, floor_nm2: float
+) -> np.ndarray:
+    """Per-frame drift step variance per axis (nm^2) from consecutive-frame `links`, by the method of
+    moments: ``E[y(k)^2] = q + 2 sigma^2 / m(k)`` for the mean link displacement ``y`` of ``m(k)`` links.
+    At least `floor_nm2`; the floor itself with fewer than 10 links."""
+    if len(links) < 10:
+        return np.full(positions_nm.shape[1], float(floor_nm2))
+    y, m = mean_link_displacement(positions_nm, frames, links, first_frame=int(frames.min()),
+                                  n_pairs=int(frames.max() - frames.min()))
+    seen = m > 0
+    q = np.mean(y[seen] ** 2 - (2 * sigma_nm**2 / m[seen])[:, None], axis=0)
+    return np.maximum(q, floor_nm2)

@@ -1,0 +1,42 @@
+"""What kind of drift the data show before estimating it: a random walk or smooth on the scale of frames.
+
+Two views of the motion: consecutive-frame links give a per-frame step variance ``q`` (sensitive to fast
+random-walk drift, but biased upwards by the noise correction when the steps are small); a first-pass
+estimate's segments give the mean squared change ``M^2`` over their spacing ``Delta``.  If the links
+agree with the segments (``q Delta <= LINKS_AGREE x M^2``) the drift is a random walk down to single
+frames; otherwise the links saw noise and the drift is smooth on the segment scale.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from smlm_drift.drift import DriftResult
+
+__all__ = ["segment_motion", "drift_is_smooth", "LINKS_AGREE", "MIN_STEP_VARIANCE_NM2"]
+
+#: Links and segments agree on a random walk when ``q Delta`` is at most this many times ``M^2``.
+LINKS_AGREE = 2.0
+#: Floor of a random-walk step variance (nm^2 per frame or bin): keeps the systems definite for still samples.
+MIN_STEP_VARIANCE_NM2 = 1e-6
+
+
+def segment_motion(pre: DriftResult | None) -> tuple[float, float]:
+    """Mean squared drift change between a first pass's segments (nm^2, mean over x and y) and their mean
+    spacing (frames); ``(nan, nan)`` without segments in its diagnostics (a result of the cross-correlation
+    family with at least 3 segments)."""
+    centres = getattr(pre.diagnostics, "segment_centres", None) if pre is not None else None
+    if centres is None or len(centres) < 3:
+        return float("nan"), float("nan")
+    centres = np.asarray(centres, float)
+    change = np.diff(pre.at(centres)[:, :2], axis=0)
+    return float(np.mean(change**2)), float(np.mean(np.diff(centres)))
+
+
+def drift_is_smooth(*, link_step_variance_nm2: float, pre: DriftResult | None) -> bool | None:
+    """True when the links see more motion than the segments allow (smooth drift), False when they agree
+    (random walk), None without segments to compare with."""
+    m2, spacing = segment_motion(pre)
+    if not np.isfinite(m2):
+        return None
+    return bool(link_step_variance_nm2 * spacing > LINKS_AGREE * m2)

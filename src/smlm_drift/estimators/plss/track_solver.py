@@ -1,0 +1,191 @@
+"""The track model's solver: MAP absolute drift from grouped localizations under a smoothness prior, and
+the prior learned by Whittle's likelihood (docs/algorithms.md, "Tracks and sites").
+
+Model per axis, for localization ``i`` of group ``g`` in frame ``k``: ``x_i = p_g + D(k) + noise_i`` with
+``noise_i ~ N(0, sigma_i^2)``; a random-walk (or integrated random-walk) prior on ``D``.  The group positions
+``p_g`` are eliminated and the reduced system is solved by preconditioned conjugate gradients.
+
+References
+----------
+Whittle, P. The analysis of multiple stationary time series. J. R. Stat. Soc. B 15, 125-139 (1953).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from scipy.linalg import solveh_banded
+from scipy.sparse import csr_matrix
+from scipy.sparse.linalg import LinearOperator, cg
+
+from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
+
+__all__ = ["solve_track_drift", "prior_precision", "whittle_prior", "frame_measurements"]
+
+#: The Whittle fit lets the per-frame measurement noise be up to exp(1.4) = 4x its nominal variance (never
+#: less): wrongly grouped localizations add noise, but drift must not be explained away as noise.
+NOISE_LOG_RANGE = 1.4
+#: Relative residual at which the conjugate-gradient solve stops (drift changes far below 0.01 nm).
+CG_RTOL = 1e-6
+
+
+def solve_track_drift(
+    values_nm: np.ndarray,
+    weights: np.ndarray,
+    frame_index: np.ndarray,
+    group: np.ndarray,
+    *,
+    n_frames: int,
+    step_variance_nm2: float,
+    initial_nm: np.ndarray | None = None,
+    order: int = 1,
+    velocity_std_nm: float | None = None,
+) -> np.ndarray:
+    """MAP drift ``D`` (n_frames,) of one axis given grouped observations ``x = p_g + D(k) + noise``.
+
+    The prior is a random walk with a free mean velocity: steps ``D(k+1) - D(k)``
+    are ``N(v, q)`` with ``v`` maximised out, so a steady drift is not shrunk.
+
+    Parameters
+    ----------
+    values_nm : ndarray, shape (n_obs,)
+        Observed positions of the grouped localizations.
+    weights : ndarray, shape (n_obs,)
+        Inverse variances ``1 / sigma_i^2``.
+    frame_index : ndarray of int, shape (n_obs,)
+        Frame of each observation, ``0 .. n_frames - 1``.
+    group : ndarray of int, shape (n_obs,)
+        Group of each observation, ``0 .. n_groups - 1``.
+    step_variance_nm2 : float
+        Variance ``q`` of the prior: random-walk step (order 1) or change of the per-frame velocity (order 2).
+    initial_nm : ndarray, shape (n_frames,), optional
+        Starting point for the iterations (e.g. a first-pass estimate).
+    order : {1, 2}
+        Prior: random walk with a free mean velocity (1) or integrated random walk (2), see
+        :func:`prior_precision`.
+    velocity_std_nm : float, optional
+        Standard deviation of the mean drift velocity (nm per frame); None leaves it free.  With a few
+        short tracks a free velocity extrapolates their displacement over the whole acquisition.
+    """
+    n_groups = int(group.max()) + 1
+    w_d = np.bincount(frame_index, weights=weights, minlength=n_frames)
+    w_p = np.bincount(group, weights=weights, minlength=n_groups)
+    b_d = np.bincount(frame_index, weights=weights * values_nm, minlength=n_frames)
+    b_p = np.bincount(group, weights=weights * values_nm, minlength=n_groups)
+    coupling = csr_matrix((weights, (frame_index, group)), shape=(n_frames, n_groups))  # duplicates are summed
+    inv_wp = 1.0 / w_p
+    ridge = 1e-9 * max(float(w_d.mean()), 1e-12)
+    penalty = prior_precision(n_frames, step_variance_nm2=step_variance_nm2, order=order)
+    lam = 1.0 / step_variance_nm2
+    schur_diag = w_d - np.asarray(coupling.multiply(coupling).dot(inv_wp)).ravel()
+    steps = max(n_frames - 1, 1)
+    if order == 1:
+        s2 = np.inf if velocity_std_nm is None else float(velocity_std_nm) ** 2
+        velocity_coupling = -lam / steps if not np.isfinite(s2) else -lam * s2 / (step_variance_nm2 + steps * s2)
+    else:
+        velocity_coupling = 0.0 if velocity_std_nm is None else 1.0 / (float(velocity_std_nm) ** 2 * steps**2)
+
+    def matvec(v: np.ndarray) -> np.ndarray:
+        out = (w_d + ridge) * v - coupling @ (inv_wp * (coupling.T @ v)) + penalty @ v
+        if n_frames > 2:
+            # the mean velocity v = (D(last) - D(first)) / (n - 1) has the prior N(0, s^2); order 1: steps are
+            # N(v, q), v marginalised (Sherman-Morrison: minus c u u^T, u = e_last - e_first); order 2: the
+            # integrated random walk leaves v free, plus u u^T / (s^2 (n - 1)^2)
+            t = velocity_coupling * (v[-1] - v[0])
+            out[-1] += t
+            out[0] -= t
+        return out
+
+    rhs = b_d - coupling @ (inv_wp * b_p)
+    # preconditioner: the banded part (prior + the per-frame diagonal of the Schur complement)
+    banded = np.zeros((order + 1, n_frames))
+    for offset in range(order + 1):
+        band = penalty.diagonal(offset)
+        banded[order - offset, offset:] = band
+    banded[order] += np.maximum(schur_diag, 0) + ridge + 1e-12
+    precond = LinearOperator((n_frames, n_frames), matvec=lambda v: solveh_banded(banded, v, lower=False))
+    operator = LinearOperator((n_frames, n_frames), matvec=matvec)
+    x0 = None if initial_nm is None else np.asarray(initial_nm, dtype=float)
+    solution, info = cg(operator, rhs, x0=x0, M=precond, rtol=CG_RTOL, maxiter=2000)
+    if info > 0:
+        warnings.warn(f"track drift solver stopped after {info} iterations before full convergence", stacklevel=3)
+    return solution
+
+
+def prior_precision(n_frames: int, *, step_variance_nm2: float, order: int):
+    """Sparse precision (n_frames, n_frames) of the smoothness prior: ``sum (Delta^order D)^2 / q``, i.e. a
+    random walk (order 1: steps ``N(0, q)``) or an integrated random walk (order 2: changes of the
+    per-frame velocity ``N(0, q)``, for smooth drift; a steady velocity costs nothing)."""
+    from scipy.sparse import diags
+
+    if n_frames <= order:
+        return csr_matrix((n_frames, n_frames))
+    stencil = (np.array([-1.0, 1.0]) if order == 1 else np.array([1.0, -2.0, 1.0]))
+    diff = diags([np.full(n_frames - order, c) for c in stencil], offsets=list(range(order + 1)),
+                 shape=(n_frames - order, n_frames))
+    return (diff.T @ diff).tocsr() / step_variance_nm2
+
+
+def whittle_prior(y: np.ndarray, noise_variance: float, *, orders: tuple[int, ...] = (1, 2)) -> tuple[int, float]:
+    """Smoothness prior of a drift seen through white noise, by Whittle's likelihood: ``(order, q)``.
+
+    The increments of ``y(k) = D(k) + v(k)`` have the spectrum ``q + R s(f)`` for a random walk (order 1)
+    and ``q / s(f) + R s(f)`` for an integrated random walk (order 2: smooth drift), with
+    ``s(f) = 2 (1 - cos 2 pi f)``.  Both models are fitted to the periodogram of the increments (one FFT
+    instead of a Kalman pass per trial value) and the one of `orders` with the higher likelihood is returned.  ``R``
+    is fitted too, between `noise_variance` and ``exp(NOISE_LOG_RANGE)`` times it: measurements noisier
+    than their nominal variance (wrongly grouped localizations) would otherwise be read as drift.  NaN
+    entries are interpolated.
+    """
+    from scipy.optimize import minimize
+
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(y)
+    if ok.sum() < 8:
+        return 1, MIN_STEP_VARIANCE_NM2
+    k = np.arange(len(y))
+    y = np.interp(k, k[ok], y[ok])
+    dy = np.diff(y)
+    periodogram = np.abs(np.fft.rfft(dy - dy.mean())) ** 2 / len(dy)
+    f = np.fft.rfftfreq(len(dy))[1:]
+    periodogram = periodogram[1:]
+    shape = 2 * (1 - np.cos(2 * np.pi * f))
+    r0 = max(float(noise_variance), 1e-12)
+    low = float(np.mean(periodogram[: max(len(f) // 50, 1)]))
+    fits = []
+    for order, signal, q0 in ((1, np.ones_like(f), low), (2, 1.0 / shape, low * float(shape[max(len(f) // 100, 0)]))):
+        if order not in orders:
+            continue
+        def cost(log_qr: np.ndarray, signal=signal) -> float:
+            spectrum = np.exp(log_qr[0]) * signal + np.exp(log_qr[1]) * shape
+            return float(np.sum(np.log(spectrum) + periodogram / spectrum))
+
+        bounds = [(np.log(1e-14), np.log(1e4)), (np.log(r0), np.log(r0) + NOISE_LOG_RANGE)]
+        start = np.clip([np.log(max(q0, 1e-14)), np.log(r0)], [b[0] for b in bounds], [b[1] for b in bounds])
+        best = minimize(cost, start, method="L-BFGS-B", bounds=bounds)
+        fits.append((float(best.fun), order, float(np.exp(best.x[0]))))
+    _, order, q = min(fits)
+    return order, max(q, 1e-14) if order == 2 else max(q, MIN_STEP_VARIANCE_NM2)
+
+
+def frame_measurements(values: np.ndarray, weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray,
+                        drift: np.ndarray, n_frames: int) -> tuple[np.ndarray, float]:
+    """Per-frame drift measurements ``mean(x - p_g)`` given the current drift, and their mean variance.
+
+    ``p_g`` is estimated leaving the observation itself out, so a measurement is not pulled towards the
+    current drift through its own group (which would make the learned step too small).
+    """
+    n_groups = int(group.max()) + 1
+    w_g = np.bincount(group, weights=weights, minlength=n_groups)
+    s_g = np.bincount(group, weights=weights * (values - drift[frame_index]), minlength=n_groups)
+    rest = w_g[group] - weights
+    usable = rest > 1e-12 * w_g[group]
+    p_other = np.where(usable, (s_g[group] - weights * (values - drift[frame_index])) / np.where(usable, rest, 1.0), 0.0)
+    # the variance of a measurement includes the uncertainty of its group position
+    w_eff = np.where(usable, 1.0 / (1.0 / weights + 1.0 / np.where(usable, rest, 1.0)), 0.0)
+    info = np.bincount(frame_index, weights=w_eff, minlength=n_frames)
+    y = np.bincount(frame_index, weights=w_eff * (values - p_other), minlength=n_frames)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        y = np.where(info > 0, y / info, np.nan)
+    return y, float(np.mean(1.0 / info[info > 0])) if np.any(info > 0) else 1.0

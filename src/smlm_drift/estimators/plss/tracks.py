@@ -1,0 +1,280 @@
+"""Track-based PLSS: the absolute drift as state, constrained by tracks that span many frames
+(docs/algorithms.md, "Tracks and sites"; beyond the thesis).
+
+Model per axis, for localization ``i`` of group ``g`` in frame ``k``::
+
+    x_i = p_g + D(k) + noise_i,     noise_i ~ N(0, sigma_i^2)
+    D(k+1) = D(k) + w(k),           w ~ N(0, q)
+
+Groups are tracks (links across gaps of up to ``max_gap_frames``) and, when ``site_radius_nm > 0``, tracks
+whose mean positions coincide (the same binding site revisited).  The group positions ``p_g`` are nuisance
+parameters.  The MAP estimate of ``D`` solves a sparse linear system (:mod:`.track_solver`).  Groups are
+rebuilt on the corrected positions and the estimate repeated until the grouping no longer changes.
+Because every group ties together all the frames it spans, the error stays bounded instead of growing
+like the square root of time.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.common.defaults import (
+    estimation_axes,
+    median_uncertainty_nm,
+    validate_count,
+    validate_positive,
+)
+from smlm_drift.estimators.common.kalman import random_walk_smoother
+from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, link_step_variance_nm2
+from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, drift_is_smooth
+from smlm_drift.estimators.common.renames import renamed_options
+from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
+from smlm_drift.estimators.plss.track_groups import group_tracks, partition_change
+from smlm_drift.estimators.plss.track_solver import frame_measurements, solve_track_drift, whittle_prior
+from smlm_drift.estimators.xcorr import first_pass as rcc_first_pass
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["estimate_drift_plss_tracks"]
+
+METHOD = "plss-tracks"
+#: Default largest gap (frames) a track may bridge: blinking molecules are often off for a frame or two.
+DEFAULT_MAX_GAP_FRAMES = 3
+#: Default site radius in localization-precision units: track means of one site (precision sigma/sqrt(L))
+#: lie well within it; neighbouring sites of an origami or nanocluster (10-20 nm apart) mostly do not.
+SITE_RADIUS_SIGMAS = 1.0
+#: Regrouping stops when fewer than this fraction of localizations change group between rounds.
+REGROUPING_TOLERANCE = 0.01
+#: Fewer frames with tracked localizations than this fraction: too little to estimate from, first pass kept.
+MIN_COVERED_FRACTION = 0.05
+#: Scale of the prior on the mean drift velocity: this many nm over the whole acquisition (see
+#: ``velocity_std_nm`` of :func:`~smlm_drift.estimators.plss.track_solver.solve_track_drift`).
+VELOCITY_PRIOR_NM = 1000.0
+#: Rounds stop when the drift changed by less than this fraction of the site radius (or link radius).
+REGROUP_FRACTION = 0.05
+#: Residual drift step assumed when linking on first-pass corrected positions (nm per frame).
+RESIDUAL_STEP_NM = 2.0
+#: The lateral weight of a localization divided by this is its axial weight (axial precision ~ half the lateral).
+AXIAL_WEIGHT_DIVISOR = 4.0
+
+
+@dataclass(frozen=True, eq=False)
+class _TrackData:
+    """The fixed inputs of the rounds: positions (n, n_axes) nm, frame index from the first frame, and the
+    inverse variance of every localization per axis."""
+
+    pos: np.ndarray
+    frame: np.ndarray
+    frame_index: np.ndarray
+    n_frames: int
+    weights: list[np.ndarray]
+
+
+def _start(locs: LocalizationTable, first_pass: str | DriftResult, frames: np.ndarray,
+           axes: tuple[str, ...]) -> tuple[np.ndarray, DriftResult | None]:
+    """The drift removed before the first grouping, and the result it came from (None: nothing)."""
+    if isinstance(first_pass, DriftResult):
+        return first_pass.at(frames, axes=axes), first_pass
+    if first_pass == "rcc" and len(frames) > 1:
+        first = rcc_first_pass(locs, caller=METHOD, estimate_z="z" in axes)
+        return first.at(frames, axes=axes), first
+    return np.zeros((len(frames), len(axes))), None
+
+
+def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, radius: float, sigma: float,
+           step_std_nm: float | None) -> tuple[np.ndarray, tuple[int, ...], np.ndarray]:
+    """Starting step variance per axis, the prior orders to choose between, and the velocity prior's std.
+
+    A random walk when links and first-pass segments agree on one, else also the smooth prior (chosen by
+    likelihood); the per-frame measurements alone cannot tell, they follow the current estimate.  The
+    mean drift velocity may carry the drift by up to ``VELOCITY_PRIOR_NM`` over the acquisition, or 3x
+    what the first pass saw, whichever is larger.
+    """
+    corrected = data.pos - drift[data.frame_index]
+    link_q = link_step_variance_nm2(corrected, data.frame,
+                                    link_frames(corrected, data.frame, link_radius_nm=radius * 2, gap_frames=1),
+                                    sigma_nm=sigma, floor_nm2=MIN_STEP_VARIANCE_NM2)
+    q = np.full(data.pos.shape[1], float(step_std_nm) ** 2) if step_std_nm is not None else link_q.copy()
+    smooth = drift_is_smooth(link_step_variance_nm2=float(np.mean(link_q[:2])), pre=first)
+    orders = (1,) if (smooth is False or step_std_nm is not None) else (1, 2)
+    span = max(data.n_frames - 1, 1)
+    velocity_std = np.maximum(VELOCITY_PRIOR_NM, 3 * np.abs(drift[-1] - drift[0])) / span
+    return q, orders, velocity_std
+
+
+def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.ndarray, order: np.ndarray,
+                orders: tuple[int, ...], velocity_std: np.ndarray, learn_prior: bool) -> None:
+    """One round of MAP solves, axis by axis (in place in `drift`, `q`, `order`); with `learn_prior` the
+    prior is re-learned from the per-frame measurements and the axis solved again with it."""
+    used = group >= 0
+    _, g = np.unique(group[used], return_inverse=True)
+    for j in range(data.pos.shape[1]):
+        args = (data.pos[used, j], data.weights[j][used], data.frame_index[used], g)
+        drift[:, j] = solve_track_drift(*args, n_frames=data.n_frames, step_variance_nm2=float(q[j]),
+                                        initial_nm=drift[:, j], order=int(order[j]), velocity_std_nm=velocity_std[j])
+        if learn_prior:
+            y, noise = frame_measurements(*args, drift[:, j], data.n_frames)
+            order[j], q[j] = whittle_prior(y, noise, orders=orders)
+            drift[:, j] = solve_track_drift(*args, n_frames=data.n_frames, step_variance_nm2=float(q[j]),
+                                            initial_nm=drift[:, j], order=int(order[j]),
+                                            velocity_std_nm=velocity_std[j])
+
+
+def _uncertainty(data: _TrackData, group: np.ndarray | None, drift: np.ndarray, q: np.ndarray,
+                 order: np.ndarray) -> np.ndarray:
+    """Per-frame std from the information of the grouped localizations, under a random walk; for the
+    smooth (order 2) prior, one with the estimate's own mean squared step."""
+    n_frames = data.n_frames
+    used = group >= 0 if group is not None else np.zeros(len(data.frame), bool)
+    info = np.column_stack([np.bincount(data.frame_index[used], weights=w[used], minlength=n_frames)
+                            for w in data.weights])
+    variance = np.where(info > 0, 1.0 / np.maximum(info, 1e-300), np.inf)
+    q_std = np.where(order == 1, q, np.maximum(np.mean(np.diff(drift, axis=0) ** 2, axis=0) if n_frames > 1 else q,
+                                               MIN_STEP_VARIANCE_NM2))
+    smoothed = random_walk_smoother(np.where(info > 0, 0.0, np.nan), variance, step_variance=q_std)
+    return np.sqrt(smoothed.variance)
+
+
+@renamed_options(step_nm="step_std_nm")
+def estimate_drift_plss_tracks(
+    locs: LocalizationTable,
+    *,
+    link_radius_nm: float | None = None,
+    max_gap_frames: int = DEFAULT_MAX_GAP_FRAMES,
+    site_radius_nm: float | None = None,
+    step_std_nm: float | None = None,
+    first_pass: Literal["rcc", "none"] | DriftResult = "rcc",
+    max_iter: int = 10,
+    tol_nm: float = 0.05,
+    estimate_z: bool | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> DriftResult:
+    """Absolute drift from tracks (fiducials, long on-times, revisited sites): no cumulative error.
+
+    Parameters
+    ----------
+    locs : LocalizationTable
+        Localizations (nm, 0-based frames).  Not modified.
+    link_radius_nm : float, optional
+        Link radius on the first-pass-corrected positions (nm).  Default from the localization precision
+        (:func:`~smlm_drift.estimators.common.linking.default_link_radius_nm` with a 2 nm residual step).
+    max_gap_frames : int
+        Links bridge up to this many frames (a molecule off for a few frames continues its track).
+    site_radius_nm : float, optional
+        Tracks whose mean positions lie within this distance of each other form one group (the same
+        binding site revisited), provided the group stays compact (spread of its track means at most
+        this radius: chains along a filament stay separate tracks).  Default 1 × the localization
+        precision; 0 disables the merging.
+    step_std_nm : float, optional
+        Standard deviation of the random-walk prior per frame (nm).  Default learned from the data each
+        round: Whittle maximum likelihood on the per-frame measurements (started from a method-of-moments
+        value), choosing between a random walk and a smooth (integrated random walk) prior.
+    first_pass : {"rcc", "none"} or DriftResult
+        Drift removed before linking (so tracks and sites line up): an RCC estimate, nothing, or a given
+        estimate (e.g. from another method).  It is only a starting point: grouping and estimation are
+        iterated, so an error in it smaller than the link radius is corrected by the tracks that span it.
+    max_iter : int
+        Rounds of grouping and estimation (stops early when fewer than 1% of the localizations change
+        group between rounds).
+    tol_nm : float
+        ... or when the RMS change of the drift between rounds is below this (nm) or below 5% of the site
+        radius (too little to move localizations between groups).
+    estimate_z : bool, optional
+        Also estimate z (default: when the table has z).
+    progress : callable(done, total), optional
+        Called after each round; raise from it to cancel.
+
+    Returns
+    -------
+    DriftResult
+        Every frame from first to last, ``d(first) = 0``; ``std_nm`` from the per-frame information of
+        the grouped localizations.  Diagnostics (:class:`~smlm_drift.estimators.plss.PlssDiagnostics`):
+        the groups, rounds run, groups used, grouped fraction, per-round drift change.
+
+    Raises
+    ------
+    ValueError
+        An empty table, ``estimate_z=True`` without z, or an option out of range (the message names it).
+
+    Notes
+    -----
+    When fewer than 5 % of the frames have tracked localizations, the first-pass drift is returned with
+    a warning.
+
+    References
+    ----------
+    Srivastava, A. Estimation of Drift in Localization Microscopy — A State Space Modelling Approach.
+    MSc thesis, Delft University of Technology (2022), §6-2 (longer-range information for PLSS).
+    """
+    start = time.perf_counter()
+    axes = estimation_axes(locs, estimate_z)
+    validate_count(max_gap_frames=max_gap_frames, max_iter=max_iter)
+    validate_positive(tol_nm=tol_nm)
+    if not isinstance(first_pass, DriftResult) and first_pass not in ("rcc", "none"):
+        raise ValueError(f"first_pass must be 'rcc', 'none' or a DriftResult, got {first_pass!r}")
+    sigma = median_uncertainty_nm(locs)
+    radius = default_link_radius_nm(sigma_nm=sigma, step_nm=RESIDUAL_STEP_NM) if link_radius_nm is None else link_radius_nm
+    validate_positive(link_radius_nm=radius)
+    site_radius = SITE_RADIUS_SIGMAS * sigma if site_radius_nm is None else float(site_radius_nm)
+    if not site_radius >= 0:
+        raise ValueError(f"site_radius_nm must be >= 0, got {site_radius_nm}")
+    if step_std_nm is not None:
+        validate_positive(step_std_nm=step_std_nm)
+    frames = np.arange(locs.first_frame, locs.last_frame + 1)
+    sig = locs.uncertainty_nm if locs.uncertainty_nm is not None else np.full(len(locs), sigma)
+    weights = 1.0 / np.maximum(sig, 1e-3) ** 2
+    data = _TrackData(pos=locs.positions_nm(axes), frame=locs.frame, frame_index=locs.frame - frames[0],
+                      n_frames=len(frames),
+                      weights=[weights, weights] + ([weights / AXIAL_WEIGHT_DIVISOR] if "z" in axes else []))
+    drift, first = _start(locs, first_pass, frames, axes)
+    q, orders, velocity_std = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm)
+    order = np.ones(len(axes), dtype=np.int64)
+    group = None
+    rounds = 0
+    changes: list[float] = []
+    for rounds in range(1, int(max_iter) + 1):
+        new_group = group_tracks(data.pos[:, :2] - drift[data.frame_index, :2], locs.frame, link_radius_nm=radius,
+                                 max_gap_frames=max_gap_frames, site_radius_nm=site_radius)
+        converged = group is not None and partition_change(group, new_group) < REGROUPING_TOLERANCE
+        group = new_group
+        if converged:
+            break
+        used = group >= 0
+        covered = np.unique(data.frame_index[used]).size
+        if used.sum() < 2 or covered < MIN_COVERED_FRACTION * data.n_frames:
+            warnings.warn(
+                f"only {covered} of {data.n_frames} frames have localizations linked into tracks (at least "
+                f"{MIN_COVERED_FRACTION:.0%} needed to tie the drift together); increase link_radius_nm or "
+                "max_gap_frames - returning the first-pass drift",
+                stacklevel=3,
+            )
+            break
+        previous = drift.copy()
+        _solve_axes(data, group, drift, q, order, orders, velocity_std, learn_prior=step_std_nm is None)
+        if progress is not None:
+            progress(rounds, int(max_iter))
+        change = float(np.sqrt(np.mean(((drift - drift[0]) - (previous - previous[0])) ** 2)))
+        changes.append(change)
+        # a drift change far below the site radius cannot move localizations between groups: no regrouping
+        if rounds > 1 and change < max(tol_nm, REGROUP_FRACTION * (site_radius if site_radius > 0 else radius)):
+            break
+    drift -= drift[0]
+    std = _uncertainty(data, group, drift, q, order)
+    used = group >= 0 if group is not None else np.zeros(len(locs), bool)
+    return DriftResult(
+        frames=frames, drift_nm=drift, axes=axes, std_nm=std, method=METHOD,
+        parameters={"link_radius_nm": float(radius), "max_gap_frames": int(max_gap_frames),
+                    "site_radius_nm": site_radius, "step_std_nm": [float(np.sqrt(v)) for v in q],
+                    "prior_order": [int(o) for o in order],
+                    "first_pass": first_pass if isinstance(first_pass, str) else first_pass.method,
+                    "max_iter": int(max_iter), "tol_nm": float(tol_nm), "estimate_z": "z" in axes},
+        diagnostics=PlssDiagnostics(groups=group, n_groups=int(len(np.unique(group[used]))) if used.any() else 0,
+                                    grouped_fraction=float(used.mean()), rounds=rounds, drift_change_nm=changes),
+        seconds=time.perf_counter() - start, frame_origin=locs.frame_origin,
+    )

@@ -1,0 +1,277 @@
+"""SMSS with the absolute drift as hidden state: forward–backward over a window of shifts (docs/algorithms.md,
+"SMSS smoother"; beyond the thesis: BaSDI's model at SMSS's cost).
+
+State: the absolute drift of bin ``k`` on a grid of offsets ``delta`` (grid steps, within ``±window``)
+around a pre-estimate ``D0(k)`` (RCC).  Prior: a random walk, ``D(k+1) - D(k) ~ N(0, sigma_w^2)`` per
+axis (separable, so each transition is two small matrix products).  Emissions: the SMSS likelihood
+``exp(sum_i log theta(p_i - D0(k) - delta))`` of the bin's localizations.  Forward–backward (scaled, the
+numerically stable equivalent of log space) gives the posterior of every bin; its centre is the estimate,
+its width the uncertainty.  EM: ``theta`` from the posterior-weighted reconstruction, ``sigma_w`` from
+the expected squared steps (or, with single-frame bins, from the links: ``LINKED_STEPS_FOR_Q``).  The
+window is widened when posterior mass presses against its edge.
+
+Refinements measured on the benchmarks (benchmarks/results/comparison.md, density_ceiling.md):
+
+- leave-event-out: each localization is scored against the density without itself and without the
+  localizations linked to it in consecutive frames (the same blinking event), whose kernels would
+  otherwise sit at the current estimate and pull the drift back to it (:mod:`.emissions`);
+- on line-like data the density is smoothed along the structure and sharpened across it
+  (:mod:`.oriented_density`) when the localizations are more likely under it;
+- with single-frame bins, the displacements of those links measure each step between bins
+  (:mod:`.link_steps`: the information of the left-out events, down-weighted where it repeats the
+  emissions).
+
+Default bins follow the data's motion (:func:`.bayes_defaults.default_bayes_bin_frames`).  The loops
+over bins and localizations are compiled (:mod:`.kernels`).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+from typing import Literal
+
+import numpy as np
+
+from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.common.defaults import estimation_axes, median_uncertainty_nm, validate_choice
+from smlm_drift.estimators.common.grid import make_grid
+from smlm_drift.estimators.common.interpolate import segments_to_frames
+from smlm_drift.estimators.common.linking import link_step_variance_nm2
+from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
+from smlm_drift.estimators.common.renames import renamed_options
+from smlm_drift.estimators.smss.bayes_defaults import (
+    BAYES_LOCS_PER_BIN,
+    blinking_events,
+    consecutive_links,
+    default_bayes_bin_frames,
+    default_window_nm,
+)
+from smlm_drift.estimators.smss.bayes_steps import (
+    EDGE_MASS,
+    MAX_WIDENINGS,
+    SmootherProblem,
+    SmootherState,
+    link_measurements,
+    reference_density,
+    smooth_states,
+    update_states,
+)
+from smlm_drift.estimators.smss.bins import bin_localizations
+from smlm_drift.estimators.smss.defaults import check_smss_options, smss_defaults
+from smlm_drift.estimators.smss.diagnostics import SmssDiagnostics
+from smlm_drift.estimators.smss.link_steps import linked_fraction
+from smlm_drift.estimators.xcorr import first_pass
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["estimate_drift_smss_bayes"]
+
+METHOD = "smss-bayes"
+#: The RCC pre-estimate correlates segments at most this far apart (RCC's own default: up to 1,000 pairs).
+#: It only has to bring the drift within the window of states: on the DNA-PAINT-like preset it costs 0.55
+#: instead of 0.9 s at 1.4 instead of 0.8 nm, and the result is the same to 0.01 nm.
+PRE_PAIR_SEPARATION = 3
+#: With single-frame bins and links between at least this fraction of consecutive frames, the random-walk
+#: step is the links' method-of-moments variance (:func:`~smlm_drift.estimators.common.linking.link_step_variance_nm2`)
+#: instead of EM's.  EM's estimate shrinks with every iteration on the thesis preset (true 4.0 nm: 3.5 nm
+#: after 6 iterations, 1.8 nm after 10, the RMSE rising from 3.06 to 3.36 nm) because the reference density
+#: is built from the current estimate and makes the emissions over-confident; the links' estimate does not
+#: depend on the density (4.0 / 4.2 nm) and the iterations then converge (3.07 nm after 6 or 10).
+LINKED_STEPS_FOR_Q = 0.5
+#: Old option names (accepted for one release, with a DeprecationWarning).
+RENAMED = {"grid_nm": "grid_pixel_nm", "smooth_nm": "smooth_sigma_nm", "window_nm": "window_half_width_nm",
+           "step_nm": "step_std_nm"}
+
+
+def _single_frame(locs: LocalizationTable, start: float) -> DriftResult:
+    warnings.warn(f"all {len(locs)} localizations are in one frame: no drift can be measured; returning zero "
+                  "drift", stacklevel=4)
+    return DriftResult(frames=np.array([locs.first_frame]), drift_nm=np.zeros((1, 2)), axes=("x", "y"),
+                       std_nm=np.zeros((1, 2)), method=METHOD, parameters={"bin_frames": 1},
+                       diagnostics=SmssDiagnostics(bin_centres=np.array([float(locs.first_frame)])),
+                       seconds=time.perf_counter() - start, frame_origin=locs.frame_origin)
+
+
+def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_nm, window_half_width_nm,
+            step_std_nm, exclude_events, use_links, density, tol_nm, max_iter
+            ) -> tuple[SmootherProblem, SmootherState, dict]:
+    """Pre-estimate, data-derived defaults, validation, grid, bins, events and links: the problem, the
+    first state, and the options as resolved."""
+    pre = first_pass(locs, caller=METHOD, max_pair_separation_segments=PRE_PAIR_SEPARATION)
+    d = smss_defaults(locs, locs_per_bin=BAYES_LOCS_PER_BIN, pre=pre)
+    grid_nm = d.grid_pixel_nm if grid_pixel_nm is None else float(grid_pixel_nm)
+    smooth_nm = d.smooth_sigma_nm if smooth_sigma_nm is None else float(smooth_sigma_nm)
+    sigma = median_uncertainty_nm(locs)
+    xy = locs.positions_nm(("x", "y"))
+    links = consecutive_links(locs)
+    link_q = link_step_variance_nm2(xy, locs.frame, links, sigma_nm=sigma, floor_nm2=MIN_STEP_VARIANCE_NM2)
+    if bin_frames is None:
+        bin_frames = default_bayes_bin_frames(locs, grid_nm=grid_nm, min_bin_frames=d.bin_frames,
+                                              step_variance_nm2=float(np.mean(link_q)), pre=pre)
+    if window_half_width_nm is None:
+        window_half_width_nm = default_window_nm(pre, sigma_nm=sigma, grid_nm=grid_nm,
+                                                 step_variance_nm2=float(np.mean(link_q)))
+    check_smss_options(grid_pixel_nm=grid_nm, smooth_sigma_nm=smooth_nm, bin_frames=bin_frames, tol_nm=tol_nm,
+                       max_iter=max_iter, reach_name="window_half_width_nm", reach_nm=float(window_half_width_nm))
+    if step_std_nm is not None and not step_std_nm > 0:
+        raise ValueError(f"step_std_nm must be > 0, got {step_std_nm}")
+    validate_choice("density", density, ("auto", "isotropic", "oriented"))
+    bin_frames = int(bin_frames)
+    events = blinking_events(len(locs), links if exclude_events else np.empty((0, 2), np.int64))
+    # by bin, and within a bin by event (the emissions share work per event)
+    bins = bin_localizations(locs, bin_frames, within=events[0])
+    if len(locs) < BAYES_LOCS_PER_BIN * bins.n:  # the bins could not be made long enough to hold them
+        warnings.warn(f"only {len(locs)} localizations in {bins.n} bins of {bin_frames} frames "
+                      f"({len(locs) / bins.n:.1f} per bin; the smoother wants {BAYES_LOCS_PER_BIN}): the drift trace "
+                      "follows noise; pass a larger bin_frames, or use data with more localizations per frame",
+                      stacklevel=5)
+    d0 = pre.at(bins.centres) if pre is not None else np.zeros((bins.n, 2))
+    grid = make_grid(xy, pixel_nm=grid_nm, pad_nm=float(np.max(np.abs(d0))) + 3 * window_half_width_nm + 3 * smooth_nm)
+    coords = np.column_stack([(xy[:, 1] - grid.y0) / grid_nm, (xy[:, 0] - grid.x0) / grid_nm])
+    problem = SmootherProblem(xy_nm=xy, frame=locs.frame, first_frame=locs.first_frame, grid=grid, coords=coords,
+                              bins=bins, events=events, links=links, sigma_nm=sigma, smooth_sigma_nm=smooth_nm,
+                              density=density, use_links=bool(use_links and bin_frames == 1))
+    state = SmootherState(d0_nm=d0.copy(), w=max(int(np.ceil(window_half_width_nm / grid_nm)), 1),
+                          sigma_px=np.full(2, (step_std_nm if step_std_nm is not None else max(sigma, grid_nm)) / grid_nm),
+                          step_source="given" if step_std_nm is not None else "em", post_var_px=np.zeros(bins.n),
+                          consider_oriented=density == "oriented")
+    link_info = link_measurements(problem, state, None)
+    if step_std_nm is None and link_info is not None and linked_fraction(link_info) >= LINKED_STEPS_FOR_Q:
+        # single-frame bins measured by links throughout: their step variance, not EM's (see LINKED_STEPS_FOR_Q)
+        state.sigma_px, state.step_source = np.sqrt(link_q) / grid_nm, "links"
+    options = {"bin_frames": bin_frames, "grid_pixel_nm": grid_nm, "smooth_sigma_nm": smooth_nm,
+               "exclude_events": bool(exclude_events), "use_links": problem.use_links, "density": density,
+               "tol_nm": tol_nm, "max_iter": int(max_iter)}
+    return problem, state, options
+
+
+@renamed_options(**RENAMED)
+def estimate_drift_smss_bayes(
+    locs: LocalizationTable,
+    *,
+    bin_frames: int | None = None,
+    grid_pixel_nm: float | None = None,
+    smooth_sigma_nm: float | None = None,
+    window_half_width_nm: float | None = None,
+    step_std_nm: float | None = None,
+    exclude_events: bool = True,
+    use_links: bool = True,
+    density: Literal["auto", "isotropic", "oriented"] = "auto",
+    tol_nm: float = 0.1,
+    max_iter: int = 6,
+    progress: Callable[[int, int], None] | None = None,
+) -> DriftResult:
+    """SMSS smoother: posterior of the absolute drift of every bin under a random-walk prior.
+
+    Parameters
+    ----------
+    locs : LocalizationTable
+        Localizations (nm, 0-based frames); lateral drift only.  Not modified.
+    bin_frames : int, optional
+        Frames per bin.  Default (:func:`~smlm_drift.estimators.smss.bayes_defaults.default_bayes_bin_frames`):
+        bins in which the drift moves a fraction of a grid pixel, from the links and the RCC segments (fast
+        random-walk drift: single frames, slow drift: long bins), at least 5 localizations per bin.
+    grid_pixel_nm : float, optional
+        Pixel of the density grid and of the states (default 0.67 × the localization precision).
+    smooth_sigma_nm : float, optional
+        Standard deviation of the Gaussian smoothing of the reference density (default the precision).
+    window_half_width_nm : float, optional
+        Half-width of the window of states around the RCC pre-estimate (nm).  Default
+        (:func:`~smlm_drift.estimators.smss.bayes_defaults.default_window_nm`): 4 × the pre-estimate's
+        expected error, between 2 grid pixels and max(6 × precision, 4 grid pixels); widened automatically
+        while the posterior presses against its edge.
+    step_std_nm : float, optional
+        Standard deviation of the random-walk step per bin (nm, both axes).  Default: with single-frame
+        bins measured by consecutive-frame links, the links' step variance; otherwise learned by EM.
+    exclude_events : bool
+        Score each localization against a reference density without itself and without the
+        localizations linked to it in consecutive frames (its blinking event); False leaves out only the
+        localization itself.
+    use_links : bool
+        With single-frame bins, use the displacements of the consecutive-frame links as measurements of
+        each step between bins (the information of the events left out of the reference density; along a
+        line-like structure at full weight, across it reduced: :mod:`~smlm_drift.estimators.smss.link_steps`).
+    density : {"auto", "isotropic", "oriented"}
+        Reference density: the histogram smoothed by `smooth_sigma_nm`, or smoothed along line-like
+        structures and sharpened across them (:mod:`~smlm_drift.estimators.smss.oriented_density`).
+        ``"auto"`` considers the oriented one when the data look like lines (median structure coherence
+        >= 0.45 at the localizations) and takes, every iteration, the one under which the localizations
+        are more likely (each scored without its own blinking event).
+    tol_nm : float
+        Stop when the RMS change of the drift between EM iterations is below this (nm).
+    max_iter : int
+        Most EM iterations.
+    progress : callable(done, total), optional
+        Called after each EM iteration; raise from it to cancel.
+
+    Returns
+    -------
+    DriftResult
+        Posterior centre of every frame (linear between bin centres), ``d(first) = 0``, and the posterior
+        standard deviation.  Diagnostics (:class:`~smlm_drift.estimators.smss.SmssDiagnostics`):
+        per-iteration drift change, the posterior and log-likelihood surface of every bin, the density
+        used per iteration and its final log, the window widenings; the parameters hold the learned
+        step and its source.
+
+    Raises
+    ------
+    ValueError
+        An empty table or an option out of range (the message names it).
+
+    Notes
+    -----
+    Cost per iteration: the emissions, O(localizations × states) (compiled, bins in parallel), and the
+    forward–backward pass, O(bins × states^1.5) (separable transitions).
+
+    References
+    ----------
+    Srivastava, A. Estimation of Drift in Localization Microscopy — A State Space Modelling Approach.
+    MSc thesis, Delft University of Technology (2022), chapters 3 and 6.
+
+    Elmokadem, A. & Yu, J. Optimal drift correction for superresolution localization microscopy with
+    Bayesian inference. Biophys. J. 109, 1772-1780 (2015) (BaSDI: the hidden-Markov model of drift).
+    """
+    start = time.perf_counter()
+    estimation_axes(locs, False)
+    if locs.last_frame == locs.first_frame:
+        return _single_frame(locs, start)
+    problem, state, parameters = _set_up(
+        locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
+        window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,
+        use_links=use_links, density=density, tol_nm=tol_nm, max_iter=max_iter)
+    drift_bins = state.d0_nm.copy()
+    history: list[float] = []
+    used: list[str] = []
+    theta = std_bins = None
+    for iteration in range(1, int(max_iter) + 1):
+        theta, kernels = reference_density(problem, state, drift_bins)
+        used.append("oriented" if kernels is not None else "isotropic")
+        sq = smooth_states(problem, state, theta, kernels, link_measurements(problem, state, kernels))
+        window_used = state.w
+        new, std_bins = update_states(problem, state, sq)
+        change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))
+        history.append(change)
+        drift_bins = new
+        if progress is not None:
+            progress(iteration, int(max_iter))
+        if change < tol_nm:
+            break
+    if state.widenings >= MAX_WIDENINGS and state.edge_mass > EDGE_MASS:
+        warnings.warn(f"the drift posterior still presses against the ±{state.w * problem.grid.pixel_nm:.0f} nm "
+                      f"window after {state.widenings} widenings; pass a larger window_half_width_nm", stacklevel=3)
+    frames = np.arange(locs.first_frame, locs.last_frame + 1)
+    centres = problem.bins.centres
+    drift = segments_to_frames(centres, drift_bins, frames, kind="linear")
+    std = np.clip(segments_to_frames(centres, std_bins, frames, kind="linear"), std_bins.min(axis=0), None)
+    drift -= drift[0]
+    grid_nm = problem.grid.pixel_nm
+    parameters.update({"window_half_width_nm": window_used * grid_nm,
+                       "step_std_nm": [float(v * grid_nm) for v in state.sigma_px], "step_source": state.step_source})
+    diagnostics = SmssDiagnostics(bin_centres=centres, bin_drift_nm=drift_bins, drift_change_nm=history,
+                                  iterations=len(history), likelihood_surfaces=state.log_e, grid=problem.grid,
+                                  posterior=state.post, log_density=np.log(theta), density_used=used,
+                                  window_widenings=state.widenings)
+    return DriftResult(frames=frames, drift_nm=drift, axes=("x", "y"), std_nm=std, method=METHOD,
+                       parameters=parameters, diagnostics=diagnostics, seconds=time.perf_counter() - start,
+                       frame_origin=locs.frame_origin)

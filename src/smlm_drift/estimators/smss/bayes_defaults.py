@@ -1,0 +1,91 @@
+"""Data-derived defaults of the SMSS smoother (:mod:`~smlm_drift.estimators.smss.bayes`): bin length, first
+window of states, and the blinking events its emissions leave out.
+
+References
+----------
+Srivastava, A. Estimation of Drift in Localization Microscopy — A State Space Modelling Approach.
+MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.common.defaults import median_uncertainty_nm
+from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, tracks_from_links
+from smlm_drift.estimators.common.motion import drift_is_smooth, segment_motion
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["blinking_events", "consecutive_links", "default_bayes_bin_frames", "default_window_nm"]
+
+#: Localizations per bin at least (the prior links bins, so bins can be short and fast drift is followed).
+#: Not 10: the thesis preset has 10 per frame on average, and a realisation with 9.99 got bins of 2 frames,
+#: no link steps, and 3.40 instead of 3.02 nm (seed 2).
+BAYES_LOCS_PER_BIN = 5
+#: Drift movement per bin wanted by the default bin length, in grid steps.
+BIN_MOVE_FRACTION = 0.3
+#: ... for drift that is smooth on the bin scale (moves linearly within a segment of the pre-estimate).
+HALF_STEP_FRACTION = 0.5
+#: The first window spans this many expected errors of the pre-estimate (:func:`default_window_nm`) ...
+PRE_WINDOW_STDS = 4.0
+#: ... and at least this many grid steps (a window that proves too small is widened).
+MIN_PRE_WINDOW_STEPS = 2
+
+
+def blinking_events(n_locs: int, links: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every localization's blinking event (a track of consecutive-frame `links`; unlinked localizations
+    are events of their own) as CSR lists: ``(event, start, members)`` with the members of event ``e``
+    ``members[start[e]:start[e + 1]]``."""
+    event = tracks_from_links(n_locs, links)
+    lonely = event < 0
+    event[lonely] = event.max() + 1 + np.arange(int(lonely.sum()))
+    members = np.argsort(event, kind="stable").astype(np.int64)
+    start = np.concatenate([[0], np.cumsum(np.bincount(event))]).astype(np.int64)
+    return event.astype(np.int64), start, members
+
+
+def consecutive_links(locs: LocalizationTable) -> np.ndarray:
+    """Mutual-nearest links between consecutive frames within twice the default link radius."""
+    radius = 2 * default_link_radius_nm(sigma_nm=median_uncertainty_nm(locs), step_nm=5.0)
+    return link_frames(locs.positions_nm(("x", "y")), locs.frame, link_radius_nm=radius, gap_frames=1)
+
+
+def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin_frames: int,
+                             step_variance_nm2: float, pre: DriftResult | None) -> int:
+    """Bins in which the drift moves a fraction of a grid step (a discrete state cannot follow much smaller
+    moves per bin), at least `min_bin_frames`, at most 1/50 of the acquisition.
+
+    With the links' per-frame step variance ``q`` and the pre-estimate's segment motion ``M^2`` over
+    ``Delta`` frames (:mod:`smlm_drift.estimators.common.motion`): a random walk gets bins of
+    ``(BIN_MOVE_FRACTION grid)^2 / q`` frames; smooth drift moves linearly, ``M / Delta`` per frame, and
+    gets bins of ``HALF_STEP_FRACTION grid Delta / M`` frames.
+    """
+    span = locs.last_frame - locs.first_frame + 1
+    m2, spacing = segment_motion(pre)
+    if drift_is_smooth(link_step_variance_nm2=step_variance_nm2, pre=pre):
+        wanted = HALF_STEP_FRACTION * grid_nm * spacing / max(np.sqrt(m2), 1e-9)
+    else:
+        q = step_variance_nm2 if not np.isfinite(m2) else min(step_variance_nm2, m2 / spacing)
+        wanted = (BIN_MOVE_FRACTION * grid_nm) ** 2 / max(q, 1e-9)
+    return int(np.clip(np.ceil(wanted), min_bin_frames, max(span // 50, min_bin_frames)))
+
+
+def default_window_nm(pre: DriftResult | None, *, sigma_nm: float, grid_nm: float, step_variance_nm2: float) -> float:
+    """Half-width of the first window of states: ``PRE_WINDOW_STDS`` x the pre-estimate's expected error,
+    between ``MIN_PRE_WINDOW_STEPS`` grid steps and ``max(6 sigma, 4 grid)``.
+
+    The error per axis combines the RCC pair residuals (RMS of their norms / sqrt 2) and the drift's motion
+    between segment centres, ``q Delta / 4`` (a random walk's deviation from the line between two points
+    ``Delta`` apart, at its middle; ``q`` the smaller of the links' per-frame step variance and the
+    segments' ``M^2 / Delta``).  Measured: DNA-PAINT-like 3.5 nm expected (1.4 nm RMS, 4.1 nm at most),
+    thesis 18 nm (18 nm RMS).  A window that turns out too small is widened (``EDGE_MASS``).
+    """
+    largest = max(6.0 * sigma_nm, 4 * grid_nm)
+    residuals = None if pre is None else getattr(pre.diagnostics, "residuals_nm", None)
+    m2, spacing = segment_motion(pre)
+    if residuals is None or not np.isfinite(residuals).any() or not np.isfinite(m2):
+        return largest
+    fit_var = float(np.nanmean(np.asarray(residuals, float) ** 2)) / 2
+    motion_var = min(step_variance_nm2, m2 / spacing) * spacing / 4
+    return float(np.clip(PRE_WINDOW_STDS * np.sqrt(fit_var + motion_var), MIN_PRE_WINDOW_STEPS * grid_nm, largest))

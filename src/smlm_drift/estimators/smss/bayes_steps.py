@@ -1,0 +1,205 @@
+"""The steps of one EM iteration of the SMSS smoother (:mod:`~smlm_drift.estimators.smss.bayes`):
+reference density, link measurements, forward–backward over the window of states, new estimate."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from smlm_drift.estimators.common.grid import Grid, histogram_grid
+from smlm_drift.estimators.common.interpolate import segments_to_frames
+from smlm_drift.estimators.smss.bins import Bins
+from smlm_drift.estimators.smss.density import DENSITY_FLOOR, normalised
+from smlm_drift.estimators.smss.emissions import Events, emissions, grid_cells, link_directions
+from smlm_drift.estimators.smss.kernels import forward_backward
+from smlm_drift.estimators.smss.link_steps import LinkInformation, link_information, step_potentials
+from smlm_drift.estimators.smss.oriented_density import (
+    LINE_COHERENCE,
+    OrientedKernels,
+    line_coherence,
+    oriented_density,
+    oriented_kernels,
+)
+from smlm_drift.estimators.smss.posterior import posterior_centre, posterior_histogram
+
+__all__ = ["SmootherProblem", "SmootherState", "reference_density", "link_measurements", "smooth_states",
+           "update_states"]
+
+#: Posterior mass on the window edge above which the window is widened.
+EDGE_MASS = 1e-3
+#: Widenings allowed in all (over the EM iterations).
+MAX_WIDENINGS = 3
+#: After an iteration the window is re-centred and shrunk to this many posterior standard deviations.
+WINDOW_STDS = 5.0
+#: ... but never below this many grid steps.
+MIN_WINDOW_STEPS = 3
+#: The oriented density's directions are recomputed when the drift moved by more than this fraction of the
+#: smoothing since they were (RMS over bins): in practice after the first iteration only.
+ORIENTATION_REFRESH = 0.25
+
+
+@dataclass(frozen=True, eq=False)
+class SmootherProblem:
+    """What stays fixed over the EM iterations: the data on the grid and the resolved options."""
+
+    xy_nm: np.ndarray  # (n, 2) positions
+    frame: np.ndarray  # (n,) 0-based frames
+    first_frame: int
+    grid: Grid
+    coords: np.ndarray  # (n, 2) (y, x) grid coordinates
+    bins: Bins  # by bin, and within a bin by blinking event
+    events: Events
+    links: np.ndarray  # consecutive-frame links (i, j)
+    sigma_nm: float
+    smooth_sigma_nm: float
+    density: str  # "auto", "isotropic" or "oriented"
+    use_links: bool
+
+    @property
+    def smooth_px(self) -> float:
+        return self.smooth_sigma_nm / self.grid.pixel_nm
+
+    @property
+    def n_weight(self) -> float:
+        """Each localization's share of the normalised isotropic density is ``1 / n_weight``."""
+        return float(len(self.frame)) * (1 + DENSITY_FLOOR)
+
+
+@dataclass(eq=False)
+class SmootherState:
+    """What the EM iterations update."""
+
+    d0_nm: np.ndarray  # (n_bins, 2) centres of the windows of states (the current estimate)
+    w: int  # window half-width, grid steps
+    sigma_px: np.ndarray  # (2,) random-walk step std per bin
+    step_source: str  # "given", "em" or "links"
+    post: np.ndarray | None = None
+    log_e: np.ndarray | None = None
+    post_var_px: np.ndarray | None = None  # (n_bins,) posterior variance, added to the kernels
+    consider_oriented: bool = False
+    oriented: OrientedKernels | None = None
+    oriented_at: np.ndarray | None = None
+    n_weight_oriented: float = np.nan
+    transfers: dict = field(default_factory=dict)  # the oriented kernels' transforms, the same every iteration
+    widenings: int = 0
+    edge_mass: float = 0.0
+    links_isotropic: LinkInformation | None = None
+
+
+def state_emissions(problem: SmootherProblem, state: SmootherState, theta: np.ndarray,
+                    kernels: OrientedKernels | None, width: int) -> np.ndarray:
+    """Emissions at the current states' centres with this iteration's posterior spread."""
+    return emissions(theta, problem.coords, problem.bins, state.d0_nm / problem.grid.pixel_nm, width,
+                     kernel_var_px=problem.smooth_px**2 + state.post_var_px, events=problem.events,
+                     n_weight=problem.n_weight if kernels is None else state.n_weight_oriented, kernels=kernels,
+                     post_var_px=state.post_var_px)
+
+
+def _histogram(problem: SmootherProblem, state: SmootherState, drift_bins_nm: np.ndarray) -> np.ndarray:
+    """The reference histogram: localizations at the current estimate, spread over their posterior."""
+    per_loc = segments_to_frames(problem.bins.centres, drift_bins_nm, problem.frame, kind="linear")
+    if state.post is None:
+        return histogram_grid(problem.xy_nm - per_loc, problem.grid)
+    return posterior_histogram(problem.xy_nm, per_loc, problem.grid, state.post, problem.bins.index)
+
+
+def _current_cells(problem: SmootherProblem, state: SmootherState, shape: tuple[int, int]):
+    return grid_cells(problem.coords, state.d0_nm[problem.bins.index] / problem.grid.pixel_nm, shape)
+
+
+def reference_density(problem: SmootherProblem, state: SmootherState,
+                      drift_bins_nm: np.ndarray) -> tuple[np.ndarray, OrientedKernels | None]:
+    """The normalised reference density of this iteration and its oriented kernels (None: isotropic).
+
+    ``density="auto"`` considers the oriented density once the data look line-like (median structure
+    coherence at the localizations >= ``LINE_COHERENCE``; checked each iteration until they do) and then
+    takes whichever density makes the localizations more likely, each scored without its own event.
+    """
+    hist = _histogram(problem, state, drift_bins_nm)
+    if problem.density == "auto" and not state.consider_oriented:
+        # cheap (a crop); repeated because the first, pre-estimate-corrected histogram can be too blurred
+        coherence = line_coherence(hist, _current_cells(problem, state, hist.shape), smooth_px=problem.smooth_px)
+        state.consider_oriented = coherence >= LINE_COHERENCE
+    theta = None if problem.density == "oriented" else \
+        normalised(ndimage.gaussian_filter(hist, problem.smooth_px, mode="constant"))
+    if not state.consider_oriented:
+        return theta, None
+    # the structure's directions change little once the drift is known to a fraction of the smoothing
+    if state.oriented is None or \
+            np.sqrt(np.mean((drift_bins_nm - state.oriented_at) ** 2)) > ORIENTATION_REFRESH * problem.smooth_sigma_nm:
+        state.oriented, state.oriented_at = oriented_kernels(hist, smooth_px=problem.smooth_px), drift_bins_nm
+    kernels = state.oriented
+    theta_oriented = oriented_density(hist, kernels, transfers=state.transfers)
+    # a kernel per pixel does not conserve the total: each localization's share is of the actual one
+    state.n_weight_oriented = float(theta_oriented.sum()) * (1 + DENSITY_FLOOR)
+    theta_oriented = normalised(theta_oriented)
+    # held-out likelihood of the localizations (each without its event) at the current estimate
+    if theta is None or state_emissions(problem, state, theta_oriented, kernels, 0).sum() > \
+            state_emissions(problem, state, theta, None, 0).sum():
+        return theta_oriented, kernels
+    return theta, None
+
+
+def link_measurements(problem: SmootherProblem, state: SmootherState,
+                      kernels: OrientedKernels | None) -> LinkInformation | None:
+    """The links' step measurements (single-frame bins only), oriented along the structure where the
+    density is; the isotropic ones are computed once."""
+    if not problem.use_links:
+        return None
+    if kernels is None and state.links_isotropic is not None:
+        return state.links_isotropic
+    directions = None if kernels is None else \
+        link_directions(kernels, _current_cells(problem, state, kernels.index.shape), problem.links)
+    info = link_information(problem.xy_nm, problem.frame, problem.links, first_frame=problem.first_frame,
+                            n_pairs=max(problem.bins.n - 1, 1), sigma_nm=problem.sigma_nm,
+                            grid_nm=problem.grid.pixel_nm, directions=directions)
+    if kernels is None:
+        state.links_isotropic = info
+    return info
+
+
+def smooth_states(problem: SmootherProblem, state: SmootherState, theta: np.ndarray,
+                  kernels: OrientedKernels | None, link_info: LinkInformation | None) -> np.ndarray:
+    """Forward–backward over the window of states; the window is widened (1.5×, at most ``MAX_WIDENINGS``
+    times over the run) while posterior mass presses against its edge.  Sets ``state.post``,
+    ``state.log_e`` and returns the expected squared steps per axis (px^2)."""
+    n_bins = problem.bins.n
+    while True:
+        d0_px = state.d0_nm / problem.grid.pixel_nm
+        state.log_e = state_emissions(problem, state, theta, kernels, state.w)
+        shift_px = np.diff(d0_px, axis=0)
+        mu, tau = step_potentials(link_info, state.sigma_px, n_bins, shift_px)
+        state.post, sq, _ = forward_backward(state.log_e, shift_px[:, 0].copy(), shift_px[:, 1].copy(),
+                                             mu[:, 0].copy(), mu[:, 1].copy(), tau[:, 0].copy(), tau[:, 1].copy())
+        edge = state.post[:, [0, -1], :].sum(axis=(1, 2)) + state.post[:, :, [0, -1]].sum(axis=(1, 2))
+        state.edge_mass = float(edge.max())
+        if state.edge_mass <= EDGE_MASS or state.widenings >= MAX_WIDENINGS:
+            return sq
+        state.w = int(np.ceil(state.w * 1.5))
+        state.widenings += 1
+
+
+def update_states(problem: SmootherProblem, state: SmootherState, sq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Read the posterior: the new estimate (n_bins, 2; nm) and its std (n_bins, 2; nm).  Re-centres the
+    states on the estimate, shrinks the window to the posterior's spread, learns the step by EM when that
+    is its source, and keeps the posterior variance for the next reconstruction."""
+    post, log_e, n_bins = state.post, state.log_e, problem.bins.n
+    steps = np.arange(-state.w, state.w + 1)
+    peak_y, peak_x = np.unravel_index(post.reshape(n_bins, -1).argmax(axis=1), post.shape[1:])
+    rows = np.arange(n_bins)
+    mean_y, std_y = posterior_centre(post.sum(axis=2), steps, log_e[rows, :, peak_x])
+    mean_x, std_x = posterior_centre(post.sum(axis=1), steps, log_e[rows, peak_y, :])
+    new = state.d0_nm + np.column_stack([mean_x, mean_y]) * problem.grid.pixel_nm
+    if state.step_source == "em":
+        state.sigma_px = np.sqrt(np.maximum(sq, 1e-4))
+    # next iteration: states centred on the new estimate, window shrunk to the posterior's spread
+    var_x = np.maximum(np.einsum("kij,j->k", post, steps**2) - mean_x**2, 0)
+    var_y = np.maximum(np.einsum("kij,i->k", post, steps**2) - mean_y**2, 0)
+    spread = float(np.sqrt(max(var_x.max(), var_y.max())))
+    state.d0_nm = new.copy()
+    state.w = int(np.clip(np.ceil(WINDOW_STDS * spread) + 2, MIN_WINDOW_STEPS, state.w))
+    # the next density holds each localization at its bin's posterior, spread by the smoothing kernel
+    state.post_var_px = 0.5 * (var_x + var_y)
+    return new, np.column_stack([std_x, std_y]) * problem.grid.pixel_nm

@@ -1,0 +1,249 @@
+"""Compiled inner loops of the SMSS smoother (numba): emission surfaces, forward-backward, posterior scatter.
+
+Each function is the loop over bins or localizations that numpy cannot vectorise without materialising
+(bins x states x states) temporaries; the algorithms are documented in :mod:`smlm_drift.estimators.smss.bayes`.
+``cache=True`` keeps the compiled code next to the module, so only the first call on a machine compiles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["emission_surfaces", "oriented_emission_surfaces", "forward_backward", "scatter_posterior"]
+
+#: Kernel tails beyond this Mahalanobis distance squared (exp(-12.5) = 4e-6 of the peak) are not subtracted.
+KERNEL_CUTOFF_D2 = 25.0
+
+
+@njit(cache=True, parallel=True)
+def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, cell_x, loc_bin, w, event,
+                      event_start, event_members, bin_kernel, floor_lin):  # pragma: no cover
+    """log L_k(delta) for every bin and offset, shape (n_bins, 2w+1, 2w+1) ordered (delta_y, delta_x).
+
+    theta_pad : linear density with a one-cell border, raveled (height x width).
+    bin_start, loc_order : localizations of bin ``k`` are ``loc_order[bin_start[k]:bin_start[k + 1]]``
+        (bins run in parallel), those of one event next to each other (they share its left-out image:
+        the cost per event is its members times the cells its localizations read, not members squared).
+    cell_y, cell_x, loc_bin : every localization's padded cell (pre-estimate removed) and bin.
+    event, event_start, event_members : localization ``i``'s reference density loses the contributions of
+        the members of its event, ``event_members[event_start[e]:event_start[e + 1]]`` with
+        ``e = event[i]`` (itself included), each a separable sampled kernel of its bin centred on its cell:
+        ``bin_kernel[bin, reach + m]`` at integer offset ``m`` per axis (``reach = bin_kernel.shape[1] // 2``).
+    """
+    n = 2 * w + 1
+    n_bins = len(bin_start) - 1
+    reach = bin_kernel.shape[1] // 2
+    out = np.zeros((n_bins, n, n))
+    for k in prange(n_bins):
+        t = bin_start[k]
+        while t < bin_start[k + 1]:
+            # the run of this bin's localizations from one event shares the event's left-out image
+            e = event[loc_order[t]]
+            end = t + 1
+            while end < bin_start[k + 1] and event[loc_order[end]] == e:
+                end += 1
+            y0 = cell_y[loc_order[t]]
+            y1 = y0
+            x0 = cell_x[loc_order[t]]
+            x1 = x0
+            for u in range(t + 1, end):
+                y0 = min(y0, cell_y[loc_order[u]])
+                y1 = max(y1, cell_y[loc_order[u]])
+                x0 = min(x0, cell_x[loc_order[u]])
+                x1 = max(x1, cell_x[loc_order[u]])
+            # cells read: (cell - offset) for offsets within +-w; the image covers them all
+            y0 -= w
+            x0 -= w
+            sub = np.zeros((y1 + w - y0 + 1, x1 + w - x0 + 1))
+            for p in range(event_start[e], event_start[e + 1]):
+                o = event_members[p]
+                kern = bin_kernel[loc_bin[o]]
+                for yy in range(max(cell_y[o] - reach, y0), min(cell_y[o] + reach, y0 + sub.shape[0] - 1) + 1):
+                    ky = kern[reach + yy - cell_y[o]]
+                    for xx in range(max(cell_x[o] - reach, x0), min(cell_x[o] + reach, x0 + sub.shape[1] - 1) + 1):
+                        sub[yy - y0, xx - x0] += ky * kern[reach + xx - cell_x[o]]
+            for u in range(t, end):
+                a = loc_order[u]
+                for i in range(n):
+                    y = cell_y[a] - (i - w)
+                    row = min(max(y, 0), height - 1) * width
+                    for j in range(n):
+                        x = cell_x[a] - (j - w)
+                        lin = theta_pad[row + min(max(x, 0), width - 1)] - sub[y - y0, x - x0]
+                        if lin < floor_lin:
+                            lin = floor_lin
+                        out[k, i, j] += np.log(lin)
+            t = end
+    return out
+
+
+@njit(cache=True, parallel=True)
+def oriented_emission_surfaces(theta_pad, width, height, kernel_pad, cos_k, sin_k, var_along, var_across, bin_var,
+                               weight, bin_start, loc_order, cell_y, cell_x, loc_bin, w, event, event_start,
+                               event_members, floor_lin):  # pragma: no cover
+    """:func:`emission_surfaces` for a density with a kernel per pixel (:mod:`~smlm_drift.estimators.smss.oriented_density`).
+
+    kernel_pad : every padded cell's kernel index (raveled like `theta_pad`); kernel ``k`` is a Gaussian
+        with variances ``var_along[k]``, ``var_across[k]`` (px^2) along and across the direction
+        ``(cos_k[k], sin_k[k])`` (x, y).
+    bin_var : per bin, the isotropic variance (px^2) added to the kernel of its localizations (their
+        posterior spread in the reconstruction).
+    weight : each localization's share of the normalised density.
+
+    A member's left-out contribution at a cell is its kernel evaluated in closed form with the cell's
+    kernel index — the same Gaussian the density was smoothed with there.
+    """
+    n = 2 * w + 1
+    n_bins = len(bin_start) - 1
+    n_kernels = len(cos_k)
+    most = 1
+    for e in range(len(event_start) - 1):
+        most = max(most, event_start[e + 1] - event_start[e])
+    out = np.zeros((n_bins, n, n))
+    for k in prange(n_bins):
+        # per member of the current event and per kernel: 1 / variances and the normalisation
+        inv_a = np.empty((most, n_kernels))
+        inv_c = np.empty((most, n_kernels))
+        scale = np.empty((most, n_kernels))
+        for t in range(bin_start[k], bin_start[k + 1]):
+            a = loc_order[t]
+            e = event[a]
+            first = event_start[e]
+            count = event_start[e + 1] - first
+            for p in range(count):
+                v = bin_var[loc_bin[event_members[first + p]]]
+                for kk in range(n_kernels):
+                    va = var_along[kk] + v
+                    vc = var_across[kk] + v
+                    inv_a[p, kk] = 1.0 / va
+                    inv_c[p, kk] = 1.0 / vc
+                    scale[p, kk] = weight / (2.0 * np.pi * np.sqrt(va * vc))
+            for i in range(n):
+                yy = min(max(cell_y[a] - (i - w), 0), height - 1)
+                row = yy * width
+                for j in range(n):
+                    xx = min(max(cell_x[a] - (j - w), 0), width - 1)
+                    kk = kernel_pad[row + xx]
+                    c = cos_k[kk]
+                    sn = sin_k[kk]
+                    sub = 0.0
+                    for p in range(count):
+                        o = event_members[first + p]
+                        dy = yy - cell_y[o]
+                        dx = xx - cell_x[o]
+                        u = dx * c + dy * sn
+                        q = -dx * sn + dy * c
+                        d2 = u * u * inv_a[p, kk] + q * q * inv_c[p, kk]
+                        if d2 < KERNEL_CUTOFF_D2:
+                            sub += np.exp(-0.5 * d2) * scale[p, kk]
+                    lin = theta_pad[row + xx] - sub
+                    if lin < floor_lin:
+                        lin = floor_lin
+                    out[k, i, j] += np.log(lin)
+    return out
+
+
+@njit(cache=True)
+def _transition(n, shift, sigma, t):  # pragma: no cover
+    """t[a, b] = p(offset b at k+1 | offset a at k) on one axis; `shift` = D0(k+1) - D0(k) in grid steps."""
+    inv = 0.5 / max(sigma, 1e-3) ** 2
+    half = n // 2
+    for a in range(n):
+        total = 0.0
+        for b in range(n):
+            d = shift + (b - half) - (a - half)
+            t[a, b] = np.exp(-d * d * inv)
+            total += t[a, b]
+        total = max(total, 1e-300)
+        for b in range(n):
+            t[a, b] /= total
+
+
+@njit(cache=True)
+def forward_backward(log_e, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y):  # pragma: no cover
+    """Posterior marginals (n_bins, n, n), expected squared steps per axis (x, y) in px^2, log-likelihood.
+
+    The step between bins ``k`` and ``k+1`` is ``shift[k] + b - a`` (px) for offsets ``a -> b``; its
+    transition density is Gaussian with mean ``mean[k]`` and std ``sigma[k]`` per axis (the random-walk
+    prior, possibly combined with a measurement of the step).  Separable: the state (y, x) moves by
+    ``Ty^T . alpha . Tx`` between bins.  Scaled recursions (each message normalised), the stable
+    equivalent of log space.
+    """
+    n_bins, n, _ = log_e.shape
+    e = np.empty_like(log_e)
+    loglik = 0.0
+    for k in range(n_bins):
+        top = log_e[k].max()
+        loglik += top
+        for i in range(n):
+            for j in range(n):
+                e[k, i, j] = np.exp(log_e[k, i, j] - top)
+    ty = np.empty((max(n_bins - 1, 1), n, n))
+    tx = np.empty((max(n_bins - 1, 1), n, n))
+    for k in range(n_bins - 1):
+        _transition(n, shift_y[k] - mean_y[k], sigma_y[k], ty[k])
+        _transition(n, shift_x[k] - mean_x[k], sigma_x[k], tx[k])
+    alpha = np.empty_like(e)
+    total = e[0].sum()
+    loglik += np.log(total)
+    alpha[0] = e[0] / total
+    for k in range(1, n_bins):
+        a = (ty[k - 1].T @ alpha[k - 1] @ tx[k - 1]) * e[k]
+        total = max(a.sum(), 1e-300)
+        loglik += np.log(total)
+        alpha[k] = a / total
+    beta = np.empty_like(e)
+    beta[n_bins - 1] = 1.0 / (n * n)
+    sq = np.zeros(2)
+    for k in range(n_bins - 2, -1, -1):
+        lb = e[k + 1] * beta[k + 1]
+        bk = ty[k] @ lb @ tx[k].T
+        beta[k] = bk / max(bk.sum(), 1e-300)
+        # pairwise marginals per axis give the expected squared step (EM for the random-walk step)
+        xi_x = (alpha[k].T @ (ty[k] @ lb)) * tx[k]  # (x at k, x at k+1)
+        xi_y = (alpha[k] @ (tx[k] @ lb.T)) * ty[k]  # (y at k, y at k+1)
+        sx = 0.0
+        sy = 0.0
+        for a in range(n):
+            for b in range(n):
+                dx = shift_x[k] + b - a
+                dy = shift_y[k] + b - a
+                sx += xi_x[a, b] * dx * dx
+                sy += xi_y[a, b] * dy * dy
+        sq[0] += sx / max(xi_x.sum(), 1e-300)
+        sq[1] += sy / max(xi_y.sum(), 1e-300)
+    post = alpha * beta
+    for k in range(n_bins):
+        post[k] /= max(post[k].sum(), 1e-300)
+    return post, sq / max(n_bins - 1, 1), loglik
+
+
+@njit(cache=True)
+def scatter_posterior(base_y, base_x, b, post, centre_y, centre_x, cutoff, ny, nx):  # pragma: no cover
+    """Histogram (ny, nx) of every localization spread over its bin's posterior offsets.
+
+    base_y, base_x : continuous grid coordinates with the bin's posterior centre already removed.
+    post : (n_bins, n, n) posterior over offsets (delta_y, delta_x); offsets are taken relative to
+        the centre ``(centre_y, centre_x)`` of each bin; weights below ``cutoff`` x the bin's largest
+        are dropped.
+    """
+    n_bins, n, _ = post.shape
+    w = n // 2
+    hist = np.zeros(ny * nx)
+    peak = np.empty(n_bins)
+    for k in range(n_bins):
+        peak[k] = post[k].max() * cutoff
+    for m in range(len(b)):
+        k = b[m]
+        for i in range(n):
+            for j in range(n):
+                weight = post[k, i, j]
+                if weight < peak[k]:
+                    continue
+                y = int(np.floor(base_y[m] - (i - w - centre_y[k])))
+                x = int(np.floor(base_x[m] - (j - w - centre_x[k])))
+                y = min(max(y, 0), ny - 1)
+                x = min(max(x, 0), nx - 1)
+                hist[y * nx + x] += weight
+    return hist.reshape(ny, nx)

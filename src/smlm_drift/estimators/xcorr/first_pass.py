@@ -1,0 +1,24 @@
+"""The RCC first pass that other estimators start from, with its warnings passed on under their name."""
+
+from __future__ import annotations
+
+from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.common.messages import relay_warnings
+from smlm_drift.estimators.xcorr.estimators import estimate_drift_rcc
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["first_pass"]
+
+
+def first_pass(locs: LocalizationTable, *, caller: str, estimate_z: bool = False,
+               max_pair_separation_segments: int | None = None) -> DriftResult | None:
+    """RCC drift estimate with its defaults, as the starting point of the method named `caller`.
+
+    Returns None when the data span a single frame (nothing to correlate).  Every warning of the pass is
+    issued again as ``"{caller}: first pass (rcc): ..."``: the user asked for `caller`, and its start may
+    be poor for the reason the warning gives.
+    """
+    if locs.last_frame == locs.first_frame:
+        return None
+    with relay_warnings(f"{caller}: first pass (rcc)"):
+        return estimate_drift_rcc(locs, estimate_z=estimate_z, max_pair_separation_segments=max_pair_separation_segments)

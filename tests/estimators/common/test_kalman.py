@@ -1,0 +1,60 @@
+"""The Kalman/RTS smoother against closed-form cases."""
+
+import numpy as np
+import pytest
+
+from smlm_drift.estimators.common.kalman import kalman_smoother, random_walk_smoother
+
+
+def test_constant_state_is_the_weighted_mean():
+    # x(k+1) = x(k) with no process noise: the smoothed state is the precision-weighted mean of all y
+    y = np.array([1.0, 3.0, np.nan, 2.0])
+    r = np.array([1.0, 4.0, 1.0, 2.0])
+    res = kalman_smoother(y[:, None], A=[[1.0]], C=[[1.0]], Q=[[0.0]], R=r[:, None, None], x0=[0.0], P0=[[1e12]])
+    w = np.array([1.0, 0.25, 0.5])
+    expected = np.sum(w * np.array([1.0, 3.0, 2.0])) / w.sum()
+    np.testing.assert_allclose(res.mean[:, 0], expected, rtol=1e-9)
+    np.testing.assert_allclose(res.cov[:, 0, 0], 1.0 / w.sum(), rtol=1e-6)
+
+
+def test_two_step_random_walk_closed_form():
+    # x0 ~ N(0, p0), x1 = x0 + w (q), y1 = x1 + v (r); smoothed x0 = p0 / (p0 + q + r) * y1
+    p0, q, r, y1 = 2.0, 1.0, 0.5, 3.0
+    res = kalman_smoother(np.array([[np.nan], [y1]]), A=[[1.0]], C=[[1.0]], Q=[[q]], R=[[r]], x0=[0.0], P0=[[p0]])
+    s = p0 + q + r
+    np.testing.assert_allclose(res.mean[1, 0], (p0 + q) / s * y1)
+    np.testing.assert_allclose(res.mean[0, 0], p0 / s * y1)
+    np.testing.assert_allclose(res.cov[0, 0, 0], p0 - p0**2 / s)
+    np.testing.assert_allclose(res.log_likelihood, -0.5 * (np.log(2 * np.pi * s) + y1**2 / s))
+
+
+def test_scalar_smoother_matches_general_one():
+    rng = np.random.default_rng(0)
+    y = np.cumsum(rng.normal(0, 1, 200)) + rng.normal(0, 2, 200)
+    y[[5, 50, 51]] = np.nan
+    var = np.full(200, 4.0)
+    rw = random_walk_smoother(y, var, step_variance=1.0, prior_variance=100.0)
+    mean, v, ll = rw.mean, rw.variance, rw.log_likelihood
+    res = kalman_smoother(y[:, None], A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[4.0]], x0=[0.0], P0=[[100.0]])
+    np.testing.assert_allclose(mean, res.mean[:, 0], atol=1e-9)
+    np.testing.assert_allclose(v, res.cov[:, 0, 0], atol=1e-9)
+    assert ll == pytest.approx(res.log_likelihood)
+
+
+def test_shape_errors():
+    with pytest.raises(ValueError, match="inconsistent shapes"):
+        kalman_smoother(np.zeros((5, 2)), A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0=[0.0], P0=[[1.0]])
+
+
+def test_ar1_fast_path_matches_general_smoother():
+    from smlm_drift.estimators.common.kalman import ar1_smoother
+
+    rng = np.random.default_rng(1)
+    y = rng.normal(0, 1, 300)
+    y[[3, 100, 101, 102]] = np.nan
+    r = rng.uniform(0.5, 2.0, 300)
+    ar1 = ar1_smoother(y, r, transition=0.7, step_variance=0.3, prior_variance=0.6)
+    mean, var = ar1.mean, ar1.variance
+    res = kalman_smoother(y[:, None], A=[[0.7]], C=[[1.0]], Q=[[0.3]], R=r[:, None, None], x0=[0.0], P0=[[0.6]])
+    np.testing.assert_allclose(mean, res.mean[:, 0], atol=1e-10)
+    np.testing.assert_allclose(var, res.cov[:, 0, 0], atol=1e-10)

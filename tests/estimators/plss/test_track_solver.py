@@ -1,0 +1,84 @@
+"""plss-tracks' smoothness prior: the banded precision, Whittle's choice of random walk vs smooth drift."""
+
+import numpy as np
+
+from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.common.motion import drift_is_smooth
+from smlm_drift.estimators.plss.track_solver import prior_precision, solve_track_drift, whittle_prior
+from smlm_drift.estimators.xcorr import XcorrDiagnostics
+
+#: A still sample seen through 1 nm noise: the integrated-random-walk MAP is within this of zero (nm).
+TOL_STILL_NM = 0.3
+
+
+def test_prior_precision_is_the_sum_of_squared_differences():
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=12)
+    for order, q in ((1, 2.0), (2, 0.5)):
+        p = prior_precision(12, step_variance_nm2=q, order=order)
+        assert np.isclose(d @ (p @ d), np.sum(np.diff(d, n=order) ** 2) / q)
+
+
+def test_whittle_prior_tells_a_random_walk_from_smooth_drift():
+    rng = np.random.default_rng(1)
+    n = 4000
+    noise = 1.0
+    walk = np.cumsum(rng.normal(0, 2.0, n)) + rng.normal(0, noise, n)
+    t = np.arange(n) / n
+    smooth = 80 * np.sin(2 * np.pi * t) + 30 * t**2 + rng.normal(0, noise, n)
+    order_walk, q_walk = whittle_prior(walk, noise**2)
+    order_smooth, _ = whittle_prior(smooth, noise**2)
+    assert order_walk == 1 and 2.0 < q_walk < 6.0  # true step variance 4 nm^2
+    assert order_smooth == 2
+
+
+def test_smooth_prior_keeps_a_steady_velocity_free():
+    # one group seen in every frame, moving steadily: the order-2 prior must not shrink the velocity
+    n = 500
+    rng = np.random.default_rng(2)
+    truth = 0.2 * np.arange(n)
+    values = truth + rng.normal(0, 1.0, n)
+    est = solve_track_drift(np.concatenate([values, np.full(n, 5.0)]), np.ones(2 * n),
+                            np.concatenate([np.arange(n), np.arange(n)]), np.concatenate([np.zeros(n, int),
+                                                                                           np.ones(n, int)]),
+                            n_frames=n, step_variance_nm2=1e-8, order=2)
+    # group 1 sits still at 5 nm in every frame, so D is the motion of group 0 relative to it, up to a constant
+    residual = (est - est.mean()) - (truth - truth.mean()) / 2
+    assert np.sqrt(np.mean(residual**2)) < TOL_STILL_NM
+
+
+def test_links_and_segments_agreeing_means_a_random_walk():
+    centres = np.arange(50, 5000, 100.0)
+    frames = np.arange(5000)
+    walk = np.cumsum(np.random.default_rng(3).normal(0, 2.0, (5000, 2)), axis=0)
+    pre = DriftResult(frames=frames, drift_nm=walk, diagnostics=XcorrDiagnostics(segment_centres=centres, segment_counts=np.ones(len(centres), int)))
+    assert drift_is_smooth(link_step_variance_nm2=4.0, pre=pre) is False
+    slow = DriftResult(frames=frames, drift_nm=np.column_stack([np.linspace(0, 50, 5000)] * 2),
+                       diagnostics=XcorrDiagnostics(segment_centres=centres, segment_counts=np.ones(len(centres), int)))
+    assert drift_is_smooth(link_step_variance_nm2=4.0, pre=slow) is True
+    assert drift_is_smooth(link_step_variance_nm2=4.0, pre=None) is None
+
+
+def test_velocity_prior_stops_a_short_track_from_extrapolating():
+    # one molecule seen in frames 0-2 moving 5 nm per frame, nothing else in 1000 frames
+    frames = np.arange(3)
+    values = 5.0 * frames
+    free = solve_track_drift(values, np.ones(3), frames, np.zeros(3, int), n_frames=1000, step_variance_nm2=1e-4)
+    held = solve_track_drift(values, np.ones(3), frames, np.zeros(3, int), n_frames=1000, step_variance_nm2=1e-4,
+                             velocity_std_nm=1.0 / 999)
+    assert np.ptp(free) > 1000  # the free mean velocity carries 5 nm/frame through the acquisition
+    assert np.ptp(held) < 50
+
+
+def test_too_few_tracked_frames_keep_the_first_pass():
+    import pytest
+
+    from smlm_drift import LocalizationTable
+    from smlm_drift.estimators import estimate_drift
+
+    frame = np.array([10, 11, 12, 3000, 3001, 0, 4000])
+    x = np.array([100.0, 101.0, 102.0, 5000.0, 5003.0, 9000.0, 20.0])
+    locs = LocalizationTable.from_arrays(frame=frame, x_nm=x, y_nm=x[::-1].copy(), uncertainty_nm=np.full(7, 5.0))
+    with pytest.warns(UserWarning, match="frames have localizations linked into tracks"):
+        result = estimate_drift(locs, method="plss-tracks", first_pass="none")
+    assert np.all(result.drift_nm == 0)

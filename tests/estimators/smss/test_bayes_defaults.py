@@ -1,0 +1,36 @@
+"""Data-derived defaults of the SMSS smoother: blinking events, the first window of states."""
+
+import numpy as np
+import pytest
+
+from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.xcorr import XcorrDiagnostics
+from smlm_drift.estimators.smss.bayes_defaults import blinking_events, default_window_nm
+
+
+def test_blinking_events_are_the_linked_partners():
+    # five localizations: 0-1-2 one event (linked), 3 alone, 4 another event of one localization
+    links = np.array([[0, 1], [1, 2]])
+    event, start, members = blinking_events(5, links)
+    partners = [sorted(members[start[event[i]]:start[event[i] + 1]].tolist()) for i in range(5)]
+    assert partners == [[0, 1, 2], [0, 1, 2], [0, 1, 2], [3], [4]]
+
+
+def test_first_window_spans_four_expected_errors_of_the_pre_estimate():
+    frames = np.arange(301)
+    # drift 10 nm per 100 frames in x: segments' mean squared change (10^2 + 0) / 2 = 50 nm^2 over 100 frames
+    drift = np.column_stack([0.1 * frames, np.zeros(301)])
+
+    def pre(residual_norm_nm):
+        return DriftResult(frames=frames, drift_nm=drift, axes=("x", "y"),
+                           diagnostics=XcorrDiagnostics(segment_centres=np.array([0.0, 100.0, 200.0, 300.0]),
+                                                        segment_counts=np.full(4, 100),
+                                                        residuals_nm=np.full(6, residual_norm_nm)))
+
+    # fit variance (2 sqrt 2)^2 / 2 = 4; motion min(0.2, 50 / 100) x 100 / 4 = 5; 4 x sqrt(9) = 12 nm
+    assert default_window_nm(pre(2 * np.sqrt(2)), sigma_nm=10.0, grid_nm=1.0, step_variance_nm2=0.2) == \
+        pytest.approx(12.0)
+    # bounded below by two grid steps and above by max(6 sigma, 4 grid steps)
+    assert default_window_nm(pre(0.0), sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=1e-6) == pytest.approx(10.0)
+    assert default_window_nm(pre(100.0), sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=0.2) == pytest.approx(60.0)
+    assert default_window_nm(None, sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=0.2) == pytest.approx(60.0)
