@@ -66,3 +66,20 @@ def test_read_drift_csv_errors(tmp_path):
         read_drift_csv(bad)
     with pytest.raises(FileNotFoundError):
         read_drift_csv(tmp_path / "missing.csv")
+
+
+def test_diagnostics_are_attributes_and_key_access_is_deprecated():
+    from smlm_drift.estimators.xcorr import XcorrDiagnostics
+
+    centres = np.array([10.0, 30.0])
+    d = XcorrDiagnostics(segment_centres=centres, segment_counts=np.array([5, 6]))
+    result = DriftResult(frames=np.arange(3), drift_nm=np.zeros((3, 2)), diagnostics=d)
+    assert result.diagnostics is d and result.diagnostics.segment_centres is centres
+    with pytest.warns(DeprecationWarning, match="use the attribute: result.diagnostics.segment_centres"):
+        assert result.diagnostics["segment_centres"] is centres
+    with pytest.warns(DeprecationWarning):
+        assert result.diagnostics.get("pairs", "none") == "none"  # not set
+    assert "segment_counts" in d and "pairs" not in d
+    assert set(d.as_dict()) == {"segment_centres", "segment_counts", "window_widenings", "merged"}
+    with pytest.raises(KeyError, match="has no 'links'"), pytest.warns(DeprecationWarning):
+        d["links"]

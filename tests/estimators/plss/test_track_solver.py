@@ -2,10 +2,7 @@
 
 import numpy as np
 
-from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.common.motion import drift_is_smooth
 from smlm_drift.estimators.plss.track_solver import prior_precision, solve_track_drift, whittle_prior
-from smlm_drift.estimators.xcorr import XcorrDiagnostics
 
 #: A still sample seen through 1 nm noise: the integrated-random-walk MAP is within this of zero (nm).
 TOL_STILL_NM = 0.3
@@ -45,18 +42,6 @@ def test_smooth_prior_keeps_a_steady_velocity_free():
     # group 1 sits still at 5 nm in every frame, so D is the motion of group 0 relative to it, up to a constant
     residual = (est - est.mean()) - (truth - truth.mean()) / 2
     assert np.sqrt(np.mean(residual**2)) < TOL_STILL_NM
-
-
-def test_links_and_segments_agreeing_means_a_random_walk():
-    centres = np.arange(50, 5000, 100.0)
-    frames = np.arange(5000)
-    walk = np.cumsum(np.random.default_rng(3).normal(0, 2.0, (5000, 2)), axis=0)
-    pre = DriftResult(frames=frames, drift_nm=walk, diagnostics=XcorrDiagnostics(segment_centres=centres, segment_counts=np.ones(len(centres), int)))
-    assert drift_is_smooth(link_step_variance_nm2=4.0, pre=pre) is False
-    slow = DriftResult(frames=frames, drift_nm=np.column_stack([np.linspace(0, 50, 5000)] * 2),
-                       diagnostics=XcorrDiagnostics(segment_centres=centres, segment_counts=np.ones(len(centres), int)))
-    assert drift_is_smooth(link_step_variance_nm2=4.0, pre=slow) is True
-    assert drift_is_smooth(link_step_variance_nm2=4.0, pre=None) is None
 
 
 def test_velocity_prior_stops_a_short_track_from_extrapolating():

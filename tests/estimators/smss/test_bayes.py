@@ -26,6 +26,10 @@ TOL_RANDOM_WALK_NM = 6.0
 #: comes out 4.9 nm against a realised 4.0 (x: 4.1), a bias not explained by wrong links (rejecting them
 #: as PLSS does changes it by 2 %).  The drift is insensitive to it: 3.21 nm RMSE, 3.21 with the true step.
 TOL_STEP_FRACTION = 0.25
+#: On smooth drift of filaments the posterior std is about calibrated: the error stays within 3 stds
+#: (99.7 % for a Gaussian) in at least this fraction of frames and axes.
+COVERAGE_STDS = 3.0
+MIN_COVERAGE = 0.9
 
 
 def test_leave_event_out_matches_a_density_without_the_event(leave_event_out_gap):
@@ -74,6 +78,20 @@ def test_smooth_drift_gets_long_bins_and_random_walk_short_ones():
     assert r_walk.parameters["step_source"] == "links"
     np.testing.assert_allclose(r_walk.parameters["step_std_nm"], 4.0, rtol=TOL_STEP_FRACTION)
     assert r_smooth.parameters["step_source"] == "em"
+
+
+def test_posterior_is_normalised_and_covers_the_truth():
+    sim = simulate(n_frames=2000, locs_per_frame=20, drift="smooth", drift_max_nm=150, n_filaments=12,
+                   field_nm=6000, rng=41)
+    result = estimate_drift(sim.locs, method="smss-bayes", max_iter=2)
+    post = result.diagnostics.posterior
+    np.testing.assert_allclose(post.sum(axis=(1, 2)), 1.0)
+    assert result.diagnostics.likelihood_surfaces.shape == post.shape
+    # the truth (offset removed) lies within COVERAGE_STDS posterior standard deviations in most frames
+    error = result.drift_nm - sim.truth.drift.at(result.frames)
+    error -= error.mean(axis=0)
+    inside = np.abs(error) <= COVERAGE_STDS * result.std_nm
+    assert inside.mean() > MIN_COVERAGE
 
 
 def test_exclusion_can_be_switched_off():

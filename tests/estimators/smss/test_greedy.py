@@ -1,4 +1,4 @@
-"""SMSS 2D/1D and the Bayesian smoother: injected drift recovered, exact shifts, convergence, bad input."""
+"""Greedy SMSS 2D/1D: injected drift recovered, exact shifts, convergence, bad input, likelihood mismatch."""
 
 import numpy as np
 import pytest
@@ -8,7 +8,7 @@ from smlm_drift.estimators import estimate_drift
 from smlm_drift.simulate import simulate
 
 #: Smooth 150 nm drift, 2,000 frames of filaments at 20 localizations per frame.
-TOL_SMSS_NM = {"smss2d": 8.0, "smss1d": 15.0, "smss-bayes": 5.0}
+TOL_SMSS_NM = {"smss2d": 8.0, "smss1d": 15.0}
 
 
 @pytest.fixture(scope="module")
@@ -17,19 +17,11 @@ def sim():
                     field_nm=6000, rng=41)
 
 
-@pytest.mark.parametrize("method", ["smss2d", "smss1d", "smss-bayes"])
+@pytest.mark.parametrize("method", ["smss2d", "smss1d"])
 def test_injected_drift_recovered(sim, method):
     result = estimate_drift(sim.locs, method=method)
     assert drift_rmse_nm(result, sim.truth.drift) < TOL_SMSS_NM[method]
     assert result.n_frames == 2000 and not result.drift_nm[0].any()
-
-
-def test_bayes_gives_uncertainty_and_surfaces(sim):
-    result = estimate_drift(sim.locs, method="smss-bayes", max_iter=2)
-    assert result.std_nm is not None and np.all(result.std_nm >= 0)
-    post = result.diagnostics.posterior
-    np.testing.assert_allclose(post.sum(axis=(1, 2)), 1.0)
-    assert result.diagnostics.likelihood_surfaces.shape == post.shape
 
 
 def _exact_shift_table(shift_nm):

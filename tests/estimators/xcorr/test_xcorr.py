@@ -71,22 +71,21 @@ def test_methods_agree_on_easy_data(smooth_sim):
         assert drift_rmse_nm(other, traces[0]) < TOL_AGREE_NM
 
 
-def test_rcc_reports_parameters_and_diagnostics(smooth_sim):
-    result = estimate_drift_rcc(smooth_sim.locs)
-    for key in ("segment_frames", "render_pixel_nm", "max_drift_nm", "rmax_nm", "max_pair_separation_segments"):
-        assert result.parameters[key] is not None
+def test_rcc_diagnostics_are_the_measurements_behind_the_drift(smooth_sim):
+    result = estimate_drift_rcc(smooth_sim.locs, segment_frames=250)
+    assert result.parameters["segment_frames"] == 250
     d = result.diagnostics
-    assert len(d.segment_centres) == len(d.segment_drift_nm)
-    assert d.pairs.shape[0] == d.pair_shifts_nm.shape[0] == d.residuals_nm.shape[0]
-    assert d.rejected_pairs.shape[1] == 2
-
-
-def test_auto_is_recorded(smooth_sim):
-    from smlm_drift.estimators import METHODS, resolve_auto
-
-    result = estimate_drift(smooth_sim.locs, method="auto")
-    assert result.parameters["auto"] == resolve_auto(smooth_sim.locs) and result.parameters["auto"] in METHODS
-    assert result.method == result.parameters["auto"]
+    truth = smooth_sim.truth.drift.at(d.segment_centres)
+    truth -= truth[0]
+    # the segment drifts and every used pair's shift agree with the injected drift at the segment centres
+    assert np.sqrt(np.mean((d.segment_drift_nm - d.segment_drift_nm[0] - truth) ** 2)) < TOL_SMOOTH_NM["rcc"]
+    used = d.pair_valid & np.isfinite(d.residuals_nm)
+    i, j = d.pairs[used].T
+    pair_error = d.pair_shifts_nm[used] - (truth[j] - truth[i])
+    assert np.median(np.linalg.norm(pair_error, axis=1)) < TOL_SMOOTH_NM["rcc"]
+    # a pair dropped by the redundancy test is not among those the solution used
+    used_pairs = {tuple(p) for p in d.pairs[used]}
+    assert not any(tuple(p) in used_pairs for p in d.rejected_pairs)
 
 
 def test_sparse_segments_are_merged_with_warning():

@@ -126,6 +126,45 @@ def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.nd
                                             velocity_std_nm=velocity_std[j])
 
 
+def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarray, orders: tuple[int, ...],
+            velocity_std: np.ndarray, *, radius: float, site_radius: float, max_gap_frames: int, max_iter: int,
+            tol_nm: float, learn_prior: bool, progress: Callable[[int, int], None] | None
+            ) -> tuple[np.ndarray | None, int, list[float]]:
+    """Group on the corrected positions, solve, repeat (in place in `drift`, `q`, `order`) until the
+    grouping or the drift stops changing.  Returns the last grouping, the rounds run and the drift change
+    of each round."""
+    group = None
+    rounds = 0
+    changes: list[float] = []
+    for rounds in range(1, max_iter + 1):
+        new_group = group_tracks(data.pos[:, :2] - drift[data.frame_index, :2], data.frame, link_radius_nm=radius,
+                                 max_gap_frames=max_gap_frames, site_radius_nm=site_radius)
+        converged = group is not None and partition_change(group, new_group) < REGROUPING_TOLERANCE
+        group = new_group
+        if converged:
+            break
+        used = group >= 0
+        covered = np.unique(data.frame_index[used]).size
+        if used.sum() < 2 or covered < MIN_COVERED_FRACTION * data.n_frames:
+            warnings.warn(
+                f"only {covered} of {data.n_frames} frames have localizations linked into tracks (at least "
+                f"{MIN_COVERED_FRACTION:.0%} needed to tie the drift together); increase link_radius_nm or "
+                "max_gap_frames - returning the first-pass drift",
+                stacklevel=4,
+            )
+            break
+        previous = drift.copy()
+        _solve_axes(data, group, drift, q, order, orders, velocity_std, learn_prior=learn_prior)
+        if progress is not None:
+            progress(rounds, max_iter)
+        change = float(np.sqrt(np.mean(((drift - drift[0]) - (previous - previous[0])) ** 2)))
+        changes.append(change)
+        # a drift change far below the site radius cannot move localizations between groups: no regrouping
+        if rounds > 1 and change < max(tol_nm, REGROUP_FRACTION * (site_radius if site_radius > 0 else radius)):
+            break
+    return group, rounds, changes
+
+
 def _uncertainty(data: _TrackData, group: np.ndarray | None, drift: np.ndarray, q: np.ndarray,
                  order: np.ndarray) -> np.ndarray:
     """Per-frame std from the information of the grouped localizations, under a random walk; for the
@@ -235,35 +274,9 @@ def estimate_drift_plss_tracks(
     drift, first = _start(locs, first_pass, frames, axes)
     q, orders, velocity_std = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm)
     order = np.ones(len(axes), dtype=np.int64)
-    group = None
-    rounds = 0
-    changes: list[float] = []
-    for rounds in range(1, int(max_iter) + 1):
-        new_group = group_tracks(data.pos[:, :2] - drift[data.frame_index, :2], locs.frame, link_radius_nm=radius,
-                                 max_gap_frames=max_gap_frames, site_radius_nm=site_radius)
-        converged = group is not None and partition_change(group, new_group) < REGROUPING_TOLERANCE
-        group = new_group
-        if converged:
-            break
-        used = group >= 0
-        covered = np.unique(data.frame_index[used]).size
-        if used.sum() < 2 or covered < MIN_COVERED_FRACTION * data.n_frames:
-            warnings.warn(
-                f"only {covered} of {data.n_frames} frames have localizations linked into tracks (at least "
-                f"{MIN_COVERED_FRACTION:.0%} needed to tie the drift together); increase link_radius_nm or "
-                "max_gap_frames - returning the first-pass drift",
-                stacklevel=3,
-            )
-            break
-        previous = drift.copy()
-        _solve_axes(data, group, drift, q, order, orders, velocity_std, learn_prior=step_std_nm is None)
-        if progress is not None:
-            progress(rounds, int(max_iter))
-        change = float(np.sqrt(np.mean(((drift - drift[0]) - (previous - previous[0])) ** 2)))
-        changes.append(change)
-        # a drift change far below the site radius cannot move localizations between groups: no regrouping
-        if rounds > 1 and change < max(tol_nm, REGROUP_FRACTION * (site_radius if site_radius > 0 else radius)):
-            break
+    group, rounds, changes = _rounds(data, drift, q, order, orders, velocity_std, radius=radius,
+                                     site_radius=site_radius, max_gap_frames=max_gap_frames, max_iter=int(max_iter),
+                                     tol_nm=tol_nm, learn_prior=step_std_nm is None, progress=progress)
     drift -= drift[0]
     std = _uncertainty(data, group, drift, q, order)
     used = group >= 0 if group is not None else np.zeros(len(locs), bool)

@@ -1,0 +1,38 @@
+"""The one 2D grid and histogram shared by renders, correlations and SMSS densities."""
+
+import numpy as np
+import pytest
+
+from smlm_drift.estimators.common.grid import Grid, histogram_grid, make_grid
+
+
+def test_histogram_counts_each_position_in_its_pixel():
+    grid = Grid(x0=0.0, y0=0.0, pixel_nm=10.0, ny=3, nx=4)
+    xy = np.array([[5.0, 5.0], [15.0, 5.0], [15.0, 25.0], [39.9, 29.9], [15.0, 25.0]])
+    hist = histogram_grid(xy, grid)
+    expected = np.zeros((3, 4))
+    expected[0, 0] = expected[0, 1] = expected[2, 3] = 1
+    expected[2, 1] = 2
+    np.testing.assert_array_equal(hist, expected)
+
+
+def test_outside_positions_clip_to_the_border_or_are_dropped():
+    grid = Grid(x0=0.0, y0=0.0, pixel_nm=10.0, ny=2, nx=2)
+    xy = np.array([[-0.5, 5.0], [25.0, 5.0], [5.0, 5.0]])
+    clipped = histogram_grid(xy, grid, outside="clip")
+    dropped = histogram_grid(xy, grid, outside="drop", weights=np.array([1.0, 1.0, 3.0]))
+    np.testing.assert_array_equal(clipped, [[2, 1], [0, 0]])
+    np.testing.assert_array_equal(dropped, [[3, 0], [0, 0]])
+    with pytest.raises(ValueError, match="outside must be 'clip' or 'drop'"):
+        histogram_grid(xy, grid, outside="wrap")
+
+
+def test_make_grid_covers_the_data_plus_padding():
+    xy = np.array([[100.0, 200.0], [150.0, 260.0]])
+    grid = make_grid(xy, pixel_nm=5.0, pad_nm=20.0)
+    assert (grid.x0, grid.y0) == (80.0, 180.0)
+    assert grid.nx * 5.0 >= 150.0 + 20.0 - 80.0 and grid.ny * 5.0 >= 260.0 + 20.0 - 180.0
+    fast = make_grid(xy, pixel_nm=5.0, pad_nm=20.0, fft_sizes=True)
+    assert fast.nx >= grid.nx and fast.ny >= grid.ny
+    iy, ix = fast.cells(xy)
+    assert np.all(histogram_grid(xy, fast)[iy, ix] == 1)

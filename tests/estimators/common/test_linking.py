@@ -1,0 +1,47 @@
+"""Linking across frames: mutual nearest neighbours within a radius."""
+
+import numpy as np
+import pytest
+
+from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, tracks_from_links
+from smlm_drift.simulate import score_links
+from smlm_drift.simulate.truth import SimulationTruth
+
+
+def test_links_on_a_tiny_table_are_mutual_nearest():
+    # frame 0: a at (0,0), b at (100,0); frame 1: a' at (3,0), b' at (104,0), c' at (50, 0)
+    pos = np.array([[0, 0], [100, 0], [3, 0], [104, 0], [50, 0.0]])
+    frames = np.array([0, 0, 1, 1, 1])
+    links = link_frames(pos, frames, link_radius_nm=10)
+    assert sorted(map(tuple, links)) == [(0, 2), (1, 3)]
+    truth = SimulationTruth(drift=None, sites_nm=np.zeros((3, 2)), site=np.array([0, 1, 0, 1, 2]), event=np.arange(5))
+    score = score_links(links, truth)
+    assert (score.n_correct, score.n_incorrect) == (2, 0)
+    assert list(tracks_from_links(5, links)) == [0, 1, 0, 1, -1]
+    # a radius too small for any displacement gives no links
+    assert len(link_frames(pos, frames, link_radius_nm=1)) == 0
+
+
+def test_links_need_mutual_choice():
+    # two points in frame 0 both nearest to one point in frame 1: only the mutual pair links
+    pos = np.array([[0, 0], [4, 0], [1, 0.0]])
+    links = link_frames(pos, np.array([0, 0, 1]), link_radius_nm=10)
+    assert [tuple(l) for l in links] == [(0, 2)]
+
+
+def test_gap_validation_in_linking():
+    with pytest.raises(ValueError, match="gap_frames must be a whole number >= 1"):
+        link_frames(np.zeros((2, 2)), np.array([0, 1]), link_radius_nm=1, gap_frames=0)
+
+
+def test_default_radius_is_three_displacement_sigmas():
+    assert default_link_radius_nm(sigma_nm=10.0, step_nm=0.0) == pytest.approx(3 * np.sqrt(200.0))
+    assert default_link_radius_nm(sigma_nm=3.0, step_nm=4.0) == pytest.approx(3 * np.sqrt(18.0 + 16.0))
+
+
+def test_links_across_a_gap_join_the_frames_that_far_apart():
+    pos = np.array([[0, 0], [1, 0], [0.5, 0], [50, 0.0]])
+    frames = np.array([0, 1, 2, 2])
+    assert sorted(map(tuple, link_frames(pos, frames, link_radius_nm=5, gap_frames=2))) == [(0, 2)]
+    both = link_frames(pos, frames, link_radius_nm=5, gap_frames=(1, 2))
+    assert sorted(map(tuple, both)) == [(0, 1), (0, 2), (1, 2)]

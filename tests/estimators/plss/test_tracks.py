@@ -1,0 +1,76 @@
+"""plss-tracks: bounded error on long acquisitions, DNA-PAINT-like sites, real beads, a wrong first pass."""
+
+
+import numpy as np
+
+from smlm_drift import drift_rmse_nm, read_localizations
+from smlm_drift.estimators import estimate_drift
+from smlm_drift.simulate import simulate
+
+#: Common bead motion of the real bead time series (RMS, nm), against the mean bead trajectory.
+TOL_BEADS_NM = 2.5
+#: plss-tracks on a DNA-PAINT-like simulation with smooth drift.
+TOL_TRACKS_SMOOTH_NM = 2.0
+
+
+def test_tracks_error_does_not_grow_and_beats_plss():
+    sim = simulate(n_frames=4000, locs_per_frame=10, on_time_frames=3, drift="random_walk", drift_step_nm=2.0,
+                   n_filaments=10, rng=12)
+    tracks = estimate_drift(sim.locs, method="plss-tracks")
+    plain = estimate_drift(sim.locs, method="plss")
+    err = tracks.drift_nm - sim.truth.drift.drift_nm
+    err -= err.mean(axis=0)
+    tenth = len(err) // 10
+    first, last = np.sqrt(np.mean(err[:tenth] ** 2)), np.sqrt(np.mean(err[-tenth:] ** 2))
+    assert last <= 2 * first + 1.0
+    assert drift_rmse_nm(tracks, sim.truth.drift) < drift_rmse_nm(plain, sim.truth.drift)
+
+
+def test_tracks_on_dna_paint_like_data():
+    sim = simulate(structure="clusters", n_clusters=80, sites_per_cluster=8, field_nm=8000, n_frames=6000,
+                   locs_per_frame=20, on_time_frames=5, sigma_nm=6, drift="smooth", drift_max_nm=150, rng=13)
+    result = estimate_drift(sim.locs, method="plss-tracks")
+    assert drift_rmse_nm(result, sim.truth.drift) < TOL_TRACKS_SMOOTH_NM
+    assert result.diagnostics.rounds >= 2
+
+
+def test_real_beads_common_motion(shared_data):
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    locs = read_localizations(shared_data / "beads-cage-drift-tang2024/bead_locs_3.csv")
+    xy = locs.positions_nm(("x", "y"))
+    # independent reference: group localizations into beads by proximity (beads are microns apart),
+    # take each bead's trajectory about its mean, average over beads
+    pairs = cKDTree(xy).query_pairs(300.0, output_type="ndarray")
+    n = len(xy)
+    _, label = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)))
+    beads = np.flatnonzero(np.bincount(label) >= 200)
+    assert len(beads) >= 5
+    n_frames = locs.last_frame + 1
+    traces = []
+    for b in beads:
+        sel = label == b
+        trace = np.full((n_frames, 2), np.nan)
+        trace[locs.frame[sel]] = xy[sel]
+        traces.append(trace - np.nanmean(trace, axis=0))
+    reference = np.nanmean(np.array(traces), axis=0)
+    result = estimate_drift(locs, method="plss-tracks")
+    assert drift_rmse_nm(result.drift_nm, reference) < TOL_BEADS_NM
+
+
+def test_wrong_first_pass_is_corrected():
+    """Unlike AIM's second round (a reference containing the segment, so a no-op), a deliberately wrong
+    starting estimate is revised: tracks and revisited sites pull the drift back."""
+    from smlm_drift import DriftResult
+
+    sim = simulate(structure="clusters", n_clusters=60, sites_per_cluster=6, field_nm=6000, n_frames=3000,
+                   locs_per_frame=20, on_time_frames=5, sigma_nm=6, drift="smooth", drift_max_nm=100, rng=14)
+    truth = sim.truth.drift
+    wrong = truth.drift_nm.copy()
+    wrong[1500:] += [9.0, -7.0]  # a false 11 nm jump half-way (within the link radius)
+    bad = DriftResult(frames=truth.frames, drift_nm=wrong, method="wrong")
+    assert drift_rmse_nm(bad, truth) > 3.5
+    fixed = estimate_drift(sim.locs, method="plss-tracks", first_pass=bad)
+    assert drift_rmse_nm(fixed, truth) < TOL_TRACKS_SMOOTH_NM
