@@ -97,8 +97,8 @@ def test_bad_option_is_a_notification_not_a_crash(make_napari_viewer, qtbot, sim
     assert widget.estimate_button.isEnabled()
     widget.set_option("segment_frames", -5)
     widget.estimate()
-    _wait_done(qtbot, widget)
-    assert "segment_frames must be a whole number >= 1" in widget.status.text()
+    assert "'-5' is outside >= 1 frames" in widget.status.text()
+    assert widget.estimate_button.isEnabled()
 
 
 def test_auto_has_no_options_and_runs(make_napari_viewer, qtbot, sim_file):

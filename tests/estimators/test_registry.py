@@ -81,3 +81,15 @@ def test_options_are_keyword_names_with_units_and_the_old_names_still_work(data_
     assert old.parameters["render_pixel_nm"] == 25.0
     with pytest.raises(ValueError, match=r"unknown option\(s\) \['render_px'\] for method 'rcc'"):
         estimate_drift(locs, method="rcc", render_px=25.0)
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_every_number_below_its_limit_is_refused_before_any_work(method):
+    locs = LocalizationTable.from_arrays(frame=[0, 1, 2], x_nm=[0.0, 1, 2], y_nm=[0.0, 0, 0])
+    specs = [o for o in method_options(method) if o.kind in ("int", "float")]
+    assert specs, "every estimator has numeric options"
+    for spec in specs:
+        assert spec.minimum is not None, f"{method}: {spec.name} has no lower limit in its type hint"
+        assert spec.label and spec.description, f"{method}: {spec.name} has no label or numpydoc description"
+        with pytest.raises(ValueError, match=f"^{spec.name} must be >= "):
+            estimate_drift(locs, method=method, **{spec.name: spec.minimum - 1})

@@ -172,7 +172,7 @@ class DriftCorrectionWidget(QWidget):
         for name, field in self.option_fields.items():
             text = field.text().strip()
             if text:
-                out[name] = parse_option_value(text, specs[name].annotation, name)
+                out[name] = parse_option_value(text, specs[name])
         return out
 
     def _option_changed(self, *_: Any) -> None:

@@ -43,7 +43,7 @@ def parse_method_options(method: str, tokens: list[str]) -> dict[str, object]:
                 raise ValueError(f"{token} needs a value")
             value = tokens[i + 1]
             i += 1
-        out[name] = parse_option_value(value, specs[name].annotation, name)
+        out[name] = parse_option_value(value, specs[name])
         i += 1
     return out
 

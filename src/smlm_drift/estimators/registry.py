@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import re
 import typing
 import warnings
 from collections.abc import Callable
@@ -11,10 +12,19 @@ from typing import Any, Literal
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.auto import resolve_auto
-from smlm_drift.estimators.common.renames import option_renames
+from smlm_drift.estimators.common.contract import option_renames
+from smlm_drift.estimators.common.option import describe_hint, numpydoc_parameters
 from smlm_drift.estimators.plss import estimate_drift_plss, estimate_drift_plss_tracks
-from smlm_drift.estimators.smss import estimate_drift_smss1d, estimate_drift_smss2d, estimate_drift_smss_bayes
-from smlm_drift.estimators.xcorr import estimate_drift_dcc, estimate_drift_mcc, estimate_drift_rcc
+from smlm_drift.estimators.smss import (
+    estimate_drift_smss1d,
+    estimate_drift_smss2d,
+    estimate_drift_smss_bayes,
+)
+from smlm_drift.estimators.xcorr import (
+    estimate_drift_dcc,
+    estimate_drift_mcc,
+    estimate_drift_rcc,
+)
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["METHODS", "MethodName", "estimate_drift", "method_options", "OptionSpec", "LINKING_METHODS"]
@@ -39,7 +49,9 @@ LINKING_METHODS = ("plss",)
 
 @dataclass(frozen=True)
 class OptionSpec:
-    """One option of an estimator, for command lines and widgets.
+    """One option of an estimator, for command lines and widgets: everything comes from the estimator's
+    signature, its type hints (:class:`~smlm_drift.estimators.common.option.Option` metadata) and its
+    numpydoc.
 
     Attributes
     ----------
@@ -49,14 +61,32 @@ class OptionSpec:
         Its default (None: derived from the data).
     annotation : str
         The type hint as text, e.g. ``"int | None"``.
-    hint : Any
-        The type hint itself (``typing.get_type_hints``, extras included).
+    kind : {"int", "float", "bool", "choice", "other"}
+        How the value is entered ("other": arrays or results, only from Python).
+    choices : tuple
+        Allowed words (a ``Literal``), alone or next to a number (``"auto"``).
+    optional : bool
+        None is allowed: the value is derived from the data.
+    label, unit : str
+        The option in words and its unit (``"nm"``, ``"frames"``, ...; ``""`` for none).
+    minimum, maximum, step : float or None
+        Limits the estimator accepts, and a spin-box increment.
+    description : str
+        The numpydoc description of the option.
     """
 
     name: str
     default: Any
     annotation: str
-    hint: Any = None
+    kind: str = "other"
+    choices: tuple = ()
+    optional: bool = False
+    label: str = ""
+    unit: str = ""
+    minimum: float | None = None
+    maximum: float | None = None
+    step: float | None = None
+    description: str = ""
 
 
 def _check_method(method: str) -> str:
@@ -69,11 +99,26 @@ def method_options(method: str) -> list[OptionSpec]:
     """Options of an estimator (everything but the table and ``progress``), in signature order."""
     func = METHODS[_check_method(method)]
     hints = typing.get_type_hints(func, include_extras=True)
+    docs = numpydoc_parameters(func.__doc__)
     out = []
     for name, p in inspect.signature(func).parameters.items():
-        if p.kind is inspect.Parameter.KEYWORD_ONLY and name != "progress":
-            out.append(OptionSpec(name=name, default=p.default, annotation=str(p.annotation), hint=hints.get(name)))
+        if p.kind is not inspect.Parameter.KEYWORD_ONLY or name == "progress":
+            continue
+        t = describe_hint(hints[name])
+        o = t.option
+        out.append(OptionSpec(name=name, default=p.default, annotation=_plain_annotation(p.annotation), kind=t.kind,
+                              choices=t.choices, optional=t.optional,
+                              label=o.label if o else name.replace("_", " ").capitalize(), unit=o.unit if o else "",
+                              minimum=o.minimum if o else None, maximum=o.maximum if o else None,
+                              step=o.step if o else None, description=docs.get(name, "")))
     return out
+
+
+def _plain_annotation(annotation: Any) -> str:
+    """The type of an annotation as text, without its ``Annotated`` metadata."""
+    text = str(annotation)
+    match = re.fullmatch(r"Annotated\[(.*), Option\(.*\)\]", text, flags=re.S)
+    return match.group(1) if match else text
 
 
 def renamed_options_of(method: str) -> dict[str, str]:

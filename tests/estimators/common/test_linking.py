@@ -3,7 +3,11 @@
 import numpy as np
 import pytest
 
-from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, tracks_from_links
+from smlm_drift.estimators.common.linking import (
+    default_link_radius_nm,
+    link_frames,
+    tracks_from_links,
+)
 from smlm_drift.simulate import score_links
 from smlm_drift.simulate.truth import SimulationTruth
 

@@ -55,13 +55,13 @@ def test_one_frame_table():
 @pytest.mark.parametrize(
     "method, options, message",
     [
-        ("plss", {"link_radius_nm": 0}, "link_radius_nm must be > 0"),
-        ("plss-tracks", {"link_radius_nm": -5}, "link_radius_nm must be > 0"),
-        ("plss-tracks", {"max_gap_frames": 0}, "max_gap_frames must be a whole number >= 1"),
-        ("plss-tracks", {"max_gap_frames": 1.5}, "max_gap_frames must be a whole number >= 1"),
-        ("plss-tracks", {"site_radius_nm": -1}, "site_radius_nm must be >= 0"),
+        ("plss", {"link_radius_nm": 0}, "link_radius_nm must be >= 0.1 nm, got"),
+        ("plss-tracks", {"link_radius_nm": -5}, "link_radius_nm must be >= 0.1 nm, got"),
+        ("plss-tracks", {"max_gap_frames": 0}, "max_gap_frames must be >= 1 frames and <= 1000 frames, got 0"),
+        ("plss-tracks", {"max_gap_frames": 1.5}, "max_gap_frames must be a whole number >= 1, got 1.5"),
+        ("plss-tracks", {"site_radius_nm": -1}, "site_radius_nm must be >= 0 nm, got -1"),
         ("plss-tracks", {"first_pass": "aim"}, "first_pass must be 'rcc', 'none' or a DriftResult"),
-        ("plss-tracks", {"max_iter": 0}, "max_iter must be a whole number >= 1"),
+        ("plss-tracks", {"max_iter": 0}, "max_iter must be >= 1 and <= 1000, got 0"),
     ],
 )
 def test_bad_options(method, options, message):

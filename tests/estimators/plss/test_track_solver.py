@@ -2,7 +2,11 @@
 
 import numpy as np
 
-from smlm_drift.estimators.plss.track_solver import prior_precision, solve_track_drift, whittle_prior
+from smlm_drift.estimators.plss.track_solver import (
+    prior_precision,
+    solve_track_drift,
+    whittle_prior,
+)
 
 #: A still sample seen through 1 nm noise: the integrated-random-walk MAP is within this of zero (nm).
 TOL_STILL_NM = 0.3

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.xcorr import XcorrDiagnostics
 from smlm_drift.estimators.smss.bayes_defaults import blinking_events, default_window_nm
+from smlm_drift.estimators.xcorr import XcorrDiagnostics
 
 
 def test_blinking_events_are_the_linked_partners():

@@ -54,15 +54,15 @@ def test_convergence_stops_at_tol(sim):
 @pytest.mark.parametrize(
     "method, options, message",
     [
-        ("smss2d", {"grid_pixel_nm": 0}, "grid_pixel_nm must be > 0"),
-        ("smss2d", {"bin_frames": -1}, "bin_frames must be a whole number >= 1"),
-        ("smss1d", {"smooth_sigma_nm": -2}, "smooth_sigma_nm must be > 0"),
+        ("smss2d", {"grid_pixel_nm": 0}, "grid_pixel_nm must be >= 0.1 nm, got 0"),
+        ("smss2d", {"bin_frames": -1}, "bin_frames must be >= 1 frames, got -1"),
+        ("smss1d", {"smooth_sigma_nm": -2}, "smooth_sigma_nm must be >= 0.1 nm, got -2"),
         ("smss2d", {"max_step_nm": 2.0, "grid_pixel_nm": 5.0}, "smaller than one grid pixel"),
         ("smss-bayes", {"window_half_width_nm": 2.0, "grid_pixel_nm": 5.0}, "smaller than one grid pixel"),
-        ("smss2d", {"max_iter": 0}, "max_iter must be a whole number >= 1"),
+        ("smss2d", {"max_iter": 0}, "max_iter must be >= 1 and <= 1000, got 0"),
         ("smss2d", {"initial": "aim"}, "initial must be 'rcc' or 'none'"),
-        ("smss-bayes", {"step_std_nm": -1.0}, "step_std_nm must be > 0"),
-        ("smss2d", {"tol_nm": 0}, "tol_nm must be > 0"),
+        ("smss-bayes", {"step_std_nm": -1.0}, "step_std_nm must be >= 0.001 nm, got -1.0"),
+        ("smss2d", {"tol_nm": 0}, "tol_nm must be >= 0.001 nm, got 0"),
     ],
 )
 def test_bad_parameters(method, options, message):

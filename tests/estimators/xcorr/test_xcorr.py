@@ -176,13 +176,13 @@ def test_single_segment_warns_and_returns_zero():
 @pytest.mark.parametrize(
     "options, message",
     [
-        ({"segment_frames": 0}, "segment_frames must be a whole number >= 1"),
-        ({"render_pixel_nm": -1.0}, "render_pixel_nm must be > 0"),
+        ({"segment_frames": 0}, "segment_frames must be >= 1 frames, got 0"),
+        ({"render_pixel_nm": -1.0}, "render_pixel_nm must be >= 0.1 nm, got -1.0"),
         ({"max_drift_nm": 10.0, "render_pixel_nm": 20.0}, "smaller than two render pixels"),
         ({"interpolation": "quadratic"}, "interpolation must be 'cubic' or 'linear'"),
         ({"estimate_z": True}, "no z column"),
-        ({"blur_sigma_nm": -2.0}, "blur_sigma_nm must be >= 0"),
-        ({"rmax_nm": -3.0}, "rmax_nm must be > 0"),
+        ({"blur_sigma_nm": -2.0}, "blur_sigma_nm must be >= 0 nm, got -2.0"),
+        ({"rmax_nm": -3.0}, "rmax_nm must be >= 0.01 nm, got -3.0"),
         ({"bogus": 1}, r"unknown option\(s\) \['bogus'\] for method 'rcc'"),
     ],
 )

@@ -16,14 +16,25 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 import pandas as pd
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.common.defaults import estimation_axes, median_uncertainty_nm, validate_positive
+from smlm_drift.estimators.common.contract import options_contract
+from smlm_drift.estimators.common.defaults import (
+    estimation_axes,
+    median_uncertainty_nm,
+    validate_positive,
+)
 from smlm_drift.estimators.common.kalman import ar1_smoother
-from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, mean_link_displacement
+from smlm_drift.estimators.common.linking import (
+    default_link_radius_nm,
+    link_frames,
+    mean_link_displacement,
+)
+from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
 from smlm_drift.estimators.plss.pem import MIN_GAIN, identify_pem, steady_state_noise
 from smlm_drift.table import LocalizationTable
@@ -131,12 +142,13 @@ def _smooth_relative(obs: LinkObservations, axis: int) -> tuple[np.ndarray, np.n
                                               "innovation_var": s}
 
 
+@options_contract()
 def estimate_drift_plss(
     locs: LocalizationTable,
     *,
-    link_radius_nm: float | None = None,
+    link_radius_nm: Annotated[float | None, Option("Link radius", unit="nm", minimum=0.1, step=5.0)] = None,
     links: np.ndarray | None = None,
-    estimate_z: bool | None = None,
+    estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> DriftResult:
     """PLSS: relative drift from consecutive-frame links, identified by PEM, smoothed, summed.

@@ -20,11 +20,12 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 
 from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.common.contract import options_contract
 from smlm_drift.estimators.common.defaults import (
     estimation_axes,
     median_uncertainty_nm,
@@ -32,12 +33,20 @@ from smlm_drift.estimators.common.defaults import (
     validate_positive,
 )
 from smlm_drift.estimators.common.kalman import random_walk_smoother
-from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, link_step_variance_nm2
+from smlm_drift.estimators.common.linking import (
+    default_link_radius_nm,
+    link_frames,
+    link_step_variance_nm2,
+)
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, drift_is_smooth
-from smlm_drift.estimators.common.renames import renamed_options
+from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
 from smlm_drift.estimators.plss.track_groups import group_tracks, partition_change
-from smlm_drift.estimators.plss.track_solver import frame_measurements, solve_track_drift, whittle_prior
+from smlm_drift.estimators.plss.track_solver import (
+    frame_measurements,
+    solve_track_drift,
+    whittle_prior,
+)
 from smlm_drift.estimators.xcorr import first_pass as rcc_first_pass
 from smlm_drift.table import LocalizationTable
 
@@ -180,18 +189,18 @@ def _uncertainty(data: _TrackData, group: np.ndarray | None, drift: np.ndarray, 
     return np.sqrt(smoothed.variance)
 
 
-@renamed_options(step_nm="step_std_nm")
+@options_contract(step_nm="step_std_nm")
 def estimate_drift_plss_tracks(
     locs: LocalizationTable,
     *,
-    link_radius_nm: float | None = None,
-    max_gap_frames: int = DEFAULT_MAX_GAP_FRAMES,
-    site_radius_nm: float | None = None,
-    step_std_nm: float | None = None,
-    first_pass: Literal["rcc", "none"] | DriftResult = "rcc",
-    max_iter: int = 10,
-    tol_nm: float = 0.05,
-    estimate_z: bool | None = None,
+    link_radius_nm: Annotated[float | None, Option("Link radius", unit="nm", minimum=0.1, step=5.0)] = None,
+    max_gap_frames: Annotated[int, Option("Largest gap in a track", unit="frames", minimum=1, maximum=1000)] = DEFAULT_MAX_GAP_FRAMES,
+    site_radius_nm: Annotated[float | None, Option("Site radius", unit="nm", minimum=0.0, step=1.0)] = None,
+    step_std_nm: Annotated[float | None, Option("Random-walk step per frame", unit="nm", minimum=0.001, step=0.5)] = None,
+    first_pass: Annotated[Literal["rcc", "none"] | DriftResult, Option("First pass")] = "rcc",
+    max_iter: Annotated[int, Option("Rounds (at most)", minimum=1, maximum=1000)] = 10,
+    tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.05)] = 0.05,
+    estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> DriftResult:
     """Absolute drift from tracks (fiducials, long on-times, revisited sites): no cumulative error.

@@ -10,6 +10,9 @@ MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms
 
 from smlm_drift.estimators.smss.bayes import estimate_drift_smss_bayes
 from smlm_drift.estimators.smss.diagnostics import SmssDiagnostics
-from smlm_drift.estimators.smss.greedy import estimate_drift_smss1d, estimate_drift_smss2d
+from smlm_drift.estimators.smss.greedy import (
+    estimate_drift_smss1d,
+    estimate_drift_smss2d,
+)
 
 __all__ = ["estimate_drift_smss1d", "estimate_drift_smss2d", "estimate_drift_smss_bayes", "SmssDiagnostics"]

@@ -30,17 +30,22 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Callable
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.common.defaults import estimation_axes, median_uncertainty_nm, validate_choice
+from smlm_drift.estimators.common.contract import options_contract
+from smlm_drift.estimators.common.defaults import (
+    estimation_axes,
+    median_uncertainty_nm,
+    validate_choice,
+)
 from smlm_drift.estimators.common.grid import make_grid
 from smlm_drift.estimators.common.interpolate import segments_to_frames
 from smlm_drift.estimators.common.linking import link_step_variance_nm2
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
-from smlm_drift.estimators.common.renames import renamed_options
+from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.smss.bayes_defaults import (
     BAYES_LOCS_PER_BIN,
     blinking_events,
@@ -146,20 +151,20 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
     return problem, state, options
 
 
-@renamed_options(**RENAMED)
+@options_contract(**RENAMED)
 def estimate_drift_smss_bayes(
     locs: LocalizationTable,
     *,
-    bin_frames: int | None = None,
-    grid_pixel_nm: float | None = None,
-    smooth_sigma_nm: float | None = None,
-    window_half_width_nm: float | None = None,
-    step_std_nm: float | None = None,
-    exclude_events: bool = True,
-    use_links: bool = True,
-    density: Literal["auto", "isotropic", "oriented"] = "auto",
-    tol_nm: float = 0.1,
-    max_iter: int = 6,
+    bin_frames: Annotated[int | None, Option("Bin length", unit="frames", minimum=1)] = None,
+    grid_pixel_nm: Annotated[float | None, Option("Grid pixel", unit="nm", minimum=0.1, step=0.5)] = None,
+    smooth_sigma_nm: Annotated[float | None, Option("Density smoothing", unit="nm", minimum=0.1, step=1.0)] = None,
+    window_half_width_nm: Annotated[float | None, Option("State window (±)", unit="nm", minimum=0.1, step=5.0)] = None,
+    step_std_nm: Annotated[float | None, Option("Random-walk step per bin", unit="nm", minimum=0.001, step=0.5)] = None,
+    exclude_events: Annotated[bool, Option("Leave blinking events out")] = True,
+    use_links: Annotated[bool, Option("Links as step measurements")] = True,
+    density: Annotated[Literal["auto", "isotropic", "oriented"], Option("Reference density")] = "auto",
+    tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.05)] = 0.1,
+    max_iter: Annotated[int, Option("EM iterations (at most)", minimum=1, maximum=1000)] = 6,
     progress: Callable[[int, int], None] | None = None,
 ) -> DriftResult:
     """SMSS smoother: posterior of the absolute drift of every bin under a random-walk prior.

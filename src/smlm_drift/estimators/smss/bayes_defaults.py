@@ -13,7 +13,11 @@ import numpy as np
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.common.defaults import median_uncertainty_nm
-from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, tracks_from_links
+from smlm_drift.estimators.common.linking import (
+    default_link_radius_nm,
+    link_frames,
+    tracks_from_links,
+)
 from smlm_drift.estimators.common.motion import drift_is_smooth, segment_motion
 from smlm_drift.table import LocalizationTable
 

@@ -12,9 +12,18 @@ from smlm_drift.estimators.common.grid import Grid, histogram_grid
 from smlm_drift.estimators.common.interpolate import segments_to_frames
 from smlm_drift.estimators.smss.bins import Bins
 from smlm_drift.estimators.smss.density import DENSITY_FLOOR, normalised
-from smlm_drift.estimators.smss.emissions import Events, emissions, grid_cells, link_directions
+from smlm_drift.estimators.smss.emissions import (
+    Events,
+    emissions,
+    grid_cells,
+    link_directions,
+)
 from smlm_drift.estimators.smss.kernels import forward_backward
-from smlm_drift.estimators.smss.link_steps import LinkInformation, link_information, step_potentials
+from smlm_drift.estimators.smss.link_steps import (
+    LinkInformation,
+    link_information,
+    step_potentials,
+)
 from smlm_drift.estimators.smss.oriented_density import (
     LINE_COHERENCE,
     OrientedKernels,

@@ -14,7 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.common.defaults import median_uncertainty_nm, validate_count, validate_positive
+from smlm_drift.estimators.common.defaults import (
+    median_uncertainty_nm,
+    validate_count,
+    validate_positive,
+)
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["SmssDefaults", "smss_defaults", "check_smss_options", "GRID_SIGMAS", "MAX_GRID_SIDE"]

@@ -6,7 +6,10 @@ from __future__ import annotations
 import numpy as np
 
 from smlm_drift.estimators.smss.bins import Bins
-from smlm_drift.estimators.smss.kernels import emission_surfaces, oriented_emission_surfaces
+from smlm_drift.estimators.smss.kernels import (
+    emission_surfaces,
+    oriented_emission_surfaces,
+)
 from smlm_drift.estimators.smss.oriented_density import ORIENTATIONS, OrientedKernels
 
 __all__ = ["emissions", "grid_cells", "link_directions"]

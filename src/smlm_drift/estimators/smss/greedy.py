@@ -15,15 +15,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 
 from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.common.contract import options_contract
 from smlm_drift.estimators.common.defaults import estimation_axes, validate_choice
 from smlm_drift.estimators.common.grid import Grid, make_grid
 from smlm_drift.estimators.common.interpolate import segments_to_frames
-from smlm_drift.estimators.common.renames import renamed_options
+from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.smss.bins import Bins, bin_localizations
 from smlm_drift.estimators.smss.defaults import check_smss_options, smss_defaults
 from smlm_drift.estimators.smss.density import density_grid, marginal_log_density
@@ -115,17 +116,17 @@ def _run_smss(locs: LocalizationTable, *, one_d: bool, bin_frames: int | None, g
     )
 
 
-@renamed_options(**RENAMED)
+@options_contract(**RENAMED)
 def estimate_drift_smss2d(
     locs: LocalizationTable,
     *,
-    bin_frames: int | None = None,
-    grid_pixel_nm: float | None = None,
-    smooth_sigma_nm: float | None = None,
-    max_step_nm: float | None = None,
-    tol_nm: float = 1.0,
-    max_iter: int = 10,
-    initial: Literal["rcc", "none"] = "rcc",
+    bin_frames: Annotated[int | None, Option("Bin length", unit="frames", minimum=1)] = None,
+    grid_pixel_nm: Annotated[float | None, Option("Grid pixel", unit="nm", minimum=0.1, step=0.5)] = None,
+    smooth_sigma_nm: Annotated[float | None, Option("Density smoothing", unit="nm", minimum=0.1, step=1.0)] = None,
+    max_step_nm: Annotated[float | None, Option("Largest step per bin", unit="nm", minimum=0.1, step=1.0)] = None,
+    tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.1)] = 1.0,
+    max_iter: Annotated[int, Option("Iterations (at most)", minimum=1, maximum=1000)] = 10,
+    initial: Annotated[Literal["rcc", "none"], Option("Start from")] = "rcc",
     progress: Progress = None,
 ) -> DriftResult:
     """Greedy 2D SMSS (the thesis's Fig. 3-15): per-bin argmax of the shift likelihood, reconstruction,
@@ -181,17 +182,17 @@ def estimate_drift_smss2d(
                      initial=initial, progress=progress)
 
 
-@renamed_options(**RENAMED)
+@options_contract(**RENAMED)
 def estimate_drift_smss1d(
     locs: LocalizationTable,
     *,
-    bin_frames: int | None = None,
-    grid_pixel_nm: float | None = None,
-    smooth_sigma_nm: float | None = None,
-    max_step_nm: float | None = None,
-    tol_nm: float = 1.0,
-    max_iter: int = 10,
-    initial: Literal["rcc", "none"] = "rcc",
+    bin_frames: Annotated[int | None, Option("Bin length", unit="frames", minimum=1)] = None,
+    grid_pixel_nm: Annotated[float | None, Option("Grid pixel", unit="nm", minimum=0.1, step=0.5)] = None,
+    smooth_sigma_nm: Annotated[float | None, Option("Density smoothing", unit="nm", minimum=0.1, step=1.0)] = None,
+    max_step_nm: Annotated[float | None, Option("Largest step per bin", unit="nm", minimum=0.1, step=1.0)] = None,
+    tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.1)] = 1.0,
+    max_iter: Annotated[int, Option("Iterations (at most)", minimum=1, maximum=1000)] = 10,
+    initial: Annotated[Literal["rcc", "none"], Option("Start from")] = "rcc",
     progress: Progress = None,
 ) -> DriftResult:
     """1D SMSS on the x and y marginal projections (the thesis's §3-5), with the likelihood mismatch.

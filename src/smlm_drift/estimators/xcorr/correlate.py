@@ -20,7 +20,12 @@ from smlm_drift.estimators.common.defaults import (
 )
 from smlm_drift.estimators.common.interpolate import segments_to_frames
 from smlm_drift.estimators.xcorr.diagnostics import XcorrDiagnostics
-from smlm_drift.estimators.xcorr.fft_engine import MIN_PEAK_SIGNIFICANCE, PairShifts, pair_shifts, render_spectra
+from smlm_drift.estimators.xcorr.fft_engine import (
+    MIN_PEAK_SIGNIFICANCE,
+    PairShifts,
+    pair_shifts,
+    render_spectra,
+)
 from smlm_drift.estimators.xcorr.pair_solver import solve_pairs
 from smlm_drift.estimators.xcorr.segments import (
     Segments,

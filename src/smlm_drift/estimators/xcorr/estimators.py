@@ -13,10 +13,11 @@ All three split the acquisition into time segments, render each segment, and mea
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Literal
+from typing import Annotated, Literal
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.common.renames import renamed_options
+from smlm_drift.estimators.common.contract import options_contract
+from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.xcorr.correlate import correlate_segments, resolve_options
 from smlm_drift.table import LocalizationTable
 
@@ -28,16 +29,16 @@ RENAMED = {"render_nm": "render_pixel_nm", "blur_nm": "blur_sigma_nm",
            "max_pair_separation": "max_pair_separation_segments"}
 
 
-@renamed_options(render_nm="render_pixel_nm", blur_nm="blur_sigma_nm")
+@options_contract(render_nm="render_pixel_nm", blur_nm="blur_sigma_nm")
 def estimate_drift_dcc(
     locs: LocalizationTable,
     *,
-    segment_frames: int | None = None,
-    render_pixel_nm: float | None = None,
-    blur_sigma_nm: float | None = None,
-    max_drift_nm: float | None = None,
-    interpolation: Literal["cubic", "linear"] = "cubic",
-    estimate_z: bool | None = None,
+    segment_frames: Annotated[int | None, Option("Segment length", unit="frames", minimum=1, step=100)] = None,
+    render_pixel_nm: Annotated[float | None, Option("Render pixel", unit="nm", minimum=0.1, step=1.0)] = None,
+    blur_sigma_nm: Annotated[float | None, Option("Render blur", unit="nm", minimum=0.0, step=1.0)] = None,
+    max_drift_nm: Annotated[float | None, Option("Search window (±)", unit="nm", minimum=1.0, step=50.0)] = None,
+    interpolation: Annotated[Literal["cubic", "linear"], Option("Interpolation")] = "cubic",
+    estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
     progress: Progress = None,
 ) -> DriftResult:
     """Direct cross-correlation: every time segment against the first (``d_j = r_0j``).
@@ -93,17 +94,17 @@ def estimate_drift_dcc(
     return correlate_segments(locs, "dcc", opts, progress=progress)
 
 
-@renamed_options(**RENAMED)
+@options_contract(**RENAMED)
 def estimate_drift_mcc(
     locs: LocalizationTable,
     *,
-    segment_frames: int | None = None,
-    render_pixel_nm: float | None = None,
-    blur_sigma_nm: float | None = None,
-    max_drift_nm: float | None = None,
-    max_pair_separation_segments: int | None = None,
-    interpolation: Literal["cubic", "linear"] = "cubic",
-    estimate_z: bool | None = None,
+    segment_frames: Annotated[int | None, Option("Segment length", unit="frames", minimum=1, step=100)] = None,
+    render_pixel_nm: Annotated[float | None, Option("Render pixel", unit="nm", minimum=0.1, step=1.0)] = None,
+    blur_sigma_nm: Annotated[float | None, Option("Render blur", unit="nm", minimum=0.0, step=1.0)] = None,
+    max_drift_nm: Annotated[float | None, Option("Search window (±)", unit="nm", minimum=1.0, step=50.0)] = None,
+    max_pair_separation_segments: Annotated[int | None, Option("Largest pair separation", unit="segments", minimum=1)] = None,
+    interpolation: Annotated[Literal["cubic", "linear"], Option("Interpolation")] = "cubic",
+    estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
     progress: Progress = None,
 ) -> DriftResult:
     """Mean cross-correlation: every segment against every other, least-squares drift.
@@ -156,18 +157,18 @@ def estimate_drift_mcc(
     return correlate_segments(locs, "mcc", opts, progress=progress)
 
 
-@renamed_options(**RENAMED)
+@options_contract(**RENAMED)
 def estimate_drift_rcc(
     locs: LocalizationTable,
     *,
-    segment_frames: int | None = None,
-    render_pixel_nm: float | None = None,
-    blur_sigma_nm: float | None = None,
-    max_drift_nm: float | None = None,
-    rmax_nm: float | Literal["auto"] = "auto",
-    max_pair_separation_segments: int | None = None,
-    interpolation: Literal["cubic", "linear"] = "cubic",
-    estimate_z: bool | None = None,
+    segment_frames: Annotated[int | None, Option("Segment length", unit="frames", minimum=1, step=100)] = None,
+    render_pixel_nm: Annotated[float | None, Option("Render pixel", unit="nm", minimum=0.1, step=1.0)] = None,
+    blur_sigma_nm: Annotated[float | None, Option("Render blur", unit="nm", minimum=0.0, step=1.0)] = None,
+    max_drift_nm: Annotated[float | None, Option("Search window (±)", unit="nm", minimum=1.0, step=50.0)] = None,
+    rmax_nm: Annotated[float | Literal["auto"], Option("Pair rejection threshold", unit="nm", minimum=0.01, step=1.0)] = "auto",
+    max_pair_separation_segments: Annotated[int | None, Option("Largest pair separation", unit="segments", minimum=1)] = None,
+    interpolation: Annotated[Literal["cubic", "linear"], Option("Interpolation")] = "cubic",
+    estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
     progress: Progress = None,
 ) -> DriftResult:
     """Redundant cross-correlation: every pair of segments, least squares, inconsistent pairs dropped.
