@@ -8,8 +8,8 @@ the file exactly (round trip) and only the corrected position columns change.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any

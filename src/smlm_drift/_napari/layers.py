@@ -12,7 +12,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from smlm_drift.estimators.common.defaults import default_render_pixel_nm as default_pixel
+from smlm_drift.estimators.common.defaults import (
+    default_render_pixel_nm as default_pixel,
+)
 from smlm_drift.render import render_histogram
 from smlm_drift.table import LocalizationTable
 

@@ -9,7 +9,6 @@ import numpy as np
 from qtpy.QtCore import QTimer
 from qtpy.QtWidgets import (
     QCheckBox,
-    QSpinBox,
     QComboBox,
     QFileDialog,
     QFormLayout,
@@ -18,12 +17,19 @@ from qtpy.QtWidgets import (
     QLineEdit,
     QProgressBar,
     QPushButton,
+    QSpinBox,
     QVBoxLayout,
     QWidget,
 )
 
 from smlm_drift._napari.layers import TABLE_KEY, table_from_layer, table_layer_data
-from smlm_drift._napari.results import DRIFT_KEY, TRUTH_KEY, drift_series, likelihood_layer_data, links_layer_data
+from smlm_drift._napari.results import (
+    DRIFT_KEY,
+    TRUTH_KEY,
+    drift_series,
+    likelihood_layer_data,
+    links_layer_data,
+)
 from smlm_drift._widgets._worker import EstimateRunner
 from smlm_drift._widgets.drift_plot import DriftPlot
 from smlm_drift.drift import DriftResult, apply_drift

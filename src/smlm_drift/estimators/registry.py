@@ -14,6 +14,7 @@ from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.auto import resolve_auto
 from smlm_drift.estimators.common.contract import option_renames
 from smlm_drift.estimators.common.option import describe_hint, numpydoc_parameters
+from smlm_drift.estimators.common.progress import Progress
 from smlm_drift.estimators.plss import estimate_drift_plss, estimate_drift_plss_tracks
 from smlm_drift.estimators.smss import (
     estimate_drift_smss1d,
@@ -130,7 +131,7 @@ def estimate_drift(
     locs: LocalizationTable,
     *,
     method: MethodName = "auto",
-    progress: Callable[[int, int], None] | None = None,
+    progress: Progress = None,
     **options: Any,
 ) -> DriftResult:
     """Estimate the drift of `locs` with the named method.
@@ -142,7 +143,7 @@ def estimate_drift(
     method : str
         ``"auto"`` (the best method for this data, see :func:`~smlm_drift.estimators.auto.resolve_auto`)
         or one of ``METHODS``.
-    progress : callable(done, total), optional
+    progress : callable(done, total[, phase]), optional
         Progress callback; raise from it to cancel.
     **options
         Options of the chosen method (see its function, e.g.

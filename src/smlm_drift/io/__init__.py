@@ -16,8 +16,17 @@ from smlm_drift.io.decode import read_decode
 from smlm_drift.io.picasso import read_picasso, write_picasso
 from smlm_drift.io.smap import read_smap
 from smlm_drift.io.smlm_zip import read_smlm_zip
-from smlm_drift.io.text_tables import LAYOUTS, detect_layout, read_rapidstorm, read_text_table
-from smlm_drift.io.thunderstorm import looks_like_thunderstorm, read_thunderstorm, write_thunderstorm
+from smlm_drift.io.text_tables import (
+    LAYOUTS,
+    detect_layout,
+    read_rapidstorm,
+    read_text_table,
+)
+from smlm_drift.io.thunderstorm import (
+    looks_like_thunderstorm,
+    read_thunderstorm,
+    write_thunderstorm,
+)
 from smlm_drift.table import LocalizationTable
 
 __all__ = [

@@ -47,7 +47,10 @@ def oracle_drift(sim: Simulation, *, prior: str = "random_walk") -> DriftResult:
         var = np.column_stack([var] * len(axes))
     params = truth.parameters
     if prior == "smooth":
-        from smlm_drift.estimators.plss.track_solver import solve_track_drift, whittle_prior
+        from smlm_drift.estimators.plss.track_solver import (
+            solve_track_drift,
+            whittle_prior,
+        )
 
         mean = np.zeros((len(frames), len(axes)))
         qs = []

@@ -14,7 +14,6 @@ sum, whose variance accumulates.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Annotated
 
@@ -35,6 +34,7 @@ from smlm_drift.estimators.common.linking import (
     mean_link_displacement,
 )
 from smlm_drift.estimators.common.option import Option
+from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
 from smlm_drift.estimators.plss.pem import MIN_GAIN, identify_pem, steady_state_noise
 from smlm_drift.table import LocalizationTable
@@ -149,7 +149,7 @@ def estimate_drift_plss(
     link_radius_nm: Annotated[float | None, Option("Link radius", unit="nm", minimum=0.1, step=5.0)] = None,
     links: np.ndarray | None = None,
     estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Progress = None,
 ) -> DriftResult:
     """PLSS: relative drift from consecutive-frame links, identified by PEM, smoothed, summed.
 
@@ -167,7 +167,7 @@ def estimate_drift_plss(
         displacement variance for the truncation.
     estimate_z : bool, optional
         Also estimate z (default: when the table has z).
-    progress : callable(done, total), optional
+    progress : callable(done, total[, phase]), optional
         Called once per axis smoothed; raise from it to cancel.
 
     Returns
@@ -213,10 +213,10 @@ def estimate_drift_plss(
     relative = np.zeros((len(frames) - 1, len(axes)))
     rel_var = np.zeros_like(relative)
     identified = {}
+    report(progress, 0, len(axes), "plss: linking and identification")
     for j, axis in enumerate(axes):
         relative[:, j], rel_var[:, j], identified[axis] = _smooth_relative(obs, j)
-        if progress is not None:
-            progress(j + 1, len(axes))
+        report(progress, j + 1, len(axes), f"plss: identified and smoothed {axis}")
     drift = np.vstack([np.zeros((1, len(axes))), np.cumsum(relative, axis=0)])
     std = np.sqrt(np.vstack([np.zeros((1, len(axes))), np.cumsum(rel_var, axis=0)]))
     return DriftResult(

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
@@ -40,6 +39,7 @@ from smlm_drift.estimators.common.linking import (
 )
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, drift_is_smooth
 from smlm_drift.estimators.common.option import Option
+from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
 from smlm_drift.estimators.plss.track_groups import group_tracks, partition_change
 from smlm_drift.estimators.plss.track_solver import (
@@ -86,12 +86,12 @@ class _TrackData:
 
 
 def _start(locs: LocalizationTable, first_pass: str | DriftResult, frames: np.ndarray,
-           axes: tuple[str, ...]) -> tuple[np.ndarray, DriftResult | None]:
+           axes: tuple[str, ...], progress: Progress) -> tuple[np.ndarray, DriftResult | None]:
     """The drift removed before the first grouping, and the result it came from (None: nothing)."""
     if isinstance(first_pass, DriftResult):
         return first_pass.at(frames, axes=axes), first_pass
     if first_pass == "rcc" and len(frames) > 1:
-        first = rcc_first_pass(locs, caller=METHOD, estimate_z="z" in axes)
+        first = rcc_first_pass(locs, caller=METHOD, estimate_z="z" in axes, progress=progress)
         return first.at(frames, axes=axes), first
     return np.zeros((len(frames), len(axes))), None
 
@@ -137,7 +137,7 @@ def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.nd
 
 def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarray, orders: tuple[int, ...],
             velocity_std: np.ndarray, *, radius: float, site_radius: float, max_gap_frames: int, max_iter: int,
-            tol_nm: float, learn_prior: bool, progress: Callable[[int, int], None] | None
+            tol_nm: float, learn_prior: bool, progress: Progress
             ) -> tuple[np.ndarray | None, int, list[float]]:
     """Group on the corrected positions, solve, repeat (in place in `drift`, `q`, `order`) until the
     grouping or the drift stops changing.  Returns the last grouping, the rounds run and the drift change
@@ -146,6 +146,7 @@ def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarra
     rounds = 0
     changes: list[float] = []
     for rounds in range(1, max_iter + 1):
+        report(progress, rounds - 1, max_iter, f"{METHOD}: round {rounds} of {max_iter}: grouping tracks and sites")
         new_group = group_tracks(data.pos[:, :2] - drift[data.frame_index, :2], data.frame, link_radius_nm=radius,
                                  max_gap_frames=max_gap_frames, site_radius_nm=site_radius)
         converged = group is not None and partition_change(group, new_group) < REGROUPING_TOLERANCE
@@ -164,8 +165,7 @@ def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarra
             break
         previous = drift.copy()
         _solve_axes(data, group, drift, q, order, orders, velocity_std, learn_prior=learn_prior)
-        if progress is not None:
-            progress(rounds, max_iter)
+        report(progress, rounds, max_iter, f"{METHOD}: round {rounds} of {max_iter}")
         change = float(np.sqrt(np.mean(((drift - drift[0]) - (previous - previous[0])) ** 2)))
         changes.append(change)
         # a drift change far below the site radius cannot move localizations between groups: no regrouping
@@ -201,7 +201,7 @@ def estimate_drift_plss_tracks(
     max_iter: Annotated[int, Option("Rounds (at most)", minimum=1, maximum=1000)] = 10,
     tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.05)] = 0.05,
     estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Progress = None,
 ) -> DriftResult:
     """Absolute drift from tracks (fiducials, long on-times, revisited sites): no cumulative error.
 
@@ -235,7 +235,7 @@ def estimate_drift_plss_tracks(
         radius (too little to move localizations between groups).
     estimate_z : bool, optional
         Also estimate z (default: when the table has z).
-    progress : callable(done, total), optional
+    progress : callable(done, total[, phase]), optional
         Called after each round; raise from it to cancel.
 
     Returns
@@ -280,7 +280,7 @@ def estimate_drift_plss_tracks(
     data = _TrackData(pos=locs.positions_nm(axes), frame=locs.frame, frame_index=locs.frame - frames[0],
                       n_frames=len(frames),
                       weights=[weights, weights] + ([weights / AXIAL_WEIGHT_DIVISOR] if "z" in axes else []))
-    drift, first = _start(locs, first_pass, frames, axes)
+    drift, first = _start(locs, first_pass, frames, axes, progress)
     q, orders, velocity_std = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm)
     order = np.ones(len(axes), dtype=np.int64)
     group, rounds, changes = _rounds(data, drift, q, order, orders, velocity_std, radius=radius,

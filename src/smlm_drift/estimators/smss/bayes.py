@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Callable
 from typing import Annotated, Literal
 
 import numpy as np
@@ -46,6 +45,7 @@ from smlm_drift.estimators.common.interpolate import segments_to_frames
 from smlm_drift.estimators.common.linking import link_step_variance_nm2
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
 from smlm_drift.estimators.common.option import Option
+from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.smss.bayes_defaults import (
     BAYES_LOCS_PER_BIN,
     blinking_events,
@@ -99,11 +99,12 @@ def _single_frame(locs: LocalizationTable, start: float) -> DriftResult:
 
 
 def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_nm, window_half_width_nm,
-            step_std_nm, exclude_events, use_links, density, tol_nm, max_iter
+            step_std_nm, exclude_events, use_links, density, tol_nm, max_iter, progress: Progress
             ) -> tuple[SmootherProblem, SmootherState, dict]:
     """Pre-estimate, data-derived defaults, validation, grid, bins, events and links: the problem, the
     first state, and the options as resolved."""
-    pre = first_pass(locs, caller=METHOD, max_pair_separation_segments=PRE_PAIR_SEPARATION)
+    pre = first_pass(locs, caller=METHOD, max_pair_separation_segments=PRE_PAIR_SEPARATION, progress=progress)
+    report(progress, 0, 1, f"{METHOD}: links, bins and blinking events")
     d = smss_defaults(locs, locs_per_bin=BAYES_LOCS_PER_BIN, pre=pre)
     grid_nm = d.grid_pixel_nm if grid_pixel_nm is None else float(grid_pixel_nm)
     smooth_nm = d.smooth_sigma_nm if smooth_sigma_nm is None else float(smooth_sigma_nm)
@@ -165,7 +166,7 @@ def estimate_drift_smss_bayes(
     density: Annotated[Literal["auto", "isotropic", "oriented"], Option("Reference density")] = "auto",
     tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.05)] = 0.1,
     max_iter: Annotated[int, Option("EM iterations (at most)", minimum=1, maximum=1000)] = 6,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Progress = None,
 ) -> DriftResult:
     """SMSS smoother: posterior of the absolute drift of every bin under a random-walk prior.
 
@@ -207,7 +208,7 @@ def estimate_drift_smss_bayes(
         Stop when the RMS change of the drift between EM iterations is below this (nm).
     max_iter : int
         Most EM iterations.
-    progress : callable(done, total), optional
+    progress : callable(done, total[, phase]), optional
         Called after each EM iteration; raise from it to cancel.
 
     Returns
@@ -244,13 +245,16 @@ def estimate_drift_smss_bayes(
     problem, state, parameters = _set_up(
         locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
         window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,
-        use_links=use_links, density=density, tol_nm=tol_nm, max_iter=max_iter)
+        use_links=use_links, density=density, tol_nm=tol_nm, max_iter=max_iter, progress=progress)
     drift_bins = state.d0_nm.copy()
     history: list[float] = []
     used: list[str] = []
     theta = std_bins = None
     for iteration in range(1, int(max_iter) + 1):
+        step = f"{METHOD}: EM iteration {iteration} of {int(max_iter)}"
+        report(progress, iteration - 1, int(max_iter), f"{step}: reference density")
         theta, kernels = reference_density(problem, state, drift_bins)
+        report(progress, iteration - 1, int(max_iter), f"{step}: emissions and forward-backward")
         used.append("oriented" if kernels is not None else "isotropic")
         sq = smooth_states(problem, state, theta, kernels, link_measurements(problem, state, kernels))
         window_used = state.w
@@ -258,8 +262,7 @@ def estimate_drift_smss_bayes(
         change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))
         history.append(change)
         drift_bins = new
-        if progress is not None:
-            progress(iteration, int(max_iter))
+        report(progress, iteration, int(max_iter), step)
         if change < tol_nm:
             break
     if state.widenings >= MAX_WIDENINGS and state.edge_mass > EDGE_MASS:

@@ -14,7 +14,6 @@ likelihood mismatch ``e_x, e_y``.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from typing import Annotated, Literal
 
 import numpy as np
@@ -25,6 +24,7 @@ from smlm_drift.estimators.common.defaults import estimation_axes, validate_choi
 from smlm_drift.estimators.common.grid import Grid, make_grid
 from smlm_drift.estimators.common.interpolate import segments_to_frames
 from smlm_drift.estimators.common.option import Option
+from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.smss.bins import Bins, bin_localizations
 from smlm_drift.estimators.smss.defaults import check_smss_options, smss_defaults
 from smlm_drift.estimators.smss.density import density_grid, marginal_log_density
@@ -36,7 +36,6 @@ from smlm_drift.table import LocalizationTable
 
 __all__ = ["estimate_drift_smss2d", "estimate_drift_smss1d"]
 
-Progress = Callable[[int, int], None] | None
 #: Localizations per bin the greedy variants need for a defined argmax.
 GREEDY_LOCS_PER_BIN = 150
 #: Old option names (accepted for one release, with a DeprecationWarning).
@@ -68,8 +67,7 @@ def _iterate(locs: LocalizationTable, *, one_d: bool, grid: Grid, bins: Bins, dr
         change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))
         history.append(change)
         drift_bins = new
-        if progress is not None:
-            progress(iteration, max_iter)
+        report(progress, iteration, max_iter, f"{'smss1d' if one_d else 'smss2d'}: iteration {iteration} of {max_iter}")
         if change < tol_nm:
             break
     return drift_bins, history, surfaces
@@ -82,7 +80,7 @@ def _run_smss(locs: LocalizationTable, *, one_d: bool, bin_frames: int | None, g
     method = "smss1d" if one_d else "smss2d"
     estimation_axes(locs, False)
     validate_choice("initial", initial, ("rcc", "none"))
-    pre = first_pass(locs, caller=method)
+    pre = first_pass(locs, caller=method, progress=progress)
     d = smss_defaults(locs, locs_per_bin=GREEDY_LOCS_PER_BIN, pre=pre)
     grid_pixel_nm = d.grid_pixel_nm if grid_pixel_nm is None else float(grid_pixel_nm)
     smooth_sigma_nm = d.smooth_sigma_nm if smooth_sigma_nm is None else float(smooth_sigma_nm)
@@ -152,7 +150,7 @@ def estimate_drift_smss2d(
         Most reconstruction iterations.
     initial : {"rcc", "none"}
         Starting drift of the first reference density (the thesis starts from none).
-    progress : callable(done, total), optional
+    progress : callable(done, total[, phase]), optional
         Called after each iteration; raise from it to cancel.
 
     Returns
@@ -216,7 +214,7 @@ def estimate_drift_smss1d(
         Most reconstruction iterations.
     initial : {"rcc", "none"}
         Starting drift of the first reference density (the thesis starts from none).
-    progress : callable(done, total), optional
+    progress : callable(done, total[, phase]), optional
         Called after each iteration; raise from it to cancel.
 
     Returns

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -19,6 +18,7 @@ from smlm_drift.estimators.common.defaults import (
     validate_positive,
 )
 from smlm_drift.estimators.common.interpolate import segments_to_frames
+from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.xcorr.diagnostics import XcorrDiagnostics
 from smlm_drift.estimators.xcorr.fft_engine import (
     MIN_PEAK_SIGNIFICANCE,
@@ -40,7 +40,6 @@ from smlm_drift.table import LocalizationTable
 __all__ = ["XcorrOptions", "correlate_segments"]
 
 Mode = Literal["dcc", "mcc", "rcc"]
-Progress = Callable[[int, int], None] | None
 
 #: How often the window is doubled when peaks press against its edge.
 MAX_WINDOW_WIDENINGS = 2
@@ -107,10 +106,12 @@ def _measure_pairs(locs: LocalizationTable, segs: Segments, pairs: np.ndarray, o
     ``MAX_WINDOW_WIDENINGS`` times) while significant peaks touch its edge.  Returns the shifts, the
     window used (nm) and the widenings."""
     auto_window = opts.max_drift_nm is None
-    window = coarse_max_drift_nm(locs, render_pixel_nm=opts.render_pixel_nm) if auto_window else opts.max_drift_nm
+    window = coarse_max_drift_nm(locs, render_pixel_nm=opts.render_pixel_nm, progress=progress) if auto_window \
+        else opts.max_drift_nm
     xy = locs.positions_nm(("x", "y"))
     widenings = 0
     while True:
+        report(progress, 0, len(pairs), "rendering segments")
         spectra = render_spectra(xy, segs.index, segs.n, pixel_nm=opts.render_pixel_nm, blur_nm=opts.blur_sigma_nm,
                                  pad_nm=window)
         measured = pair_shifts(spectra, pairs, window_nm=window, progress=progress)
@@ -182,6 +183,7 @@ def correlate_segments(locs: LocalizationTable, mode: Mode, opts: XcorrOptions, 
     seg_drift = _fill_missing(segs.centres, solution.drift_nm)
     z_diagnostics: dict = {}
     if "z" in opts.axes:
+        report(progress, 0, 1, "z profiles")
         seg_z, z_diagnostics = _z_segment_drift(locs, segs, pairs, seg_drift, opts)
         seg_drift = np.column_stack([seg_drift, seg_z])
     drift = segments_to_frames(segs.centres, seg_drift, frames, kind=opts.interpolation)

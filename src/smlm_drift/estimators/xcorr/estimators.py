@@ -12,18 +12,17 @@ All three split the acquisition into time segments, render each segment, and mea
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Annotated, Literal
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.common.contract import options_contract
 from smlm_drift.estimators.common.option import Option
+from smlm_drift.estimators.common.progress import Progress
 from smlm_drift.estimators.xcorr.correlate import correlate_segments, resolve_options
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["estimate_drift_dcc", "estimate_drift_mcc", "estimate_drift_rcc"]
 
-Progress = Callable[[int, int], None] | None
 #: Old option names of the cross-correlation estimators (accepted for one release, with a DeprecationWarning).
 RENAMED = {"render_nm": "render_pixel_nm", "blur_nm": "blur_sigma_nm",
            "max_pair_separation": "max_pair_separation_segments"}
@@ -63,7 +62,7 @@ def estimate_drift_dcc(
         From the segment centres to every frame (linear beyond the first and last centre).
     estimate_z : bool, optional
         Also estimate z by correlating the segments' z profiles (default: when the table has z).
-    progress : callable(done, total), optional
+    progress : callable(done, total[, phase]), optional
         Called as pairs are correlated; raise from it to cancel.
 
     Returns
@@ -131,7 +130,7 @@ def estimate_drift_mcc(
         From the segment centres to every frame (linear beyond the first and last centre).
     estimate_z : bool, optional
         Also estimate z from the segments' z profiles (default: when the table has z).
-    progress : callable(done, total), optional
+    progress : callable(done, total[, phase]), optional
         Called as pairs are correlated; raise from it to cancel.
 
     Returns
@@ -199,7 +198,7 @@ def estimate_drift_rcc(
         From the segment centres to every frame (linear beyond the first and last centre).
     estimate_z : bool, optional
         Also estimate z from the segments' z profiles (default: when the table has z).
-    progress : callable(done, total), optional
+    progress : callable(done, total[, phase]), optional
         Called as pairs are correlated; raise from it to cancel.
 
     Returns

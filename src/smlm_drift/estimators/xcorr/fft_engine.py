@@ -9,7 +9,6 @@ kept.  Pairs are processed in batches so the inverse FFTs use every core.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -18,6 +17,7 @@ from scipy import fft
 
 from smlm_drift.estimators.common.grid import histogram_grid, make_grid
 from smlm_drift.estimators.common.peaks import gaussian_vertex
+from smlm_drift.estimators.common.progress import Progress, report
 
 __all__ = ["SegmentSpectra", "render_spectra", "pair_shifts", "refine_peaks", "peak_significance", "PairShifts"]
 
@@ -117,7 +117,8 @@ def pair_shifts(
     pairs: np.ndarray,
     *,
     window_nm: float,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Progress = None,
+    phase: str = "correlating segment pairs",
 ) -> PairShifts:
     """Correlate the segment pairs and read their shift inside ``±window_nm``.
 
@@ -148,13 +149,17 @@ def pair_shifts(
         windows[chunk] = fft.irfft(rows_only, n=nx, axis=2)[:, :, cols]
         return len(chunk)
 
-    # numpy and pocketfft release the GIL on large arrays: one thread per core runs whole batches
+    # numpy and pocketfft release the GIL on large arrays: one thread per core runs whole batches; a cancel
+    # (an exception from the progress callback) drops the batches not started yet
     done = 0
-    with ThreadPoolExecutor(max_workers=_n_threads()) as pool:
-        for count in pool.map(run, jobs):
-            done += count
-            if progress is not None:
-                progress(done, n_pairs)
+    report(progress, 0, n_pairs, phase)
+    pool = ThreadPoolExecutor(max_workers=_n_threads())
+    try:
+        for future in [pool.submit(run, job) for job in jobs]:
+            done += future.result()
+            report(progress, done, n_pairs, phase)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
     dy, dx, inside = refine_peaks(windows)
     significance = peak_significance(windows)
     peak = windows.reshape(n_pairs, -1).max(axis=1)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.common.messages import relay_warnings
+from smlm_drift.estimators.common.progress import Progress, prefixed
 from smlm_drift.estimators.xcorr.estimators import estimate_drift_rcc
 from smlm_drift.table import LocalizationTable
 
@@ -11,14 +12,15 @@ __all__ = ["first_pass"]
 
 
 def first_pass(locs: LocalizationTable, *, caller: str, estimate_z: bool = False,
-               max_pair_separation_segments: int | None = None) -> DriftResult | None:
+               max_pair_separation_segments: int | None = None, progress: Progress = None) -> DriftResult | None:
     """RCC drift estimate with its defaults, as the starting point of the method named `caller`.
 
     Returns None when the data span a single frame (nothing to correlate).  Every warning of the pass is
     issued again as ``"{caller}: first pass (rcc): ..."``: the user asked for `caller`, and its start may
-    be poor for the reason the warning gives.
+    be poor for the reason the warning gives.  Its progress is reported as ``"{caller}: first pass (rcc): ..."``.
     """
     if locs.last_frame == locs.first_frame:
         return None
     with relay_warnings(f"{caller}: first pass (rcc)"):
-        return estimate_drift_rcc(locs, estimate_z=estimate_z, max_pair_separation_segments=max_pair_separation_segments)
+        return estimate_drift_rcc(locs, estimate_z=estimate_z, max_pair_separation_segments=max_pair_separation_segments,
+                                  progress=prefixed(progress, f"{caller}: first pass (rcc)"))

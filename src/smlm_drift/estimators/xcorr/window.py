@@ -8,6 +8,7 @@ from typing import Literal
 import numpy as np
 
 from smlm_drift.estimators.common.messages import relay_warnings
+from smlm_drift.estimators.common.progress import Progress
 from smlm_drift.estimators.xcorr.fft_engine import pair_shifts, render_spectra
 from smlm_drift.estimators.xcorr.pair_solver import solve_pairs
 from smlm_drift.estimators.xcorr.segments import split_segments
@@ -37,7 +38,7 @@ def segment_pairs(n_segments: int, mode: Literal["dcc", "mcc", "rcc"],
     return np.column_stack([i[keep], j[keep]])
 
 
-def coarse_max_drift_nm(locs: LocalizationTable, *, render_pixel_nm: float) -> float:
+def coarse_max_drift_nm(locs: LocalizationTable, *, render_pixel_nm: float, progress: Progress = None) -> float:
     """Search window (nm) from a quick coarse RCC pass (``COARSE_SEGMENTS`` segments, coarse pixels).
 
     Returns ``WINDOW_SAFETY`` × the largest coarse drift difference between any two segments plus a
@@ -58,7 +59,8 @@ def coarse_max_drift_nm(locs: LocalizationTable, *, render_pixel_nm: float) -> f
         window = COARSE_WINDOW_FRACTION * extent
         spectra = render_spectra(xy, segs.index, segs.n, pixel_nm=coarse_px, blur_nm=coarse_px, pad_nm=window)
         pairs = segment_pairs(segs.n, "rcc")
-        measured = pair_shifts(spectra, pairs, window_nm=window)
+        measured = pair_shifts(spectra, pairs, window_nm=window, progress=progress,
+                               phase="search window (coarse pass)")
         solution, _ = solve_pairs(segs.n, pairs, measured.shifts_nm, measured.valid, rmax_nm="auto",
                                   rmax_floor_nm=coarse_px)
     d = solution.drift_nm[np.isfinite(solution.drift_nm[:, 0])]
