@@ -129,7 +129,8 @@ def discover_inputs(inputs: str | os.PathLike | Iterable[str | os.PathLike], *, 
     inputs : path-like or iterable of path-like
         Files (taken as they are, whatever their content), folders (searched recursively for
         files with an extension in ``LOCALIZATION_EXTENSIONS``; text files only when their header
-        is a known layout, the batch's own outputs never) and glob patterns (``**`` recurses).
+        is a known layout, the batch's own outputs never) and glob patterns (``**`` recurses; the
+        batch's own outputs are left out).
     out_dir : path-like, optional
         The output folder, never searched.
 
@@ -155,7 +156,7 @@ def discover_inputs(inputs: str | os.PathLike | Iterable[str | os.PathLike], *, 
             paths.append(os.path.abspath(text))
         elif _has_glob(text):
             matches = sorted(glob.glob(text, recursive=True))
-            files = [m for m in matches if os.path.isfile(m)]
+            files = [m for m in matches if os.path.isfile(m) and not _is_own_output(os.path.basename(m))]
             if not files:
                 raise FileNotFoundError(f"input pattern {text!r} matches no file")
             paths += [os.path.abspath(m) for m in files]

@@ -30,6 +30,10 @@ SINGLE_THREAD_ENVIRONMENT = {
     "OPENBLAS_NUM_THREADS": "1",
     "NUMBA_NUM_THREADS": "1",
 }
+#: Fewest localizations a batch estimates a drift from: two RCC segments of 20 (the estimators'
+#: minimum per segment) with room to spare; below it the file fails as too sparse instead of
+#: getting a drift that follows noise.
+MIN_BATCH_LOCALIZATIONS = 100
 #: Seconds between two looks at a Dask stop event (each is a round trip to the scheduler).
 STOP_CHECK_SECONDS = 0.5
 
@@ -52,6 +56,8 @@ class FileJob:
         Options of the estimator.
     read_options : Mapping
         Keyword arguments of :func:`smlm_drift.read_localizations`.
+    min_localizations : int
+        Fewer localizations (or a single frame) fail the file as too sparse.
     stop_event : str or None
         Name of a ``distributed.Event`` that asks the job to stop (Dask route).
     """
@@ -60,12 +66,14 @@ class FileJob:
     method: str = "auto"
     options: Mapping[str, Any] = field(default_factory=dict)
     read_options: Mapping[str, Any] = field(default_factory=dict)
+    min_localizations: int = MIN_BATCH_LOCALIZATIONS
     stop_event: str | None = None
 
     @property
     def requested(self) -> dict[str, Any]:
         """Settings recorded in the report, compared when a batch resumes."""
-        return {"method": self.method, "options": dict(self.options), "read_options": dict(self.read_options)}
+        return {"method": self.method, "options": dict(self.options), "read_options": dict(self.read_options),
+                "min_localizations": self.min_localizations}
 
 
 # --------------------------------------------------------------------------- stop requests
@@ -173,6 +181,7 @@ def correct_one(job: FileJob, *, on_stage: Callable[[str], None] | None = None) 
             signature = input_signature(plan.input)
             locs = sd.read_localizations(plan.input, **job.read_options)
             record = dataclasses.replace(record, n_localizations=len(locs))
+            _check_not_sparse(locs, plan.input, job.min_localizations)
             stop()
             stage("estimate")
             drift = sd.estimate_drift(locs, method=job.method, progress=stop, **job.options)
@@ -216,6 +225,16 @@ def correct_one(job: FileJob, *, on_stage: Callable[[str], None] | None = None) 
     except Exception as exc:  # noqa: BLE001 - one bad file fails alone, with its one-line reason
         _remove(written)
         return dataclasses.replace(record, seconds=time.perf_counter() - start, message=_one_line(exc))
+
+
+def _check_not_sparse(locs: Any, path: str, min_localizations: int) -> None:
+    if len(locs) < min_localizations:
+        raise ValueError(
+            f"{path!r} is too sparse for a drift estimate: {len(locs)} localizations, fewer than the "
+            f"{min_localizations} a batch needs (min_localizations, --min-localizations)"
+        )
+    if locs.last_frame == locs.first_frame:
+        raise ValueError(f"{path!r} has a single frame ({locs.first_frame}): there is no drift to estimate")
 
 
 def _remove(paths: list[str]) -> None:

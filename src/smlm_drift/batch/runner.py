@@ -16,7 +16,13 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any
 
 from smlm_drift.batch.inputs import REPORT_NAME, check_no_input_replaced, discover_inputs, plan_outputs
-from smlm_drift.batch.job import SINGLE_THREAD_ENVIRONMENT, FileJob, correct_one, init_local_worker
+from smlm_drift.batch.job import (
+    MIN_BATCH_LOCALIZATIONS,
+    SINGLE_THREAD_ENVIRONMENT,
+    FileJob,
+    correct_one,
+    init_local_worker,
+)
 from smlm_drift.batch.records import BatchRecord, ReportFile, completed_record
 
 __all__ = ["correct_files", "default_workers", "connect", "DISTRIBUTED_EXTRA"]
@@ -92,6 +98,7 @@ def correct_files(
     workers: int | None = None,
     force: bool = False,
     read_options: Mapping[str, Any] | None = None,
+    min_localizations: int = MIN_BATCH_LOCALIZATIONS,
     progress: Callable[[int, int], None] | None = None,
     on_record: Callable[[BatchRecord], None] | None = None,
     **options: Any,
@@ -120,6 +127,8 @@ def correct_files(
         Redo inputs whose outputs are already complete and newer than the input (skipped otherwise).
     read_options : mapping, optional
         Keyword arguments of :func:`smlm_drift.read_localizations` (``pixel_size_nm``, ``format``, ...).
+    min_localizations : int
+        A file with fewer localizations (or a single frame) fails as too sparse.
     progress : callable(done, total), optional
         Called after each finished file.
     on_record : callable(BatchRecord), optional
@@ -142,6 +151,8 @@ def correct_files(
     """
     read_options = dict(read_options or {})
     _check_settings(method, options, read_options, workers, client)
+    if isinstance(min_localizations, bool) or not isinstance(min_localizations, int) or min_localizations < 1:
+        raise ValueError(f"min_localizations must be a whole number >= 1, got {min_localizations!r}")
     out_dir = os.path.abspath(os.fspath(out_dir))
     found = discover_inputs(paths, out_dir=out_dir)
     plans = plan_outputs(found.paths, out_dir)
@@ -161,11 +172,14 @@ def correct_files(
         if progress is not None:
             progress(done, total)
 
+    if progress is not None:
+        progress(0, total)
     for path, reason in found.ignored:
         finish(BatchRecord(input=path, status="ignored", message=reason))
     jobs = []
     for plan in plans:
-        job = FileJob(plan=plan, method=method, options=dict(options), read_options=read_options)
+        job = FileJob(plan=plan, method=method, options=dict(options), read_options=read_options,
+                      min_localizations=min_localizations)
         previous = None if force else completed_record(plan, job.requested)
         if previous is not None:
             finish(previous)

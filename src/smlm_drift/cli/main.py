@@ -13,6 +13,7 @@ COMMAND_MODULES = (
     "smlm_drift.cli.io_commands",
     "smlm_drift.cli.simulate_command",
     "smlm_drift.cli.estimate_commands",
+    "smlm_drift.cli.batch_command",
 )
 
 

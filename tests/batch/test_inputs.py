@@ -1,0 +1,82 @@
+"""Input discovery, output naming and the refusal to replace an input (no estimation runs here)."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from smlm_drift.batch import discover_inputs, plan_outputs
+from smlm_drift.batch.inputs import check_no_input_replaced
+from smlm_drift.io import OverwriteError
+
+TS_HEADER = '"frame","x [nm]","y [nm]"\n1,10.0,20.0\n'
+
+
+def _touch(path, text=TS_HEADER):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+def test_files_folders_and_patterns(tmp_path):
+    a = _touch(tmp_path / "plate" / "a.csv")
+    b = _touch(tmp_path / "plate" / "well2" / "b.csv")
+    h5 = _touch(tmp_path / "plate" / "well2" / "c.hdf5", "not really hdf5")  # binary formats: taken, fail later
+    _touch(tmp_path / "plate" / "notes.txt", "a lab note\n")  # text without a known header: ignored, with the reason
+    _touch(tmp_path / "plate" / "a_undrift.csv")  # a batch's own output: not an input unless named
+    _touch(tmp_path / "plate" / ".hidden.csv")
+    _touch(tmp_path / "plate" / "movie.tif", "pixels")
+    out = tmp_path / "plate" / "out"
+    _touch(out / "old.csv")  # the output folder is not searched
+    explicit = _touch(tmp_path / "other" / "x.csv", "anything at all\n")  # a named file is taken as it is
+
+    found = discover_inputs([tmp_path / "plate", explicit, str(tmp_path / "plate" / "*.csv")], out_dir=out)
+    assert found.paths == (str(a), str(b), str(h5), str(explicit))  # folder sorted, then in the order given, no duplicate
+    assert [p for p, _ in found.ignored] == [str(tmp_path / "plate" / "notes.txt")]
+    assert "not a localization table" in found.ignored[0][1]
+
+    recursive = discover_inputs(str(tmp_path / "plate" / "**" / "*.csv"))
+    assert str(b) in recursive.paths and str(a) in recursive.paths
+
+
+def test_missing_inputs_are_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nope.csv.*not a file, a folder or a pattern"):
+        discover_inputs([tmp_path / "nope.csv"])
+    with pytest.raises(FileNotFoundError, match=r"pattern .*\*\.hdf5.* matches no file"):
+        discover_inputs([str(tmp_path / "*.hdf5")])
+    with pytest.raises(ValueError, match="no input given"):
+        discover_inputs([])
+
+
+def test_same_stem_in_different_folders_get_distinct_names(tmp_path):
+    paths = [
+        str(tmp_path / "day1" / "cell.csv"),
+        str(tmp_path / "day2" / "cell.csv"),
+        str(tmp_path / "day2" / "sub" / "cell.csv"),
+        str(tmp_path / "day2" / "cell.txt"),  # written as .csv too: would collide with day2/cell.csv
+        str(tmp_path / "day1" / "other.hdf5"),
+    ]
+    plans = plan_outputs(paths, tmp_path / "out")
+    names = [os.path.basename(p.locs) for p in plans]
+    assert names == [
+        "day1__cell_undrift.csv",
+        "day2__cell_csv_undrift.csv",
+        "day2__sub__cell_undrift.csv",
+        "day2__cell_txt_undrift.csv",
+        "other_undrift.hdf5",
+    ]
+    every_output = [os.path.normcase(o) for p in plans for o in p.outputs]
+    assert len(set(every_output)) == len(every_output)
+    assert plans[-1].sidecars == (str(tmp_path / "out" / "other_undrift.yaml"),)  # Picasso's YAML travels along
+    # a unique stem keeps its plain name
+    assert os.path.basename(plan_outputs([paths[0]], tmp_path)[0].locs) == "cell_undrift.csv"
+
+
+def test_output_that_would_replace_an_input_is_refused(tmp_path):
+    cell = _touch(tmp_path / "cell.csv")
+    previous = _touch(tmp_path / "cell_undrift.csv")  # given explicitly, so it is an input
+    plans = plan_outputs([str(cell), str(previous)], tmp_path)
+    with pytest.raises(OverwriteError, match=r"cell_undrift\.csv.*would replace the input"):
+        check_no_input_replaced(plans, tmp_path)
+    check_no_input_replaced(plan_outputs([str(cell), str(previous)], tmp_path / "out"), tmp_path / "out")
