@@ -1,0 +1,140 @@
+"""``smlm-drift batch``: exit codes, messages, Ctrl-C and a killed batch (real subprocesses)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pytest
+
+from smlm_drift import read_localizations
+from smlm_drift.cli.main import main
+from smlm_drift.simulate import simulate_preset
+
+#: Files in the interrupted batches: enough that some are still queued when the first one has finished.
+N_INTERRUPT_FILES = 6
+#: Longest wait for a batch subprocess to reach a state or to end (seconds; a shared 2-core machine is slow).
+WAIT_SECONDS = 120.0
+
+
+@pytest.fixture(scope="module")
+def sim_dir(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cli_batch")
+    for seed in range(N_INTERRUPT_FILES):
+        simulate_preset("dna-paint", n_frames=1500, rng=seed).write(folder / f"fov{seed}")
+    return folder
+
+
+def _inputs(folder, n):
+    return [str(folder / f"fov{i}_locs.csv") for i in range(n)]
+
+
+def test_exit_code_one_when_a_file_failed(sim_dir, tmp_path, capsys):
+    broken = tmp_path / "broken.csv"
+    broken.write_text('"frame","x [nm]","y [nm]"\n1,2,abc\n')
+    argv = ["batch", *_inputs(sim_dir, 2), str(broken), "-o", str(tmp_path / "out"), "--method", "rcc", "--workers",
+            "2", "--segment-frames", "100", "--verbose"]
+    assert main(argv) == 1
+    captured = capsys.readouterr()
+    assert "error" in captured.err and "broken.csv" in captured.err and "'abc' is not a number" in captured.err
+    assert captured.err.count("done ") == 2
+    assert "3 inputs: 2 done, 1 error" in captured.out or "3 inputs: 1 error, 2 done" in captured.out
+    report = pd.read_csv(tmp_path / "out" / "batch_report.csv")
+    assert sorted(report["status"]) == ["done", "done", "error"]
+    # the good files alone: exit 0, and now they are skipped
+    assert main(["batch", *_inputs(sim_dir, 2), "-o", str(tmp_path / "out"), "--method", "rcc", "--segment-frames",
+                 "100", "--quiet"]) == 0
+    assert capsys.readouterr().out == ""
+
+
+def test_usage_errors_are_one_line(sim_dir, tmp_path, capsys, monkeypatch):
+    out = str(tmp_path / "out")
+    assert main(["batch", *_inputs(sim_dir, 1), "-o", out, "--segment-frames", "100"]) == 1
+    assert "need --method NAME" in capsys.readouterr().err
+    assert main(["batch", *_inputs(sim_dir, 1), "-o", out, "--method", "rcc", "--rmax", "3"]) == 1
+    assert "--rmax is not an option of method 'rcc'" in capsys.readouterr().err
+    # an output that would replace an input
+    cell = tmp_path / "cell.csv"
+    cell.write_bytes((sim_dir / "fov0_locs.csv").read_bytes())
+    (tmp_path / "cell_undrift.csv").write_bytes(cell.read_bytes())
+    assert main(["batch", str(cell), str(tmp_path / "cell_undrift.csv"), "-o", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert "refusing to run" in err and "Traceback" not in err
+    # a cluster without the extra installed
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    assert main(["batch", *_inputs(sim_dir, 1), "-o", out, "--scheduler", "tcp://127.0.0.1:8786"]) == 1
+    assert 'pip install "napari-smlm-drift[distributed]"' in capsys.readouterr().err
+
+
+def _start_batch(sim_dir, out):
+    argv = [sys.executable, "-m", "smlm_drift.cli.main", "batch", *_inputs(sim_dir, N_INTERRUPT_FILES), "-o", str(out),
+            "--method", "rcc", "--workers", "1", "--verbose"]
+    return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def _wait_for_first_done(proc, out):
+    deadline = time.monotonic() + WAIT_SECONDS
+    report = out / "batch_report.csv"
+    while time.monotonic() < deadline and proc.poll() is None:
+        if report.exists() and (pd.read_csv(report)["status"] == "done").any():
+            return
+        time.sleep(0.05)
+    proc.kill()
+    pytest.fail(f"the batch did not finish a file in {WAIT_SECONDS} s: {proc.communicate()}")
+
+
+def _assert_outputs_complete(sim_dir, out, report):
+    """Every corrected table under its final name is whole; done rows have every output; cancelled ones none."""
+    for name in os.listdir(out):
+        if name.endswith("_undrift.csv"):
+            source = sim_dir / (name[: -len("_undrift.csv")] + ".csv")
+            locs = read_localizations(out / name)  # a half-written file would not parse, or would be short
+            assert len(locs) == len(read_localizations(source)), name
+    for _, row in report.iterrows():
+        prefix = row["output"][: -len(".csv")]
+        outputs = [row["output"], prefix + "_drift.csv", prefix + "_report.json"]
+        if row["status"] == "done":
+            assert all(os.path.exists(p) for p in outputs), row
+        elif row["status"] == "cancelled":
+            assert not any(os.path.exists(p) for p in outputs), row
+
+
+def test_ctrl_c_stops_cleanly_and_the_batch_resumes(sim_dir, tmp_path):
+    out = tmp_path / "out"
+    proc = _start_batch(sim_dir, out)
+    _wait_for_first_done(proc, out)
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole foreground group
+    stdout, stderr = proc.communicate(timeout=WAIT_SECONDS)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "interrupted" in stderr
+    report = pd.read_csv(out / "batch_report.csv")
+    assert len(report) == N_INTERRUPT_FILES  # finished rows kept, the rest marked
+    assert set(report["status"]) == {"done", "cancelled"}
+    _assert_outputs_complete(sim_dir, out, report)
+    assert not [n for n in os.listdir(out) if n.startswith(".")]  # the stopped worker removed its temporary files
+    n_done = int((report["status"] == "done").sum())
+
+    assert main(["batch", *_inputs(sim_dir, N_INTERRUPT_FILES), "-o", str(out), "--method", "rcc", "--quiet"]) == 0
+    statuses = pd.read_csv(out / "batch_report.csv")["status"]
+    assert (statuses == "skipped").sum() == n_done and (statuses == "done").sum() == N_INTERRUPT_FILES - n_done
+
+
+def test_killed_batch_leaves_no_partial_output(sim_dir, tmp_path):
+    out = tmp_path / "out"
+    proc = _start_batch(sim_dir, out)
+    _wait_for_first_done(proc, out)
+    time.sleep(0.3)  # somewhere inside the next file
+    os.killpg(proc.pid, signal.SIGKILL)  # the batch and its workers, without any chance to clean up
+    proc.communicate(timeout=WAIT_SECONDS)
+    report = pd.read_csv(out / "batch_report.csv")  # still a whole CSV: rewritten atomically per row
+    assert (report["status"] == "done").sum() >= 1 and set(report["status"]) == {"done"}
+    _assert_outputs_complete(sim_dir, out, report)
+
+    assert main(["batch", *_inputs(sim_dir, N_INTERRUPT_FILES), "-o", str(out), "--method", "rcc", "--quiet"]) == 0
+    report = pd.read_csv(out / "batch_report.csv")
+    assert set(report["status"]) <= {"done", "skipped"} and len(report) == N_INTERRUPT_FILES
+    _assert_outputs_complete(sim_dir, out, report)
