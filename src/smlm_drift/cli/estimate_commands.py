@@ -65,6 +65,10 @@ def run_estimate(args: argparse.Namespace, extra: list[str]) -> int:
 
 
 def run_correct(args: argparse.Namespace, extra: list[str]) -> int:
+    if args.acquisition or args.more_inputs:
+        from smlm_drift.cli.acquisition_correct import run_correct_acquisition
+
+        return run_correct_acquisition(args, extra)
     locs = read_input(args)
     if args.drift:
         if extra:
@@ -113,7 +117,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     cor.add_argument("input", help="localization file")
+    cor.add_argument("more_inputs", nargs="*", metavar="INPUT",
+                     help="further files of the same acquisition (with --acquisition; OUTPUT is then a folder)")
     cor.add_argument("-o", "--output", required=True, help="corrected file to write")
+    cor.add_argument("--acquisition", default=None, choices=["continuous", "registered"],
+                     help="several files of one acquisition: one time series in parts (continuous), or movies "
+                          "between which the stage was re-registered (registered: one offset per file)")
     group = cor.add_mutually_exclusive_group()
     group.add_argument("--method", default="auto", choices=methods, help="estimator (default: auto)")
     group.add_argument("--drift", default=None, help="apply this drift CSV instead of estimating")
