@@ -96,7 +96,7 @@ def main() -> int:
             rows.append((f"local pool, {n} worker{'s' if n > 1 else ''}", n, wall, len(workers)))
             print(rows[-1], flush=True)
         n = min(2, cores) if cores > 1 else 1
-        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
                 Client(cluster) as client:
             wall, workers = batch_seconds(paths, tmp / "dask", args.method, client=client)
         rows.append((f"Dask LocalCluster, {n} workers x 1 thread", n, wall, len(workers)))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shutil
 import sys
+import time
 
 import numpy as np
 import pandas as pd
@@ -124,10 +125,24 @@ def test_batch_on_a_dask_local_cluster_names_its_workers(copy_sims, sim_folder, 
     paths = copy_sims("in")
     (tmp_path / "in" / "b").mkdir()
     shutil.copy2(paths[0], tmp_path / "in" / "b" / "cell_0_locs.csv")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
             distributed.Client(cluster) as client:
         addresses = set(client.scheduler_info()["workers"])
         records = correct_files([tmp_path / "in"], tmp_path / "out", method="rcc", client=client)
+
+        def interrupt(record):  # noqa: ANN001 - Ctrl-C as soon as the first file is back
+            raise KeyboardInterrupt
+
+        with pytest.raises(KeyboardInterrupt):
+            correct_files([tmp_path / "in"], tmp_path / "stopped", method="rcc", client=client, force=True,
+                          on_record=interrupt)
+        deadline = time.monotonic() + 60
+        while any(client.processing().values()) and time.monotonic() < deadline:  # the stopped tasks wind down
+            time.sleep(0.1)
+    stopped = pd.read_csv(tmp_path / "stopped" / "batch_report.csv")
+    assert len(stopped) == 4 and "cancelled" in set(stopped["status"]) and "done" in set(stopped["status"])
+    for _, row in stopped[stopped["status"] == "cancelled"].iterrows():  # a stopped task removed what it had written
+        assert not os.path.exists(row["output"]) and not os.path.exists(row["output"][:-4] + "_report.json")
     assert [r.status for r in records] == ["done"] * 4
     assert {r.worker for r in records} == addresses  # both workers of the cluster ran files
     report = pd.read_csv(tmp_path / "out" / "batch_report.csv")

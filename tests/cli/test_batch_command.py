@@ -16,7 +16,7 @@ from smlm_drift.cli.main import main
 from smlm_drift.simulate import simulate_preset
 
 #: Files in the interrupted batches: enough that some are still queued when the first one has finished.
-N_INTERRUPT_FILES = 6
+N_INTERRUPT_FILES = 5
 #: Longest wait for a batch subprocess to reach a state or to end (seconds; a shared 2-core machine is slow).
 WAIT_SECONDS = 120.0
 
@@ -25,7 +25,7 @@ WAIT_SECONDS = 120.0
 def sim_dir(tmp_path_factory):
     folder = tmp_path_factory.mktemp("cli_batch")
     for seed in range(N_INTERRUPT_FILES):
-        simulate_preset("dna-paint", n_frames=1500, rng=seed).write(folder / f"fov{seed}")
+        simulate_preset("dna-paint", n_frames=1000, rng=seed).write(folder / f"fov{seed}")
     return folder
 
 

@@ -191,10 +191,11 @@ def correct_files(
             for record in run.records():
                 finish(record)
         except BaseException:  # Ctrl-C, or an error of the report itself: stop the workers first
-            for record in run.stop():
+            stopped = run.stop()
+            for record in stopped:
                 report.add(record)
-                if on_record is not None:
-                    on_record(record)
+            for record in stopped if on_record is not None else ():
+                on_record(record)
             raise
     return report.records
 
