@@ -97,7 +97,8 @@ def _check_tables(tables: Sequence[LocalizationTable], mode: str) -> list[Locali
         if len(table) == 0:
             raise ValueError(f"tables[{i}] ({table.source_path or 'in memory'}) holds no localizations")
     if len({t.has_z for t in tables}) > 1:
-        raise ValueError("some tables have z and others not; correct them as one acquisition only when all are 3D or all 2D")
+        raise ValueError("some tables have z and others not; correct them as one acquisition only when all are 3D "
+                         "or all 2D")
     return tables
 
 

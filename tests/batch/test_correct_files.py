@@ -27,7 +27,8 @@ def _broken_files(folder):
     (folder / "truncated.hdf5").write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 16)
     (folder / "empty.csv").write_text('"frame","x [nm]","y [nm]"\n')
     rng = np.random.default_rng(3)
-    sparse = LocalizationTable.from_arrays(frame=np.arange(30), x_nm=rng.uniform(0, 1e4, 30), y_nm=rng.uniform(0, 1e4, 30))
+    sparse = LocalizationTable.from_arrays(frame=np.arange(30), x_nm=rng.uniform(0, 1e4, 30),
+                                           y_nm=rng.uniform(0, 1e4, 30))
     write_localizations(sparse, folder / "sparse.csv")
     return {"truncated.hdf5": "not a localization file", "empty.csv": "holds no localizations",
             "sparse.csv": "too sparse"}
@@ -125,8 +126,8 @@ def test_batch_on_a_dask_local_cluster_names_its_workers(copy_sims, sim_folder, 
     paths = copy_sims("in")
     (tmp_path / "in" / "b").mkdir()
     shutil.copy2(paths[0], tmp_path / "in" / "b" / "cell_0_locs.csv")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
-            distributed.Client(cluster) as client:
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
+    with cluster, distributed.Client(cluster) as client:
         addresses = set(client.scheduler_info()["workers"])
         records = correct_files([tmp_path / "in"], tmp_path / "out", method="rcc", client=client)
 

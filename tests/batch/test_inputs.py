@@ -32,7 +32,8 @@ def test_files_folders_and_patterns(tmp_path):
     explicit = _touch(tmp_path / "other" / "x.csv", "anything at all\n")  # a named file is taken as it is
 
     found = discover_inputs([tmp_path / "plate", explicit, str(tmp_path / "plate" / "*.csv")], out_dir=out)
-    assert found.paths == (str(a), str(b), str(h5), str(explicit))  # folder sorted, then in the order given, no duplicate
+    # the folder sorted, then in the order given, without duplicates
+    assert found.paths == (str(a), str(b), str(h5), str(explicit))
     assert [p for p, _ in found.ignored] == [str(tmp_path / "plate" / "notes.txt")]
     assert "not a localization table" in found.ignored[0][1]
 
