@@ -27,6 +27,8 @@ from smlm_drift.batch.records import BatchRecord, ReportFile, completed_record
 
 __all__ = ["correct_files", "default_workers", "connect", "DISTRIBUTED_EXTRA"]
 
+#: Longest wait (s) after a Ctrl-C for the cluster's tasks to notice the stop and report; then they are cancelled.
+DASK_STOP_WAIT_SECONDS = 30.0
 #: How to install the Dask route.
 DISTRIBUTED_EXTRA = 'pip install "napari-smlm-drift[distributed]"'
 
@@ -293,8 +295,17 @@ class _DaskRun:
             yield _result(future, self.pending.pop(future))
 
     def stop(self) -> list[BatchRecord]:
-        """Ask running tasks to stop (they remove what they had written), cancel the queued ones."""
+        """Ask every task to stop: queued ones return ``cancelled`` as soon as they start, running ones at their
+        next progress report (removing what they had written); wait for that, so each record is the task's own."""
+        from distributed import wait
+
         self.stop_event.set()
-        unfinished = [f for f in self.pending if not f.done()]
-        self.client.cancel(unfinished)
+        try:
+            wait(list(self.pending), timeout=DASK_STOP_WAIT_SECONDS)
+        except TimeoutError:
+            pass
+        finally:
+            unfinished = [f for f in self.pending if not f.done()]
+            if unfinished:
+                self.client.cancel(unfinished)
         return [_result(f, job) if f.done() else _cancelled(job) for f, job in self.pending.items()]
