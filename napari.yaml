@@ -29,6 +29,9 @@ contributions:
     - id: napari-smlm-drift.compare_widget
       python_name: smlm_drift._widgets.compare_widget:CompareMethodsWidget
       title: Compare drift methods
+    - id: napari-smlm-drift.acquisition_widget
+      python_name: smlm_drift._widgets.acquisition_widget:AcquisitionWidget
+      title: Correct an acquisition in several files
   readers:
     - command: napari-smlm-drift.get_reader
       accepts_directories: false
@@ -59,9 +62,12 @@ contributions:
       display_name: Simulate SMLM data
     - command: napari-smlm-drift.compare_widget
       display_name: Compare drift methods
+    - command: napari-smlm-drift.acquisition_widget
+      display_name: Acquisition in several files
   menus:
     napari/layers/transform:
       - command: napari-smlm-drift.drift_widget
+      - command: napari-smlm-drift.acquisition_widget
     napari/layers/measure:
       - command: napari-smlm-drift.compare_widget
     napari/file/new_layer:
