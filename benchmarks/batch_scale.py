@@ -45,7 +45,7 @@ def single_file_seconds(paths: list[str], out: Path, method: str) -> tuple[float
     seconds = []
     for plan in plan_outputs(paths, out):
         start = time.perf_counter()
-        record = correct_one(FileJob(plan=plan, method=method))
+        record = correct_one(FileJob(plan=plan, method=method, single_threaded=False))
         seconds.append(time.perf_counter() - start)
         if record.status != "done":
             raise RuntimeError(f"{plan.input}: {record.message}")

@@ -58,6 +58,9 @@ class FileJob:
         Keyword arguments of :func:`smlm_drift.read_localizations`.
     min_localizations : int
         Fewer localizations (or a single frame) fail the file as too sparse.
+    single_threaded : bool
+        Limit numba's parallel loops to one thread in the thread running the job (what a batch worker does,
+        so that N workers use N cores); off for a job run in the caller's own process.
     stop_event : str or None
         Name of a ``distributed.Event`` that asks the job to stop (Dask route).
     """
@@ -67,6 +70,7 @@ class FileJob:
     options: Mapping[str, Any] = field(default_factory=dict)
     read_options: Mapping[str, Any] = field(default_factory=dict)
     min_localizations: int = MIN_BATCH_LOCALIZATIONS
+    single_threaded: bool = False
     stop_event: str | None = None
 
     @property
@@ -165,7 +169,8 @@ def correct_one(job: FileJob, *, on_stage: Callable[[str], None] | None = None) 
     import smlm_drift as sd
     from smlm_drift.drift import _plain
 
-    _single_threaded_numba()
+    if job.single_threaded:
+        _single_threaded_numba()
     plan = job.plan
     stop = _StopCheck(job.stop_event)
     start = time.perf_counter()

@@ -181,7 +181,7 @@ def correct_files(
     jobs = []
     for plan in plans:
         job = FileJob(plan=plan, method=method, options=dict(options), read_options=read_options,
-                      min_localizations=min_localizations)
+                      min_localizations=min_localizations, single_threaded=True)
         previous = None if force else completed_record(plan, job.requested)
         if previous is not None:
             finish(previous)
