@@ -150,6 +150,12 @@ def correct_files(
     KeyboardInterrupt
         After a Ctrl-C: running files are stopped, nothing partial is left, and the report holds the
         finished rows (the others ``cancelled``).
+
+    Notes
+    -----
+    The local pool starts its processes with ``spawn`` (never ``fork`` of a process with threads), so
+    a script that calls this must do so under ``if __name__ == "__main__":``, as for any
+    multiprocessing code.  The work itself is scheduled by ``concurrent.futures`` or Dask.
     """
     read_options = dict(read_options or {})
     _check_settings(method, options, read_options, workers, client)
