@@ -98,8 +98,8 @@ def test_registered_diagnostics_and_errors(acquisition):
         estimate_acquisition_drift(tables, mode="registered", max_offset_nm=0)
     with pytest.raises(ValueError, match="register_pixel_nm must be > 0"):
         estimate_acquisition_drift(tables, mode="registered", register_pixel_nm=-1.0)
-    with pytest.raises(ValueError, match=r"2 tables but the acquisition drift has 3 files"):
-        apply_acquisition_drift(tables[:2], estimate_acquisition_drift(tables, mode="continuous", method="rcc"))
+    with pytest.raises(ValueError, match=r"3 tables but the acquisition drift has 2 files"):
+        apply_acquisition_drift(tables, result)
     # offsets beyond the search window are reported, not silently wrong
     with pytest.warns(UserWarning, match="registering the files may have failed.*disagree"):
         estimate_acquisition_drift(tables, mode="registered", method="rcc", max_offset_nm=150.0)

@@ -85,10 +85,11 @@ def test_resume_skips_finished_files_and_force_redoes_them(copy_sims, tmp_path):
     newer = os.stat(second).st_mtime_ns + 10**9
     os.utime(second, ns=(newer, newer))  # the input changed after its outputs were written
     assert [r.status for r in correct_files([first, second], out, method="rcc", workers=1)] == ["skipped", "done"]
-    # other settings, or --force, redo finished files
-    assert [r.status for r in correct_files([first], out, method="rcc", workers=1, segment_frames=50)] == ["done"]
-    assert [r.status for r in correct_files([first, second], out, method="rcc", workers=1, segment_frames=50,
-                                            force=True)] == ["done", "done"]
+    # other settings redo finished files; force redoes a file finished with the very same settings
+    assert [r.status for r in correct_files([first, second], out, method="rcc", workers=2,
+                                            segment_frames=50)] == ["done", "done"]
+    assert [r.status for r in correct_files([second], out, method="rcc", workers=1, segment_frames=50,
+                                            force=True)] == ["done"]
 
 
 def test_failure_while_writing_leaves_no_partial_outputs(copy_sims, tmp_path, monkeypatch):
