@@ -1,11 +1,19 @@
-"""Entry point of ``smlm-drift``: one subcommand per task, one-line errors, no tracebacks."""
+"""Entry point of ``smlm-drift``: one subcommand per task, one-line errors, no tracebacks.
+
+Exit codes: 0 success; 1 an error the user can fix (our error types, a
+parameter check's ``ValueError``, an I/O error, not enough memory); 2 a usage
+error (argparse); 3 a bug in this package (any other exception: the message
+asks for a report and says how to get the traceback); 130 Ctrl-C; 143 SIGTERM.
+"""
 
 from __future__ import annotations
 
 import argparse
 import importlib
 import os
+import signal
 import sys
+import threading
 import warnings
 
 #: Modules that each add their subcommands with ``register(subparsers)``.
@@ -14,6 +22,20 @@ COMMAND_MODULES = (
     "smlm_drift.cli.simulate_command",
     "smlm_drift.cli.estimate_commands",
 )
+#: Set this environment variable to see the traceback of an internal error.
+DEBUG_VARIABLE = "SMLM_DRIFT_DEBUG"
+#: Errors a user can fix: shown as one line, exit code 1.  ``ValueError`` covers our
+#: ``LocalizationFileError``, ``DriftFileError``, ``DriftCoverageError`` and parameter checks;
+#: ``OSError`` covers ``OverwriteError``, ``OutputPathError`` and the system's I/O errors.
+USER_ERRORS = (ValueError, OSError)
+EXIT_USER_ERROR = 1
+EXIT_BUG = 3
+EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+
+class Terminated(BaseException):
+    """Raised in the main thread on SIGTERM, so that writers remove their temporaries on the way out."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,7 +56,30 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):  #
     print(f"smlm-drift: warning: {message}", file=sys.stderr)
 
 
+def _terminate(signum, frame):  # noqa: ANN001
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one ``smlm-drift`` command; returns the exit code (see the module docstring)."""
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
+    shown = warnings.showwarning
+    try:
+        return _run(argv)
+    except KeyboardInterrupt:
+        print("smlm-drift: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Terminated:
+        print("smlm-drift: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
+    finally:
+        warnings.showwarning = shown
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run(argv: list[str] | None) -> int:
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     if not getattr(args, "func", None):
@@ -47,22 +92,26 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, "accepts_extra", False):
             return int(args.func(args, extra) or 0)
         return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        print("smlm-drift: interrupted", file=sys.stderr)
-        return 130
-    except (ValueError, OSError, KeyError, TypeError) as exc:
+    except USER_ERRORS as exc:
         message = str(exc).strip() or type(exc).__name__
         print(f"smlm-drift: error: {message}", file=sys.stderr)
-        return 1
-    except Exception as exc:  # noqa: BLE001 - the command line never shows a traceback unless asked
-        if os.environ.get("SMLM_DRIFT_DEBUG"):
-            raise
+        return EXIT_USER_ERROR
+    except MemoryError:
         print(
-            f"smlm-drift: internal error ({type(exc).__name__}: {exc}); please report it, with SMLM_DRIFT_DEBUG=1 "
-            "set for the traceback",
+            f"smlm-drift: error: not enough memory to run {args.command!r} on this input; free memory, or work "
+            "on a part of the file (fewer frames or a smaller region)",
             file=sys.stderr,
         )
-        return 3
+        return EXIT_USER_ERROR
+    except Exception as exc:  # noqa: BLE001 - any other exception is a bug: say so, no traceback unless asked
+        if os.environ.get(DEBUG_VARIABLE):
+            raise
+        print(
+            f"smlm-drift: internal error, a bug in smlm-drift ({type(exc).__name__}: {exc}); please report it "
+            f"with the traceback, which {DEBUG_VARIABLE}=1 shows",
+            file=sys.stderr,
+        )
+        return EXIT_BUG
 
 
 if __name__ == "__main__":
