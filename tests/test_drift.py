@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from smlm_drift import DriftResult, apply_drift, read_drift_csv
+from smlm_drift.errors import DriftFileError
 
 
 def _drift(n=50, axes=("x", "y"), std=False):
@@ -34,11 +35,11 @@ def test_csv_round_trip(tmp_path, origin):
     d = _drift(axes=("x", "y", "z"), std=True)
     path = tmp_path / "drift.csv"
     d.to_csv(path, frame_origin=origin)
-    header = path.read_text().splitlines()[0]
+    comment, header, first_row = path.read_text().splitlines()[:3]
+    assert comment == f"# smlm-drift drift; frame_origin={origin}"
     assert header == "frame,x_nm,y_nm,z_nm,x_std_nm,y_std_nm,z_std_nm"
-    first_frame = int(path.read_text().splitlines()[1].split(",")[0])
-    assert first_frame == 10 + origin
-    back = read_drift_csv(path, frame_origin=origin)
+    assert int(first_row.split(",")[0]) == 10 + origin
+    back = read_drift_csv(path, frame_origin=1 - origin)  # the file's own statement wins
     np.testing.assert_array_equal(back.frames, d.frames)
     np.testing.assert_array_equal(back.drift_nm, d.drift_nm)
     np.testing.assert_array_equal(back.std_nm, d.std_nm)
@@ -62,7 +63,7 @@ def test_bad_shapes_rejected():
 def test_read_drift_csv_errors(tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("a,b\n1,2\n")
-    with pytest.raises(ValueError, match="needs columns"):
+    with pytest.raises(DriftFileError, match=r"drift file '.*bad.csv' needs columns"):
         read_drift_csv(bad)
     with pytest.raises(FileNotFoundError):
         read_drift_csv(tmp_path / "missing.csv")

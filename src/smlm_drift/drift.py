@@ -10,12 +10,14 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any
+import warnings
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
+from smlm_drift.errors import DriftCoverageError
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["DriftResult", "apply_drift", "read_drift_csv"]
@@ -140,12 +142,16 @@ class DriftResult:
                 data[f"{name}_std_nm"] = self.std_nm[:, j]
         return pd.DataFrame(data)
 
-    def to_csv(self, path: str | os.PathLike, *, frame_origin: int | None = None) -> None:
-        """Write the drift as CSV (see :meth:`to_dataframe`), atomically."""
-        from smlm_drift.io._atomic import atomic_path
+    def to_csv(self, path: str | os.PathLike, *, frame_origin: int | None = None, overwrite: bool = False) -> None:
+        """Write the drift as CSV (see :meth:`to_dataframe`), atomically.
 
-        with atomic_path(path) as tmp:
-            self.to_dataframe(frame_origin=frame_origin).to_csv(tmp, index=False)
+        The first line states the frame numbering (``# smlm-drift drift; frame_origin=N``),
+        so :func:`read_drift_csv` reads the file in its own numbering.  An existing
+        file that is not a drift CSV is not replaced unless ``overwrite=True``.
+        """
+        from smlm_drift.io.drift_csv import write_drift_csv
+
+        write_drift_csv(self, path, frame_origin=frame_origin, overwrite=overwrite)
 
     def __repr__(self) -> str:
         span = np.ptp(self.drift_nm, axis=0)
@@ -156,55 +162,25 @@ class DriftResult:
         )
 
 
-def read_drift_csv(path: str | os.PathLike, *, frame_origin: int = 0) -> DriftResult:
+def read_drift_csv(path: str | os.PathLike, *, frame_origin: int | None = None) -> DriftResult:
     """Read a drift CSV written by :meth:`DriftResult.to_csv` or ``smlm-drift estimate``.
 
-    Parameters
-    ----------
-    path : path-like
-        CSV with a ``frame`` column and ``x_nm``, ``y_nm`` (optionally ``z_nm`` and
-        ``*_std_nm``) columns.
-    frame_origin : int
-        Number of the first frame in the CSV's numbering (0 or 1); use the one of
-        the localization file the drift belongs to.
+    A file whose first line states ``frame_origin=N`` is read in that numbering;
+    for other files `frame_origin` (default 0) is the number of their first
+    frame.  See :func:`smlm_drift.io.drift_csv.read_drift_csv` for the checks.
     """
-    path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"drift file {path!r} does not exist")
-    df = pd.read_csv(path)
-    needed = {"frame", "x_nm", "y_nm"}
-    if not needed <= set(df.columns):
-        raise ValueError(
-            f"drift file {path!r} needs columns {sorted(needed)}, found {list(df.columns)}; "
-            "write it with `smlm-drift estimate` or DriftResult.to_csv"
-        )
-    axes = tuple(a for a in _AXES_ALL if f"{a}_nm" in df.columns)
-    try:
-        frames = df["frame"].to_numpy(dtype=float)
-        values = df[[f"{a}_nm" for a in axes]].to_numpy(dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"drift file {path!r} has non-numeric values: {exc}") from None
-    if not np.all(np.isfinite(values)) or not np.all(np.isfinite(frames)):
-        raise ValueError(f"drift file {path!r} has missing or non-finite values")
-    std = None
-    if all(f"{a}_std_nm" in df.columns for a in axes):
-        std = df[[f"{a}_std_nm" for a in axes]].to_numpy(dtype=float)
-    return DriftResult(
-        frames=frames.astype(np.int64) - frame_origin,
-        drift_nm=values,
-        axes=axes,
-        std_nm=std,
-        method="file",
-        parameters={"path": path},
-        frame_origin=frame_origin,
-    )
+    from smlm_drift.io.drift_csv import read_drift_csv as read
+
+    return read(path, frame_origin=frame_origin)
 
 
-def apply_drift(locs: LocalizationTable, drift: DriftResult) -> LocalizationTable:
+def apply_drift(
+    locs: LocalizationTable, drift: DriftResult, *, extrapolate: Literal["hold", "linear"] | None = None
+) -> LocalizationTable:
     """Return a drift-corrected copy of `locs`: ``corrected = observed - d(frame)``.
 
-    The input table is not modified.  Frames outside the range of `drift` take
-    the drift of the nearest end.  A 2D drift leaves z unchanged.
+    The input table is not modified.  Between the stored frames of `drift` the
+    drift is interpolated linearly.  A 2D drift leaves z unchanged.
 
     Parameters
     ----------
@@ -212,16 +188,32 @@ def apply_drift(locs: LocalizationTable, drift: DriftResult) -> LocalizationTabl
         Localizations to correct.
     drift : DriftResult
         Estimated drift (0-based frames, nm).
+    extrapolate : {"hold", "linear"}, optional
+        Frames of `locs` beyond the frames of `drift`: refused by default;
+        ``"hold"`` keeps the drift of the nearest end, ``"linear"`` continues
+        the trend of the last ``EXTRAPOLATION_FIT_FRAMES`` frames at that end.
+        Either way a warning gives the numbers.
 
     Returns
     -------
     LocalizationTable
         Same rows and columns; position columns corrected.  Its metadata records
         the correction under ``"drift_correction"``.
+
+    Raises
+    ------
+    DriftCoverageError
+        `drift` shares no frame with `locs`, or covers them only in part and
+        `extrapolate` is not given.
     """
     if not isinstance(drift, DriftResult):
         raise TypeError(f"drift must be a DriftResult, got {type(drift).__name__}")
+    if extrapolate not in (None, "hold", "linear"):
+        raise ValueError(f"extrapolate must be None, 'hold' or 'linear', got {extrapolate!r}")
+    outside = _check_coverage(locs, drift, extrapolate=extrapolate)
     d = drift.at(locs.frame, axes=locs.axes)
+    if extrapolate == "linear" and outside.any():
+        d[outside] = _linear_ends(drift, locs.frame[outside], axes=locs.axes)
     z = None if not locs.has_z else locs.z_nm - d[:, 2]
     record = {
         "method": drift.method,
@@ -230,9 +222,64 @@ def apply_drift(locs: LocalizationTable, drift: DriftResult) -> LocalizationTabl
         "axes": list(drift.axes),
         "range_nm": [float(v) for v in np.ptp(drift.drift_nm, axis=0)],
     }
+    if outside.any():
+        record["extrapolated"] = {"mode": extrapolate, "localizations": int(outside.sum())}
     return locs.with_positions(
         x_nm=locs.x_nm - d[:, 0], y_nm=locs.y_nm - d[:, 1], z_nm=z, metadata={"drift_correction": record}
     )
+
+
+#: Frames at each end of a drift whose least-squares slope ``extrapolate="linear"`` continues.
+EXTRAPOLATION_FIT_FRAMES = 100
+
+
+def _check_coverage(locs: LocalizationTable, drift: DriftResult, *, extrapolate: str | None) -> np.ndarray:
+    """Mask of the localizations outside the drift's frames; raise or warn as `apply_drift` documents."""
+    first, last = int(drift.frames[0]), int(drift.frames[-1])
+    outside = (locs.frame < first) | (locs.frame > last)
+    if not outside.any():
+        return outside
+    o = locs.frame_origin
+    covers = f"the drift covers frames {first + o}..{last + o}"
+    data = f"the localizations' frames {locs.first_frame + o}..{locs.last_frame + o}"
+    numbering = f"(numbering of the localization file, first frame = {o})"
+    if outside.all():
+        raise DriftCoverageError(
+            f"{covers} and {data} {numbering} have no frame in common; it is the drift of another file or in "
+            "another frame numbering (a drift CSV states its numbering in its first line: '# ... frame_origin=N')"
+        )
+    frames_out = int(np.unique(locs.frame[outside]).size)
+    summary = (
+        f"{covers} of {data} {numbering}: {int(outside.sum()):,} of {len(locs):,} localizations in "
+        f"{frames_out:,} frames lie outside"
+    )
+    if extrapolate is None:
+        raise DriftCoverageError(
+            f"{summary}; use the drift estimated on this file, or pass extrapolate='hold' or 'linear' "
+            "(--extrapolate hold|linear on the command line) to extend it"
+        )
+    warnings.warn(f"{summary}; the drift is extrapolated there ({extrapolate})", stacklevel=3)
+    return outside
+
+
+def _linear_ends(drift: DriftResult, frames: np.ndarray, *, axes: tuple[str, ...]) -> np.ndarray:
+    """Drift at frames beyond either end, continuing the least-squares slope of that end's last frames."""
+    out = np.zeros((len(frames), len(axes)))
+    ends = (
+        (frames < drift.frames[0], drift.frames <= drift.frames[0] + EXTRAPOLATION_FIT_FRAMES, 0),
+        (frames > drift.frames[-1], drift.frames >= drift.frames[-1] - EXTRAPOLATION_FIT_FRAMES, -1),
+    )
+    for rows, fit, end in ends:
+        if not rows.any():
+            continue
+        t = drift.frames[fit].astype(float)
+        for j, name in enumerate(axes):
+            if name not in drift.axes:
+                continue
+            values = drift.axis(name)
+            slope = np.polyfit(t, values[fit], 1)[0] if len(t) > 1 else 0.0
+            out[rows, j] = values[end] + slope * (frames[rows] - drift.frames[end])
+    return out
 
 
 def _plain(value: Any) -> Any:

@@ -23,7 +23,8 @@ def test_estimate_writes_contract_csv(sim_files, tmp_path):
     sim, paths = sim_files
     out = tmp_path / "drift.csv"
     assert main(["estimate", paths["locs"], "-o", str(out), "--quiet", "--method", "rcc", "--segment-frames", "100"]) == 0
-    df = pd.read_csv(out)
+    assert out.read_text().splitlines()[0] == "# smlm-drift drift; frame_origin=1"
+    df = pd.read_csv(out, comment="#")
     assert list(df.columns) == ["frame", "x_nm", "y_nm"]
     locs = read_localizations(paths["locs"])
     # one row per frame from the input's first to last frame, in the file's own numbering (ThunderSTORM: from 1)

@@ -132,7 +132,7 @@ def test_generic_tsv_guesses_delimiter(tmp_path):
 
 
 def test_bad_pixel_size_option(tmp_path):
-    with pytest.raises(ValueError, match="pixel_size_nm must be > 0, got -1"):
+    with pytest.raises(ValueError, match=r"pixel_size_nm \(--pixel-size-nm\) must be a finite number of nm greater than 0, got -1"):
         read_localizations(_write(tmp_path, HEADER + "1,1,1,1\n"), pixel_size_nm=-1)
 
 

@@ -7,12 +7,13 @@ import os
 
 import numpy as np
 
-from smlm_drift.cli._common import add_read_options, read_input
+from smlm_drift.cli._common import add_read_options, input_files, read_input, table_outputs
 from smlm_drift.cli._progress import ProgressBar
 from smlm_drift.drift import DriftResult, apply_drift, read_drift_csv
 from smlm_drift.estimators import METHODS, estimate_drift, resolve_auto
 from smlm_drift.estimators.options import parse_option_value, text_options
-from smlm_drift.io import output_format, write_localizations
+from smlm_drift.io import detect_format, output_format, write_localizations
+from smlm_drift.io._outputs import check_output_paths
 from smlm_drift.table import LocalizationTable
 
 
@@ -53,10 +54,20 @@ def _estimate(args: argparse.Namespace, extra: list[str], locs: LocalizationTabl
     return result
 
 
+def _check_drift_target(label: str, path: str | None, *, overwrite: bool) -> None:
+    """Refuse, before any work, to put a drift CSV over an existing file that holds something else."""
+    from smlm_drift.io.drift_csv import check_drift_target
+
+    if path is not None:
+        check_drift_target(path, overwrite=overwrite, label=label)
+
+
 def run_estimate(args: argparse.Namespace, extra: list[str]) -> int:
+    check_output_paths({"-o": args.output}, inputs=input_files(args))
+    _check_drift_target("-o", args.output, overwrite=args.overwrite)
     locs = read_input(args)
     drift = _estimate(args, extra, locs)
-    drift.to_csv(args.output, frame_origin=locs.frame_origin)
+    drift.to_csv(args.output, frame_origin=locs.frame_origin, overwrite=args.overwrite)
     if not args.quiet:
         span = ", ".join(f"{a} {v:.1f} nm" for a, v in zip(drift.axes, np.ptp(drift.drift_nm, axis=0)))
         print(f"{drift.parameters.get('auto', drift.method)}: drift range {span}; {drift.n_frames:,} frames "
@@ -64,19 +75,36 @@ def run_estimate(args: argparse.Namespace, extra: list[str]) -> int:
     return 0
 
 
+def _correct_outputs(args: argparse.Namespace) -> str:
+    """Check every output of ``correct`` before reading; returns the table format to write."""
+    inputs = input_files(args)
+    source_format = detect_format(args.input) if args.format == "auto" else args.format
+    kind = output_format(args.output, default=source_format)
+    table = table_outputs("-o", args.output, kind)
+    check_output_paths(
+        {**table, "--save-drift": args.save_drift},
+        inputs=inputs,
+        replaceable=table,
+        overwrite=args.overwrite,
+        binary=table if kind == "picasso" else (),
+    )
+    _check_drift_target("--save-drift", args.save_drift, overwrite=args.overwrite)
+    return kind
+
+
 def run_correct(args: argparse.Namespace, extra: list[str]) -> int:
+    if args.drift and extra:
+        raise ValueError(f"options {extra} apply to an estimate; they cannot be combined with --drift")
+    kind = _correct_outputs(args)
     locs = read_input(args)
     if args.drift:
-        if extra:
-            raise ValueError(f"options {extra} apply to an estimate; they cannot be combined with --drift")
         drift = read_drift_csv(args.drift, frame_origin=locs.frame_origin)
     else:
         drift = _estimate(args, extra, locs)
-    corrected = apply_drift(locs, drift)
-    kind = output_format(args.output, default=locs.source_format)
+    corrected = apply_drift(locs, drift, extrapolate=args.extrapolate)
     write_localizations(corrected, args.output, format=kind, pixel_size_nm=args.pixel_size_nm, overwrite=args.overwrite)
     if args.save_drift:
-        drift.to_csv(args.save_drift, frame_origin=locs.frame_origin)
+        drift.to_csv(args.save_drift, frame_origin=locs.frame_origin, overwrite=args.overwrite)
     if not args.quiet:
         print(f"corrected {len(corrected):,} localizations with {drift.method} -> {os.fspath(args.output)} ({kind})")
     return 0
@@ -99,6 +127,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     est.add_argument("input", help="localization file")
     est.add_argument("-o", "--output", required=True, help="drift CSV to write")
     est.add_argument("--method", default="auto", choices=methods, help="estimator (default: auto)")
+    est.add_argument("--overwrite", action="store_true",
+                     help="allow replacing an existing file that is not a drift CSV (never the input)")
     est.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     add_read_options(est)
     est.set_defaults(func=run_estimate, accepts_extra=True)
@@ -118,7 +148,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     group.add_argument("--method", default="auto", choices=methods, help="estimator (default: auto)")
     group.add_argument("--drift", default=None, help="apply this drift CSV instead of estimating")
     cor.add_argument("--save-drift", default=None, help="also write the drift used as CSV")
-    cor.add_argument("--overwrite", action="store_true", help="allow replacing the input file")
+    cor.add_argument(
+        "--extrapolate",
+        default=None,
+        choices=["hold", "linear"],
+        help="--drift covering only part of the frames: extend it by holding its end values or continuing its "
+        "end trend (default: refuse)",
+    )
+    cor.add_argument("--overwrite", action="store_true", help="allow replacing the input file with the corrected one")
     cor.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     add_read_options(cor)
     cor.set_defaults(func=run_correct, accepts_extra=True)

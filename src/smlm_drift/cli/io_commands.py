@@ -6,8 +6,9 @@ import argparse
 
 import numpy as np
 
-from smlm_drift.cli._common import add_read_options, read_input
-from smlm_drift.io import WRITE_FORMATS, write_localizations
+from smlm_drift.cli._common import add_read_options, input_files, read_input, table_outputs
+from smlm_drift.io import WRITE_FORMATS, output_format, write_localizations
+from smlm_drift.io._outputs import check_output_paths
 from smlm_drift.table import LocalizationTable
 
 
@@ -43,12 +44,16 @@ def describe(locs: LocalizationTable) -> str:
 
 
 def run_info(args: argparse.Namespace) -> int:
-    locs = read_input(args, missing_frames=args.missing_frames)
+    locs = read_input(args)
     print(describe(locs))
     return 0
 
 
 def run_convert(args: argparse.Namespace) -> int:
+    kind = output_format(args.output)
+    table = table_outputs("OUTPUT", args.output, kind)
+    check_output_paths(table, inputs=input_files(args), replaceable=table, overwrite=args.overwrite,
+                       binary=table if kind == "picasso" else ())
     locs = read_input(args)
     kind = write_localizations(locs, args.output, pixel_size_nm=args.pixel_size_nm, overwrite=args.overwrite)
     if not args.quiet:
@@ -59,13 +64,7 @@ def run_convert(args: argparse.Namespace) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     info = subparsers.add_parser("info", help="summarise a localization file", description="Summarise a localization file.")
     info.add_argument("input", help="localization file")
-    info.add_argument(
-        "--missing-frames",
-        default="zero",
-        choices=["error", "row", "zero"],
-        help="files without a frame column: 'zero' (default for info) puts all in one frame",
-    )
-    add_read_options(info)
+    add_read_options(info, missing_frames_default="zero")
     info.set_defaults(func=run_info)
 
     convert = subparsers.add_parser(

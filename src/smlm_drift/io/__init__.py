@@ -10,8 +10,9 @@ import os
 from collections.abc import Mapping
 from typing import Literal
 
-from smlm_drift.io._atomic import OverwriteError, check_not_source
-from smlm_drift.io._common import LocalizationFileError, check_readable, read_first_line
+from smlm_drift.errors import LocalizationFileError, OverwriteError
+from smlm_drift.io._common import check_readable, check_scale_nm, read_first_line
+from smlm_drift.io._outputs import check_not_source
 from smlm_drift.io.decode import read_decode
 from smlm_drift.io.picasso import read_picasso, write_picasso
 from smlm_drift.io.smap import read_smap
@@ -164,8 +165,8 @@ def read_localizations(
         Unknown format, missing columns, non-numeric cells, invalid values.
     """
     path = check_readable(path)
-    if pixel_size_nm is not None and not (float(pixel_size_nm) > 0):
-        raise ValueError(f"pixel_size_nm must be > 0, got {pixel_size_nm}")
+    if pixel_size_nm is not None:
+        check_scale_nm(pixel_size_nm, name="pixel_size_nm (--pixel-size-nm)")
     kind = detect_format(path) if format == "auto" else format
     if kind == "thunderstorm":
         return read_thunderstorm(
@@ -238,11 +239,12 @@ def write_localizations(
     kind = output_format(path) if format == "auto" else format
     if kind not in WRITE_FORMATS:
         raise ValueError(f"format must be 'auto' or one of {list(WRITE_FORMATS)}, got {format!r}")
-    sources = [locs.source_path] if locs.source_path else []
-    if kind == "picasso" and locs.source_path:
-        from smlm_drift.io.picasso import yaml_path_for
+    from smlm_drift.io.picasso import yaml_path_for
 
+    sources = [locs.source_path] if locs.source_path else []
+    if locs.source_format == "picasso" and locs.source_path:
         sources.append(yaml_path_for(locs.source_path))
+    if kind == "picasso":
         check_not_source(yaml_path_for(path), sources, overwrite=overwrite)
     check_not_source(path, sources, overwrite=overwrite)
     if kind == "thunderstorm":

@@ -12,13 +12,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from smlm_drift.errors import LocalizationFileError
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["LocalizationFileError", "parse_numeric_table", "finish_table", "check_readable"]
-
-
-class LocalizationFileError(ValueError):
-    """A localization file that cannot be read as asked; the message says why and how to fix it."""
 
 
 def check_readable(path: str | os.PathLike) -> str:
@@ -28,6 +25,20 @@ def check_readable(path: str | os.PathLike) -> str:
     if not os.path.exists(path):
         raise FileNotFoundError(f"localization file {path!r} does not exist")
     return path
+
+
+def check_scale_nm(value: object, *, name: str, error: type[ValueError] = ValueError) -> float:
+    """A pixel size or unit factor: a finite number of nm greater than 0 (a bool is not a number).
+
+    `name` says where the value comes from (a parameter, or a file and its key);
+    `error` is raised otherwise (``LocalizationFileError`` for values read from a file).
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise error(f"{name} must be a number of nm, got {value!r}")
+    number = float(value)
+    if not (np.isfinite(number) and number > 0):
+        raise error(f"{name} must be a finite number of nm greater than 0, got {value!r}")
+    return number
 
 
 def parse_numeric_table(
