@@ -1,0 +1,158 @@
+"""Robust extents in space and time: where the bulk of the localizations lie, and the rows far outside it.
+
+One wild row (x = 1e8 nm in a 10 µm field, frame 1e9 in a 2,000-frame movie)
+must not size a render, a correlation grid or a per-frame array.  The *core*
+of an axis runs from a low to a high quantile of the values; a value more than
+a few core widths outside the core is a *far outlier*.  Renders and grids use
+:func:`robust_extent_nm` and leave far outliers out, with a warning that says
+how many and where (:func:`describe_outliers`); readers refuse frame numbers
+far outside the others (:func:`far_frame_outliers`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "RobustExtent",
+    "robust_extent_nm",
+    "far_outliers",
+    "far_frame_outliers",
+    "describe_outliers",
+    "outlier_warning",
+    "check_frame_span",
+    "MAX_FRAME_SPAN",
+]
+
+#: Fraction of the values at each end allowed outside the core (at least 3 values when there are few).
+CORE_QUANTILE = 0.001
+#: A position more than this many core widths outside the core is a far outlier.
+FAR_POSITION_WIDTHS = 1.0
+#: Core widths below this (nm) count as this: nothing within 1 µm of the bulk is ever an outlier.
+MIN_CORE_WIDTH_NM = 1_000.0
+#: A frame more than this many core spans outside the core is a far outlier (sparse tails of a
+#: bleaching acquisition stay well inside).
+FAR_FRAME_SPANS = 10.0
+#: Core frame spans below this count as this.
+MIN_CORE_SPAN_FRAMES = 10_000
+#: Largest frame range an estimate may cover: per-frame arrays stay under ~0.5 GB
+#: (10 M frames is 2.8 h at 1 kHz, beyond any SMLM acquisition).
+MAX_FRAME_SPAN = 10_000_000
+#: Fewer values than this have no meaningful core: nothing is an outlier.
+MIN_VALUES = 5
+
+
+@dataclass(frozen=True, eq=False)
+class RobustExtent:
+    """The box that holds every localization but the far outliers.
+
+    Attributes
+    ----------
+    lo_nm, hi_nm : ndarray of shape (n_axes,)
+        Smallest and largest position per axis among the kept localizations (nm).
+    inside : ndarray of bool, shape (n_locs,)
+        True for the localizations inside the box (every one that is not a far outlier).
+    """
+
+    lo_nm: np.ndarray
+    hi_nm: np.ndarray
+    inside: np.ndarray
+
+    @property
+    def n_outside(self) -> int:
+        """Number of far outliers left out."""
+        return int(np.count_nonzero(~self.inside))
+
+    @property
+    def size_nm(self) -> np.ndarray:
+        """Side lengths of the box per axis (nm)."""
+        return self.hi_nm - self.lo_nm
+
+
+def far_outliers(values: npt.ArrayLike, *, widths: float, min_width: float) -> np.ndarray:
+    """Mask of the values more than `widths` core widths outside the core ``[q, 1 - q]``.
+
+    The core's ends are actual values (no interpolation towards an outlier);
+    its width is at least `min_width`.  Non-finite values are never flagged
+    (the readers handle those).
+    """
+    values = np.asarray(values, dtype=float)
+    finite = np.isfinite(values)
+    out = np.zeros(values.shape, dtype=bool)
+    if np.count_nonzero(finite) < MIN_VALUES:
+        return out
+    kept = values[finite]
+    q = max(CORE_QUANTILE, min(0.05, 3.0 / len(kept)))
+    lo = float(np.quantile(kept, q, method="higher"))
+    hi = float(np.quantile(kept, 1.0 - q, method="lower"))
+    reach = widths * max(hi - lo, min_width)
+    out[finite] = (kept < lo - reach) | (kept > hi + reach)
+    return out
+
+
+def robust_extent_nm(positions_nm: npt.ArrayLike) -> RobustExtent:
+    """The extent of the localizations without their far outliers (any axis).
+
+    Parameters
+    ----------
+    positions_nm : array_like of shape (n_locs, n_axes)
+        Positions in nm.
+
+    Returns
+    -------
+    RobustExtent
+        For an empty input, a zero box.
+    """
+    xy = np.asarray(positions_nm, dtype=float)
+    if xy.ndim != 2:
+        raise ValueError(f"positions_nm must have shape (n_locs, n_axes), got {xy.shape}")
+    inside = np.ones(len(xy), dtype=bool)
+    for j in range(xy.shape[1]):
+        inside &= ~far_outliers(xy[:, j], widths=FAR_POSITION_WIDTHS, min_width=MIN_CORE_WIDTH_NM)
+    kept = xy[inside]
+    if len(kept) == 0:
+        zeros = np.zeros(xy.shape[1])
+        return RobustExtent(lo_nm=zeros, hi_nm=zeros.copy(), inside=inside)
+    return RobustExtent(lo_nm=kept.min(axis=0), hi_nm=kept.max(axis=0), inside=inside)
+
+
+def far_frame_outliers(frames: npt.ArrayLike) -> np.ndarray:
+    """Mask of the localizations whose frame lies far outside the frames of the others."""
+    return far_outliers(frames, widths=FAR_FRAME_SPANS, min_width=MIN_CORE_SPAN_FRAMES)
+
+
+def describe_outliers(
+    mask: np.ndarray, values: np.ndarray, *, names: tuple[str, ...], unit: str, limit: int = 3
+) -> str:
+    """``"data row 6 (x = 1e+08 nm), ..."`` for the first `limit` rows of `mask` (1-based rows)."""
+    rows = np.flatnonzero(mask)
+    values = np.asarray(values, dtype=float).reshape(len(mask), -1)
+    parts = []
+    for row in rows[:limit]:
+        coords = ", ".join(f"{name} = {values[row, j]:.4g}" for j, name in enumerate(names))
+        parts.append(f"data row {row + 1} ({coords}{' ' + unit if unit else ''})")
+    more = f" and {len(rows) - limit:,} more" if len(rows) > limit else ""
+    return ", ".join(parts) + more
+
+
+def outlier_warning(extent: RobustExtent, positions_nm: np.ndarray, *, axes: tuple[str, ...], what: str) -> str:
+    """The message for far outliers left out of `what` (a render, a correlation grid, ...)."""
+    lo = ", ".join(f"{a} {extent.lo_nm[j]:.4g}..{extent.hi_nm[j]:.4g}" for j, a in enumerate(axes))
+    return (
+        f"{extent.n_outside:,} of {len(extent.inside):,} localizations lie far outside the others ({lo} nm) and "
+        f"are left out of {what}: {describe_outliers(~extent.inside, positions_nm, names=axes, unit='nm')}; "
+        "check or remove those rows"
+    )
+
+
+def check_frame_span(first_frame: int, last_frame: int, *, what: str = "the localizations") -> None:
+    """Raise ``ValueError`` when a frame range is too long for per-frame arrays (``MAX_FRAME_SPAN``)."""
+    span = int(last_frame) - int(first_frame) + 1
+    if span > MAX_FRAME_SPAN:
+        raise ValueError(
+            f"{what} span {span:,} frames ({first_frame}..{last_frame}), more than the {MAX_FRAME_SPAN:,} a drift "
+            "estimate can hold per frame; is the frame column a time stamp? Use frame numbers, or split the file"
+        )
