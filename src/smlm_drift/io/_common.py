@@ -13,9 +13,8 @@ import numpy as np
 import pandas as pd
 
 from smlm_drift.errors import LocalizationFileError
-from smlm_drift.table import LocalizationTable
 
-__all__ = ["LocalizationFileError", "parse_numeric_table", "finish_table", "check_readable"]
+__all__ = ["LocalizationFileError", "parse_numeric_table", "check_readable", "check_scale_nm"]
 
 
 def check_readable(path: str | os.PathLike) -> str:
@@ -138,116 +137,6 @@ def _line_number(path: str, skiprows: int, row: int) -> int | str:
     return f"~{skiprows + row + 1}"
 
 
-def finish_table(
-    *,
-    path: str,
-    source_format: str,
-    columns: Mapping[str, np.ndarray],
-    roles: Mapping[str, str],
-    scale_to_nm: Mapping[str, float],
-    frame_origin: int,
-    pixel_size_nm: float | None = None,
-    n_frames: int | None = None,
-    metadata: Mapping[str, Any] | None = None,
-    uncertainty_from: tuple[str, ...] = (),
-    drop_invalid: bool = False,
-) -> LocalizationTable:
-    """Validate what a reader found and build the table.
-
-    Checks: non-empty, finite positions (or drop those rows when
-    ``drop_invalid``), whole non-negative frames in the file's numbering.
-    """
-    columns = {k: np.asarray(v) for k, v in columns.items()}
-    n = len(next(iter(columns.values()))) if columns else 0
-    if n == 0:
-        raise LocalizationFileError(f"{path!r} holds no localizations (header only or empty table)")
-    pos_names = [roles[r] for r in ("x", "y", "z") if r in roles]
-    frame_name = roles["frame"]
-    pos = np.column_stack([columns[c].astype(float) for c in pos_names])
-    frame = columns[frame_name].astype(float)
-    bad = ~np.all(np.isfinite(pos), axis=1) | ~np.isfinite(frame)
-    if bad.any():
-        count = int(bad.sum())
-        if not drop_invalid:
-            first = int(np.flatnonzero(bad)[0])
-            raise LocalizationFileError(
-                f"{path!r}: {count} of {n} localizations have missing, NaN or infinite positions or frames "
-                f"(first at data row {first + 1}); pass drop_invalid=True (--drop-invalid) to drop them"
-            )
-        warnings.warn(f"{path!r}: dropped {count} of {n} localizations with missing/NaN/inf positions", stacklevel=3)
-        columns = {k: v[~bad] for k, v in columns.items()}
-        frame = frame[~bad]
-        if not len(frame):
-            raise LocalizationFileError(f"{path!r}: no localizations left after dropping invalid rows")
-    rounded = np.rint(frame)
-    if np.any(rounded != frame):
-        row = int(np.flatnonzero(rounded != frame)[0])
-        raise LocalizationFileError(
-            f"{path!r}: frame column {frame_name!r} must hold whole numbers, got {float(frame[row])!r} at data row {row + 1}"
-        )
-    if rounded.min() < frame_origin:
-        row = int(np.argmin(rounded))
-        raise LocalizationFileError(
-            f"{path!r}: frame {int(rounded[row])} at data row {row + 1} is below the first frame {frame_origin} "
-            f"of the {source_format} format; pass frame_origin=... if the file counts frames differently"
-        )
-    z_name = roles.get("z")
-    if z_name is not None and not np.any(columns[z_name]):
-        # an all-zero z column (2D exports of 3D-capable software) is 2D data; the column is kept
-        roles = {r: c for r, c in roles.items() if r != "z"}
-    if np.issubdtype(columns[frame_name].dtype, np.floating):
-        columns[frame_name] = rounded.astype(np.int64)
-    table = LocalizationTable(
-        columns=columns,
-        roles=roles,
-        scale_to_nm=scale_to_nm,
-        frame_origin=frame_origin,
-        pixel_size_nm=pixel_size_nm,
-        n_frames=n_frames,
-        source_format=source_format,
-        source_path=os.path.abspath(path),
-        metadata=metadata or {},
-        uncertainty_from=uncertainty_from,
-    )
-    warn_implausible_units(table, path=path)
-    return table
-
-
-#: Fields of view smaller than this (nm) with sub-nm precision are camera pixels or um read as nm.
-_SMALL_FIELD_NM = 2_000.0
-#: Fields larger than this (nm, 2 cm) are nm scaled twice (px x pixel size applied to nm values).
-_HUGE_FIELD_NM = 2e7
-
-
-def warn_implausible_units(locs: LocalizationTable, *, path: str) -> None:
-    """Warn when positions look like camera pixels (or um) read as nm, or nm converted again.
-
-    Heuristics: a field of view under 2 um whose localization precision (or,
-    without one, nearest-neighbour spacing) is below 1 nm is almost surely
-    pixels or um; a field over 2 cm is not a microscope's.
-    """
-    if len(locs) < 3:
-        return
-    extent = float(max(np.ptp(locs.x_nm), np.ptp(locs.y_nm)))
-    if locs.uncertainty_nm is not None:
-        fine = float(np.median(locs.uncertainty_nm)) < 1.0
-    else:
-        sample = np.sort(locs.x_nm[:10_000])
-        fine = float(np.median(np.diff(sample))) < 0.01 if len(sample) > 2 else False
-    if extent < _SMALL_FIELD_NM and fine:
-        warnings.warn(
-            f"{path!r}: the localizations span only {extent:.3g} nm with sub-nm precision - the coordinates are "
-            "probably camera pixels or um read as nm; pass pixel_size_nm=... (units='px') or units='um'",
-            stacklevel=4,
-        )
-    elif extent > _HUGE_FIELD_NM:
-        warnings.warn(
-            f"{path!r}: the localizations span {extent / 1e6:.3g} mm - the coordinates are probably nm converted "
-            "again as if they were pixels; check pixel_size_nm and the units",
-            stacklevel=4,
-        )
-
-
 def sniff_encoding(path: str) -> str:
     """'utf-8' when the start of the file decodes as UTF-8, else 'latin-1' (vendor exports with µ)."""
     with open(path, "rb") as fh:
@@ -260,13 +149,31 @@ def sniff_encoding(path: str) -> str:
     return "utf-8"
 
 
+#: Longest header line read (bytes); a longer one is refused, never cut.
+MAX_HEADER_BYTES = 1 << 20
+#: Most columns a table may have (real exports have tens; 10,000 is far beyond any).
+MAX_COLUMNS = 10_000
+
+
 def read_first_line(path: str) -> str:
+    """The header line of a text table, decoded; refused when binary, longer than 1 MiB, or with over 10,000 columns."""
     with open(path, "rb") as fh:
-        raw = fh.readline(1 << 20)
+        raw = fh.readline(MAX_HEADER_BYTES + 1)
     if b"\x00" in raw:
         raise LocalizationFileError(f"{path!r} is not a text table (binary data in the first line)")
-    text = raw.decode(sniff_encoding(path), errors="replace")
-    return text.lstrip("\ufeff").rstrip("\r\n")
+    if len(raw) > MAX_HEADER_BYTES and not raw.endswith(b"\n"):
+        raise LocalizationFileError(
+            f"{path!r}: the first line is longer than {MAX_HEADER_BYTES:,} bytes, which is not a table header; "
+            "is it a table with one line per localization? Check the file"
+        )
+    text = raw.decode(sniff_encoding(path), errors="replace").lstrip("\ufeff").rstrip("\r\n")
+    columns = max(text.count(","), text.count("\t"), text.count(";")) + 1
+    if columns > MAX_COLUMNS:
+        raise LocalizationFileError(
+            f"{path!r}: the header names {columns:,} columns, more than the {MAX_COLUMNS:,} a localization table "
+            "can have; check that the first line is the header"
+        )
+    return text
 
 
 def count_rows_before_footer(path: str, skiprows: int) -> int:

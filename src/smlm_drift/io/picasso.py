@@ -11,12 +11,17 @@ import numpy as np
 import yaml
 
 from smlm_drift.io._atomic import atomic_pair
-from smlm_drift.io._common import LocalizationFileError, finish_table
+from smlm_drift.errors import LocalizationFileError
+from smlm_drift.io._common import check_scale_nm
+from smlm_drift.io._hdf5 import read_datasets
+from smlm_drift.io._validate import finish_table
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["read_picasso", "write_picasso", "yaml_path_for", "read_picasso_yaml"]
 
 FRAME_ORIGIN = 0
+#: Largest companion YAML read (Picasso writes a few KB of metadata).
+MAX_YAML_BYTES = 16 * 2**20
 
 
 def yaml_path_for(path: str | os.PathLike) -> str:
@@ -25,7 +30,13 @@ def yaml_path_for(path: str | os.PathLike) -> str:
 
 
 def read_picasso_yaml(path: str) -> list[dict[str, Any]]:
-    """All documents of a Picasso YAML file (a list of dicts)."""
+    """All documents of a Picasso YAML file (a list of dicts), read with the safe loader."""
+    size = os.path.getsize(path)
+    if size > MAX_YAML_BYTES:
+        raise LocalizationFileError(
+            f"{path!r} holds {size:,} bytes, more than the {MAX_YAML_BYTES:,} of any Picasso YAML; it is not the "
+            "companion of this file - move it away and pass pixel_size_nm=... (--pixel-size-nm)"
+        )
     try:
         with open(path, encoding="utf-8") as fh:
             docs = [d for d in yaml.safe_load_all(fh) if d is not None]
@@ -68,38 +79,42 @@ def read_picasso(
     path = os.fspath(path)
     try:
         with h5py.File(path, "r") as fh:
-            if "locs" not in fh or not isinstance(fh["locs"], h5py.Dataset):
+            dataset = fh.get("locs")
+            if not isinstance(dataset, h5py.Dataset):
                 raise LocalizationFileError(f"{path!r} is HDF5 but has no 'locs' dataset; it is not a Picasso file")
-            locs = fh["locs"][...]
+            rows = dataset.shape[0] if dataset.shape else 0
+            (locs,) = read_datasets([dataset], path=path, what=f"dataset 'locs' ({rows:,} rows)")
     except (OSError, KeyError, RuntimeError, ValueError, TypeError) as exc:
         if isinstance(exc, LocalizationFileError):
             raise
         raise LocalizationFileError(f"{path!r} is not a readable HDF5 file ({exc}); is it truncated?") from None
-    if locs.dtype.names is None:
+    if locs.dtype.names is None or locs.ndim != 1:
         raise LocalizationFileError(f"{path!r}: 'locs' must be a table with named fields (frame, x, y, ...)")
     names = list(locs.dtype.names)
     missing = [n for n in ("frame", "x", "y") if n not in names]
     if missing:
         raise LocalizationFileError(f"{path!r}: 'locs' lacks fields {missing}; found {names}")
     yaml_path = yaml_path_for(path)
-    docs: list[dict[str, Any]] = []
-    if os.path.exists(yaml_path):
-        docs = read_picasso_yaml(yaml_path)
+    has_yaml = os.path.isfile(yaml_path)
+    docs = read_picasso_yaml(yaml_path) if has_yaml else []
     info = _merged(docs)
     if pixel_size_nm is None:
         pixel_size_nm = info.get("Pixelsize")
         if pixel_size_nm is None:
-            where = f"{yaml_path!r} has no 'Pixelsize'" if docs else f"its companion {yaml_path!r} is missing"
+            if not has_yaml:
+                where = f"its companion {yaml_path!r} is missing"
+            elif not docs:
+                where = f"its companion {yaml_path!r} is empty"
+            else:
+                where = f"{yaml_path!r} has no 'Pixelsize'"
             raise LocalizationFileError(
                 f"cannot convert {path!r} from camera pixels to nm: {where}; pass pixel_size_nm=... "
                 "(--pixel-size-nm on the command line) or restore the YAML file"
             )
-    try:
-        pixel_size_nm = float(pixel_size_nm)
-    except (TypeError, ValueError):
-        raise LocalizationFileError(f"{yaml_path!r}: Pixelsize {pixel_size_nm!r} is not a number") from None
-    if not (pixel_size_nm > 0 and math.isfinite(pixel_size_nm)):
-        raise LocalizationFileError(f"pixel size must be a positive number of nm, got {pixel_size_nm}")
+        pixel_size_nm = check_scale_nm(
+            pixel_size_nm, name=f"{yaml_path!r}: Pixelsize (pass pixel_size_nm=..., --pixel-size-nm, to override it)",
+            error=LocalizationFileError,
+        )
     columns = {name: np.asarray(locs[name]) for name in names}
     roles = {"frame": "frame", "x": "x", "y": "y"}
     scale = {"x": pixel_size_nm, "y": pixel_size_nm, "uncertainty": pixel_size_nm}
@@ -108,6 +123,8 @@ def read_picasso(
         scale["z"] = 1.0  # Picasso stores z in nm
     uncertainty_from = tuple(n for n in ("lpx", "lpy") if n in names)
     n_frames = info.get("Frames")
+    if isinstance(n_frames, bool) or not isinstance(n_frames, (int, float)) or not 0 < n_frames < 2**53:
+        n_frames = None
     return finish_table(
         path=path,
         source_format="picasso",
@@ -116,7 +133,7 @@ def read_picasso(
         scale_to_nm=scale,
         frame_origin=FRAME_ORIGIN,
         pixel_size_nm=pixel_size_nm,
-        n_frames=int(n_frames) if isinstance(n_frames, (int, float)) else None,
+        n_frames=int(n_frames) if n_frames is not None else None,
         metadata={"picasso_info": docs},
         uncertainty_from=uncertainty_from,
         drop_invalid=drop_invalid,
@@ -172,7 +189,8 @@ def write_picasso(
             "Picasso files store camera pixels: pass pixel_size_nm=... (--pixel-size-nm) to write "
             f"{path!r}, the table has no pixel size"
         )
-    record = _picasso_record(locs, float(pixel_size_nm))
+    pixel_size_nm = check_scale_nm(pixel_size_nm, name="pixel_size_nm (--pixel-size-nm)")
+    record = _picasso_record(locs, pixel_size_nm)
     docs = [dict(d) for d in locs.metadata.get("picasso_info", [])]
     if not docs:
         width = int(math.ceil(float(np.max(locs.x_nm)) / pixel_size_nm)) + 1 if len(locs) else 0

@@ -7,7 +7,9 @@ import os
 import h5py
 import numpy as np
 
-from smlm_drift.io._common import LocalizationFileError, finish_table
+from smlm_drift.errors import LocalizationFileError
+from smlm_drift.io._hdf5 import read_datasets
+from smlm_drift.io._validate import finish_table
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["read_smap"]
@@ -16,10 +18,12 @@ FRAME_ORIGIN = 1
 
 
 def _scalar(group: h5py.Group, key: str) -> float | None:
+    """The first value of a numeric dataset (only that value is read), when finite and > 0."""
     obj = group.get(key)
-    if isinstance(obj, h5py.Dataset) and obj.dtype.kind in "fiu" and obj.size >= 1:
-        return float(np.ravel(obj[...])[0])
-    return None
+    if not isinstance(obj, h5py.Dataset) or obj.dtype.kind not in "fiu" or not obj.size:
+        return None
+    value = float(np.ravel(obj[tuple(slice(0, 1) for _ in obj.shape)])[0])
+    return value if np.isfinite(value) and value > 0 else None
 
 
 def read_smap(path: str | os.PathLike, *, drop_invalid: bool = False) -> LocalizationTable:
@@ -52,15 +56,17 @@ def _read_smap_arrays(fh: h5py.File, path: str):
         loc = fh.get("saveloc/loc")
         if not isinstance(loc, h5py.Group):
             raise LocalizationFileError(f"{path!r} has no 'saveloc.loc' structure; it is not an SMAP localization file")
-        columns: dict[str, np.ndarray] = {}
-        n = None
-        for key in loc:
-            obj = loc[key]
-            if isinstance(obj, h5py.Dataset) and obj.dtype.kind in "fiub" and obj.ndim <= 2:
-                values = np.ravel(obj[...])
-                if n is None or len(values) == n:
-                    n = len(values) if n is None else n
-                    columns[key] = values
+        frame = loc.get("frame")
+        if not isinstance(frame, h5py.Dataset) or frame.shape is None or frame.ndim > 2:
+            raise LocalizationFileError(f"{path!r}: saveloc.loc has no 'frame' vector; it is not an SMAP localization file")
+        n = frame.size
+        keys = [
+            key for key in loc
+            if isinstance(loc[key], h5py.Dataset) and loc[key].dtype.kind in "fiub" and loc[key].shape is not None
+            and loc[key].ndim <= 2 and loc[key].size == n
+        ]
+        arrays = read_datasets([loc[k] for k in keys], path=path, what=f"saveloc.loc ({n:,} rows)")
+        columns = {key: np.ravel(values) for key, values in zip(keys, arrays)}
         missing = [k for k in ("frame", "xnm", "ynm") if k not in columns]
         if missing:
             raise LocalizationFileError(f"{path!r}: saveloc.loc lacks {missing}; found {sorted(columns)}")

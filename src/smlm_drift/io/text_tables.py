@@ -11,12 +11,12 @@ from dataclasses import dataclass
 from smlm_drift.io._common import (
     LocalizationFileError,
     count_rows_before_footer,
-    finish_table,
     parse_numeric_table,
     read_first_line,
     split_header,
 )
 from smlm_drift.io.thunderstorm import unit_scale_nm
+from smlm_drift.io._validate import finish_table
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["Layout", "LAYOUTS", "detect_layout", "read_text_table", "read_rapidstorm"]
@@ -137,6 +137,8 @@ def read_text_table(
         frame_origin=0 if frame_origin is None else int(frame_origin),
         pixel_size_nm=pixel_size_nm,
         drop_invalid=drop_invalid,
+        renumber_hint="if the file counts frames differently, pass frame_origin=N (--frame-origin N), the number of "
+        "its first frame",
     )
 
 

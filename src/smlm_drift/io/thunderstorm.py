@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import os
 import re
+from collections import Counter
 
 import numpy as np
 import pandas as pd
@@ -12,11 +13,11 @@ import pandas as pd
 from smlm_drift.io._atomic import atomic_path
 from smlm_drift.io._common import (
     LocalizationFileError,
-    finish_table,
     parse_numeric_table,
     read_first_line,
     split_header,
 )
+from smlm_drift.io._validate import finish_table
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["read_thunderstorm", "write_thunderstorm", "looks_like_thunderstorm", "unit_scale_nm"]
@@ -85,9 +86,10 @@ def read_thunderstorm(
     """
     path = os.fspath(path)
     header = split_header(read_first_line(path), ",")
-    if len(set(header)) != len(header):
-        dup = sorted({n for n in header if header.count(n) > 1})
-        raise LocalizationFileError(f"{path!r}: duplicate column names {dup}; rename them")
+    counts = Counter(header)
+    dup = sorted(name for name, count in counts.items() if count > 1)
+    if dup:
+        raise LocalizationFileError(f"{path!r}: duplicate column names {dup[:10]}; rename them")
     df = parse_numeric_table(path, header, skiprows=1, delimiter=",")
     roles: dict[str, str] = {}
     scale: dict[str, float] = {}
@@ -125,6 +127,7 @@ def read_thunderstorm(
         roles["frame"] = "frame"
         metadata["frames_synthesised"] = missing_frames
     return finish_table(
+        renumber_hint=_renumber_hint(roles),
         path=path,
         source_format="thunderstorm",
         columns=columns,
@@ -134,6 +137,16 @@ def read_thunderstorm(
         pixel_size_nm=pixel_size_nm,
         metadata=metadata,
         drop_invalid=drop_invalid,
+    )
+
+
+def _renumber_hint(roles: dict[str, str]) -> str:
+    """For frames counted from 0: read the file as a generic table, where the first frame is set."""
+    names = ",".join(f"{role}={roles[role]}" for role in ("frame", "x", "y") if role in roles)
+    mapping = ", ".join(f"{role!r}: {roles[role]!r}" for role in ("frame", "x", "y") if role in roles)
+    return (
+        "if the file counts frames from 0, read it as a generic table: format='csv', "
+        f"columns={{{mapping}}}, frame_origin=0 (--format csv --columns '{names}' --frame-origin 0)"
     )
 
 
