@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
 from smlm_drift.drift import DriftResult
+from smlm_drift.extent import outlier_warning, robust_extent_nm
 from smlm_drift.render import render_histogram
 from smlm_drift.table import LocalizationTable
 
@@ -121,8 +123,12 @@ def frc_curve(
     if len(locs) < 2:
         raise ValueError(f"FRC needs at least 2 localizations, got {len(locs)}")
     xy = locs.positions_nm(("x", "y"))
-    lo = xy.min(axis=0)
-    side = float(np.max(xy.max(axis=0) - lo))
+    extent = robust_extent_nm(xy)
+    if extent.n_outside:
+        warnings.warn(outlier_warning(extent, xy, axes=("x", "y"), what="the FRC"), stacklevel=2)
+        xy = xy[extent.inside]
+    lo = extent.lo_nm
+    side = float(np.max(extent.size_nm))
     pixel_nm = max(float(pixel_nm), side / max_pixels)
     n = int(np.ceil(side / pixel_nm)) + 1
     region = (lo[0], lo[0] + n * pixel_nm - 1e-9, lo[1], lo[1] + n * pixel_nm - 1e-9)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
+from smlm_drift.extent import outlier_warning, robust_extent_nm
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["Render", "render_histogram", "MAX_RENDER_PIXELS"]
@@ -61,7 +63,9 @@ def render_histogram(
     blur_nm : float
         Standard deviation of a Gaussian blur in nm (0: none).
     region_nm : (x_min, x_max, y_min, y_max), optional
-        Region to render in nm; default the bounding box of the data.
+        Region to render in nm; default the bounding box of the data without
+        its far outliers (:func:`smlm_drift.extent.robust_extent_nm`), which are
+        left out with a warning that names them.
     weights : array_like of shape (n_locs,), optional
         Weight of each localization (default 1).
 
@@ -79,8 +83,11 @@ def render_histogram(
     if region_nm is None:
         if len(xy) == 0:
             raise ValueError("nothing to render: no localizations and no region_nm")
-        x0, y0 = np.floor(xy.min(axis=0) / pixel_nm) * pixel_nm
-        x1, y1 = xy.max(axis=0)
+        extent = robust_extent_nm(xy)
+        if extent.n_outside:
+            warnings.warn(outlier_warning(extent, xy, axes=("x", "y"), what="the render"), stacklevel=2)
+        x0, y0 = np.floor(extent.lo_nm / pixel_nm) * pixel_nm
+        x1, y1 = extent.hi_nm
     else:
         x0, x1, y0, y1 = (float(v) for v in region_nm)
         if not (x1 > x0 and y1 > y0):

@@ -22,6 +22,8 @@ __all__ = ["LocalizationTable", "ROLES"]
 
 #: Canonical roles a file column can play; every other column is carried along.
 ROLES = ("frame", "x", "y", "z", "uncertainty")
+#: Frame numbers beyond this are not exact as float64 (and fit no acquisition).
+MAX_FRAME_NUMBER = 2.0**53
 
 
 def _frozen(array: npt.ArrayLike, dtype: Any = None) -> np.ndarray:
@@ -91,6 +93,9 @@ class LocalizationTable:
         for role in ("frame", "x", "y"):
             if role not in self.roles:
                 raise ValueError(f"a localization table needs a {role!r} column; roles given: {dict(self.roles)}")
+        for role, factor in self.scale_to_nm.items():
+            if isinstance(factor, bool) or not (np.isfinite(factor) and factor > 0):
+                raise ValueError(f"scale_to_nm[{role!r}] must be a finite number greater than 0, got {factor!r}")
         for role, name in self.roles.items():
             if role not in ROLES:
                 raise ValueError(f"unknown role {role!r}; known roles are {ROLES}")
@@ -303,6 +308,8 @@ class LocalizationTable:
 def _as_frames(values: np.ndarray, name: str) -> np.ndarray:
     """Validate frame numbers (integer valued, finite) and return them as int64."""
     values = np.asarray(values)
+    if values.dtype.kind == "u" and values.size and values.max() > np.iinfo(np.int64).max:
+        raise ValueError(f"frame column {name!r} holds {values.max()}, beyond any frame number; fix that row")
     if values.dtype.kind in "iu":
         return values.astype(np.int64)
     if values.dtype.kind != "f":
@@ -310,6 +317,10 @@ def _as_frames(values: np.ndarray, name: str) -> np.ndarray:
     if not np.all(np.isfinite(values)):
         bad = int(np.count_nonzero(~np.isfinite(values)))
         raise ValueError(f"frame column {name!r} has {bad} missing or non-finite values; remove those rows")
+    if values.size and np.abs(values).max() > MAX_FRAME_NUMBER:
+        row = int(np.argmax(np.abs(values)))
+        raise ValueError(f"frame column {name!r} holds {values[row]:g} at row {row}, beyond any frame number "
+                         f"(over {MAX_FRAME_NUMBER:.2g}); fix that row")
     rounded = np.rint(values)
     if np.any(rounded != values):
         first = int(np.flatnonzero(rounded != values)[0])

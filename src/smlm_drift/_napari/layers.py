@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from smlm_drift.extent import robust_extent_nm
 from smlm_drift.render import render_histogram
 from smlm_drift.table import LocalizationTable
 
@@ -35,10 +36,13 @@ LayerDataTuple = tuple[Any, dict[str, Any], str]
 
 
 def default_render_pixel_nm(locs: LocalizationTable, *, max_side: int = 4096) -> float:
-    """Render pixel: about the median uncertainty (or 10 nm), capped so the image stays <= `max_side` px."""
+    """Render pixel: about the median uncertainty (or 10 nm), capped so the image stays <= `max_side` px.
+
+    The field is the robust extent: a far outlier does not coarsen the render.
+    """
     base = float(np.median(locs.uncertainty_nm)) if locs.uncertainty_nm is not None else 10.0
     base = min(max(base, 2.0), 50.0)
-    extent = float(max(np.ptp(locs.x_nm), np.ptp(locs.y_nm), 1.0))
+    extent = float(max(np.max(robust_extent_nm(locs.positions_nm(("x", "y"))).size_nm), 1.0))
     return max(base, extent / max_side)
 
 
