@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import argparse
 import inspect
+import os
 import time
 
+from smlm_drift.io._outputs import check_output_paths
 from smlm_drift.simulate import PRESETS, preset_parameters, simulate
+from smlm_drift.simulate.simulator import simulation_paths
 
 
 def _simulate_parameters() -> dict[str, inspect.Parameter]:
@@ -44,6 +47,11 @@ def run_simulate(args: argparse.Namespace) -> int:
         if value is not None:
             overrides[name] = _parse_value(name, value, params[name].default)
     kwargs = preset_parameters(args.preset, **overrides) if args.preset else {**overrides}
+    check_output_paths(simulation_paths(args.output), inputs={})
+    if not args.overwrite:
+        existing = [p for p in simulation_paths(args.output).values() if os.path.exists(p)]
+        if existing:
+            raise FileExistsError(f"{existing[0]!r} exists; choose another prefix or pass --overwrite")
     start = time.perf_counter()
     sim = simulate(**kwargs, rng=args.seed)
     paths = sim.write(args.output, overwrite=args.overwrite)

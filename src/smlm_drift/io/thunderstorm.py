@@ -119,8 +119,9 @@ def read_thunderstorm(
     if "frame" not in roles:
         if missing_frames == "error":
             raise LocalizationFileError(
-                f"{path!r} has no 'frame' column (found {header}); pass missing_frames='row' to number the rows "
-                "as consecutive frames or missing_frames='zero' to treat all as one frame"
+                f"{path!r} has no 'frame' column (found {header[:20]}); pass missing_frames='row' "
+                "(--missing-frames row) to number the rows as consecutive frames, or missing_frames='zero' "
+                "(--missing-frames zero) to treat all as one frame"
             )
         n = len(df)
         columns = {"frame": (np.arange(n) if missing_frames == "row" else np.zeros(n, int)) + FRAME_ORIGIN, **columns}

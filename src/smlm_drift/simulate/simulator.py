@@ -17,7 +17,7 @@ from smlm_drift.simulate.presets import preset_parameters
 from smlm_drift.simulate.truth import SimulationTruth
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["Simulation", "simulate", "simulate_preset"]
+__all__ = ["Simulation", "simulate", "simulate_preset", "simulation_paths"]
 
 Structure = Literal["filaments", "clusters", "origami", "image"]
 DriftModel = Literal["random_walk", "smooth", "step", "linear", "none"]
@@ -56,19 +56,24 @@ class Simulation:
         from smlm_drift.io import write_localizations
         from smlm_drift.io._atomic import atomic_path
 
-        prefix = os.fspath(prefix)
-        paths = {"locs": f"{prefix}_locs.csv", "drift": f"{prefix}_drift.csv", "sites": f"{prefix}_sites.csv"}
+        paths = simulation_paths(prefix)
         if not overwrite:
             existing = [p for p in paths.values() if os.path.exists(p)]
             if existing:
                 raise FileExistsError(f"{existing[0]!r} exists; choose another prefix or pass overwrite=True (--overwrite)")
         write_localizations(self.table_with_truth(), paths["locs"], format="thunderstorm")
-        self.truth.drift.to_csv(paths["drift"], frame_origin=1)
+        self.truth.drift.to_csv(paths["drift"], frame_origin=1, overwrite=overwrite)
         sites = self.truth.sites_nm
         names = ["x_nm", "y_nm", "z_nm"][: sites.shape[1]]
         with atomic_path(paths["sites"]) as tmp:
             pd.DataFrame(sites, columns=names).rename_axis("site").to_csv(tmp)
         return paths
+
+
+def simulation_paths(prefix: str | os.PathLike) -> dict[str, str]:
+    """The files :meth:`Simulation.write` writes for `prefix`, by kind."""
+    prefix = os.fspath(prefix)
+    return {"locs": f"{prefix}_locs.csv", "drift": f"{prefix}_drift.csv", "sites": f"{prefix}_sites.csv"}
 
 
 def _make_sites(
