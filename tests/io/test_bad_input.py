@@ -46,7 +46,7 @@ def test_empty_table(tmp_path):
 
 
 def test_negative_frames(tmp_path):
-    with pytest.raises(LocalizationFileError, match="frame -3 at data row 2 is below the first frame 1"):
+    with pytest.raises(LocalizationFileError, match=r"1 of 2 localizations have a frame below the first frame 1 of the thunderstorm format \(data row 2 \(frame = -3\)\)"):
         read_localizations(_write(tmp_path, HEADER + "1,10,20,5\n-3,1,1,5\n"))
 
 
