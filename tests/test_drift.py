@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from smlm_drift import DriftResult, apply_drift, read_drift_csv
-from smlm_drift.errors import DriftFileError
+from smlm_drift.errors import DriftCoverageError, DriftFileError
 
 
 def _drift(n=50, axes=("x", "y"), std=False):
@@ -67,3 +67,40 @@ def test_read_drift_csv_errors(tmp_path):
         read_drift_csv(bad)
     with pytest.raises(FileNotFoundError):
         read_drift_csv(tmp_path / "missing.csv")
+
+
+# ------------------------------------------------------------------ issue 20 item 8: a drift not matching the data
+def _linear(first, last):
+    frames = np.arange(first, last + 1)
+    return DriftResult(frames=frames, drift_nm=np.column_stack([frames * 1.0, frames * -0.5]), method="file")
+
+
+def test_drift_sharing_no_frame_is_refused(small_table):
+    with pytest.raises(DriftCoverageError, match=r"the drift covers frames 500\.\.600 and the localizations' frames "
+                       r"0\.\.99 \(numbering of the localization file, first frame = 0\) have no frame in common"):
+        apply_drift(small_table, _linear(500, 600), extrapolate="hold")
+
+
+def test_partial_coverage_is_refused_with_the_numbers(small_table):
+    # issue: held the last value silently (83-166 nm error, rc 0)
+    outside = int(np.count_nonzero(small_table.frame > 49))
+    frames_out = len(np.unique(small_table.frame[small_table.frame > 49]))
+    with pytest.raises(DriftCoverageError, match=rf"the drift covers frames 0\.\.49 of the localizations' frames "
+                       rf"0\.\.99 .*: {outside} of 500 localizations in {frames_out} frames lie outside; .*"
+                       r"extrapolate='hold' or 'linear' \(--extrapolate hold\|linear"):
+        apply_drift(small_table, _linear(0, 49))
+
+
+def test_hold_and_linear_extrapolation(small_table):
+    late = small_table.frame > 49
+    with pytest.warns(UserWarning, match="the drift is extrapolated there \\(hold\\)"):
+        held = apply_drift(small_table, _linear(0, 49), extrapolate="hold")
+    np.testing.assert_allclose(held.x_nm[late], small_table.x_nm[late] - 49.0)
+    with pytest.warns(UserWarning, match="extrapolated there \\(linear\\)"):
+        linear = apply_drift(small_table, _linear(10, 49), extrapolate="linear")
+    # a linear drift continued linearly is exact at both ends
+    np.testing.assert_allclose(linear.x_nm, small_table.x_nm - small_table.frame, atol=1e-9)
+    np.testing.assert_allclose(linear.y_nm, small_table.y_nm + 0.5 * small_table.frame, atol=1e-9)
+    assert linear.metadata["drift_correction"]["extrapolated"]["mode"] == "linear"
+    with pytest.raises(ValueError, match="extrapolate must be None, 'hold' or 'linear'"):
+        apply_drift(small_table, _linear(0, 99), extrapolate="nearest")

@@ -176,7 +176,7 @@ def read_drift_csv(path: str | os.PathLike, *, frame_origin: int | None = None) 
     if len(fractional):
         row = int(fractional[0])
         raise DriftFileError(
-            f"drift file {path!r}: frame {frames[row]!r} at data row {row + 1} is not a whole number "
+            f"drift file {path!r}: frame {frames[row]:g} at data row {row + 1} is not a whole number "
             f"({len(fractional)} such rows); a drift file has one row per frame number"
         )
     steps = np.flatnonzero(np.diff(frames) <= 0)

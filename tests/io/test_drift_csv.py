@@ -1,0 +1,51 @@
+"""Drift CSV files (issue 20 items 8 and 13): the stated numbering, fractional frames, errors naming the file."""
+
+import numpy as np
+import pytest
+
+from smlm_drift import DriftResult, read_drift_csv
+from smlm_drift.errors import DriftFileError
+from smlm_drift.io.drift_csv import looks_like_drift_csv
+
+
+def _write(tmp_path, text, name="d.csv"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_stated_numbering_wins_over_the_data_numbering(tmp_path):
+    drift = DriftResult(frames=np.arange(5, 10), drift_nm=np.zeros((5, 2)), frame_origin=0)
+    drift.to_csv(tmp_path / "zero_based.csv")  # e.g. estimated on a Picasso file (frames from 0)
+    # applied to the same data exported as ThunderSTORM (frames from 1): the frames must not shift by one
+    back = read_drift_csv(tmp_path / "zero_based.csv", frame_origin=1)
+    np.testing.assert_array_equal(back.frames, drift.frames)
+    assert back.parameters["frame_origin_stated"]
+
+
+def test_files_without_the_statement_use_the_given_numbering(tmp_path):
+    path = _write(tmp_path, "frame,x_nm,y_nm\n1,0,0\n2,1,1\n")
+    np.testing.assert_array_equal(read_drift_csv(path, frame_origin=1).frames, [0, 1])
+    assert not read_drift_csv(path, frame_origin=1).parameters["frame_origin_stated"]
+    assert looks_like_drift_csv(path)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("frame,x_nm,y_nm\n1,0,0\n1.5,1,1\n", r"frame 1\.5 at data row 2 is not a whole number"),  # issue: truncated
+        ("frame,x_nm,y_nm\n1,0,0\n1,1,1\n", r"frame 1 at data row 2 does not follow 1; frames must increase"),
+        ("frame,x_nm,y_nm\n1,0,0\n2,abc,1\n", r"column 'x_nm': 'abc' at data row 2 is not a finite number"),
+        ("frame,x_nm,y_nm\n1,0,0\n1e19,1,1\n", r"frame 1e\+19 at data row 2 is not a frame number"),
+        ("frame,x_nm,y_nm\n", r"has a header but no rows"),
+        ("# smlm-drift drift; frame_origin=one\nframe,x_nm,y_nm\n1,0,0\n", r"frame_origin='one' in its first line"),
+        ("\x00\x01\x02", r"is not a readable CSV|needs columns"),
+    ],
+)
+def test_bad_drift_files_name_the_file_and_row(tmp_path, text, message):
+    path = _write(tmp_path, text, name="bad_drift.csv")
+    # issue: drift-file errors lacked the file name
+    with pytest.raises(DriftFileError, match=rf"drift file '.*bad_drift.csv'.*{message}|{message}.*bad_drift"):
+        read_drift_csv(path)
+    with pytest.raises(DriftFileError, match="bad_drift.csv"):
+        read_drift_csv(path)
