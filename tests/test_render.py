@@ -34,3 +34,12 @@ def test_bad_parameters():
 def test_table_input(small_table):
     r = render_histogram(small_table, pixel_nm=50)
     assert r.image.sum() == len(small_table)
+
+
+def test_one_wild_row_does_not_size_the_render():
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(0, 5000, (5000, 2))
+    xy[7] = [1e8, 100.0]  # issue 20 item 4: the render grew to 1e8 nm (or was refused as too large)
+    with pytest.warns(UserWarning, match=r"1 of 5,000 localizations lie far outside .* data row 8 \(x = 1e\+08"):
+        r = render_histogram(xy, pixel_nm=10)
+    assert max(r.image.shape) <= 501 and r.image.sum() == 4999
