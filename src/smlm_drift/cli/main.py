@@ -75,8 +75,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_TERMINATED
     finally:
         warnings.showwarning = shown
-        if in_main_thread:
-            signal.signal(signal.SIGTERM, previous)
+        if in_main_thread:  # None: the previous handler was not set from Python
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
 def _run(argv: list[str] | None) -> int:
