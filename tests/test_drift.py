@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from smlm_drift import DriftResult, apply_drift, read_drift_csv
+from smlm_drift import DriftResult, LocalizationTable, apply_drift, read_drift_csv
 from smlm_drift.errors import DriftCoverageError, DriftFileError
 
 
@@ -104,3 +104,15 @@ def test_hold_and_linear_extrapolation(small_table):
     assert linear.metadata["drift_correction"]["extrapolated"]["mode"] == "linear"
     with pytest.raises(ValueError, match="extrapolate must be None, 'hold' or 'linear'"):
         apply_drift(small_table, _linear(0, 99), extrapolate="nearest")
+
+
+def test_unstated_zero_based_drift_on_one_based_data_is_not_shifted_silently(tmp_path):
+    # a drift file without the numbering line, frames 0..99, read as the 1-based data's numbering
+    path = tmp_path / "legacy.csv"
+    path.write_text("frame,x_nm,y_nm\n" + "".join(f"{k},{k * 0.5},0\n" for k in range(100)))
+    locs = LocalizationTable.from_arrays(frame=np.arange(100), x_nm=np.zeros(100), y_nm=np.zeros(100))
+    one_based = locs._replace(frame_origin=1, columns={**locs.columns, "frame": np.arange(1, 101)})
+    drift = read_drift_csv(path, frame_origin=one_based.frame_origin)
+    with pytest.raises(DriftCoverageError, match=r"the drift covers frames 0\.\.99 of the localizations' frames 1\.\.100 "
+                       r".*1 of 100 localizations in 1 frames lie outside"):
+        apply_drift(one_based, drift)
