@@ -68,7 +68,8 @@ def test_frame_overflowing_int64_never_becomes_a_negative_frame(tmp_path):
     path.write_text(HEADER + "\n".join(lines) + "\n")
     with pytest.raises(LocalizationFileError, match=r"data row 4 \(frame = 1e\+19\)"):
         read_localizations(path)
-    locs = read_localizations(path, drop_invalid=True)
+    with pytest.warns(UserWarning, match="dropped 1 of 50 localizations that have a frame number far beyond"):
+        locs = read_localizations(path, drop_invalid=True)
     write_localizations(locs, tmp_path / "out.csv")
     back = read_localizations(tmp_path / "out.csv")
     assert back.frame.min() >= 0 and back.last_frame + 1 <= 200
