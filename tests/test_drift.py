@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from smlm_drift import DriftResult, apply_drift, read_drift_csv
+from smlm_drift import DriftResult, LocalizationTable, apply_drift, read_drift_csv
+from smlm_drift.errors import DriftCoverageError, DriftFileError
 
 
 def _drift(n=50, axes=("x", "y"), std=False):
@@ -34,11 +35,11 @@ def test_csv_round_trip(tmp_path, origin):
     d = _drift(axes=("x", "y", "z"), std=True)
     path = tmp_path / "drift.csv"
     d.to_csv(path, frame_origin=origin)
-    header = path.read_text().splitlines()[0]
+    comment, header, first_row = path.read_text().splitlines()[:3]
+    assert comment == f"# smlm-drift drift; frame_origin={origin}"
     assert header == "frame,x_nm,y_nm,z_nm,x_std_nm,y_std_nm,z_std_nm"
-    first_frame = int(path.read_text().splitlines()[1].split(",")[0])
-    assert first_frame == 10 + origin
-    back = read_drift_csv(path, frame_origin=origin)
+    assert int(first_row.split(",")[0]) == 10 + origin
+    back = read_drift_csv(path, frame_origin=1 - origin)  # the file's own statement wins
     np.testing.assert_array_equal(back.frames, d.frames)
     np.testing.assert_array_equal(back.drift_nm, d.drift_nm)
     np.testing.assert_array_equal(back.std_nm, d.std_nm)
@@ -62,7 +63,7 @@ def test_bad_shapes_rejected():
 def test_read_drift_csv_errors(tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("a,b\n1,2\n")
-    with pytest.raises(ValueError, match="needs columns"):
+    with pytest.raises(DriftFileError, match=r"drift file '.*bad.csv' needs columns"):
         read_drift_csv(bad)
     with pytest.raises(FileNotFoundError):
         read_drift_csv(tmp_path / "missing.csv")
@@ -83,3 +84,52 @@ def test_diagnostics_are_attributes_and_key_access_is_deprecated():
     assert set(d.as_dict()) == {"segment_centres", "segment_counts", "window_widenings", "merged"}
     with pytest.raises(KeyError, match="has no 'links'"), pytest.warns(DeprecationWarning):
         d["links"]
+
+
+# ------------------------------------------------------------------ issue 20 item 8: a drift not matching the data
+def _linear(first, last):
+    frames = np.arange(first, last + 1)
+    return DriftResult(frames=frames, drift_nm=np.column_stack([frames * 1.0, frames * -0.5]), method="file")
+
+
+def test_drift_sharing_no_frame_is_refused(small_table):
+    with pytest.raises(DriftCoverageError, match=r"the drift covers frames 500\.\.600 and the localizations' frames "
+                       r"0\.\.99 \(numbering of the localization file, first frame = 0\) have no frame in common"):
+        apply_drift(small_table, _linear(500, 600), extrapolate="hold")
+
+
+def test_partial_coverage_is_refused_with_the_numbers(small_table):
+    # issue: held the last value silently (83-166 nm error, rc 0)
+    outside = int(np.count_nonzero(small_table.frame > 49))
+    frames_out = len(np.unique(small_table.frame[small_table.frame > 49]))
+    with pytest.raises(DriftCoverageError, match=rf"the drift covers frames 0\.\.49 of the localizations' frames "
+                       rf"0\.\.99 .*: {outside} of 500 localizations in {frames_out} frames lie outside; .*"
+                       r"extrapolate='hold' or 'linear' \(--extrapolate hold\|linear"):
+        apply_drift(small_table, _linear(0, 49))
+
+
+def test_hold_and_linear_extrapolation(small_table):
+    late = small_table.frame > 49
+    with pytest.warns(UserWarning, match="the drift is extrapolated there \\(hold\\)"):
+        held = apply_drift(small_table, _linear(0, 49), extrapolate="hold")
+    np.testing.assert_allclose(held.x_nm[late], small_table.x_nm[late] - 49.0)
+    with pytest.warns(UserWarning, match="extrapolated there \\(linear\\)"):
+        linear = apply_drift(small_table, _linear(10, 49), extrapolate="linear")
+    # a linear drift continued linearly is exact at both ends
+    np.testing.assert_allclose(linear.x_nm, small_table.x_nm - small_table.frame, atol=1e-9)
+    np.testing.assert_allclose(linear.y_nm, small_table.y_nm + 0.5 * small_table.frame, atol=1e-9)
+    assert linear.metadata["drift_correction"]["extrapolated"]["mode"] == "linear"
+    with pytest.raises(ValueError, match="extrapolate must be None, 'hold' or 'linear'"):
+        apply_drift(small_table, _linear(0, 99), extrapolate="nearest")
+
+
+def test_unstated_zero_based_drift_on_one_based_data_is_not_shifted_silently(tmp_path):
+    # a drift file without the numbering line, frames 0..99, read as the 1-based data's numbering
+    path = tmp_path / "legacy.csv"
+    path.write_text("frame,x_nm,y_nm\n" + "".join(f"{k},{k * 0.5},0\n" for k in range(100)))
+    locs = LocalizationTable.from_arrays(frame=np.arange(100), x_nm=np.zeros(100), y_nm=np.zeros(100))
+    one_based = locs._replace(frame_origin=1, columns={**locs.columns, "frame": np.arange(1, 101)})
+    drift = read_drift_csv(path, frame_origin=one_based.frame_origin)
+    with pytest.raises(DriftCoverageError, match=r"the drift covers frames 0\.\.99 of the localizations' frames 1\.\.100 "
+                       r".*1 of 100 localizations in 1 frames lie outside"):
+        apply_drift(one_based, drift)

@@ -1,7 +1,9 @@
 """napari-smlm-drift: drift estimation and correction for single-molecule localization microscopy.
 
-The compute tier (this package without ``_napari`` and ``_widgets``) needs only numpy, scipy, pandas,
-h5py, PyYAML and numba.  Its names are imported on first use, so ``import smlm_drift`` is quick.
+The compute tier (this package without ``_napari`` and ``_widgets``) needs only
+numpy, scipy, pandas, h5py, PyYAML, numba and tqdm.  ``import smlm_drift`` is
+instant: each name below is imported on first use, so the command line starts
+(and handles Ctrl-C) before numpy, pandas or numba are loaded.
 
 >>> import smlm_drift as sd
 >>> locs = sd.read_localizations("cell_locs.csv")            # doctest: +SKIP
@@ -12,11 +14,11 @@ h5py, PyYAML and numba.  Its names are imported on first use, so ``import smlm_d
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
-#: public name -> module that defines it
+#: Public name -> module that defines it (imported on first access).
 _EXPORTS = {
     "LocalizationTable": "smlm_drift.table",
     "DriftResult": "smlm_drift.drift",
@@ -30,7 +32,7 @@ _EXPORTS = {
     "detect_format": "smlm_drift.io",
     "READ_FORMATS": "smlm_drift.io",
     "WRITE_FORMATS": "smlm_drift.io",
-    "LocalizationFileError": "smlm_drift.io",
+    "LocalizationFileError": "smlm_drift.errors",
     "render_histogram": "smlm_drift.render",
     "Render": "smlm_drift.render",
     "drift_rmse_nm": "smlm_drift.metrics",
@@ -40,13 +42,23 @@ _EXPORTS = {
 
 __all__ = [*_EXPORTS, "__version__"]
 
+if TYPE_CHECKING:  # static analysers and IDEs see the real names
+    from smlm_drift.drift import Diagnostics, DriftResult, apply_drift, read_drift_csv
+    from smlm_drift.errors import LocalizationFileError
+    from smlm_drift.estimators import METHODS, estimate_drift
+    from smlm_drift.io import READ_FORMATS, WRITE_FORMATS, detect_format, read_localizations, write_localizations
+    from smlm_drift.metrics import FRCCurve, drift_rmse_nm, frc_curve
+    from smlm_drift.render import Render, render_histogram
+    from smlm_drift.table import LocalizationTable
+
 
 def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(_EXPORTS[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'smlm_drift' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
 
 
 def __dir__() -> list[str]:
