@@ -46,7 +46,13 @@ if TYPE_CHECKING:  # static analysers and IDEs see the real names
     from smlm_drift.drift import Diagnostics, DriftResult, apply_drift, read_drift_csv
     from smlm_drift.errors import LocalizationFileError
     from smlm_drift.estimators import METHODS, estimate_drift
-    from smlm_drift.io import READ_FORMATS, WRITE_FORMATS, detect_format, read_localizations, write_localizations
+    from smlm_drift.io import (
+        READ_FORMATS,
+        WRITE_FORMATS,
+        detect_format,
+        read_localizations,
+        write_localizations,
+    )
     from smlm_drift.metrics import FRCCurve, drift_rmse_nm, frc_curve
     from smlm_drift.render import Render, render_histogram
     from smlm_drift.table import LocalizationTable

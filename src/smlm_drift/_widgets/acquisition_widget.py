@@ -24,7 +24,11 @@ from smlm_drift._napari.layers import table_layer_data
 from smlm_drift._napari.results import DRIFT_KEY
 from smlm_drift._widgets._worker import EstimateRunner
 from smlm_drift._widgets.drift_widget import OWNER_KEY, layer_table, localization_layers
-from smlm_drift.acquisitions import AcquisitionDrift, apply_acquisition_drift, estimate_acquisition_drift
+from smlm_drift.acquisitions import (
+    AcquisitionDrift,
+    apply_acquisition_drift,
+    estimate_acquisition_drift,
+)
 from smlm_drift.estimators import METHODS
 from smlm_drift.table import LocalizationTable
 

@@ -7,9 +7,19 @@
 The command line is ``smlm-drift batch INPUTS... -o OUT_DIR``.
 """
 
-from smlm_drift.batch.inputs import DiscoveredInputs, OutputPlan, discover_inputs, plan_outputs
+from smlm_drift.batch.inputs import (
+    DiscoveredInputs,
+    OutputPlan,
+    discover_inputs,
+    plan_outputs,
+)
 from smlm_drift.batch.records import REPORT_COLUMNS, BatchRecord, records_to_dataframe
-from smlm_drift.batch.runner import DISTRIBUTED_EXTRA, connect, correct_files, default_workers
+from smlm_drift.batch.runner import (
+    DISTRIBUTED_EXTRA,
+    connect,
+    correct_files,
+    default_workers,
+)
 
 __all__ = [
     "correct_files",

@@ -15,7 +15,12 @@ import uuid
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any
 
-from smlm_drift.batch.inputs import REPORT_NAME, check_no_input_replaced, discover_inputs, plan_outputs
+from smlm_drift.batch.inputs import (
+    REPORT_NAME,
+    check_no_input_replaced,
+    discover_inputs,
+    plan_outputs,
+)
 from smlm_drift.batch.job import (
     MIN_BATCH_LOCALIZATIONS,
     SINGLE_THREAD_ENVIRONMENT,

@@ -13,7 +13,10 @@ from smlm_drift.cli._progress import ProgressBar
 
 
 def run_correct_acquisition(args: argparse.Namespace, extra: list[str]) -> int:
-    from smlm_drift.acquisitions import apply_acquisition_drift, estimate_acquisition_drift
+    from smlm_drift.acquisitions import (
+        apply_acquisition_drift,
+        estimate_acquisition_drift,
+    )
     from smlm_drift.batch.inputs import check_no_input_replaced, plan_outputs
     from smlm_drift.batch.records import write_file_report
     from smlm_drift.cli.estimate_commands import parse_method_options

@@ -8,7 +8,12 @@ import warnings
 
 import numpy as np
 
-from smlm_drift.cli._common import add_read_options, input_files, read_input, table_outputs
+from smlm_drift.cli._common import (
+    add_read_options,
+    input_files,
+    read_input,
+    table_outputs,
+)
 from smlm_drift.cli._progress import ProgressBar
 from smlm_drift.drift import DriftResult, apply_drift, read_drift_csv
 from smlm_drift.estimators import METHODS, estimate_drift, resolve_auto

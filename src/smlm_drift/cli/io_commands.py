@@ -6,7 +6,12 @@ import argparse
 
 import numpy as np
 
-from smlm_drift.cli._common import add_read_options, input_files, read_input, table_outputs
+from smlm_drift.cli._common import (
+    add_read_options,
+    input_files,
+    read_input,
+    table_outputs,
+)
 from smlm_drift.io import WRITE_FORMATS, output_format, write_localizations
 from smlm_drift.io._outputs import check_output_paths
 from smlm_drift.table import LocalizationTable

@@ -6,8 +6,6 @@ import io
 import os
 import re
 import warnings
-from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 import pandas as pd

@@ -16,7 +16,12 @@ from typing import Any
 import numpy as np
 
 from smlm_drift.errors import LocalizationFileError
-from smlm_drift.extent import MAX_FRAME_SPAN, describe_outliers, far_frame_outliers, robust_extent_nm
+from smlm_drift.extent import (
+    MAX_FRAME_SPAN,
+    describe_outliers,
+    far_frame_outliers,
+    robust_extent_nm,
+)
 from smlm_drift.io._common import check_scale_nm
 from smlm_drift.table import LocalizationTable
 

@@ -10,8 +10,8 @@ import h5py
 import numpy as np
 import yaml
 
-from smlm_drift.io._atomic import atomic_pair
 from smlm_drift.errors import LocalizationFileError
+from smlm_drift.io._atomic import atomic_pair
 from smlm_drift.io._common import check_scale_nm
 from smlm_drift.io._hdf5 import read_datasets
 from smlm_drift.io._validate import finish_table

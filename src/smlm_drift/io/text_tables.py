@@ -15,8 +15,8 @@ from smlm_drift.io._common import (
     read_first_line,
     split_header,
 )
-from smlm_drift.io.thunderstorm import unit_scale_nm
 from smlm_drift.io._validate import finish_table
+from smlm_drift.io.thunderstorm import unit_scale_nm
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["Layout", "LAYOUTS", "detect_layout", "read_text_table", "read_rapidstorm"]

@@ -12,6 +12,8 @@ from numbers import Real
 from typing import Any, TypeVar
 
 from smlm_drift.estimators.common.option import describe_hint, within_limits
+from smlm_drift.extent import check_frame_span
+from smlm_drift.table import LocalizationTable
 
 __all__ = ["options_contract", "option_renames", "check_limits"]
 
@@ -20,7 +22,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 def options_contract(**old_to_new: str) -> Callable[[F], F]:
     """Decorate an estimator: numbers outside an option's limits raise ``ValueError`` naming the option, the
-    value and the limits (:func:`check_limits`), and each old keyword name in `old_to_new` is accepted for
+    value and the limits (:func:`check_limits`), a frame range too long for per-frame arrays is refused
+    (:func:`smlm_drift.extent.check_frame_span`), and each old keyword name in `old_to_new` is accepted for
     its new name, with a ``DeprecationWarning`` (both names at once raise ``ValueError``).
 
     The wrapper keeps the estimator's signature and type hints (``functools.wraps``), so option lists
@@ -39,6 +42,8 @@ def options_contract(**old_to_new: str) -> Callable[[F], F]:
                                   stacklevel=2)
                     options[new] = options.pop(old)
             check_limits(func, options)
+            if isinstance(locs, LocalizationTable) and len(locs):
+                check_frame_span(locs.first_frame, locs.last_frame)
             return func(locs, **options)
 
         estimator.renamed_options = dict(old_to_new)  # type: ignore[attr-defined]

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+
+from smlm_drift._jit import njit_cached
 
 __all__ = [
     "link_frames",
@@ -103,7 +104,7 @@ def link_frames(
     return np.concatenate(out)
 
 
-@njit(cache=True)
+@njit_cached()
 def _nearest_in_frame(pos, x, frame, start, gap, radius):  # pragma: no cover
     """Index (sorted order) of each localization's nearest neighbour in frame ``frame + gap`` within
     `radius`, or -1; `pos`/`x`/`frame` sorted by frame then x, `start` the frame offsets."""

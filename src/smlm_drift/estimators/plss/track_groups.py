@@ -4,11 +4,11 @@ mean shift of their means, and how much two groupings differ (docs/algorithms.md
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from smlm_drift._jit import njit_cached
 from smlm_drift.estimators.common.linking import link_frames, tracks_from_links
 
 __all__ = ["group_tracks", "partition_change"]
@@ -85,7 +85,7 @@ def _mean_shift_clusters(points: np.ndarray, radius: float, weights: np.ndarray)
     return connected_components(graph, directed=False)[1][pool]
 
 
-@njit(cache=True)
+@njit_cached()
 def _mean_shift_modes(points, weights, sorted_key, order, width, origin, radius, iterations):  # pragma: no cover
     modes = points.copy()
     r2 = radius * radius

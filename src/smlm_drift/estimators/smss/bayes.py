@@ -45,6 +45,7 @@ from smlm_drift.estimators.common.interpolate import segments_to_frames
 from smlm_drift.estimators.common.linking import link_step_variance_nm2
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
 from smlm_drift.estimators.common.option import Option
+from smlm_drift.estimators.common.outliers import covering_frames, without_far_outliers
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.smss.bayes_defaults import (
     BAYES_LOCS_PER_BIN,
@@ -58,9 +59,11 @@ from smlm_drift.estimators.smss.bayes_steps import (
     MAX_WIDENINGS,
     SmootherProblem,
     SmootherState,
+    coarser_problem,
     link_measurements,
     reference_density,
     smooth_states,
+    state_on_grid,
     update_states,
 )
 from smlm_drift.estimators.smss.bins import bin_localizations
@@ -84,6 +87,10 @@ PRE_PAIR_SEPARATION = 3
 #: is built from the current estimate and makes the emissions over-confident; the links' estimate does not
 #: depend on the density (4.0 / 4.2 nm) and the iterations then converge (3.07 nm after 6 or 10).
 LINKED_STEPS_FOR_Q = 0.5
+#: A first window wider than this many grid steps is searched on a grid COARSE_FACTOR times coarser in the
+#: first EM iteration (the thesis preset: RCC is 13 nm off, the first window 9 steps, widened to 14).
+COARSE_START_STEPS = 6
+COARSE_FACTOR = 2.0
 #: Old option names (accepted for one release, with a DeprecationWarning).
 RENAMED = {"grid_nm": "grid_pixel_nm", "smooth_nm": "smooth_sigma_nm", "window_nm": "window_half_width_nm",
            "step_nm": "step_std_nm"}
@@ -242,6 +249,7 @@ def estimate_drift_smss_bayes(
     estimation_axes(locs, False)
     if locs.last_frame == locs.first_frame:
         return _single_frame(locs, start)
+    full, locs = locs, without_far_outliers(locs, method=METHOD, what="the density grid")
     problem, state, parameters = _set_up(
         locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
         window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,
@@ -250,7 +258,15 @@ def estimate_drift_smss_bayes(
     history: list[float] = []
     used: list[str] = []
     theta = std_bins = None
+    fine = problem
+    if state.w > COARSE_START_STEPS and int(max_iter) > 1:
+        # a wide first window (a poor pre-estimate) is searched on a coarser grid first: COARSE_FACTOR^4 fewer
+        # state evaluations, and the fine iterations start close
+        problem = coarser_problem(fine, COARSE_FACTOR)
+        state = state_on_grid(state, fine.grid, problem.grid)
     for iteration in range(1, int(max_iter) + 1):
+        if problem is not fine and iteration > 1:
+            problem, state = fine, state_on_grid(state, problem.grid, fine.grid)
         step = f"{METHOD}: EM iteration {iteration} of {int(max_iter)}"
         report(progress, iteration - 1, int(max_iter), f"{step}: reference density")
         theta, kernels = reference_density(problem, state, drift_bins)
@@ -263,7 +279,7 @@ def estimate_drift_smss_bayes(
         history.append(change)
         drift_bins = new
         report(progress, iteration, int(max_iter), step)
-        if change < tol_nm:
+        if change < tol_nm and problem is fine:
             break
     if state.widenings >= MAX_WIDENINGS and state.edge_mass > EDGE_MASS:
         warnings.warn(f"the drift posterior still presses against the ±{state.w * problem.grid.pixel_nm:.0f} nm "
@@ -280,6 +296,7 @@ def estimate_drift_smss_bayes(
                                   iterations=len(history), likelihood_surfaces=state.log_e, grid=problem.grid,
                                   posterior=state.post, log_density=np.log(theta), density_used=used,
                                   window_widenings=state.widenings)
-    return DriftResult(frames=frames, drift_nm=drift, axes=("x", "y"), std_nm=std, method=METHOD,
-                       parameters=parameters, diagnostics=diagnostics, seconds=time.perf_counter() - start,
-                       frame_origin=locs.frame_origin)
+    result = DriftResult(frames=frames, drift_nm=drift, axes=("x", "y"), std_nm=std, method=METHOD,
+                         parameters=parameters, diagnostics=diagnostics, seconds=time.perf_counter() - start,
+                         frame_origin=locs.frame_origin)
+    return covering_frames(result, full)

@@ -3,6 +3,7 @@ reference density, link measurements, forward–backward over the window of stat
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,14 +35,16 @@ from smlm_drift.estimators.smss.oriented_density import (
 from smlm_drift.estimators.smss.posterior import posterior_centre, posterior_histogram
 
 __all__ = ["SmootherProblem", "SmootherState", "reference_density", "link_measurements", "smooth_states",
-           "update_states"]
+           "update_states", "coarser_problem", "state_on_grid"]
 
 #: Posterior mass on the window edge above which the window is widened.
 EDGE_MASS = 1e-3
 #: Widenings allowed in all (over the EM iterations).
 MAX_WIDENINGS = 3
-#: After an iteration the window is re-centred and shrunk to this many posterior standard deviations.
-WINDOW_STDS = 5.0
+#: After an iteration the window is re-centred and shrunk to this many posterior standard deviations (of the
+#: widest bin) plus ``WINDOW_MARGIN_STEPS`` ...
+WINDOW_STDS = 4.0
+WINDOW_MARGIN_STEPS = 1
 #: ... but never below this many grid steps.
 MIN_WINDOW_STEPS = 3
 #: The oriented density's directions are recomputed when the drift moved by more than this fraction of the
@@ -208,7 +211,32 @@ def update_states(problem: SmootherProblem, state: SmootherState, sq: np.ndarray
     var_y = np.maximum(np.einsum("kij,i->k", post, steps**2) - mean_y**2, 0)
     spread = float(np.sqrt(max(var_x.max(), var_y.max())))
     state.d0_nm = new.copy()
-    state.w = int(np.clip(np.ceil(WINDOW_STDS * spread) + 2, MIN_WINDOW_STEPS, state.w))
+    state.w = int(np.clip(np.ceil(WINDOW_STDS * spread) + WINDOW_MARGIN_STEPS, MIN_WINDOW_STEPS, state.w))
     # the next density holds each localization at its bin's posterior, spread by the smoothing kernel
     state.post_var_px = 0.5 * (var_x + var_y)
     return new, np.column_stack([std_x, std_y]) * problem.grid.pixel_nm
+
+
+def coarser_problem(problem: SmootherProblem, factor: float) -> SmootherProblem:
+    """The same problem on a grid `factor` times coarser over the same field."""
+    old = problem.grid
+    pixel_nm = old.pixel_nm * factor
+    grid = Grid(x0=old.x0, y0=old.y0, pixel_nm=pixel_nm, ny=int(np.ceil(old.ny / factor)),
+                nx=int(np.ceil(old.nx / factor)))
+    coords = np.column_stack([(problem.xy_nm[:, 1] - grid.y0) / pixel_nm, (problem.xy_nm[:, 0] - grid.x0) / pixel_nm])
+    return dataclasses.replace(problem, grid=grid, coords=coords)
+
+
+def state_on_grid(state: SmootherState, old: Grid, new: Grid) -> SmootherState:
+    """The state in the pixels of another grid: the estimate (nm) and the posterior variance carry over,
+    the window and the step are rescaled; the posterior itself (on the old grid) is dropped, so the next
+    density is the histogram at the estimate; oriented kernels and link measurements are rebuilt."""
+    factor = old.pixel_nm / new.pixel_nm
+    post_var = state.post_var_px * factor**2
+    w = max(int(np.ceil(state.w * factor)), 1)
+    if post_var.any():  # the window the posterior's spread asks for, in the new pixels
+        w = max(int(np.ceil(WINDOW_STDS * np.sqrt(post_var.max()))) + WINDOW_MARGIN_STEPS, MIN_WINDOW_STEPS)
+    return SmootherState(d0_nm=state.d0_nm.copy(), w=w,
+                         sigma_px=state.sigma_px * factor, step_source=state.step_source,
+                         post_var_px=post_var, consider_oriented=state.consider_oriented,
+                         widenings=state.widenings)

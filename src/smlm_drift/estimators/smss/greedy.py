@@ -24,6 +24,7 @@ from smlm_drift.estimators.common.defaults import estimation_axes, validate_choi
 from smlm_drift.estimators.common.grid import Grid, make_grid
 from smlm_drift.estimators.common.interpolate import segments_to_frames
 from smlm_drift.estimators.common.option import Option
+from smlm_drift.estimators.common.outliers import covering_frames, without_far_outliers
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.smss.bins import Bins, bin_localizations
 from smlm_drift.estimators.smss.defaults import check_smss_options, smss_defaults
@@ -175,9 +176,10 @@ def estimate_drift_smss2d(
     Srivastava, A. Estimation of Drift in Localization Microscopy — A State Space Modelling Approach.
     MSc thesis, Delft University of Technology (2022), chapter 3.
     """
-    return _run_smss(locs, one_d=False, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm,
+    work = without_far_outliers(locs, method="smss2d", what="the density grid")
+    return covering_frames(_run_smss(work, one_d=False, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm,
                      smooth_sigma_nm=smooth_sigma_nm, max_step_nm=max_step_nm, tol_nm=tol_nm, max_iter=max_iter,
-                     initial=initial, progress=progress)
+                     initial=initial, progress=progress), locs)
 
 
 @options_contract(**RENAMED)
@@ -240,6 +242,7 @@ def estimate_drift_smss1d(
     Srivastava, A. Estimation of Drift in Localization Microscopy — A State Space Modelling Approach.
     MSc thesis, Delft University of Technology (2022), §3-5 and eq. 5-1.
     """
-    return _run_smss(locs, one_d=True, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm,
+    work = without_far_outliers(locs, method="smss1d", what="the density grid")
+    return covering_frames(_run_smss(work, one_d=True, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm,
                      smooth_sigma_nm=smooth_sigma_nm, max_step_nm=max_step_nm, tol_nm=tol_nm, max_iter=max_iter,
-                     initial=initial, progress=progress)
+                     initial=initial, progress=progress), locs)

@@ -2,13 +2,15 @@
 
 Each function is the loop over bins or localizations that numpy cannot vectorise without materialising
 (bins x states x states) temporaries; the algorithms are documented in :mod:`smlm_drift.estimators.smss.bayes`.
-``cache=True`` keeps the compiled code next to the module, so only the first call on a machine compiles.
+The compiled code is cached next to the module (:func:`smlm_drift._jit.njit_cached`), so only the first call on a machine compiles.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from smlm_drift._jit import njit_cached
 
 __all__ = ["emission_surfaces", "oriented_emission_surfaces", "forward_backward", "scatter_posterior"]
 
@@ -16,7 +18,7 @@ __all__ = ["emission_surfaces", "oriented_emission_surfaces", "forward_backward"
 KERNEL_CUTOFF_D2 = 25.0
 
 
-@njit(cache=True, parallel=True)
+@njit_cached(parallel=True)
 def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, cell_x, loc_bin, w, event,
                       event_start, event_members, bin_kernel, floor_lin):  # pragma: no cover
     """log L_k(delta) for every bin and offset, shape (n_bins, 2w+1, 2w+1) ordered (delta_y, delta_x).
@@ -78,7 +80,7 @@ def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, ce
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit_cached(parallel=True)
 def oriented_emission_surfaces(theta_pad, width, height, kernel_pad, cos_k, sin_k, var_along, var_across, bin_var,
                                weight, bin_start, loc_order, cell_y, cell_x, loc_bin, w, event, event_start,
                                event_members, floor_lin):  # pragma: no cover
@@ -144,7 +146,7 @@ def oriented_emission_surfaces(theta_pad, width, height, kernel_pad, cos_k, sin_
     return out
 
 
-@njit(cache=True)
+@njit_cached()
 def _transition(n, shift, sigma, t):  # pragma: no cover
     """t[a, b] = p(offset b at k+1 | offset a at k) on one axis; `shift` = D0(k+1) - D0(k) in grid steps."""
     inv = 0.5 / max(sigma, 1e-3) ** 2
@@ -160,7 +162,7 @@ def _transition(n, shift, sigma, t):  # pragma: no cover
             t[a, b] /= total
 
 
-@njit(cache=True)
+@njit_cached()
 def forward_backward(log_e, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y):  # pragma: no cover
     """Posterior marginals (n_bins, n, n), expected squared steps per axis (x, y) in px^2, log-likelihood.
 
@@ -219,7 +221,7 @@ def forward_backward(log_e, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y):
     return post, sq / max(n_bins - 1, 1), loglik
 
 
-@njit(cache=True)
+@njit_cached()
 def scatter_posterior(base_y, base_x, b, post, centre_y, centre_x, cutoff, ny, nx):  # pragma: no cover
     """Histogram (ny, nx) of every localization spread over its bin's posterior offsets.
 

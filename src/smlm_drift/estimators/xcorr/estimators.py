@@ -17,6 +17,7 @@ from typing import Annotated, Literal
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.common.contract import options_contract
 from smlm_drift.estimators.common.option import Option
+from smlm_drift.estimators.common.outliers import covering_frames, without_far_outliers
 from smlm_drift.estimators.common.progress import Progress
 from smlm_drift.estimators.xcorr.correlate import correlate_segments, resolve_options
 from smlm_drift.table import LocalizationTable
@@ -87,10 +88,11 @@ def estimate_drift_dcc(
     Mlodzianoski, M. J. et al. Sample drift correction in 3D fluorescence photoactivation localization
     microscopy. Opt. Express 19, 15009-15019 (2011).
     """
-    opts = resolve_options(locs, "dcc", segment_frames=segment_frames, render_pixel_nm=render_pixel_nm,
+    work = without_far_outliers(locs, method="dcc", what="the correlation renders")
+    opts = resolve_options(work, "dcc", segment_frames=segment_frames, render_pixel_nm=render_pixel_nm,
                            blur_sigma_nm=blur_sigma_nm, max_drift_nm=max_drift_nm, rmax_nm=None,
                            max_pair_separation_segments=None, interpolation=interpolation, estimate_z=estimate_z)
-    return correlate_segments(locs, "dcc", opts, progress=progress)
+    return covering_frames(correlate_segments(work, "dcc", opts, progress=progress), locs)
 
 
 @options_contract(**RENAMED)
@@ -149,11 +151,12 @@ def estimate_drift_mcc(
     Wang, Y. et al. Localization events-based sample drift correction for localization microscopy with
     redundant cross-correlation algorithm. Opt. Express 22, 15982-15991 (2014).
     """
-    opts = resolve_options(locs, "mcc", segment_frames=segment_frames, render_pixel_nm=render_pixel_nm,
+    work = without_far_outliers(locs, method="mcc", what="the correlation renders")
+    opts = resolve_options(work, "mcc", segment_frames=segment_frames, render_pixel_nm=render_pixel_nm,
                            blur_sigma_nm=blur_sigma_nm, max_drift_nm=max_drift_nm, rmax_nm=None,
                            max_pair_separation_segments=max_pair_separation_segments, interpolation=interpolation,
                            estimate_z=estimate_z)
-    return correlate_segments(locs, "mcc", opts, progress=progress)
+    return covering_frames(correlate_segments(work, "mcc", opts, progress=progress), locs)
 
 
 @options_contract(**RENAMED)
@@ -223,8 +226,9 @@ def estimate_drift_rcc(
     Wang, Y. et al. Localization events-based sample drift correction for localization microscopy with
     redundant cross-correlation algorithm. Opt. Express 22, 15982-15991 (2014).
     """
-    opts = resolve_options(locs, "rcc", segment_frames=segment_frames, render_pixel_nm=render_pixel_nm,
+    work = without_far_outliers(locs, method="rcc", what="the correlation renders")
+    opts = resolve_options(work, "rcc", segment_frames=segment_frames, render_pixel_nm=render_pixel_nm,
                            blur_sigma_nm=blur_sigma_nm, max_drift_nm=max_drift_nm, rmax_nm=rmax_nm,
                            max_pair_separation_segments=max_pair_separation_segments, interpolation=interpolation,
                            estimate_z=estimate_z)
-    return correlate_segments(locs, "rcc", opts, progress=progress)
+    return covering_frames(correlate_segments(work, "rcc", opts, progress=progress), locs)

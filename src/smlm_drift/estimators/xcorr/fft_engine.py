@@ -81,6 +81,8 @@ def refine_peaks(windows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     maximum lies on the window's edge (the true peak may be outside).
     """
     n, h, w = windows.shape
+    if h < 3 or w < 3:  # a degenerate window (a field of a few pixels): no peak can be refined or trusted
+        return np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
     flat = windows.reshape(n, -1).argmax(axis=1)
     py, px = np.divmod(flat, w)
     inside = (py > 0) & (py < h - 1) & (px > 0) & (px < w - 1)
@@ -127,7 +129,7 @@ def pair_shifts(
     """
     ny, nx = spectra.shape
     w = max(int(np.ceil(window_nm / spectra.pixel_nm)), 2)
-    w = min(w, ny // 2 - 1, nx // 2 - 1)
+    w = max(min(w, ny // 2 - 1, nx // 2 - 1), 0)
     rows = np.arange(-w, w + 1) % ny
     cols = np.arange(-w, w + 1) % nx
     n_pairs = len(pairs)

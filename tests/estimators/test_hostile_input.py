@@ -1,10 +1,5 @@
-"""PENDING (issue 20 items 4, 6, 12): reproductions that need the estimators to call the new helpers.
-
-Not collected by pytest (no ``test_`` prefix) until the estimators are wired:
-rename to ``tests/estimators/test_hostile_input.py`` then.  On the issue-20
-branch every test here fails (the reproduction); with the wiring listed in the
-issue-20 report they pass (checked on a scratch copy of the estimators).
-"""
+"""Hostile input reaching the estimators (issue 20 items 4, 6, 12): one wild row, µm data read as nm, a frame
+span of one outlier, no writable numba cache."""
 
 import os
 import subprocess
@@ -19,8 +14,8 @@ from smlm_drift.simulate import simulate
 
 #: One wild row may change an estimate by at most this much (nm RMSE against the truth).
 TOL_WILD_ROW_NM = 0.5
-#: Methods that render or grid the localizations (plss links them; plss-tracks' first pass is RCC, whose
-#: warnings it silences until issue 14 item 3).
+#: Methods that render or grid the localizations (plss links them; plss-tracks' RCC first pass warns as
+#: "plss-tracks: first pass (rcc): ...").
 GRID_METHODS = ("dcc", "mcc", "rcc", "smss1d", "smss2d", "smss-bayes")
 
 
