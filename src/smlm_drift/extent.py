@@ -11,14 +11,20 @@ far outside the others (:func:`far_frame_outliers`).
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
+if TYPE_CHECKING:
+    from smlm_drift.table import LocalizationTable
+
 __all__ = [
     "RobustExtent",
     "robust_extent_nm",
+    "table_extent_nm",
     "far_outliers",
     "far_frame_outliers",
     "describe_outliers",
@@ -117,6 +123,18 @@ def robust_extent_nm(positions_nm: npt.ArrayLike) -> RobustExtent:
         zeros = np.zeros(xy.shape[1])
         return RobustExtent(lo_nm=zeros, hi_nm=zeros.copy(), inside=inside)
     return RobustExtent(lo_nm=kept.min(axis=0), hi_nm=kept.max(axis=0), inside=inside)
+
+
+#: The lateral robust extent of each table, computed once (tables are immutable).
+_TABLE_EXTENTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def table_extent_nm(locs: LocalizationTable) -> RobustExtent:
+    """:func:`robust_extent_nm` of a table's (x, y) positions, computed once per table."""
+    extent = _TABLE_EXTENTS.get(locs)
+    if extent is None:
+        extent = _TABLE_EXTENTS[locs] = robust_extent_nm(locs.positions_nm(("x", "y")))
+    return extent
 
 
 def far_frame_outliers(frames: npt.ArrayLike) -> np.ndarray:

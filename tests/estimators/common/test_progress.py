@@ -53,5 +53,5 @@ def test_smss_bayes_names_its_phases(sim):
     text = " | ".join(phases)
     for expected in ("smss-bayes: first pass (rcc): correlating segment pairs", "smss-bayes: links, bins",
                      "smss-bayes: EM iteration 1 of 2: reference density",
-                     "smss-bayes: EM iteration 2 of 2: emissions and forward-backward"):
+                     "smss-bayes: EM iteration 2 of 2: emissions (", "smss-bayes: EM iteration 2 of 2: forward-backward"):
         assert expected in text

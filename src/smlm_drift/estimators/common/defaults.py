@@ -6,7 +6,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from smlm_drift.extent import robust_extent_nm
+from smlm_drift.extent import table_extent_nm
 from smlm_drift.table import LocalizationTable
 
 __all__ = [
@@ -49,12 +49,12 @@ def default_render_pixel_nm(
 ) -> float:
     """Render pixel (nm): `sigmas` × the median localization precision, kept within
     ``[min_nm, max_nm]``, and coarser when the field — its robust extent, without far outliers
-    (:func:`smlm_drift.extent.robust_extent_nm`) — would need more than `max_side_px` pixels.
+    (:func:`smlm_drift.extent.table_extent_nm`) — would need more than `max_side_px` pixels.
 
     The defaults are those of the correlation renders of the cross-correlation estimators; the viewer's
     display render passes its own (about one precision, 2 to 50 nm, at most 4,096 px).
     """
-    extent = float(max(np.max(robust_extent_nm(locs.positions_nm(("x", "y"))).size_nm), 1.0))
+    extent = float(max(np.max(table_extent_nm(locs).size_nm), 1.0))
     base = min(max(sigmas * median_uncertainty_nm(locs), min_nm), max_nm)
     return max(base, extent / max_side_px)
 

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from smlm_drift._jit import njit_cached
+
 __all__ = ["SmootherResult", "kalman_smoother", "random_walk_smoother", "ar1_smoother"]
 
 
@@ -161,38 +163,47 @@ def random_walk_smoother(
     r = np.asarray(variance, dtype=float)
     r = np.broadcast_to(r.reshape(-1, 1) if (squeeze or r.ndim == 1) else r, y2.shape)
     q = np.broadcast_to(np.asarray(step_variance, dtype=float), (y2.shape[1],))
-    n, a = y2.shape
-    xf = np.empty((n, a))
-    pf = np.empty((n, a))
-    pp = np.empty((n, a))
-    x = np.zeros(a)
-    p = np.full(a, float(prior_variance))
-    loglik = 0.0
     obs = np.isfinite(y2) & np.isfinite(r) & (r > 0)
-    for k in range(n):
-        if k > 0:
-            p = p + q
-        pp[k] = p
-        o = obs[k]
-        if o.any():
-            s = p[o] + r[k, o]
-            innov = y2[k, o] - x[o]
-            gain = p[o] / s
-            x[o] = x[o] + gain * innov
-            p[o] = p[o] * (1 - gain)
-            if k > 0 or prior_variance < 1e11:
-                loglik -= 0.5 * float(np.sum(np.log(2 * np.pi * s) + innov**2 / s))
-        xf[k] = x
-        pf[k] = p
-    xs = xf.copy()
-    ps = pf.copy()
-    for k in range(n - 2, -1, -1):
-        g = pf[k] / pp[k + 1]
-        xs[k] = xf[k] + g * (xs[k + 1] - xf[k])
-        ps[k] = pf[k] + g**2 * (ps[k + 1] - pp[k + 1])
+    xs, ps, loglik = _random_walk_pass(np.ascontiguousarray(y2), np.ascontiguousarray(r), np.ascontiguousarray(q),
+                                       obs, float(prior_variance))
     if squeeze:
         xs, ps = xs[:, 0], ps[:, 0]
     return SmootherResult(mean=xs, variance=ps, log_likelihood=float(loglik))
+
+
+@njit_cached()
+def _random_walk_pass(y, r, q, obs, prior_variance):  # pragma: no cover
+    """Filter and RTS pass of :func:`random_walk_smoother` (compiled: a loop over frames)."""
+    n, a = y.shape
+    xf = np.empty((n, a))
+    pf = np.empty((n, a))
+    pp = np.empty((n, a))
+    loglik = 0.0
+    for j in range(a):
+        x = 0.0
+        p = prior_variance
+        for k in range(n):
+            if k > 0:
+                p = p + q[j]
+            pp[k, j] = p
+            if obs[k, j]:
+                s = p + r[k, j]
+                innov = y[k, j] - x
+                gain = p / s
+                x = x + gain * innov
+                p = p * (1 - gain)
+                if k > 0 or prior_variance < 1e11:
+                    loglik -= 0.5 * (np.log(2 * np.pi * s) + innov**2 / s)
+            xf[k, j] = x
+            pf[k, j] = p
+    xs = xf.copy()
+    ps = pf.copy()
+    for k in range(n - 2, -1, -1):
+        for j in range(a):
+            g = pf[k, j] / pp[k + 1, j]
+            xs[k, j] = xf[k, j] + g * (xs[k + 1, j] - xf[k, j])
+            ps[k, j] = pf[k, j] + g**2 * (ps[k + 1, j] - pp[k + 1, j])
+    return xs, ps, loglik
 
 
 def ar1_smoother(

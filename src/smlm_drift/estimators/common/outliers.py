@@ -8,19 +8,19 @@ import warnings
 import numpy as np
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.extent import outlier_warning, robust_extent_nm
+from smlm_drift.extent import outlier_warning, table_extent_nm
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["without_far_outliers", "covering_frames"]
 
 
 def without_far_outliers(locs: LocalizationTable, *, method: str, what: str) -> LocalizationTable:
-    """`locs` without the localizations far outside the others (:func:`smlm_drift.extent.robust_extent_nm`),
+    """`locs` without the localizations far outside the others (:func:`smlm_drift.extent.table_extent_nm`),
     with a warning naming how many, which rows and where; `locs` itself when there are none."""
-    xy = locs.positions_nm(("x", "y"))
-    extent = robust_extent_nm(xy)
+    extent = table_extent_nm(locs)
     if not extent.n_outside:
         return locs
+    xy = locs.positions_nm(("x", "y"))
     warnings.warn(f"{method}: {outlier_warning(extent, xy, axes=('x', 'y'), what=what)}", stacklevel=3)
     return locs.take(extent.inside)
 

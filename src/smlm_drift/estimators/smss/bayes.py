@@ -91,6 +91,10 @@ LINKED_STEPS_FOR_Q = 0.5
 #: first EM iteration (the thesis preset: RCC is 13 nm off, the first window 9 steps, widened to 14).
 COARSE_START_STEPS = 6
 COARSE_FACTOR = 2.0
+#: EM iterations by default.  Measured (seed 1, comparison presets) against 6: thesis 3.053 vs 3.045 nm,
+#: smooth 0.586 vs 0.580, step 1.140 vs 1.142, DNA-PAINT-like 0.265 either way (converged at 2), for a
+#: third less time where all iterations run; 3 iterations lose 2.5 % on the smooth set.
+DEFAULT_MAX_ITER = 4
 #: Old option names (accepted for one release, with a DeprecationWarning).
 RENAMED = {"grid_nm": "grid_pixel_nm", "smooth_nm": "smooth_sigma_nm", "window_nm": "window_half_width_nm",
            "step_nm": "step_std_nm"}
@@ -172,7 +176,7 @@ def estimate_drift_smss_bayes(
     use_links: Annotated[bool, Option("Links as step measurements")] = True,
     density: Annotated[Literal["auto", "isotropic", "oriented"], Option("Reference density")] = "auto",
     tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.05)] = 0.1,
-    max_iter: Annotated[int, Option("EM iterations (at most)", minimum=1, maximum=1000)] = 6,
+    max_iter: Annotated[int, Option("EM iterations (at most)", minimum=1, maximum=1000)] = DEFAULT_MAX_ITER,
     progress: Progress = None,
 ) -> DriftResult:
     """SMSS smoother: posterior of the absolute drift of every bin under a random-walk prior.
@@ -214,7 +218,7 @@ def estimate_drift_smss_bayes(
     tol_nm : float
         Stop when the RMS change of the drift between EM iterations is below this (nm).
     max_iter : int
-        Most EM iterations.
+        Most EM iterations (default 4; the first, when the pre-estimate is poor, on a 2× coarser grid).
     progress : callable(done, total[, phase]), optional
         Called after each EM iteration; raise from it to cancel.
 
@@ -269,10 +273,11 @@ def estimate_drift_smss_bayes(
             problem, state = fine, state_on_grid(state, problem.grid, fine.grid)
         step = f"{METHOD}: EM iteration {iteration} of {int(max_iter)}"
         report(progress, iteration - 1, int(max_iter), f"{step}: reference density")
-        theta, kernels = reference_density(problem, state, drift_bins)
-        report(progress, iteration - 1, int(max_iter), f"{step}: emissions and forward-backward")
+        theta, kernels = reference_density(problem, state, drift_bins, progress=progress,
+                                           phase=f"{step}: reference density")
         used.append("oriented" if kernels is not None else "isotropic")
-        sq = smooth_states(problem, state, theta, kernels, link_measurements(problem, state, kernels))
+        sq = smooth_states(problem, state, theta, kernels, link_measurements(problem, state, kernels),
+                           progress=progress, phase=step)
         window_used = state.w
         new, std_bins = update_states(problem, state, sq)
         change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))

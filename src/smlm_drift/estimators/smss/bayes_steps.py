@@ -11,6 +11,7 @@ from scipy import ndimage
 
 from smlm_drift.estimators.common.grid import Grid, histogram_grid
 from smlm_drift.estimators.common.interpolate import segments_to_frames
+from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.smss.bins import Bins
 from smlm_drift.estimators.smss.density import DENSITY_FLOOR, normalised
 from smlm_drift.estimators.smss.emissions import (
@@ -101,12 +102,17 @@ class SmootherState:
 
 
 def state_emissions(problem: SmootherProblem, state: SmootherState, theta: np.ndarray,
-                    kernels: OrientedKernels | None, width: int) -> np.ndarray:
-    """Emissions at the current states' centres with this iteration's posterior spread."""
+                    kernels: OrientedKernels | None, width: int, *, progress: Progress = None,
+                    phase: str = "emissions") -> np.ndarray:
+    """Emissions at the current states' centres with this iteration's posterior spread; checkpoints
+    between chunks of bins report `phase`."""
+    def checkpoint(done: int, total: int) -> None:
+        report(progress, done, total, phase)
+
     return emissions(theta, problem.coords, problem.bins, state.d0_nm / problem.grid.pixel_nm, width,
                      kernel_var_px=problem.smooth_px**2 + state.post_var_px, events=problem.events,
                      n_weight=problem.n_weight if kernels is None else state.n_weight_oriented, kernels=kernels,
-                     post_var_px=state.post_var_px)
+                     post_var_px=state.post_var_px, checkpoint=checkpoint if progress is not None else None)
 
 
 def _histogram(problem: SmootherProblem, state: SmootherState, drift_bins_nm: np.ndarray) -> np.ndarray:
@@ -121,8 +127,9 @@ def _current_cells(problem: SmootherProblem, state: SmootherState, shape: tuple[
     return grid_cells(problem.coords, state.d0_nm[problem.bins.index] / problem.grid.pixel_nm, shape)
 
 
-def reference_density(problem: SmootherProblem, state: SmootherState,
-                      drift_bins_nm: np.ndarray) -> tuple[np.ndarray, OrientedKernels | None]:
+def reference_density(problem: SmootherProblem, state: SmootherState, drift_bins_nm: np.ndarray, *,
+                      progress: Progress = None, phase: str = "reference density"
+                      ) -> tuple[np.ndarray, OrientedKernels | None]:
     """The normalised reference density of this iteration and its oriented kernels (None: isotropic).
 
     ``density="auto"`` considers the oriented density once the data look line-like (median structure
@@ -141,9 +148,15 @@ def reference_density(problem: SmootherProblem, state: SmootherState,
     # the structure's directions change little once the drift is known to a fraction of the smoothing
     if state.oriented is None or \
             np.sqrt(np.mean((drift_bins_nm - state.oriented_at) ** 2)) > ORIENTATION_REFRESH * problem.smooth_sigma_nm:
+        report(progress, 0, 1, f"{phase}: structure directions")
         state.oriented, state.oriented_at = oriented_kernels(hist, smooth_px=problem.smooth_px), drift_bins_nm
     kernels = state.oriented
-    theta_oriented = oriented_density(hist, kernels, transfers=state.transfers)
+
+    def checkpoint(done: int, total: int) -> None:
+        report(progress, done, total, f"{phase}: oriented smoothing")
+
+    theta_oriented = oriented_density(hist, kernels, transfers=state.transfers,
+                                      checkpoint=checkpoint if progress is not None else None)
     # a kernel per pixel does not conserve the total: each localization's share is of the actual one
     state.n_weight_oriented = float(theta_oriented.sum()) * (1 + DENSITY_FLOOR)
     theta_oriented = normalised(theta_oriented)
@@ -173,14 +186,17 @@ def link_measurements(problem: SmootherProblem, state: SmootherState,
 
 
 def smooth_states(problem: SmootherProblem, state: SmootherState, theta: np.ndarray,
-                  kernels: OrientedKernels | None, link_info: LinkInformation | None) -> np.ndarray:
+                  kernels: OrientedKernels | None, link_info: LinkInformation | None, *, progress: Progress = None,
+                  phase: str = "") -> np.ndarray:
     """Forward–backward over the window of states; the window is widened (1.5×, at most ``MAX_WIDENINGS``
     times over the run) while posterior mass presses against its edge.  Sets ``state.post``,
     ``state.log_e`` and returns the expected squared steps per axis (px^2)."""
     n_bins = problem.bins.n
     while True:
         d0_px = state.d0_nm / problem.grid.pixel_nm
-        state.log_e = state_emissions(problem, state, theta, kernels, state.w)
+        state.log_e = state_emissions(problem, state, theta, kernels, state.w, progress=progress,
+                                      phase=f"{phase}: emissions ({(2 * state.w + 1) ** 2} states per bin)")
+        report(progress, 0, 1, f"{phase}: forward-backward")
         shift_px = np.diff(d0_px, axis=0)
         mu, tau = step_potentials(link_info, state.sigma_px, n_bins, shift_px)
         state.post, sq, _ = forward_backward(state.log_e, shift_px[:, 0].copy(), shift_px[:, 1].copy(),

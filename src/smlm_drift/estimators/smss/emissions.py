@@ -3,6 +3,8 @@ states, under the isotropic or the oriented reference density (docs/algorithms.m
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from smlm_drift.estimators.smss.bins import Bins
@@ -31,7 +33,8 @@ def _bin_kernels(var_px: np.ndarray, weight: float) -> np.ndarray:
 
 def emissions(theta: np.ndarray, coords: np.ndarray, bins: Bins, d0_px: np.ndarray, w: int, *,
               kernel_var_px: np.ndarray, events: Events, n_weight: float, kernels: OrientedKernels | None = None,
-              post_var_px: np.ndarray | None = None) -> np.ndarray:
+              post_var_px: np.ndarray | None = None,
+              checkpoint: Callable[[int, int], None] | None = None) -> np.ndarray:
     """log L_k(delta) for all bins and offsets, shape (n_bins, 2w+1, 2w+1) (delta_y, delta_x), under the
     normalised density `theta` (ny, nx; :func:`~smlm_drift.estimators.smss.density.normalised`).
 
@@ -46,6 +49,9 @@ def emissions(theta: np.ndarray, coords: np.ndarray, bins: Bins, d0_px: np.ndarr
     `kernel_var_px` of their bin, weight ``1 / n_weight`` of the normalised density each) are subtracted
     before the logarithm.  With `kernels` (an oriented density) each contribution is the kernel of the
     cell it is read at, widened by its bin's posterior variance `post_var_px`.
+
+    The bins are evaluated in chunks of about ``CHUNK_EVALUATIONS`` (localization, state) pairs;
+    `checkpoint(done_bins, n_bins)` is called after each (raise from it to cancel).
     """
     ny, nx = theta.shape
     base = coords - d0_px[bins.index][:, ::-1]  # (y, x) grid coordinates with the pre-estimate removed
@@ -56,11 +62,46 @@ def emissions(theta: np.ndarray, coords: np.ndarray, bins: Bins, d0_px: np.ndarr
     if kernels is not None:
         index = np.pad(kernels.index, 1, constant_values=ORIENTATIONS).ravel()
         post_var = np.zeros(bins.n) if post_var_px is None else post_var_px
-        return oriented_emission_surfaces(theta, nx + 2, ny + 2, index, kernels.cos, kernels.sin,
-                                          kernels.var_along_px, kernels.var_across_px, post_var, 1.0 / n_weight,
-                                          bins.starts, bins.order, cy, cx, bins.index, w, *events, floor_lin)
-    return emission_surfaces(theta, nx + 2, ny + 2, bins.starts, bins.order, cy, cx, bins.index, w, *events,
-                             _bin_kernels(kernel_var_px, 1.0 / n_weight), floor_lin)
+        # per bin and kernel: the kernel widened by the bin's posterior variance
+        along = kernels.var_along_px[None, :] + post_var[:, None]
+        across = kernels.var_across_px[None, :] + post_var[:, None]
+        scale = (1.0 / n_weight) / (2.0 * np.pi * np.sqrt(along * across))
+        inv_along, inv_across = 1.0 / along, 1.0 / across
+
+        def evaluate(starts: np.ndarray) -> np.ndarray:
+            return oriented_emission_surfaces(theta, nx + 2, ny + 2, index, kernels.cos, kernels.sin, inv_along,
+                                              inv_across, scale, starts, bins.order, cy, cx, bins.index, w, *events,
+                                              floor_lin)
+    else:
+        bin_kernel = _bin_kernels(kernel_var_px, 1.0 / n_weight)
+
+        def evaluate(starts: np.ndarray) -> np.ndarray:
+            return emission_surfaces(theta, nx + 2, ny + 2, starts, bins.order, cy, cx, bins.index, w, *events,
+                                     bin_kernel, floor_lin)
+
+    out = np.empty((bins.n, 2 * w + 1, 2 * w + 1))
+    for k0, k1 in _chunks(bins.starts, (2 * w + 1) ** 2):
+        out[k0:k1] = evaluate(bins.starts[k0:k1 + 1])
+        if checkpoint is not None:
+            checkpoint(k1, bins.n)
+    return out
+
+
+#: (localization, state) evaluations per chunk of the emissions: about 0.1 s of work, so a cancel is
+#: honoured within that (and the compiled loops still run in parallel over the chunk's bins).
+CHUNK_EVALUATIONS = 2_000_000
+
+
+def _chunks(starts: np.ndarray, states: int) -> list[tuple[int, int]]:
+    """Consecutive bin ranges ``[k0, k1)`` of about ``CHUNK_EVALUATIONS`` localization-state pairs each."""
+    n_bins = len(starts) - 1
+    per_chunk = max(CHUNK_EVALUATIONS // max(states, 1), 1)  # localizations per chunk
+    edges = np.searchsorted(starts, np.arange(0, starts[-1], per_chunk), side="right") - 1
+    edges = np.unique(np.concatenate([np.clip(edges, 0, n_bins), [n_bins]]))
+    edges = edges[edges >= 0]
+    if edges[0] != 0:
+        edges = np.concatenate([[0], edges])
+    return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
 
 
 def grid_cells(coords: np.ndarray, shift_px: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:

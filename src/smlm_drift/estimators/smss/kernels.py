@@ -81,46 +81,29 @@ def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, ce
 
 
 @njit_cached(parallel=True)
-def oriented_emission_surfaces(theta_pad, width, height, kernel_pad, cos_k, sin_k, var_along, var_across, bin_var,
-                               weight, bin_start, loc_order, cell_y, cell_x, loc_bin, w, event, event_start,
+def oriented_emission_surfaces(theta_pad, width, height, kernel_pad, cos_k, sin_k, inv_along, inv_across, scale,
+                               bin_start, loc_order, cell_y, cell_x, loc_bin, w, event, event_start,
                                event_members, floor_lin):  # pragma: no cover
     """:func:`emission_surfaces` for a density with a kernel per pixel (:mod:`~smlm_drift.estimators.smss.oriented_density`).
 
     kernel_pad : every padded cell's kernel index (raveled like `theta_pad`); kernel ``k`` is a Gaussian
-        with variances ``var_along[k]``, ``var_across[k]`` (px^2) along and across the direction
-        ``(cos_k[k], sin_k[k])`` (x, y).
-    bin_var : per bin, the isotropic variance (px^2) added to the kernel of its localizations (their
-        posterior spread in the reconstruction).
-    weight : each localization's share of the normalised density.
+        along and across the direction ``(cos_k[k], sin_k[k])`` (x, y).
+    inv_along, inv_across, scale : shape (n_bins, n_kernels): per bin (of the member) and kernel,
+        the inverse variances (px^-2) along and across, widened by the bin's posterior spread, and the
+        Gaussian's normalisation times each localization's share of the normalised density.
 
     A member's left-out contribution at a cell is its kernel evaluated in closed form with the cell's
     kernel index — the same Gaussian the density was smoothed with there.
     """
     n = 2 * w + 1
     n_bins = len(bin_start) - 1
-    n_kernels = len(cos_k)
-    most = 1
-    for e in range(len(event_start) - 1):
-        most = max(most, event_start[e + 1] - event_start[e])
     out = np.zeros((n_bins, n, n))
     for k in prange(n_bins):
-        # per member of the current event and per kernel: 1 / variances and the normalisation
-        inv_a = np.empty((most, n_kernels))
-        inv_c = np.empty((most, n_kernels))
-        scale = np.empty((most, n_kernels))
         for t in range(bin_start[k], bin_start[k + 1]):
             a = loc_order[t]
             e = event[a]
             first = event_start[e]
             count = event_start[e + 1] - first
-            for p in range(count):
-                v = bin_var[loc_bin[event_members[first + p]]]
-                for kk in range(n_kernels):
-                    va = var_along[kk] + v
-                    vc = var_across[kk] + v
-                    inv_a[p, kk] = 1.0 / va
-                    inv_c[p, kk] = 1.0 / vc
-                    scale[p, kk] = weight / (2.0 * np.pi * np.sqrt(va * vc))
             for i in range(n):
                 yy = min(max(cell_y[a] - (i - w), 0), height - 1)
                 row = yy * width
@@ -132,13 +115,14 @@ def oriented_emission_surfaces(theta_pad, width, height, kernel_pad, cos_k, sin_
                     sub = 0.0
                     for p in range(count):
                         o = event_members[first + p]
+                        ob = loc_bin[o]
                         dy = yy - cell_y[o]
                         dx = xx - cell_x[o]
                         u = dx * c + dy * sn
                         q = -dx * sn + dy * c
-                        d2 = u * u * inv_a[p, kk] + q * q * inv_c[p, kk]
+                        d2 = u * u * inv_along[ob, kk] + q * q * inv_across[ob, kk]
                         if d2 < KERNEL_CUTOFF_D2:
-                            sub += np.exp(-0.5 * d2) * scale[p, kk]
+                            sub += np.exp(-0.5 * d2) * scale[ob, kk]
                     lin = theta_pad[row + xx] - sub
                     if lin < floor_lin:
                         lin = floor_lin

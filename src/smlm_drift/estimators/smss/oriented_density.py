@@ -29,6 +29,7 @@ MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -144,10 +145,12 @@ def sampled_kernel(kernels: OrientedKernels, k: int, reach: int) -> np.ndarray:
     return np.where(d2 < KERNEL_CUTOFF_D2, np.exp(-0.5 * d2) / (2 * np.pi * np.sqrt(va * vc)), 0.0)
 
 
-def oriented_density(hist: np.ndarray, kernels: OrientedKernels, *, transfers: dict | None = None) -> np.ndarray:
+def oriented_density(hist: np.ndarray, kernels: OrientedKernels, *, transfers: dict | None = None,
+                     checkpoint: Callable[[int, int], None] | None = None) -> np.ndarray:
     """`hist` (ny, nx) smoothed by every pixel's own kernel (:func:`sampled_kernel`; zero outside the grid);
     same shape.  `transfers`: a dict kept between calls with the same kernel variances and grid shape (the
-    EM iterations), to reuse the kernels' transforms (real, float32, about 2 bytes per pixel and kernel)."""
+    EM iterations), to reuse the kernels' transforms (real, float32, about 2 bytes per pixel and kernel).
+    `checkpoint(done, total)` is called after each direction's convolution (raise from it to cancel)."""
     ny, nx = hist.shape
     reach = int(np.ceil(np.sqrt(KERNEL_CUTOFF_D2 * kernels.var_along_px.max())))
     shape = (fft.next_fast_len(ny + reach, real=True), fft.next_fast_len(nx + reach, real=True))
@@ -168,5 +171,7 @@ def oriented_density(hist: np.ndarray, kernels: OrientedKernels, *, transfers: d
         smoothed = fft.irfft2(spectrum * transfer, s=shape, workers=-1).ravel()
         here = order[bounds[k]:bounds[k + 1]]
         out[here] = smoothed[padded_at[bounds[k]:bounds[k + 1]]]
+        if checkpoint is not None:
+            checkpoint(k + 1, len(kernels.cos))
     # single-precision round-off leaves values of ~1e-7 of the maximum, of either sign, where there is nothing
     return np.maximum(out, 0.0).reshape(ny, nx)
