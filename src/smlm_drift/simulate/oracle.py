@@ -9,7 +9,6 @@ that maximises the likelihood.  No blind method can beat this on average.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.common.kalman import random_walk_smoother
@@ -69,6 +68,9 @@ def oracle_drift(sim: Simulation, *, prior: str = "random_walk") -> DriftResult:
     else:
 
         def negative_loglik(log_q: float) -> float:
+
+            from scipy.optimize import minimize_scalar
+
             return -random_walk_smoother(y, var, step_variance=np.exp(log_q)).log_likelihood
 
         best = minimize_scalar(negative_loglik, bounds=(np.log(1e-8), np.log(1e4)), method="bounded")

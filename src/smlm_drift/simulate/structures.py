@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from scipy.interpolate import CubicSpline
 
 __all__ = ["filament_sites", "cluster_sites", "origami_sites", "image_sites", "add_z"]
 
@@ -36,6 +35,8 @@ def filament_sites(
     edge region to the opposite one with random lateral wander, so filaments
     cross and bend like microtubules.  Sites outside ``[0, field_nm]^2`` are dropped.
     """
+    from scipy.interpolate import CubicSpline
+
     _check_positive(n_filaments=n_filaments, field_nm=field_nm, spacing_nm=spacing_nm)
     out = []
     t = np.linspace(0.0, 1.0, _FILAMENT_CONTROL_POINTS)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 __all__ = ["segments_to_frames"]
 
@@ -29,6 +28,8 @@ def segments_to_frames(centres: np.ndarray, values: np.ndarray, frames: np.ndarr
     -------
     ndarray, shape (n_frames, n_axes)
     """
+    from scipy.interpolate import CubicSpline
+
     centres = np.asarray(centres, dtype=float)
     values = np.asarray(values, dtype=float)
     frames = np.asarray(frames, dtype=float)

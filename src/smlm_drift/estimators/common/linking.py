@@ -8,10 +8,11 @@ MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import numpy.typing as npt
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from numba import prange
 
 from smlm_drift._jit import njit_cached
 
@@ -45,6 +46,7 @@ def link_frames(
     *,
     link_radius_nm: float,
     gap_frames: int | tuple[int, ...] = 1,
+    checkpoint: Callable[[int, int], None] | None = None,
 ) -> np.ndarray:
     """Mutual nearest-neighbour links between frames ``k`` and ``k + gap_frames``.
 
@@ -58,7 +60,9 @@ def link_frames(
         Largest distance between linked localizations.
     gap_frames : int or tuple of int
         Frame difference of the links (1: consecutive frames); several gaps
-        are linked with one KD-tree and their links concatenated.
+        are linked with one sort and their links concatenated.
+    checkpoint : callable(done, total), optional
+        Called after each gap (raise from it to cancel).
 
     Returns
     -------
@@ -101,18 +105,21 @@ def link_frames(
         j = forward[i]
         mutual = backward[j] == i
         out.append(np.column_stack([order[i[mutual]], order[j[mutual]]]).astype(np.int64))
+        if checkpoint is not None:
+            checkpoint(len(out), len(gaps))
     return np.concatenate(out)
 
 
-@njit_cached()
+@njit_cached(parallel=True)
 def _nearest_in_frame(pos, x, frame, start, gap, radius):  # pragma: no cover
     """Index (sorted order) of each localization's nearest neighbour in frame ``frame + gap`` within
-    `radius`, or -1; `pos`/`x`/`frame` sorted by frame then x, `start` the frame offsets."""
+    `radius`, or -1; `pos`/`x`/`frame` sorted by frame then x, `start` the frame offsets.  Localizations
+    are independent: they run in parallel."""
     n, dims = pos.shape
     n_frames = len(start) - 1
     out = np.full(n, -1, dtype=np.int64)
     r2 = radius * radius
-    for i in range(n):
+    for i in prange(n):
         g = frame[i] + gap
         if g < 0 or g >= n_frames:
             continue
@@ -121,14 +128,16 @@ def _nearest_in_frame(pos, x, frame, start, gap, radius):  # pragma: no cover
             continue
         j = lo + np.searchsorted(x[lo:hi], x[i] - radius)
         best = r2
+        found = -1
         while j < hi and x[j] - x[i] <= radius:
             d = 0.0
             for c in range(dims):
                 d += (pos[j, c] - pos[i, c]) ** 2
             if d < best:
                 best = d
-                out[i] = j
+                found = j
             j += 1
+        out[i] = found
     return out
 
 
@@ -142,14 +151,39 @@ def tracks_from_links(n_locs: int, links: np.ndarray) -> np.ndarray:
     """
     if len(links) == 0:
         return np.full(n_locs, -1, dtype=np.int64)
-    graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n_locs, n_locs))
-    _, labels = connected_components(graph, directed=False)
+    roots = _component_roots(n_locs, np.ascontiguousarray(links, dtype=np.int64))
     linked = np.zeros(n_locs, bool)
     linked[links.ravel()] = True
-    _, compact = np.unique(labels[linked], return_inverse=True)
+    # tracks numbered by their first localization (row order), as a graph search from row 0 would
+    _, compact = np.unique(roots[linked], return_inverse=True)
     out = np.full(n_locs, -1, dtype=np.int64)
     out[linked] = compact
     return out
+
+
+@njit_cached()
+def _component_roots(n, links):  # pragma: no cover
+    """Smallest row index of every row's connected component (union-find, path halving)."""
+    parent = np.arange(n)
+    for t in range(len(links)):
+        a = links[t, 0]
+        b = links[t, 1]
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        if a < b:
+            parent[b] = a
+        elif b < a:
+            parent[a] = b
+    for i in range(n):
+        r = i
+        while parent[r] != r:
+            r = parent[r]
+        parent[i] = r
+    return parent
 
 
 def mean_link_displacement(

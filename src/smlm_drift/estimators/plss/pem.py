@@ -18,8 +18,6 @@ MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize
-from scipy.signal import lfilter
 
 __all__ = ["identify_pem", "steady_state_noise", "MIN_GAIN"]
 
@@ -42,6 +40,8 @@ def _pem_cost(params: np.ndarray, y: np.ndarray, runs: list[tuple[int, int, bool
     is one first-order IIR filter (``scipy.signal.lfilter``), so the cost is
     vectorised.
     """
+    from scipy.signal import lfilter
+
     a, gain = params
     c = a - gain
     if abs(c) >= 1.0:  # an unstable predictor: never the optimum
@@ -69,6 +69,8 @@ def identify_pem(y: np.ndarray) -> tuple[float, float, float]:
     (thesis eq. 4-16); ``(A, K)`` then minimise the prediction error.  Returns
     ``(A, K, innovation_variance)``.
     """
+    from scipy.optimize import minimize
+
     ok = np.isfinite(y[:-1]) & np.isfinite(y[1:])
     a0 = float(np.dot(y[:-1][ok], y[1:][ok]) / max(np.dot(y[:-1][ok], y[:-1][ok]), 1e-12)) if ok.any() else 0.0
     a0 = float(np.clip(a0, -0.99, 0.99))

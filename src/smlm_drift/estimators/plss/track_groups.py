@@ -3,10 +3,11 @@ mean shift of their means, and how much two groupings differ (docs/algorithms.md
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from smlm_drift._jit import njit_cached
 from smlm_drift.estimators.common.linking import link_frames, tracks_from_links
@@ -21,11 +22,17 @@ def group_tracks(
     link_radius_nm: float,
     max_gap_frames: int,
     site_radius_nm: float,
+    checkpoint: Callable[[int, int], None] | None = None,
 ) -> np.ndarray:
-    """Group label per localization (-1: ungrouped) from gap-bridging links and coinciding track means."""
+    """Group label per localization (-1: ungrouped) from gap-bridging links and coinciding track means.
+    `checkpoint(done, total)` is called between the steps (raise from it to cancel)."""
+    steps = int(max_gap_frames) + 2
+    step = (lambda done: checkpoint(done, steps)) if checkpoint is not None else (lambda done: None)
     all_links = link_frames(positions_nm, frames, link_radius_nm=link_radius_nm,
-                            gap_frames=tuple(range(1, int(max_gap_frames) + 1)))
+                            gap_frames=tuple(range(1, int(max_gap_frames) + 1)),
+                            checkpoint=(lambda done, total: step(done)) if checkpoint is not None else None)
     track = tracks_from_links(len(frames), all_links)
+    step(steps - 1)
     if site_radius_nm <= 0 or track.max() < 1:
         return track
     linked = track >= 0
@@ -66,6 +73,8 @@ def _mean_shift_clusters(points: np.ndarray, radius: float, weights: np.ndarray)
     cluster.  The pooled points are hashed into cells of `radius` (compiled loop over the 3 x 3
     neighbouring cells).
     """
+    from scipy.spatial import cKDTree
+
     pts = np.ascontiguousarray(points[:, :2], dtype=float)
     origin = pts.min(axis=0)
     fine = np.floor((pts - origin) / (_POOL_FRACTION * radius)).astype(np.int64)

@@ -13,6 +13,7 @@ Whittle, P. The analysis of multiple stationary time series. J. R. Stat. Soc. B 
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import solveh_banded
@@ -21,13 +22,36 @@ from scipy.sparse.linalg import LinearOperator, cg
 
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
 
-__all__ = ["solve_track_drift", "prior_precision", "whittle_prior", "frame_measurements"]
+__all__ = ["solve_track_drift", "track_system", "TrackSystem", "prior_precision", "whittle_prior", "frame_measurements"]
 
 #: The Whittle fit lets the per-frame measurement noise be up to exp(1.4) = 4x its nominal variance (never
 #: less): wrongly grouped localizations add noise, but drift must not be explained away as noise.
 NOISE_LOG_RANGE = 1.4
 #: Relative residual at which the conjugate-gradient solve stops (drift changes far below 0.01 nm).
 CG_RTOL = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class TrackSystem:
+    """The part of the track model's normal equations that depends only on weights, frames and groups:
+    per-frame and per-group information, the frame-group coupling (sparse, duplicates summed) and the
+    diagonal of the Schur complement after the group positions are eliminated."""
+
+    w_d: np.ndarray
+    inv_wp: np.ndarray
+    coupling: csr_matrix
+    schur_diag: np.ndarray
+
+
+def track_system(weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray, *, n_frames: int) -> TrackSystem:
+    """Build the :class:`TrackSystem` of observations with inverse variances `weights` in frames
+    `frame_index` (``0 .. n_frames - 1``) and groups `group` (``0 .. n_groups - 1``)."""
+    n_groups = int(group.max()) + 1
+    w_d = np.bincount(frame_index, weights=weights, minlength=n_frames)
+    inv_wp = 1.0 / np.bincount(group, weights=weights, minlength=n_groups)
+    coupling = csr_matrix((weights, (frame_index, group)), shape=(n_frames, n_groups))  # duplicates are summed
+    schur_diag = w_d - np.asarray(coupling.multiply(coupling).dot(inv_wp)).ravel()
+    return TrackSystem(w_d=w_d, inv_wp=inv_wp, coupling=coupling, schur_diag=schur_diag)
 
 
 def solve_track_drift(
@@ -41,6 +65,7 @@ def solve_track_drift(
     initial_nm: np.ndarray | None = None,
     order: int = 1,
     velocity_std_nm: float | None = None,
+    system: TrackSystem | None = None,
 ) -> np.ndarray:
     """MAP drift ``D`` (n_frames,) of one axis given grouped observations ``x = p_g + D(k) + noise``.
 
@@ -67,18 +92,17 @@ def solve_track_drift(
     velocity_std_nm : float, optional
         Standard deviation of the mean drift velocity (nm per frame); None leaves it free.  With a few
         short tracks a free velocity extrapolates their displacement over the whole acquisition.
+    system : TrackSystem, optional
+        :func:`track_system` of these weights, frames and groups, when several solves share them (the axes
+        with equal weights, the solves before and after re-learning the prior).
     """
-    n_groups = int(group.max()) + 1
-    w_d = np.bincount(frame_index, weights=weights, minlength=n_frames)
-    w_p = np.bincount(group, weights=weights, minlength=n_groups)
+    system = track_system(weights, frame_index, group, n_frames=n_frames) if system is None else system
+    w_d, inv_wp, coupling, schur_diag = system.w_d, system.inv_wp, system.coupling, system.schur_diag
     b_d = np.bincount(frame_index, weights=weights * values_nm, minlength=n_frames)
-    b_p = np.bincount(group, weights=weights * values_nm, minlength=n_groups)
-    coupling = csr_matrix((weights, (frame_index, group)), shape=(n_frames, n_groups))  # duplicates are summed
-    inv_wp = 1.0 / w_p
+    b_p = np.bincount(group, weights=weights * values_nm, minlength=len(inv_wp))
     ridge = 1e-9 * max(float(w_d.mean()), 1e-12)
     penalty = prior_precision(n_frames, step_variance_nm2=step_variance_nm2, order=order)
     lam = 1.0 / step_variance_nm2
-    schur_diag = w_d - np.asarray(coupling.multiply(coupling).dot(inv_wp)).ravel()
     steps = max(n_frames - 1, 1)
     if order == 1:
         s2 = np.inf if velocity_std_nm is None else float(velocity_std_nm) ** 2

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
@@ -45,6 +46,7 @@ from smlm_drift.estimators.plss.track_groups import group_tracks, partition_chan
 from smlm_drift.estimators.plss.track_solver import (
     frame_measurements,
     solve_track_drift,
+    track_system,
     whittle_prior,
 )
 from smlm_drift.estimators.xcorr import first_pass as rcc_first_pass
@@ -118,21 +120,31 @@ def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, ra
 
 
 def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.ndarray, order: np.ndarray,
-                orders: tuple[int, ...], velocity_std: np.ndarray, learn_prior: bool) -> None:
+                orders: tuple[int, ...], velocity_std: np.ndarray, learn_prior: bool,
+                checkpoint: Callable[[int, int], None] | None = None) -> None:
     """One round of MAP solves, axis by axis (in place in `drift`, `q`, `order`); with `learn_prior` the
     prior is re-learned from the per-frame measurements and the axis solved again with it."""
     used = group >= 0
     _, g = np.unique(group[used], return_inverse=True)
+    frame_index = data.frame_index[used]
+    systems: dict[int, object] = {}  # axes with the same weights share the normal equations' structure
     for j in range(data.pos.shape[1]):
-        args = (data.pos[used, j], data.weights[j][used], data.frame_index[used], g)
-        drift[:, j] = solve_track_drift(*args, n_frames=data.n_frames, step_variance_nm2=float(q[j]),
-                                        initial_nm=drift[:, j], order=int(order[j]), velocity_std_nm=velocity_std[j])
+        weights = data.weights[j]
+        if id(weights) not in systems:
+            systems[id(weights)] = track_system(weights[used], frame_index, g, n_frames=data.n_frames)
+        args = (data.pos[used, j], weights[used], frame_index, g)
+        solve = {"n_frames": data.n_frames, "velocity_std_nm": velocity_std[j], "system": systems[id(weights)]}
+        drift[:, j] = solve_track_drift(*args, step_variance_nm2=float(q[j]), initial_nm=drift[:, j],
+                                        order=int(order[j]), **solve)
         if learn_prior:
+            if checkpoint is not None:
+                checkpoint(2 * j + 1, 2 * data.pos.shape[1])
             y, noise = frame_measurements(*args, drift[:, j], data.n_frames)
             order[j], q[j] = whittle_prior(y, noise, orders=orders)
-            drift[:, j] = solve_track_drift(*args, n_frames=data.n_frames, step_variance_nm2=float(q[j]),
-                                            initial_nm=drift[:, j], order=int(order[j]),
-                                            velocity_std_nm=velocity_std[j])
+            drift[:, j] = solve_track_drift(*args, step_variance_nm2=float(q[j]), initial_nm=drift[:, j],
+                                            order=int(order[j]), **solve)
+        if checkpoint is not None:
+            checkpoint(2 * j + 2, 2 * data.pos.shape[1])
 
 
 def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarray, orders: tuple[int, ...],
@@ -147,8 +159,10 @@ def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarra
     changes: list[float] = []
     for rounds in range(1, max_iter + 1):
         report(progress, rounds - 1, max_iter, f"{METHOD}: round {rounds} of {max_iter}: grouping tracks and sites")
+        phase = f"{METHOD}: round {rounds} of {max_iter}: grouping tracks and sites"
         new_group = group_tracks(data.pos[:, :2] - drift[data.frame_index, :2], data.frame, link_radius_nm=radius,
-                                 max_gap_frames=max_gap_frames, site_radius_nm=site_radius)
+                                 max_gap_frames=max_gap_frames, site_radius_nm=site_radius,
+                                 checkpoint=lambda done, total, phase=phase: report(progress, done, total, phase))
         converged = group is not None and partition_change(group, new_group) < REGROUPING_TOLERANCE
         group = new_group
         if converged:
@@ -164,7 +178,9 @@ def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarra
             )
             break
         previous = drift.copy()
-        _solve_axes(data, group, drift, q, order, orders, velocity_std, learn_prior=learn_prior)
+        _solve_axes(data, group, drift, q, order, orders, velocity_std, learn_prior=learn_prior,
+                    checkpoint=lambda done, total, r=rounds: report(progress, done, total,
+                                                                    f"{METHOD}: round {r} of {max_iter}: solving"))
         report(progress, rounds, max_iter, f"{METHOD}: round {rounds} of {max_iter}")
         change = float(np.sqrt(np.mean(((drift - drift[0]) - (previous - previous[0])) ** 2)))
         changes.append(change)

@@ -148,8 +148,10 @@ def reference_density(problem: SmootherProblem, state: SmootherState, drift_bins
     # the structure's directions change little once the drift is known to a fraction of the smoothing
     if state.oriented is None or \
             np.sqrt(np.mean((drift_bins_nm - state.oriented_at) ** 2)) > ORIENTATION_REFRESH * problem.smooth_sigma_nm:
-        report(progress, 0, 1, f"{phase}: structure directions")
-        state.oriented, state.oriented_at = oriented_kernels(hist, smooth_px=problem.smooth_px), drift_bins_nm
+        report(progress, 0, 5, f"{phase}: structure directions")
+        state.oriented = oriented_kernels(hist, smooth_px=problem.smooth_px, checkpoint=lambda done, total: report(
+            progress, done, total, f"{phase}: structure directions"))
+        state.oriented_at = drift_bins_nm
     kernels = state.oriented
 
     def checkpoint(done: int, total: int) -> None:

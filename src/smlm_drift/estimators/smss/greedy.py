@@ -50,7 +50,11 @@ def _iterate(locs: LocalizationTable, *, one_d: bool, grid: Grid, bins: Bins, dr
     xy = locs.positions_nm(("x", "y"))
     history: list[float] = []
     surfaces: list = []
+    method = "smss1d" if one_d else "smss2d"
     for iteration in range(1, max_iter + 1):
+        def checkpoint(done: int, total: int, iteration: int = iteration) -> None:
+            report(progress, done, total, f"{method}: iteration {iteration} of {max_iter}: bins")
+
         corrected = xy - segments_to_frames(bins.centres, drift_bins, locs.frame, kind="linear")
         new = np.zeros_like(drift_bins)
         if one_d:
@@ -58,13 +62,13 @@ def _iterate(locs: LocalizationTable, *, one_d: bool, grid: Grid, bins: Bins, dr
                 log_theta = marginal_log_density(corrected[:, axis], grid, axis, smooth_sigma_nm)
                 coord = ((xy[:, axis] - (grid.x0, grid.y0)[axis]) / grid.pixel_nm)[:, None]
                 axis_drift, axis_surfaces = greedy_pass(log_theta, grid, coord, bins, d_max,
-                                                        drift_bins[:, axis:axis + 1])
+                                                        drift_bins[:, axis:axis + 1], checkpoint=checkpoint)
                 new[:, axis] = axis_drift[:, 0]
                 surfaces = axis_surfaces if axis == 0 else surfaces
         else:
             log_theta = density_grid(corrected, grid, smooth_sigma_nm=smooth_sigma_nm)
             coords = np.column_stack([(xy[:, 1] - grid.y0) / grid.pixel_nm, (xy[:, 0] - grid.x0) / grid.pixel_nm])
-            new, surfaces = greedy_pass(log_theta, grid, coords, bins, d_max, drift_bins)
+            new, surfaces = greedy_pass(log_theta, grid, coords, bins, d_max, drift_bins, checkpoint=checkpoint)
         change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))
         history.append(change)
         drift_bins = new
@@ -104,7 +108,9 @@ def _run_smss(locs: LocalizationTable, *, one_d: bool, bin_frames: int | None, g
     drift -= drift[0]
     e_x = e_y = None
     if one_d:
-        e_x, e_y = likelihood_mismatch(xy, drift_bins, locs.frame, bins, grid, smooth_sigma_nm, d_max)
+        e_x, e_y = likelihood_mismatch(xy, drift_bins, locs.frame, bins, grid, smooth_sigma_nm, d_max,
+                                       checkpoint=lambda done, total: report(progress, done, total,
+                                                                             f"{method}: likelihood mismatch"))
     diagnostics = SmssDiagnostics(bin_centres=bins.centres, bin_drift_nm=drift_bins, drift_change_nm=history,
                                   iterations=len(history), likelihood_surfaces=surfaces, grid=grid, e_x=e_x, e_y=e_y)
     return DriftResult(

@@ -9,22 +9,29 @@ MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from smlm_drift.estimators.common.grid import Grid
 from smlm_drift.estimators.common.interpolate import segments_to_frames
 from smlm_drift.estimators.smss.bins import Bins
 from smlm_drift.estimators.smss.density import density_grid, marginal_log_density
-from smlm_drift.estimators.smss.shifts import shift_surface
+from smlm_drift.estimators.smss.shifts import CHECKPOINT_BINS, shift_surface
 
 __all__ = ["likelihood_mismatch"]
 
 
-def _surfaces_at(log_theta: np.ndarray, coords: np.ndarray, bins: Bins, d_max: int,
-                 centre_px: np.ndarray) -> list[np.ndarray]:
+def _surfaces_at(log_theta: np.ndarray, coords: np.ndarray, bins: Bins, d_max: int, centre_px: np.ndarray,
+                 checkpoint: Callable[[int, int], None] | None) -> list[np.ndarray]:
     """Log-likelihood surface of each bin over shifts (grid steps) around its own drift `centre_px`."""
-    return [shift_surface(log_theta, coords[bins.order[bins.starts[k]:bins.starts[k + 1]]] - centre_px[k], d_max)
-            for k in range(bins.n)]
+    surfaces = []
+    for k in range(bins.n):
+        if checkpoint is not None and k % CHECKPOINT_BINS == 0:
+            checkpoint(k, bins.n)
+        surfaces.append(shift_surface(log_theta, coords[bins.order[bins.starts[k]:bins.starts[k + 1]]] - centre_px[k],
+                                      d_max))
+    return surfaces
 
 
 def _softmax(values: np.ndarray) -> np.ndarray:
@@ -33,7 +40,8 @@ def _softmax(values: np.ndarray) -> np.ndarray:
 
 
 def likelihood_mismatch(xy_nm: np.ndarray, drift_bins_nm: np.ndarray, frames: np.ndarray, bins: Bins, grid: Grid,
-                        smooth_sigma_nm: float, d_max: int) -> tuple[float, float]:
+                        smooth_sigma_nm: float, d_max: int,
+                        checkpoint: Callable[[int, int], None] | None = None) -> tuple[float, float]:
     """The likelihood mismatch ``e_x, e_y`` of the thesis's eq. 5-1, at convergence.
 
     For each bin, the 2D shift likelihood marginalised over the other axis is compared with the 1D
@@ -48,13 +56,13 @@ def likelihood_mismatch(xy_nm: np.ndarray, drift_bins_nm: np.ndarray, frames: np
     corrected = xy_nm - per_loc
     log_theta = density_grid(corrected, grid, smooth_sigma_nm=smooth_sigma_nm)
     coords2 = np.column_stack([(xy_nm[:, 1] - grid.y0) / grid.pixel_nm, (xy_nm[:, 0] - grid.x0) / grid.pixel_nm])
-    s2 = _surfaces_at(log_theta, coords2, bins, d_max, drift_bins_nm[:, ::-1] / grid.pixel_nm)
+    s2 = _surfaces_at(log_theta, coords2, bins, d_max, drift_bins_nm[:, ::-1] / grid.pixel_nm, checkpoint)
     mismatch = []
     for axis in range(2):  # 0: x, 1: y
         log_1d = marginal_log_density(corrected[:, axis], grid, axis, smooth_sigma_nm)
         origin = (grid.x0, grid.y0)[axis]
         coords1 = ((xy_nm[:, axis] - origin) / grid.pixel_nm)[:, None]
-        s1 = _surfaces_at(log_1d, coords1, bins, d_max, drift_bins_nm[:, axis:axis + 1] / grid.pixel_nm)
+        s1 = _surfaces_at(log_1d, coords1, bins, d_max, drift_bins_nm[:, axis:axis + 1] / grid.pixel_nm, checkpoint)
         tv = []
         for k in range(bins.n):
             n_k = bins.starts[k + 1] - bins.starts[k]

@@ -72,15 +72,22 @@ class OrientedKernels:
     var_across_px: np.ndarray
 
 
-def structure_tensor_field(hist: np.ndarray, *, scale_px: float) -> tuple[np.ndarray, np.ndarray]:
+def structure_tensor_field(hist: np.ndarray, *, scale_px: float,
+                           checkpoint: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Direction of the structure (radians in [0, pi), x towards y, per pixel) and coherence in [0, 1]:
     gradients of the histogram smoothed by `scale_px`, tensor averaged over twice that."""
     hist = np.asarray(hist, dtype=np.float32)  # directions need no more; halves the filtering cost
+    step = (lambda done: checkpoint(done, 5)) if checkpoint is not None else (lambda done: None)
     gx = ndimage.gaussian_filter(hist, scale_px, order=(0, 1), mode="constant")
+    step(1)
     gy = ndimage.gaussian_filter(hist, scale_px, order=(1, 0), mode="constant")
+    step(2)
     jxx = ndimage.gaussian_filter(gx * gx, 2 * scale_px, mode="constant")
+    step(3)
     jyy = ndimage.gaussian_filter(gy * gy, 2 * scale_px, mode="constant")
+    step(4)
     jxy = ndimage.gaussian_filter(gx * gy, 2 * scale_px, mode="constant")
+    step(5)
     gradient_angle = 0.5 * np.arctan2(2 * jxy, jxx - jyy)
     coherence = np.sqrt((jxx - jyy) ** 2 + 4 * jxy**2) / np.maximum(jxx + jyy, np.float32(1e-30))
     return np.mod(gradient_angle + 0.5 * np.pi, np.pi), coherence
@@ -102,10 +109,11 @@ def line_coherence(hist: np.ndarray, cells: tuple[np.ndarray, np.ndarray], *, sm
     return float(np.median(coherence[iy[inside] - y0, ix[inside] - x0]))
 
 
-def oriented_kernels(hist: np.ndarray, *, smooth_px: float) -> OrientedKernels:
+def oriented_kernels(hist: np.ndarray, *, smooth_px: float,
+                     checkpoint: Callable[[int, int], None] | None = None) -> OrientedKernels:
     """Kernel of every pixel of `hist` (the histogram the density is built from) for isotropic smoothing
     `smooth_px`: oriented where the neighbourhood is line-like, isotropic elsewhere."""
-    direction, coherence = structure_tensor_field(hist, scale_px=smooth_px)
+    direction, coherence = structure_tensor_field(hist, scale_px=smooth_px, checkpoint=checkpoint)
     index = np.rint(direction / (np.pi / ORIENTATIONS)).astype(np.int16) % ORIENTATIONS
     index[coherence < COHERENCE_MIN] = ORIENTATIONS
     angles = np.pi * np.arange(ORIENTATIONS) / ORIENTATIONS

@@ -9,13 +9,18 @@ MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from smlm_drift.estimators.common.grid import Grid
 from smlm_drift.estimators.common.peaks import parabola_vertex
 from smlm_drift.estimators.smss.bins import Bins
 
-__all__ = ["shift_candidates", "shift_surface", "greedy_pass"]
+__all__ = ["shift_candidates", "shift_surface", "greedy_pass", "CHECKPOINT_BINS"]
+
+#: Bins between two progress checkpoints of the loops over bins (a bin takes milliseconds).
+CHECKPOINT_BINS = 16
 
 
 def shift_candidates(dims: int, d_max: int) -> np.ndarray:
@@ -53,7 +58,8 @@ def _refined_offset(surface: np.ndarray, best: tuple[int, ...], d_max: int) -> n
 
 
 def greedy_pass(log_theta: np.ndarray, grid: Grid, coords: np.ndarray, bins: Bins, d_max: int,
-                start_nm: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+                start_nm: np.ndarray, checkpoint: Callable[[int, int], None] | None = None
+                ) -> tuple[np.ndarray, list[np.ndarray]]:
     """One sweep of the thesis's greedy argmax over bins, for a density of 1 or 2 axes.
 
     Each bin's shift relative to the previous bin's drift is the (sub-grid) argmax of its shift surface;
@@ -65,6 +71,8 @@ def greedy_pass(log_theta: np.ndarray, grid: Grid, coords: np.ndarray, bins: Bin
     surfaces = []
     previous = start_nm[0].copy()
     for k in range(bins.n):
+        if checkpoint is not None and k % CHECKPOINT_BINS == 0:
+            checkpoint(k, bins.n)
         idx = bins.order[bins.starts[k]:bins.starts[k + 1]]
         if len(idx) == 0:
             drift[k] = previous

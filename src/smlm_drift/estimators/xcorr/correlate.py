@@ -111,9 +111,9 @@ def _measure_pairs(locs: LocalizationTable, segs: Segments, pairs: np.ndarray, o
     xy = locs.positions_nm(("x", "y"))
     widenings = 0
     while True:
-        report(progress, 0, len(pairs), "rendering segments")
         spectra = render_spectra(xy, segs.index, segs.n, pixel_nm=opts.render_pixel_nm, blur_nm=opts.blur_sigma_nm,
-                                 pad_nm=window)
+                                 pad_nm=window, checkpoint=lambda done, total: report(progress, done, total,
+                                                                                      "rendering segments"))
         measured = pair_shifts(spectra, pairs, window_nm=window, progress=progress)
         edge = measured.at_edge & (measured.significance >= MIN_PEAK_SIGNIFICANCE)
         if not edge.any() or widenings >= MAX_WINDOW_WIDENINGS or not auto_window:

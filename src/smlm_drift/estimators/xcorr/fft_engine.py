@@ -9,6 +9,7 @@ kept.  Pairs are processed in batches so the inverse FFTs use every core.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -50,12 +51,14 @@ def render_spectra(
     pixel_nm: float,
     blur_nm: float,
     pad_nm: float,
+    checkpoint: Callable[[int, int], None] | None = None,
 ) -> SegmentSpectra:
     """Render every segment as a 2D histogram on a common grid and transform it.
 
     The grid covers the bounding box of all localizations plus `pad_nm` of
     zeros on every side, so lags within ``±pad_nm`` do not wrap.  The Gaussian
-    blur (std `blur_nm`) is applied as a factor on the spectra.
+    blur (std `blur_nm`) is applied as a factor on the spectra.  `checkpoint(done, n_segments)` is called
+    after each segment (raise from it to cancel).
     """
     grid = make_grid(positions_nm, pixel_nm=pixel_nm, pad_nm=pad_nm, fft_sizes=True)
     ny, nx = grid.shape
@@ -69,6 +72,8 @@ def render_spectra(
     for s in range(n_segments):
         image = histogram_grid(positions_nm[order[starts[s] : starts[s + 1]]], grid).astype(np.float32)
         spectra[s] = fft.rfft2(image, workers=-1) * gauss
+        if checkpoint is not None:
+            checkpoint(s + 1, n_segments)
     return SegmentSpectra(spectra=spectra, shape=(ny, nx), pixel_nm=float(pixel_nm), origin_nm=(grid.x0, grid.y0))
 
 

@@ -1,0 +1,271 @@
+"""Interactive speed: the issue's targets, side by side with Picasso AIM/RCC on the same data in one run.
+
+    .venv-bench/bin/python benchmarks/speed.py            # writes benchmarks/results/speed.md
+    .venv-bench/bin/python benchmarks/speed.py --large    # also the 9 M-localization rows (minutes, ~3 GB)
+    .venv-bench/bin/python benchmarks/speed.py --before PATH_TO_OLD_SRC   # profile the old code too
+
+For each target row: our seconds (an in-memory ``estimate_drift`` call, and the whole command-line process
+``smlm-drift estimate`` on a ThunderSTORM CSV of the data), Picasso's seconds on the same data in the same
+run (in-memory calls, every segmentation listed; the one with its best RMSE is compared), the ratio and the
+RMSE.  Then the cancel latency (longest time between two progress checkpoints) per method, the import time,
+and where smss-bayes and plss-tracks spend their time (cProfile, grouped by stage).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import os
+import pstats
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import peers  # noqa: E402
+
+from smlm_drift import METHODS, drift_rmse_nm, estimate_drift, write_localizations  # noqa: E402
+from smlm_drift.simulate import simulate_preset  # noqa: E402
+
+SEED = 1
+AIM_SEGMENTS = (50, 100, 200)
+RCC_SEGMENTS = (250, 500, 1000)
+#: Cancel latency is measured on these presets for every method.
+LATENCY_PRESETS = ("thesis", "dna-paint")
+
+
+def _quiet(func, *args, **kwargs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return func(*args, **kwargs)
+
+
+def ours(sim, method: str, **options) -> dict:
+    _quiet(estimate_drift, sim.locs.take(np.arange(min(len(sim.locs), 20_000))), method=method, **options)  # compiled
+    start = time.perf_counter()
+    result = _quiet(estimate_drift, sim.locs, method=method, **options)
+    return {"seconds": time.perf_counter() - start, "rmse": drift_rmse_nm(result, sim.truth.drift),
+            "method": result.parameters.get("auto", result.method)}
+
+
+def cli_seconds(sim, method: str, folder: Path) -> dict:
+    """Whole ``smlm-drift estimate`` process on the data written as ThunderSTORM CSV (best of 2)."""
+    csv = folder / f"locs_{len(sim.locs)}.csv"
+    if not csv.exists():
+        write_localizations(sim.locs, csv, format="thunderstorm")
+    exe = Path(sys.executable).with_name("smlm-drift")
+    best = np.inf
+    for _ in range(2):
+        start = time.perf_counter()
+        subprocess.run([str(exe), "estimate", str(csv), "-o", str(folder / "drift.csv"), "--method", method,
+                        "--quiet", "--overwrite"], check=True, capture_output=True)
+        best = min(best, time.perf_counter() - start)
+    return {"seconds": best}
+
+
+def picasso(sim, kind: str) -> dict:
+    """Every segmentation of Picasso AIM or RCC; the row with the best RMSE and the fastest."""
+    px = sim.locs.pixel_size_nm
+    rows = []
+    for seg in (AIM_SEGMENTS if kind == "aim" else RCC_SEGMENTS):
+        call = peers.picasso_aim if kind == "aim" else peers.picasso_rcc
+        r = _quiet(call, sim.locs, segmentation=seg, pixel_size_nm=px)
+        rows.append({"segmentation": seg, "seconds": r.seconds, "rmse": drift_rmse_nm(r, sim.truth.drift)})
+    return {"best": min(rows, key=lambda r: r["rmse"]), "fastest": min(rows, key=lambda r: r["seconds"]),
+            "rows": rows}
+
+
+def checkpoint_gaps(sim, method: str) -> dict:
+    """Longest time (s) between two progress checkpoints, and from the last one to the end."""
+    stamps: list[tuple[float, str]] = []
+
+    def progress(done, total, phase):
+        stamps.append((time.perf_counter(), phase))
+
+    start = time.perf_counter()
+    _quiet(estimate_drift, sim.locs, method=method, progress=progress)
+    end = time.perf_counter()
+    times = [start] + [t for t, _ in stamps] + [end]
+    gaps = np.diff(times)
+    worst = int(np.argmax(gaps[:-1])) if len(gaps) > 1 else 0
+    after = stamps[worst - 1][1] if worst >= 1 else "(start)"
+    return {"gap": float(gaps[:-1].max()) if len(gaps) > 1 else float(gaps[0]), "after": after,
+            "tail": float(gaps[-1]), "checkpoints": len(stamps), "seconds": end - start}
+
+
+def import_ratio() -> tuple[float, float]:
+    def best(module: str) -> float:
+        b = np.inf
+        for _ in range(5):
+            s = time.perf_counter()
+            subprocess.run([sys.executable, "-c", f"import {module}"], check=True)
+            b = min(b, time.perf_counter() - s)
+        return b
+
+    return best("numpy"), best("smlm_drift")
+
+
+#: cProfile function names -> stage, for the profile tables (the same for the old and the new code).
+STAGES = (
+    ("emission_surfaces", "emissions (compiled)"),
+    ("forward_backward", "forward-backward (compiled)"),
+    ("pypocketfft", "FFTs"),
+    ("correlate1d", "Gaussian filters"),
+    ("_nearest_in_frame", "linking (compiled)"),
+    ("_mean_shift_modes", "mean shift (compiled)"),
+    ("scatter_posterior", "posterior reconstruction (compiled)"),
+    ("random_walk", "random-walk smoother"),
+    ("connected_components", "track components"),
+    ("_component_roots", "track components"),
+    ("csr", "sparse matrices"),
+    ("cg", "conjugate gradients"),
+    ("_isolve", "conjugate gradients"),
+    ("argsort", "sorting"),
+    ("lexsort", "sorting"),
+    ("bincount", "histograms (bincount)"),
+    ("setulb", "Whittle fit (L-BFGS)"),
+)
+
+
+def profile_table(code: str, env: dict | None = None) -> list[tuple[str, float]]:
+    """Run `code` (which defines ``run()``) in a subprocess under cProfile; seconds per stage."""
+    script = code + """
+import cProfile, pstats, io, json, sys
+run(warm=True)
+pr = cProfile.Profile(); pr.enable(); run(warm=False); pr.disable()
+st = pstats.Stats(pr)
+print(json.dumps([(f"{k[0]}:{k[2]}", v[2]) for k, v in st.stats.items()]))
+"""
+    out = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True, env=env)
+    import json
+
+    entries = json.loads(out.stdout.strip().splitlines()[-1])
+    totals: dict[str, float] = {}
+    total = 0.0
+    for name, tottime in entries:
+        total += tottime
+        stage = next((label for key, label in STAGES if key in name), "other")
+        totals[stage] = totals.get(stage, 0.0) + tottime
+    return [("total (profiled)", total)] + sorted(totals.items(), key=lambda kv: -kv[1])
+
+
+PROFILE_CODE = """
+import warnings, numpy as np
+warnings.simplefilter("ignore")
+from smlm_drift import estimate_drift
+from smlm_drift.simulate import simulate_preset
+sim = simulate_preset({preset!r}, rng=1)
+def run(warm):
+    locs = sim.locs.take(np.arange(20000)) if warm else sim.locs
+    estimate_drift(locs, method={method!r})
+"""
+
+
+def table(rows: list[dict], columns: list[tuple[str, str, str]]) -> str:
+    head = "| " + " | ".join(c[1] for c in columns) + " |\n|" + "---|" * len(columns) + "\n"
+    return head + "".join("| " + " | ".join(format(r[c[0]], c[2]) if c[2] else str(r[c[0]]) for c in columns)
+                          + " |\n" for r in rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--large", action="store_true", help="also 9 M localizations (smss-bayes, plss-tracks)")
+    parser.add_argument("--before", default=None, help="src folder of an older version, profiled the same way")
+    parser.add_argument("--out", default=str(HERE / "results" / "speed.md"))
+    args = parser.parse_args(argv)
+    text = ["# Interactive speed: targets side by side with Picasso\n",
+            f"Machine: {os.cpu_count()} cores; load average at start {os.getloadavg()[0]:.1f} (other work on the "
+            f"machine slows every row alike). Seed {SEED}. Seconds are wall clock; 'CLI' is the whole "
+            "`smlm-drift estimate` process on a ThunderSTORM CSV of the data (start-up, reading, estimate, "
+            "writing), best of 2; Picasso runs in memory, every segmentation listed, the one with its best "
+            "RMSE compared.\n"]
+    numpy_s, ours_s = import_ratio()
+    text.append(f"\n`import smlm_drift`: {ours_s:.3f} s, `import numpy`: {numpy_s:.3f} s, ratio "
+                f"**{ours_s / numpy_s:.2f}** (target ≤ 2.5).\n")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        for preset in ("thesis", "dna-paint"):
+            sim = simulate_preset(preset, rng=SEED)
+            aim = picasso(sim, "aim") if peers.available() else None
+            auto = ours(sim, "auto")
+            cli = cli_seconds(sim, "auto", folder)
+            row = {"data": preset, "what": f"auto ({auto['method']})", "seconds": auto["seconds"],
+                   "cli": cli["seconds"], "rmse": auto["rmse"]}
+            if aim:
+                row.update(peer=f"AIM seg {aim['best']['segmentation']}", peer_s=aim["best"]["seconds"],
+                           peer_rmse=aim["best"]["rmse"])
+            rows.append(row)
+            if preset == "dna-paint":
+                bayes = ours(sim, "smss-bayes")
+                rows.append({"data": preset, "what": "smss-bayes", "seconds": bayes["seconds"], "cli": float("nan"),
+                             "rmse": bayes["rmse"], **({} if not aim else {
+                                 "peer": f"AIM seg {aim['best']['segmentation']}", "peer_s": aim["best"]["seconds"],
+                                 "peer_rmse": aim["best"]["rmse"]})})
+                rcc = ours(sim, "rcc")
+                rcc_cli = cli_seconds(sim, "rcc", folder)
+                prcc = picasso(sim, "rcc") if peers.available() else None
+                rows.append({"data": preset, "what": "rcc", "seconds": rcc["seconds"], "cli": rcc_cli["seconds"],
+                             "rmse": rcc["rmse"], **({} if not prcc else {
+                                 "peer": f"Picasso RCC seg {prcc['fastest']['segmentation']} (fastest)",
+                                 "peer_s": prcc["fastest"]["seconds"], "peer_rmse": prcc["fastest"]["rmse"]})})
+    for r in rows:
+        r.setdefault("peer", "-")
+        r.setdefault("peer_s", float("nan"))
+        r.setdefault("peer_rmse", float("nan"))
+        r["ratio"] = r["cli"] / r["peer_s"] if np.isfinite(r["cli"]) else r["seconds"] / r["peer_s"]
+    text.append("\n## Targets\n\n" + table(rows, [
+        ("data", "data", ""), ("what", "ours", ""), ("seconds", "estimate (s)", ".2f"), ("cli", "CLI process (s)", ".2f"),
+        ("rmse", "RMSE (nm)", ".3f"), ("peer", "peer", ""), ("peer_s", "peer (s)", ".2f"),
+        ("peer_rmse", "peer RMSE (nm)", ".3f"), ("ratio", "ours / peer (CLI where given)", ".1f")]))
+    text.append("\nTargets: thesis auto ≤ 2 s estimate and CLI ≤ 20 × AIM, RMSE ≤ 3.10 nm; DNA-PAINT auto CLI ≤ 4 × "
+                "AIM, RMSE ≤ 0.12 nm; smss-bayes on DNA-PAINT ≤ 2 × AIM; rcc CLI ≥ 3 × faster than Picasso RCC's "
+                "fastest segmentation.\n")
+    if args.large:
+        big = simulate_preset("dna-paint", rng=SEED, n_frames=300_000)
+        large = []
+        for method in ("smss-bayes", "plss-tracks"):
+            r = ours(big, method)
+            large.append({"method": method, "locs": len(big.locs), "seconds": r["seconds"], "rmse": r["rmse"]})
+        text.append("\n## 9 M localizations\n\n" + table(large, [("method", "method", ""), ("locs", "localizations", ",d"),
+                                                                 ("seconds", "seconds", ".1f"), ("rmse", "RMSE (nm)", ".3f")]))
+        text.append("\nTargets: smss-bayes ≤ 10 s, plss-tracks ≤ 20 s. Memory: `benchmarks/run.py --only scaling`.\n")
+    latency = []
+    for preset in LATENCY_PRESETS:
+        sim = simulate_preset(preset, rng=SEED)
+        for method in sorted(METHODS):
+            g = checkpoint_gaps(sim, method)
+            latency.append({"data": preset, "method": method, **g})
+    text.append("\n## Cancel latency: the longest stretch between two progress checkpoints\n\n"
+                "A cancel (an exception from the progress callback) takes effect at the next checkpoint, so the "
+                "longest stretch bounds the latency.\n\n" + table(latency, [
+                    ("data", "data", ""), ("method", "method", ""), ("gap", "longest stretch (s)", ".2f"),
+                    ("after", "after the checkpoint", ""), ("tail", "last checkpoint to end (s)", ".2f"),
+                    ("checkpoints", "checkpoints", "d"), ("seconds", "run (s)", ".1f")]))
+    text.append("\nTarget: ≤ 0.5 s.\n")
+    for preset, method in (("thesis", "smss-bayes"), ("dna-paint", "plss-tracks")):
+        code = PROFILE_CODE.format(preset=preset, method=method)
+        after = profile_table(code)
+        cols = [("stage", "stage", ""), ("after", "now (s)", ".2f")]
+        data = {stage: {"stage": stage, "after": s, "before": float("nan")} for stage, s in after}
+        if args.before:
+            env = {**os.environ, "PYTHONPATH": args.before}
+            for stage, s in profile_table(code, env=env):
+                data.setdefault(stage, {"stage": stage, "after": float("nan")})["before"] = s
+            cols.insert(1, ("before", "before (s)", ".2f"))
+        text.append(f"\n## Where {method} spends its time ({preset} preset, cProfile, one run after a warm-up)\n\n"
+                    + table(list(data.values()), cols))
+    Path(args.out).write_text("".join(text) + f"\n_Generated by `benchmarks/speed.py{' --large' if args.large else ''}`._\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
