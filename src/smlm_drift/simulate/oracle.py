@@ -67,10 +67,9 @@ def oracle_drift(sim: Simulation, *, prior: str = "random_walk") -> DriftResult:
         how = "true step"
     else:
 
+        from scipy.optimize import minimize_scalar
+
         def negative_loglik(log_q: float) -> float:
-
-            from scipy.optimize import minimize_scalar
-
             return -random_walk_smoother(y, var, step_variance=np.exp(log_q)).log_likelihood
 
         best = minimize_scalar(negative_loglik, bounds=(np.log(1e-8), np.log(1e4)), method="bounded")
