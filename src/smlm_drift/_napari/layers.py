@@ -1,8 +1,8 @@
-"""Turn tables, renders and drift results into napari layer-data tuples, and back.
+"""Turn tables and renders into napari layer-data tuples, and layers back into tables.
 
-Plain data only (numpy, pandas, dicts): no napari or Qt import, so every
-adapter is testable without a viewer.  Layer coordinates are nm, in napari's
-(row, column) = (y, x) order, with ``units = ("nm", "nm")``.
+Plain data only (numpy, pandas, dicts): no napari or Qt import at module level, so every adapter is
+testable without a viewer.  Layer coordinates are nm in napari's order: (y, x) for 2D tables, (z, y, x) for
+tables with z (so napari's 3D view shows them in depth); ``units`` are nm on every axis.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from smlm_drift._napari.zcolour import Z_COLORMAP, z_colour_render, z_limits_nm
 from smlm_drift.estimators.common.defaults import (
     default_render_pixel_nm as default_pixel,
 )
@@ -20,6 +21,7 @@ from smlm_drift.table import LocalizationTable
 
 __all__ = [
     "TABLE_KEY",
+    "DATASET_KEY",
     "POINTS_LIMIT",
     "points_layer_data",
     "render_layer_data",
@@ -30,11 +32,16 @@ __all__ = [
 
 #: Layer metadata key under which the full LocalizationTable travels with a layer.
 TABLE_KEY = "smlm_drift_table"
+#: Layer metadata key of the data set a layer shows (the file stem): the Points and the render of one table
+#: share it, so pickers list the data set once and outputs are named after it ("cell3 corrected").
+DATASET_KEY = "smlm_drift_dataset"
 #: Tables larger than this open as a rendered Image only: Points of millions of
 #: localizations make the viewer unresponsive under software OpenGL.
 POINTS_LIMIT = 200_000
 
 LayerDataTuple = tuple[Any, dict[str, Any], str]
+#: Colour of the Points of a 2D table (3D tables are coloured by z).
+POINTS_COLOUR = "#ffcc33"
 
 
 #: The display render: about one localization precision per pixel, 2 to 50 nm, at most this many pixels a side.
@@ -47,20 +54,33 @@ def default_render_pixel_nm(locs: LocalizationTable, *, max_side: int = DISPLAY_
     return default_pixel(locs, sigmas=1.0, max_side_px=max_side, min_nm=2.0, max_nm=50.0)
 
 
+def _units(locs: LocalizationTable) -> tuple[str, ...]:
+    return ("nm",) * (3 if locs.has_z else 2)
+
+
 def points_layer_data(locs: LocalizationTable, *, name: str = "localizations") -> LayerDataTuple:
-    """Points layer: one point per localization at (y, x) nm, every column as a feature."""
-    data = np.column_stack([locs.y_nm, locs.x_nm])
+    """Points layer: one point per localization at (y, x) nm, or (z, y, x) nm when the table has z (then
+    coloured by z), every column as a feature."""
+    columns = [locs.z_nm, locs.y_nm, locs.x_nm] if locs.has_z else [locs.y_nm, locs.x_nm]
+    data = np.column_stack(columns)
     features = locs.to_dataframe()
     size = 2.0 * float(np.median(locs.uncertainty_nm)) if locs.uncertainty_nm is not None else 20.0
-    kwargs = {
+    kwargs: dict[str, Any] = {
         "name": name,
         "features": features,
         "size": max(size, 5.0),
-        "units": ("nm", "nm"),
-        "face_color": "#ffcc33",
+        "units": _units(locs),
+        "face_color": POINTS_COLOUR,
+        # the border in the face colour: napari draws points smaller than a screen pixel mostly as their
+        # anti-aliased border, which would otherwise make an overview grey
+        "border_color": POINTS_COLOUR,
         "border_width": 0,
         "metadata": {TABLE_KEY: locs},
     }
+    if locs.has_z and len(locs):
+        limits = z_limits_nm(locs)
+        kwargs.update(face_color="z_nm", face_colormap=Z_COLORMAP, face_contrast_limits=limits,
+                      border_color="z_nm", border_colormap=Z_COLORMAP, border_contrast_limits=limits)
     return (data, kwargs, "points")
 
 
@@ -72,22 +92,28 @@ def render_layer_data(
     blur_nm: float | None = None,
     colormap: str = "magma",
 ) -> LayerDataTuple:
-    """Image layer: 2D histogram render placed in nm with ``scale``/``translate``."""
+    """Image layer placed in nm with ``scale``/``translate``: a 2D histogram render (`colormap`), or for a
+    table with z an RGB render coloured by z (:mod:`smlm_drift._napari.zcolour`)."""
     pixel_nm = default_render_pixel_nm(locs) if pixel_nm is None else pixel_nm
     blur_nm = pixel_nm if blur_nm is None else blur_nm
-    render = render_histogram(locs, pixel_nm=pixel_nm, blur_nm=blur_nm)
-    image = render.image.astype(np.float32)
-    high = float(np.percentile(image[image > 0], 99.5)) if np.any(image > 0) else 1.0
-    kwargs = {
+    metadata: dict[str, Any] = {TABLE_KEY: locs, "pixel_nm": pixel_nm}
+    kwargs: dict[str, Any] = {
         "name": name,
         "scale": (pixel_nm, pixel_nm),
-        "translate": render.origin_nm,
         "units": ("nm", "nm"),
-        "colormap": colormap,
-        "contrast_limits": (0.0, max(high, 1e-6)),
         "blending": "additive",
-        "metadata": {TABLE_KEY: locs, "pixel_nm": pixel_nm},
+        "metadata": metadata,
     }
+    if locs.has_z:
+        image, origin, limits = z_colour_render(locs, pixel_nm=pixel_nm, blur_nm=blur_nm)
+        metadata["z_colour_limits_nm"] = limits
+        kwargs.update(rgb=True, contrast_limits=(0.0, 1.0))
+    else:
+        render = render_histogram(locs, pixel_nm=pixel_nm, blur_nm=blur_nm)
+        image, origin = render.image.astype(np.float32), render.origin_nm
+        high = float(np.percentile(image[image > 0], 99.5)) if np.any(image > 0) else 1.0
+        kwargs.update(colormap=colormap, contrast_limits=(0.0, max(high, 1e-6)))
+    kwargs["translate"] = origin
     return (image, kwargs, "image")
 
 
@@ -95,13 +121,20 @@ def table_layer_data(
     locs: LocalizationTable, *, name: str, metadata: dict[str, Any] | None = None
 ) -> list[LayerDataTuple]:
     """How a table is shown: its render (``"<name> render"``, always) and, up to ``POINTS_LIMIT``
-    localizations, a Points layer `name`; `metadata` is added to both."""
+    localizations, a Points layer `name`; both carry ``DATASET_KEY = name`` and `metadata`."""
     layers = [render_layer_data(locs, name=f"{name} render")]
     if len(locs) <= POINTS_LIMIT:
         layers.append(points_layer_data(locs, name=name))
     for _, kwargs, _ in layers:
-        kwargs["metadata"].update(metadata or {})
+        kwargs["metadata"].update({DATASET_KEY: name, **(metadata or {})})
     return layers
+
+
+def _positions(data: np.ndarray, has_z: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """x, y (and z when the layer has a third axis and the table z) from Points data in napari order."""
+    data = np.asarray(data, dtype=float)
+    z = data[:, -3] if has_z and data.shape[1] >= 3 else None
+    return data[:, -1], data[:, -2], z
 
 
 def table_from_layer(data: np.ndarray | None, attributes: dict[str, Any]) -> LocalizationTable:
@@ -109,17 +142,18 @@ def table_from_layer(data: np.ndarray | None, attributes: dict[str, Any]) -> Loc
 
     Layers made by this plugin carry their table in metadata; if the user
     moved points, the positions come from the layer data.  Other Points layers
-    are rebuilt from their ``features`` (``frame`` needed) and coordinates.
+    are rebuilt from their ``features`` (``frame`` needed) and coordinates
+    ((y, x), or (z, y, x)).
     """
     metadata = attributes.get("metadata") or {}
     table = metadata.get(TABLE_KEY)
     if isinstance(table, LocalizationTable):
         if data is not None and len(data) == len(table) and np.ndim(data) == 2 and np.shape(data)[1] >= 2:
-            y = np.asarray(data)[:, -2]
-            x = np.asarray(data)[:, -1]
-            if not (np.allclose(x, table.x_nm) and np.allclose(y, table.y_nm)):
-                return table.with_positions(x_nm=x, y_nm=y, z_nm=table.z_nm)
-            return table
+            x, y, z = _positions(data, table.has_z)
+            moved = not (np.allclose(x, table.x_nm) and np.allclose(y, table.y_nm))
+            if z is not None:
+                moved = moved or not np.allclose(z, table.z_nm)
+            return table.with_positions(x_nm=x, y_nm=y, z_nm=z) if moved else table
         if data is None or np.ndim(data) != 2 or len(data) == len(table):
             return table
         raise ValueError(
@@ -134,12 +168,15 @@ def table_from_layer(data: np.ndarray | None, attributes: dict[str, Any]) -> Loc
         )
     features = pd.DataFrame(features)
     data = np.asarray(data, dtype=float)
+    x, y, z = _positions(data, True)
+    if z is None and "z_nm" in features:
+        z = features["z_nm"].to_numpy()
     extra = {c: features[c].to_numpy() for c in features.columns if c not in ("frame", "x_nm", "y_nm", "z_nm", "uncertainty_nm")}
     return LocalizationTable.from_arrays(
         frame=features["frame"].to_numpy(),
-        x_nm=data[:, -1],
-        y_nm=data[:, -2],
-        z_nm=features["z_nm"].to_numpy() if "z_nm" in features else None,
+        x_nm=x,
+        y_nm=y,
+        z_nm=z,
         uncertainty_nm=features["uncertainty_nm"].to_numpy() if "uncertainty_nm" in features else None,
         extra=extra,
     )

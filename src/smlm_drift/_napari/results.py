@@ -11,7 +11,8 @@ from smlm_drift._napari.layers import LayerDataTuple
 from smlm_drift.drift import DriftResult
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["TRUTH_KEY", "DRIFT_KEY", "DriftSeries", "drift_series", "links_layer_data", "likelihood_layer_data"]
+__all__ = ["TRUTH_KEY", "DRIFT_KEY", "DriftSeries", "drift_series", "unmeasured_axes", "links_layer_data",
+           "likelihood_layer_data"]
 
 #: Layer metadata key of the true drift (simulations and sample data).
 TRUTH_KEY = "smlm_drift_truth"
@@ -30,21 +31,41 @@ class DriftSeries:
     upper_nm: np.ndarray | None
     truth_nm: np.ndarray | None  # truth on the same frames, offset-matched to the estimate
     label: str
+    unmeasured: tuple[str, ...] = ()  # axes the estimator returned as zero: not measured
+    rmse_nm: float | None = None  # against the truth, when it is known
+
+
+def unmeasured_axes(drift: DriftResult) -> tuple[str, ...]:
+    """Axes whose drift is exactly zero at every frame of a multi-frame estimate.
+
+    No estimator measures exactly zero drift on real data; an all-zero axis is what they return when no
+    drift could be measured (and they warn), so the plot and the status say "not measured" instead of
+    showing a flat trace as a result.
+    """
+    if drift.n_frames < 2:
+        return tuple(drift.axes)
+    return tuple(a for j, a in enumerate(drift.axes) if not np.any(drift.drift_nm[:, j]))
 
 
 def drift_series(drift: DriftResult, *, truth: DriftResult | None = None, label: str | None = None) -> DriftSeries:
     """Plot series of a drift estimate; the truth (if any) is shifted to the estimate's mean per axis
-    (a global offset is not identifiable, docs/algorithms.md, Conventions)."""
+    (a global offset is not identifiable, docs/algorithms.md, Conventions), and the RMSE against it is
+    computed over the lateral axes (:func:`smlm_drift.metrics.drift_rmse_nm`)."""
+    from smlm_drift.metrics import drift_rmse_nm
+
     d = drift.drift_nm
     lower = upper = None
     if drift.std_nm is not None and np.all(np.isfinite(drift.std_nm)):
         lower, upper = d - drift.std_nm, d + drift.std_nm
     t = None
+    rmse = None
     if truth is not None:
         t = truth.at(drift.frames, axes=drift.axes)
         t = t - t.mean(axis=0) + d.mean(axis=0)
+        rmse = drift_rmse_nm(drift, truth)
     return DriftSeries(frames=drift.frames + drift.frame_origin, axes=drift.axes, drift_nm=d, lower_nm=lower,
-                       upper_nm=upper, truth_nm=t, label=label or drift.method)
+                       upper_nm=upper, truth_nm=t, label=label or drift.method, unmeasured=unmeasured_axes(drift),
+                       rmse_nm=rmse)
 
 
 def links_layer_data(

@@ -1,4 +1,4 @@
-"""npe2 sample data: simulations with their truth, and the real bead time series.
+"""npe2 sample data: simulations with their truth, and the real bead time series shipped in the package.
 
 References
 ----------
@@ -8,16 +8,29 @@ MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms
 
 from __future__ import annotations
 
-from pathlib import Path
+from importlib import resources
+from importlib.resources.abc import Traversable
 
 from smlm_drift._napari.layers import LayerDataTuple, table_layer_data
 from smlm_drift._napari.results import TRUTH_KEY
 from smlm_drift.io import read_localizations
 from smlm_drift.simulate import simulate_preset
 
-#: Folder of the bundled data (repository root / sample_data) for source and editable installs.
-SAMPLE_FOLDER = Path(__file__).resolve().parents[3] / "sample_data"
-BEADS_FILE = SAMPLE_FOLDER / "beads-cage-drift-tang2024" / "bead_locs_3.csv"
+__all__ = ["sample_file", "thesis_sample", "dna_paint_sample", "beads_sample", "BEADS_SAMPLE"]
+
+#: The bead time series inside the package (package data, see pyproject.toml), with its SOURCE.md.
+BEADS_SAMPLE = ("beads-cage-drift-tang2024", "bead_locs_3.csv")
+
+
+def sample_file(folder: str, name: str) -> Traversable:
+    """A file of the package's sample data (``smlm_drift/_napari/samples/<folder>/<name>``)."""
+    found = resources.files("smlm_drift._napari").joinpath("samples", folder, name)
+    if not found.is_file():
+        raise FileNotFoundError(
+            f"the sample file samples/{folder}/{name} is missing from the installed package "
+            f"{resources.files('smlm_drift._napari')}; reinstall napari-smlm-drift"
+        )
+    return found
 
 
 def _simulated(preset: str, name: str) -> list[LayerDataTuple]:
@@ -37,9 +50,6 @@ def dna_paint_sample() -> list[LayerDataTuple]:
 
 def beads_sample() -> list[LayerDataTuple]:
     """The real fluorescent-bead time series of Tang et al. 2024 (CC0), 240 frames."""
-    if not BEADS_FILE.is_file():
-        raise FileNotFoundError(
-            f"bundled sample {BEADS_FILE} is missing; it ships with the source tree (install from a checkout)"
-        )
-    locs = read_localizations(BEADS_FILE)
+    with resources.as_file(sample_file(*BEADS_SAMPLE)) as path:
+        locs = read_localizations(path)
     return table_layer_data(locs, name="beads")

@@ -1,115 +1,191 @@
-"""The Compare methods widget: run several estimators on one layer; seconds, RMSE vs truth, traces."""
+"""The Compare methods widget: run the checked methods on one data set (each with its options as typed
+controls); a table of seconds, RMSE against the truth (when known) and FRC resolution, and their traces."""
 
 from __future__ import annotations
 
+import math
+import time
 from typing import TYPE_CHECKING, Any
 
-from qtpy.QtWidgets import (
-    QCheckBox,
-    QComboBox,
-    QFormLayout,
-    QGridLayout,
-    QLabel,
-    QPushButton,
-    QTableWidget,
-    QTableWidgetItem,
-    QVBoxLayout,
-    QWidget,
-)
+from magicgui.widgets import CheckBox, ComboBox, Container, Label, ProgressBar, PushButton, Table
 
+from smlm_drift._napari.correction import FRC_MAX_PIXELS, FRC_PIXEL_NM
+from smlm_drift._napari.methods import method_choices, method_label, method_short
 from smlm_drift._napari.results import TRUTH_KEY, drift_series
-from smlm_drift._widgets._worker import EstimateRunner
+from smlm_drift._widgets._worker import JobRunner
+from smlm_drift._widgets.dataset_picker import DatasetPicker
 from smlm_drift._widgets.drift_plot import DriftPlot
-from smlm_drift._widgets.drift_widget import layer_table, localization_layers
-from smlm_drift.estimators import METHODS, estimate_drift
-from smlm_drift.metrics import drift_rmse_nm
+from smlm_drift._widgets.option_controls import OptionsPanel
+from smlm_drift.estimators import METHODS
 
 if TYPE_CHECKING:
     import napari
 
+__all__ = ["CompareMethodsWidget", "DEFAULT_COMPARED", "COLUMNS"]
 
-class CompareMethodsWidget(QWidget):
-    """Run the checked methods with their defaults; table of seconds (and RMSE when the truth is known)."""
+#: Checked at start: one method of each family that is quick on any data.
+DEFAULT_COMPARED = ("rcc", "plss", "plss-tracks")
+COLUMNS = ("Method", "Seconds", "RMSE vs truth (nm)", "FRC resolution (nm)")
+
+
+def _number(value: float | None, digits: int = 2) -> str:
+    if value is None:
+        return "-"
+    return "not defined" if not math.isfinite(value) else f"{value:.{digits}f}"
+
+
+class CompareMethodsWidget(Container):
+    """Compare drift methods on one data set."""
 
     def __init__(self, napari_viewer: napari.Viewer) -> None:
-        super().__init__()
         self.viewer = napari_viewer
-        self.layer_combo = QComboBox()
-        self.checks = {m: QCheckBox(m) for m in METHODS}
-        for m in ("rcc", "plss", "plss-tracks"):
-            if m in self.checks:
-                self.checks[m].setChecked(True)
-        self.run_button = QPushButton("Compare")
-        self.cancel_button = QPushButton("Cancel")
-        self.table = QTableWidget(0, 3)
-        self.table.setHorizontalHeaderLabels(["method", "seconds", "RMSE vs truth (nm)"])
-        self.plot = DriftPlot()
-        self.status = QLabel("")
-        form = QFormLayout()
-        form.addRow("localizations", self.layer_combo)
-        grid = QGridLayout()
-        for n, box in enumerate(self.checks.values()):
-            grid.addWidget(box, n // 3, n % 3)
-        layout = QVBoxLayout(self)
-        layout.addLayout(form)
-        layout.addLayout(grid)
-        layout.addWidget(self.run_button)
-        layout.addWidget(self.cancel_button)
-        layout.addWidget(self.table)
-        layout.addWidget(self.plot)
-        layout.addWidget(self.status)
         self.results: list = []
-        self.runner = EstimateRunner(on_progress=lambda done, total: None)
-        self.run_button.clicked.connect(self.compare)
-        self.cancel_button.clicked.connect(self.runner.cancel)
-        self.viewer.layers.events.inserted.connect(self._refresh)
-        self.viewer.layers.events.removed.connect(self._refresh)
-        self._refresh()
+        self.rows: list[list[str]] = []
+        self.panels: dict[str, OptionsPanel] = {}
+        self.dataset = DatasetPicker(napari_viewer)
+        self.checks = {m: CheckBox(value=m in DEFAULT_COMPARED, text=label) for label, m in method_choices(METHODS)}
+        self.tune = ComboBox(label="Options of", choices=method_choices(METHODS), value="rcc",
+                             tooltip="Set the options each method runs with (auto: derived from the data)")
+        self.options_box = Container(labels=False)
+        self.with_frc = CheckBox(value=True, text="FRC resolution of each correction")
+        self.compare_button = PushButton(text="Compare")
+        self.cancel_button = PushButton(text="Cancel", enabled=False)
+        self.phase = Label(value="")
+        self.phase.native.setWordWrap(True)
+        self.progress_bar = ProgressBar(min=0, max=1, value=0, label="")
+        self.table = Table(value={"data": [], "index": [], "columns": list(COLUMNS)})
+        from qtpy.QtCore import Qt
+        from qtpy.QtWidgets import QHeaderView
 
-    def _refresh(self, *_: Any) -> None:
-        current = self.layer_combo.currentText()
-        self.layer_combo.clear()
-        names = [layer.name for layer in localization_layers(self.viewer)]
-        self.layer_combo.addItems(names)
-        if current in names:
-            self.layer_combo.setCurrentText(current)
+        header = self.table.native.horizontalHeader()
+        header.setSectionResizeMode(QHeaderView.ResizeMode.ResizeToContents)
+        header.setStretchLastSection(True)
+        self.table.native.setMinimumHeight(120)
+        self.status = Label(value="")
+        self.status.native.setWordWrap(True)
+        self.status.native.setAlignment(Qt.AlignmentFlag.AlignLeft)
+        methods = Container(widgets=list(self.checks.values()), labels=False)
+        buttons = Container(widgets=[self.compare_button, self.cancel_button], layout="horizontal", labels=False)
+        super().__init__(widgets=[self.dataset, methods, self.tune, self.options_box, self.with_frc, buttons,
+                                  self.phase, self.progress_bar, self.table, self.status])
+        self.plot = DriftPlot(theme=str(getattr(napari_viewer, "theme", "dark")))
+        self.native.layout().addWidget(self.plot)
+        napari_viewer.events.theme.connect(lambda *_: self.plot.set_theme(str(napari_viewer.theme)))
+        self.runner = JobRunner(on_progress=self._on_progress)
+        self.tune.changed.connect(self._show_panel)
+        self.compare_button.changed.connect(self.compare)
+        self.cancel_button.changed.connect(self.cancel)
+        self._show_panel()
 
-    def compare(self) -> None:
-        from napari.utils.notifications import show_error
+    def panel(self, method: str) -> OptionsPanel:
+        if method not in self.panels:
+            self.panels[method] = OptionsPanel(method)
+        return self.panels[method]
 
-        name = self.layer_combo.currentText()
-        if name not in self.viewer.layers:
-            show_error("choose a localizations layer first")
+    def _show_panel(self, *_: Any) -> None:
+        self.options_box.clear()
+        self.options_box.append(self.panel(self.tune.value))
+
+    def set_checked(self, methods: tuple[str, ...] | list[str]) -> None:
+        for m, box in self.checks.items():
+            box.value = m in methods
+
+    # ---------------------------------------------------------------- run
+    def compare(self, *_: Any) -> None:
+        """Run the checked methods one after the other in a worker; rows appear as each finishes."""
+        from smlm_drift.estimators import estimate_drift
+        from smlm_drift.estimators.common.progress import prefixed, report
+        from smlm_drift.metrics import drift_rmse_nm, frc_curve
+
+        if self.runner.busy:
             return
-        layer = self.viewer.layers[name]
+        methods = [m for m, box in self.checks.items() if box.value]
         try:
-            locs = layer_table(layer)
+            dataset = self.dataset.current()
+            locs = dataset.table()
+            if not methods:
+                raise ValueError("check at least one method to compare")
         except ValueError as exc:
-            show_error(str(exc))
-            self.status.setText(f"error: {exc}")
+            self._status(str(exc), error=True)
             return
-        truth = layer.metadata.get(TRUTH_KEY)
-        methods = [m for m, box in self.checks.items() if box.isChecked()]
+        truth = dataset.metadata.get(TRUTH_KEY)
+        options = {m: self.panel(m).values() for m in methods}
+        with_frc = bool(self.with_frc.value)
 
-        def run_all(progress):
-            out = []
+        def job(progress):
+            from smlm_drift.drift import apply_drift
+
             for n, method in enumerate(methods):
-                out.append(estimate_drift(locs, method=method))
-                progress(n + 1, len(methods))
-            return out
+                step = prefixed(progress, f"{method_label(method)} ({n + 1} of {len(methods)})")
+                start = time.perf_counter()
+                result = estimate_drift(locs, method=method, progress=step, **options[method])
+                seconds = time.perf_counter() - start
+                rmse = drift_rmse_nm(result, truth) if truth is not None else None
+                frc = None
+                if with_frc:
+                    report(step, 0, 1, "FRC resolution")
+                    frc = frc_curve(apply_drift(locs, result), pixel_nm=FRC_PIXEL_NM, rng=0,
+                                    max_pixels=FRC_MAX_PIXELS).resolution_nm
+                    report(step, 1, 1, "FRC resolution")
+                yield method, result, seconds, rmse, frc
 
-        self.status.setText(f"running {', '.join(methods)}…")
-        self.runner.start(run_all, on_done=lambda results: self.show_results(results, truth),
-                          on_error=lambda exc: (self.status.setText(f"error: {exc}"), show_error(str(exc))),
-                          on_cancelled=lambda: self.status.setText("cancelled"))
+        self.results, self.rows = [], []
+        self._truth = truth
+        self._show_rows()
+        self.plot.show_series([])
+        self._warnings: list[str] = []
+        self._running(True)
+        self._status(f"Comparing {', '.join(method_label(m) for m in methods)}…")
+        self.runner.start(job, on_yield=self._on_result, on_warning=self._on_warning, on_error=self._on_error,
+                          on_done=self._on_done)
 
-    def show_results(self, results: list, truth: Any) -> None:
-        self.results = list(results)
-        self.table.setRowCount(len(results))
-        for row, r in enumerate(results):
-            self.table.setItem(row, 0, QTableWidgetItem(r.method))
-            self.table.setItem(row, 1, QTableWidgetItem(f"{r.seconds:.3f}"))
-            rmse = f"{drift_rmse_nm(r, truth):.2f}" if truth is not None else "-"
-            self.table.setItem(row, 2, QTableWidgetItem(rmse))
-        self.plot.show_series([drift_series(r, truth=truth) for r in results])
-        self.status.setText(f"compared {len(results)} methods")
+    def cancel(self, *_: Any) -> None:
+        if self.runner.cancel() is not None:
+            self._running(False)
+            self._status(f"Cancelled after {len(self.results)} method(s).")
+
+    def _running(self, running: bool) -> None:
+        self.compare_button.enabled = not running
+        self.cancel_button.enabled = running
+        if not running:
+            self.phase.value = ""
+
+    def _on_progress(self, done: int, total: int, phase: str) -> None:
+        if self.runner.busy:
+            self.phase.value = phase
+            self.progress_bar.max = max(int(total), 1)
+            self.progress_bar.value = min(int(done), self.progress_bar.max)
+
+    def _on_result(self, value: tuple) -> None:
+        method, result, seconds, rmse, frc = value
+        self.results.append(result)
+        self.rows.append([method_label(method), f"{seconds:.2f}", _number(rmse), _number(frc, 1)])
+        self._show_rows()
+        self.plot.show_series([drift_series(r, truth=self._truth, label=method_short(r.method))
+                               for r in reversed(self.results)], others="")
+
+    def _show_rows(self) -> None:
+        self.table.value = {"data": self.rows, "index": [str(n + 1) for n in range(len(self.rows))],
+                            "columns": list(COLUMNS)}
+
+    def _on_warning(self, message: str) -> None:
+        self._warnings.append(message)
+        self._status(f"Warning: {message}", warning=True)
+
+    def _on_error(self, exc: BaseException) -> None:
+        self._running(False)
+        self._status(f"Compare failed: {exc}", error=True)
+
+    def _on_done(self) -> None:
+        self._running(False)
+        self.progress_bar.value = self.progress_bar.max
+        text = f"Compared {len(self.results)} method(s)"
+        if self._warnings:
+            self._status(f"{text}; {len(self._warnings)} warning(s): " + " | ".join(self._warnings), warning=True)
+        else:
+            self._status(text)
+
+    def _status(self, text: str, *, warning: bool = False, error: bool = False) -> None:
+        self.status.value = text
+        colour = "#ff6b6b" if error else "#e3b617" if warning else ""
+        self.status.native.setStyleSheet(f"color: {colour};" if colour else "")

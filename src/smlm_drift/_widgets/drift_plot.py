@@ -1,4 +1,5 @@
-"""A matplotlib dock that draws drift traces (x, y[, z] against frame), ±1 std bands and the truth."""
+"""The drift-trace plot: x, y (and z, on its own axes) against frame, ±1 std bands, the truth dashed in each
+axis's colour with the RMSE in the title, earlier traces kept for comparison; coloured from napari's theme."""
 
 from __future__ import annotations
 
@@ -8,39 +9,110 @@ from qtpy.QtWidgets import QVBoxLayout, QWidget
 
 from smlm_drift._napari.results import DriftSeries
 
-_COLOURS = {"x": "tab:blue", "y": "tab:orange", "z": "tab:green"}
+__all__ = ["DriftPlot", "AXIS_COLOURS", "plot_colours"]
+
+#: One colour per axis, legible on dark and light backgrounds; the truth uses the same colour, dashed.
+AXIS_COLOURS = {"x": "#4e9be8", "y": "#f28e2b", "z": "#59c26b"}
+#: Line styles of the current trace and of earlier ones kept for comparison.
+EARLIER_STYLES = (":", "-.", (0, (1, 3)))
+
+
+def plot_colours(theme_name: str) -> dict[str, str]:
+    """Background, text and grid colours of napari's theme `theme_name` (the dark theme when unknown)."""
+    from napari.utils.theme import get_theme
+
+    try:
+        theme = get_theme(theme_name)
+    except (KeyError, ValueError):
+        theme = get_theme("dark")
+    return {"background": theme.background.as_hex(), "text": theme.text.as_hex(),
+            "grid": theme.foreground.as_hex(), "warning": theme.warning.as_hex()}
 
 
 class DriftPlot(QWidget):
-    """Drift traces; :meth:`show_series` replaces what is drawn."""
+    """The traces drawn by :meth:`show_series`: the first series is the current run, the others are earlier runs."""
 
-    def __init__(self, parent: QWidget | None = None) -> None:
+    def __init__(self, parent: QWidget | None = None, *, theme: str = "dark") -> None:
         super().__init__(parent)
-        self.figure = Figure(figsize=(5, 2.6), tight_layout=True)
+        self.figure = Figure(figsize=(6, 2.8), layout="constrained")
         self.canvas = FigureCanvasQTAgg(self.figure)
-        self.axes = self.figure.add_subplot(111)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.canvas)
         self.series: list[DriftSeries] = []
-        self.setMinimumHeight(200)
+        self.colours = plot_colours(theme)
+        self.title = ""
+        self._others = "earlier"
+        self.setMinimumHeight(220)
+        self.show_series([])
 
-    def show_series(self, series: list[DriftSeries]) -> None:
+    def set_theme(self, theme: str) -> None:
+        """Follow napari's theme (dark, light)."""
+        self.colours = plot_colours(theme)
+        self.show_series(self.series, others=self._others)
+
+    def show_series(self, series: list[DriftSeries], *, others: str = "earlier") -> None:
+        """Draw `series`: the current run first, then earlier ones (thinner, dotted; titled `others`)."""
         self.series = list(series)
-        ax = self.axes
-        ax.clear()
-        styles = ["-", "--", ":", "-."]
+        self._others = others
+        fig, c = self.figure, self.colours
+        fig.clear()
+        fig.set_facecolor(c["background"])
+        has_z = any("z" in s.axes for s in self.series)
+        axes_xy = fig.add_subplot(2 if has_z else 1, 1, 1)
+        panels = {"x": axes_xy, "y": axes_xy}
+        if has_z:
+            panels["z"] = fig.add_subplot(2, 1, 2, sharex=axes_xy)
+        for ax in set(panels.values()):
+            self._style(ax)
         for n, s in enumerate(self.series):
-            for j, axis in enumerate(s.axes):
-                colour = _COLOURS.get(axis)
-                ax.plot(s.frames, s.drift_nm[:, j], styles[n % 4], color=colour, lw=1.2, label=f"{s.label} {axis}")
-                if s.lower_nm is not None:
-                    ax.fill_between(s.frames, s.lower_nm[:, j], s.upper_nm[:, j], color=colour, alpha=0.2, lw=0)
-                if s.truth_nm is not None and n == 0:
-                    ax.plot(s.frames, s.truth_nm[:, j], color="black", lw=0.8, alpha=0.7,
-                            label="truth" if j == 0 else None)
-        ax.set_xlabel("frame")
-        ax.set_ylabel("drift (nm)")
-        if self.series:
-            ax.legend(fontsize=7, ncol=2, loc="best")
+            self._draw(s, panels, current=n == 0, style=EARLIER_STYLES[(n - 1) % len(EARLIER_STYLES)])
+        bottom = panels.get("z", axes_xy)
+        bottom.set_xlabel("frame", color=c["text"])
+        axes_xy.set_ylabel("x, y drift (nm)", color=c["text"])
+        if has_z:
+            panels["z"].set_ylabel("z drift (nm)", color=c["text"])
+        self.title = self._title()
+        axes_xy.set_title(self.title, color=c["text"], fontsize=9, loc="left")
+        for ax in set(panels.values()):
+            if ax.get_legend_handles_labels()[0]:
+                legend = ax.legend(fontsize=7, ncol=3, loc="best", facecolor=c["background"],
+                                   edgecolor=c["grid"], labelcolor=c["text"])
+                legend.get_frame().set_alpha(0.8)
+        if not self.series:
+            axes_xy.text(0.5, 0.5, "Estimate a drift to see its trace here", ha="center", va="center",
+                         transform=axes_xy.transAxes, color=c["text"])
         self.canvas.draw_idle()
+
+    def _style(self, ax) -> None:
+        c = self.colours
+        ax.set_facecolor(c["background"])
+        ax.tick_params(colors=c["text"], labelsize=8)
+        for spine in ax.spines.values():
+            spine.set_color(c["grid"])
+        ax.grid(True, color=c["grid"], lw=0.5, alpha=0.8)
+
+    def _draw(self, s: DriftSeries, panels: dict, *, current: bool, style) -> None:
+        for j, axis in enumerate(s.axes):
+            ax = panels[axis]
+            colour = AXIS_COLOURS.get(axis, self.colours["text"])
+            lost = axis in s.unmeasured
+            label = f"{s.label} {axis}" + (" (not measured)" if lost else "")
+            ax.plot(s.frames, s.drift_nm[:, j], "-" if current else style, color=colour,
+                    lw=1.4 if current else 1.0, alpha=0.35 if lost else (1.0 if current else 0.7), label=label)
+            if current and s.lower_nm is not None:
+                ax.fill_between(s.frames, s.lower_nm[:, j], s.upper_nm[:, j], color=colour, alpha=0.2, lw=0)
+            if current and s.truth_nm is not None:
+                ax.plot(s.frames, s.truth_nm[:, j], "--", color=colour, lw=0.9, alpha=0.9, label=f"truth {axis}")
+        if current and s.unmeasured:
+            panels["x"].text(0.01, 0.04, f"{', '.join(s.unmeasured)} not measured: the estimate is zero",
+                             transform=panels["x"].transAxes, color=self.colours["warning"], fontsize=8)
+
+    def _title(self) -> str:
+        parts = []
+        for n, s in enumerate(self.series):
+            text = s.label if n == 0 or not self._others else f"{self._others}: {s.label}"
+            if s.rmse_nm is not None:
+                text += f" (RMSE vs truth {s.rmse_nm:.2f} nm)"
+            parts.append(text)
+        return " | ".join(parts)

@@ -1,351 +1,355 @@
-"""The Drift correction widget: choose a layer and a method, tune options with a live preview, save."""
+"""The Drift correction widget: pick a data set and a method, tune its options (typed controls with *auto*),
+Estimate / Cancel with the phase and a bar per phase, see every warning, compare before and after, save.
+
+A thin shell: the work (estimate, correct, render, checks, FRC) runs in a worker
+(:mod:`smlm_drift._napari.correction`); :meth:`DriftCorrectionWidget.show_correction` hands finished layer data
+to napari.  File actions (save corrected / save trace / apply a drift file) are in
+:mod:`smlm_drift._widgets.drift_actions`.
+"""
 
 from __future__ import annotations
 
-import os
+import html
+import time
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-from qtpy.QtCore import QTimer
-from qtpy.QtWidgets import (
-    QCheckBox,
-    QComboBox,
-    QFileDialog,
-    QFormLayout,
-    QHBoxLayout,
-    QLabel,
-    QLineEdit,
-    QProgressBar,
-    QPushButton,
-    QSpinBox,
-    QVBoxLayout,
-    QWidget,
-)
+from magicgui.widgets import CheckBox, ComboBox, Container, Label, ProgressBar, PushButton, SpinBox
+from qtpy.QtCore import Qt, QTimer
 
-from smlm_drift._napari.layers import TABLE_KEY, table_from_layer, table_layer_data
-from smlm_drift._napari.results import (
-    DRIFT_KEY,
-    TRUTH_KEY,
-    drift_series,
-    likelihood_layer_data,
-    links_layer_data,
-)
-from smlm_drift._widgets._worker import EstimateRunner
-from smlm_drift._widgets.drift_plot import DriftPlot
-from smlm_drift.drift import DriftResult, apply_drift
-from smlm_drift.estimators import METHODS, estimate_drift
-from smlm_drift.estimators.options import parse_option_value, text_options
-from smlm_drift.io import write_localizations
-from smlm_drift.metrics import drift_rmse_nm
-from smlm_drift.table import LocalizationTable
+from smlm_drift._napari.before_after import VIEWS, BeforeAfter, frc_text
+from smlm_drift._napari.correction import Correction, can_estimate_z, correct_dataset, frc_resolution_nm
+from smlm_drift._napari.datasets import project_all_z, remove_owned, update_or_add
+from smlm_drift._napari.methods import AUTO_RULE, method_choices, method_label, method_short
+from smlm_drift._napari.results import TRUTH_KEY, drift_series, likelihood_layer_data
+from smlm_drift._widgets._worker import JobRunner
+from smlm_drift._widgets.dataset_picker import DatasetPicker
+from smlm_drift._widgets.drift_actions import DriftFileActions
+from smlm_drift._widgets.option_controls import OptionsPanel
+from smlm_drift._widgets.trace_dock import TraceDock
+from smlm_drift.estimators import METHODS
 
 if TYPE_CHECKING:
     import napari
 
+__all__ = ["DriftCorrectionWidget", "PREVIEW_DEBOUNCE_MS", "PREVIEW_MAX_SECONDS", "MAX_TRACES"]
+
 #: Quiet time (ms) after the last option change before the live preview re-estimates.
 PREVIEW_DEBOUNCE_MS = 600
-#: Metadata flag marking layers this widget made (and may update in place).
-OWNER_KEY = "smlm_drift_result_of"
+#: Live preview re-runs a method only when its last run on this data set took at most this long (s);
+#: longer ones wait for Estimate, so tuning never silently starts a long run.
+PREVIEW_MAX_SECONDS = 3.0
+#: Traces in the plot when earlier ones are kept: the current one and this many minus one before it.
+MAX_TRACES = 3
+#: Colours of the status line (napari's dark theme has no "error" legible on its background).
+STATUS_COLOURS = {"info": "", "warning": "#e3b617", "error": "#ff6b6b"}
 
 
-def localization_layers(viewer: napari.Viewer) -> list[Any]:
-    """Layers that carry a localization table (ours, or Points layers with a 'frame' feature)."""
-    out = []
-    for layer in viewer.layers:
-        if OWNER_KEY in layer.metadata:
-            continue
-        if isinstance(layer.metadata.get(TABLE_KEY), LocalizationTable):
-            out.append(layer)
-        elif layer._type_string == "points" and "frame" in getattr(layer, "features", {}):
-            out.append(layer)
-    # Points first (the table itself), renders after (for tables too large for Points)
-    return sorted(out, key=lambda layer: layer._type_string != "points")
-
-
-def layer_table(layer: Any) -> LocalizationTable:
-    """The localization table behind a layer (positions from the layer's data when it is Points)."""
-    data = getattr(layer, "data", None) if layer._type_string == "points" else None
-    return table_from_layer(data, {"metadata": layer.metadata, "features": getattr(layer, "features", None)})
-
-
-class DriftCorrectionWidget(QWidget):
-    """Estimate drift of a localizations layer, preview the correction live, save the corrected table."""
+class DriftCorrectionWidget(Container):
+    """Estimate the drift of a data set, preview and compare the correction, save it."""
 
     def __init__(self, napari_viewer: napari.Viewer) -> None:
-        super().__init__()
         self.viewer = napari_viewer
-        self.result: DriftResult | None = None
-        self.corrected: LocalizationTable | None = None
-        self.source_name: str | None = None
-        self.plot: DriftPlot | None = None
-        self._plot_dock = None
-        self.option_fields: dict[str, QLineEdit] = {}
+        self.correction: Correction | None = None
+        self.traces: list = []
+        self.run_warnings: list[str] = []
+        self.status_level = "info"
+        self.frc: dict[str, float | None] = {"before": None, "after": None}
+        self._frc_before: dict[int, tuple[Any, float]] = {}
+        self._last_run: tuple[str, str, float] | None = None  # data set, method, seconds
+        self._started = 0.0
+        self._pbar: Any = None
+        self.panels: dict[str, OptionsPanel] = {}
 
-        self.layer_combo = QComboBox()
-        self.method_combo = QComboBox()
-        self.method_combo.addItems(["auto", *METHODS])
-        self.options_form = QFormLayout()
-        self.bin_spin = QSpinBox()
-        self.bin_spin.setRange(0, 10**7)
-        self.bin_spin.setToolTip("SMSS methods: the bin whose likelihood surface is shown as an image layer")
-        self.preview_check = QCheckBox("live preview")
-        self.preview_check.setChecked(True)
-        self.estimate_button = QPushButton("Estimate")
-        self.cancel_button = QPushButton("Cancel")
-        self.cancel_button.setEnabled(False)
-        self.save_button = QPushButton("Save corrected…")
-        self.save_button.setEnabled(False)
-        self.progress = QProgressBar()
-        self.progress.setRange(0, 1)
-        self.status = QLabel("")
-        self.status.setWordWrap(True)
+        self.dataset = DatasetPicker(napari_viewer)
+        self.method = ComboBox(label="Method", choices=method_choices(["auto", *METHODS]), value="auto",
+                               tooltip="How the drift is estimated (docs/algorithms.md describes each method)")
+        self.auto_reason = Label(value=AUTO_RULE)
+        self.options_box = Container(labels=False)
+        self.correct_z = CheckBox(value=True, text="Correct z",
+                                  tooltip="3D data: estimate and subtract the axial drift too")
+        self.live_preview = CheckBox(value=True, text=f"Live preview (runs under {PREVIEW_MAX_SECONDS:g} s)")
+        self.keep_previous = CheckBox(value=False, text="Keep the previous trace for comparison")
+        self.estimate_button = PushButton(text="Estimate")
+        self.cancel_button = PushButton(text="Cancel", enabled=False)
+        self.phase = Label(value="")
+        self.progress_bar = ProgressBar(min=0, max=1, value=0, label="")
+        self.status = Label(value="Open a localization file (File > Open) or a sample, then press Estimate.")
+        self.view = ComboBox(label="Before / after", choices=[(w, k) for k, w in VIEWS.items()], value="after",
+                             enabled=False, tooltip="Compare the corrected data with the original")
+        self.frc_label = Label(value="")
+        self.bin_spin = SpinBox(label="Likelihood of bin", min=0, max=10**7, visible=False,
+                                tooltip="SMSS methods: the log-likelihood over candidate shifts of this bin")
+        self.trace_button = PushButton(text="Show drift trace")
+        self.files = DriftFileActions(self)
+        for label in (self.auto_reason, self.status, self.phase, self.frc_label):
+            label.native.setWordWrap(True)
+            label.native.setAlignment(Qt.AlignmentFlag.AlignLeft)
+        buttons = Container(widgets=[self.estimate_button, self.cancel_button], layout="horizontal", labels=False)
+        checks = Container(widgets=[self.correct_z, self.live_preview, self.keep_previous], labels=False)
+        super().__init__(widgets=[self.dataset, self.method, self.auto_reason, self.options_box, checks, buttons,
+                                  self.phase, self.progress_bar, self.status, self.view, self.frc_label,
+                                  self.bin_spin, self.trace_button, self.files.buttons])
 
-        top = QFormLayout()
-        top.addRow("localizations", self.layer_combo)
-        top.addRow("method", self.method_combo)
-        buttons = QHBoxLayout()
-        for b in (self.estimate_button, self.cancel_button):
-            buttons.addWidget(b)
-        layout = QVBoxLayout(self)
-        layout.addLayout(top)
-        layout.addLayout(self.options_form)
-        bin_row = QFormLayout()
-        bin_row.addRow("likelihood of bin", self.bin_spin)
-        layout.addLayout(bin_row)
-        layout.addWidget(self.preview_check)
-        layout.addLayout(buttons)
-        layout.addWidget(self.progress)
-        layout.addWidget(self.save_button)
-        layout.addWidget(self.status)
-        layout.addStretch(1)
-
-        self.runner = EstimateRunner(on_progress=self._on_progress)
-        self.debounce = QTimer(self)
+        self.runner = JobRunner(on_progress=self._on_progress)
+        self.before_after = BeforeAfter(napari_viewer)
+        self.trace = TraceDock(napari_viewer, title="Drift trace")
+        self.debounce = QTimer()
         self.debounce.setSingleShot(True)
         self.debounce.setInterval(PREVIEW_DEBOUNCE_MS)
         self.debounce.timeout.connect(self._preview)
 
-        self.method_combo.currentTextChanged.connect(self._rebuild_options)
-        self.bin_spin.valueChanged.connect(self._show_likelihood)
-        self.estimate_button.clicked.connect(self.estimate)
-        self.cancel_button.clicked.connect(self.cancel)
-        self.save_button.clicked.connect(self._save_dialog)
-        self.viewer.layers.events.inserted.connect(self._refresh_layers)
-        self.viewer.layers.events.removed.connect(self._refresh_layers)
-        self._refresh_layers()
-        self._rebuild_options(self.method_combo.currentText())
+        self.method.changed.connect(self._method_changed)
+        self.dataset.changed.connect(self._dataset_changed)
+        self.estimate_button.changed.connect(self.estimate)
+        self.cancel_button.changed.connect(self.cancel)
+        self.view.changed.connect(self._show_view)
+        self.bin_spin.changed.connect(self._show_likelihood)
+        self.trace_button.changed.connect(self.trace.show)
+        self._method_changed()
+        self._dataset_changed()
 
     # ----------------------------------------------------------------- inputs
-    def _refresh_layers(self, *_: Any) -> None:
-        current = self.layer_combo.currentText()
-        names = [layer.name for layer in localization_layers(self.viewer)]
-        self.layer_combo.blockSignals(True)
-        self.layer_combo.clear()
-        self.layer_combo.addItems(names)
-        if current in names:
-            self.layer_combo.setCurrentText(current)
-        self.layer_combo.blockSignals(False)
+    @property
+    def panel(self) -> OptionsPanel:
+        """The options of the chosen method."""
+        return self._panel_of(self.method.value)
 
-    def _rebuild_options(self, method: str) -> None:
-        while self.options_form.rowCount():
-            self.options_form.removeRow(0)
-        self.option_fields = {}
-        if method == "auto":
-            self.options_form.addRow(QLabel("auto chooses the method and all its options from the data;\n"
-                                            "pick a method to tune its options"))
-            self._option_changed()
-            return
-        for spec in text_options(method):
-            field = QLineEdit()
-            default = spec.default
-            field.setPlaceholderText("auto (from the data)" if default in (None, "auto") else str(default))
-            field.textChanged.connect(self._option_changed)
-            self.option_fields[spec.name] = field
-            self.options_form.addRow(spec.name, field)
-        self._option_changed()
+    def _panel_of(self, method: str) -> OptionsPanel:
+        if method not in self.panels:
+            panel = OptionsPanel(method)
+            panel.changed.connect(self._option_changed)
+            self.panels[method] = panel
+        return self.panels[method]
 
     def set_option(self, name: str, value: Any) -> None:
-        """Type a value into an option field (as a user would)."""
-        self.option_fields[name].setText("" if value is None else str(value))
+        """Enter a value in an option's control (unticks its auto), as a user would."""
+        self.panel.set_option(name, value)
 
-    def options(self) -> dict[str, Any]:
-        """The options typed in; empty fields keep their (data-derived) defaults."""
-        method = self.method_combo.currentText()
-        if method == "auto":
-            return {}
-        specs = {o.name: o for o in text_options(method)}
-        out = {}
-        for name, field in self.option_fields.items():
-            text = field.text().strip()
-            if text:
-                out[name] = parse_option_value(text, specs[name])
-        return out
+    def _method_changed(self, *_: Any) -> None:
+        method = self.method.value
+        self.options_box.clear()
+        self.options_box.append(self.panel)
+        self.auto_reason.visible = method == "auto"
+        self._update_z_control()
+        if self.correction is not None and not self.runner.busy:
+            self.set_status(f"{method_label(method)}: press Estimate to run it.")
+
+    def _dataset_changed(self, *_: Any) -> None:
+        for panel in self.panels.values():
+            panel.reset_used()
+        self.auto_reason.value = AUTO_RULE
+        self._update_z_control()
+        try:
+            dataset = self.dataset.current()
+        except ValueError:
+            return
+        project_all_z(self.viewer, dataset.table())
+
+    def _update_z_control(self) -> None:
+        try:
+            has_z = self.dataset.current().table().has_z
+        except ValueError:
+            has_z = False
+        method = self.method.value
+        self.correct_z.visible = has_z
+        self.correct_z.enabled = method == "auto" or can_estimate_z(method)
+        self.correct_z.tooltip = ("3D data: estimate and subtract the axial drift too" if self.correct_z.enabled
+                                  else f"{method_label(method)} estimates x and y only")
 
     def _option_changed(self, *_: Any) -> None:
-        if self.preview_check.isChecked() and self.result is not None:
-            self.debounce.start()
+        if not self.live_preview.value or self.correction is None or self.runner.busy:
+            return
+        last = self._last_run
+        if last is None or last[:2] != (self.dataset.value, self.method.value):
+            return
+        if last[2] > PREVIEW_MAX_SECONDS:
+            self.set_status(f"Live preview waits for Estimate: the last run took {last[2]:.1f} s "
+                             f"(it re-runs by itself only under {PREVIEW_MAX_SECONDS:g} s).", level=self.status_level)
+            return
+        self.debounce.start()
 
     def _preview(self) -> None:
-        if self.preview_check.isChecked():
+        if self.live_preview.value and not self.runner.busy:
             self.estimate()
 
-    def current_layer(self) -> Any:
-        name = self.layer_combo.currentText()
-        if not name or name not in self.viewer.layers:
-            raise ValueError("choose a localizations layer (open a localization file first)")
-        return self.viewer.layers[name]
-
     # -------------------------------------------------------------- running
-    def estimate(self) -> None:
-        """Start an estimate of the chosen layer with the chosen method (cancels a running one)."""
-        from napari.utils.notifications import show_error
-
+    def estimate(self, *_: Any) -> None:
+        """Start an estimate of the chosen data set with the chosen method and options."""
         try:
-            layer = self.current_layer()
-            locs = layer_table(layer)
-            method = self.method_combo.currentText()
-            options = self.options()
-        except (ValueError, KeyError) as exc:
-            show_error(str(exc))
-            self.status.setText(f"error: {exc}")
+            dataset = self.dataset.current()
+            locs = dataset.table()
+        except ValueError as exc:
+            self.set_status(str(exc), level="error")
             return
-        self.source_name = layer.name
-        truth = layer.metadata.get(TRUTH_KEY)
-        self._set_running(True)
-        self.status.setText(f"estimating with {method}…")
-        self.runner.start(
-            lambda progress: estimate_drift(locs, method=method, progress=progress, **options),
-            on_done=lambda result: self.show_result(locs, result, truth=truth),
-            on_error=self._on_error,
-            on_cancelled=self._on_cancelled,
-        )
+        method, options, correct_z = self.method.value, self.panel.values(), bool(self.correct_z.value)
+        truth = dataset.metadata.get(TRUTH_KEY)
+        cached = self._frc_before.get(id(locs))
+        name = dataset.name
 
-    def cancel(self) -> None:
-        """Stop the running estimate; the viewer keeps the layers of the last finished one."""
+        def job(progress):
+            correction = correct_dataset(locs, name=name, method=method, options=options, correct_z=correct_z,
+                                         truth=truth, progress=progress)
+            yield correction
+            before = cached[1] if cached else frc_resolution_nm(locs, progress=progress,
+                                                                 phase="FRC resolution, before")
+            yield ("frc", locs, before, frc_resolution_nm(correction.corrected, progress=progress,
+                                                          phase="FRC resolution, after"))
+
+        self.start_job(job, f"Estimating with {method_label(method)}…", (name, method))
+
+    def start_job(self, job: Any, text: str, run: tuple[str, str]) -> None:
+        from napari.utils import progress as napari_progress
+
         self.debounce.stop()
-        self.runner.cancel()
+        self.run_warnings = []
+        self._set_running(True)
+        self.set_status(text)
+        self._started = time.perf_counter()
+        self._run = run
+        self._pbar = napari_progress(total=0, desc=text)
+        self.runner.start(job, on_yield=self._on_yield, on_warning=self._on_warning, on_error=self._on_error,
+                          on_done=self._on_done)
+
+    def cancel(self, *_: Any) -> None:
+        """Stop the running estimate at its next checkpoint; the widget is idle at once and the viewer keeps
+        the layers of the last finished run."""
+        self.debounce.stop()
+        if self.runner.cancel() is None:
+            return
+        self._set_running(False)
+        self.set_status("Cancelled; the layers show the last finished estimate.")
 
     def _set_running(self, running: bool) -> None:
-        self.estimate_button.setEnabled(not running)
-        self.cancel_button.setEnabled(running)
-        if running:
-            self.progress.setRange(0, 0)
+        self.estimate_button.enabled = not running
+        self.cancel_button.enabled = running
+        self.files.set_running(running)
+        if not running:
+            self.phase.value = ""
+            self.progress_bar.max, self.progress_bar.value = 1, 0
+            if self._pbar is not None:
+                self._pbar.close()
+                self._pbar = None
 
-    def _on_progress(self, done: int, total: int) -> None:
-        self.progress.setRange(0, max(total, 1))
-        self.progress.setValue(done)
+    def _on_progress(self, done: int, total: int, phase: str) -> None:
+        if not self.runner.busy:
+            return
+        self.phase.value = phase
+        self.progress_bar.max = max(int(total), 1)
+        self.progress_bar.value = min(int(done), self.progress_bar.max)
+        pbar = self._pbar
+        if pbar is not None:
+            pbar.total = max(int(total), 1)
+            pbar.n = min(int(done), pbar.total)
+            pbar.set_description(phase)
+            pbar.update(0)
+
+    def _on_warning(self, message: str) -> None:
+        self.run_warnings.append(message)
+        self.set_status(f"Warning: {message}", level="warning")
 
     def _on_error(self, exc: BaseException) -> None:
-        from napari.utils.notifications import show_error
-
         self._set_running(False)
-        self.progress.setRange(0, 1)
-        self.status.setText(f"error: {exc}")
-        show_error(f"drift estimation failed: {exc}")
+        self.set_status(f"Estimation failed: {exc}", level="error")
 
-    def _on_cancelled(self) -> None:
+    def _on_done(self) -> None:
         self._set_running(False)
-        self.progress.setRange(0, 1)
-        self.progress.setValue(0)
-        self.status.setText("cancelled; the layers show the last finished estimate")
+        self.progress_bar.value = self.progress_bar.max  # finished: a full bar
+
+    def _on_yield(self, value: Any) -> None:
+        if isinstance(value, Correction):
+            self._last_run = (*self._run, time.perf_counter() - self._started)
+            self.show_correction(value)
+        elif isinstance(value, tuple) and value and value[0] == "frc":
+            _, locs, before, after = value
+            self._frc_before[id(locs)] = (locs, before)
+            self.frc = {"before": before, "after": after}
+            self.frc_label.value = frc_text(before, after)
+            self._show_view()
 
     # -------------------------------------------------------------- results
-    def show_result(self, locs: LocalizationTable, result: DriftResult, *, truth: DriftResult | None = None) -> None:
-        """Push a finished estimate into the viewer: corrected layers, links, drift plot (update in place)."""
-        self._set_running(False)
-        self.progress.setRange(0, 1)
-        self.progress.setValue(1)
-        self.result = result
-        self.corrected = apply_drift(locs, result)
-        base = self.source_name or "localizations"
-        meta = {OWNER_KEY: base, DRIFT_KEY: result}
-        if truth is not None:
-            meta[TRUTH_KEY] = truth
-        for layer_data in table_layer_data(self.corrected, name=f"{base} corrected", metadata=meta):
-            self._update_or_add(layer_data)
-        links = getattr(result.diagnostics, "links", None)
-        if links is not None:
-            vectors = links_layer_data(locs, links, kept=getattr(result.diagnostics, "links_kept", None), name=f"{base} links")
-            vectors[1]["metadata"] = dict(meta)
-            self._update_or_add(vectors)
-        self._show_plot([drift_series(result, truth=truth, label=result.parameters.get("auto", result.method))])
-        self._show_likelihood()
-        used = ", ".join(f"{k}={_short(v)}" for k, v in result.parameters.items() if k in self.option_fields)
-        text = f"{result.parameters.get('auto', result.method)}: {result.seconds:.2f} s; {used}"
-        if truth is not None:
-            text += f"; RMSE vs truth {drift_rmse_nm(result, truth):.2f} nm"
-        self.status.setText(text)
-        self.save_button.setEnabled(True)
-        for name, field in self.option_fields.items():
-            if name in result.parameters and not field.text():
-                field.setPlaceholderText(f"auto (= {_short(result.parameters[name])})")
+    def show_correction(self, correction: Correction) -> None:
+        """Put a finished correction into the viewer: its layers (updated in place, stale diagnostics removed),
+        the trace, the used option values, the status with every warning, the before/after view."""
+        from napari.utils.notifications import show_warning
+
+        self.correction = correction
+        owner = correction.name
+        keep = set(correction.layer_names)
+        surfaces = getattr(correction.result.diagnostics, "likelihood_surfaces", None)
+        if surfaces is not None and len(surfaces):
+            keep.add(self._likelihood_name())
+        remove_owned(self.viewer, owner, keep=keep)
+        for layer_data in correction.layers:
+            update_or_add(self.viewer, layer_data, owner=owner)
+        project_all_z(self.viewer, correction.corrected)
+        series = drift_series(correction.result, truth=correction.truth,
+                              label=method_short(correction.method) if correction.method != "file" else "from file")
+        self.traces = ([series] + self.traces[: MAX_TRACES - 1]) if self.keep_previous.value else [series]
+        self.trace.plot_series(self.traces)
+        if correction.method in self.panels or correction.method in METHODS:
+            self._panel_of(correction.method).show_used(dict(correction.result.parameters))
+        self.bin_spin.visible = surfaces is not None and len(surfaces) > 0
+        if self.bin_spin.visible:
+            self.bin_spin.max = len(surfaces) - 1
+            self._show_likelihood()
+        for note in correction.notes:
+            if note.startswith("Auto chose"):
+                self.auto_reason.value = note
+        for message in correction.warnings:
+            show_warning(message)
+        self.frc = {"before": None, "after": None}
+        self.frc_label.value = frc_text(None, None)
+        self.view.enabled = True
+        self._show_view()
+        self.files.result_ready(correction)
+        self.set_status(self._summary(correction), level="warning" if self._warnings(correction) else "info")
+
+    def _warnings(self, correction: Correction) -> list[str]:
+        return [*self.run_warnings, *correction.warnings]
+
+    def _summary(self, correction: Correction) -> str:
+        result = correction.result
+        parts = [f"{method_label(correction.method)}: {result.seconds:.2f} s" if correction.method != "file"
+                 else "drift from file applied"]
+        if correction.truth is not None and self.traces and self.traces[0].rmse_nm is not None:
+            parts.append(f"RMSE vs truth {self.traces[0].rmse_nm:.2f} nm")
+        parts.extend(correction.notes)
+        warnings = self._warnings(correction)
+        if warnings:
+            parts.append(f"{len(warnings)} warning{'s' if len(warnings) > 1 else ''}: " + " | ".join(warnings))
+        return "; ".join(p for p in parts if p)
+
+    def set_status(self, text: str, *, level: str = "info") -> None:
+        self.status_level = level
+        self.status.value = text
+        colour = STATUS_COLOURS[level]
+        self.status.native.setStyleSheet(f"color: {colour};" if colour else "")
+        self.status.tooltip = html.escape(text)
+
+    def _show_view(self, *_: Any) -> None:
+        if self.correction is None:
+            return
+        name = self.correction.name
+        try:
+            before = list(self.dataset.current().layers) if self.dataset.value == name else []
+        except ValueError:
+            before = []
+        after = [layer for layer in self.viewer.layers if layer.name in self.correction.layer_names[:2]]
+        self.before_after.show(self.view.value, before=before, after=after,
+                               text=self.frc_label.value if self.view.value == "side by side" else "")
+
+    def _likelihood_name(self) -> str:
+        return f"{self.correction.name} likelihood (bin)"
 
     def _show_likelihood(self, *_: Any) -> None:
         """SMSS results: the log-likelihood surface over candidate shifts of the chosen bin, as an Image."""
-        if self.result is None:
+        if self.correction is None:
             return
-        surfaces = getattr(self.result.diagnostics, "likelihood_surfaces", None)
-        grid = getattr(self.result.diagnostics, "grid", None)
+        diagnostics = self.correction.result.diagnostics
+        surfaces, grid = getattr(diagnostics, "likelihood_surfaces", None), getattr(diagnostics, "grid", None)
         if surfaces is None or grid is None or len(surfaces) == 0:
             return
-        k = min(self.bin_spin.value(), len(surfaces) - 1)
-        surface = np.asarray(surfaces[k], dtype=float)
-        if surface.ndim != 2 or not np.all(np.isfinite(surface)):
-            return
-        base = self.source_name or "localizations"
-        layer = likelihood_layer_data(surface, step_nm=grid.pixel_nm, name=f"{base} likelihood (bin)")
-        layer[1]["metadata"] = {OWNER_KEY: base, "bin": k}
-        self._update_or_add(layer)
-
-    def _update_or_add(self, layer_data: tuple) -> Any:
-        data, kwargs, kind = layer_data
-        name = kwargs["name"]
-        if name in self.viewer.layers and OWNER_KEY in self.viewer.layers[name].metadata:
-            layer = self.viewer.layers[name]
-            if kind == "points":
-                layer.data = data
-                layer.features = kwargs["features"]
-            else:
-                layer.data = data
-            for attribute in ("scale", "translate", "contrast_limits"):
-                if attribute in kwargs:
-                    setattr(layer, attribute, kwargs[attribute])
-            layer.metadata.update(kwargs.get("metadata", {}))
-            return layer
-        adder = getattr(self.viewer, f"add_{kind}")
-        return adder(data, **kwargs)
-
-    def _show_plot(self, series: list) -> None:
-        if self.plot is None:
-            self.plot = DriftPlot()
-            self._plot_dock = self.viewer.window.add_dock_widget(self.plot, name="Drift trace", area="bottom")
-        self.plot.show_series(series)
-
-    # ----------------------------------------------------------------- save
-    def save_corrected(self, path: str | os.PathLike) -> str:
-        """Write the corrected table with the plugin's writers (format from the extension)."""
-        if self.corrected is None:
-            raise ValueError("nothing to save yet: press Estimate first")
-        return write_localizations(self.corrected, path)
-
-    def _save_dialog(self) -> None:
-        from napari.utils.notifications import show_error, show_info
-
-        path, _ = QFileDialog.getSaveFileName(self, "Save corrected localizations", "",
-                                              "ThunderSTORM CSV (*.csv);;Picasso HDF5 (*.hdf5)")
-        if not path:
-            return
-        try:
-            kind = self.save_corrected(path)
-        except (ValueError, OSError) as exc:
-            show_error(f"could not save: {exc}")
-            return
-        show_info(f"saved {len(self.corrected):,} corrected localizations to {path} ({kind})")
-
-
-def _short(value: Any) -> str:
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(_short(v) for v in value) + "]"
-    return str(value)
+        k = min(int(self.bin_spin.value), len(surfaces) - 1)
+        layer = likelihood_layer_data(surfaces[k], step_nm=grid.pixel_nm, name=self._likelihood_name())
+        layer[1]["metadata"] = {"bin": k}
+        update_or_add(self.viewer, layer, owner=self.correction.name)

@@ -1,0 +1,105 @@
+"""Before / after views of a correction: the corrected data alone, the original alone, or both side by side in
+napari's grid mode, with the FRC resolution of each in the canvas's text overlay.
+
+napari's model only (works on a ``ViewerModel``).  Side by side hides every other layer (each visible layer
+takes a grid cell) and puts them back when the view changes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+__all__ = ["VIEWS", "BeforeAfter", "frc_text"]
+
+#: View name -> words for the picker.
+VIEWS: dict[str, str] = {
+    "after": "After (corrected)",
+    "before": "Before (original)",
+    "side by side": "Side by side: before | after",
+}
+
+
+def frc_text(before_nm: float | None, after_nm: float | None) -> str:
+    """``"FRC resolution: before 52.7 nm, after 41.3 nm"`` (``"not defined"`` when the curve never falls below
+    the threshold, as on sparse beads; ``"…"`` while it is computed)."""
+    def word(v: float | None) -> str:
+        if v is None:
+            return "…"
+        return "not defined" if not math.isfinite(v) else f"{v:.1f} nm"
+
+    return f"FRC resolution: before {word(before_nm)}, after {word(after_nm)}"
+
+
+def _grid(viewer: Any) -> Any:
+    canvas = getattr(viewer, "canvas", None)  # napari >= 0.9
+    return canvas.grid if canvas is not None and hasattr(canvas, "grid") else viewer.grid
+
+
+def _text_overlay(viewer: Any) -> Any:
+    canvas = getattr(viewer, "canvas", None)
+    return canvas.overlays.text if canvas is not None and hasattr(canvas, "overlays") else viewer.text_overlay
+
+
+def _renders(layers: Sequence[Any]) -> list[Any]:
+    from napari.layers import Image
+
+    images = [layer for layer in layers if isinstance(layer, Image)]
+    return images or list(layers)
+
+
+class BeforeAfter:
+    """Switches a viewer between the views of one correction (layers of the original and of the result)."""
+
+    def __init__(self, viewer: Any) -> None:
+        self.viewer = viewer
+        self.view = "after"
+        self._hidden: list[Any] = []  # layers side by side hid, to show again
+        self._grid_before: tuple[bool, int] | None = None
+
+    def show(self, view: str, *, before: Sequence[Any], after: Sequence[Any], text: str = "") -> None:
+        """Show `view` (a key of ``VIEWS``) of the `before` and `after` layers."""
+        if view not in VIEWS:
+            raise ValueError(f"view must be one of {list(VIEWS)}, got {view!r}")
+        self._leave_side_by_side()
+        overlay = _text_overlay(self.viewer)
+        if view == "side by side":
+            shown = _renders(before)[:1] + _renders(after)[:1]
+            self._hidden = [layer for layer in self.viewer.layers if layer.visible and layer not in shown]
+            for layer in self._hidden:
+                layer.visible = False
+            for layer in shown:
+                layer.visible = True
+            grid = _grid(self.viewer)
+            self._grid_before = (grid.enabled, grid.stride)
+            grid.stride = 1  # the original (lower in the layer list) on the left
+            grid.enabled = True
+            overlay.text = f"before (left) | after (right)   {text}".rstrip()
+            overlay.visible = True
+            self.viewer.reset_view()
+        else:
+            for layer in before:
+                layer.visible = view == "before"
+            for layer in after:
+                layer.visible = view == "after"
+            overlay.text = text
+            overlay.visible = bool(text)
+        self.view = view
+
+    def _leave_side_by_side(self) -> None:
+        if self._grid_before is not None:
+            grid = _grid(self.viewer)
+            grid.enabled, grid.stride = self._grid_before
+            self._grid_before = None
+        for layer in self._hidden:
+            if layer in self.viewer.layers:
+                layer.visible = True
+        self._hidden = []
+
+    def reset(self) -> None:
+        """Leave side by side (grid off, hidden layers back) and clear the overlay text."""
+        self._leave_side_by_side()
+        overlay = _text_overlay(self.viewer)
+        overlay.text, overlay.visible = "", False
+        self.view = "after"
