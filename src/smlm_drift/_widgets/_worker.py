@@ -3,8 +3,12 @@
 A job is a generator function ``job(progress)``: it runs the compute tier (which calls
 ``progress(done, total, phase)`` at its checkpoints) and yields what the GUI should show as soon as it is
 ready (the correction first, the FRC after).  Every signal of the worker is connected: ``yielded`` to the
-widget's handler, ``warned`` to its status line (napari itself turns each warning into a notification),
-``errored`` to an error status, ``returned``/``finished`` to going idle.
+widget's handler, ``warned`` to a napari warning notification and the widget's status line (each distinct
+message of a run once), ``errored`` to an error notification and status, ``finished`` to going idle.
+
+The worker is superqt's (the one napari's ``thread_worker`` wraps) rather than napari's own: napari's relays
+warnings to its notification manager, which shows a message only the first time in a session - the second
+run with the same warning would look clean.  Here every run shows its warnings.
 
 Cancel makes the widget idle at once and the job's next checkpoint raise :class:`Cancelled`; the worker
 ends there and whatever it would still have yielded is dropped.  Each cancel is recorded
@@ -102,7 +106,7 @@ class JobRunner(QObject):
         on_done: Callable[[], None],
     ) -> None:
         """Run `job` in a worker thread; handlers are called in the GUI thread, only for the current run."""
-        from napari.qt.threading import create_worker
+        from superqt.utils import create_worker
 
         self.cancel()
         cancel = threading.Event()
@@ -145,13 +149,26 @@ class JobRunner(QObject):
             if current():
                 on_yield(value)
 
+        shown: set[str] = set()
+
         def warned(args: tuple) -> None:
-            if current():
-                on_warning(str(args[0]))
+            from napari.utils.notifications import show_warning
+
+            message = str(args[0])
+            if current() and message not in shown:
+                shown.add(message)
+                show_warning(message)
+                on_warning(message)
 
         def errored(exc: BaseException) -> None:
+            from napari.utils.notifications import notification_manager, show_error
+
             if current():
                 self.worker = None
+                if isinstance(exc, ValueError | OSError):  # bad input: the message says what to fix
+                    show_error(str(exc))
+                else:  # a bug: napari's error notification, with the traceback
+                    notification_manager.receive_error(type(exc), exc, exc.__traceback__)
                 on_error(exc)
 
         def finished() -> None:

@@ -233,6 +233,9 @@ class DriftCorrectionWidget(Container):
     def _on_progress(self, done: int, total: int, phase: str) -> None:
         if not self.runner.busy:
             return
+        method = self._run[1]
+        if method in METHODS and not phase.startswith(method):  # name the method the phase belongs to
+            phase = f"{method_short(method)}: {phase}"
         self.phase.value = phase
         self.progress_bar.max = max(int(total), 1)
         self.progress_bar.value = min(int(done), self.progress_bar.max)

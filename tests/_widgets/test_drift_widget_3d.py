@@ -1,0 +1,73 @@
+"""Item 5: 3D data as (z, y, x) Points coloured by z, a z-coloured render, a "Correct z" control, z in the
+trace; napari's 3D view shows them in depth and the 2D view shows every z."""
+
+import numpy as np
+from widget_harness import drift_widget, open_file, run_estimate, shown
+
+from smlm_drift import drift_rmse_nm
+
+#: The widget's RCC z trace against the injected axial drift (50 nm range, 13.3 nm RMS; 7.3 nm measured): the
+#: compute tier's 3D tests hold the estimators to their own tolerances, this checks the widget passes z through
+#: and corrects it (the error must also stay below this fraction of the uncorrected RMS).
+TOL_Z_NM = 10.0
+TOL_Z_FRACTION = 0.6
+
+
+def test_3d_table_opens_as_zyx_points_coloured_by_z(make_napari_viewer, sim3d_file, sim3d):
+    viewer = make_napari_viewer()
+    render, points = open_file(viewer, sim3d_file["locs"])
+    locs = sim3d.locs
+    assert points.data.shape == (len(locs), 3) and points.ndim == 3
+    np.testing.assert_allclose(points.data[:, 0], points.features["z_nm"])  # z first, as napari expects
+    assert [str(u) for u in points.units] == ["nanometer"] * 3
+    # colour by z: the lowest and the highest localization differ in colour, same-z ones do not
+    z = points.features["z_nm"].to_numpy()
+    low, high = np.argmin(z), np.argmax(z)
+    assert not np.allclose(points.face_color[low], points.face_color[high])
+    np.testing.assert_allclose(points.face_color, points.border_color)
+    assert render.rgb and render.data.shape[-1] == 3  # the render is coloured by z too
+    viewer.dims.ndisplay = 3  # the 3D view shows the points in depth
+    assert viewer.dims.ndisplay == 3 and list(viewer.dims.displayed) == [0, 1, 2]
+
+
+def test_2d_view_projects_every_z_once_the_widget_looks_at_it(make_napari_viewer, qtbot, sim3d_file, sim3d):
+    viewer = make_napari_viewer()
+    open_file(viewer, sim3d_file["locs"])
+    drift_widget(viewer, qtbot)
+    z = sim3d.locs.z_nm
+    point = viewer.dims.point[0]
+    assert point - viewer.dims.margin_left[0] <= z.min() and point + viewer.dims.margin_right[0] >= z.max()
+
+
+def test_correct_z_control_drives_the_axial_estimate(make_napari_viewer, qtbot, sim3d_file, sim3d):
+    viewer = make_napari_viewer()
+    open_file(viewer, sim3d_file["locs"])
+    widget = drift_widget(viewer, qtbot)
+    assert shown(widget.correct_z) and widget.correct_z.value
+    correction = run_estimate(qtbot, widget, "rcc")
+    assert correction.result.axes == ("x", "y", "z")
+    truth_z = sim3d.truth.drift.axis("z")
+    rmse_z = drift_rmse_nm(correction.result, sim3d.truth.drift, axes=("z",))
+    assert rmse_z < TOL_Z_NM and rmse_z < TOL_Z_FRACTION * truth_z.std()
+    np.testing.assert_allclose(correction.corrected.z_nm,
+                               sim3d.locs.z_nm - correction.result.at(sim3d.locs.frame, axes=("z",))[:, 0])
+    corrected = viewer.layers[f"{correction.name} corrected"]
+    np.testing.assert_allclose(corrected.data[:, 0], correction.corrected.z_nm)  # z of the Points corrected
+    plot = widget.trace.plot
+    assert len(plot.figure.axes) == 2 and "z" in plot.figure.axes[1].get_ylabel()  # z in the trace
+    widget.correct_z.value = False
+    correction = run_estimate(qtbot, widget)
+    assert correction.result.axes == ("x", "y")
+    np.testing.assert_allclose(correction.corrected.z_nm, sim3d.locs.z_nm)  # z left as it is
+
+
+def test_correct_z_is_off_for_methods_without_z_and_hidden_for_2d(make_napari_viewer, qtbot, sim3d_file, sim_file):
+    viewer = make_napari_viewer()
+    open_file(viewer, sim3d_file["locs"])
+    widget = drift_widget(viewer, qtbot)
+    widget.method.value = "smss-bayes"
+    assert not widget.correct_z.enabled and "x and y only" in widget.correct_z.tooltip
+    correction = run_estimate(qtbot, widget)
+    assert any("z is left as it is" in note for note in correction.notes)
+    open_file(viewer, sim_file["locs"])
+    assert widget.dataset.value == "sim_locs" and not shown(widget.correct_z)

@@ -1,0 +1,83 @@
+"""Item 2: nothing goes wrong silently.  Every warning of a run is a napari warning notification and an amber
+status line; a trace that was not measured says so and is not offered for saving."""
+
+import numpy as np
+import pytest
+from widget_harness import add_table, drift_widget, open_file, run_estimate
+
+from smlm_drift._widgets.drift_widget import STATUS_COLOURS
+
+
+def _warnings(notifications):
+    return [message for severity, message in notifications if "warning" in severity.lower()]
+
+
+@pytest.mark.parametrize("method", ["auto", "rcc", "plss", "smss-bayes"])
+def test_100_localizations_over_10000_frames_give_a_visible_warning(make_napari_viewer, qtbot, sparse_table,
+                                                                    notifications, method):
+    viewer = make_napari_viewer()
+    add_table(viewer, sparse_table, "sparse")
+    widget = drift_widget(viewer, qtbot)
+    run_estimate(qtbot, widget, method)
+    shown = _warnings(notifications)
+    assert any("100 localizations over" in m and "interpolated, not measured" in m for m in shown), shown
+    assert widget.status_level == "warning"
+    assert STATUS_COLOURS["warning"] in widget.status.native.styleSheet()  # amber
+    assert "warning" in widget.status.value
+
+
+def test_rcc_segments_too_sparse_to_correlate_are_named(make_napari_viewer, qtbot, sparse_table, notifications):
+    viewer = make_napari_viewer()
+    add_table(viewer, sparse_table, "sparse")
+    widget = drift_widget(viewer, qtbot)
+    run_estimate(qtbot, widget, "rcc")
+    assert any("localizations per segment" in m for m in _warnings(notifications))
+
+
+def test_engine_warnings_reach_the_notifications_and_the_status(make_napari_viewer, qtbot, shared_data,
+                                                                notifications):
+    """rcc on the ThunderSTORM 3D example finds no usable correlation and returns zero x/y drift (it warns)."""
+    viewer = make_napari_viewer()
+    open_file(viewer, shared_data / "thunderstorm-3d-leterrier" / "ThunderSTORM_TS3D.csv")
+    widget = drift_widget(viewer, qtbot)
+    correction = run_estimate(qtbot, widget, "rcc")
+    engine = "no pair of segments has a usable correlation"
+    assert any(engine in m for m in _warnings(notifications))  # the estimator's own warning, as a notification
+    assert any(engine in m for m in widget.run_warnings) and engine in widget.status.value
+    assert widget.status_level == "warning"
+    # the flat trace says it was not measured and cannot be saved as a result
+    assert not np.any(correction.result.axis("x")) and not np.any(correction.result.axis("y"))
+    series = widget.trace.series[0]
+    assert set(series.unmeasured) == {"x", "y"}
+    assert "not measured" in " ".join(t.get_text() for t in widget.trace.plot.figure.axes[0].texts)
+    assert not widget.files.save_button.enabled and not widget.files.save_trace_button.enabled
+    assert "not measured" in widget.files.save_button.tooltip
+
+
+def test_a_clean_run_has_a_plain_status(make_napari_viewer, qtbot, sim_file, notifications):
+    viewer = make_napari_viewer()
+    open_file(viewer, sim_file["locs"])
+    widget = drift_widget(viewer, qtbot)
+    run_estimate(qtbot, widget, "smss-bayes")
+    assert _warnings(notifications) == [] and widget.run_warnings == []
+    assert widget.status_level == "info" and widget.status.native.styleSheet() == ""
+    assert widget.files.save_button.enabled
+
+
+def test_a_failed_run_is_an_error_status_and_leaves_the_viewer_alone(make_napari_viewer, qtbot, sim_file,
+                                                                      notifications, monkeypatch):
+    import smlm_drift._widgets.drift_widget as module
+
+    def broken(*args, **kwargs):
+        raise ValueError("segment_frames must be <= the number of frames, got 10^9")
+
+    viewer = make_napari_viewer()
+    open_file(viewer, sim_file["locs"])
+    widget = drift_widget(viewer, qtbot)
+    names = [layer.name for layer in viewer.layers]
+    monkeypatch.setattr(module, "correct_dataset", broken)
+    widget.estimate_button.native.click()
+    qtbot.waitUntil(lambda: not widget.runner.alive, timeout=30_000)
+    assert widget.status_level == "error" and "segment_frames must be" in widget.status.value
+    assert any("segment_frames must be" in m for s, m in notifications if "error" in s.lower())
+    assert [layer.name for layer in viewer.layers] == names and widget.estimate_button.enabled
