@@ -63,3 +63,34 @@ def test_reader_declines_foreign_files(tmp_path):
     (tmp_path / "notes.txt").write_text("hello\nworld\n")
     assert get_reader(str(tmp_path / "notes.txt")) is None
     assert get_reader(str(tmp_path)) is None
+
+
+def _table_3d():
+    from smlm_drift import LocalizationTable
+
+    rng = np.random.default_rng(4)
+    n = 300
+    return LocalizationTable.from_arrays(frame=np.sort(rng.integers(0, 50, n)), x_nm=rng.uniform(0, 3000, n),
+                                         y_nm=rng.uniform(0, 2000, n), z_nm=rng.uniform(-400, 400, n))
+
+
+def test_3d_points_are_zyx_coloured_by_z_and_round_trip():
+    locs = _table_3d()
+    data, kwargs, _ = points_layer_data(locs)
+    np.testing.assert_array_equal(data, np.column_stack([locs.z_nm, locs.y_nm, locs.x_nm]))
+    assert kwargs["units"] == ("nm", "nm", "nm")
+    assert kwargs["face_color"] == "z_nm" and kwargs["face_colormap"] == "turbo"
+    assert kwargs["face_contrast_limits"][0] < kwargs["face_contrast_limits"][1]
+    assert table_from_layer(data, kwargs) is locs
+    moved = data.copy()
+    moved[:, 0] += 25.0  # the user moved points in z
+    np.testing.assert_allclose(table_from_layer(moved, kwargs).z_nm, locs.z_nm + 25.0)
+    plain = table_from_layer(data, {"features": kwargs["features"]})  # a Points layer without our table
+    np.testing.assert_allclose(plain.z_nm, locs.z_nm)
+
+
+def test_3d_render_is_rgb_and_2d_render_is_a_colormapped_histogram(small_table):
+    image, kwargs, _ = render_layer_data(_table_3d(), pixel_nm=50)
+    assert image.ndim == 3 and image.shape[-1] == 3 and kwargs["rgb"] and "colormap" not in kwargs
+    image2d, kwargs2d, _ = render_layer_data(small_table, pixel_nm=50)
+    assert image2d.ndim == 2 and kwargs2d["colormap"] == "magma"

@@ -38,3 +38,18 @@ def test_likelihood_surface_is_centred_on_zero_shift():
     data, kwargs, kind = likelihood_layer_data(surface, step_nm=4.0)
     assert kind == "image" and data.max() == 0.0
     assert kwargs["translate"] == (-8.0, -8.0) and kwargs["scale"] == (4.0, 4.0)
+
+
+def test_unmeasured_axes_are_the_all_zero_ones():
+    from smlm_drift._napari.results import unmeasured_axes
+
+    frames = np.arange(4)
+    flat_xy = DriftResult(frames=frames, drift_nm=np.column_stack([np.zeros(4), np.zeros(4), frames * 2.0]),
+                          axes=("x", "y", "z"))
+    assert unmeasured_axes(flat_xy) == ("x", "y")
+    moving = DriftResult(frames=frames, drift_nm=np.column_stack([frames * 1.0, -frames * 1.0]))
+    assert unmeasured_axes(moving) == ()
+    series = drift_series(flat_xy)
+    assert series.unmeasured == ("x", "y") and series.rmse_nm is None
+    truth = DriftResult(frames=frames, drift_nm=np.column_stack([frames * 1.0, frames * 0.0]))
+    assert drift_series(moving, truth=truth).rmse_nm > 0

@@ -32,7 +32,7 @@ OWNER_KEY = "smlm_drift_result_of"
 
 
 def is_points(layer: Any) -> bool:
-    """Whether `layer` is a napari Points layer (public API, no ``_type_string``)."""
+    """Whether `layer` is a napari Points layer (by its public class)."""
     from napari.layers import Points
 
     return isinstance(layer, Points)

@@ -55,11 +55,7 @@ class CompareMethodsWidget(Container):
         self.progress_bar = ProgressBar(min=0, max=1, value=0, label="")
         self.table = Table(value={"data": [], "index": [], "columns": list(COLUMNS)})
         from qtpy.QtCore import Qt
-        from qtpy.QtWidgets import QHeaderView
 
-        header = self.table.native.horizontalHeader()
-        header.setSectionResizeMode(QHeaderView.ResizeMode.ResizeToContents)
-        header.setStretchLastSection(True)
         self.table.native.setMinimumHeight(120)
         self.status = Label(value="")
         self.status.native.setWordWrap(True)
@@ -76,6 +72,7 @@ class CompareMethodsWidget(Container):
         self.compare_button.changed.connect(self.compare)
         self.cancel_button.changed.connect(self.cancel)
         self._show_panel()
+        self._show_rows()
 
     def panel(self, method: str) -> OptionsPanel:
         if method not in self.panels:
@@ -159,14 +156,18 @@ class CompareMethodsWidget(Container):
     def _on_result(self, value: tuple) -> None:
         method, result, seconds, rmse, frc = value
         self.results.append(result)
-        self.rows.append([method_label(method), f"{seconds:.2f}", _number(rmse), _number(frc, 1)])
+        self.rows.append([method_short(method), f"{seconds:.2f}", _number(rmse), _number(frc, 1)])
         self._show_rows()
         self.plot.show_series([drift_series(r, truth=self._truth, label=method_short(r.method))
                                for r in reversed(self.results)], others="")
 
     def _show_rows(self) -> None:
+        from qtpy.QtWidgets import QHeaderView
+
         self.table.value = {"data": self.rows, "index": [str(n + 1) for n in range(len(self.rows))],
                             "columns": list(COLUMNS)}
+        # columns fit their header and cells (setting the value re-creates the columns); a scroll bar if need be
+        self.table.native.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeMode.ResizeToContents)
 
     def _on_warning(self, message: str) -> None:
         self._warnings.append(message)

@@ -291,8 +291,9 @@ class DriftCorrectionWidget(Container):
         self.trace.plot_series(self.traces)
         if correction.method in self.panels or correction.method in METHODS:
             self._panel_of(correction.method).show_used(dict(correction.result.parameters))
-        self.bin_spin.visible = surfaces is not None and len(surfaces) > 0
-        if self.bin_spin.visible:
+        has_surfaces = surfaces is not None and len(surfaces) > 0
+        self.bin_spin.visible = has_surfaces
+        if has_surfaces:
             self.bin_spin.max = len(surfaces) - 1
             self._show_likelihood()
         for note in correction.notes:

@@ -1,0 +1,40 @@
+"""Before / after views on a viewer model."""
+
+import math
+
+import numpy as np
+import pytest
+from napari.components import ViewerModel
+
+from smlm_drift._napari.before_after import BeforeAfter, frc_text
+
+
+def _viewer():
+    viewer = ViewerModel()
+    before = [viewer.add_image(np.zeros((4, 4)), name="a render"), viewer.add_points(np.zeros((2, 2)), name="a")]
+    after = [viewer.add_image(np.zeros((4, 4)), name="a corrected render"),
+             viewer.add_points(np.zeros((2, 2)), name="a corrected")]
+    other = viewer.add_points(np.ones((1, 2)), name="notes")
+    return viewer, before, after, other
+
+
+def test_views_show_what_they_say_and_side_by_side_restores():
+    viewer, before, after, other = _viewer()
+    views = BeforeAfter(viewer)
+    views.show("after", before=before, after=after)
+    assert [l.visible for l in before + after] == [False, False, True, True]
+    views.show("before", before=before, after=after)
+    assert [l.visible for l in before + after] == [True, True, False, False]
+    views.show("side by side", before=before, after=after, text=frc_text(50.0, 40.0))
+    assert viewer.canvas.grid.enabled and [l.name for l in viewer.layers if l.visible] == ["a render",
+                                                                                          "a corrected render"]
+    assert "before 50.0 nm, after 40.0 nm" in viewer.canvas.overlays.text.text
+    views.show("after", before=before, after=after)
+    assert not viewer.canvas.grid.enabled and other.visible
+    with pytest.raises(ValueError, match="view must be one of"):
+        views.show("overlay", before=before, after=after)
+
+
+def test_frc_text_words():
+    assert frc_text(None, None) == "FRC resolution: before …, after …"
+    assert frc_text(math.nan, 41.26) == "FRC resolution: before not defined, after 41.3 nm"

@@ -1,0 +1,86 @@
+"""Compare methods (items 1 and 8): typed options per method, Compare not clickable mid-run, a header that is
+not cut, rows as each method finishes, RMSE against the truth and FRC resolution."""
+
+import pytest
+from widget_harness import open_file, press
+
+from smlm_drift import drift_rmse_nm
+from smlm_drift._widgets.compare_widget import COLUMNS, CompareMethodsWidget
+from smlm_drift.estimators import estimate_drift
+
+
+@pytest.fixture
+def compare(make_napari_viewer, qtbot, sim_file):
+    viewer = make_napari_viewer()
+    open_file(viewer, sim_file["locs"])
+    widget = CompareMethodsWidget(viewer)
+    qtbot.addWidget(widget.native)
+    return viewer, widget
+
+
+def test_compare_table_traces_and_rmse_against_the_truth(compare, qtbot, small_sim):
+    viewer, widget = compare
+    widget.set_checked(["dcc", "rcc"])
+    widget.tune.value = "rcc"
+    widget.panel("rcc").set_option("segment_frames", 200)  # a typed control of that method
+    press(widget.compare_button)
+    assert not widget.compare_button.enabled and widget.cancel_button.enabled  # not clickable mid-run
+    widget.compare()  # a second start while running does nothing
+    qtbot.waitUntil(lambda: not widget.runner.alive, timeout=90_000)
+    assert widget.compare_button.enabled and len(widget.results) == 2 == len(widget.rows)
+    methods = [r.method for r in widget.results]
+    assert sorted(methods) == ["dcc", "rcc"]
+    rcc = widget.results[methods.index("rcc")]
+    assert rcc.parameters["segment_frames"] == 200
+    for row, result in zip(widget.rows, widget.results):
+        assert float(row[2]) == pytest.approx(drift_rmse_nm(result, small_sim.truth.drift), abs=0.01)
+        assert float(row[3]) > 0  # FRC resolution in nm
+    locs = widget.dataset.current().table()
+    assert estimate_drift(locs, method="rcc", segment_frames=200).drift_nm == pytest.approx(rcc.drift_nm)
+    assert len(widget.plot.series) == 2 and "Compared 2" in widget.status.value
+
+
+def test_header_is_not_cut(compare, qtbot):
+    viewer, widget = compare
+    widget.set_checked(["rcc"])
+    widget.with_frc.value = False
+    widget.native.resize(420, 900)
+    widget.native.show()
+    qtbot.waitExposed(widget.native)
+    press(widget.compare_button)
+    qtbot.waitUntil(lambda: not widget.runner.alive, timeout=90_000)
+    header = widget.table.native.horizontalHeader()
+    metrics = header.fontMetrics()
+    for column, text in enumerate(COLUMNS):
+        assert header.sectionSize(column) >= metrics.horizontalAdvance(text), text
+    assert widget.rows[0][3] == "-"  # FRC not asked for
+
+
+def test_cancel_compare_keeps_the_finished_rows(compare, qtbot, monkeypatch):
+    import threading
+
+    import smlm_drift.estimators as estimators
+
+    viewer, widget = compare
+    widget.set_checked(["dcc", "rcc"])
+    widget.with_frc.value = False
+    reached, release = threading.Event(), threading.Event()
+    real = estimators.estimate_drift
+
+    def held(locs, *, method, progress, **options):
+        if method == "dcc":  # the second method (rcc runs first): hold it until Cancel was pressed
+            reached.set()
+            release.wait(30)
+        return real(locs, method=method, progress=progress, **options)
+
+    monkeypatch.setattr(estimators, "estimate_drift", held)
+    press(widget.compare_button)
+    try:
+        qtbot.waitUntil(reached.is_set, timeout=60_000)
+        qtbot.waitUntil(lambda: len(widget.rows) == 1, timeout=10_000)
+        press(widget.cancel_button)
+        assert widget.compare_button.enabled and "Cancelled after 1" in widget.status.value
+    finally:
+        release.set()
+    qtbot.waitUntil(lambda: not widget.runner.alive, timeout=60_000)
+    assert len(widget.rows) == 1 and widget.runner.cancels[-1].checkpoints_after_cancel == 1
