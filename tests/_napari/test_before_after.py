@@ -7,6 +7,7 @@ import pytest
 from napari.components import ViewerModel
 
 from smlm_drift._napari.before_after import BeforeAfter, frc_text
+from smlm_drift._napari.correction import FrcResolution
 
 
 def _viewer():
@@ -25,7 +26,7 @@ def test_views_show_what_they_say_and_side_by_side_restores():
     assert [l.visible for l in before + after] == [False, False, True, True]
     views.show("before", before=before, after=after)
     assert [l.visible for l in before + after] == [True, True, False, False]
-    views.show("side by side", before=before, after=after, text=frc_text(50.0, 40.0))
+    views.show("side by side", before=before, after=after, text=frc_text(FrcResolution(50.0, 10.0), FrcResolution(40.0, 10.0)))
     assert viewer.canvas.grid.enabled and [l.name for l in viewer.layers if l.visible] == ["a render",
                                                                                           "a corrected render"]
     assert "before 50.0 nm, after 40.0 nm" in viewer.canvas.overlays.text.text
@@ -37,4 +38,5 @@ def test_views_show_what_they_say_and_side_by_side_restores():
 
 def test_frc_text_words():
     assert frc_text(None, None) == "FRC resolution: before …, after …"
-    assert frc_text(math.nan, 41.26) == "FRC resolution: before not defined, after 41.3 nm"
+    assert frc_text(FrcResolution(math.nan, 10.0), FrcResolution(41.26, 10.0)) == (
+        "FRC resolution: before not defined (above the 1/7 threshold down to 10 nm), after 41.3 nm")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from smlm_drift import DriftResult, apply_drift, drift_rmse_nm
-from smlm_drift._napari.correction import correct_dataset, correction_from_drift, frc_resolution_nm
+from smlm_drift._napari.correction import FrcResolution, correct_dataset, correction_from_drift, frc_resolution
 from smlm_drift._napari.results import DRIFT_KEY, TRUTH_KEY
 from smlm_drift.simulate import simulate
 
@@ -62,6 +62,14 @@ def test_frc_resolution_is_the_metrics_curve_with_a_fixed_split(sim):
     from smlm_drift._napari.correction import FRC_MAX_PIXELS, FRC_PIXEL_NM
     from smlm_drift.metrics import frc_curve
 
-    expected = frc_curve(sim.locs, pixel_nm=FRC_PIXEL_NM, rng=0, max_pixels=FRC_MAX_PIXELS).resolution_nm
-    assert frc_resolution_nm(sim.locs) == expected == frc_resolution_nm(sim.locs)  # same split every time
-    assert np.isnan(frc_resolution_nm(sim.locs.take([0])))
+    curve = frc_curve(sim.locs, pixel_nm=FRC_PIXEL_NM, rng=0, max_pixels=FRC_MAX_PIXELS)
+    value = frc_resolution(sim.locs)
+    assert value.nm == curve.resolution_nm == frc_resolution(sim.locs).nm  # same split every time
+    assert value.finest_nm == pytest.approx(2 * FRC_PIXEL_NM, rel=0.01)  # a 5 µm field: 5 nm pixels
+    assert value.text == f"{curve.resolution_nm:.1f} nm"
+    assert np.isnan(frc_resolution(sim.locs.take(np.arange(500))).nm)  # too few to say
+
+
+def test_frc_text_when_the_curve_never_falls_below_the_threshold():
+    assert FrcResolution(nm=float("nan"), finest_nm=10.0).text == "not defined (above the 1/7 threshold down to 10 nm)"
+    assert FrcResolution(nm=float("nan"), finest_nm=float("nan")).text.startswith("not computed (fewer than")

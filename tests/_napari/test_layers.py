@@ -94,3 +94,16 @@ def test_3d_render_is_rgb_and_2d_render_is_a_colormapped_histogram(small_table):
     assert image.ndim == 3 and image.shape[-1] == 3 and kwargs["rgb"] and "colormap" not in kwargs
     image2d, kwargs2d, _ = render_layer_data(small_table, pixel_nm=50)
     assert image2d.ndim == 2 and kwargs2d["colormap"] == "magma"
+
+
+def test_picasso_writer_needs_a_pixel_size_and_says_where_to_give_it(tmp_path):
+    from smlm_drift import LocalizationTable
+
+    locs = LocalizationTable.from_arrays(frame=[0, 1], x_nm=[100.0, 200.0], y_nm=[50.0, 60.0])  # nm, no pixel
+    data, kwargs, _ = points_layer_data(locs)
+    with pytest.raises(ValueError, match="no camera pixel size.*Save corrected"):
+        write_picasso_points(str(tmp_path / "a.hdf5"), data, kwargs)
+    kwargs["metadata"]["pixel_size_nm"] = 100.0
+    write_picasso_points(str(tmp_path / "b.hdf5"), data, kwargs)
+    back = read_localizations(tmp_path / "b.hdf5")
+    assert back.pixel_size_nm == 100.0 and np.allclose(back.x_nm, [100.0, 200.0])

@@ -30,4 +30,4 @@ def test_auto_reason_matches_the_rule(on_time, expected):
 def test_auto_reason_for_one_frame():
     locs = LocalizationTable.from_arrays(frame=np.zeros(5, int), x_nm=np.arange(5.0), y_nm=np.arange(5.0))
     method, why = auto_choice(locs)
-    assert method == "rcc" and "one frame" in why
+    assert method == "rcc" and why.startswith("Auto chose Cross-correlation (RCC)") and "one frame" in why

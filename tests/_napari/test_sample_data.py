@@ -1,5 +1,6 @@
 """Item 9: the sample data ship inside the package (package data), so they work from an installed wheel."""
 
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -41,10 +42,16 @@ def test_samples_open_in_a_viewer(make_napari_viewer):
 
 @pytest.mark.slow
 def test_the_wheel_ships_the_sample_and_it_loads_from_an_install(tmp_path):
-    """Build the wheel, install it into a folder of its own and load the bead sample from there."""
+    """Build the wheel (from a copy of the sources, so the checkout gains no build folder), install it into a
+    folder of its own and load the bead sample from there."""
+    source = tmp_path / "source"
+    shutil.copytree(REPO_ROOT / "src", source / "src", symlinks=True,
+                    ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+    for name in ("pyproject.toml", "README.md", "napari.yaml"):
+        shutil.copy2(REPO_ROOT / name, source / name)
     wheels = tmp_path / "wheels"
     build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels),
-                            str(REPO_ROOT)], capture_output=True, text=True)
+                            str(source)], capture_output=True, text=True)
     assert build.returncode == 0, build.stderr
     (wheel,) = wheels.glob("napari_smlm_drift-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())

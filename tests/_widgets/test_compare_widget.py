@@ -34,7 +34,7 @@ def test_compare_table_traces_and_rmse_against_the_truth(compare, qtbot, small_s
     assert rcc.parameters["segment_frames"] == 200
     for row, result in zip(widget.rows, widget.results):
         assert float(row[2]) == pytest.approx(drift_rmse_nm(result, small_sim.truth.drift), abs=0.01)
-        assert float(row[3]) > 0  # FRC resolution in nm
+        assert row[3].endswith(" nm") and float(row[3].split()[0]) > 0  # FRC resolution
     locs = widget.dataset.current().table()
     assert estimate_drift(locs, method="rcc", segment_frames=200).drift_nm == pytest.approx(rcc.drift_nm)
     assert len(widget.plot.series) == 2 and "Compared 2" in widget.status.value

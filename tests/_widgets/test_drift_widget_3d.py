@@ -55,6 +55,7 @@ def test_correct_z_control_drives_the_axial_estimate(make_napari_viewer, qtbot, 
     np.testing.assert_allclose(corrected.data[:, 0], correction.corrected.z_nm)  # z of the Points corrected
     plot = widget.trace.plot
     assert len(plot.figure.axes) == 2 and "z" in plot.figure.axes[1].get_ylabel()  # z in the trace
+    assert f"z {rmse_z:.2f} nm" in plot.figure.axes[0].get_title(loc="left") and f"z {rmse_z:.2f} nm" in widget.status.value
     widget.correct_z.value = False
     correction = run_estimate(qtbot, widget)
     assert correction.result.axes == ("x", "y")

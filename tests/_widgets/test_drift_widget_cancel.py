@@ -54,17 +54,23 @@ class Gate:
         return gated
 
 
-@pytest.mark.parametrize("method, phase", CANCEL_PHASES)
-def test_cancel_in_every_phase_stops_at_the_next_checkpoint(make_napari_viewer, qtbot, sim_file, monkeypatch,
-                                                            method, phase):
+def _held_run(make_napari_viewer, qtbot, sim_file, monkeypatch, method, phase):
+    """Open the simulation, press Estimate with `method`, and hold the worker in `phase`."""
     gate = Gate(phase)
     monkeypatch.setattr(drift_widget_module, "correct_dataset", gate.wrap(drift_widget_module.correct_dataset))
     viewer = make_napari_viewer()
     open_file(viewer, sim_file["locs"])
     widget = drift_widget(viewer, qtbot)
-    layers = [(layer.name, id(layer)) for layer in viewer.layers]
     widget.method.value = method
     press(widget.estimate_button)
+    return viewer, widget, gate
+
+
+@pytest.mark.parametrize("method, phase", CANCEL_PHASES)
+def test_cancel_in_every_phase_stops_at_the_next_checkpoint(make_napari_viewer, qtbot, sim_file, monkeypatch,
+                                                            method, phase):
+    viewer, widget, gate = _held_run(make_napari_viewer, qtbot, sim_file, monkeypatch, method, phase)
+    layers = [(layer.name, id(layer)) for layer in viewer.layers]
     try:
         qtbot.waitUntil(gate.reached.is_set, timeout=60_000)
         # the phase is in the progress text, with a determinate bar for it
@@ -87,13 +93,8 @@ def test_cancel_in_every_phase_stops_at_the_next_checkpoint(make_napari_viewer, 
 
 
 def test_a_new_estimate_after_cancel_runs_normally(make_napari_viewer, qtbot, sim_file, monkeypatch):
-    gate = Gate("correlating segment pairs")
-    monkeypatch.setattr(drift_widget_module, "correct_dataset", gate.wrap(drift_widget_module.correct_dataset))
-    viewer = make_napari_viewer()
-    open_file(viewer, sim_file["locs"])
-    widget = drift_widget(viewer, qtbot)
-    widget.method.value = "rcc"
-    press(widget.estimate_button)
+    viewer, widget, gate = _held_run(make_napari_viewer, qtbot, sim_file, monkeypatch, "rcc",
+                                     "correlating segment pairs")
     qtbot.waitUntil(gate.reached.is_set, timeout=60_000)
     press(widget.cancel_button)
     press(widget.estimate_button)  # the next run starts while the cancelled worker is still held
@@ -105,13 +106,7 @@ def test_a_new_estimate_after_cancel_runs_normally(make_napari_viewer, qtbot, si
 
 
 def test_phase_text_names_the_method_for_phases_without_it(make_napari_viewer, qtbot, sim_file, monkeypatch):
-    gate = Gate("rendering segments")
-    monkeypatch.setattr(drift_widget_module, "correct_dataset", gate.wrap(drift_widget_module.correct_dataset))
-    viewer = make_napari_viewer()
-    open_file(viewer, sim_file["locs"])
-    widget = drift_widget(viewer, qtbot)
-    widget.method.value = "rcc"
-    press(widget.estimate_button)
+    viewer, widget, gate = _held_run(make_napari_viewer, qtbot, sim_file, monkeypatch, "rcc", "rendering segments")
     try:
         qtbot.waitUntil(gate.reached.is_set, timeout=60_000)
         qtbot.waitUntil(lambda: "rendering segments" in widget.phase.value, timeout=10_000)

@@ -32,7 +32,7 @@ def test_after_before_and_side_by_side(make_napari_viewer, qtbot, sim_file):
     # the FRC resolution of each, computed on the tables as shown
     before = frc_curve(correction.locs, pixel_nm=FRC_PIXEL_NM, rng=0, max_pixels=FRC_MAX_PIXELS).resolution_nm
     after = frc_curve(correction.corrected, pixel_nm=FRC_PIXEL_NM, rng=0, max_pixels=FRC_MAX_PIXELS).resolution_nm
-    assert widget.frc == pytest.approx({"before": before, "after": after})
+    assert widget.frc["before"].nm == pytest.approx(before) and widget.frc["after"].nm == pytest.approx(after)
     assert after < before  # the correction sharpened the data
     text = viewer.canvas.overlays.text.text
     assert f"before {before:.1f} nm" in text and f"after {after:.1f} nm" in text and viewer.canvas.overlays.text.visible

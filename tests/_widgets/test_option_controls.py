@@ -96,8 +96,8 @@ def test_auto_says_why_it_chose_its_method(make_napari_viewer, qtbot, sim_file):
     correction = run_estimate(qtbot, widget)
     chosen = resolve_auto(widget.dataset.current().table())
     assert correction.result.parameters["auto"] == chosen
-    assert "Auto chose" in widget.status.value and "mean on-time" in widget.status.value
     assert widget.auto_reason.value.startswith("Auto chose")  # the line under the method says why
+    assert "mean on-time" in widget.auto_reason.value and "Auto chose" not in widget.status.value  # once
     widget.method.value = "plss-tracks"
     assert not shown(widget.auto_reason) and "max_gap_frames" in widget.panel.controls
 

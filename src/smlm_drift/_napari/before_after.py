@@ -7,7 +7,6 @@ takes a grid cell) and puts them back when the view changes.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -21,15 +20,13 @@ VIEWS: dict[str, str] = {
 }
 
 
-def frc_text(before_nm: float | None, after_nm: float | None) -> str:
-    """``"FRC resolution: before 52.7 nm, after 41.3 nm"`` (``"not defined"`` when the curve never falls below
-    the threshold, as on sparse beads; ``"…"`` while it is computed)."""
-    def word(v: float | None) -> str:
-        if v is None:
-            return "…"
-        return "not defined" if not math.isfinite(v) else f"{v:.1f} nm"
+def frc_text(before: Any, after: Any) -> str:
+    """``"FRC resolution: before 52.7 nm, after 41.3 nm"`` from two
+    :class:`~smlm_drift._napari.correction.FrcResolution` (``"…"`` for one still being computed)."""
+    def word(value: Any) -> str:
+        return "…" if value is None else value.text
 
-    return f"FRC resolution: before {word(before_nm)}, after {word(after_nm)}"
+    return f"FRC resolution: before {word(before)}, after {word(after)}"
 
 
 def _grid(viewer: Any) -> Any:

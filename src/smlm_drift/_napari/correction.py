@@ -20,7 +20,8 @@ from smlm_drift.drift import DriftResult, apply_drift
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["Correction", "FRC_MAX_PIXELS", "correct_dataset", "correction_from_drift", "frc_resolution_nm",
+__all__ = ["Correction", "FRC_MAX_PIXELS", "FrcResolution", "correct_dataset", "correction_from_drift",
+           "frc_resolution",
            "can_estimate_z", "corrected_name"]
 
 #: Largest side (px) of the FRC renders: at most ~2 s on two cores for a 10 µm field at 5 nm; larger fields
@@ -28,6 +29,9 @@ __all__ = ["Correction", "FRC_MAX_PIXELS", "correct_dataset", "correction_from_d
 FRC_MAX_PIXELS = 2048
 #: Render pixel of the FRC (nm), as :func:`smlm_drift.metrics.frc_curve`'s default.
 FRC_PIXEL_NM = 5.0
+#: Fewer localizations give FRC curves of chance coincidences (the halves of a few hundred blinking molecules
+#: correlate at every frequency): not computed.
+MIN_FRC_LOCALIZATIONS = 1000
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,14 +158,41 @@ def _finish(locs: LocalizationTable, result: DriftResult, *, name: str, truth: D
                       notes=tuple(notes), truth=truth, method=method)
 
 
-def frc_resolution_nm(locs: LocalizationTable, *, progress: Progress = None, phase: str = "FRC resolution") -> float:
-    """FRC resolution (nm; NaN when the curve never falls below the threshold, as on sparse beads) of a table,
-    with a fixed split so before and after compare like with like."""
+@dataclass(frozen=True)
+class FrcResolution:
+    """FRC resolution of a table.
+
+    Attributes
+    ----------
+    nm : float
+        Resolution (nm); NaN when the curve never falls below the threshold: the two halves agree at every
+        frequency the renders resolve (sharp, or repeated structure such as beads).
+    finest_nm : float
+        The finest resolution the renders can show (1 / their highest frequency, two pixels).
+    """
+
+    nm: float
+    finest_nm: float
+
+    @property
+    def text(self) -> str:
+        if math.isfinite(self.nm):
+            return f"{self.nm:.1f} nm"
+        if not math.isfinite(self.finest_nm):
+            return f"not computed (fewer than {MIN_FRC_LOCALIZATIONS:,} localizations)"
+        return f"not defined (above the 1/7 threshold down to {self.finest_nm:.0f} nm)"
+
+
+def frc_resolution(locs: LocalizationTable, *, progress: Progress = None,
+                   phase: str = "FRC resolution") -> FrcResolution:
+    """FRC resolution of a table (:func:`smlm_drift.metrics.frc_curve`) with a fixed split, so before and after
+    compare like with like."""
     from smlm_drift.metrics import frc_curve
 
     report(progress, 0, 1, phase)
-    if len(locs) < 2:
-        return math.nan
-    value = frc_curve(locs, pixel_nm=FRC_PIXEL_NM, rng=0, max_pixels=FRC_MAX_PIXELS).resolution_nm
+    if len(locs) < MIN_FRC_LOCALIZATIONS:
+        return FrcResolution(nm=math.nan, finest_nm=math.nan)
+    curve = frc_curve(locs, pixel_nm=FRC_PIXEL_NM, rng=0, max_pixels=FRC_MAX_PIXELS)
     report(progress, 1, 1, phase)
-    return float(value)
+    finest = 1.0 / float(curve.frequency_per_nm[-1]) if len(curve.frequency_per_nm) > 1 else math.nan
+    return FrcResolution(nm=float(curve.resolution_nm), finest_nm=finest)

@@ -63,7 +63,8 @@ def auto_choice(locs: LocalizationTable) -> tuple[str, str]:
     method = resolve_auto(locs)
     n = len(locs)
     if n and locs.last_frame == locs.first_frame:
-        return method, "all localizations are in one frame, so there is no drift to follow; RCC returns zero drift"
+        return method, (f"Auto chose {method_label(method)}: all localizations are in one frame, so there is no "
+                        "drift to follow (it returns zero drift).")
     on_time = estimated_on_time_frames(locs)
     if method == "plss-tracks":
         why = (f"mean on-time {on_time:.1f} frames >= {AUTO_TRACKS_ON_TIME_FRAMES:g}: molecules stay on long "

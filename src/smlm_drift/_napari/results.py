@@ -32,7 +32,8 @@ class DriftSeries:
     truth_nm: np.ndarray | None  # truth on the same frames, offset-matched to the estimate
     label: str
     unmeasured: tuple[str, ...] = ()  # axes the estimator returned as zero: not measured
-    rmse_nm: float | None = None  # against the truth, when it is known
+    rmse_nm: float | None = None  # x and y against the truth, when it is known
+    rmse_z_nm: float | None = None  # z against the truth, when both have z
 
 
 def unmeasured_axes(drift: DriftResult) -> tuple[str, ...]:
@@ -58,14 +59,16 @@ def drift_series(drift: DriftResult, *, truth: DriftResult | None = None, label:
     if drift.std_nm is not None and np.all(np.isfinite(drift.std_nm)):
         lower, upper = d - drift.std_nm, d + drift.std_nm
     t = None
-    rmse = None
+    rmse = rmse_z = None
     if truth is not None:
         t = truth.at(drift.frames, axes=drift.axes)
         t = t - t.mean(axis=0) + d.mean(axis=0)
         rmse = drift_rmse_nm(drift, truth)
+        if "z" in drift.axes and "z" in truth.axes:
+            rmse_z = drift_rmse_nm(drift, truth, axes=("z",))
     return DriftSeries(frames=drift.frames + drift.frame_origin, axes=drift.axes, drift_nm=d, lower_nm=lower,
                        upper_nm=upper, truth_nm=t, label=label or drift.method, unmeasured=unmeasured_axes(drift),
-                       rmse_nm=rmse)
+                       rmse_nm=rmse, rmse_z_nm=rmse_z)
 
 
 def links_layer_data(

@@ -9,6 +9,9 @@ import numpy as np
 from smlm_drift._napari.layers import table_from_layer
 from smlm_drift.io import write_localizations
 
+#: Layer metadata a user (or a script) may set to give a table without one its camera pixel size (nm).
+PIXEL_SIZE_KEY = "pixel_size_nm"
+
 
 def write_thunderstorm_points(path: str, data: np.ndarray, attributes: dict[str, Any]) -> list[str]:
     """Write a localizations Points layer as ThunderSTORM CSV."""
@@ -17,6 +20,18 @@ def write_thunderstorm_points(path: str, data: np.ndarray, attributes: dict[str,
 
 
 def write_picasso_points(path: str, data: np.ndarray, attributes: dict[str, Any]) -> list[str]:
-    """Write a localizations Points layer as Picasso HDF5 + YAML."""
-    write_localizations(table_from_layer(data, attributes), path, format="picasso")
+    """Write a localizations Points layer as Picasso HDF5 + YAML.
+
+    Picasso stores camera pixels: a table without a pixel size takes ``metadata["pixel_size_nm"]`` of the layer;
+    without either, the error says where to give one.
+    """
+    locs = table_from_layer(data, attributes)
+    pixel = (attributes.get("metadata") or {}).get(PIXEL_SIZE_KEY)
+    if locs.pixel_size_nm is None and pixel is None:
+        raise ValueError(
+            f"cannot write {path!r} as Picasso HDF5: this table has no camera pixel size (Picasso files store "
+            "positions in camera pixels). Use the Drift correction widget's 'Save corrected…' (it asks for the "
+            "pixel size), save as ThunderSTORM CSV, or set layer.metadata['pixel_size_nm']"
+        )
+    write_localizations(locs, path, format="picasso", pixel_size_nm=pixel)
     return [path]

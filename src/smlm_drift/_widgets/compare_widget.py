@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 from magicgui.widgets import CheckBox, ComboBox, Container, Label, ProgressBar, PushButton, Table
 
-from smlm_drift._napari.correction import FRC_MAX_PIXELS, FRC_PIXEL_NM
+from smlm_drift._napari.correction import frc_resolution
 from smlm_drift._napari.methods import method_choices, method_label, method_short
 from smlm_drift._napari.results import TRUTH_KEY, drift_series
 from smlm_drift._widgets._worker import JobRunner
@@ -91,8 +91,8 @@ class CompareMethodsWidget(Container):
     def compare(self, *_: Any) -> None:
         """Run the checked methods one after the other in a worker; rows appear as each finishes."""
         from smlm_drift.estimators import estimate_drift
-        from smlm_drift.estimators.common.progress import prefixed, report
-        from smlm_drift.metrics import drift_rmse_nm, frc_curve
+        from smlm_drift.estimators.common.progress import prefixed
+        from smlm_drift.metrics import drift_rmse_nm
 
         if self.runner.busy:
             return
@@ -118,12 +118,7 @@ class CompareMethodsWidget(Container):
                 result = estimate_drift(locs, method=method, progress=step, **options[method])
                 seconds = time.perf_counter() - start
                 rmse = drift_rmse_nm(result, truth) if truth is not None else None
-                frc = None
-                if with_frc:
-                    report(step, 0, 1, "FRC resolution")
-                    frc = frc_curve(apply_drift(locs, result), pixel_nm=FRC_PIXEL_NM, rng=0,
-                                    max_pixels=FRC_MAX_PIXELS).resolution_nm
-                    report(step, 1, 1, "FRC resolution")
+                frc = frc_resolution(apply_drift(locs, result), progress=step) if with_frc else None
                 yield method, result, seconds, rmse, frc
 
         self.results, self.rows = [], []
@@ -156,7 +151,7 @@ class CompareMethodsWidget(Container):
     def _on_result(self, value: tuple) -> None:
         method, result, seconds, rmse, frc = value
         self.results.append(result)
-        self.rows.append([method_short(method), f"{seconds:.2f}", _number(rmse), _number(frc, 1)])
+        self.rows.append([method_short(method), f"{seconds:.2f}", _number(rmse), frc.text if frc else "-"])
         self._show_rows()
         self.plot.show_series([drift_series(r, truth=self._truth, label=method_short(r.method))
                                for r in reversed(self.results)], others="")

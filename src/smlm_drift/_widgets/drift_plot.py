@@ -113,6 +113,7 @@ class DriftPlot(QWidget):
         for n, s in enumerate(self.series):
             text = s.label if n == 0 or not self._others else f"{self._others}: {s.label}"
             if s.rmse_nm is not None:
-                text += f" (RMSE vs truth {s.rmse_nm:.2f} nm)"
+                z = f"; z {s.rmse_z_nm:.2f} nm" if s.rmse_z_nm is not None else ""
+                text += f" (RMSE vs truth {s.rmse_nm:.2f} nm{z})"
             parts.append(text)
         return " | ".join(parts)

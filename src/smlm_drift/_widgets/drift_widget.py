@@ -15,9 +15,10 @@ from typing import TYPE_CHECKING, Any
 
 from magicgui.widgets import CheckBox, ComboBox, Container, Label, ProgressBar, PushButton, SpinBox
 from qtpy.QtCore import Qt, QTimer
+from qtpy.QtWidgets import QSizePolicy
 
 from smlm_drift._napari.before_after import VIEWS, BeforeAfter, frc_text
-from smlm_drift._napari.correction import Correction, can_estimate_z, correct_dataset, frc_resolution_nm
+from smlm_drift._napari.correction import Correction, FrcResolution, can_estimate_z, correct_dataset, frc_resolution
 from smlm_drift._napari.datasets import project_all_z, remove_owned, update_or_add
 from smlm_drift._napari.methods import AUTO_RULE, method_choices, method_label, method_short
 from smlm_drift._napari.results import TRUTH_KEY, drift_series, likelihood_layer_data
@@ -53,12 +54,13 @@ class DriftCorrectionWidget(Container):
         self.traces: list = []
         self.run_warnings: list[str] = []
         self.status_level = "info"
-        self.frc: dict[str, float | None] = {"before": None, "after": None}
-        self._frc_before: dict[int, tuple[Any, float]] = {}
+        self.frc: dict[str, FrcResolution | None] = {"before": None, "after": None}
+        self._frc_before: dict[int, tuple[Any, FrcResolution]] = {}
         self._last_run: tuple[str, str, float] | None = None  # data set, method, seconds
         self._started = 0.0
         self._pbar: Any = None
         self.panels: dict[str, OptionsPanel] = {}
+        self._showing_used = False
 
         self.dataset = DatasetPicker(napari_viewer)
         self.method = ComboBox(label="Method", choices=method_choices(["auto", *METHODS]), value="auto",
@@ -83,12 +85,18 @@ class DriftCorrectionWidget(Container):
         self.files = DriftFileActions(self)
         for label in (self.auto_reason, self.status, self.phase, self.frc_label):
             label.native.setWordWrap(True)
-            label.native.setAlignment(Qt.AlignmentFlag.AlignLeft)
+            label.native.setAlignment(Qt.AlignmentFlag.AlignLeft | Qt.AlignmentFlag.AlignTop)
+            label.native.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Preferred)
+        # labelled rows in small groups; the texts (reason, phase, status, FRC) span the whole width
+        top = Container(widgets=[self.dataset, self.method], labels=True)
         buttons = Container(widgets=[self.estimate_button, self.cancel_button], layout="horizontal", labels=False)
         checks = Container(widgets=[self.correct_z, self.live_preview, self.keep_previous], labels=False)
-        super().__init__(widgets=[self.dataset, self.method, self.auto_reason, self.options_box, checks, buttons,
-                                  self.phase, self.progress_bar, self.status, self.view, self.frc_label,
-                                  self.bin_spin, self.trace_button, self.files.buttons])
+        views = Container(widgets=[self.view, self.bin_spin], labels=True)
+        super().__init__(widgets=[top, self.auto_reason, self.options_box, checks, buttons, self.phase,
+                                  self.progress_bar, self.status, views, self.frc_label, self.trace_button,
+                                  self.files.buttons], labels=False)
+        for group in (top, buttons, checks, views, self.options_box, self.files.buttons):
+            group.margins = (0, 0, 0, 0)
 
         self.runner = JobRunner(on_progress=self._on_progress)
         self.before_after = BeforeAfter(napari_viewer)
@@ -157,7 +165,7 @@ class DriftCorrectionWidget(Container):
                                   else f"{method_label(method)} estimates x and y only")
 
     def _option_changed(self, *_: Any) -> None:
-        if not self.live_preview.value or self.correction is None or self.runner.busy:
+        if self._showing_used or not self.live_preview.value or self.correction is None or self.runner.busy:
             return
         last = self._last_run
         if last is None or last[:2] != (self.dataset.value, self.method.value):
@@ -190,10 +198,9 @@ class DriftCorrectionWidget(Container):
             correction = correct_dataset(locs, name=name, method=method, options=options, correct_z=correct_z,
                                          truth=truth, progress=progress)
             yield correction
-            before = cached[1] if cached else frc_resolution_nm(locs, progress=progress,
-                                                                 phase="FRC resolution, before")
-            yield ("frc", locs, before, frc_resolution_nm(correction.corrected, progress=progress,
-                                                          phase="FRC resolution, after"))
+            before = cached[1] if cached else frc_resolution(locs, progress=progress, phase="FRC resolution, before")
+            yield ("frc", locs, before, frc_resolution(correction.corrected, progress=progress,
+                                                       phase="FRC resolution, after"))
 
         self.start_job(job, f"Estimating with {method_label(method)}…", (name, method))
 
@@ -289,8 +296,12 @@ class DriftCorrectionWidget(Container):
                               label=method_short(correction.method) if correction.method != "file" else "from file")
         self.traces = ([series] + self.traces[: MAX_TRACES - 1]) if self.keep_previous.value else [series]
         self.trace.plot_series(self.traces)
-        if correction.method in self.panels or correction.method in METHODS:
-            self._panel_of(correction.method).show_used(dict(correction.result.parameters))
+        if correction.method in METHODS:
+            self._showing_used = True  # the controls change to show the used values: not a user's change
+            try:
+                self._panel_of(correction.method).show_used(dict(correction.result.parameters))
+            finally:
+                self._showing_used = False
         has_surfaces = surfaces is not None and len(surfaces) > 0
         self.bin_spin.visible = has_surfaces
         if has_surfaces:
@@ -315,9 +326,11 @@ class DriftCorrectionWidget(Container):
         result = correction.result
         parts = [f"{method_label(correction.method)}: {result.seconds:.2f} s" if correction.method != "file"
                  else "drift from file applied"]
-        if correction.truth is not None and self.traces and self.traces[0].rmse_nm is not None:
-            parts.append(f"RMSE vs truth {self.traces[0].rmse_nm:.2f} nm")
-        parts.extend(correction.notes)
+        current = self.traces[0] if self.traces else None
+        if correction.truth is not None and current is not None and current.rmse_nm is not None:
+            z = f", z {current.rmse_z_nm:.2f} nm" if current.rmse_z_nm is not None else ""
+            parts.append(f"RMSE vs truth {current.rmse_nm:.2f} nm{z}")
+        parts.extend(n for n in correction.notes if not n.startswith("Auto chose"))  # that one is under Method
         warnings = self._warnings(correction)
         if warnings:
             parts.append(f"{len(warnings)} warning{'s' if len(warnings) > 1 else ''}: " + " | ".join(warnings))
