@@ -55,19 +55,24 @@ def _phases(locs, method: str) -> tuple[list[tuple[str, float, float]], float]:
 
 
 def _cancel_in(locs, method: str, phase: str, at_s: float) -> Latency:
+    """Cancel after `at_s` seconds (meant to fall in `phase`); "cancelled in" is the phase the run was really in
+    (the last one reported before the cancel), so a run slower or faster than the first one is reported as it
+    went."""
     from smlm_drift.estimators import estimate_drift
 
     flag = threading.Event()
-    cancelled_at: list[float] = []
+    current: list[str] = ["(before the first checkpoint)"]
+    cancelled: list[tuple[str, float]] = []
     stopped: list[tuple[str, float]] = []
 
-    def progress(done, total, current):
+    def progress(done, total, phase_now):
         if flag.is_set():
-            stopped.append((current, time.perf_counter()))
+            stopped.append((phase_now, time.perf_counter()))
             raise Stop
+        current[0] = phase_now
 
     def cancel():
-        cancelled_at.append(time.perf_counter())
+        cancelled.append((current[0], time.perf_counter()))
         flag.set()
 
     timer = threading.Timer(at_s, cancel)
@@ -78,11 +83,12 @@ def _cancel_in(locs, method: str, phase: str, at_s: float) -> Latency:
         pass
     end = time.perf_counter()
     timer.cancel()
-    if not cancelled_at:
-        return Latency(method, phase, "(finished before the cancel)", float("nan"), float("nan"))
+    if not cancelled:
+        return Latency(method, f"({phase}: finished before the cancel)", "", float("nan"), float("nan"))
+    in_phase, at = cancelled[0]
     if not stopped:  # no checkpoint after the cancel: the run went on to its end (its result is dropped)
-        return Latency(method, phase, "(no later checkpoint: ran to the end)", float("nan"), end - cancelled_at[0])
-    return Latency(method, phase, stopped[0][0], stopped[0][1] - cancelled_at[0], end - cancelled_at[0])
+        return Latency(method, in_phase, "(no later checkpoint: ran to the end)", float("nan"), end - at)
+    return Latency(method, in_phase, stopped[0][0], stopped[0][1] - at, end - at)
 
 
 def main() -> int:

@@ -150,7 +150,7 @@ def test_the_bundled_sample_is_not_written_into_the_package(make_napari_viewer, 
     viewer = make_napari_viewer()
     viewer.open_sample("napari-smlm-drift", "beads")
     widget = drift_widget(viewer, qtbot)
-    run_estimate(qtbot, widget, "plss-tracks")
+    run_estimate(qtbot, widget, "plss")
     dialogs = Dialogs(monkeypatch)  # the user cancels the dialog
     press(widget.files.save_button)
     assert Path(dialogs.asked["save"][1]) == tmp_path / "bead_locs_3_undrift.hdf5"

@@ -57,6 +57,7 @@ class DriftCorrectionWidget(Container):
         self.frc: dict[str, FrcResolution | None] = {"before": None, "after": None}
         self._frc_before: dict[int, tuple[Any, FrcResolution]] = {}
         self._last_run: tuple[str, str, float] | None = None  # data set, method, seconds
+        self._run: tuple[str, str] = ("", "")  # data set and method of the current (or last) run
         self._started = 0.0
         self._pbar: Any = None
         self.panels: dict[str, OptionsPanel] = {}
@@ -165,11 +166,13 @@ class DriftCorrectionWidget(Container):
                                   else f"{method_label(method)} estimates x and y only")
 
     def _option_changed(self, *_: Any) -> None:
-        if self._showing_used or not self.live_preview.value or self.correction is None or self.runner.busy:
+        if self._showing_used or not self.live_preview.value or self.correction is None:
             return
         last = self._last_run
         if last is None or last[:2] != (self.dataset.value, self.method.value):
             return
+        if self.runner.busy and self._run != last[:2]:
+            return  # a run of another method or data set is going on: it is not replaced by a preview
         if last[2] > PREVIEW_MAX_SECONDS:
             self.set_status(f"Live preview waits for Estimate: the last run took {last[2]:.1f} s "
                              f"(it re-runs by itself only under {PREVIEW_MAX_SECONDS:g} s).", level=self.status_level)
@@ -177,7 +180,8 @@ class DriftCorrectionWidget(Container):
         self.debounce.start()
 
     def _preview(self) -> None:
-        if self.live_preview.value and not self.runner.busy:
+        """Re-estimate with the changed options (a preview still running is replaced: cancelled, restarted)."""
+        if self.live_preview.value:
             self.estimate()
 
     # -------------------------------------------------------------- running
@@ -213,6 +217,8 @@ class DriftCorrectionWidget(Container):
         self.set_status(text)
         self._started = time.perf_counter()
         self._run = run
+        if self._pbar is not None:  # a run replaced by this one (a live preview)
+            self._pbar.close()
         self._pbar = napari_progress(total=0, desc=text)
         self.runner.start(job, on_yield=self._on_yield, on_warning=self._on_warning, on_error=self._on_error,
                           on_done=self._on_done)
