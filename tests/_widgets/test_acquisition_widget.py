@@ -53,7 +53,7 @@ def test_run_in_worker_lands_layers_in_one_frame(make_napari_viewer, qtbot, two_
     widget.mode_combo.setCurrentText("registered")
     widget.method_combo.setCurrentText("rcc")
     widget.run()
-    qtbot.waitUntil(lambda: widget.run_button.isEnabled() and not widget.runner.running, timeout=WAIT_MS)
+    qtbot.waitUntil(lambda: widget.run_button.isEnabled() and not widget.runner.busy, timeout=WAIT_MS)
     assert widget.result is not None, widget.status.text()
     assert _offset_between_nm(widget.corrected, sites) < TOL_COMMON_FRAME_NM
     np.testing.assert_allclose(viewer.layers["movie1 corrected"].data[:, 1], widget.corrected[1].x_nm)

@@ -19,15 +19,16 @@ CANCEL_PHASES = [
     ("rcc", "correlating segment pairs"),
     ("dcc", "rendering segments"),
     ("mcc", "correlating segment pairs"),
-    ("plss", "plss: linking and identification"),
-    ("plss-tracks", "first pass (rcc): correlating segment pairs"),
+    ("plss", "linking and identification"),
+    ("plss-tracks", "first pass: rcc: correlating segment pairs"),
     ("plss-tracks", "round 1 of 10: grouping tracks and sites"),
     ("smss1d", "iteration 2 of 10"),
-    ("smss2d", "first pass (rcc): rendering segments"),
-    ("smss-bayes", "first pass (rcc): correlating segment pairs"),
+    ("smss2d", "first pass: rcc: rendering segments"),
+    ("smss-bayes", "first pass: rcc: correlating segment pairs"),
     ("smss-bayes", "links, bins and blinking events"),
-    ("smss-bayes", "EM iteration 2 of 6: reference density"),
-    ("smss-bayes", "EM iteration 2 of 6: emissions and forward-backward"),
+    ("smss-bayes", "EM iteration 2 of 4: reference density"),
+    ("smss-bayes", "EM iteration 2 of 4: emissions"),
+    ("smss-bayes", "EM iteration 2 of 4: forward-backward"),
 ]
 
 

@@ -141,14 +141,16 @@ def correction_from_drift(locs: LocalizationTable, drift: DriftResult, *, name: 
                         f"localizations lie outside them; they were corrected with the drift of the nearest end")
     if locs.has_z and "z" not in drift.axes:
         warnings.append("the drift file has no z column: z is left as it is")
-    out = _finish(locs, drift, name=name, truth=truth, notes=[], method="file", progress=progress, check=False)
+    out = _finish(locs, drift, name=name, truth=truth, notes=[], method="file", progress=progress, check=False,
+                  extrapolate="hold" if outside else None)
     return replace(out, warnings=tuple(warnings) + out.warnings)
 
 
 def _finish(locs: LocalizationTable, result: DriftResult, *, name: str, truth: DriftResult | None,
-            notes: list[str], method: str, progress: Progress, check: bool = True) -> Correction:
+            notes: list[str], method: str, progress: Progress, check: bool = True,
+            extrapolate: str | None = None) -> Correction:
     report(progress, 0, 1, "correcting and rendering")
-    corrected = apply_drift(locs, result)
+    corrected = apply_drift(locs, result, extrapolate=extrapolate)
     layers = _layers(locs, corrected, result, name=name, truth=truth)
     report(progress, 1, 1, "correcting and rendering")
     warnings = tuple(sufficiency_warnings(locs, result)) if check else ()

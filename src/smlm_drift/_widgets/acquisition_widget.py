@@ -20,10 +20,10 @@ from qtpy.QtWidgets import (
     QWidget,
 )
 
+from smlm_drift._napari.datasets import find_datasets, is_points, layer_table, update_or_add
 from smlm_drift._napari.layers import table_layer_data
 from smlm_drift._napari.results import DRIFT_KEY
-from smlm_drift._widgets._worker import EstimateRunner
-from smlm_drift._widgets.drift_widget import OWNER_KEY, layer_table, localization_layers
+from smlm_drift._widgets._worker import JobRunner
 from smlm_drift.acquisitions import (
     AcquisitionDrift,
     apply_acquisition_drift,
@@ -34,6 +34,9 @@ from smlm_drift.table import LocalizationTable
 
 if TYPE_CHECKING:
     import napari
+
+#: The status line's colour while it carries a warning.
+WARNING_STYLE = "color: #e6a23c"
 
 
 class AcquisitionWidget(QWidget):
@@ -73,19 +76,20 @@ class AcquisitionWidget(QWidget):
         for w in (self.run_button, self.cancel_button, self.progress, self.save_button, self.status):
             layout.addWidget(w)
         layout.addStretch(1)
-        self.runner = EstimateRunner(on_progress=self._on_progress)
+        self.runner = JobRunner(on_progress=self._on_progress)
         self.run_button.clicked.connect(self.run)
-        self.cancel_button.clicked.connect(self.runner.cancel)
+        self.cancel_button.clicked.connect(self.cancel)
         self.save_button.clicked.connect(self._save_dialog)
         self.viewer.layers.events.inserted.connect(self._refresh)
         self.viewer.layers.events.removed.connect(self._refresh)
+        self._warnings: list[str] = []
         self._refresh()
 
     # ----------------------------------------------------------------- inputs
     def _refresh(self, *_: Any) -> None:
         checked = set(self.checked_names())
         order = [self.layer_list.item(i).text() for i in range(self.layer_list.count())]
-        names = [layer.name for layer in localization_layers(self.viewer) if layer._type_string == "points"]
+        names = [d.layers[0].name for d in find_datasets(self.viewer.layers) if is_points(d.layers[0])]
         names = [n for n in order if n in names] + [n for n in names if n not in order]
         self.layer_list.clear()
         for name in names:
@@ -124,32 +128,44 @@ class AcquisitionWidget(QWidget):
             self.status.setText(f"error: {exc}")
             return
         mode, method = self.mode_combo.currentText(), self.method_combo.currentText()
+        self._warnings: list[str] = []
         self.run_button.setEnabled(False)
         self.cancel_button.setEnabled(True)
         self.progress.setRange(0, 0)
         self.status.setText(f"{mode} acquisition of {len(names)} layers, {method}…")
-        self.runner.start(
-            lambda progress: estimate_acquisition_drift(tables, mode=mode, method=method, progress=progress),
-            on_done=lambda result: self.show_result(names, tables, result),
-            on_error=self._on_error,
-            on_cancelled=lambda: self._finish("cancelled; the layers show the last finished correction"),
-        )
+        def job(progress):
+            yield estimate_acquisition_drift(tables, mode=mode, method=method, progress=progress)
 
-    def _on_progress(self, done: int, total: int) -> None:
+        self.runner.start(job, on_yield=lambda result: self.show_result(names, tables, result),
+                          on_warning=self._on_warning, on_error=self._on_error, on_done=lambda: None)
+
+    def cancel(self) -> None:
+        """Stop the run: the widget is idle at once, the estimate stops at its next checkpoint."""
+        if self.runner.cancel() is not None:
+            self._finish("cancelled; the layers show the last finished correction")
+
+    def _on_progress(self, done: int, total: int, phase: str = "") -> None:
         self.progress.setRange(0, max(total, 1))
         self.progress.setValue(done)
+        if phase:
+            self.status.setText(phase)
+
+    def _on_warning(self, message: str) -> None:
+        self._warnings.append(message)
+        self.status.setText(f"warning: {message}")
+        self.status.setStyleSheet(WARNING_STYLE)
 
     def _finish(self, text: str) -> None:
+        """Idle again; the status keeps the run's warnings (amber) after its own text."""
         self.run_button.setEnabled(True)
         self.cancel_button.setEnabled(False)
         self.progress.setRange(0, 1)
-        self.status.setText(text)
+        warned = "; ".join(f"warning: {w}" for w in self._warnings)
+        self.status.setText(f"{text}; {warned}" if warned else text)
+        self.status.setStyleSheet(WARNING_STYLE if warned else "")
 
     def _on_error(self, exc: BaseException) -> None:
-        from napari.utils.notifications import show_error
-
-        self._finish(f"error: {exc}")
-        show_error(f"acquisition correction failed: {exc}")
+        self._finish(f"error: {exc}")  # the runner has shown the notification
 
     # ---------------------------------------------------------------- results
     def show_result(self, names: list[str], tables: list[LocalizationTable], result: AcquisitionDrift) -> None:
@@ -157,30 +173,13 @@ class AcquisitionWidget(QWidget):
         self.result, self.tables, self.source_names = result, list(tables), list(names)
         self.corrected = apply_acquisition_drift(tables, result)
         for name, fixed, drift in zip(names, self.corrected, result.drifts):
-            for layer_data in table_layer_data(fixed, name=f"{name} corrected",
-                                               metadata={OWNER_KEY: name, DRIFT_KEY: drift}):
-                self._update_or_add(layer_data)
+            for layer_data in table_layer_data(fixed, name=f"{name} corrected", metadata={DRIFT_KEY: drift}):
+                update_or_add(self.viewer, layer_data, owner=name)
         offsets = "; ".join(f"{n}: ({o[0]:+.1f}, {o[1]:+.1f}) nm" for n, o in zip(names, result.offsets_nm))
         self._finish(f"{result.mode}: offsets {offsets}")
         self.progress.setValue(1)
         self.save_button.setEnabled(True)
 
-    def _update_or_add(self, layer_data: tuple) -> Any:
-        data, kwargs, kind = layer_data
-        name = kwargs["name"]
-        if name in self.viewer.layers and OWNER_KEY in self.viewer.layers[name].metadata:
-            layer = self.viewer.layers[name]
-            layer.data = data
-            if kind == "points":
-                layer.features = kwargs["features"]
-            for attribute in ("scale", "translate", "contrast_limits"):
-                if attribute in kwargs:
-                    setattr(layer, attribute, kwargs[attribute])
-            layer.metadata.update(kwargs["metadata"])
-            return layer
-        return getattr(self.viewer, f"add_{kind}")(data, **kwargs)
-
-    # ------------------------------------------------------------------- save
     def save_corrected(self, folder: str | os.PathLike) -> list[str]:
         """Write every corrected file to `folder` as ``<stem>_undrift.<ext>`` (stem of its file, else the layer)."""
         from smlm_drift.batch.inputs import check_no_input_replaced, plan_outputs

@@ -247,8 +247,11 @@ class DriftCorrectionWidget(Container):
         if not self.runner.busy:
             return
         method = self._run[1]
-        if method in METHODS and not phase.startswith(method):  # name the method the phase belongs to
-            phase = f"{method_short(method)}: {phase}"
+        if method in METHODS:  # name the method the phase belongs to, in the words of the method list
+            if phase.startswith(f"{method}: "):
+                phase = f"{method_short(method)}: {phase[len(method) + 2:]}"
+            elif not phase.startswith(method):
+                phase = f"{method_short(method)}: {phase}"
         self.phase.value = phase
         self.progress_bar.max = max(int(total), 1)
         self.progress_bar.value = min(int(done), self.progress_bar.max)

@@ -12,10 +12,10 @@ def test_report_passes_the_phase_only_to_callbacks_that_take_it():
     report(lambda done, total: two.append((done, total)), 1, 4, "emissions")
     report(lambda done, total, phase: three.append((done, total, phase)), 1, 4, "emissions")
     report(None, 1, 4, "nothing happens")
-    inner = prefixed(lambda done, total, phase: three.append((done, total, phase)), "smss-bayes: first pass (rcc)")
+    inner = prefixed(lambda done, total, phase: three.append((done, total, phase)), "smss-bayes: first pass: rcc")
     report(inner, 2, 9, "correlating segment pairs")
     assert two == [(1, 4)]
-    assert three == [(1, 4, "emissions"), (2, 9, "smss-bayes: first pass (rcc): correlating segment pairs")]
+    assert three == [(1, 4, "emissions"), (2, 9, "smss-bayes: first pass: rcc: correlating segment pairs")]
 
 
 class _Cancel(Exception):
@@ -51,7 +51,7 @@ def test_smss_bayes_names_its_phases(sim):
     phases = []
     estimate_drift(sim.locs, method="smss-bayes", max_iter=2, progress=lambda d, t, phase: phases.append(phase))
     text = " | ".join(phases)
-    for expected in ("smss-bayes: first pass (rcc): correlating segment pairs", "smss-bayes: links, bins",
+    for expected in ("smss-bayes: first pass: rcc: correlating segment pairs", "smss-bayes: links, bins",
                      "smss-bayes: EM iteration 1 of 2: reference density",
                      "smss-bayes: EM iteration 2 of 2: emissions (", "smss-bayes: EM iteration 2 of 2: forward-backward"):
         assert expected in text

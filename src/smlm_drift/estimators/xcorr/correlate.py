@@ -18,7 +18,7 @@ from smlm_drift.estimators.common.defaults import (
     validate_positive,
 )
 from smlm_drift.estimators.common.interpolate import segments_to_frames
-from smlm_drift.estimators.common.progress import Progress, report
+from smlm_drift.estimators.common.progress import Progress, prefixed, report
 from smlm_drift.estimators.xcorr.diagnostics import XcorrDiagnostics
 from smlm_drift.estimators.xcorr.fft_engine import (
     MIN_PEAK_SIGNIFICANCE,
@@ -101,20 +101,22 @@ def resolve_options(locs: LocalizationTable, mode: Mode, *, segment_frames: int 
 
 
 def _measure_pairs(locs: LocalizationTable, segs: Segments, pairs: np.ndarray, opts: XcorrOptions, *,
-                   progress: Progress) -> tuple[PairShifts, float, int]:
+                   progress: Progress, mode: Mode) -> tuple[PairShifts, float, int]:
     """Correlate the pairs inside the search window, doubling a default window (up to
     ``MAX_WINDOW_WIDENINGS`` times) while significant peaks touch its edge.  Returns the shifts, the
     window used (nm) and the widenings."""
     auto_window = opts.max_drift_nm is None
-    window = coarse_max_drift_nm(locs, render_pixel_nm=opts.render_pixel_nm, progress=progress) if auto_window \
+    window = coarse_max_drift_nm(locs, render_pixel_nm=opts.render_pixel_nm, progress=prefixed(progress, mode)) \
+        if auto_window \
         else opts.max_drift_nm
     xy = locs.positions_nm(("x", "y"))
     widenings = 0
     while True:
         spectra = render_spectra(xy, segs.index, segs.n, pixel_nm=opts.render_pixel_nm, blur_nm=opts.blur_sigma_nm,
                                  pad_nm=window, checkpoint=lambda done, total: report(progress, done, total,
-                                                                                      "rendering segments"))
-        measured = pair_shifts(spectra, pairs, window_nm=window, progress=progress)
+                                                                                      f"{mode}: rendering segments"))
+        measured = pair_shifts(spectra, pairs, window_nm=window, progress=progress,
+                               phase=f"{mode}: correlating segment pairs")
         edge = measured.at_edge & (measured.significance >= MIN_PEAK_SIGNIFICANCE)
         if not edge.any() or widenings >= MAX_WINDOW_WIDENINGS or not auto_window:
             break
@@ -177,13 +179,13 @@ def correlate_segments(locs: LocalizationTable, mode: Mode, opts: XcorrOptions, 
     separation = opts.max_pair_separation_segments
     separation = default_max_pair_separation(segs.n) if separation is None else int(separation)
     pairs = segment_pairs(segs.n, mode, separation)
-    measured, window, widenings = _measure_pairs(locs, segs, pairs, opts, progress=progress)
+    measured, window, widenings = _measure_pairs(locs, segs, pairs, opts, progress=progress, mode=mode)
     solution, rmax_used = solve_pairs(segs.n, pairs, measured.shifts_nm, measured.valid, rmax_nm=opts.rmax_nm,
                                       rmax_floor_nm=RMAX_FLOOR_RENDER_PX * opts.render_pixel_nm)
     seg_drift = _fill_missing(segs.centres, solution.drift_nm)
     z_diagnostics: dict = {}
     if "z" in opts.axes:
-        report(progress, 0, 1, "z profiles")
+        report(progress, 0, 1, f"{mode}: z profiles")
         seg_z, z_diagnostics = _z_segment_drift(locs, segs, pairs, seg_drift, opts)
         seg_drift = np.column_stack([seg_drift, seg_z])
     drift = segments_to_frames(segs.centres, seg_drift, frames, kind=opts.interpolation)

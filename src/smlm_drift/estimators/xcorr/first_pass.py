@@ -17,10 +17,10 @@ def first_pass(locs: LocalizationTable, *, caller: str, estimate_z: bool = False
 
     Returns None when the data span a single frame (nothing to correlate).  Every warning of the pass is
     issued again as ``"{caller}: first pass (rcc): ..."``: the user asked for `caller`, and its start may
-    be poor for the reason the warning gives.  Its progress is reported as ``"{caller}: first pass (rcc): ..."``.
+    be poor for the reason the warning gives.  Its progress is reported as ``"{caller}: first pass: rcc: ..."``.
     """
     if locs.last_frame == locs.first_frame:
         return None
     with relay_warnings(f"{caller}: first pass (rcc)"):
         return estimate_drift_rcc(locs, estimate_z=estimate_z, max_pair_separation_segments=max_pair_separation_segments,
-                                  progress=prefixed(progress, f"{caller}: first pass (rcc)"))
+                                  progress=prefixed(progress, f"{caller}: first pass"))
