@@ -17,6 +17,9 @@ from smlm_drift.simulate import simulate_preset
 
 #: Files in the interrupted batches: enough that some are still queued when the first one has finished.
 N_INTERRUPT_FILES = 5
+#: Frames of each file of the interrupted batches: rcc takes about a second per file here (with 1,000 frames
+#: the whole batch once finished before the interrupt arrived on a loaded machine).
+INTERRUPT_FRAMES = 8000
 #: Longest wait for a batch subprocess to reach a state or to end (seconds; a shared 2-core machine is slow).
 WAIT_SECONDS = 120.0
 
@@ -26,6 +29,15 @@ def sim_dir(tmp_path_factory):
     folder = tmp_path_factory.mktemp("cli_batch")
     for seed in range(N_INTERRUPT_FILES):
         simulate_preset("dna-paint", n_frames=1000, rng=seed).write(folder / f"fov{seed}")
+    return folder
+
+
+@pytest.fixture(scope="module")
+def slow_dir(tmp_path_factory):
+    """Files that take a few seconds each (so a batch is still running when the test interrupts it)."""
+    folder = tmp_path_factory.mktemp("cli_batch_slow")
+    for seed in range(N_INTERRUPT_FILES):
+        simulate_preset("dna-paint", n_frames=INTERRUPT_FRAMES, rng=seed).write(folder / f"fov{seed}")
     return folder
 
 
@@ -103,7 +115,8 @@ def _assert_outputs_complete(sim_dir, out, report):
             assert not any(os.path.exists(p) for p in outputs), row
 
 
-def test_ctrl_c_stops_cleanly_and_the_batch_resumes(sim_dir, tmp_path):
+def test_ctrl_c_stops_cleanly_and_the_batch_resumes(slow_dir, tmp_path):
+    sim_dir = slow_dir
     out = tmp_path / "out"
     proc = _start_batch(sim_dir, out)
     _wait_for_first_done(proc, out)
@@ -123,7 +136,8 @@ def test_ctrl_c_stops_cleanly_and_the_batch_resumes(sim_dir, tmp_path):
     assert (statuses == "skipped").sum() == n_done and (statuses == "done").sum() == N_INTERRUPT_FILES - n_done
 
 
-def test_killed_batch_leaves_no_partial_output(sim_dir, tmp_path):
+def test_killed_batch_leaves_no_partial_output(slow_dir, tmp_path):
+    sim_dir = slow_dir
     out = tmp_path / "out"
     proc = _start_batch(sim_dir, out)
     _wait_for_first_done(proc, out)
