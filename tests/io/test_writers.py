@@ -118,7 +118,10 @@ def test_failed_write_leaves_no_partial_file(small_table, tmp_path, monkeypatch)
     def boom(*args, **kwargs):
         raise RuntimeError("disk full")
 
+    import smlm_drift.io.thunderstorm as thunderstorm
+
     monkeypatch.setattr(pd.DataFrame, "to_csv", boom)
+    monkeypatch.setattr(thunderstorm, "_write_rows_with_arrow", boom)  # the fast path fails the same way
     with pytest.raises(RuntimeError, match="disk full"):
         write_localizations(small_table, target)
     assert target.read_text() == "old content"
@@ -128,3 +131,22 @@ def test_failed_write_leaves_no_partial_file(small_table, tmp_path, monkeypatch)
 def test_unknown_output_extension(small_table, tmp_path):
     with pytest.raises(ValueError, match="unknown extension '.xyz'"):
         write_localizations(small_table, tmp_path / "a.xyz")
+
+
+def test_arrow_and_pandas_csv_writers_give_the_same_table(small_table, tmp_path, monkeypatch):
+    """The fast path (pyarrow, the `fast` extra) and pandas write the same numbers, columns and rows."""
+    import smlm_drift.io.thunderstorm as thunderstorm
+
+    pytest.importorskip("pyarrow")
+    extra = small_table.to_dataframe()
+    table = small_table.__class__.from_arrays(frame=small_table.frame, x_nm=small_table.x_nm / 3.0,
+                                              y_nm=small_table.y_nm * 1e-7, uncertainty_nm=small_table.uncertainty_nm,
+                                              extra={"photons": np.arange(len(extra)) * 1.5e12})
+    write_localizations(table, tmp_path / "arrow.csv")
+    monkeypatch.setattr(thunderstorm, "_write_rows_with_arrow", lambda df, fh: False)
+    write_localizations(table, tmp_path / "pandas.csv")
+    a, b = (read_localizations(tmp_path / name) for name in ("arrow.csv", "pandas.csv"))
+    assert list(a.columns) == list(b.columns) and len(a) == len(b) == len(table)
+    for name in a.columns:
+        np.testing.assert_array_equal(a.columns[name], b.columns[name])
+    np.testing.assert_array_equal(a.x_nm, table.x_nm)  # exact: shortest round-trip text

@@ -174,9 +174,31 @@ def thunderstorm_columns(locs: LocalizationTable) -> pd.DataFrame:
 
 
 def write_thunderstorm(locs: LocalizationTable, path: str | os.PathLike) -> None:
-    """Write `locs` as a ThunderSTORM CSV (quoted header), atomically."""
+    """Write `locs` as a ThunderSTORM CSV (quoted header), atomically.
+
+    Numbers are written exactly (shortest round-trip text).  With ``pyarrow`` installed (``pip install
+    "napari-smlm-drift[fast]"``) a numeric table is written by Arrow's multi-threaded CSV writer: 10 M rows in
+    21 s instead of 161 s (benchmarks/csv_engines.py); otherwise by pandas.
+    """
     df = thunderstorm_columns(locs)
     with atomic_path(path) as tmp:
         with open(tmp, "w", newline="", encoding="utf-8") as fh:
             fh.write(",".join('"' + c.replace('"', '""') + '"' for c in df.columns) + "\n")
-            df.to_csv(fh, index=False, header=False, lineterminator="\n")
+            if not _write_rows_with_arrow(df, fh):
+                df.to_csv(fh, index=False, header=False, lineterminator="\n")
+
+
+def _write_rows_with_arrow(df: pd.DataFrame, fh) -> bool:
+    """Append the rows of a numeric `df` to the open text file `fh` with pyarrow; False when it cannot."""
+    if not all(pd.api.types.is_numeric_dtype(t) and not pd.api.types.is_bool_dtype(t) for t in df.dtypes):
+        return False
+    try:
+        import pyarrow as pa
+        import pyarrow.csv as pacsv
+    except ImportError:
+        return False
+    fh.flush()
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    with open(fh.fileno(), "ab", closefd=False) as raw:
+        pacsv.write_csv(table, raw, write_options=pacsv.WriteOptions(include_header=False))
+    return True
