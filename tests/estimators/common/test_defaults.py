@@ -48,3 +48,16 @@ def test_validate_choice_lists_the_choices():
         validate_choice("density", "sharp", ("auto", "isotropic"))
     with pytest.raises(ValueError, match="got \\['auto'\\]"):
         validate_choice("density", ["auto"], ("auto", "isotropic"))
+
+
+def test_thread_pools_follow_an_explicit_limit(monkeypatch):
+    from smlm_drift.estimators.common.threads import MAX_THREADS, worker_threads
+
+    monkeypatch.delenv("SMLM_DRIFT_THREADS", raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")  # what batch workers set
+    assert worker_threads() == 1
+    monkeypatch.setenv("SMLM_DRIFT_THREADS", "3")
+    assert worker_threads() == 3
+    monkeypatch.delenv("SMLM_DRIFT_THREADS")
+    monkeypatch.delenv("OMP_NUM_THREADS")
+    assert 1 <= worker_threads() <= MAX_THREADS

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import fft, ndimage
 
+from smlm_drift.estimators.common.threads import worker_threads
 from smlm_drift.estimators.smss.kernels import KERNEL_CUTOFF_D2
 
 __all__ = ["OrientedKernels", "line_coherence", "oriented_kernels", "oriented_density", "sampled_kernel",
@@ -137,7 +138,8 @@ def _transfer(kernels: OrientedKernels, k: int, reach: int, shape: tuple[int, in
         else:
             patch = np.zeros(shape, dtype=np.float32)
             patch[:2 * reach + 1, :2 * reach + 1] = sampled_kernel(kernels, k, reach)
-            cache[key] = fft.rfft2(np.roll(patch, (-reach, -reach), axis=(0, 1)), workers=-1).real.copy()
+            centred = np.roll(patch, (-reach, -reach), axis=(0, 1))
+            cache[key] = fft.rfft2(centred, workers=worker_threads()).real.copy()
     return cache[key]
 
 
@@ -164,7 +166,7 @@ def oriented_density(hist: np.ndarray, kernels: OrientedKernels, *, transfers: d
     shape = (fft.next_fast_len(ny + reach, real=True), fft.next_fast_len(nx + reach, real=True))
     # single precision: the density needs ~1e-6 relative accuracy (its floor is 1e-3 of the mean), and it halves
     # the cost of the transforms
-    spectrum = fft.rfft2(hist.astype(np.float32), s=shape, workers=-1)
+    spectrum = fft.rfft2(hist.astype(np.float32), s=shape, workers=worker_threads())
     # pixels grouped by kernel; their positions in the (larger) transform grid
     order = np.argsort(kernels.index, axis=None, kind="stable")
     bounds = np.searchsorted(kernels.index.ravel()[order], np.arange(len(kernels.cos) + 1))
@@ -176,7 +178,7 @@ def oriented_density(hist: np.ndarray, kernels: OrientedKernels, *, transfers: d
             continue
         transfer = _transfer(kernels, k, reach, shape, transfers)
         # circular convolution: the padding of `reach` keeps the wrap-around outside the grid
-        smoothed = fft.irfft2(spectrum * transfer, s=shape, workers=-1).ravel()
+        smoothed = fft.irfft2(spectrum * transfer, s=shape, workers=worker_threads()).ravel()
         here = order[bounds[k]:bounds[k + 1]]
         out[here] = smoothed[padded_at[bounds[k]:bounds[k + 1]]]
         if checkpoint is not None:

@@ -8,7 +8,6 @@ kept.  Pairs are processed in batches so the inverse FFTs use every core.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -19,6 +18,7 @@ from scipy import fft
 from smlm_drift.estimators.common.grid import histogram_grid, make_grid
 from smlm_drift.estimators.common.peaks import gaussian_vertex
 from smlm_drift.estimators.common.progress import Progress, report
+from smlm_drift.estimators.common.threads import worker_threads
 
 __all__ = ["SegmentSpectra", "render_spectra", "pair_shifts", "refine_peaks", "peak_significance", "PairShifts"]
 
@@ -37,10 +37,6 @@ class SegmentSpectra:
     shape: tuple[int, int]  # (ny, nx) of the padded render
     pixel_nm: float
     origin_nm: tuple[float, float]  # (x0, y0)
-
-
-def _n_threads() -> int:
-    return max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1, 8))
 
 
 def render_spectra(
@@ -71,7 +67,7 @@ def render_spectra(
     starts = np.searchsorted(segment[order], np.arange(n_segments + 1))
     for s in range(n_segments):
         image = histogram_grid(positions_nm[order[starts[s] : starts[s + 1]]], grid).astype(np.float32)
-        spectra[s] = fft.rfft2(image, workers=-1) * gauss
+        spectra[s] = fft.rfft2(image, workers=worker_threads()) * gauss
         if checkpoint is not None:
             checkpoint(s + 1, n_segments)
     return SegmentSpectra(spectra=spectra, shape=(ny, nx), pixel_nm=float(pixel_nm), origin_nm=(grid.x0, grid.y0))
@@ -160,7 +156,7 @@ def pair_shifts(
     # (an exception from the progress callback) drops the batches not started yet
     done = 0
     report(progress, 0, n_pairs, phase)
-    pool = ThreadPoolExecutor(max_workers=_n_threads())
+    pool = ThreadPoolExecutor(max_workers=worker_threads())
     try:
         for future in [pool.submit(run, job) for job in jobs]:
             done += future.result()
