@@ -62,7 +62,7 @@ def link_frames(
         Frame difference of the links (1: consecutive frames); several gaps
         are linked with one sort and their links concatenated.
     checkpoint : callable(done, total), optional
-        Called after each gap (raise from it to cancel).
+        Called after the sort and after each gap (raise from it to cancel).
 
     Returns
     -------
@@ -97,6 +97,8 @@ def link_frames(
     n_frames = int(f_s[-1]) + 1
     start = np.searchsorted(f_s, np.arange(n_frames + 1)).astype(np.int64)
     x_s = np.ascontiguousarray(pos_s[:, 0])
+    if checkpoint is not None:
+        checkpoint(0, len(gaps))
     out = []
     for gap in gaps:
         forward = _nearest_in_frame(pos_s, x_s, f_s, start, int(gap), float(link_radius_nm))

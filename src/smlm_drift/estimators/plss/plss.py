@@ -14,6 +14,7 @@ sum, whose variance accumulates.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Annotated
 
@@ -125,8 +126,10 @@ def _check_links(locs: LocalizationTable, links: np.ndarray) -> np.ndarray:
     return links
 
 
-def _smooth_relative(obs: LinkObservations, axis: int) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Identify and smooth the relative drift of one axis: ``(mean, variance, identified)`` per frame pair."""
+def _smooth_relative(obs: LinkObservations, axis: int, checkpoint: Callable[[], None] = lambda: None
+                     ) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Identify and smooth the relative drift of one axis: ``(mean, variance, identified)`` per frame pair;
+    `checkpoint()` between identification and smoothing (raise from it to cancel)."""
     y = obs.y[:, axis]
     n = len(y)
     if np.isfinite(y).sum() < 3:
@@ -137,6 +140,7 @@ def _smooth_relative(obs: LinkObservations, axis: int) -> tuple[np.ndarray, np.n
         a = 0.0
     r_mean = float(np.mean(r_k[np.isfinite(r_k)]))
     q, _ = steady_state_noise(a, gain, s, r_mean)
+    checkpoint()
     smoothed = ar1_smoother(y, r_k, transition=a, step_variance=q, prior_variance=q / max(1 - a * a, 1e-3))
     return smoothed.mean, smoothed.variance, {"A": a, "K": gain, "Q": q, "R_link": float(obs.link_var[axis]),
                                               "innovation_var": s}
@@ -200,6 +204,7 @@ def estimate_drift_plss(
     radius = default_link_radius_nm(sigma_nm=sigma, step_nm=PRIOR_STEP_NM) if link_radius_nm is None else link_radius_nm
     validate_positive(link_radius_nm=radius)
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
+    report(progress, 0, len(axes), "plss: linking")
     if links is None:
         links = link_frames(locs.positions_nm(("x", "y")), locs.frame, link_radius_nm=radius, gap_frames=1)
     else:
@@ -215,7 +220,8 @@ def estimate_drift_plss(
     identified = {}
     report(progress, 0, len(axes), "plss: linking and identification")
     for j, axis in enumerate(axes):
-        relative[:, j], rel_var[:, j], identified[axis] = _smooth_relative(obs, j)
+        relative[:, j], rel_var[:, j], identified[axis] = _smooth_relative(
+            obs, j, lambda j=j, axis=axis: report(progress, j, len(axes), f"plss: identified {axis}, smoothing"))
         report(progress, j + 1, len(axes), f"plss: identified and smoothed {axis}")
     drift = np.vstack([np.zeros((1, len(axes))), np.cumsum(relative, axis=0)])
     std = np.sqrt(np.vstack([np.zeros((1, len(axes))), np.cumsum(rel_var, axis=0)]))

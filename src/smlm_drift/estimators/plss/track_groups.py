@@ -41,6 +41,7 @@ def group_tracks(
     means = np.column_stack([np.bincount(track[linked], weights=positions_nm[linked, j], minlength=n_tracks) / counts
                              for j in range(positions_nm.shape[1])])
     site = _mean_shift_clusters(means, site_radius_nm, counts.astype(float))
+    step(steps - 1)
     # a chain of tracks along a filament is not one site: keep only compact groups merged
     n_sites = int(site.max()) + 1
     size = np.bincount(site, minlength=n_sites)

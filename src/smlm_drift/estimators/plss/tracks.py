@@ -132,6 +132,8 @@ def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.nd
         weights = data.weights[j]
         if id(weights) not in systems:
             systems[id(weights)] = track_system(weights[used], frame_index, g, n_frames=data.n_frames)
+            if checkpoint is not None:
+                checkpoint(2 * j, 2 * data.pos.shape[1])
         args = (data.pos[used, j], weights[used], frame_index, g)
         solve = {"n_frames": data.n_frames, "velocity_std_nm": velocity_std[j], "system": systems[id(weights)]}
         drift[:, j] = solve_track_drift(*args, step_variance_nm2=float(q[j]), initial_nm=drift[:, j],
@@ -141,6 +143,8 @@ def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.nd
                 checkpoint(2 * j + 1, 2 * data.pos.shape[1])
             y, noise = frame_measurements(*args, drift[:, j], data.n_frames)
             order[j], q[j] = whittle_prior(y, noise, orders=orders)
+            if checkpoint is not None:
+                checkpoint(2 * j + 1, 2 * data.pos.shape[1])
             drift[:, j] = solve_track_drift(*args, step_variance_nm2=float(q[j]), initial_nm=drift[:, j],
                                             order=int(order[j]), **solve)
         if checkpoint is not None:
@@ -297,6 +301,7 @@ def estimate_drift_plss_tracks(
                       n_frames=len(frames),
                       weights=[weights, weights] + ([weights / AXIAL_WEIGHT_DIVISOR] if "z" in axes else []))
     drift, first = _start(locs, first_pass, frames, axes, progress)
+    report(progress, 0, max(int(max_iter), 1), f"{METHOD}: step prior from links")
     q, orders, velocity_std = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm)
     order = np.ones(len(axes), dtype=np.int64)
     group, rounds, changes = _rounds(data, drift, q, order, orders, velocity_std, radius=radius,

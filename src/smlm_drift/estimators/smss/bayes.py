@@ -109,19 +109,26 @@ def _single_frame(locs: LocalizationTable, start: float) -> DriftResult:
                        seconds=time.perf_counter() - start, frame_origin=locs.frame_origin)
 
 
+#: Progress checkpoints of the set-up (each step of it is a fraction of a second on a million localizations).
+SET_UP_STEPS = 7
+
+
 def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_nm, window_half_width_nm,
             step_std_nm, exclude_events, use_links, density, tol_nm, max_iter, progress: Progress
             ) -> tuple[SmootherProblem, SmootherState, dict]:
     """Pre-estimate, data-derived defaults, validation, grid, bins, events and links: the problem, the
     first state, and the options as resolved."""
     pre = first_pass(locs, caller=METHOD, max_pair_separation_segments=PRE_PAIR_SEPARATION, progress=progress)
-    report(progress, 0, 1, f"{METHOD}: links, bins and blinking events")
+    phase = f"{METHOD}: links, bins and blinking events"
+    report(progress, 0, SET_UP_STEPS, phase)
     d = smss_defaults(locs, locs_per_bin=BAYES_LOCS_PER_BIN, pre=pre)
     grid_nm = d.grid_pixel_nm if grid_pixel_nm is None else float(grid_pixel_nm)
     smooth_nm = d.smooth_sigma_nm if smooth_sigma_nm is None else float(smooth_sigma_nm)
     sigma = median_uncertainty_nm(locs)
     xy = locs.positions_nm(("x", "y"))
+    report(progress, 1, SET_UP_STEPS, phase)
     links = consecutive_links(locs)
+    report(progress, 2, SET_UP_STEPS, phase)
     link_q = link_step_variance_nm2(xy, locs.frame, links, sigma_nm=sigma, floor_nm2=MIN_STEP_VARIANCE_NM2)
     if bin_frames is None:
         bin_frames = default_bayes_bin_frames(locs, grid_nm=grid_nm, min_bin_frames=d.bin_frames,
@@ -135,9 +142,12 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
         raise ValueError(f"step_std_nm must be > 0, got {step_std_nm}")
     validate_choice("density", density, ("auto", "isotropic", "oriented"))
     bin_frames = int(bin_frames)
+    report(progress, 3, SET_UP_STEPS, phase)
     events = blinking_events(len(locs), links if exclude_events else np.empty((0, 2), np.int64))
+    report(progress, 4, SET_UP_STEPS, phase)
     # by bin, and within a bin by event (the emissions share work per event)
     bins = bin_localizations(locs, bin_frames, within=events[0])
+    report(progress, 5, SET_UP_STEPS, phase)
     if len(locs) < BAYES_LOCS_PER_BIN * bins.n:  # the bins could not be made long enough to hold them
         warnings.warn(f"only {len(locs)} localizations in {bins.n} bins of {bin_frames} frames "
                       f"({len(locs) / bins.n:.1f} per bin; the smoother wants {BAYES_LOCS_PER_BIN}): the drift trace "
@@ -153,6 +163,7 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
                           sigma_px=np.full(2, (step_std_nm if step_std_nm is not None else max(sigma, grid_nm)) / grid_nm),
                           step_source="given" if step_std_nm is not None else "em", post_var_px=np.zeros(bins.n),
                           consider_oriented=density == "oriented")
+    report(progress, 6, SET_UP_STEPS, phase)
     link_info = link_measurements(problem, state, None)
     if step_std_nm is None and link_info is not None and linked_fraction(link_info) >= LINKED_STEPS_FOR_Q:
         # single-frame bins measured by links throughout: their step variance, not EM's (see LINKED_STEPS_FOR_Q)

@@ -137,12 +137,15 @@ def reference_density(problem: SmootherProblem, state: SmootherState, drift_bins
     takes whichever density makes the localizations more likely, each scored without its own event.
     """
     hist = _histogram(problem, state, drift_bins_nm)
+    report(progress, 1, 3, phase)
     if problem.density == "auto" and not state.consider_oriented:
         # cheap (a crop); repeated because the first, pre-estimate-corrected histogram can be too blurred
         coherence = line_coherence(hist, _current_cells(problem, state, hist.shape), smooth_px=problem.smooth_px)
         state.consider_oriented = coherence >= LINE_COHERENCE
+        report(progress, 2, 3, phase)
     theta = None if problem.density == "oriented" else \
         normalised(ndimage.gaussian_filter(hist, problem.smooth_px, mode="constant"))
+    report(progress, 3, 3, phase)
     if not state.consider_oriented:
         return theta, None
     # the structure's directions change little once the drift is known to a fraction of the smoothing
