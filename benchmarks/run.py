@@ -268,10 +268,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="smaller data sets (smoke test)")
     parser.add_argument("--out", default=str(HERE / "results"), help="output folder")
-    parser.add_argument("--only", choices=["comparison", "plss", "links", "smss", "scaling"], default=None)
+    parser.add_argument("--only", choices=["comparison", "plss", "links", "smss", "scaling", "speed"], default=None,
+                        help="one study; 'speed' is benchmarks/speed.py (the interactive-speed targets, run only when "
+                             "asked for: python benchmarks/speed.py --help for its options)")
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.only == "speed":
+        import speed
+
+        return speed.main(["--out", str(out / "speed.md")])
     jobs = {"comparison": lambda: comparison(args.quick, out), "plss": lambda: plss_study(args.quick),
             "links": lambda: links_study(args.quick), "smss": lambda: smss_complexity(args.quick),
             "scaling": lambda: scaling(args.quick)}
