@@ -12,9 +12,30 @@ import numpy as np
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.common.kalman import random_walk_smoother
+from smlm_drift.estimators.common.z_precision import z_uncertainty_nm
 from smlm_drift.simulate.simulator import Simulation
 
 __all__ = ["oracle_drift"]
+
+
+def _random_walk_oracle(y: np.ndarray, var: np.ndarray, *, true_step_nm: float | None
+                        ) -> tuple[np.ndarray, np.ndarray, float, str]:
+    """RTS smoother of the per-frame measurements `y` (nm) with variances `var` (nm^2) under a random walk
+    of the true step, else of the maximum-likelihood step."""
+    if true_step_nm is not None:
+        q = float(true_step_nm) ** 2
+        how = "true step"
+    else:
+        from scipy.optimize import minimize_scalar
+
+        def negative_loglik(log_q: float) -> float:
+            return -random_walk_smoother(y, var, step_variance=np.exp(log_q)).log_likelihood
+
+        best = minimize_scalar(negative_loglik, bounds=(np.log(1e-8), np.log(1e4)), method="bounded")
+        q = float(np.exp(best.x))
+        how = "maximum likelihood"
+    smoothed = random_walk_smoother(y, var, step_variance=q)
+    return smoothed.mean, smoothed.variance, q, how
 
 
 def oracle_drift(sim: Simulation, *, prior: str = "random_walk") -> DriftResult:
@@ -40,10 +61,16 @@ def oracle_drift(sim: Simulation, *, prior: str = "random_walk") -> DriftResult:
     for j in range(len(axes)):
         y[seen, j] = np.bincount(idx, weights=weight * offset[:, j], minlength=len(frames))[seen] / wsum[seen]
     var = np.where(seen, 1.0 / np.maximum(wsum, 1e-300), np.inf)
+    var = np.column_stack([var] * len(axes))
     if "z" in axes:
-        var = np.column_stack([var, var, var * 4.0])  # simulated axial error is twice the lateral one
-    else:
-        var = np.column_stack([var] * len(axes))
+        # the axial measurement: weighted by the axial precision (the table's column; else twice the lateral)
+        sigma_z = z_uncertainty_nm(locs)
+        sigma_z = 2.0 * sigma if sigma_z is None else sigma_z
+        weight_z = 1.0 / sigma_z**2
+        wsum_z = np.bincount(idx, weights=weight_z, minlength=len(frames))
+        j = axes.index("z")
+        y[seen, j] = np.bincount(idx, weights=weight_z * offset[:, j], minlength=len(frames))[seen] / wsum_z[seen]
+        var[:, j] = np.where(seen, 1.0 / np.maximum(wsum_z, 1e-300), np.inf)
     params = truth.parameters
     if prior == "smooth":
         from smlm_drift.estimators.plss.track_solver import (
@@ -62,21 +89,16 @@ def oracle_drift(sim: Simulation, *, prior: str = "random_walk") -> DriftResult:
         return DriftResult(frames=frames, drift_nm=mean - mean[0], axes=axes, method="oracle-smooth",
                            parameters={"velocity_change_variance_nm2": qs, "step_from": "Whittle"},
                            frame_origin=locs.frame_origin)
-    if params.get("drift") == "random_walk":
-        q = float(params["drift_step_nm"]) ** 2
-        how = "true step"
-    else:
-
-        from scipy.optimize import minimize_scalar
-
-        def negative_loglik(log_q: float) -> float:
-            return -random_walk_smoother(y, var, step_variance=np.exp(log_q)).log_likelihood
-
-        best = minimize_scalar(negative_loglik, bounds=(np.log(1e-8), np.log(1e4)), method="bounded")
-        q = float(np.exp(best.x))
-        how = "maximum likelihood"
-    smoothed = random_walk_smoother(y, var, step_variance=q)
-    mean, variance = smoothed.mean, smoothed.variance
+    lateral = [axes.index(a) for a in ("x", "y")]
+    mean = np.zeros((len(frames), len(axes)))
+    variance = np.zeros((len(frames), len(axes)))
+    mean[:, lateral], variance[:, lateral], q, how = _random_walk_oracle(
+        y[:, lateral], var[:, lateral], true_step_nm=params.get("drift_step_nm") if params.get("drift") == "random_walk" else None)
+    if "z" in axes:  # the focus drift is smooth (or linear): its own step variance, by maximum likelihood
+        j = axes.index("z")
+        mz, vz, qz, _ = _random_walk_oracle(y[:, j:j + 1], var[:, j:j + 1], true_step_nm=None)
+        mean[:, j], variance[:, j] = mz[:, 0], vz[:, 0]
+        q = [q, qz]
     return DriftResult(
         frames=frames,
         drift_nm=mean - mean[0],

@@ -17,6 +17,7 @@ import numpy.typing as npt
 import pandas as pd
 
 from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.common.z_precision import Z_UNCERTAINTY_COLUMN
 from smlm_drift.simulate import drift_models, structures
 from smlm_drift.simulate.blinking import blink
 from smlm_drift.simulate.presets import preset_parameters
@@ -138,6 +139,7 @@ def simulate(
     z_range_nm: float = 600.0,
     sigma_z_nm: float | None = None,
     z_drift_max_nm: float = 50.0,
+    z_scatter_nm: float | None = None,
     n_filaments: int = 10,
     site_spacing_nm: float = 5.0,
     n_clusters: int = 200,
@@ -179,7 +181,11 @@ def simulate(
         plus a jump of `step_nm` at `step_frame`; constant `velocity_nm_per_frame`.
     three_d : bool
         Give sites z positions within ±`z_range_nm`/2, axial error `sigma_z_nm`
-        (default 2 × `sigma_nm`) and a smooth z drift of at most `z_drift_max_nm`.
+        (default 2 × `sigma_nm`) and a smooth z drift of at most `z_drift_max_nm`.  The table then
+        carries the axial precision of every localization as column ``uncertainty_z [nm]``.
+    z_scatter_nm : float, optional
+        Scatter of the sites about the smooth z surface (see :func:`~smlm_drift.simulate.structures.add_z`;
+        default 0.15 × `z_range_nm`).
     pixel_size_nm : float
         Camera pixel size recorded in the table (positions are in nm).
     rng : Generator or seed, optional
@@ -206,7 +212,7 @@ def simulate(
                         n_origami=n_origami, origami_spacing_nm=origami_spacing_nm, image=image,
                         image_pixel_nm=image_pixel_nm, sites_per_pixel=sites_per_pixel)
     if three_d:
-        sites = structures.add_z(sites, z_range_nm=z_range_nm, rng=rng)
+        sites = structures.add_z(sites, z_range_nm=z_range_nm, rng=rng, z_scatter_nm=z_scatter_nm)
     n_axes = sites.shape[1]
     d = _make_drift(drift, n_frames=n_frames, n_axes=2, rng=rng, drift_step_nm=drift_step_nm, drift_max_nm=drift_max_nm,
                     step_nm=step_nm, step_frame=step_frame, velocity_nm_per_frame=velocity_nm_per_frame)
@@ -225,8 +231,10 @@ def simulate(
         sigma = np.full(n, float(sigma_nm))
     noise = rng.standard_normal((n, n_axes))
     noise[:, :2] *= sigma[:, None]
+    sigma_z = None
     if three_d:
-        noise[:, 2] *= (2.0 * sigma_nm if sigma_z_nm is None else sigma_z_nm) * sigma / sigma_nm
+        sigma_z = (2.0 * sigma_nm if sigma_z_nm is None else sigma_z_nm) * sigma / sigma_nm
+        noise[:, 2] *= sigma_z
     observed = sites[blinks.site] + d[blinks.frame] + noise
     axes = ("x", "y", "z")[:n_axes]
     truth = SimulationTruth(
@@ -242,6 +250,7 @@ def simulate(
         y_nm=observed[:, 1],
         z_nm=observed[:, 2] if three_d else None,
         uncertainty_nm=sigma,
+        extra={Z_UNCERTAINTY_COLUMN: sigma_z} if sigma_z is not None else None,
         pixel_size_nm=pixel_size_nm,
         n_frames=n_frames,
         metadata={"simulation": parameters},

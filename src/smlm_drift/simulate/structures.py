@@ -126,11 +126,30 @@ def image_sites(
     return np.column_stack([ix + jitter[:, 0], iy + jitter[:, 1]]) * pixel_nm
 
 
-def add_z(sites: np.ndarray, *, z_range_nm: float, rng: np.random.Generator) -> np.ndarray:
-    """Give 2D sites a z coordinate: a smooth surface across the field plus scatter, within ±z_range_nm/2."""
+def add_z(sites: np.ndarray, *, z_range_nm: float, rng: np.random.Generator,
+          z_scatter_nm: float | None = None) -> np.ndarray:
+    """Give 2D sites a z coordinate: a smooth surface across the field plus scatter, within ±z_range_nm/2.
+
+    Parameters
+    ----------
+    sites : ndarray of shape (n_sites, 2)
+        Lateral site positions (nm).
+    z_range_nm : float
+        Full z range of the sites (nm).
+    rng : Generator
+    z_scatter_nm : float, optional
+        Half-width of the uniform scatter of each site about the surface (nm).  Default 0.15 × `z_range_nm`
+        (sites scattered in z); a few nm gives filaments that rise and fall smoothly through the field, with
+        the surface taking 0.5 × `z_range_nm` − `z_scatter_nm` either side.
+    """
     _check_positive(z_range_nm=z_range_nm)
     span = np.ptp(sites, axis=0) + 1.0
     phase = rng.uniform(0, 2 * np.pi, 2)
     surface = np.sin(2 * np.pi * sites[:, 0] / span[0] + phase[0]) * np.cos(np.pi * sites[:, 1] / span[1] + phase[1])
-    z = 0.35 * z_range_nm * surface + rng.uniform(-0.15, 0.15, len(sites)) * z_range_nm
+    if z_scatter_nm is None:
+        z = 0.35 * z_range_nm * surface + rng.uniform(-0.15, 0.15, len(sites)) * z_range_nm
+    else:
+        if not 0 <= z_scatter_nm < 0.5 * z_range_nm:
+            raise ValueError(f"z_scatter_nm must be in [0, z_range_nm / 2 = {0.5 * z_range_nm}), got {z_scatter_nm}")
+        z = (0.5 * z_range_nm - z_scatter_nm) * surface + rng.uniform(-1.0, 1.0, len(sites)) * z_scatter_nm
     return np.column_stack([sites, z])

@@ -70,6 +70,7 @@ from smlm_drift.estimators.smss.bins import bin_localizations
 from smlm_drift.estimators.smss.defaults import check_smss_options, smss_defaults
 from smlm_drift.estimators.smss.diagnostics import SmssDiagnostics
 from smlm_drift.estimators.smss.link_steps import linked_fraction
+from smlm_drift.estimators.smss.z_axis import lateral_view, z_drift_after_lateral
 from smlm_drift.estimators.xcorr import first_pass
 from smlm_drift.table import LocalizationTable
 
@@ -100,21 +101,24 @@ RENAMED = {"grid_nm": "grid_pixel_nm", "smooth_nm": "smooth_sigma_nm", "window_n
            "step_nm": "step_std_nm"}
 
 
-def _single_frame(locs: LocalizationTable, start: float) -> DriftResult:
+def _single_frame(locs: LocalizationTable, start: float, axes: tuple[str, ...]) -> DriftResult:
     warnings.warn(f"all {len(locs)} localizations are in one frame: no drift can be measured; returning zero "
                   "drift", stacklevel=4)
-    return DriftResult(frames=np.array([locs.first_frame]), drift_nm=np.zeros((1, 2)), axes=("x", "y"),
-                       std_nm=np.zeros((1, 2)), method=METHOD, parameters={"bin_frames": 1},
+    n = len(axes)
+    return DriftResult(frames=np.array([locs.first_frame]), drift_nm=np.zeros((1, n)), axes=axes,
+                       std_nm=np.zeros((1, n)), method=METHOD, parameters={"bin_frames": 1},
                        diagnostics=SmssDiagnostics(bin_centres=np.array([float(locs.first_frame)])),
                        seconds=time.perf_counter() - start, frame_origin=locs.frame_origin)
 
 
 def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_nm, window_half_width_nm,
-            step_std_nm, exclude_events, use_links, density, tol_nm, max_iter, progress: Progress
-            ) -> tuple[SmootherProblem, SmootherState, dict]:
+            step_std_nm, exclude_events, use_links, density, tol_nm, max_iter, estimate_z: bool, progress: Progress
+            ) -> tuple[SmootherProblem, SmootherState, dict, DriftResult | None]:
     """Pre-estimate, data-derived defaults, validation, grid, bins, events and links: the problem, the
-    first state, and the options as resolved."""
-    pre = first_pass(locs, caller=METHOD, max_pair_separation_segments=PRE_PAIR_SEPARATION, progress=progress)
+    first state, the options as resolved, and the pre-estimate (with z when `estimate_z`)."""
+    pre_3d = first_pass(locs, caller=METHOD, estimate_z=estimate_z, max_pair_separation_segments=PRE_PAIR_SEPARATION,
+                        progress=progress)
+    pre = lateral_view(pre_3d)  # the lateral smoother sees a 3D table's first pass as a 2D one
     report(progress, 0, 1, f"{METHOD}: links, bins and blinking events")
     d = smss_defaults(locs, locs_per_bin=BAYES_LOCS_PER_BIN, pre=pre)
     grid_nm = d.grid_pixel_nm if grid_pixel_nm is None else float(grid_pixel_nm)
@@ -159,8 +163,8 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
         state.sigma_px, state.step_source = np.sqrt(link_q) / grid_nm, "links"
     options = {"bin_frames": bin_frames, "grid_pixel_nm": grid_nm, "smooth_sigma_nm": smooth_nm,
                "exclude_events": bool(exclude_events), "use_links": problem.use_links, "density": density,
-               "tol_nm": tol_nm, "max_iter": int(max_iter)}
-    return problem, state, options
+               "tol_nm": tol_nm, "max_iter": int(max_iter), "estimate_z": bool(estimate_z)}
+    return problem, state, options, pre_3d
 
 
 @options_contract(**RENAMED)
@@ -177,6 +181,7 @@ def estimate_drift_smss_bayes(
     density: Annotated[Literal["auto", "isotropic", "oriented"], Option("Reference density")] = "auto",
     tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.05)] = 0.1,
     max_iter: Annotated[int, Option("EM iterations (at most)", minimum=1, maximum=1000)] = DEFAULT_MAX_ITER,
+    estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
     progress: Progress = None,
 ) -> DriftResult:
     """SMSS smoother: posterior of the absolute drift of every bin under a random-walk prior.
@@ -184,7 +189,7 @@ def estimate_drift_smss_bayes(
     Parameters
     ----------
     locs : LocalizationTable
-        Localizations (nm, 0-based frames); lateral drift only.  Not modified.
+        Localizations (nm, 0-based frames).  Not modified.
     bin_frames : int, optional
         Frames per bin.  Default (:func:`~smlm_drift.estimators.smss.bayes_defaults.default_bayes_bin_frames`):
         bins in which the drift moves a fraction of a grid pixel, from the links and the RCC segments (fast
@@ -219,6 +224,10 @@ def estimate_drift_smss_bayes(
         Stop when the RMS change of the drift between EM iterations is below this (nm).
     max_iter : int
         Most EM iterations (default 4; the first, when the pre-estimate is poor, on a 2× coarser grid).
+    estimate_z : bool, optional
+        Also estimate z (default: when the table has z): with the lateral drift fixed, a forward–backward
+        over z shifts of every bin against the xy-corrected z profiles, from RCC's z-profile estimate and
+        with the data's z precision (:mod:`~smlm_drift.estimators.smss.z_states`).
     progress : callable(done, total[, phase]), optional
         Called after each EM iteration; raise from it to cancel.
 
@@ -234,11 +243,12 @@ def estimate_drift_smss_bayes(
     Raises
     ------
     ValueError
-        An empty table or an option out of range (the message names it).
+        An empty table, ``estimate_z=True`` without z, or an option out of range (the message names it).
 
     Notes
     -----
-    Cost per iteration: the emissions, O(localizations × states) (compiled, bins in parallel), and the
+    z (nm) is estimated after the lateral drift, which it does not change: the lateral result on a 3D
+    table is the one on the same table without z.  Cost per iteration: the emissions, O(localizations × states) (compiled, bins in parallel), and the
     forward–backward pass, O(bins × states^1.5) (separable transitions).
 
     References
@@ -250,14 +260,15 @@ def estimate_drift_smss_bayes(
     Bayesian inference. Biophys. J. 109, 1772-1780 (2015) (BaSDI: the hidden-Markov model of drift).
     """
     start = time.perf_counter()
-    estimation_axes(locs, False)
+    axes = estimation_axes(locs, estimate_z)
     if locs.last_frame == locs.first_frame:
-        return _single_frame(locs, start)
+        return _single_frame(locs, start, axes)
     full, locs = locs, without_far_outliers(locs, method=METHOD, what="the density grid")
-    problem, state, parameters = _set_up(
+    problem, state, parameters, pre_3d = _set_up(
         locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
         window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,
-        use_links=use_links, density=density, tol_nm=tol_nm, max_iter=max_iter, progress=progress)
+        use_links=use_links, density=density, tol_nm=tol_nm, max_iter=max_iter, estimate_z="z" in axes,
+        progress=progress)
     drift_bins = state.d0_nm.copy()
     history: list[float] = []
     used: list[str] = []
@@ -293,6 +304,13 @@ def estimate_drift_smss_bayes(
     centres = problem.bins.centres
     drift = segments_to_frames(centres, drift_bins, frames, kind="linear")
     std = np.clip(segments_to_frames(centres, std_bins, frames, kind="linear"), std_bins.min(axis=0), None)
+    if "z" in axes:
+        report(progress, int(max_iter), int(max_iter), f"{METHOD}: z drift")
+        z = z_drift_after_lateral(locs, lateral_nm=drift, frames=frames, bins=problem.bins, events=problem.events,
+                                  links=problem.links, pre=pre_3d, tol_nm=tol_nm)
+        drift = np.column_stack([drift, z.drift_nm])
+        std = np.column_stack([std, z.std_nm])
+        parameters.update(z.parameters)
     drift -= drift[0]
     grid_nm = problem.grid.pixel_nm
     parameters.update({"window_half_width_nm": window_used * grid_nm,
@@ -301,7 +319,7 @@ def estimate_drift_smss_bayes(
                                   iterations=len(history), likelihood_surfaces=state.log_e, grid=problem.grid,
                                   posterior=state.post, log_density=np.log(theta), density_used=used,
                                   window_widenings=state.widenings)
-    result = DriftResult(frames=frames, drift_nm=drift, axes=("x", "y"), std_nm=std, method=METHOD,
+    result = DriftResult(frames=frames, drift_nm=drift, axes=axes, std_nm=std, method=METHOD,
                          parameters=parameters, diagnostics=diagnostics, seconds=time.perf_counter() - start,
                          frame_origin=locs.frame_origin)
     return covering_frames(result, full)

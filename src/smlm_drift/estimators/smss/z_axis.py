@@ -1,0 +1,90 @@
+"""z for the SMSS estimators: the lateral estimate fixed, the z smoother (:mod:`.z_states`) on the same
+bins, from the RCC z profiles' estimate; and the lateral view of a 3D pre-estimate."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from smlm_drift.drift import DriftResult
+from smlm_drift.estimators.common.defaults import median_uncertainty_nm
+from smlm_drift.estimators.common.interpolate import segments_to_frames
+from smlm_drift.estimators.common.z_precision import z_precision_nm
+from smlm_drift.estimators.smss.bins import Bins
+from smlm_drift.estimators.smss.z_states import ZStates, estimate_z_bins
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["lateral_view", "z_drift_after_lateral", "ZTrace"]
+
+
+def lateral_view(result: DriftResult | None) -> DriftResult | None:
+    """`result` with its x and y only (a 3D first pass seen by the lateral smoother exactly as a 2D one)."""
+    if result is None or "z" not in result.axes:
+        return result
+    keep = [result.axes.index(a) for a in ("x", "y")]
+    return result.replace(drift_nm=result.drift_nm[:, keep], axes=("x", "y"),
+                          std_nm=None if result.std_nm is None else result.std_nm[:, keep])
+
+
+@dataclass(frozen=True, eq=False)
+class ZTrace:
+    """z drift of every frame from ``frames[0]`` to ``frames[-1]`` (nm), its posterior std (nm), the
+    smoother's per-bin result and the parameters it used."""
+
+    drift_nm: np.ndarray
+    std_nm: np.ndarray
+    states: ZStates
+    parameters: dict
+
+
+def z_drift_after_lateral(
+    locs: LocalizationTable,
+    *,
+    lateral_nm: np.ndarray,
+    frames: np.ndarray,
+    bins: Bins,
+    events: tuple[np.ndarray, np.ndarray, np.ndarray],
+    links: np.ndarray,
+    pre: DriftResult | None,
+    tol_nm: float,
+) -> ZTrace:
+    """z drift per frame with the lateral drift `lateral_nm` (n_frames, 2; for `frames`) removed.
+
+    Parameters
+    ----------
+    locs : LocalizationTable
+        Localizations with z (nm).
+    lateral_nm : ndarray of shape (n_frames, 2)
+        Lateral drift of every frame in `frames` (nm).
+    frames : ndarray of int, shape (n_frames,)
+        Consecutive frames from the table's first to its last.
+    bins : Bins
+        The time bins of the z states (those of the lateral estimate).
+    events : (event, start, members)
+        Blinking events, left out of each localization's z profile.
+    links : ndarray of int, shape (n_links, 2)
+        Consecutive-frame links (the z precision when the table has no z-uncertainty column).
+    pre : DriftResult or None
+        Starting estimate with a ``z`` axis (RCC's z profiles), or None (start at zero).
+    tol_nm : float
+        Convergence tolerance of the z smoother (nm).
+    """
+    sigma_xy = median_uncertainty_nm(locs)
+    precision = z_precision_nm(locs, links=links, lateral_sigma_nm=sigma_xy)
+    xy = locs.positions_nm(("x", "y")) - lateral_nm[locs.frame - frames[0]]
+    if pre is not None and "z" in pre.axes:
+        z0 = pre.at(bins.centres, axes=("z",))[:, 0]
+    else:
+        z0 = np.zeros(bins.n)
+    states = estimate_z_bins(z_nm=locs.z_nm, xy_nm=xy, bins=bins, events=events, z0_bins_nm=z0,
+                             lateral_sigma_nm=sigma_xy, sigma_z_nm=precision.sigma_nm,
+                             sigma_z_per_loc_nm=precision.per_loc_nm, tol_nm=tol_nm)
+    centres = bins.centres
+    drift = segments_to_frames(centres, states.drift_nm[:, None], frames, kind="linear")[:, 0]
+    std = segments_to_frames(centres, states.std_nm[:, None], frames, kind="linear")[:, 0]
+    std = np.clip(std, states.std_nm.min(), None)
+    parameters = {"z_precision_nm": precision.sigma_nm, "z_precision_source": precision.source,
+                  "z_step_std_nm": states.step_std_nm, "z_iterations": states.iterations,
+                  "z_window_half_width_nm": states.window_nm}
+    return ZTrace(drift_nm=drift, std_nm=std, states=states, parameters=parameters)

@@ -1,0 +1,136 @@
+"""Compiled inner loops of the SMSS z smoother (numba): emission surfaces over z shifts and the 1-D
+forward–backward pass.  The model is documented in :mod:`smlm_drift.estimators.smss.z_states`."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import prange
+
+from smlm_drift._jit import njit_cached
+
+__all__ = ["z_emission_surfaces", "z_forward_backward"]
+
+
+@njit_cached(parallel=True)
+def z_emission_surfaces(t0, td, row, hist, kernel, bin_start, loc_order, event, event_start, event_members,
+                        w, ratio, floor, weight):  # pragma: no cover
+    """log L_k(s) for every bin ``k`` and z state ``s`` (offset ``(s - w) * ratio`` profile pixels), shape
+    (n_bins, 2w+1).
+
+    t0 : position of every localization in z pixels of its cell's profile (the bin's state centre removed).
+    td : position (z pixels) at which every localization was deposited into `hist` (its current correction).
+    row : the cell (row of `hist`) of every localization.
+    hist : (n_cells, n_z) z histograms of all localizations (deposited linearly, at their current
+        correction), smoothed by `kernel` (odd length, centre in the middle).
+    bin_start, loc_order : localizations of bin ``k`` are ``loc_order[bin_start[k]:bin_start[k + 1]]``.
+    event, event_start, event_members : the members of each localization's blinking event are left out of
+        its reference profile (their own smoothed deposits subtracted).
+    floor : added to every density value (log finite where the profile is empty).
+    weight : per-localization factor of its log-likelihood (1: full weight).
+    """
+    n = 2 * w + 1
+    n_bins = len(bin_start) - 1
+    n_z = hist.shape[1]
+    reach = len(kernel) // 2
+    out = np.zeros((n_bins, n))
+    for k in prange(n_bins):
+        for t in range(bin_start[k], bin_start[k + 1]):
+            i = loc_order[t]
+            r = row[i]
+            e = event[i]
+            for s in range(n):
+                u = t0[i] - (s - w) * ratio
+                b = int(np.floor(u))
+                f = u - b
+                value = 0.0
+                if 0 <= b < n_z - 1:
+                    value = (1.0 - f) * hist[r, b] + f * hist[r, b + 1]
+                # the event's own deposits (itself included) would peak at its current correction
+                for m in range(event_start[e], event_start[e + 1]):
+                    j = event_members[m]
+                    if row[j] != r:
+                        continue
+                    # deposit of j: (1 - fj) at bj, fj at bj + 1, each smoothed by the kernel
+                    tj = td[j]
+                    bj = int(np.floor(tj))
+                    fj = tj - bj
+                    for side in range(2):
+                        bb = b + side
+                        wb = (1.0 - f) if side == 0 else f
+                        d0 = bb - bj + reach
+                        if 0 <= d0 < len(kernel):
+                            value -= wb * (1.0 - fj) * kernel[d0]
+                        d1 = bb - bj - 1 + reach
+                        if 0 <= d1 < len(kernel):
+                            value -= wb * fj * kernel[d1]
+                out[k, s] += weight[i] * np.log(max(value, 0.0) + floor)
+    return out
+
+
+@njit_cached()
+def _transition(out, dc, n, pixel, step_var):  # pragma: no cover
+    """Row-normalised random-walk transition between the states of two bins whose centres differ by `dc`."""
+    for a in range(n):
+        total = 0.0
+        for b in range(n):
+            step = dc + (b - a) * pixel
+            out[a, b] = np.exp(-0.5 * step * step / step_var)
+            total += out[a, b]
+        if total > 0:
+            for b in range(n):
+                out[a, b] /= total
+        else:
+            out[a, a] = 1.0
+
+
+@njit_cached()
+def z_forward_backward(log_e, centre, pixel, step_var):  # pragma: no cover
+    """Posterior of the absolute z drift of every bin under a random walk, scaled forward–backward.
+
+    log_e : (n_bins, n_states) log emissions; state ``s`` of bin ``k`` is ``centre[k] + (s - w) * pixel``.
+    step_var : variance of the random-walk step between consecutive bins (nm^2).
+    Returns the posterior (n_bins, n_states) and the expected squared step summed over bin pairs (nm^2).
+    """
+    n_bins, n = log_e.shape
+    alpha = np.zeros((n_bins, n))
+    scale = np.zeros(n_bins)
+    trans = np.zeros((n, n))
+    for k in range(n_bins):
+        e = np.exp(log_e[k] - log_e[k].max())
+        if k == 0:
+            a_k = e / n
+        else:
+            _transition(trans, centre[k] - centre[k - 1], n, pixel, step_var)
+            a_k = (alpha[k - 1] @ trans) * e
+        s = a_k.sum()
+        if not s > 0:
+            a_k = e.copy()
+            s = a_k.sum()
+        alpha[k] = a_k / s
+        scale[k] = s
+    beta = np.ones(n)
+    post = np.zeros((n_bins, n))
+    post[n_bins - 1] = alpha[n_bins - 1]
+    sq_steps = 0.0
+    for k in range(n_bins - 2, -1, -1):
+        e = np.exp(log_e[k + 1] - log_e[k + 1].max())
+        eb = e * beta
+        _transition(trans, centre[k + 1] - centre[k], n, pixel, step_var)
+        # two-slice marginal of bins k, k + 1: alpha_k(a) trans(a, b) e(b) beta_{k+1}(b)
+        dc = centre[k + 1] - centre[k]
+        norm = 0.0
+        acc = 0.0
+        for a in range(n):
+            for b in range(n):
+                xi = alpha[k, a] * trans[a, b] * eb[b]
+                step = dc + (b - a) * pixel
+                norm += xi
+                acc += xi * step * step
+        if norm > 0:
+            sq_steps += acc / norm
+        b_k = trans @ eb
+        mx = b_k.max()
+        beta = b_k / mx if mx > 0 else np.ones(n)
+        p = alpha[k] * beta
+        post[k] = p / max(p.sum(), 1e-300)
+    return post, sq_steps

@@ -1,0 +1,193 @@
+"""z drift of the SMSS estimators: the lateral drift fixed, a 1-D forward–backward over z shifts of every
+bin against the xy-corrected z profiles of the sample (docs/algorithms.md, "z drift").
+
+Model.  Lateral cells of ``Z_CELL_SIGMAS`` × the lateral precision hold the z profile of the structure
+there (filaments rise and fall, so one global z profile would blur it).  A localization ``i`` of bin ``k``
+in cell ``c`` at ``z_i`` is scored, for a z drift ``D``, by the density of its cell's profile at
+``z_i - D``: the smoothed histogram of every other blinking event's localizations at their current
+correction (its own event is left out: its deposit would sit at the current estimate and pull the
+drift back to it, as in the lateral smoother).  The absolute z drift of the bins is the hidden state,
+on a grid of ``Z_STATE_PIXEL_SIGMAS`` × the z precision around the current estimate, under a random-walk
+prior whose step variance EM learns from the expected squared steps.  The profiles are rebuilt at the
+posterior centre and the pass repeated until the change is below the tolerance.
+
+The z precision is the data's (the z-uncertainty column, else the z scatter of consecutive-frame links:
+:func:`~smlm_drift.estimators.common.z_precision.z_precision_nm`); localizations less precise than the
+median count less (their log-likelihood scaled by the precision ratio squared).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import convolve1d
+
+from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
+from smlm_drift.estimators.smss.bins import Bins
+from smlm_drift.estimators.smss.z_kernels import z_emission_surfaces, z_forward_backward
+
+__all__ = ["ZStates", "estimate_z_bins", "Z_CELL_SIGMAS", "Z_PROFILE_PIXEL_SIGMAS", "Z_SMOOTH_SIGMAS",
+           "Z_STATE_PIXEL_SIGMAS", "Z_WINDOW_STATES", "Z_MAX_ITER"]
+
+#: Lateral cell of the z profiles in lateral-precision units: small enough that a rising filament's z
+#: hardly changes across it, large enough to hold the localizations of one site.
+Z_CELL_SIGMAS = 2.0
+#: Pixel of the z profiles in z-precision units (they are smoothed by more, linearly interpolated).
+Z_PROFILE_PIXEL_SIGMAS = 0.5
+#: Gaussian smoothing of the z profiles in z-precision units.
+Z_SMOOTH_SIGMAS = 0.7
+#: Pixel of the z states in z-precision units: finer than the posterior of a well-filled bin, so the
+#: posterior centre is not held to the grid.
+Z_STATE_PIXEL_SIGMAS = 0.15
+#: Half-width of the window of states around the current estimate (states); widened while posterior
+#: mass presses against its edge.
+Z_WINDOW_STATES = 10
+#: Posterior mass in the edge states above which the window is widened ...
+Z_EDGE_MASS = 1e-3
+#: ... at most this many times (doubling each time).
+Z_MAX_WIDENINGS = 3
+#: Density added to every profile value, as a fraction of the peak of one localization's smoothed deposit.
+Z_FLOOR_OF_ONE_LOC = 0.05
+#: Starting random-walk step between bins in z-precision units.  EM only shrinks a step variance slowly
+#: from below (the posterior of a tight prior has small steps), so it starts wide and is learned down.
+Z_START_STEP_SIGMAS = 0.3
+#: EM iterations of the z smoother at most.
+Z_MAX_ITER = 4
+#: Least weight of a localization's log-likelihood (the precision ratio squared is clipped to this).
+MIN_Z_WEIGHT = 0.1
+
+
+@dataclass(frozen=True, eq=False)
+class ZStates:
+    """The z smoother's result per bin.
+
+    Attributes
+    ----------
+    drift_nm, std_nm : ndarray of shape (n_bins,)
+        Posterior centre and standard deviation of each bin's absolute z drift (nm).
+    step_std_nm : float
+        Learned random-walk step between bins (nm).
+    iterations : int
+    drift_change_nm : list of float
+        RMS change of the z drift per iteration (nm).
+    window_nm : float
+        Half-width of the last window of states (nm).
+    """
+
+    drift_nm: np.ndarray
+    std_nm: np.ndarray
+    step_std_nm: float
+    iterations: int
+    drift_change_nm: list
+    window_nm: float
+
+
+def _cells(xy_nm: np.ndarray, cell_nm: float) -> tuple[np.ndarray, int]:
+    ij = np.floor((xy_nm - xy_nm.min(axis=0)) / cell_nm).astype(np.int64)
+    _, row = np.unique(ij[:, 1] * (ij[:, 0].max() + 1) + ij[:, 0], return_inverse=True)
+    return row.astype(np.int64), int(row.max()) + 1
+
+
+def _posterior_centre(post: np.ndarray, pixel_nm: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std of each bin's posterior over offsets ``(s - w) * pixel_nm``."""
+    n = post.shape[1]
+    offsets = (np.arange(n) - n // 2) * pixel_nm
+    mean = post @ offsets
+    var = np.maximum(post @ offsets**2 - mean**2, 0.0)
+    return mean, np.sqrt(var + pixel_nm**2 / 12.0)
+
+
+def estimate_z_bins(
+    *,
+    z_nm: np.ndarray,
+    xy_nm: np.ndarray,
+    bins: Bins,
+    events: tuple[np.ndarray, np.ndarray, np.ndarray],
+    z0_bins_nm: np.ndarray,
+    lateral_sigma_nm: float,
+    sigma_z_nm: float,
+    sigma_z_per_loc_nm: np.ndarray | None = None,
+    tol_nm: float = 0.1,
+    max_iter: int = Z_MAX_ITER,
+) -> ZStates:
+    """z drift of every bin from the xy-corrected z profiles.
+
+    Parameters
+    ----------
+    z_nm : ndarray of shape (n_locs,)
+        Axial positions (nm).
+    xy_nm : ndarray of shape (n_locs, 2)
+        Lateral positions with the lateral drift removed (nm).
+    bins : Bins
+        Time bins (:func:`~smlm_drift.estimators.smss.bins.bin_localizations`).
+    events : (event, start, members)
+        Blinking events (:func:`~smlm_drift.estimators.smss.bayes_defaults.blinking_events`).
+    z0_bins_nm : ndarray of shape (n_bins,)
+        Starting z drift of every bin (nm), e.g. from RCC's z profiles.
+    lateral_sigma_nm, sigma_z_nm : float
+        Median lateral and axial precision (nm).
+    sigma_z_per_loc_nm : ndarray of shape (n_locs,), optional
+        Axial precision of every localization (nm): weights the localizations.
+    tol_nm : float
+        Stop when the RMS change of the z drift is below this (nm).
+    max_iter : int
+        Most EM iterations.
+
+    Returns
+    -------
+    ZStates
+    """
+    row, _ = _cells(xy_nm, Z_CELL_SIGMAS * lateral_sigma_nm)
+    p_h = Z_PROFILE_PIXEL_SIGMAS * sigma_z_nm
+    p_s = Z_STATE_PIXEL_SIGMAS * sigma_z_nm
+    h_px = Z_SMOOTH_SIGMAS * sigma_z_nm / p_h
+    reach = int(np.ceil(4 * h_px))
+    kernel = np.exp(-0.5 * (np.arange(-reach, reach + 1) / h_px) ** 2)
+    kernel /= kernel.sum()
+    # the peak of one localization's smoothed, linearly deposited profile
+    floor = Z_FLOOR_OF_ONE_LOC * float(kernel.max())
+    if sigma_z_per_loc_nm is None:
+        weight = np.ones(len(z_nm))
+    else:
+        weight = np.clip((sigma_z_nm / np.maximum(sigma_z_per_loc_nm, 1e-6)) ** 2, MIN_Z_WEIGHT, 1.0)
+    event, start, members = events
+    loc_order = bins.order.astype(np.int64)
+    bin_start = bins.starts.astype(np.int64)
+    drift = np.asarray(z0_bins_nm, dtype=float).copy()
+    step_var = (Z_START_STEP_SIGMAS * sigma_z_nm) ** 2  # EM learns it down (from a small start it would stay small)
+    w = Z_WINDOW_STATES
+    widenings = 0
+    history: list[float] = []
+    std = np.full(len(drift), p_s)
+    iteration = 0
+    while iteration < int(max_iter):
+        corrected = z_nm - drift[bins.index]
+        margin = (w * p_s / p_h) + reach + 3
+        z_lo = float(corrected.min()) - margin * p_h
+        td = (corrected - z_lo) / p_h
+        n_z = int(np.ceil(td.max() + margin)) + 2
+        b = np.floor(td).astype(np.int64)
+        f = td - b
+        hist = np.zeros((int(row.max()) + 1, n_z))
+        np.add.at(hist, (row, b), 1.0 - f)
+        np.add.at(hist, (row, b + 1), f)
+        hist = convolve1d(hist, kernel, axis=1, mode="constant")
+        log_e = z_emission_surfaces(td, td, row, hist, kernel, bin_start, loc_order, event, start, members,
+                                    w, p_s / p_h, floor, weight)
+        post, sq_steps = z_forward_backward(log_e, drift, p_s, step_var)
+        edge = float(np.max(post[:, 0] + post[:, -1]))
+        if edge > Z_EDGE_MASS and widenings < Z_MAX_WIDENINGS:
+            w, widenings = 2 * w, widenings + 1
+            continue
+        iteration += 1
+        if len(drift) > 1:
+            step_var = max(sq_steps / (len(drift) - 1), MIN_STEP_VARIANCE_NM2)
+        offset, std = _posterior_centre(post, p_s)
+        change = float(np.sqrt(np.mean(offset**2)))
+        drift = drift + offset
+        history.append(change)
+        if change < tol_nm:
+            break
+    return ZStates(drift_nm=drift, std_nm=std, step_std_nm=float(np.sqrt(step_var)), iterations=len(history),
+                   drift_change_nm=history, window_nm=w * p_s)
