@@ -40,6 +40,7 @@ from smlm_drift.estimators.common.linking import (
 )
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, drift_is_smooth
 from smlm_drift.estimators.common.option import Option
+from smlm_drift.estimators.common.z_precision import z_precision_nm
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
 from smlm_drift.estimators.plss.track_groups import group_tracks, partition_change
@@ -71,8 +72,6 @@ VELOCITY_PRIOR_NM = 1000.0
 REGROUP_FRACTION = 0.05
 #: Residual drift step assumed when linking on first-pass corrected positions (nm per frame).
 RESIDUAL_STEP_NM = 2.0
-#: The lateral weight of a localization divided by this is its axial weight (axial precision ~ half the lateral).
-AXIAL_WEIGHT_DIVISOR = 4.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,6 +84,17 @@ class _TrackData:
     frame_index: np.ndarray
     n_frames: int
     weights: list[np.ndarray]
+
+
+def _axial_weights(locs: LocalizationTable, weights: np.ndarray, sigma_nm: float) -> np.ndarray:
+    """Inverse axial variance of every localization (nm^-2): the z-uncertainty column, else the lateral
+    weights scaled by the squared ratio of the lateral to the axial precision measured by the links."""
+    links = link_frames(locs.positions_nm(("x", "y")), locs.frame,
+                        link_radius_nm=2 * default_link_radius_nm(sigma_nm=sigma_nm, step_nm=5.0), gap_frames=1)
+    precision = z_precision_nm(locs, links=links, lateral_sigma_nm=sigma_nm)
+    if precision.per_loc_nm is not None:
+        return 1.0 / np.maximum(precision.per_loc_nm, 1e-3) ** 2
+    return weights * (sigma_nm / precision.sigma_nm) ** 2
 
 
 def _start(locs: LocalizationTable, first_pass: str | DriftResult, frames: np.ndarray,
@@ -295,7 +305,7 @@ def estimate_drift_plss_tracks(
     weights = 1.0 / np.maximum(sig, 1e-3) ** 2
     data = _TrackData(pos=locs.positions_nm(axes), frame=locs.frame, frame_index=locs.frame - frames[0],
                       n_frames=len(frames),
-                      weights=[weights, weights] + ([weights / AXIAL_WEIGHT_DIVISOR] if "z" in axes else []))
+                      weights=[weights, weights] + ([_axial_weights(locs, weights, sigma)] if "z" in axes else []))
     drift, first = _start(locs, first_pass, frames, axes, progress)
     q, orders, velocity_std = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm)
     order = np.ones(len(axes), dtype=np.int64)

@@ -32,6 +32,8 @@ from smlm_drift.estimators.smss.density import density_grid, marginal_log_densit
 from smlm_drift.estimators.smss.diagnostics import SmssDiagnostics
 from smlm_drift.estimators.smss.mismatch import likelihood_mismatch
 from smlm_drift.estimators.smss.shifts import greedy_pass
+from smlm_drift.estimators.smss.bayes_defaults import blinking_events, consecutive_links
+from smlm_drift.estimators.smss.z_axis import lateral_view, z_drift_after_lateral
 from smlm_drift.estimators.xcorr import first_pass
 from smlm_drift.table import LocalizationTable
 
@@ -80,12 +82,13 @@ def _iterate(locs: LocalizationTable, *, one_d: bool, grid: Grid, bins: Bins, dr
 
 def _run_smss(locs: LocalizationTable, *, one_d: bool, bin_frames: int | None, grid_pixel_nm: float | None,
               smooth_sigma_nm: float | None, max_step_nm: float | None, tol_nm: float, max_iter: int,
-              initial: str, progress: Progress) -> DriftResult:
+              initial: str, estimate_z: bool | None, progress: Progress) -> DriftResult:
     start = time.perf_counter()
     method = "smss1d" if one_d else "smss2d"
-    estimation_axes(locs, False)
+    axes = estimation_axes(locs, estimate_z)
     validate_choice("initial", initial, ("rcc", "none"))
-    pre = first_pass(locs, caller=method, progress=progress)
+    pre_3d = first_pass(locs, caller=method, estimate_z="z" in axes, progress=progress)
+    pre = lateral_view(pre_3d)
     d = smss_defaults(locs, locs_per_bin=GREEDY_LOCS_PER_BIN, pre=pre)
     grid_pixel_nm = d.grid_pixel_nm if grid_pixel_nm is None else float(grid_pixel_nm)
     smooth_sigma_nm = d.smooth_sigma_nm if smooth_sigma_nm is None else float(smooth_sigma_nm)
@@ -105,6 +108,14 @@ def _run_smss(locs: LocalizationTable, *, one_d: bool, bin_frames: int | None, g
                                              smooth_sigma_nm=smooth_sigma_nm, d_max=d_max, tol_nm=tol_nm,
                                              max_iter=int(max_iter), progress=progress)
     drift = segments_to_frames(bins.centres, drift_bins, frames, kind="linear")
+    z_parameters = {}
+    if "z" in axes:  # the z smoother of smss-bayes on these bins, the lateral drift fixed
+        report(progress, int(max_iter), int(max_iter), f"{method}: z drift")
+        links = consecutive_links(locs)
+        z = z_drift_after_lateral(locs, lateral_nm=drift, frames=frames, bins=bins,
+                                  events=blinking_events(len(locs), links), links=links, pre=pre_3d, tol_nm=0.1)
+        drift = np.column_stack([drift, z.drift_nm])
+        z_parameters = z.parameters
     drift -= drift[0]
     e_x = e_y = None
     if one_d:
@@ -114,9 +125,10 @@ def _run_smss(locs: LocalizationTable, *, one_d: bool, bin_frames: int | None, g
     diagnostics = SmssDiagnostics(bin_centres=bins.centres, bin_drift_nm=drift_bins, drift_change_nm=history,
                                   iterations=len(history), likelihood_surfaces=surfaces, grid=grid, e_x=e_x, e_y=e_y)
     return DriftResult(
-        frames=frames, drift_nm=drift, axes=("x", "y"), method=method,
+        frames=frames, drift_nm=drift, axes=axes, method=method,
         parameters={"bin_frames": bin_frames, "grid_pixel_nm": grid_pixel_nm, "smooth_sigma_nm": smooth_sigma_nm,
-                    "max_step_nm": max_step_nm, "tol_nm": tol_nm, "max_iter": int(max_iter), "initial": initial},
+                    "max_step_nm": max_step_nm, "tol_nm": tol_nm, "max_iter": int(max_iter), "initial": initial,
+                    "estimate_z": "z" in axes, **z_parameters},
         diagnostics=diagnostics, seconds=time.perf_counter() - start, frame_origin=locs.frame_origin,
     )
 
@@ -132,6 +144,7 @@ def estimate_drift_smss2d(
     tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.1)] = 1.0,
     max_iter: Annotated[int, Option("Iterations (at most)", minimum=1, maximum=1000)] = 10,
     initial: Annotated[Literal["rcc", "none"], Option("Start from")] = "rcc",
+    estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
     progress: Progress = None,
 ) -> DriftResult:
     """Greedy 2D SMSS (the thesis's Fig. 3-15): per-bin argmax of the shift likelihood, reconstruction,
@@ -140,7 +153,7 @@ def estimate_drift_smss2d(
     Parameters
     ----------
     locs : LocalizationTable
-        Localizations (nm, 0-based frames); lateral drift only.  Not modified.
+        Localizations (nm, 0-based frames).  Not modified.
     bin_frames : int, optional
         Frames per bin (default: bins of about 150 localizations, at most a third of the acquisition).
     grid_pixel_nm : float, optional
@@ -157,20 +170,23 @@ def estimate_drift_smss2d(
         Most reconstruction iterations.
     initial : {"rcc", "none"}
         Starting drift of the first reference density (the thesis starts from none).
+    estimate_z : bool, optional
+        Also estimate z (default: when the table has z), after the lateral drift and without changing it:
+        the z smoother of ``smss-bayes`` (:mod:`~smlm_drift.estimators.smss.z_states`) on these bins.
     progress : callable(done, total[, phase]), optional
         Called after each iteration; raise from it to cancel.
 
     Returns
     -------
     DriftResult
-        Drift (x, y) of every frame, linear between bin centres, ``d(first) = 0``; no uncertainty.
+        Drift (x, y[, z]) of every frame, linear between bin centres, ``d(first) = 0``; no uncertainty.
         Diagnostics (:class:`~smlm_drift.estimators.smss.SmssDiagnostics`): per-iteration drift change,
         the likelihood surface of each bin, the grid.
 
     Raises
     ------
     ValueError
-        An empty table or an option out of range (the message names it).
+        An empty table, ``estimate_z=True`` without z, or an option out of range (the message names it).
 
     Notes
     -----
@@ -185,7 +201,7 @@ def estimate_drift_smss2d(
     work = without_far_outliers(locs, method="smss2d", what="the density grid")
     return covering_frames(_run_smss(work, one_d=False, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm,
                      smooth_sigma_nm=smooth_sigma_nm, max_step_nm=max_step_nm, tol_nm=tol_nm, max_iter=max_iter,
-                     initial=initial, progress=progress), locs)
+                     initial=initial, estimate_z=estimate_z, progress=progress), locs)
 
 
 @options_contract(**RENAMED)
@@ -199,6 +215,7 @@ def estimate_drift_smss1d(
     tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.1)] = 1.0,
     max_iter: Annotated[int, Option("Iterations (at most)", minimum=1, maximum=1000)] = 10,
     initial: Annotated[Literal["rcc", "none"], Option("Start from")] = "rcc",
+    estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
     progress: Progress = None,
 ) -> DriftResult:
     """1D SMSS on the x and y marginal projections (the thesis's §3-5), with the likelihood mismatch.
@@ -206,7 +223,7 @@ def estimate_drift_smss1d(
     Parameters
     ----------
     locs : LocalizationTable
-        Localizations (nm, 0-based frames); lateral drift only.  Not modified.
+        Localizations (nm, 0-based frames).  Not modified.
     bin_frames : int, optional
         Frames per bin (default: bins of about 150 localizations, at most a third of the acquisition).
     grid_pixel_nm : float, optional
@@ -222,13 +239,16 @@ def estimate_drift_smss1d(
         Most reconstruction iterations.
     initial : {"rcc", "none"}
         Starting drift of the first reference density (the thesis starts from none).
+    estimate_z : bool, optional
+        Also estimate z (default: when the table has z), after the lateral drift and without changing it:
+        the z smoother of ``smss-bayes`` (:mod:`~smlm_drift.estimators.smss.z_states`) on these bins.
     progress : callable(done, total[, phase]), optional
         Called after each iteration; raise from it to cancel.
 
     Returns
     -------
     DriftResult
-        Drift (x, y) of every frame, linear between bin centres, ``d(first) = 0``; no uncertainty.
+        Drift (x, y[, z]) of every frame, linear between bin centres, ``d(first) = 0``; no uncertainty.
         Diagnostics (:class:`~smlm_drift.estimators.smss.SmssDiagnostics`) include ``e_x`` and ``e_y``,
         the total-variation distance between the 1D shift likelihood and the 2D one marginalised over
         the other axis (0: the projection loses nothing; up to 2).
@@ -236,7 +256,7 @@ def estimate_drift_smss1d(
     Raises
     ------
     ValueError
-        An empty table or an option out of range (the message names it).
+        An empty table, ``estimate_z=True`` without z, or an option out of range (the message names it).
 
     Notes
     -----
@@ -251,4 +271,4 @@ def estimate_drift_smss1d(
     work = without_far_outliers(locs, method="smss1d", what="the density grid")
     return covering_frames(_run_smss(work, one_d=True, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm,
                      smooth_sigma_nm=smooth_sigma_nm, max_step_nm=max_step_nm, tol_nm=tol_nm, max_iter=max_iter,
-                     initial=initial, progress=progress), locs)
+                     initial=initial, estimate_z=estimate_z, progress=progress), locs)

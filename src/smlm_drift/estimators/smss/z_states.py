@@ -98,6 +98,41 @@ def _posterior_centre(post: np.ndarray, pixel_nm: float) -> tuple[np.ndarray, np
     return mean, np.sqrt(var + pixel_nm**2 / 12.0)
 
 
+def likelihood_peaks(log_e: np.ndarray, pixel_nm: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each bin's likelihood alone as a Gaussian measurement of its offset: the parabola through the log
+    emissions at the best state and its neighbours gives the centre (nm, sub-state) and the variance (nm^2;
+    inf where the bin has no peak inside the window)."""
+    n_bins, n = log_e.shape
+    best = np.clip(np.argmax(log_e, axis=1), 1, n - 2)
+    rows = np.arange(n_bins)
+    lo, mid, hi = log_e[rows, best - 1], log_e[rows, best], log_e[rows, best + 1]
+    curvature = lo - 2 * mid + hi
+    peaked = curvature < -1e-12
+    shift = np.where(peaked, 0.5 * (lo - hi) / np.where(peaked, curvature, -1.0), 0.0)
+    inside = peaked & (np.abs(shift) <= 1.0)
+    centre = (best - n // 2 + np.clip(shift, -1.0, 1.0)) * pixel_nm
+    variance = np.where(inside, -pixel_nm**2 / np.where(peaked, curvature, -1.0), np.inf)
+    return centre, variance
+
+
+def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray, pixel_nm: float) -> tuple[np.ndarray, int, float] | None:
+    """The bins' likelihood peaks (about `drift_nm`) smoothed under the prior Whittle's likelihood prefers
+    (random walk or integrated random walk: :func:`~smlm_drift.estimators.plss.track_solver.whittle_prior`);
+    None when fewer than 8 bins have a peak.  Returns the drift (nm), the prior order and its step variance."""
+    from smlm_drift.estimators.plss.track_solver import solve_track_drift, whittle_prior
+
+    centre, variance = likelihood_peaks(log_e, pixel_nm)
+    ok = np.isfinite(variance)
+    if ok.sum() < 8:
+        return None
+    y = np.where(ok, drift_nm + centre, np.nan)
+    order, q = whittle_prior(y, float(np.mean(variance[ok])), orders=(1, 2))
+    k = np.flatnonzero(ok)
+    smoothed = solve_track_drift(y[ok], 1.0 / variance[ok], k, np.zeros(len(k), dtype=np.int64), n_frames=len(y),
+                                 step_variance_nm2=q, order=order)
+    return smoothed, int(order), float(q)
+
+
 def estimate_z_bins(
     *,
     z_nm: np.ndarray,
@@ -189,5 +224,8 @@ def estimate_z_bins(
         history.append(change)
         if change < tol_nm:
             break
+    smoothed = smooth_bins(drift - offset, log_e, p_s)
+    if smoothed is not None:
+        drift = smoothed[0]
     return ZStates(drift_nm=drift, std_nm=std, step_std_nm=float(np.sqrt(step_var)), iterations=len(history),
                    drift_change_nm=history, window_nm=w * p_s)
