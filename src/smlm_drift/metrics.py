@@ -13,7 +13,7 @@ from smlm_drift.extent import outlier_warning, robust_extent_nm
 from smlm_drift.render import render_histogram
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["drift_rmse_nm", "drift_errors_nm", "FRCCurve", "frc_curve", "FRC_THRESHOLD"]
+__all__ = ["drift_rmse_nm", "drift_rmse_per_axis_nm", "drift_errors_nm", "FRCCurve", "frc_curve", "FRC_THRESHOLD"]
 
 #: The customary fixed FRC threshold (Nieuwenhuizen et al. 2013).
 FRC_THRESHOLD = 1.0 / 7.0
@@ -70,6 +70,18 @@ def drift_rmse_nm(
     """
     err = drift_errors_nm(estimate, truth, axes=axes)
     return float(np.sqrt(np.mean(err**2)))
+
+
+def drift_rmse_per_axis_nm(
+    estimate: DriftResult | npt.ArrayLike,
+    truth: DriftResult | npt.ArrayLike,
+    *,
+    axes: tuple[str, ...] = ("x", "y", "z"),
+) -> dict[str, float]:
+    """RMS error (nm) of each axis separately, the mean difference removed per axis (an axis the
+    estimate lacks counts as zero drift, so its error is the truth's own RMS)."""
+    err = drift_errors_nm(estimate, truth, axes=axes)
+    return {name: float(np.sqrt(np.mean(err[:, j] ** 2))) for j, name in enumerate(axes)}
 
 
 @dataclass(frozen=True, eq=False)

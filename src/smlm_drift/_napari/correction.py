@@ -74,7 +74,7 @@ def corrected_name(name: str) -> str:
 
 
 def can_estimate_z(method: str) -> bool:
-    """Whether `method` has an ``estimate_z`` option (the SMSS methods estimate x and y only)."""
+    """Whether `method` has an ``estimate_z`` option (every estimator has one: z when the table has z)."""
     from smlm_drift.estimators import method_options
 
     return any(o.name == "estimate_z" for o in method_options(method))

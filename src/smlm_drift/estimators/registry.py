@@ -153,13 +153,14 @@ def estimate_drift(
     -------
     DriftResult
         Drift of every frame from the first to the last, ``d(first) = 0``; with ``method="auto"`` its
-        ``parameters["auto"]`` names the method that ran.
+        ``parameters["auto"]`` names the method that ran.  On a table with z every method estimates z
+        too unless ``estimate_z=False`` is passed.
 
     Raises
     ------
     ValueError
-        An unknown method, an option the method does not have (the message lists its options), or what
-        the method itself raises.
+        An unknown method, an option the method does not have (the message lists its options), a result
+        without z for a table with z (never dropped silently), or what the method itself raises.
     """
     name = _check_method(method)
     if name == "auto":
@@ -175,6 +176,10 @@ def estimate_drift(
     if unknown:
         raise ValueError(f"unknown option(s) {unknown} for method {name!r}; its options are {sorted(allowed)}")
     result = METHODS[name](locs, progress=progress, **options)
+    if locs.has_z and options.get("estimate_z", None) is not False and "z" not in result.axes:
+        # never drop z silently: every registered method estimates it (this guards future ones)
+        raise ValueError(f"method {name!r} returned no z drift for a table with z; pass estimate_z=False to "
+                         "estimate x and y only, or choose a method that estimates z (e.g. 'auto' or 'rcc')")
     if method == "auto":
         result = result.replace(parameters={**result.parameters, "auto": name})
     return result

@@ -3,6 +3,7 @@ bins, from the RCC z profiles' estimate; and the lateral view of a 3D pre-estima
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +16,11 @@ from smlm_drift.estimators.smss.bins import Bins
 from smlm_drift.estimators.smss.z_states import ZStates, estimate_z_bins
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["lateral_view", "z_drift_after_lateral", "ZTrace"]
+__all__ = ["lateral_view", "z_drift_after_lateral", "ZTrace", "MIN_PEAKED_FRACTION"]
+
+#: Fewer bins than this fraction with a z likelihood peak of their own: the z trace is mostly the prior's
+#: interpolation, and the user is told so.
+MIN_PEAKED_FRACTION = 0.5
 
 
 def lateral_view(result: DriftResult | None) -> DriftResult | None:
@@ -80,11 +85,16 @@ def z_drift_after_lateral(
     states = estimate_z_bins(z_nm=locs.z_nm, xy_nm=xy, bins=bins, events=events, z0_bins_nm=z0,
                              lateral_sigma_nm=sigma_xy, sigma_z_nm=precision.sigma_nm,
                              sigma_z_per_loc_nm=precision.per_loc_nm, tol_nm=tol_nm)
+    if states.peaked_fraction < MIN_PEAKED_FRACTION:
+        warnings.warn(f"z drift: only {states.peaked_fraction:.0%} of the {bins.n} bins hold z information of their "
+                      "own (localizations with other blinking events of their structure in the same lateral cell); the "
+                      "z drift of the others is interpolated by the prior - use longer bins (bin_frames) or data with "
+                      "more localizations per structure", stacklevel=4)
     centres = bins.centres
     drift = segments_to_frames(centres, states.drift_nm[:, None], frames, kind="linear")[:, 0]
     std = segments_to_frames(centres, states.std_nm[:, None], frames, kind="linear")[:, 0]
     std = np.clip(std, states.std_nm.min(), None)
     parameters = {"z_precision_nm": precision.sigma_nm, "z_precision_source": precision.source,
                   "z_step_std_nm": states.step_std_nm, "z_iterations": states.iterations,
-                  "z_window_half_width_nm": states.window_nm}
+                  "z_window_half_width_nm": states.window_nm, "z_peaked_bin_fraction": states.peaked_fraction}
     return ZTrace(drift_nm=drift, std_nm=std, states=states, parameters=parameters)

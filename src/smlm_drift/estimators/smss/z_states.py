@@ -73,6 +73,8 @@ class ZStates:
         RMS change of the z drift per iteration (nm).
     window_nm : float
         Half-width of the last window of states (nm).
+    peaked_fraction : float
+        Fraction of the bins whose own likelihood has a peak inside the window (the rest follow the prior).
     """
 
     drift_nm: np.ndarray
@@ -81,6 +83,7 @@ class ZStates:
     iterations: int
     drift_change_nm: list
     window_nm: float
+    peaked_fraction: float = 0.0
 
 
 def _cells(xy_nm: np.ndarray, cell_nm: float) -> tuple[np.ndarray, int]:
@@ -224,8 +227,9 @@ def estimate_z_bins(
         history.append(change)
         if change < tol_nm:
             break
+    peaked = float(np.mean(np.isfinite(likelihood_peaks(log_e, p_s)[1])))
     smoothed = smooth_bins(drift - offset, log_e, p_s)
     if smoothed is not None:
         drift = smoothed[0]
     return ZStates(drift_nm=drift, std_nm=std, step_std_nm=float(np.sqrt(step_var)), iterations=len(history),
-                   drift_change_nm=history, window_nm=w * p_s)
+                   drift_change_nm=history, window_nm=w * p_s, peaked_fraction=peaked)
