@@ -94,3 +94,28 @@ def picasso_aim(
     d = np.column_stack([np.interp(frames, frames_all, d[:, j]) for j in range(2)])
     return _result(frames, d, pixel_size_nm, "picasso-aim", seconds, segmentation=segmentation,
                    intersect_d_nm=intersect_d_nm, roi_r_nm=roi_r_nm)
+
+
+def picasso_aim_3d(
+    locs: LocalizationTable, *, segmentation: int, pixel_size_nm: float, intersect_d_nm: float = 20.0,
+    roi_r_nm: float = 60.0,
+) -> DriftResult:
+    """Picasso AIM in 3D: the table's ``z`` column in nm (x, y in camera px); its drift has x, y (px) and
+    z (nm), rows from the first frame present (``../shared/docs/PEERS.md``)."""
+    from picasso import aim
+
+    df, info = to_picasso(locs, pixel_size_nm=pixel_size_nm)
+    df["z"] = locs.z_nm.astype(np.float32)
+    start = time.perf_counter()
+    _, _, drift = aim.aim(df, info, segmentation=segmentation, intersect_d=intersect_d_nm / pixel_size_nm,
+                          roi_r=roi_r_nm / pixel_size_nm, progress=None)
+    seconds = time.perf_counter() - start
+    d = np.column_stack([np.asarray(drift["x"]) * pixel_size_nm, np.asarray(drift["y"]) * pixel_size_nm,
+                         np.asarray(drift["z"])])
+    first = int(df["frame"].min())
+    frames_all = first + np.arange(len(d))
+    frames = np.arange(locs.first_frame, locs.last_frame + 1)
+    d = np.column_stack([np.interp(frames, frames_all, d[:, j]) for j in range(3)])
+    return DriftResult(frames=frames, drift_nm=d - d[0], axes=("x", "y", "z"), method="picasso-aim-3d",
+                       parameters={"segmentation": segmentation, "intersect_d_nm": intersect_d_nm,
+                                   "roi_r_nm": roi_r_nm}, seconds=seconds)
