@@ -31,8 +31,11 @@ from smlm_drift.table import LocalizationTable  # noqa: E402
 
 OUT = Path(__file__).parent / "results"
 SEED = 1
-#: Picasso AIM segmentations tried (its best xy and best z need different ones).
+#: Picasso AIM segmentations tried (its best xy and best z need different ones) ...
 AIM_SEGMENTATIONS = (100, 200, 400, 800)
+#: ... each with its default search radius (60 nm) and a wider one: with the default, its z stays at zero on
+#: dna-paint-3d (the focus drifts beyond the search region; 150 nm: z 0.55 nm).
+AIM_ROI_NM = (60.0, 150.0)
 #: (title, preset, overrides, our methods run).  The last is the issue's baseline set (the 2D storm preset
 #: with z added: sites scattered +-90 nm about the surface), with the methods it names.
 SETS = (
@@ -77,12 +80,14 @@ def run_set(title: str, preset: str, overrides: dict, methods: tuple[str, ...]) 
         print(title, row, flush=True)
     if peers.available():
         for seg in AIM_SEGMENTATIONS:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                result = peers.picasso_aim_3d(locs, segmentation=seg, pixel_size_nm=locs.pixel_size_nm or 100.0)
-            xy, z = _errors(result, truth)
-            rows.append({"method": "picasso-aim-3d", "setting": f"segmentation={seg}", "xy": xy, "z": z,
-                         "seconds": result.seconds})
+            for roi in AIM_ROI_NM:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    result = peers.picasso_aim_3d(locs, segmentation=seg, pixel_size_nm=locs.pixel_size_nm or 100.0,
+                                                  roi_r_nm=roi)
+                xy, z = _errors(result, truth)
+                rows.append({"method": "picasso-aim-3d", "setting": f"segmentation={seg}, roi_r={roi:.0f} nm",
+                             "xy": xy, "z": z, "seconds": result.seconds})
             print(title, rows[-1], flush=True)
     oracles = {}
     for prior in ("random_walk", "smooth"):
@@ -105,7 +110,7 @@ def plot(panels: list[tuple[str, list[dict], dict]], path: Path) -> None:
             for r in rows:
                 peer = r["method"].startswith("picasso")
                 ax.scatter(r["seconds"], r[key], marker="s" if peer else "o", color="tab:orange" if peer else "tab:blue")
-                ax.annotate(r["method"].replace(" (= auto)", "*") + ("" if not peer else f" {r['setting'][13:]}"),
+                ax.annotate(r["method"].replace(" (= auto)", "*") + ("" if not peer else " " + r["setting"].replace("segmentation=", "").replace(" nm", "")),
                             (r["seconds"], r[key]), fontsize=7)
             j = 0 if key == "xy" else 1
             ax.axhline(oracles["random_walk"][j], color="grey", ls="--", lw=0.8, label="oracle (random walk)")

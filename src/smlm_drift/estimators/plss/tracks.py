@@ -40,7 +40,6 @@ from smlm_drift.estimators.common.linking import (
 )
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, drift_is_smooth
 from smlm_drift.estimators.common.option import Option
-from smlm_drift.estimators.common.z_precision import z_precision_nm
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
 from smlm_drift.estimators.plss.track_groups import group_tracks, partition_change
@@ -70,6 +69,13 @@ MIN_COVERED_FRACTION = 0.05
 VELOCITY_PRIOR_NM = 1000.0
 #: Rounds stop when the drift changed by less than this fraction of the site radius (or link radius).
 REGROUP_FRACTION = 0.05
+#: z: the tracks-and-sites model in z was measured against the SMSS z smoother on the tracks' lateral drift
+#: (seed 1): storm-3d 1.41 vs 0.55 nm, dna-paint-3d 0.26 vs 0.23 nm, the storm preset with sites scattered
+#: +-90 nm in z 15.5 nm vs (see benchmarks/results/three_d.md): sites merged in xy mix depths.  So z is the
+#: smoother's, on bins of this many localizations (200: 0.53 / 0.24 nm, 1000: 0.55 / 0.23 nm) ...
+Z_LOCS_PER_BIN = 500
+#: ... to this tolerance (nm).
+Z_TOL_NM = 0.1
 #: Residual drift step assumed when linking on first-pass corrected positions (nm per frame).
 RESIDUAL_STEP_NM = 2.0
 
@@ -86,15 +92,21 @@ class _TrackData:
     weights: list[np.ndarray]
 
 
-def _axial_weights(locs: LocalizationTable, weights: np.ndarray, sigma_nm: float) -> np.ndarray:
-    """Inverse axial variance of every localization (nm^-2): the z-uncertainty column, else the lateral
-    weights scaled by the squared ratio of the lateral to the axial precision measured by the links."""
-    links = link_frames(locs.positions_nm(("x", "y")), locs.frame,
-                        link_radius_nm=2 * default_link_radius_nm(sigma_nm=sigma_nm, step_nm=5.0), gap_frames=1)
-    precision = z_precision_nm(locs, links=links, lateral_sigma_nm=sigma_nm)
-    if precision.per_loc_nm is not None:
-        return 1.0 / np.maximum(precision.per_loc_nm, 1e-3) ** 2
-    return weights * (sigma_nm / precision.sigma_nm) ** 2
+def _z_drift(locs: LocalizationTable, lateral_nm: np.ndarray, frames: np.ndarray, first: DriftResult | None):
+    """z after the lateral drift: the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`)
+    on bins of ``Z_LOCS_PER_BIN`` localizations, started from the first pass's z.  Returns the z trace
+    and the bin length (frames)."""
+    from smlm_drift.estimators.smss.bayes_defaults import blinking_events, consecutive_links
+    from smlm_drift.estimators.smss.bins import bin_localizations
+    from smlm_drift.estimators.smss.z_axis import z_drift_after_lateral
+
+    links = consecutive_links(locs)
+    events = blinking_events(len(locs), links)
+    bin_frames = max(int(np.ceil(Z_LOCS_PER_BIN * len(frames) / len(locs))), 1)
+    bins = bin_localizations(locs, bin_frames, within=events[0])
+    trace = z_drift_after_lateral(locs, lateral_nm=lateral_nm, frames=frames, bins=bins, events=events, links=links,
+                                  pre=first, tol_nm=Z_TOL_NM)
+    return trace, bin_frames
 
 
 def _start(locs: LocalizationTable, first_pass: str | DriftResult, frames: np.ndarray,
@@ -260,7 +272,9 @@ def estimate_drift_plss_tracks(
         ... or when the RMS change of the drift between rounds is below this (nm) or below 5% of the site
         radius (too little to move localizations between groups).
     estimate_z : bool, optional
-        Also estimate z (default: when the table has z).
+        Also estimate z (default: when the table has z): after the lateral drift and without changing it,
+        by the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`) on bins of
+        ``Z_LOCS_PER_BIN`` localizations, from the first pass's z, with the data's axial precision.
     progress : callable(done, total[, phase]), optional
         Called after each round; raise from it to cancel.
 
@@ -303,17 +317,24 @@ def estimate_drift_plss_tracks(
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     sig = locs.uncertainty_nm if locs.uncertainty_nm is not None else np.full(len(locs), sigma)
     weights = 1.0 / np.maximum(sig, 1e-3) ** 2
-    data = _TrackData(pos=locs.positions_nm(axes), frame=locs.frame, frame_index=locs.frame - frames[0],
-                      n_frames=len(frames),
-                      weights=[weights, weights] + ([_axial_weights(locs, weights, sigma)] if "z" in axes else []))
+    lateral = ("x", "y")
+    data = _TrackData(pos=locs.positions_nm(lateral), frame=locs.frame, frame_index=locs.frame - frames[0],
+                      n_frames=len(frames), weights=[weights, weights])
     drift, first = _start(locs, first_pass, frames, axes, progress)
+    drift = np.ascontiguousarray(drift[:, :2])
     q, orders, velocity_std = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm)
-    order = np.ones(len(axes), dtype=np.int64)
+    order = np.ones(len(lateral), dtype=np.int64)
     group, rounds, changes = _rounds(data, drift, q, order, orders, velocity_std, radius=radius,
                                      site_radius=site_radius, max_gap_frames=max_gap_frames, max_iter=int(max_iter),
                                      tol_nm=tol_nm, learn_prior=step_std_nm is None, progress=progress)
-    drift -= drift[0]
     std = _uncertainty(data, group, drift, q, order)
+    z_parameters: dict = {}
+    if "z" in axes:
+        report(progress, int(max_iter), int(max_iter), f"{METHOD}: z drift")
+        z, z_bin_frames = _z_drift(locs, drift, frames, first)
+        drift, std = np.column_stack([drift, z.drift_nm]), np.column_stack([std, z.std_nm])
+        z_parameters = {"z_bin_frames": z_bin_frames, **z.parameters}
+    drift -= drift[0]
     used = group >= 0 if group is not None else np.zeros(len(locs), bool)
     return DriftResult(
         frames=frames, drift_nm=drift, axes=axes, std_nm=std, method=METHOD,
@@ -321,7 +342,7 @@ def estimate_drift_plss_tracks(
                     "site_radius_nm": site_radius, "step_std_nm": [float(np.sqrt(v)) for v in q],
                     "prior_order": [int(o) for o in order],
                     "first_pass": first_pass if isinstance(first_pass, str) else first_pass.method,
-                    "max_iter": int(max_iter), "tol_nm": float(tol_nm), "estimate_z": "z" in axes},
+                    "max_iter": int(max_iter), "tol_nm": float(tol_nm), "estimate_z": "z" in axes, **z_parameters},
         diagnostics=PlssDiagnostics(groups=group, n_groups=int(len(np.unique(group[used]))) if used.any() else 0,
                                     grouped_fraction=float(used.mean()), rounds=rounds, drift_change_nm=changes),
         seconds=time.perf_counter() - start, frame_origin=locs.frame_origin,
