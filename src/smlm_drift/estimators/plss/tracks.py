@@ -94,7 +94,8 @@ class _TrackData:
 
 def _z_drift(locs: LocalizationTable, lateral_nm: np.ndarray, frames: np.ndarray, first: DriftResult | None):
     """z after the lateral drift: the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`)
-    on bins of ``Z_LOCS_PER_BIN`` localizations, started from the first pass's z.  Returns the z trace
+    on bins of ``Z_LOCS_PER_BIN`` localizations, started from the first pass's z when it has one, else from
+    the smoother's coarse pass.  Returns the z trace
     and the bin length (frames)."""
     from smlm_drift.estimators.smss.bayes_defaults import blinking_events, consecutive_links
     from smlm_drift.estimators.smss.bins import bin_localizations
@@ -115,7 +116,7 @@ def _start(locs: LocalizationTable, first_pass: str | DriftResult, frames: np.nd
     if isinstance(first_pass, DriftResult):
         return first_pass.at(frames, axes=axes), first_pass
     if first_pass == "rcc" and len(frames) > 1:
-        first = rcc_first_pass(locs, caller=METHOD, estimate_z="z" in axes, progress=progress)
+        first = rcc_first_pass(locs, caller=METHOD, progress=progress)  # lateral: z starts from its own coarse pass
         return first.at(frames, axes=axes), first
     return np.zeros((len(frames), len(axes))), None
 
@@ -274,7 +275,7 @@ def estimate_drift_plss_tracks(
     estimate_z : bool, optional
         Also estimate z (default: when the table has z): after the lateral drift and without changing it,
         by the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`) on bins of
-        ``Z_LOCS_PER_BIN`` localizations, from the first pass's z, with the data's axial precision.
+        ``Z_LOCS_PER_BIN`` localizations, with the data's axial precision.
     progress : callable(done, total[, phase]), optional
         Called after each round; raise from it to cancel.
 

@@ -116,9 +116,11 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
             ) -> tuple[SmootherProblem, SmootherState, dict, DriftResult | None]:
     """Pre-estimate, data-derived defaults, validation, grid, bins, events and links: the problem, the
     first state, the options as resolved, and the pre-estimate (with z when `estimate_z`)."""
-    pre_3d = first_pass(locs, caller=METHOD, estimate_z=estimate_z, max_pair_separation_segments=PRE_PAIR_SEPARATION,
+    # lateral only: z starts from the z smoother's own coarse pass, cheaper than RCC's z profiles (storm-3d:
+    # 1.7 s instead of 3.8-6.4 s + 0.7 s, the same z to 0.01 nm), and the lateral result stays the 2D one
+    pre_3d = first_pass(locs, caller=METHOD, estimate_z=False, max_pair_separation_segments=PRE_PAIR_SEPARATION,
                         progress=progress)
-    pre = lateral_view(pre_3d)  # the lateral smoother sees a 3D table's first pass as a 2D one
+    pre = lateral_view(pre_3d)
     report(progress, 0, 1, f"{METHOD}: links, bins and blinking events")
     d = smss_defaults(locs, locs_per_bin=BAYES_LOCS_PER_BIN, pre=pre)
     grid_nm = d.grid_pixel_nm if grid_pixel_nm is None else float(grid_pixel_nm)
@@ -226,8 +228,8 @@ def estimate_drift_smss_bayes(
         Most EM iterations (default 4; the first, when the pre-estimate is poor, on a 2× coarser grid).
     estimate_z : bool, optional
         Also estimate z (default: when the table has z): with the lateral drift fixed, a forward–backward
-        over z shifts of every bin against the xy-corrected z profiles, from RCC's z-profile estimate and
-        with the data's z precision (:mod:`~smlm_drift.estimators.smss.z_states`).
+        over z shifts of every bin against the xy-corrected z profiles, started from the same smoother on
+        long bins, with the data's z precision (:mod:`~smlm_drift.estimators.smss.z_states`).
     progress : callable(done, total[, phase]), optional
         Called after each EM iteration; raise from it to cancel.
 

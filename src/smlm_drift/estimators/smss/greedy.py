@@ -87,7 +87,7 @@ def _run_smss(locs: LocalizationTable, *, one_d: bool, bin_frames: int | None, g
     method = "smss1d" if one_d else "smss2d"
     axes = estimation_axes(locs, estimate_z)
     validate_choice("initial", initial, ("rcc", "none"))
-    pre_3d = first_pass(locs, caller=method, estimate_z="z" in axes, progress=progress)
+    pre_3d = first_pass(locs, caller=method, progress=progress)  # lateral; z starts from the z smoother's coarse pass
     pre = lateral_view(pre_3d)
     d = smss_defaults(locs, locs_per_bin=GREEDY_LOCS_PER_BIN, pre=pre)
     grid_pixel_nm = d.grid_pixel_nm if grid_pixel_nm is None else float(grid_pixel_nm)

@@ -11,13 +11,17 @@ import numpy as np
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.common.defaults import median_uncertainty_nm
 from smlm_drift.estimators.common.interpolate import segments_to_frames
-from smlm_drift.estimators.common.z_precision import z_precision_nm
-from smlm_drift.estimators.smss.bins import Bins
+from smlm_drift.estimators.common.z_precision import ZPrecision, z_precision_nm
+from smlm_drift.estimators.smss.bins import Bins, bin_localizations
 from smlm_drift.estimators.smss.z_states import ZStates, estimate_z_bins
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["lateral_view", "z_drift_after_lateral", "ZTrace", "MIN_PEAKED_FRACTION"]
 
+#: Without a z pre-estimate, z starts from the z smoother on this many long bins ...
+COARSE_Z_BINS = 32
+#: ... on states this many z precisions apart.
+COARSE_Z_STATE_SIGMAS = 0.5
 #: Fewer bins than this fraction with a z likelihood peak of their own: the z trace is mostly the prior's
 #: interpolation, and the user is told so.
 MIN_PEAKED_FRACTION = 0.5
@@ -41,6 +45,20 @@ class ZTrace:
     std_nm: np.ndarray
     states: ZStates
     parameters: dict
+
+
+def _coarse_start(locs: LocalizationTable, *, xy_nm: np.ndarray, frames: np.ndarray, events, sigma_xy_nm: float,
+                  precision: ZPrecision, centres: np.ndarray) -> np.ndarray:
+    """A first z estimate at `centres` (frames) from zero: the z smoother on ``COARSE_Z_BINS`` long bins,
+    on states ``COARSE_Z_STATE_SIGMAS`` x the z precision apart (a window of +-1.5 z precisions per 10
+    states, widened while needed), to a tolerance of a tenth of the precision."""
+    bin_frames = max(int(np.ceil(len(frames) / COARSE_Z_BINS)), 1)
+    coarse = bin_localizations(locs, bin_frames, within=events[0])
+    states = estimate_z_bins(z_nm=locs.z_nm, xy_nm=xy_nm, bins=coarse, events=events, z0_bins_nm=np.zeros(coarse.n),
+                             lateral_sigma_nm=sigma_xy_nm, sigma_z_nm=precision.sigma_nm,
+                             sigma_z_per_loc_nm=precision.per_loc_nm, tol_nm=0.1 * precision.sigma_nm,
+                             state_pixel_sigmas=COARSE_Z_STATE_SIGMAS)
+    return np.interp(centres, coarse.centres, states.drift_nm)
 
 
 def z_drift_after_lateral(
@@ -71,7 +89,8 @@ def z_drift_after_lateral(
     links : ndarray of int, shape (n_links, 2)
         Consecutive-frame links (the z precision when the table has no z-uncertainty column).
     pre : DriftResult or None
-        Starting estimate with a ``z`` axis (RCC's z profiles), or None (start at zero).
+        Starting estimate with a ``z`` axis (e.g. RCC's z profiles); without one (None, or x and y only)
+        z starts from the z smoother on long bins.
     tol_nm : float
         Convergence tolerance of the z smoother (nm).
     """
@@ -81,7 +100,8 @@ def z_drift_after_lateral(
     if pre is not None and "z" in pre.axes:
         z0 = pre.at(bins.centres, axes=("z",))[:, 0]
     else:
-        z0 = np.zeros(bins.n)
+        z0 = _coarse_start(locs, xy_nm=xy, frames=frames, events=events, sigma_xy_nm=sigma_xy,
+                           precision=precision, centres=bins.centres)
     states = estimate_z_bins(z_nm=locs.z_nm, xy_nm=xy, bins=bins, events=events, z0_bins_nm=z0,
                              lateral_sigma_nm=sigma_xy, sigma_z_nm=precision.sigma_nm,
                              sigma_z_per_loc_nm=precision.per_loc_nm, tol_nm=tol_nm)

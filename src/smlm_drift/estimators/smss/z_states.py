@@ -148,6 +148,7 @@ def estimate_z_bins(
     sigma_z_per_loc_nm: np.ndarray | None = None,
     tol_nm: float = 0.1,
     max_iter: int = Z_MAX_ITER,
+    state_pixel_sigmas: float = Z_STATE_PIXEL_SIGMAS,
 ) -> ZStates:
     """z drift of every bin from the xy-corrected z profiles.
 
@@ -171,6 +172,8 @@ def estimate_z_bins(
         Stop when the RMS change of the z drift is below this (nm).
     max_iter : int
         Most EM iterations.
+    state_pixel_sigmas : float
+        Pixel of the z states in z-precision units (coarser for a first pass over a wide range).
 
     Returns
     -------
@@ -178,7 +181,7 @@ def estimate_z_bins(
     """
     row, _ = _cells(xy_nm, Z_CELL_SIGMAS * lateral_sigma_nm)
     p_h = Z_PROFILE_PIXEL_SIGMAS * sigma_z_nm
-    p_s = Z_STATE_PIXEL_SIGMAS * sigma_z_nm
+    p_s = state_pixel_sigmas * sigma_z_nm
     h_px = Z_SMOOTH_SIGMAS * sigma_z_nm / p_h
     reach = int(np.ceil(4 * h_px))
     kernel = np.exp(-0.5 * (np.arange(-reach, reach + 1) / h_px) ** 2)
