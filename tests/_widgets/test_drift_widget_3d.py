@@ -62,13 +62,16 @@ def test_correct_z_control_drives_the_axial_estimate(make_napari_viewer, qtbot, 
     np.testing.assert_allclose(correction.corrected.z_nm, sim3d.locs.z_nm)  # z left as it is
 
 
-def test_correct_z_is_off_for_methods_without_z_and_hidden_for_2d(make_napari_viewer, qtbot, sim3d_file, sim_file):
+def test_correct_z_is_on_for_every_method_and_hidden_for_2d(make_napari_viewer, qtbot, sim3d_file, sim_file, sim3d):
     viewer = make_napari_viewer()
     open_file(viewer, sim3d_file["locs"])
     widget = drift_widget(viewer, qtbot)
-    widget.method.value = "smss-bayes"
-    assert not widget.correct_z.enabled and "x and y only" in widget.correct_z.tooltip
+    widget.method.value = "smss-bayes"  # it estimated x and y only before issue 17; every method has z now
+    assert widget.correct_z.enabled and "axial drift" in widget.correct_z.tooltip
     correction = run_estimate(qtbot, widget)
-    assert any("z is left as it is" in note for note in correction.notes)
+    assert correction.result.axes == ("x", "y", "z")
+    assert not any("z is left as it is" in note for note in correction.notes)
+    rmse_z = drift_rmse_nm(correction.result, sim3d.truth.drift, axes=("z",))
+    assert rmse_z < TOL_Z_NM and rmse_z < TOL_Z_FRACTION * sim3d.truth.drift.axis("z").std()
     open_file(viewer, sim_file["locs"])
     assert widget.dataset.value == "sim_locs" and not shown(widget.correct_z)

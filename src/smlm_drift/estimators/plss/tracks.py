@@ -72,9 +72,8 @@ REGROUP_FRACTION = 0.05
 #: z: the tracks-and-sites model in z was measured against the SMSS z smoother on the tracks' lateral drift
 #: (seed 1): storm-3d 1.41 vs 0.55 nm, dna-paint-3d 0.26 vs 0.23 nm, the storm preset with sites scattered
 #: +-90 nm in z 15.5 nm vs (see benchmarks/results/three_d.md): sites merged in xy mix depths.  So z is the
-#: smoother's, on bins of this many localizations (200: 0.53 / 0.24 nm, 1000: 0.55 / 0.23 nm) ...
-Z_LOCS_PER_BIN = 500
-#: ... to this tolerance (nm).
+#: smoother's (:data:`~smlm_drift.estimators.smss.z_axis.Z_LOCS_PER_BIN` localizations per bin), to this
+#: tolerance (nm).
 Z_TOL_NM = 0.1
 #: Residual drift step assumed when linking on first-pass corrected positions (nm per frame).
 RESIDUAL_STEP_NM = 2.0
@@ -93,21 +92,14 @@ class _TrackData:
 
 
 def _z_drift(locs: LocalizationTable, lateral_nm: np.ndarray, frames: np.ndarray, first: DriftResult | None):
-    """z after the lateral drift: the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`)
-    on bins of ``Z_LOCS_PER_BIN`` localizations, started from the first pass's z when it has one, else from
-    the smoother's coarse pass.  Returns the z trace
-    and the bin length (frames)."""
+    """z after the lateral drift: the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`),
+    started from the first pass's z when it has one, else from the smoother's coarse pass."""
     from smlm_drift.estimators.smss.bayes_defaults import blinking_events, consecutive_links
-    from smlm_drift.estimators.smss.bins import bin_localizations
     from smlm_drift.estimators.smss.z_axis import z_drift_after_lateral
 
     links = consecutive_links(locs)
-    events = blinking_events(len(locs), links)
-    bin_frames = max(int(np.ceil(Z_LOCS_PER_BIN * len(frames) / len(locs))), 1)
-    bins = bin_localizations(locs, bin_frames, within=events[0])
-    trace = z_drift_after_lateral(locs, lateral_nm=lateral_nm, frames=frames, bins=bins, events=events, links=links,
-                                  pre=first, tol_nm=Z_TOL_NM)
-    return trace, bin_frames
+    return z_drift_after_lateral(locs, lateral_nm=lateral_nm, frames=frames, events=blinking_events(len(locs), links),
+                                 links=links, pre=first, tol_nm=Z_TOL_NM)
 
 
 def _start(locs: LocalizationTable, first_pass: str | DriftResult, frames: np.ndarray,
@@ -274,8 +266,8 @@ def estimate_drift_plss_tracks(
         radius (too little to move localizations between groups).
     estimate_z : bool, optional
         Also estimate z (default: when the table has z): after the lateral drift and without changing it,
-        by the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`) on bins of
-        ``Z_LOCS_PER_BIN`` localizations, with the data's axial precision.
+        by the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`), with the
+        data's axial precision.
     progress : callable(done, total[, phase]), optional
         Called after each round; raise from it to cancel.
 
@@ -332,9 +324,9 @@ def estimate_drift_plss_tracks(
     z_parameters: dict = {}
     if "z" in axes:
         report(progress, int(max_iter), int(max_iter), f"{METHOD}: z drift")
-        z, z_bin_frames = _z_drift(locs, drift, frames, first)
+        z = _z_drift(locs, drift, frames, first)
         drift, std = np.column_stack([drift, z.drift_nm]), np.column_stack([std, z.std_nm])
-        z_parameters = {"z_bin_frames": z_bin_frames, **z.parameters}
+        z_parameters = z.parameters
     drift -= drift[0]
     used = group >= 0 if group is not None else np.zeros(len(locs), bool)
     return DriftResult(

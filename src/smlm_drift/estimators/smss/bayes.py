@@ -308,8 +308,8 @@ def estimate_drift_smss_bayes(
     std = np.clip(segments_to_frames(centres, std_bins, frames, kind="linear"), std_bins.min(axis=0), None)
     if "z" in axes:
         report(progress, int(max_iter), int(max_iter), f"{METHOD}: z drift")
-        z = z_drift_after_lateral(locs, lateral_nm=drift, frames=frames, bins=problem.bins, events=problem.events,
-                                  links=problem.links, pre=pre_3d, tol_nm=tol_nm)
+        z = z_drift_after_lateral(locs, lateral_nm=drift, frames=frames, events=problem.events, links=problem.links,
+                                  pre=pre_3d, tol_nm=tol_nm)
         drift = np.column_stack([drift, z.drift_nm])
         std = np.column_stack([std, z.std_nm])
         parameters.update(z.parameters)

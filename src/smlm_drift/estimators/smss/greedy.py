@@ -109,11 +109,11 @@ def _run_smss(locs: LocalizationTable, *, one_d: bool, bin_frames: int | None, g
                                              max_iter=int(max_iter), progress=progress)
     drift = segments_to_frames(bins.centres, drift_bins, frames, kind="linear")
     z_parameters = {}
-    if "z" in axes:  # the z smoother of smss-bayes on these bins, the lateral drift fixed
+    if "z" in axes:  # the z smoother of smss-bayes, the lateral drift fixed
         report(progress, int(max_iter), int(max_iter), f"{method}: z drift")
         links = consecutive_links(locs)
-        z = z_drift_after_lateral(locs, lateral_nm=drift, frames=frames, bins=bins,
-                                  events=blinking_events(len(locs), links), links=links, pre=pre_3d, tol_nm=0.1)
+        z = z_drift_after_lateral(locs, lateral_nm=drift, frames=frames, events=blinking_events(len(locs), links),
+                                  links=links, pre=pre_3d, tol_nm=0.1)
         drift = np.column_stack([drift, z.drift_nm])
         z_parameters = z.parameters
     drift -= drift[0]
@@ -172,7 +172,7 @@ def estimate_drift_smss2d(
         Starting drift of the first reference density (the thesis starts from none).
     estimate_z : bool, optional
         Also estimate z (default: when the table has z), after the lateral drift and without changing it:
-        the z smoother of ``smss-bayes`` (:mod:`~smlm_drift.estimators.smss.z_states`) on these bins.
+        the z smoother of ``smss-bayes`` (:mod:`~smlm_drift.estimators.smss.z_states`).
     progress : callable(done, total[, phase]), optional
         Called after each iteration; raise from it to cancel.
 
@@ -241,7 +241,7 @@ def estimate_drift_smss1d(
         Starting drift of the first reference density (the thesis starts from none).
     estimate_z : bool, optional
         Also estimate z (default: when the table has z), after the lateral drift and without changing it:
-        the z smoother of ``smss-bayes`` (:mod:`~smlm_drift.estimators.smss.z_states`) on these bins.
+        the z smoother of ``smss-bayes`` (:mod:`~smlm_drift.estimators.smss.z_states`).
     progress : callable(done, total[, phase]), optional
         Called after each iteration; raise from it to cancel.
 

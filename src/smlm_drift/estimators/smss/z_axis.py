@@ -1,5 +1,5 @@
-"""z for the SMSS estimators: the lateral estimate fixed, the z smoother (:mod:`.z_states`) on the same
-bins, from the RCC z profiles' estimate; and the lateral view of a 3D pre-estimate."""
+"""z after the lateral drift (every estimator but the cross-correlations): the z smoother (:mod:`.z_states`) on
+bins of its own, from a z pre-estimate or its own coarse pass; and the lateral view of a 3D pre-estimate."""
 
 from __future__ import annotations
 
@@ -12,12 +12,17 @@ from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.common.defaults import median_uncertainty_nm
 from smlm_drift.estimators.common.interpolate import segments_to_frames
 from smlm_drift.estimators.common.z_precision import ZPrecision, z_precision_nm
-from smlm_drift.estimators.smss.bins import Bins, bin_localizations
+from smlm_drift.estimators.smss.bins import bin_localizations
 from smlm_drift.estimators.smss.z_states import ZStates, estimate_z_bins
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["lateral_view", "z_drift_after_lateral", "ZTrace", "MIN_PEAKED_FRACTION"]
+__all__ = ["lateral_view", "z_drift_after_lateral", "z_bin_frames", "ZTrace", "MIN_PEAKED_FRACTION", "Z_LOCS_PER_BIN"]
 
+#: Localizations per z bin.  The lateral bins can be single frames (fast lateral drift); a z bin needs enough
+#: localizations for its own likelihood peak: with smss-bayes' 2-frame bins (30 localizations) a small 3D set
+#: gave z 11.5 nm, with 500-localization bins 3.1 nm; storm-3d 0.53 / 0.55 / 0.55 nm and dna-paint-3d
+#: 0.24 / 0.23 / 0.23 nm at 200 / 500 / 1000 (seed 1).
+Z_LOCS_PER_BIN = 500
 #: Without a z pre-estimate, z starts from the z smoother on this many long bins ...
 COARSE_Z_BINS = 32
 #: ... on states this many z precisions apart.
@@ -47,6 +52,12 @@ class ZTrace:
     parameters: dict
 
 
+def z_bin_frames(n_locs: int, n_frames: int) -> int:
+    """Frames per z bin: bins of about ``Z_LOCS_PER_BIN`` localizations (the z states' own bins, whatever
+    the lateral estimator's)."""
+    return max(int(np.ceil(Z_LOCS_PER_BIN * n_frames / max(n_locs, 1))), 1)
+
+
 def _coarse_start(locs: LocalizationTable, *, xy_nm: np.ndarray, frames: np.ndarray, events, sigma_xy_nm: float,
                   precision: ZPrecision, centres: np.ndarray) -> np.ndarray:
     """A first z estimate at `centres` (frames) from zero: the z smoother on ``COARSE_Z_BINS`` long bins,
@@ -66,7 +77,6 @@ def z_drift_after_lateral(
     *,
     lateral_nm: np.ndarray,
     frames: np.ndarray,
-    bins: Bins,
     events: tuple[np.ndarray, np.ndarray, np.ndarray],
     links: np.ndarray,
     pre: DriftResult | None,
@@ -82,8 +92,6 @@ def z_drift_after_lateral(
         Lateral drift of every frame in `frames` (nm).
     frames : ndarray of int, shape (n_frames,)
         Consecutive frames from the table's first to its last.
-    bins : Bins
-        The time bins of the z states (those of the lateral estimate).
     events : (event, start, members)
         Blinking events, left out of each localization's z profile.
     links : ndarray of int, shape (n_links, 2)
@@ -95,6 +103,7 @@ def z_drift_after_lateral(
         Convergence tolerance of the z smoother (nm).
     """
     sigma_xy = median_uncertainty_nm(locs)
+    bins = bin_localizations(locs, z_bin_frames(len(locs), len(frames)), within=events[0])
     precision = z_precision_nm(locs, links=links, lateral_sigma_nm=sigma_xy)
     xy = locs.positions_nm(("x", "y")) - lateral_nm[locs.frame - frames[0]]
     if pre is not None and "z" in pre.axes:
@@ -114,7 +123,7 @@ def z_drift_after_lateral(
     drift = segments_to_frames(centres, states.drift_nm[:, None], frames, kind="linear")[:, 0]
     std = segments_to_frames(centres, states.std_nm[:, None], frames, kind="linear")[:, 0]
     std = np.clip(std, states.std_nm.min(), None)
-    parameters = {"z_precision_nm": precision.sigma_nm, "z_precision_source": precision.source,
+    parameters = {"z_bin_frames": z_bin_frames(len(locs), len(frames)), "z_precision_nm": precision.sigma_nm, "z_precision_source": precision.source,
                   "z_step_std_nm": states.step_std_nm, "z_iterations": states.iterations,
                   "z_window_half_width_nm": states.window_nm, "z_peaked_bin_fraction": states.peaked_fraction}
     return ZTrace(drift_nm=drift, std_nm=std, states=states, parameters=parameters)
