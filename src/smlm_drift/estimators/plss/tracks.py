@@ -69,10 +69,14 @@ MIN_COVERED_FRACTION = 0.05
 VELOCITY_PRIOR_NM = 1000.0
 #: Rounds stop when the drift changed by less than this fraction of the site radius (or link radius).
 REGROUP_FRACTION = 0.05
+#: z: the tracks-and-sites model in z was measured against the SMSS z smoother on the tracks' lateral drift
+#: (seed 1): storm-3d 1.41 vs 0.55 nm, dna-paint-3d 0.26 vs 0.23 nm, the storm preset with sites scattered
+#: +-90 nm in z 15.5 nm vs (see benchmarks/results/three_d.md): sites merged in xy mix depths.  So z is the
+#: smoother's (:data:`~smlm_drift.estimators.smss.z_axis.Z_LOCS_PER_BIN` localizations per bin), to this
+#: tolerance (nm).
+Z_TOL_NM = 0.1
 #: Residual drift step assumed when linking on first-pass corrected positions (nm per frame).
 RESIDUAL_STEP_NM = 2.0
-#: The lateral weight of a localization divided by this is its axial weight (axial precision ~ half the lateral).
-AXIAL_WEIGHT_DIVISOR = 4.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,13 +91,24 @@ class _TrackData:
     weights: list[np.ndarray]
 
 
+def _z_drift(locs: LocalizationTable, lateral_nm: np.ndarray, frames: np.ndarray, first: DriftResult | None):
+    """z after the lateral drift: the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`),
+    started from the first pass's z when it has one, else from the smoother's coarse pass."""
+    from smlm_drift.estimators.smss.bayes_defaults import blinking_events, consecutive_links
+    from smlm_drift.estimators.smss.z_axis import z_drift_after_lateral
+
+    links = consecutive_links(locs)
+    return z_drift_after_lateral(locs, lateral_nm=lateral_nm, frames=frames, events=blinking_events(len(locs), links),
+                                 links=links, pre=first, tol_nm=Z_TOL_NM)
+
+
 def _start(locs: LocalizationTable, first_pass: str | DriftResult, frames: np.ndarray,
            axes: tuple[str, ...], progress: Progress) -> tuple[np.ndarray, DriftResult | None]:
     """The drift removed before the first grouping, and the result it came from (None: nothing)."""
     if isinstance(first_pass, DriftResult):
         return first_pass.at(frames, axes=axes), first_pass
     if first_pass == "rcc" and len(frames) > 1:
-        first = rcc_first_pass(locs, caller=METHOD, estimate_z="z" in axes, progress=progress)
+        first = rcc_first_pass(locs, caller=METHOD, progress=progress)  # lateral: z starts from its own coarse pass
         return first.at(frames, axes=axes), first
     return np.zeros((len(frames), len(axes))), None
 
@@ -254,7 +269,9 @@ def estimate_drift_plss_tracks(
         ... or when the RMS change of the drift between rounds is below this (nm) or below 5% of the site
         radius (too little to move localizations between groups).
     estimate_z : bool, optional
-        Also estimate z (default: when the table has z).
+        Also estimate z (default: when the table has z): after the lateral drift and without changing it,
+        by the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`), with the
+        data's axial precision.
     progress : callable(done, total[, phase]), optional
         Called after each round; raise from it to cancel.
 
@@ -297,18 +314,25 @@ def estimate_drift_plss_tracks(
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     sig = locs.uncertainty_nm if locs.uncertainty_nm is not None else np.full(len(locs), sigma)
     weights = 1.0 / np.maximum(sig, 1e-3) ** 2
-    data = _TrackData(pos=locs.positions_nm(axes), frame=locs.frame, frame_index=locs.frame - frames[0],
-                      n_frames=len(frames),
-                      weights=[weights, weights] + ([weights / AXIAL_WEIGHT_DIVISOR] if "z" in axes else []))
+    lateral = ("x", "y")
+    data = _TrackData(pos=locs.positions_nm(lateral), frame=locs.frame, frame_index=locs.frame - frames[0],
+                      n_frames=len(frames), weights=[weights, weights])
     drift, first = _start(locs, first_pass, frames, axes, progress)
+    drift = np.ascontiguousarray(drift[:, :2])
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: step prior from links")
     q, orders, velocity_std = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm)
-    order = np.ones(len(axes), dtype=np.int64)
+    order = np.ones(len(lateral), dtype=np.int64)
     group, rounds, changes = _rounds(data, drift, q, order, orders, velocity_std, radius=radius,
                                      site_radius=site_radius, max_gap_frames=max_gap_frames, max_iter=int(max_iter),
                                      tol_nm=tol_nm, learn_prior=step_std_nm is None, progress=progress)
-    drift -= drift[0]
     std = _uncertainty(data, group, drift, q, order)
+    z_parameters: dict = {}
+    if "z" in axes:
+        report(progress, int(max_iter), int(max_iter), f"{METHOD}: z drift")
+        z = _z_drift(locs, drift, frames, first)
+        drift, std = np.column_stack([drift, z.drift_nm]), np.column_stack([std, z.std_nm])
+        z_parameters = z.parameters
+    drift -= drift[0]
     used = group >= 0 if group is not None else np.zeros(len(locs), bool)
     return DriftResult(
         frames=frames, drift_nm=drift, axes=axes, std_nm=std, method=METHOD,
@@ -316,7 +340,7 @@ def estimate_drift_plss_tracks(
                     "site_radius_nm": site_radius, "step_std_nm": [float(np.sqrt(v)) for v in q],
                     "prior_order": [int(o) for o in order],
                     "first_pass": first_pass if isinstance(first_pass, str) else first_pass.method,
-                    "max_iter": int(max_iter), "tol_nm": float(tol_nm), "estimate_z": "z" in axes},
+                    "max_iter": int(max_iter), "tol_nm": float(tol_nm), "estimate_z": "z" in axes, **z_parameters},
         diagnostics=PlssDiagnostics(groups=group, n_groups=int(len(np.unique(group[used]))) if used.any() else 0,
                                     grouped_fraction=float(used.mean()), rounds=rounds, drift_change_nm=changes),
         seconds=time.perf_counter() - start, frame_origin=locs.frame_origin,
