@@ -3,7 +3,8 @@
     .venv-bench/bin/python benchmarks/check_peer_conventions.py
 
 Still DNA-PAINT-like sites, a known linear drift of (+0.02, -0.01) nm/frame.  Our adapters convert Picasso's
-camera pixels to nm and take its drift as ``d(k)`` (what Picasso subtracts).  If the sign or the units were
+camera pixels to nm and take its drift as ``d(k)`` (what Picasso subtracts), and take minus locan's
+chunk-to-first offsets.  If the sign or the units were
 wrong, the RMSE against the injected drift would be of the order of the drift itself (tens of nm) instead of
 a few nanometres.  Writes benchmarks/results/peer_conventions.md.
 """
@@ -17,6 +18,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import peers  # noqa: E402
+import peers_locan  # noqa: E402
 
 from smlm_drift import DriftResult, drift_rmse_nm  # noqa: E402
 from smlm_drift.simulate import simulate  # noqa: E402
@@ -36,8 +38,11 @@ def main() -> int:
              "130 nm camera pixels. A wrong sign would give the 'flipped' RMSE.\n\n",
              "| peer | RMSE vs truth (nm) | RMSE vs flipped truth (nm) | verdict |\n|---|---|---|---|\n"]
     ok = True
-    for name, result in (("picasso-rcc", peers.picasso_rcc(sim.locs, segmentation=500, pixel_size_nm=130)),
-                         ("picasso-aim", peers.picasso_aim(sim.locs, segmentation=100, pixel_size_nm=130))):
+    runs = [("picasso-rcc", peers.picasso_rcc(sim.locs, segmentation=500, pixel_size_nm=130)),
+            ("picasso-aim", peers.picasso_aim(sim.locs, segmentation=100, pixel_size_nm=130))]
+    if peers_locan.available():
+        runs.append(("locan-cc", peers_locan.locan_cc(sim.locs, chunk_frames=500)))
+    for name, result in runs:
         good, bad = drift_rmse_nm(result, truth), drift_rmse_nm(result, flipped)
         verdict = "sign and units right" if good < 0.2 * bad else "CHECK THE ADAPTER"
         ok &= verdict.startswith("sign")

@@ -5,7 +5,8 @@
 
 Accuracy is the drift RMSE of ALGORITHMS.md §0 (mean offset removed per axis, then the per-axis RMS over
 all frames) against the simulator's truth; seconds are the wall-clock time of the estimation call.
-Peers (Picasso RCC and AIM) run when ``picassosr`` is installed (``pip install -e ".[bench]"``).
+Peers (Picasso RCC and AIM, locan's cross-correlation) run when ``picassosr`` / ``locan`` are installed
+(``pip install -e ".[bench]"``).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import peers  # noqa: E402
+import peers_locan  # noqa: E402
 
 import smlm_drift  # noqa: E402
 from smlm_drift import drift_rmse_nm, estimate_drift  # noqa: E402
@@ -61,6 +63,10 @@ def machine() -> str:
         from importlib.metadata import version
 
         versions += f", picassosr {version('picassosr')}"
+    if peers_locan.available():
+        from importlib.metadata import version
+
+        versions += f", locan {version('locan')}"
     return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
             f"{versions}")
 
@@ -77,6 +83,11 @@ def run_ours(sim, method: str, **options) -> dict:
 
 def run_peers(sim) -> list[dict]:
     rows = []
+    if peers_locan.available():  # locan's chunks count localizations: sized here to frames' worth of them
+        for frames in peers_locan.CHUNK_FRAMES:
+            r = peers_locan.locan_cc(sim.locs, chunk_frames=frames)
+            rows.append({"method": "locan-cc", "setting": f"chunk_size={r.parameters['chunk_size']} (~{frames} frames)",
+                         "rmse": drift_rmse_nm(r, sim.truth.drift), "seconds": r.seconds})
     if not peers.available():
         return rows
     px = sim.locs.pixel_size_nm
