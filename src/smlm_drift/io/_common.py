@@ -64,6 +64,8 @@ def parse_numeric_table(
                 names=header,
                 index_col=False,
                 engine="c" if delimiter is not None else "python",
+                # values read back exactly as written (pandas 2's default C parser can be off by 1 ulp)
+                **({"float_precision": "round_trip"} if delimiter is not None else {}),
                 skip_blank_lines=True,
                 nrows=nrows,
                 encoding=encoding,

@@ -151,7 +151,7 @@ def read_drift_csv(path: str | os.PathLike, *, frame_origin: int | None = None) 
     stated = _stated_origin(path)
     origin = stated if stated is not None else int(frame_origin or 0)
     try:
-        df = pd.read_csv(path, comment="#", skipinitialspace=True)
+        df = pd.read_csv(path, comment="#", skipinitialspace=True, float_precision="round_trip")
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, ValueError) as exc:
         raise DriftFileError(f"drift file {path!r} is not a readable CSV: {str(exc).strip()}") from None
     df.columns = [str(c).strip() for c in df.columns]
