@@ -31,12 +31,16 @@ __all__ = ["ZStates", "estimate_z_bins", "Z_CELL_SIGMAS", "Z_PROFILE_PIXEL_SIGMA
            "Z_STATE_PIXEL_SIGMAS", "Z_WINDOW_STATES", "Z_MAX_ITER"]
 
 #: Lateral cell of the z profiles in lateral-precision units: small enough that a rising filament's z
-#: hardly changes across it, large enough to hold the localizations of one site.
-Z_CELL_SIGMAS = 2.0
+#: hardly changes across it, large enough to hold the localizations of one site.  With the smoothing below
+#: (seed 1, z RMSE storm-3d / dna-paint-3d): 2 -> 0.370 / 0.237 nm, 3 -> 0.332 / 0.229, 6 -> 0.332 / 0.256.
+Z_CELL_SIGMAS = 3.0
 #: Pixel of the z profiles in z-precision units (they are smoothed by more, linearly interpolated).
 Z_PROFILE_PIXEL_SIGMAS = 0.5
-#: Gaussian smoothing of the z profiles in z-precision units.
-Z_SMOOTH_SIGMAS = 0.7
+#: Gaussian smoothing of the z profiles in z-precision units.  Broad: a cell holds few localizations, and
+#: a profile smoothed by less than the precision makes each localization's log-likelihood ragged (3 sigma
+#: cells: 0.5 -> 0.536, 0.7 -> 0.476, 1.0 -> 0.410, 2.0 -> 0.332, 3.0 -> 0.305 nm on storm-3d; dna-paint-3d
+#: 0.238 / 0.229 / 0.223 nm at 1 / 2 / 3); 2 keeps structures 4 precisions apart in z apart.
+Z_SMOOTH_SIGMAS = 2.0
 #: Pixel of the z states in z-precision units: finer than the posterior of a well-filled bin, so the
 #: posterior centre is not held to the grid.
 Z_STATE_PIXEL_SIGMAS = 0.15
@@ -54,8 +58,10 @@ Z_FLOOR_OF_ONE_LOC = 0.05
 Z_START_STEP_SIGMAS = 0.3
 #: EM iterations of the z smoother at most.
 Z_MAX_ITER = 4
-#: Least weight of a localization's log-likelihood (the precision ratio squared is clipped to this).
+#: Least weight of a localization's log-likelihood (the precision ratio squared is clipped to this) ...
 MIN_Z_WEIGHT = 0.1
+#: ... and this at most (3 instead of 1 measured worse on storm-3d: 0.487 vs 0.448 nm, 2 sigma cells).
+MAX_Z_WEIGHT = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,7 +197,7 @@ def estimate_z_bins(
     if sigma_z_per_loc_nm is None:
         weight = np.ones(len(z_nm))
     else:
-        weight = np.clip((sigma_z_nm / np.maximum(sigma_z_per_loc_nm, 1e-6)) ** 2, MIN_Z_WEIGHT, 1.0)
+        weight = np.clip((sigma_z_nm / np.maximum(sigma_z_per_loc_nm, 1e-6)) ** 2, MIN_Z_WEIGHT, MAX_Z_WEIGHT)
     event, start, members = events
     loc_order = bins.order.astype(np.int64)
     bin_start = bins.starts.astype(np.int64)
