@@ -25,8 +25,9 @@ __all__ = ["lateral_view", "z_drift_after_lateral", "z_bin_frames", "ZTrace", "M
 Z_LOCS_PER_BIN = 500
 #: Without a z pre-estimate, z starts from the z smoother on this many long bins ...
 COARSE_Z_BINS = 32
-#: ... on states this many z precisions apart.
-COARSE_Z_STATE_SIGMAS = 0.5
+#: ... on states this many z precisions apart (10 states either side: +-10 precisions before any widening;
+#: 0.5 widened once on dna-paint-3d, the same z to 0.001 nm).
+COARSE_Z_STATE_SIGMAS = 1.0
 #: Fewer bins than this fraction with a z likelihood peak of their own: the z trace is mostly the prior's
 #: interpolation, and the user is told so.
 MIN_PEAKED_FRACTION = 0.5

@@ -31,38 +31,43 @@ def z_emission_surfaces(t0, td, row, hist, kernel, bin_start, loc_order, event, 
     n = 2 * w + 1
     n_bins = len(bin_start) - 1
     n_z = hist.shape[1]
-    reach = len(kernel) // 2
+    n_k = len(kernel)
+    reach = n_k // 2
+    span = int(np.ceil(w * ratio))
     out = np.zeros((n_bins, n))
     for k in prange(n_bins):
+        sub = np.empty(2 * span + 4)  # the left-out profile around one localization
         for t in range(bin_start[k], bin_start[k + 1]):
             i = loc_order[t]
             r = row[i]
             e = event[i]
+            lo = int(np.floor(t0[i])) - span - 1
+            size = 2 * span + 4
+            for q in range(size):
+                bb = lo + q
+                sub[q] = hist[r, bb] if 0 <= bb < n_z else 0.0
+            # the event's own deposits (itself included) would peak at its current correction: subtracted,
+            # each (1 - fj) at bj and fj at bj + 1, smoothed by the kernel
+            for m in range(event_start[e], event_start[e + 1]):
+                j = event_members[m]
+                if row[j] != r:
+                    continue
+                bj = int(np.floor(td[j]))
+                fj = td[j] - bj
+                q0 = max(0, bj - reach - lo)
+                q1 = min(size - 1, bj + reach + 1 - lo)
+                for q in range(q0, q1 + 1):
+                    d0 = lo + q - bj + reach
+                    if 0 <= d0 < n_k:
+                        sub[q] -= (1.0 - fj) * kernel[d0]
+                    if 0 <= d0 - 1 < n_k:
+                        sub[q] -= fj * kernel[d0 - 1]
             for s in range(n):
                 u = t0[i] - (s - w) * ratio
                 b = int(np.floor(u))
                 f = u - b
-                value = 0.0
-                if 0 <= b < n_z - 1:
-                    value = (1.0 - f) * hist[r, b] + f * hist[r, b + 1]
-                # the event's own deposits (itself included) would peak at its current correction
-                for m in range(event_start[e], event_start[e + 1]):
-                    j = event_members[m]
-                    if row[j] != r:
-                        continue
-                    # deposit of j: (1 - fj) at bj, fj at bj + 1, each smoothed by the kernel
-                    tj = td[j]
-                    bj = int(np.floor(tj))
-                    fj = tj - bj
-                    for side in range(2):
-                        bb = b + side
-                        wb = (1.0 - f) if side == 0 else f
-                        d0 = bb - bj + reach
-                        if 0 <= d0 < len(kernel):
-                            value -= wb * (1.0 - fj) * kernel[d0]
-                        d1 = bb - bj - 1 + reach
-                        if 0 <= d1 < len(kernel):
-                            value -= wb * fj * kernel[d1]
+                q = b - lo
+                value = (1.0 - f) * sub[q] + f * sub[q + 1]
                 out[k, s] += weight[i] * np.log(max(value, 0.0) + floor)
     return out
 

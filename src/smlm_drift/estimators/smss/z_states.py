@@ -56,8 +56,9 @@ Z_FLOOR_OF_ONE_LOC = 0.05
 #: Starting random-walk step between bins in z-precision units.  EM only shrinks a step variance slowly
 #: from below (the posterior of a tight prior has small steps), so it starts wide and is learned down.
 Z_START_STEP_SIGMAS = 0.3
-#: EM iterations of the z smoother at most.
-Z_MAX_ITER = 4
+#: EM iterations of the z smoother at most (seed 1, storm-3d / dna-paint-3d z: 2 -> 0.337 / 0.230 nm,
+#: 3 -> 0.331 / 0.229, 4 -> 0.332 / 0.229).
+Z_MAX_ITER = 3
 #: Least weight of a localization's log-likelihood (the precision ratio squared is clipped to this) ...
 MIN_Z_WEIGHT = 0.1
 #: ... and this at most (3 instead of 1 measured worse on storm-3d: 0.487 vs 0.448 nm, 2 sigma cells).
@@ -216,9 +217,10 @@ def estimate_z_bins(
         n_z = int(np.ceil(td.max() + margin)) + 2
         b = np.floor(td).astype(np.int64)
         f = td - b
-        hist = np.zeros((int(row.max()) + 1, n_z))
-        np.add.at(hist, (row, b), 1.0 - f)
-        np.add.at(hist, (row, b + 1), f)
+        n_cells = int(row.max()) + 1
+        flat = row * n_z + b
+        hist = (np.bincount(flat, weights=1.0 - f, minlength=n_cells * n_z)
+                + np.bincount(flat + 1, weights=f, minlength=n_cells * n_z)).reshape(n_cells, n_z)
         hist = convolve1d(hist, kernel, axis=1, mode="constant")
         log_e = z_emission_surfaces(td, td, row, hist, kernel, bin_start, loc_order, event, start, members,
                                     w, p_s / p_h, floor, weight)
