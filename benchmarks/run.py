@@ -145,7 +145,19 @@ def comparison(quick: bool, out: Path) -> str:
         png = out / f"rmse_vs_seconds_{n}.png"
         plot_rmse_seconds(name, rows, oracle, png)
         text.append(f"\n![RMSE vs seconds]({png.name})\n")
+    text.append(THREE_D_SECTION)
     return "".join(text)
+
+
+#: The 3D comparison has its own script (benchmarks/three_d.py, a few minutes): linked from comparison.md.
+THREE_D_SECTION = """
+## 3D (x, y and z)
+
+Every method of ours estimates z on 3D tables; side by side with Picasso AIM in 3D (several segmentations
+and search radii), xy and z RMSE, seconds with and without z, and both oracle bounds, on the `storm-3d` and
+`dna-paint-3d` presets and the `storm` preset with z: [three_d.md](three_d.md) (`python benchmarks/three_d.py`),
+with its RMSE-vs-seconds panel ![3D RMSE vs seconds](three_d_rmse_vs_seconds.png)
+"""
 
 
 def plss_study(quick: bool) -> str:
