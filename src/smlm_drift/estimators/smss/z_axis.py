@@ -18,6 +18,9 @@ from smlm_drift.table import LocalizationTable
 
 __all__ = ["lateral_view", "z_drift_after_lateral", "z_bin_frames", "ZTrace", "MIN_PEAKED_FRACTION", "Z_LOCS_PER_BIN"]
 
+#: The coarse pass uses whole blinking events of at most about this many localizations (it only has to
+#: bring z within the fine window of +-1.5 precisions).
+COARSE_Z_MAX_LOCS = 60_000
 #: Localizations per z bin.  The lateral bins can be single frames (fast lateral drift); a z bin needs enough
 #: localizations for its own likelihood peak: with smss-bayes' 2-frame bins (30 localizations) a small 3D set
 #: gave z 11.5 nm, with 500-localization bins 3.1 nm; storm-3d 0.53 / 0.55 / 0.55 nm and dna-paint-3d
@@ -61,14 +64,22 @@ def z_bin_frames(n_locs: int, n_frames: int) -> int:
 
 def _coarse_start(locs: LocalizationTable, *, xy_nm: np.ndarray, frames: np.ndarray, events, sigma_xy_nm: float,
                   precision: ZPrecision, centres: np.ndarray) -> np.ndarray:
-    """A first z estimate at `centres` (frames) from zero: the z smoother on ``COARSE_Z_BINS`` long bins,
-    on states ``COARSE_Z_STATE_SIGMAS`` x the z precision apart (a window of +-1.5 z precisions per 10
-    states, widened while needed), to a tolerance of a tenth of the precision."""
+    """A first z estimate at `centres` (frames) from zero: the z smoother on ``COARSE_Z_BINS`` long bins of
+    every n-th blinking event (at most about ``COARSE_Z_MAX_LOCS`` localizations),
+    on states ``COARSE_Z_STATE_SIGMAS`` x the z precision apart (+-10 states, widened while needed), to a
+    tolerance of a tenth of the precision."""
     bin_frames = max(int(np.ceil(len(frames) / COARSE_Z_BINS)), 1)
-    coarse = bin_localizations(locs, bin_frames, within=events[0])
-    states = estimate_z_bins(z_nm=locs.z_nm, xy_nm=xy_nm, bins=coarse, events=events, z0_bins_nm=np.zeros(coarse.n),
-                             lateral_sigma_nm=sigma_xy_nm, sigma_z_nm=precision.sigma_nm,
-                             sigma_z_per_loc_nm=precision.per_loc_nm, tol_nm=0.1 * precision.sigma_nm,
+    every = int(np.ceil(len(locs) / COARSE_Z_MAX_LOCS))
+    keep = np.flatnonzero(events[0] % every == 0)  # whole blinking events, so each is still left out whole
+    _, event = np.unique(events[0][keep], return_inverse=True)
+    members = np.argsort(event, kind="stable").astype(np.int64)
+    start = np.concatenate([[0], np.cumsum(np.bincount(event))]).astype(np.int64)
+    sub = locs.take(keep)
+    coarse = bin_localizations(sub, bin_frames, within=event)
+    per_loc = None if precision.per_loc_nm is None else precision.per_loc_nm[keep]
+    states = estimate_z_bins(z_nm=sub.z_nm, xy_nm=xy_nm[keep], bins=coarse, events=(event.astype(np.int64), start, members),
+                             z0_bins_nm=np.zeros(coarse.n), lateral_sigma_nm=sigma_xy_nm, sigma_z_nm=precision.sigma_nm,
+                             sigma_z_per_loc_nm=per_loc, tol_nm=0.1 * precision.sigma_nm,
                              state_pixel_sigmas=COARSE_Z_STATE_SIGMAS)
     return np.interp(centres, coarse.centres, states.drift_nm)
 
