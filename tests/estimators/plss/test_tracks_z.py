@@ -8,9 +8,9 @@ from smlm_drift.simulate import simulate
 from smlm_drift.table import LocalizationTable
 
 #: DNA-PAINT-like 3D clusters (40 k localizations, z precision 15 nm, 100 nm focus drift): z within this (nm).
-#: The z oracle (sites known, random-walk prior) is about 0.5 nm here; z as one more axis of the tracks model
+#: The z oracle (sites known, random-walk prior) is 0.8 nm here; z as one more axis of the tracks model
 #: was 1.2x worse on dna-paint-3d and 2.5x on storm-3d (docs/algorithms.md, "z drift").
-TOL_Z_NM = 1.5
+TOL_Z_NM = 1.2
 
 
 def test_injected_z_drift_is_recovered_with_a_per_frame_std():

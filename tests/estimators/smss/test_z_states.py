@@ -10,12 +10,12 @@ from smlm_drift.simulate import simulate
 from smlm_drift.table import LocalizationTable
 
 #: Smooth focus drift of 100 nm on a 3D filament set (60 k localizations, z precision 30 nm): recovered
-#: to this (nm).  The z oracle (known sites, random-walk prior) is about 1 nm on it.
-TOL_Z_NM = 2.5
-#: Lateral drift on the same data (nm).
-TOL_XY_NM = 2.5
+#: to this (nm).  The z oracle (known sites, random-walk prior) is 0.9 nm on it.
+TOL_Z_NM = 1.5
+#: Lateral drift on the same data (nm; the lateral oracle is 0.45 nm).
+TOL_XY_NM = 1.2
 #: An axis without drift stays flat to this (nm RMS): the other axis' drift does not leak into it.
-TOL_NO_LEAK_NM = 1.5
+TOL_NO_LEAK_NM = 0.8
 
 
 def _filaments_3d(*, drift="smooth", z_drift_max_nm=100.0, rng=3):
