@@ -91,13 +91,14 @@ class _TrackData:
     weights: list[np.ndarray]
 
 
-def _z_drift(locs: LocalizationTable, lateral_nm: np.ndarray, frames: np.ndarray, first: DriftResult | None):
+def _z_drift(locs: LocalizationTable, lateral_nm: np.ndarray, frames: np.ndarray, first: DriftResult | None,
+             links: np.ndarray):
     """z after the lateral drift: the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`),
-    started from the first pass's z when it has one, else from the smoother's coarse pass."""
-    from smlm_drift.estimators.smss.bayes_defaults import blinking_events, consecutive_links
+    started from the first pass's z when it has one, else from the smoother's coarse pass; the blinking
+    events it leaves out are the tracks of the consecutive-frame `links`."""
+    from smlm_drift.estimators.smss.bayes_defaults import blinking_events
     from smlm_drift.estimators.smss.z_axis import z_drift_after_lateral
 
-    links = consecutive_links(locs)
     return z_drift_after_lateral(locs, lateral_nm=lateral_nm, frames=frames, events=blinking_events(len(locs), links),
                                  links=links, pre=first, tol_nm=Z_TOL_NM)
 
@@ -114,8 +115,9 @@ def _start(locs: LocalizationTable, first_pass: str | DriftResult, frames: np.nd
 
 
 def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, radius: float, sigma: float,
-           step_std_nm: float | None) -> tuple[np.ndarray, tuple[int, ...], np.ndarray]:
-    """Starting step variance per axis, the prior orders to choose between, and the velocity prior's std.
+           step_std_nm: float | None) -> tuple[np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
+    """Starting step variance per axis, the prior orders to choose between, the velocity prior's std, and
+    the consecutive-frame links (on the first-pass corrected positions) they were measured from.
 
     A random walk when links and first-pass segments agree on one, else also the smooth prior (chosen by
     likelihood); the per-frame measurements alone cannot tell, they follow the current estimate.  The
@@ -123,15 +125,14 @@ def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, ra
     what the first pass saw, whichever is larger.
     """
     corrected = data.pos - drift[data.frame_index]
-    link_q = link_step_variance_nm2(corrected, data.frame,
-                                    link_frames(corrected, data.frame, link_radius_nm=radius * 2, gap_frames=1),
-                                    sigma_nm=sigma, floor_nm2=MIN_STEP_VARIANCE_NM2)
+    links = link_frames(corrected, data.frame, link_radius_nm=radius * 2, gap_frames=1)
+    link_q = link_step_variance_nm2(corrected, data.frame, links, sigma_nm=sigma, floor_nm2=MIN_STEP_VARIANCE_NM2)
     q = np.full(data.pos.shape[1], float(step_std_nm) ** 2) if step_std_nm is not None else link_q.copy()
     smooth = drift_is_smooth(link_step_variance_nm2=float(np.mean(link_q[:2])), pre=first)
     orders = (1,) if (smooth is False or step_std_nm is not None) else (1, 2)
     span = max(data.n_frames - 1, 1)
     velocity_std = np.maximum(VELOCITY_PRIOR_NM, 3 * np.abs(drift[-1] - drift[0])) / span
-    return q, orders, velocity_std
+    return q, orders, velocity_std, links
 
 
 def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.ndarray, order: np.ndarray,
@@ -315,7 +316,7 @@ def estimate_drift_plss_tracks(
                       n_frames=len(frames), weights=[weights, weights])
     drift, first = _start(locs, first_pass, frames, axes, progress)
     drift = np.ascontiguousarray(drift[:, :2])
-    q, orders, velocity_std = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm)
+    q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm)
     order = np.ones(len(lateral), dtype=np.int64)
     group, rounds, changes = _rounds(data, drift, q, order, orders, velocity_std, radius=radius,
                                      site_radius=site_radius, max_gap_frames=max_gap_frames, max_iter=int(max_iter),
@@ -324,7 +325,7 @@ def estimate_drift_plss_tracks(
     z_parameters: dict = {}
     if "z" in axes:
         report(progress, int(max_iter), int(max_iter), f"{METHOD}: z drift")
-        z = _z_drift(locs, drift, frames, first)
+        z = _z_drift(locs, drift, frames, first, links)
         drift, std = np.column_stack([drift, z.drift_nm]), np.column_stack([std, z.std_nm])
         z_parameters = z.parameters
     drift -= drift[0]
