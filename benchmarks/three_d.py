@@ -44,8 +44,21 @@ SETS = (
     ("storm with z (issue 17 baseline)", "storm",
      {"three_d": True, "z_drift_max_nm": 150.0, "sigma_z_nm": 30.0}, ("rcc", "plss-tracks", "smss-bayes")),
 )
-#: Methods also run on the same table without z (seconds and lateral RMSE of the 2D run).
+#: Methods also run on the same table without z (seconds and lateral RMSE of the 2D run) ...
 TIMED_2D = ("smss-bayes", "plss-tracks", "rcc")
+#: ... timed as the fastest of this many runs, 3D and 2D alike.
+TIMING_REPEATS = 3
+
+
+def _timed(run, repeats: int):
+    """The result of `run()` and its fastest time over `repeats` calls, 3D and 2D interleaved by the caller
+    (the machine is shared: one call's time varies by up to 2x)."""
+    best, result = np.inf, None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = run()
+        best = min(best, time.perf_counter() - start)
+    return result, best
 
 
 def _errors(result, truth) -> tuple[float, float]:
@@ -65,16 +78,14 @@ def run_set(title: str, preset: str, overrides: dict, methods: tuple[str, ...]) 
     for method in methods:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            start = time.perf_counter()
-            result = estimate_drift(locs, method=method)
-            seconds = time.perf_counter() - start
+            repeats = TIMING_REPEATS if method in TIMED_2D else 1
+            result, seconds = _timed(lambda: estimate_drift(locs, method=method), repeats)
             xy, z = _errors(result, truth)
             row = {"method": method + (" (= auto)" if method == chosen else ""), "setting": "defaults",
                    "xy": xy, "z": z, "seconds": seconds}
             if method in TIMED_2D:
-                start = time.perf_counter()
-                flat = estimate_drift(_flat(locs), method=method)
-                row["seconds_2d"] = time.perf_counter() - start
+                flat_locs = _flat(locs)
+                flat, row["seconds_2d"] = _timed(lambda: estimate_drift(flat_locs, method=method), repeats)
                 row["xy_2d"] = drift_rmse_nm(flat, truth)
         rows.append(row)
         print(title, row, flush=True)
@@ -130,7 +141,8 @@ def main() -> None:
             "mean offset (xy: the mean of x and y).  Picasso AIM gets the table's `z` in nm and returns z "
             "(PEERS.md); every segmentation listed (its best xy and best z need different ones).  DME (3D mode) "
             "and COMET are not run: ~500 s and ~780 s per 100k localizations on 2 CPU cores.  `seconds (2D)` / "
-            "`xy (2D)`: the same method on the same table without z.  Regenerate: `python benchmarks/three_d.py`.", ""]
+            "`xy (2D)`: the same method on the same table without z; for those methods both times are the fastest "
+            f"of {TIMING_REPEATS} runs (the machine is shared).  Regenerate: `python benchmarks/three_d.py`.", ""]
     panels = []
     for title, preset, overrides, methods in SETS:
         rows, oracles, info = run_set(title, preset, overrides, methods)
