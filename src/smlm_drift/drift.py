@@ -18,6 +18,7 @@ import numpy.typing as npt
 import pandas as pd
 
 from smlm_drift.errors import DriftCoverageError
+from smlm_drift.quality import DriftQuality
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["DriftResult", "Diagnostics", "apply_drift", "read_drift_csv"]
@@ -91,6 +92,9 @@ class DriftResult:
     frame_origin : int
         Numbering of the first frame in the file the data came from; used when
         the drift is written to CSV so frame numbers match the input file.
+    quality : DriftQuality or None
+        How far to trust the estimate (:class:`~smlm_drift.quality.DriftQuality`): set by
+        :func:`~smlm_drift.estimators.estimate_drift` (the split-half error with ``quality=True``).
     """
 
     frames: np.ndarray
@@ -102,6 +106,7 @@ class DriftResult:
     diagnostics: Diagnostics | Mapping[str, Any] = field(default_factory=Diagnostics)
     seconds: float = 0.0
     frame_origin: int = 0
+    quality: DriftQuality | None = None
 
     def __post_init__(self) -> None:
         frames = np.asarray(self.frames, dtype=np.int64).copy()
@@ -263,6 +268,8 @@ def apply_drift(
         "axes": list(drift.axes),
         "range_nm": [float(v) for v in np.ptp(drift.drift_nm, axis=0)],
     }
+    if drift.quality is not None:
+        record["quality"] = drift.quality.to_dict()
     if outside.any():
         record["extrapolated"] = {"mode": extrapolate, "localizations": int(outside.sum())}
     return locs.with_positions(

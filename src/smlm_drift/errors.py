@@ -14,6 +14,8 @@ __all__ = [
     "DriftCoverageError",
     "OverwriteError",
     "OutputPathError",
+    "InsufficientDataError",
+    "DataSufficiencyWarning",
 ]
 
 
@@ -35,3 +37,12 @@ class OverwriteError(FileExistsError):
 
 class OutputPathError(OSError):
     """An output path that cannot be written (no such folder, a folder, a device for a binary format, ...)."""
+
+
+class InsufficientDataError(ValueError):
+    """Data that cannot support a drift estimate at all (any answer would be noise); the message gives the
+    numbers and what would help (more localizations, another method)."""
+
+
+class DataSufficiencyWarning(UserWarning):
+    """Data that support the estimate only weakly; the message gives the numbers and the fix."""

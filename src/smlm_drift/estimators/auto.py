@@ -6,7 +6,7 @@ from smlm_drift.estimators.common.defaults import median_uncertainty_nm
 from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["resolve_auto", "estimated_on_time_frames", "AUTO_TRACKS_ON_TIME_FRAMES", "AUTO_SMSS_BAYES_MAX_LOCS"]
+__all__ = ["resolve_auto", "explain_auto", "estimated_on_time_frames", "AUTO_TRACKS_ON_TIME_FRAMES", "AUTO_SMSS_BAYES_MAX_LOCS"]
 
 #: Mean on-time (frames) from which tracks carry the most information (DNA-PAINT, beads): plss-tracks.
 AUTO_TRACKS_ON_TIME_FRAMES = 3.0
@@ -27,17 +27,31 @@ def estimated_on_time_frames(locs: LocalizationTable) -> float:
     return 1.0 / (1.0 - linked)
 
 
-def resolve_auto(locs: LocalizationTable) -> str:
-    """The method ``auto`` runs on this data, from the benchmarks (benchmarks/results/comparison.md):
+def explain_auto(locs: LocalizationTable) -> tuple[str, str]:
+    """The method ``auto`` runs on this data and what decided it, from the benchmarks
+    (benchmarks/results/comparison.md):
 
     - long on-times (tracks, revisited DNA-PAINT sites, beads; mean on-time >= 3 frames): ``plss-tracks``;
     - otherwise ``smss-bayes`` up to 2 M localizations (best on fast and smooth drift of blinking data);
     - larger tables, and a single frame: ``rcc`` (fast at any size).
+
+    Returns
+    -------
+    (method, reason)
+        The method's name and a sentence with the measured property that decided.
     """
     if locs.last_frame == locs.first_frame:
-        return "rcc"
-    if estimated_on_time_frames(locs) >= AUTO_TRACKS_ON_TIME_FRAMES:
-        return "plss-tracks"
+        return "rcc", "a single frame"
+    on_time = estimated_on_time_frames(locs)
+    if on_time >= AUTO_TRACKS_ON_TIME_FRAMES:
+        return "plss-tracks", (f"mean on-time {on_time:.2g} frames (from consecutive-frame links) >= "
+                               f"{AUTO_TRACKS_ON_TIME_FRAMES:g}: tracks carry the most information")
     if len(locs) <= AUTO_SMSS_BAYES_MAX_LOCS:
-        return "smss-bayes"
-    return "rcc"
+        return "smss-bayes", (f"mean on-time {on_time:.2g} frames < {AUTO_TRACKS_ON_TIME_FRAMES:g} (blinking) and "
+                              f"{len(locs):,} localizations <= {AUTO_SMSS_BAYES_MAX_LOCS:,}")
+    return "rcc", f"{len(locs):,} localizations > {AUTO_SMSS_BAYES_MAX_LOCS:,}: the fast method"
+
+
+def resolve_auto(locs: LocalizationTable) -> str:
+    """The method ``auto`` runs on this data (see :func:`explain_auto` for the rule and the reason)."""
+    return explain_auto(locs)[0]

@@ -11,10 +11,12 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.auto import resolve_auto
+from smlm_drift.estimators.auto import explain_auto
 from smlm_drift.estimators.common.contract import option_renames
 from smlm_drift.estimators.common.option import describe_hint, numpydoc_parameters
+from smlm_drift.errors import DataSufficiencyWarning
 from smlm_drift.estimators.common.progress import Progress
+from smlm_drift.estimators.quality import attach_quality, check_data
 from smlm_drift.estimators.plss import estimate_drift_plss, estimate_drift_plss_tracks
 from smlm_drift.estimators.smss import (
     estimate_drift_smss1d,
@@ -132,6 +134,7 @@ def estimate_drift(
     *,
     method: MethodName = "auto",
     progress: Progress = None,
+    quality: bool = False,
     **options: Any,
 ) -> DriftResult:
     """Estimate the drift of `locs` with the named method.
@@ -145,6 +148,11 @@ def estimate_drift(
         or one of ``METHODS``.
     progress : callable(done, total[, phase]), optional
         Progress callback; raise from it to cancel.
+    quality : bool
+        Also estimate the error without ground truth (the method runs again on two halves of the
+        blinking events: about twice the time), calibrate the std with it and measure the FRC resolution
+        before and after; see :class:`~smlm_drift.quality.DriftQuality`.  Without it the result's
+        ``quality`` holds the facts of the run and the warnings only.
     **options
         Options of the chosen method (see its function, e.g.
         :func:`~smlm_drift.estimators.xcorr.estimate_drift_rcc`).
@@ -153,17 +161,26 @@ def estimate_drift(
     -------
     DriftResult
         Drift of every frame from the first to the last, ``d(first) = 0``; with ``method="auto"`` its
-        ``parameters["auto"]`` names the method that ran.
+        ``parameters["auto"]`` names the method that ran; ``quality`` says how far to trust it.
 
     Raises
     ------
+    InsufficientDataError
+        Data on which any drift would be noise (no structure seen twice); the message gives the numbers.
     ValueError
         An unknown method, an option the method does not have (the message lists its options), or what
         the method itself raises.
+
+    Warns
+    -----
+    DataSufficiencyWarning
+        Data that support the estimate weakly, a trace not larger than its own error, a drift beyond what
+        the field allows; every warning raised during the estimate is also in ``quality.warnings``.
     """
     name = _check_method(method)
+    reason = None
     if name == "auto":
-        name = resolve_auto(locs)
+        name, reason = explain_auto(locs)
     allowed = {o.name for o in method_options(name)}
     options = dict(options)
     for old, new in renamed_options_of(name).items():
@@ -174,7 +191,31 @@ def estimate_drift(
     unknown = sorted(set(options) - allowed)
     if unknown:
         raise ValueError(f"unknown option(s) {unknown} for method {name!r}; its options are {sorted(allowed)}")
-    result = METHODS[name](locs, progress=progress, **options)
+    result, notes = _run_checked(locs, name, progress=progress, options=options)
     if method == "auto":
         result = result.replace(parameters={**result.parameters, "auto": name})
-    return result
+
+    def estimate_half(half: LocalizationTable) -> DriftResult:
+        return METHODS[name](half, **options)
+
+    return attach_quality(locs, result, method=name, auto_reason=reason,
+                          estimate_half=estimate_half if quality else None, notes=notes)
+
+
+def _run_checked(locs: LocalizationTable, name: str, *, progress: Progress,
+                 options: dict[str, Any]) -> tuple[DriftResult, list[str]]:
+    """Run the method and check the data (refused: :class:`~smlm_drift.errors.InsufficientDataError`); the
+    warnings raised on the way are passed on and returned as text."""
+    caught: list[warnings.WarningMessage] = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = METHODS[name](locs, progress=progress, **options)
+            # after the method, which checks its options and the table first; on data this check
+            # refuses the method is quick (it has next to nothing to work on)
+            for text in check_data(locs, method=name):
+                warnings.warn(f"{name}: {text}", DataSufficiencyWarning, stacklevel=2)
+    finally:
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+    return result, [str(w.message) for w in caught if not issubclass(w.category, DeprecationWarning)]

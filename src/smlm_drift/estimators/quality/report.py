@@ -1,0 +1,115 @@
+"""Assemble the quality report of an estimate (:class:`~smlm_drift.quality.DriftQuality`).
+
+``estimate_drift(..., quality=True)`` runs the method again on two halves of the blinking events
+(:func:`~smlm_drift.estimators.quality.split_half.split_half_error`), multiplies the method's std by the
+calibration factor measured there (when it exceeds 1), and measures the FRC resolution before and after
+the correction; with ``quality=False`` the report holds the cheap facts, the method's std as it is and the
+warnings only.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+
+import numpy as np
+
+from smlm_drift.drift import DriftResult, apply_drift
+from smlm_drift.errors import DataSufficiencyWarning
+from smlm_drift.estimators.quality.split_half import split_half_error
+from smlm_drift.estimators.quality.sufficiency import check_result
+from smlm_drift.quality import DriftQuality
+from smlm_drift.table import LocalizationTable
+
+__all__ = ["attach_quality", "unresolved_drift_nm", "FRC_PIXEL_NM"]
+
+#: Render pixel of the FRC (nm): well below the resolution of SMLM data.
+FRC_PIXEL_NM = 5.0
+#: Methods whose trace is known only at segment centres and interpolated between them.
+_SEGMENT_METHODS = ("dcc", "mcc", "rcc")
+
+
+def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult) -> float:
+    """RMS drift (nm per axis) that segment methods cannot resolve: a random walk of step variance ``q``
+    (measured from the consecutive-frame links) interpolated between knots ``L`` frames apart errs by
+    ``sqrt(q L / 6)``; 0 for the other methods.  Both halves of a split share this error, so the split-half
+    comparison cannot see it; it is added in quadrature."""
+    segment = result.parameters.get("segment_frames")
+    if result.method not in _SEGMENT_METHODS or segment is None or len(locs) < 10:
+        return 0.0
+    from smlm_drift.estimators.common.defaults import median_uncertainty_nm
+    from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, link_step_variance_nm2
+
+    sigma = median_uncertainty_nm(locs)
+    xy = locs.positions_nm(("x", "y"))
+    links = link_frames(xy, locs.frame, link_radius_nm=default_link_radius_nm(sigma_nm=sigma, step_nm=5.0))
+    q = link_step_variance_nm2(xy, locs.frame, links, sigma_nm=sigma, floor_nm2=0.0)
+    return float(np.sqrt(np.mean(q) * float(segment) / 6.0))
+
+
+def _frc_nm(locs: LocalizationTable) -> float | None:
+    from smlm_drift.metrics import frc_curve
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return frc_curve(locs, pixel_nm=FRC_PIXEL_NM, rng=0).resolution_nm
+    except ValueError:
+        return None
+
+
+def attach_quality(
+    locs: LocalizationTable,
+    result: DriftResult,
+    *,
+    method: str,
+    auto_reason: str | None,
+    estimate_half: Callable[[LocalizationTable], DriftResult] | None,
+    notes: list[str],
+) -> DriftResult:
+    """`result` with its :class:`DriftQuality` (and, with a split half, its calibrated std).
+
+    Parameters
+    ----------
+    locs : LocalizationTable
+        The data of the estimate.
+    result : DriftResult
+        The estimate.
+    method, auto_reason : str
+        What ran, and why (``auto``).
+    estimate_half : callable or None
+        The same estimate for a half of the data; None: no split-half error, no FRC (the cheap report).
+    notes : list of str
+        Warnings already raised (data checks, the method's own); the result checks are added and warned.
+    """
+    n_frames = int(result.n_frames)
+    rmse = None
+    factor = None
+    std = result.std_nm
+    frc = {"before": None, "after": None}
+    notes = list(notes)
+    if estimate_half is not None:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                split = split_half_error(locs, result, estimate=estimate_half)
+        except ValueError as exc:
+            notes.append(f"no split-half error estimate: {exc}")
+        else:
+            rmse = float(np.hypot(split.rmse_estimate_nm, unresolved_drift_nm(locs, result)))
+            if split.std_factor is not None and std is not None:
+                factor = max(1.0, split.std_factor)
+                std = std * factor
+        frc = {"before": _frc_nm(locs), "after": _frc_nm(apply_drift(locs, result, extrapolate="hold"))}
+    mean_std = None if std is None else float(np.sqrt(np.mean(std**2)))
+    found = check_result(locs, result, error_nm=rmse if rmse is not None else mean_std)
+    for text in found:
+        warnings.warn(f"{method}: {text}", DataSufficiencyWarning, stacklevel=4)
+    notes.extend(found)
+    quality = DriftQuality(
+        method=method, auto_reason=auto_reason, seconds=float(result.seconds), n_localizations=len(locs),
+        n_frames=n_frames, localizations_per_frame=len(locs) / max(n_frames, 1), rmse_estimate_nm=rmse,
+        mean_std_nm=mean_std, std_calibration_factor=factor, frc_resolution_nm=frc,
+        warnings=tuple(dict.fromkeys(" ".join(n.split()) for n in notes)),
+    )
+    return result.replace(std_nm=std, quality=quality)

@@ -1,0 +1,107 @@
+"""The quality report of a drift estimate: what ran, on how much data, and how far to trust it.
+
+:class:`DriftQuality` is what :func:`~smlm_drift.estimators.estimate_drift` attaches to its result as
+``result.quality`` (the cheap checks always; the split-half error and the FRC with ``quality=True``), what
+``smlm-drift estimate/correct --report REPORT.json`` writes and what the widget shows.  How its numbers
+are computed: :mod:`smlm_drift.estimators.quality` and docs/algorithms.md, "Quality report".
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+__all__ = ["DriftQuality"]
+
+
+@dataclass(frozen=True)
+class DriftQuality:
+    """How far to trust a drift estimate, from the data alone (no ground truth).
+
+    Attributes
+    ----------
+    method : str
+        The estimator that ran (for ``auto``, the one it chose).
+    auto_reason : str or None
+        What decided ``auto``'s choice (None when a method was named).
+    seconds : float
+        Wall-clock time of the estimate (s), without the quality report's own work.
+    n_localizations, n_frames : int
+        Size of the data: localizations, and frames from the first to the last.
+    localizations_per_frame : float
+        Their ratio.
+    rmse_estimate_nm : float or None
+        Truth-free estimate of the drift's RMSE (nm per axis, mean offset removed) from two halves of the
+        blinking events; None when not computed (``quality=False``) or not defined.
+    mean_std_nm : float or None
+        RMS of the reported per-frame std over frames and axes (nm), after its calibration; None when the
+        method gives no std.
+    std_calibration_factor : float or None
+        Factor the method's own std was multiplied by (>= 1), measured on the split halves.
+    frc_resolution_nm : dict
+        ``{"before": ..., "after": ...}``: Fourier ring correlation resolution (nm) of the data as read and
+        after this correction; None where not computed or not reached.
+    warnings : tuple of str
+        Everything that limits trust in the estimate, each with its numbers and the fix.
+    """
+
+    method: str
+    auto_reason: str | None = None
+    seconds: float = 0.0
+    n_localizations: int = 0
+    n_frames: int = 0
+    localizations_per_frame: float = 0.0
+    rmse_estimate_nm: float | None = None
+    mean_std_nm: float | None = None
+    std_calibration_factor: float | None = None
+    frc_resolution_nm: dict[str, float | None] = field(default_factory=lambda: {"before": None, "after": None})
+    warnings: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "warnings", tuple(str(w) for w in self.warnings))
+        object.__setattr__(self, "frc_resolution_nm", {"before": _finite(self.frc_resolution_nm.get("before")),
+                                                       "after": _finite(self.frc_resolution_nm.get("after"))})
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able values (NaN becomes None); ``warnings`` as a list."""
+        out = asdict(self)
+        out["warnings"] = list(self.warnings)
+        for key in ("rmse_estimate_nm", "mean_std_nm", "std_calibration_factor", "seconds",
+                    "localizations_per_frame"):
+            out[key] = _finite(out[key])
+        return out
+
+    def to_json(self, path: str | os.PathLike) -> None:
+        """Write :meth:`to_dict` as JSON (atomically)."""
+        from smlm_drift.io._atomic import atomic_path
+
+        with atomic_path(os.fspath(path)) as tmp, open(tmp, "w", encoding="utf-8") as fh:
+            json.dump(self.to_dict(), fh, indent=1)
+            fh.write("\n")
+
+    def summary_lines(self) -> tuple[str, str]:
+        """Two lines for a terminal or a status bar: what ran on what, and how far to trust it."""
+        chosen = f"{self.method} (auto: {self.auto_reason})" if self.auto_reason else self.method
+        first = (f"{chosen}: {self.n_localizations:,} localizations, {self.n_frames:,} frames "
+                 f"({self.localizations_per_frame:.3g} per frame), {self.seconds:.2f} s")
+        parts = [f"estimated error {_nm(self.rmse_estimate_nm)}", f"std {_nm(self.mean_std_nm)}"]
+        before, after = self.frc_resolution_nm["before"], self.frc_resolution_nm["after"]
+        if before is not None or after is not None:
+            parts.append(f"FRC {_nm(before)} -> {_nm(after)}")
+        parts.append(f"{len(self.warnings)} warning{'s' if len(self.warnings) != 1 else ''}"
+                     + (f": {self.warnings[0]}" if self.warnings else ""))
+        return first, "; ".join(parts)
+
+
+def _finite(value: Any) -> float | None:
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _nm(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.3g} nm"
