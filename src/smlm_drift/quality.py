@@ -82,12 +82,16 @@ class DriftQuality:
             json.dump(self.to_dict(), fh, indent=1)
             fh.write("\n")
 
+    def trust_text(self) -> str:
+        """``"estimated error 1.2 nm, std 1.1 nm"`` (``n/a`` for what was not computed)."""
+        return f"estimated error {_nm(self.rmse_estimate_nm)}, std {_nm(self.mean_std_nm)}"
+
     def summary_lines(self) -> tuple[str, str]:
         """Two lines for a terminal or a status bar: what ran on what, and how far to trust it."""
         chosen = f"{self.method} (auto: {self.auto_reason})" if self.auto_reason else self.method
         first = (f"{chosen}: {self.n_localizations:,} localizations, {self.n_frames:,} frames "
                  f"({self.localizations_per_frame:.3g} per frame), {self.seconds:.2f} s")
-        parts = [f"estimated error {_nm(self.rmse_estimate_nm)}", f"std {_nm(self.mean_std_nm)}"]
+        parts = [self.trust_text()]
         before, after = self.frc_resolution_nm["before"], self.frc_resolution_nm["after"]
         if before is not None or after is not None:
             parts.append(f"FRC {_nm(before)} -> {_nm(after)}")

@@ -104,9 +104,11 @@ def correct_dataset(
     correct_z: bool = True,
     truth: DriftResult | None = None,
     progress: Progress = None,
+    quality: bool = False,
 ) -> Correction:
     """Estimate the drift of `locs` with `method` (``"auto"`` resolved here, with the reason), subtract it and
-    build the layers.  `correct_z` (3D tables) asks the method to estimate z where it can.
+    build the layers.  `correct_z` (3D tables) asks the method to estimate z where it can; `quality` adds
+    the split-half error estimate to ``result.quality`` (about twice the time).
 
     Raises what the estimator raises (``ValueError`` for bad options); a raising `progress` cancels.
     """
@@ -122,9 +124,12 @@ def correct_dataset(
         options["estimate_z"] = bool(correct_z)
     elif locs.has_z and correct_z:
         notes.append(f"{chosen} estimates x and y only: z is left as it is")
-    result = estimate_drift(locs, method=chosen, progress=progress, **options)
+    result = estimate_drift(locs, method=chosen, progress=progress, quality=quality, **options)
     if method == "auto":
-        result = result.replace(parameters={**result.parameters, "auto": chosen})
+        import dataclasses
+
+        reason = dataclasses.replace(result.quality, auto_reason=why) if result.quality is not None else None
+        result = result.replace(parameters={**result.parameters, "auto": chosen}, quality=reason)
     return _finish(locs, result, name=name, truth=truth, notes=notes, method=chosen, progress=progress)
 
 

@@ -72,6 +72,10 @@ class DriftCorrectionWidget(Container):
                                   tooltip="3D data: estimate and subtract the axial drift too")
         self.live_preview = CheckBox(value=True, text=f"Live preview (runs under {PREVIEW_MAX_SECONDS:g} s)")
         self.keep_previous = CheckBox(value=False, text="Keep the previous trace for comparison")
+        self.estimate_error = CheckBox(value=False, text="Estimate the error (split halves, ~2x the time)",
+                                       tooltip="Estimate again on two random halves of the blinking events: the "
+                                               "drift's own error without ground truth, and a calibrated std. "
+                                               "Estimate only, not the live preview")
         self.estimate_button = PushButton(text="Estimate")
         self.cancel_button = PushButton(text="Cancel", enabled=False)
         self.phase = Label(value="")
@@ -91,7 +95,8 @@ class DriftCorrectionWidget(Container):
         # labelled rows in small groups; the texts (reason, phase, status, FRC) span the whole width
         top = Container(widgets=[self.dataset, self.method], labels=True)
         buttons = Container(widgets=[self.estimate_button, self.cancel_button], layout="horizontal", labels=False)
-        checks = Container(widgets=[self.correct_z, self.live_preview, self.keep_previous], labels=False)
+        checks = Container(widgets=[self.correct_z, self.live_preview, self.keep_previous, self.estimate_error],
+                           labels=False)
         views = Container(widgets=[self.view, self.bin_spin], labels=True)
         super().__init__(widgets=[top, self.auto_reason, self.options_box, checks, buttons, self.phase,
                                   self.progress_bar, self.status, views, self.frc_label, self.trace_button,
@@ -182,11 +187,12 @@ class DriftCorrectionWidget(Container):
     def _preview(self) -> None:
         """Re-estimate with the changed options (a preview still running is replaced: cancelled, restarted)."""
         if self.live_preview.value:
-            self.estimate()
+            self.estimate(preview=True)
 
     # -------------------------------------------------------------- running
-    def estimate(self, *_: Any) -> None:
-        """Start an estimate of the chosen data set with the chosen method and options."""
+    def estimate(self, *_: Any, preview: bool = False) -> None:
+        """Start an estimate of the chosen data set with the chosen method and options (a `preview` never
+        estimates its own error)."""
         try:
             dataset = self.dataset.current()
             locs = dataset.table()
@@ -194,13 +200,14 @@ class DriftCorrectionWidget(Container):
             self.set_status(str(exc), level="error")
             return
         method, options, correct_z = self.method.value, self.panel.values(), bool(self.correct_z.value)
+        quality = bool(self.estimate_error.value) and not preview
         truth = dataset.metadata.get(TRUTH_KEY)
         cached = self._frc_before.get(id(locs))
         name = dataset.name
 
         def job(progress):
             correction = correct_dataset(locs, name=name, method=method, options=options, correct_z=correct_z,
-                                         truth=truth, progress=progress)
+                                         truth=truth, progress=progress, quality=quality)
             yield correction
             before = cached[1] if cached else frc_resolution(locs, progress=progress, phase="FRC resolution, before")
             yield ("frc", locs, before, frc_resolution(correction.corrected, progress=progress,
@@ -339,6 +346,8 @@ class DriftCorrectionWidget(Container):
         if correction.truth is not None and current is not None and current.rmse_nm is not None:
             z = f", z {current.rmse_z_nm:.2f} nm" if current.rmse_z_nm is not None else ""
             parts.append(f"RMSE vs truth {current.rmse_nm:.2f} nm{z}")
+        if result.quality is not None:
+            parts.append(result.quality.trust_text())
         parts.extend(n for n in correction.notes if not n.startswith("Auto chose"))  # that one is under Method
         warnings = self._warnings(correction)
         if warnings:

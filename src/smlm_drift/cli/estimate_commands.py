@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import warnings
 
@@ -16,7 +17,8 @@ from smlm_drift.cli._common import (
 )
 from smlm_drift.cli._progress import ProgressBar
 from smlm_drift.drift import DriftResult, apply_drift, read_drift_csv
-from smlm_drift.estimators import METHODS, estimate_drift, resolve_auto
+from smlm_drift.estimators import METHODS, estimate_drift
+from smlm_drift.estimators.auto import explain_auto
 from smlm_drift.estimators.options import parse_option_value, text_options
 from smlm_drift.estimators.registry import renamed_options_of
 from smlm_drift.io import detect_format, output_format, write_localizations
@@ -55,16 +57,28 @@ def parse_method_options(method: str, tokens: list[str]) -> dict[str, object]:
 
 
 def _estimate(args: argparse.Namespace, extra: list[str], locs: LocalizationTable) -> DriftResult:
-    method = resolve_auto(locs) if args.method == "auto" else args.method
+    method, reason = explain_auto(locs) if args.method == "auto" else (args.method, None)
     options = parse_method_options(method, extra)
     bar = ProgressBar(f"{method}", enabled=not args.quiet)
     try:
-        result = estimate_drift(locs, method=method, progress=bar, **options)
+        result = estimate_drift(locs, method=method, progress=bar, quality=args.report is not None, **options)
     finally:
         bar.close()
     if args.method == "auto":
-        result = result.replace(parameters={**result.parameters, "auto": method})
+        result = result.replace(parameters={**result.parameters, "auto": method},
+                                quality=dataclasses.replace(result.quality, auto_reason=reason))
     return result
+
+
+def _report(args: argparse.Namespace, drift: DriftResult) -> None:
+    """Write ``--report`` and print the quality summary (two lines)."""
+    if drift.quality is None:
+        return
+    if args.report:
+        drift.quality.to_json(args.report)
+    if not args.quiet:
+        for line in drift.quality.summary_lines():
+            print(line)
 
 
 def _check_drift_target(label: str, path: str | None, *, overwrite: bool) -> None:
@@ -76,7 +90,8 @@ def _check_drift_target(label: str, path: str | None, *, overwrite: bool) -> Non
 
 
 def run_estimate(args: argparse.Namespace, extra: list[str]) -> int:
-    check_output_paths({"-o": args.output}, inputs=input_files(args))
+    check_output_paths({"-o": args.output, "--report": args.report}, inputs=input_files(args),
+                       overwrite=args.overwrite)
     _check_drift_target("-o", args.output, overwrite=args.overwrite)
     locs = read_input(args)
     drift = _estimate(args, extra, locs)
@@ -85,6 +100,7 @@ def run_estimate(args: argparse.Namespace, extra: list[str]) -> int:
         span = ", ".join(f"{a} {v:.1f} nm" for a, v in zip(drift.axes, np.ptp(drift.drift_nm, axis=0)))
         print(f"{drift.parameters.get('auto', drift.method)}: drift range {span}; {drift.n_frames:,} frames "
               f"in {drift.seconds:.2f} s -> {args.output}")
+    _report(args, drift)
     return 0
 
 
@@ -95,7 +111,7 @@ def _correct_outputs(args: argparse.Namespace) -> str:
     kind = output_format(args.output, default=source_format)
     table = table_outputs("-o", args.output, kind)
     check_output_paths(
-        {**table, "--save-drift": args.save_drift},
+        {**table, "--save-drift": args.save_drift, "--report": args.report},
         inputs=inputs,
         replaceable=table,
         overwrite=args.overwrite,
@@ -112,6 +128,9 @@ def run_correct(args: argparse.Namespace, extra: list[str]) -> int:
         return run_correct_acquisition(args, extra)
     if args.drift and extra:
         raise ValueError(f"options {extra} apply to an estimate; they cannot be combined with --drift")
+    if args.drift and args.report:
+        raise ValueError("--report describes an estimate; it cannot be combined with --drift (a drift read from "
+                         "a file); estimate with --method instead, or leave out --report")
     kind = _correct_outputs(args)
     locs = read_input(args)
     if args.drift:
@@ -124,7 +143,13 @@ def run_correct(args: argparse.Namespace, extra: list[str]) -> int:
         drift.to_csv(args.save_drift, frame_origin=locs.frame_origin, overwrite=args.overwrite)
     if not args.quiet:
         print(f"corrected {len(corrected):,} localizations with {drift.method} -> {os.fspath(args.output)} ({kind})")
+    _report(args, drift)
     return 0
+
+
+REPORT_HELP = ("write the quality report as JSON: method, auto_reason, seconds, sizes, rmse_estimate_nm (the error "
+               "estimated from two halves of the blinking events: about twice the estimate's time), mean_std_nm "
+               "(calibrated), frc_resolution_nm before/after, warnings")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -147,6 +172,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     est.add_argument("--overwrite", action="store_true",
                      help="allow replacing an existing file that is not a drift CSV (never the input)")
     est.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    est.add_argument("--report", default=None, metavar="REPORT.json", help=REPORT_HELP)
     add_read_options(est)
     est.set_defaults(func=run_estimate, accepts_extra=True)
 
@@ -179,5 +205,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     cor.add_argument("--overwrite", action="store_true", help="allow replacing the input file with the corrected one")
     cor.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    cor.add_argument("--report", default=None, metavar="REPORT.json", help=REPORT_HELP)
     add_read_options(cor)
     cor.set_defaults(func=run_correct, accepts_extra=True)
