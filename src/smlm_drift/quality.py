@@ -62,6 +62,8 @@ class DriftQuality:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "warnings", tuple(str(w) for w in self.warnings))
+        for name in ("rmse_estimate_nm", "mean_std_nm", "std_calibration_factor"):
+            object.__setattr__(self, name, _finite(getattr(self, name)))
         object.__setattr__(self, "frc_resolution_nm", {"before": _finite(self.frc_resolution_nm.get("before")),
                                                        "after": _finite(self.frc_resolution_nm.get("after"))})
 

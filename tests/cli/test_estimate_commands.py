@@ -67,3 +67,33 @@ def test_errors(sim_files, tmp_path, capsys):
     assert "refusing to overwrite" in capsys.readouterr().err
     assert main(["correct", paths["locs"], "-o", str(tmp_path / "y.csv"), "--drift", paths["drift"], "--render-nm", "3"]) == 1
     assert "cannot be combined with --drift" in capsys.readouterr().err
+
+
+REPORT_KEYS = {"method", "auto_reason", "seconds", "n_localizations", "n_frames", "localizations_per_frame",
+               "rmse_estimate_nm", "mean_std_nm", "frc_resolution_nm", "warnings"}
+
+
+def test_estimate_report_json_and_two_line_summary(sim_files, tmp_path, capsys):
+    import json
+
+    sim, paths = sim_files
+    report = tmp_path / "report.json"
+    assert main(["estimate", paths["locs"], "-o", str(tmp_path / "d.csv"), "--report", str(report)]) == 0
+    content = json.loads(report.read_text())
+    assert REPORT_KEYS <= set(content)
+    assert content["n_localizations"] == len(sim.locs)
+    assert "on-time" in content["auto_reason"]
+    drift = read_drift_csv(tmp_path / "d.csv", frame_origin=1)
+    true_rmse = drift_rmse_nm(drift, sim.truth.drift)
+    assert 0.5 <= content["rmse_estimate_nm"] / true_rmse <= 2.0
+    assert set(content["frc_resolution_nm"]) == {"before", "after"}
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[-2].startswith(content["method"]) and lines[-1].startswith("estimated error")
+
+
+def test_correct_report_needs_an_estimate(sim_files, tmp_path):
+    sim, paths = sim_files
+    code = main(["correct", paths["locs"], "-o", str(tmp_path / "c.csv"), "--drift", paths["drift"],
+                 "--report", str(tmp_path / "r.json")])
+    assert code == 1
+    assert not (tmp_path / "r.json").exists()

@@ -1,0 +1,83 @@
+"""The split-half error: events kept whole, its ratio to the true RMSE, the std calibration factor."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from smlm_drift import drift_rmse_nm, estimate_drift
+from smlm_drift.estimators.quality import split_events, split_half_error
+from smlm_drift.metrics import drift_errors_nm
+from smlm_drift.simulate import simulate
+
+#: The split-half error must lie within these multiples of the true RMSE (the issue's target).
+RATIO_LIMITS = (0.5, 2.0)
+#: Calibrated std: rms(error / std) within these limits.
+CALIBRATION_LIMITS = (0.7, 1.4)
+#: At most this fraction of the true multi-frame events may be cut across the halves: a link is missed when
+#: two sites of one cluster (6 within ~15 nm) are on together and mutual nearest neighbours swap.
+MAX_CUT_EVENTS = 0.2
+
+
+@pytest.fixture(scope="module")
+def sites():
+    return simulate(structure="clusters", n_clusters=60, sites_per_cluster=6, field_nm=6000, n_frames=2000,
+                    locs_per_frame=20, on_time_frames=5, sigma_nm=6, drift="smooth", drift_max_nm=100, rng=43)
+
+
+@pytest.fixture(scope="module")
+def filaments():
+    return simulate(n_frames=2000, locs_per_frame=20, drift="smooth", drift_max_nm=150, n_filaments=12,
+                    field_nm=6000, rng=41)
+
+
+def test_blinking_events_are_not_cut_across_the_halves(sites):
+    half, n_events = split_events(sites.locs, rng=1)
+    event = sites.truth.event
+    sides_per_event = np.bincount(event, weights=half) / np.bincount(event)
+    long_events = np.bincount(event) >= 2
+    cut = np.mean((sides_per_event[long_events] > 0) & (sides_per_event[long_events] < 1))
+    assert cut < MAX_CUT_EVENTS
+    assert 0.4 < half.mean() < 0.6
+    # a split of single localizations would cut about half of the multi-frame events
+    rng = np.random.default_rng(1)
+    naive = rng.random(len(event)) < 0.5
+    naive_sides = np.bincount(event, weights=naive) / np.bincount(event)
+    assert np.mean((naive_sides[long_events] > 0) & (naive_sides[long_events] < 1)) > 3 * cut
+
+
+@pytest.mark.parametrize(("data", "method"), [("sites", "plss-tracks"), ("filaments", "rcc"),
+                                               ("sites", "smss-bayes")])
+def test_split_half_error_is_within_a_factor_two_of_the_truth(data, method, request):
+    sim = request.getfixturevalue(data)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(sim.locs, method=method, quality=True)
+    true_rmse = drift_rmse_nm(result, sim.truth.drift)
+    ratio = result.quality.rmse_estimate_nm / true_rmse
+    assert RATIO_LIMITS[0] <= ratio <= RATIO_LIMITS[1], (result.quality.rmse_estimate_nm, true_rmse)
+
+
+def test_calibrated_std_means_what_it_says(sites):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(sites.locs, method="plss-tracks", quality=True)
+    assert result.quality.std_calibration_factor >= 1.0
+    errors = drift_errors_nm(result, sites.truth.drift)
+    calibration = float(np.sqrt(np.mean((errors / result.std_nm) ** 2)))
+    assert CALIBRATION_LIMITS[0] <= calibration <= CALIBRATION_LIMITS[1]
+
+
+def test_a_dead_still_sample_has_a_small_error_estimate(sites):
+    still = simulate(structure="clusters", n_clusters=60, sites_per_cluster=6, field_nm=6000, n_frames=1000,
+                     locs_per_frame=20, on_time_frames=5, sigma_nm=6, drift="none", rng=5)
+    result = estimate_drift(still.locs, method="rcc")
+    split = split_half_error(still.locs, result, estimate=lambda half: estimate_drift(half, method="rcc"))
+    assert split.rmse_estimate_nm < 2.0  # nm: sites of 6 nm error, 20 per frame, no drift at all
+
+
+def test_too_few_events_cannot_be_split(sites):
+    tiny = sites.locs.take(np.arange(3))
+    result = estimate_drift(sites.locs, method="rcc")
+    with pytest.raises(ValueError, match="at least 4 blinking events"):
+        split_half_error(tiny, result, estimate=lambda half: result)

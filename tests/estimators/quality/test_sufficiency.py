@@ -1,0 +1,79 @@
+"""Data that cannot support a drift estimate are refused; weak data and implausible traces are warned about."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from smlm_drift import DriftResult, LocalizationTable, estimate_drift, read_localizations
+from smlm_drift.errors import DataSufficiencyWarning, InsufficientDataError
+from smlm_drift.estimators.quality import check_result, structure_revisits
+from smlm_drift.estimators.quality.sufficiency import MIN_REVISITS
+from smlm_drift.simulate import simulate
+
+
+@pytest.fixture(scope="module")
+def sparse():
+    """About 100 localizations over 10,000 frames (the issue's case)."""
+    sim = simulate(n_frames=10_000, locs_per_frame=0.01, rng=2)
+    assert 50 <= len(sim.locs) <= 150
+    return sim
+
+
+@pytest.mark.parametrize("method", ["auto", "rcc", "smss-bayes", "plss-tracks"])
+def test_a_hundred_localizations_over_ten_thousand_frames_are_refused(sparse, method):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(InsufficientDataError, match=r"no structure is seen twice.*Use more of the acquisition"):
+            estimate_drift(sparse.locs, method=method)
+
+
+def test_a_structureless_field_is_refused():
+    rng = np.random.default_rng(0)
+    n = 5000
+    locs = LocalizationTable.from_arrays(frame=rng.integers(0, 5000, n), x_nm=rng.uniform(0, 20_000, n),
+                                         y_nm=rng.uniform(0, 20_000, n), uncertainty_nm=np.full(n, 10.0))
+    assert structure_revisits(locs).n_revisiting < MIN_REVISITS
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(InsufficientDataError, match="fewer than the 50"):
+            estimate_drift(locs, method="rcc")
+
+
+def test_revisited_structure_passes():
+    sim = simulate(n_frames=1000, locs_per_frame=10, rng=3)
+    assert structure_revisits(sim.locs).n_revisiting > 0.5 * len(sim.locs)
+
+
+def test_the_smap_example_does_not_succeed_silently(shared_data):
+    locs = read_localizations(shared_data / "locan-format-examples/smap_dstorm_data.mat")
+    assert len(locs) == 4884
+    with pytest.warns(UserWarning):
+        result = estimate_drift(locs, quality=True)
+    assert result.quality.warnings
+    assert result.quality.rmse_estimate_nm is not None
+
+
+def test_a_trace_within_its_own_error_is_mostly_noise():
+    sim = simulate(n_frames=500, locs_per_frame=10, drift="none", rng=4)
+    frames = np.arange(500)
+    wiggle = DriftResult(frames=frames, drift_nm=np.column_stack([np.sin(frames / 30.0)] * 2))
+    found = check_result(sim.locs, wiggle, error_nm=2.0)
+    assert any("mostly noise" in text for text in found)
+    assert not any("mostly noise" in text for text in check_result(sim.locs, wiggle, error_nm=0.1))
+
+
+def test_more_drift_than_the_field_allows_is_warned_about():
+    sim = simulate(n_frames=500, locs_per_frame=10, field_nm=10_000, rng=4)
+    frames = np.arange(500)
+    runaway = DriftResult(frames=frames, drift_nm=np.column_stack([frames * 10.0, frames * 0.0]))
+    found = check_result(sim.locs, runaway, error_nm=None)
+    assert any("along x" in text and "of the field" in text for text in found)
+    assert not any("along y" in text for text in found)
+
+
+def test_the_warnings_are_in_the_report_and_warned():
+    sim = simulate(n_frames=400, locs_per_frame=10, drift="none", rng=6)
+    with pytest.warns(DataSufficiencyWarning, match="mostly noise"):
+        result = estimate_drift(sim.locs, method="rcc", quality=True)
+    assert any("mostly noise" in text for text in result.quality.warnings)

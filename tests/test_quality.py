@@ -1,0 +1,40 @@
+"""DriftQuality: plain values for JSON, the two-line summary, and the result that carries it."""
+
+import json
+import math
+
+import numpy as np
+
+from smlm_drift import DriftResult, apply_drift, estimate_drift
+from smlm_drift.quality import DriftQuality
+from smlm_drift.simulate import simulate
+
+
+def test_to_dict_is_plain_json(tmp_path):
+    q = DriftQuality(method="rcc", seconds=1.5, n_localizations=10, n_frames=5, localizations_per_frame=2.0,
+                     rmse_estimate_nm=float("nan"), frc_resolution_nm={"before": 40.0, "after": math.inf},
+                     warnings=["a", "b"])
+    path = tmp_path / "r.json"
+    q.to_json(path)
+    back = json.loads(path.read_text())
+    assert back["rmse_estimate_nm"] is None and back["frc_resolution_nm"] == {"before": 40.0, "after": None}
+    assert back["warnings"] == ["a", "b"]
+    first, second = q.summary_lines()
+    assert "rcc" in first and "10 localizations" in first
+    assert "estimated error n/a" in second and "2 warnings: a" in second
+
+
+def test_estimate_drift_attaches_the_facts_and_apply_records_them():
+    sim = simulate(n_frames=800, locs_per_frame=20, drift="smooth", drift_max_nm=100, rng=8)
+    result = estimate_drift(sim.locs, method="auto")
+    q = result.quality
+    assert q.method == result.parameters["auto"]
+    assert q.auto_reason and "on-time" in q.auto_reason
+    assert q.n_localizations == len(sim.locs) and q.n_frames == result.n_frames
+    assert q.rmse_estimate_nm is None  # not asked for
+    corrected = apply_drift(sim.locs, result)
+    assert corrected.metadata["drift_correction"]["quality"]["method"] == q.method
+
+
+def test_a_result_built_by_hand_has_no_quality():
+    assert DriftResult(frames=np.arange(3), drift_nm=np.zeros((3, 2))).quality is None
