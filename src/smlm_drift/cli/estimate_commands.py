@@ -57,11 +57,18 @@ def parse_method_options(method: str, tokens: list[str]) -> dict[str, object]:
 
 
 def _estimate(args: argparse.Namespace, extra: list[str], locs: LocalizationTable) -> DriftResult:
+    quality = args.report is not None
+    if args.method == "auto" and not extra:  # auto itself: with --report it compares candidates by evidence
+        bar = ProgressBar("auto", enabled=not args.quiet)
+        try:
+            return estimate_drift(locs, method="auto", progress=bar, quality=quality)
+        finally:
+            bar.close()
     method, reason = explain_auto(locs) if args.method == "auto" else (args.method, None)
     options = parse_method_options(method, extra)
     bar = ProgressBar(f"{method}", enabled=not args.quiet)
     try:
-        result = estimate_drift(locs, method=method, progress=bar, quality=args.report is not None, **options)
+        result = estimate_drift(locs, method=method, progress=bar, quality=quality, **options)
     finally:
         bar.close()
     if args.method == "auto":

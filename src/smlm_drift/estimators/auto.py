@@ -6,12 +6,18 @@ from smlm_drift.estimators.common.defaults import median_uncertainty_nm
 from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["resolve_auto", "explain_auto", "estimated_on_time_frames", "AUTO_TRACKS_ON_TIME_FRAMES", "AUTO_SMSS_BAYES_MAX_LOCS"]
+__all__ = ["resolve_auto", "explain_auto", "auto_candidates", "pick_by_split_half", "AUTO_CONTEST_ON_TIME_FRAMES",
+           "estimated_on_time_frames", "AUTO_TRACKS_ON_TIME_FRAMES", "AUTO_SMSS_BAYES_MAX_LOCS"]
 
 #: Mean on-time (frames) from which tracks carry the most information (DNA-PAINT, beads): plss-tracks.
 AUTO_TRACKS_ON_TIME_FRAMES = 3.0
 #: Largest table the Bayesian SMSS smoother is chosen for by ``auto`` (its cost grows with the states).
 AUTO_SMSS_BAYES_MAX_LOCS = 2_000_000
+#: From this mean on-time on, plss-tracks and smss-bayes are both contenders (revisited sites, dense
+#: nanoclusters, background, bumps: either can win, robustness.md); with ``quality=True`` auto runs both and
+#: keeps the one with the smaller split-half error.  Below it (blinking, on-time ~1-2 frames) smss-bayes wins
+#: every benchmark, and the split-half error of plss-tracks misses its shared bias there (random-walk drift).
+AUTO_CONTEST_ON_TIME_FRAMES = 2.5
 #: Drift step (nm per frame) assumed for the link radius of the on-time estimate.
 ON_TIME_STEP_NM = 5.0
 
@@ -50,6 +56,28 @@ def explain_auto(locs: LocalizationTable) -> tuple[str, str]:
         return "smss-bayes", (f"mean on-time {on_time:.2g} frames < {AUTO_TRACKS_ON_TIME_FRAMES:g} (blinking) and "
                               f"{len(locs):,} localizations <= {AUTO_SMSS_BAYES_MAX_LOCS:,}")
     return "rcc", f"{len(locs):,} localizations > {AUTO_SMSS_BAYES_MAX_LOCS:,}: the fast method"
+
+
+def auto_candidates(locs: LocalizationTable) -> tuple[str, ...]:
+    """The methods ``auto`` with ``quality=True`` compares by their split-half error: plss-tracks and
+    smss-bayes from a mean on-time of ``AUTO_CONTEST_ON_TIME_FRAMES`` (up to ``AUTO_SMSS_BAYES_MAX_LOCS``
+    localizations); otherwise only the rule's choice (:func:`explain_auto`)."""
+    if (locs.last_frame > locs.first_frame and len(locs) <= AUTO_SMSS_BAYES_MAX_LOCS
+            and estimated_on_time_frames(locs) >= AUTO_CONTEST_ON_TIME_FRAMES):
+        return ("plss-tracks", "smss-bayes")
+    return (explain_auto(locs)[0],)
+
+
+def pick_by_split_half(errors_nm: dict[str, float | None]) -> tuple[str, str]:
+    """The candidate with the smallest split-half error (nm), and the reason in words; candidates
+    without an error estimate lose to those with one."""
+    known = {m: e for m, e in errors_nm.items() if e is not None}
+    if not known:
+        name = next(iter(errors_nm))
+        return name, f"no candidate has a split-half error; {name} by the on-time rule"
+    name = min(known, key=known.get)
+    compared = ", ".join(f"{m} {e:.3g} nm" for m, e in sorted(known.items(), key=lambda kv: kv[1]))
+    return name, f"smallest split-half error of the candidates ({compared})"
 
 
 def resolve_auto(locs: LocalizationTable) -> str:

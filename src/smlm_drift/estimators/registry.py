@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import re
 import typing
@@ -11,7 +12,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.auto import explain_auto
+from smlm_drift.estimators.auto import auto_candidates, explain_auto, pick_by_split_half
 from smlm_drift.estimators.common.contract import option_renames
 from smlm_drift.estimators.common.option import describe_hint, numpydoc_parameters
 from smlm_drift.errors import DataSufficiencyWarning
@@ -152,7 +153,10 @@ def estimate_drift(
         Also estimate the error without ground truth (the method runs again on two halves of the
         blinking events: about twice the time), calibrate the std with it and measure the FRC resolution
         before and after; see :class:`~smlm_drift.quality.DriftQuality`.  Without it the result's
-        ``quality`` holds the facts of the run and the warnings only.
+        ``quality`` holds the facts of the run and the warnings only.  With ``method="auto"`` (and no
+        options) on data where several methods contend
+        (:func:`~smlm_drift.estimators.auto.auto_candidates`), each runs and the one with the smallest
+        split-half error is kept; ``quality.auto_reason`` gives the numbers.
     **options
         Options of the chosen method (see its function, e.g.
         :func:`~smlm_drift.estimators.xcorr.estimate_drift_rcc`).
@@ -178,22 +182,38 @@ def estimate_drift(
         the field allows; every warning raised during the estimate is also in ``quality.warnings``.
     """
     name = _check_method(method)
+    if name == "auto" and quality and not options:
+        candidates = auto_candidates(locs)
+        if len(candidates) > 1:
+            results = {c: _estimate_one(locs, c, options={}, progress=progress, quality=True, reason=None)
+                       for c in candidates}
+            name, reason = pick_by_split_half({c: r.quality.rmse_estimate_nm for c, r in results.items()})
+            best = results[name]
+            return best.replace(parameters={**best.parameters, "auto": name},
+                                quality=dataclasses.replace(best.quality, auto_reason=reason))
     reason = None
     if name == "auto":
         name, reason = explain_auto(locs)
+    result = _estimate_one(locs, name, options=options, progress=progress, quality=quality, reason=reason)
+    if method == "auto":
+        result = result.replace(parameters={**result.parameters, "auto": name})
+    return result
+
+
+def _estimate_one(locs: LocalizationTable, name: str, *, options: dict[str, Any], progress: Progress,
+                  quality: bool, reason: str | None) -> DriftResult:
+    """One method, its options checked (old names accepted with a warning), with its quality report."""
     allowed = {o.name for o in method_options(name)}
     options = dict(options)
     for old, new in renamed_options_of(name).items():
         if old in options and new not in options:
             warnings.warn(f"option {old} of {name} is deprecated and will be removed; use {new}", DeprecationWarning,
-                          stacklevel=2)
+                          stacklevel=3)
             options[new] = options.pop(old)
     unknown = sorted(set(options) - allowed)
     if unknown:
         raise ValueError(f"unknown option(s) {unknown} for method {name!r}; its options are {sorted(allowed)}")
     result, notes = _run_checked(locs, name, progress=progress, options=options)
-    if method == "auto":
-        result = result.replace(parameters={**result.parameters, "auto": name})
 
     def estimate_half(half: LocalizationTable) -> DriftResult:
         return METHODS[name](half, **options)

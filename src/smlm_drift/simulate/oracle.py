@@ -30,8 +30,10 @@ def oracle_drift(sim: Simulation, *, prior: str = "random_walk") -> DriftResult:
     locs, truth = sim.locs, sim.truth
     axes = truth.drift.axes
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
-    offset = locs.positions_nm(axes) - truth.sites_nm[truth.site]
+    real = truth.site >= 0  # background localizations (site -1) have no site: the oracle knows to skip them
+    offset = locs.positions_nm(axes) - truth.sites_nm[np.maximum(truth.site, 0)]
     sigma = locs.uncertainty_nm if locs.uncertainty_nm is not None else np.full(len(locs), 10.0)
+    sigma = np.where(real, sigma, np.inf)
     weight = 1.0 / sigma**2
     idx = locs.frame - frames[0]
     wsum = np.bincount(idx, weights=weight, minlength=len(frames))
