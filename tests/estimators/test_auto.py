@@ -20,3 +20,33 @@ def test_auto_choices():
     assert resolve_auto(tracks.locs) == "plss-tracks"
     one_frame = LocalizationTable.from_arrays(frame=np.zeros(5, int), x_nm=np.arange(5.0), y_nm=np.zeros(5))
     assert resolve_auto(one_frame) == "rcc"
+
+
+def test_auto_with_quality_compares_the_contenders_by_split_half_error():
+    import warnings
+
+    from smlm_drift import estimate_drift
+    from smlm_drift.estimators.auto import auto_candidates
+    from smlm_drift.simulate import simulate
+
+    sim = simulate(structure="clusters", n_clusters=40, sites_per_cluster=10, cluster_radius_nm=25, field_nm=5000,
+                   n_frames=800, locs_per_frame=15, on_time_frames=5, sigma_nm=8, drift="smooth", drift_max_nm=100,
+                   rng=3)
+    assert auto_candidates(sim.locs) == ("plss-tracks", "smss-bayes")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(sim.locs, method="auto", quality=True)
+        others = {m: estimate_drift(sim.locs, method=m, quality=True).quality.rmse_estimate_nm
+                  for m in ("plss-tracks", "smss-bayes")}
+    chosen = result.parameters["auto"]
+    assert result.quality.rmse_estimate_nm == min(others.values()) == others[chosen]
+    assert "split-half" in result.quality.auto_reason
+
+
+def test_explain_auto_gives_the_measured_on_time():
+    from smlm_drift.estimators.auto import explain_auto
+    from smlm_drift.simulate import simulate
+
+    sim = simulate(n_frames=500, locs_per_frame=10, on_time_frames=1.5, rng=2)
+    name, reason = explain_auto(sim.locs)
+    assert name == "smss-bayes" and "on-time" in reason

@@ -1,0 +1,76 @@
+"""Calibration of the std and the split-half error against the truth on every simulation preset.
+
+    .venv/bin/python benchmarks/quality_presets.py             # -> results/quality_presets.md
+    .venv/bin/python benchmarks/quality_presets.py --frames 3000   # smaller, for a smoke test
+
+For each preset (seed 1) and each method that matters (rcc, smss-bayes, plss-tracks, and ``auto`` with
+``quality=True``): the RMSE against the truth (ALGORITHMS.md §0), the split-half error estimate
+(``result.quality.rmse_estimate_nm``) and its ratio to the RMSE (target [0.5, 2]), and for methods with a
+std the calibration rms(error / std) after the mean-offset removal (target [0.7, 1.4]), both of the
+method's own std (``raw``) and of the std calibrated by the split halves (``calibrated``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from smlm_drift import drift_rmse_nm, estimate_drift
+from smlm_drift.metrics import drift_errors_nm
+from smlm_drift.simulate import PRESETS, simulate_preset
+
+HERE = Path(__file__).resolve().parent
+METHODS = ("rcc", "smss-bayes", "plss-tracks", "auto")
+
+
+def _calibration(result, truth, std) -> float | None:
+    if std is None:
+        return None
+    errors = drift_errors_nm(result, truth)
+    return float(np.sqrt(np.mean((errors / std[:, : errors.shape[1]]) ** 2)))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--frames", type=int, default=None, help="override n_frames of every preset")
+    parser.add_argument("--output", default=str(HERE / "results" / "quality_presets.md"))
+    args = parser.parse_args(argv)
+    lines = ["# Calibration and split-half error on every preset", "", __doc__.split("\n\n", 2)[2].strip(), "",
+             "| preset | method | locs | RMSE (nm) | split-half (nm) | ratio | calibration raw | calibrated | "
+             "factor | seconds |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for preset in PRESETS:
+        overrides = {"n_frames": args.frames} if args.frames else {}
+        sim = simulate_preset(preset, rng=1, **overrides)
+        for method in METHODS:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                start = time.perf_counter()
+                result = estimate_drift(sim.locs, method=method, quality=True)
+                seconds = time.perf_counter() - start
+            q = result.quality
+            rmse = drift_rmse_nm(result, sim.truth.drift)
+            factor = q.std_calibration_factor
+            raw_std = None if result.std_nm is None else result.std_nm / (factor or 1.0)
+            raw = _calibration(result, sim.truth.drift, raw_std)
+            calibrated = _calibration(result, sim.truth.drift, result.std_nm)
+            ratio = None if q.rmse_estimate_nm is None else q.rmse_estimate_nm / rmse
+            name = method if method != "auto" else f"auto -> {q.method}"
+
+            def f(v, spec=".2f"):
+                return "–" if v is None else format(v, spec)
+
+            line = (f"| {preset} | {name} | {len(sim.locs):,} | {rmse:.3f} | {f(q.rmse_estimate_nm, '.3f')} | "
+                    f"{f(ratio)} | {f(raw)} | {f(calibrated)} | {f(factor)} | {seconds:.1f} |")
+            print(line, flush=True)
+            lines.append(line)
+    Path(args.output).write_text("\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
