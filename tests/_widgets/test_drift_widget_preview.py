@@ -102,3 +102,16 @@ def test_napari_helpers_live_in_the_napari_tier():
         assert callable(getattr(datasets, name))
     for path in (SRC / "_widgets").glob("*.py"):
         assert not re.search(r"^def (localization_layers|layer_table|_?update_or_add)\b", path.read_text(), re.M)
+
+
+def test_the_error_estimate_runs_on_estimate_but_never_in_the_live_preview(make_napari_viewer, qtbot, sim_file):
+    viewer = make_napari_viewer()
+    open_file(viewer, sim_file["locs"])
+    widget = drift_widget(viewer, qtbot)
+    widget.estimate_error.value = True
+    first = run_estimate(qtbot, widget, "rcc")
+    assert first.result.quality.rmse_estimate_nm is not None
+    assert "estimated error" in widget.status.value and "estimated error n/a" not in widget.status.value
+    widget.set_option("segment_frames", 150)  # the live preview re-runs, without the split halves
+    qtbot.waitUntil(lambda: widget.correction is not first and not widget.runner.alive, timeout=60_000)
+    assert widget.correction.result.quality.rmse_estimate_nm is None
