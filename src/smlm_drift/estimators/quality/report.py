@@ -32,19 +32,39 @@ _SEGMENT_METHODS = ("dcc", "mcc", "rcc")
 def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult) -> float:
     """RMS drift (nm per axis) that segment methods cannot resolve: a random walk of step variance ``q``
     (measured from the consecutive-frame links) interpolated between knots ``L`` frames apart errs by
-    ``sqrt(q L / 6)``; 0 for the other methods.  Both halves of a split share this error, so the split-half
+    ``sqrt(q L / 6)`` (``q`` counted only where it exceeds 3 of its standard errors); 0 for the other
+    methods.  Both halves of a split share this error, so the split-half
     comparison cannot see it; it is added in quadrature."""
     segment = result.parameters.get("segment_frames")
     if result.method not in _SEGMENT_METHODS or segment is None or len(locs) < 10:
         return 0.0
     from smlm_drift.estimators.common.defaults import median_uncertainty_nm
-    from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, link_step_variance_nm2
+    from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, mean_link_displacement
 
     sigma = median_uncertainty_nm(locs)
     xy = locs.positions_nm(("x", "y"))
     links = link_frames(xy, locs.frame, link_radius_nm=default_link_radius_nm(sigma_nm=sigma, step_nm=5.0))
-    q = link_step_variance_nm2(xy, locs.frame, links, sigma_nm=sigma, floor_nm2=0.0)
-    return float(np.sqrt(np.mean(q) * float(segment) / 6.0))
+    if len(links) < 10:
+        return 0.0
+    y, m = mean_link_displacement(xy, locs.frame, links, first_frame=locs.first_frame,
+                                  n_pairs=locs.last_frame - locs.first_frame)
+    seen = m > 0
+    # method of moments, E[y^2] = q + 2 <sigma^2> / m, kept only when q stands out of its own noise
+    # (3 standard errors): on smooth drift q is ~0 and the difference of two large numbers
+    sigma2 = float(np.mean(locs.uncertainty_nm**2)) if locs.uncertainty_nm is not None else sigma**2
+    noise = 2 * sigma2 / m[seen]
+    excess = y[seen] ** 2 - noise[:, None]
+    q = float(np.mean(excess))
+    standard_error = float(np.std(excess) / np.sqrt(excess.size))
+    if not q > UNRESOLVED_SIGNIFICANCE * standard_error:
+        return 0.0
+    return float(np.sqrt(q * float(segment) / 6.0))
+
+
+#: The link-measured step variance counts only above this many of its standard errors.
+UNRESOLVED_SIGNIFICANCE = 3.0
+#: Median of a chi-square variable with one degree of freedom (the median of y^2 for y ~ N(0, 1)).
+_MEDIAN_CHI2_1 = 0.454936
 
 
 def _frc_nm(locs: LocalizationTable) -> float | None:
@@ -98,7 +118,11 @@ def attach_quality(
         else:
             rmse = float(np.hypot(split.rmse_estimate_nm, unresolved_drift_nm(locs, result)))
             if split.std_factor is not None and std is not None:
-                factor = max(1.0, split.std_factor)
+                # the halves' calibration, but never a std (RMS over the frames) above the estimated error:
+                # halves that degrade faster than the data would otherwise inflate a sound std
+                raw = float(np.sqrt(np.mean(std**2)))
+                ceiling = rmse / raw if raw > 0 else np.inf
+                factor = max(1.0, min(split.std_factor, ceiling))
                 std = std * factor
         frc = {"before": _frc_nm(locs), "after": _frc_nm(apply_drift(locs, result, extrapolate="hold"))}
     mean_std = None if std is None else float(np.sqrt(np.mean(std**2)))

@@ -17,7 +17,9 @@ docs/algorithms.md), measures the estimate's own error:
 The same difference calibrates the method's std: ``c = rms(diff / sqrt(std_a^2 + std_b^2))`` is 1 for a
 std that means what it says; where the model ignores a source of error (wrong links, density uncertainty,
 grouping) ``c > 1`` and the full-data std is multiplied by ``c`` (never shrunk: the halves cannot see errors
-they share, such as a bias of the model, so ``c < 1`` is not evidence of a too-large std).
+they share, such as a bias of the model, so ``c < 1`` is not evidence of a too-large std), but never so far
+that its RMS exceeds the split-half error estimate (halves that degrade faster than the data, as the
+density-based smss-bayes on sparse blinking data does, would inflate a sound std).
 """
 
 from __future__ import annotations
