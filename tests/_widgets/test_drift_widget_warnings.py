@@ -3,9 +3,8 @@ status line; a trace that was not measured says so and is not offered for saving
 
 import numpy as np
 import pytest
-from widget_harness import add_table, drift_widget, open_file, run_estimate
+from widget_harness import add_table, drift_widget, open_file, press, run_estimate, wait_idle
 
-from smlm_drift._widgets.drift_widget import STATUS_COLOURS
 
 
 def _warnings(notifications):
@@ -13,24 +12,28 @@ def _warnings(notifications):
 
 
 @pytest.mark.parametrize("method", ["auto", "rcc", "plss", "smss-bayes"])
-def test_100_localizations_over_10000_frames_give_a_visible_warning(make_napari_viewer, qtbot, sparse_table,
-                                                                    notifications, method):
+def test_100_localizations_over_10000_frames_are_refused_visibly(make_napari_viewer, qtbot, sparse_table, method):
+    """No structure is seen twice in them: any drift would be noise, so no drift is estimated (issue 18)."""
     viewer = make_napari_viewer()
     add_table(viewer, sparse_table, "sparse")
     widget = drift_widget(viewer, qtbot)
-    run_estimate(qtbot, widget, method)
-    shown = _warnings(notifications)
-    assert any("100 localizations over" in m and "interpolated, not measured" in m for m in shown), shown
-    assert widget.status_level == "warning"
-    assert STATUS_COLOURS["warning"] in widget.status.native.styleSheet()  # amber
-    assert "warning" in widget.status.value
+    widget.method.value = method
+    press(widget.estimate_button)
+    wait_idle(qtbot, widget)
+    assert widget.correction is None
+    assert widget.status_level == "error"
+    assert "100 localizations over" in widget.status.value and "no structure is seen twice" in widget.status.value
 
 
-def test_rcc_segments_too_sparse_to_correlate_are_named(make_napari_viewer, qtbot, sparse_table, notifications):
+def test_rcc_segments_too_sparse_to_correlate_are_named(make_napari_viewer, qtbot, notifications):
+    from smlm_drift.simulate import simulate
+
+    sim = simulate(n_frames=3000, locs_per_frame=1.0, field_nm=3000, n_filaments=3, drift="smooth",
+                   drift_max_nm=50, rng=1)
     viewer = make_napari_viewer()
-    add_table(viewer, sparse_table, "sparse")
+    add_table(viewer, sim.locs, "sparse")
     widget = drift_widget(viewer, qtbot)
-    run_estimate(qtbot, widget, "rcc")
+    run_estimate(qtbot, widget, "rcc", segment_frames=50)  # ~50 localizations per segment
     assert any("localizations per segment" in m for m in _warnings(notifications))
 
 

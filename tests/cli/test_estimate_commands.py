@@ -97,3 +97,12 @@ def test_correct_report_needs_an_estimate(sim_files, tmp_path):
                  "--report", str(tmp_path / "r.json")])
     assert code == 1
     assert not (tmp_path / "r.json").exists()
+
+
+def test_estimate_refuses_data_on_which_any_drift_is_noise(tmp_path, capsys):
+    sparse = simulate(n_frames=10_000, locs_per_frame=0.01, rng=2)  # ~100 localizations over 10,000 frames
+    paths = sparse.write(tmp_path / "sparse")
+    out = tmp_path / "d.csv"
+    assert main(["estimate", paths["locs"], "-o", str(out), "--report", str(tmp_path / "r.json")]) == 1
+    assert "no structure is seen twice" in capsys.readouterr().err
+    assert not out.exists() and not (tmp_path / "r.json").exists()
