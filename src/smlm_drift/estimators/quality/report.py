@@ -21,7 +21,7 @@ from smlm_drift.estimators.quality.sufficiency import check_result
 from smlm_drift.quality import DriftQuality
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["attach_quality", "unresolved_drift_nm", "FRC_PIXEL_NM"]
+__all__ = ["attach_quality", "unresolved_drift_nm", "link_step_variance_nm2", "stiff_prior_warning", "FRC_PIXEL_NM"]
 
 #: Render pixel of the FRC (nm): well below the resolution of SMLM data.
 FRC_PIXEL_NM = 5.0
@@ -29,18 +29,16 @@ FRC_PIXEL_NM = 5.0
 _SEGMENT_METHODS = ("dcc", "mcc", "rcc")
 
 
-def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult) -> float:
-    """RMS drift (nm per axis) that segment methods cannot resolve: a random walk of step variance ``q``
-    (measured from the consecutive-frame links) interpolated between knots ``L`` frames apart errs by
-    ``sqrt(q L / 6)`` (``q`` counted only where it exceeds 3 of its standard errors); 0 for the other
-    methods.  Both halves of a split share this error, so the split-half
-    comparison cannot see it; it is added in quadrature."""
-    segment = result.parameters.get("segment_frames")
-    if result.method not in _SEGMENT_METHODS or segment is None or len(locs) < 10:
-        return 0.0
+def link_step_variance_nm2(locs: LocalizationTable) -> float:
+    """Drift step variance per frame and axis (nm^2) measured from the consecutive-frame links, by the method
+    of moments ``E[y^2] = q + 2 <sigma^2> / m`` for the mean link displacement ``y`` of ``m`` links; 0 unless
+    it exceeds ``UNRESOLVED_SIGNIFICANCE`` of its standard errors (on smooth drift ``q`` is ~0 and the
+    difference of two large numbers)."""
     from smlm_drift.estimators.common.defaults import median_uncertainty_nm
     from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, mean_link_displacement
 
+    if len(locs) < 10:
+        return 0.0
     sigma = median_uncertainty_nm(locs)
     xy = locs.positions_nm(("x", "y"))
     links = link_frames(xy, locs.frame, link_radius_nm=default_link_radius_nm(sigma_nm=sigma, step_nm=5.0))
@@ -49,18 +47,42 @@ def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult) -> float:
     y, m = mean_link_displacement(xy, locs.frame, links, first_frame=locs.first_frame,
                                   n_pairs=locs.last_frame - locs.first_frame)
     seen = m > 0
-    # method of moments, E[y^2] = q + 2 <sigma^2> / m, kept only when q stands out of its own noise
-    # (3 standard errors): on smooth drift q is ~0 and the difference of two large numbers
     sigma2 = float(np.mean(locs.uncertainty_nm**2)) if locs.uncertainty_nm is not None else sigma**2
-    noise = 2 * sigma2 / m[seen]
-    excess = y[seen] ** 2 - noise[:, None]
+    excess = y[seen] ** 2 - (2 * sigma2 / m[seen])[:, None]
     q = float(np.mean(excess))
     standard_error = float(np.std(excess) / np.sqrt(excess.size))
-    if not q > UNRESOLVED_SIGNIFICANCE * standard_error:
+    return q if q > UNRESOLVED_SIGNIFICANCE * standard_error else 0.0
+
+
+def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult, *, step_variance_nm2: float) -> float:
+    """RMS drift (nm per axis) that segment methods cannot resolve: a random walk of step variance ``q``
+    (`step_variance_nm2`, from :func:`link_step_variance_nm2`) interpolated between knots ``L`` frames apart
+    errs by ``sqrt(q L / 6)``; 0 for the other methods.  Both halves of a split share this error, so the
+    split-half comparison cannot see it; it is added in quadrature."""
+    segment = result.parameters.get("segment_frames")
+    if result.method not in _SEGMENT_METHODS or segment is None:
         return 0.0
-    return float(np.sqrt(q * float(segment) / 6.0))
+    return float(np.sqrt(step_variance_nm2 * float(segment) / 6.0))
 
 
+def stiff_prior_warning(result: DriftResult, *, step_variance_nm2: float) -> str | None:
+    """A warning when the method's random-walk prior (``step_std_nm``) allows much smaller drift steps than
+    the links measure: the trace is smoother than the drift, and neither its std nor the split halves (which
+    share the prior) see the error."""
+    step = result.parameters.get("step_std_nm")
+    if step is None or step_variance_nm2 <= 0:
+        return None
+    prior = float(np.mean(np.square(np.atleast_1d(np.asarray(step, dtype=float)))))
+    if not prior > 0 or step_variance_nm2 < STIFF_PRIOR_RATIO * prior:
+        return None
+    return (f"the drift steps measured from consecutive-frame links ({np.sqrt(step_variance_nm2):.2g} nm per "
+            f"frame) are larger than the smoother's prior allows ({np.sqrt(prior):.2g} nm per frame): the trace is "
+            "smoother than the drift and its std and estimated error are too small; pass a larger step_std_nm "
+            "or use smss-bayes")
+
+
+#: Link-measured step variance above this multiple of the prior's: the prior is too stiff.
+STIFF_PRIOR_RATIO = 2.0
 #: The link-measured step variance counts only above this many of its standard errors.
 UNRESOLVED_SIGNIFICANCE = 3.0
 #: Median of a chi-square variable with one degree of freedom (the median of y^2 for y ~ N(0, 1)).
@@ -116,7 +138,12 @@ def attach_quality(
         except ValueError as exc:
             notes.append(f"no split-half error estimate: {exc}")
         else:
-            rmse = float(np.hypot(split.rmse_estimate_nm, unresolved_drift_nm(locs, result)))
+            q = link_step_variance_nm2(locs)
+            rmse = float(np.hypot(split.rmse_estimate_nm, unresolved_drift_nm(locs, result, step_variance_nm2=q)))
+            stiff = stiff_prior_warning(result, step_variance_nm2=q)
+            if stiff is not None:
+                warnings.warn(f"{method}: {stiff}", DataSufficiencyWarning, stacklevel=4)
+                notes.append(stiff)
             if split.std_factor is not None and std is not None:
                 # the halves' calibration, but never a std (RMS over the frames) above the estimated error:
                 # halves that degrade faster than the data would otherwise inflate a sound std

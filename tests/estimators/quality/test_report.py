@@ -1,0 +1,50 @@
+"""The quality report's own checks: a prior stiffer than the measured drift steps, the segment methods'
+unresolved drift."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from smlm_drift import DriftResult
+from smlm_drift.estimators.quality.report import link_step_variance_nm2, stiff_prior_warning, unresolved_drift_nm
+from smlm_drift.simulate import simulate
+
+#: The link-measured step std of a 4 nm-per-frame random walk must be within this of it (nm).
+TOL_STEP_NM = 1.0
+
+
+@pytest.fixture(scope="module")
+def random_walk():
+    return simulate(n_frames=2000, locs_per_frame=20, drift="random_walk", drift_step_nm=4.0, rng=7)
+
+
+def test_links_measure_the_random_walk_step(random_walk):
+    assert abs(np.sqrt(link_step_variance_nm2(random_walk.locs)) - 4.0) < TOL_STEP_NM
+
+
+def test_smooth_drift_has_no_measurable_step():
+    smooth = simulate(n_frames=2000, locs_per_frame=20, drift="smooth", drift_max_nm=100, sigma_spread=0.3, rng=8)
+    assert link_step_variance_nm2(smooth.locs) < 0.5  # nm^2: ~0, not the noise of the localization error
+
+
+def test_a_prior_stiffer_than_the_measured_steps_is_named(random_walk):
+    frames = np.arange(2000)
+    stiff = DriftResult(frames=frames, drift_nm=np.zeros((2000, 2)), method="plss-tracks",
+                        parameters={"step_std_nm": [1.0, 1.0]})
+    q = link_step_variance_nm2(random_walk.locs)
+    assert "smoother than the drift" in stiff_prior_warning(stiff, step_variance_nm2=q)
+    fitting = stiff.replace(parameters={"step_std_nm": [4.0, 4.0]})
+    assert stiff_prior_warning(fitting, step_variance_nm2=q) is None
+
+
+def test_segments_miss_the_wander_between_their_centres(random_walk):
+    frames = np.arange(2000)
+    rcc = DriftResult(frames=frames, drift_nm=np.zeros((2000, 2)), method="rcc", parameters={"segment_frames": 150})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        q = link_step_variance_nm2(random_walk.locs)
+    # a 4 nm random walk interpolated over 150 frames: sqrt(16 * 150 / 6) = 20 nm
+    assert unresolved_drift_nm(random_walk.locs, rcc, step_variance_nm2=q) == pytest.approx(20.0, rel=0.3)
+    smoother = rcc.replace(method="smss-bayes")
+    assert unresolved_drift_nm(random_walk.locs, smoother, step_variance_nm2=q) == 0.0
