@@ -261,7 +261,10 @@ def test_user_errors_exit_1(files, capsys, monkeypatch, error):
 def test_missing_frames_flag_exists_where_the_advice_is_given(tmp_path, capsys):
     rng = np.random.default_rng(0)
     path = tmp_path / "noframe.csv"
-    path.write_text('"x [nm]","y [nm]"\n' + "".join(f"{a},{b}\n" for a, b in rng.uniform(0, 5000, (200, 2))))
+    # 20 sites localized 10 times each, in random order (a structureless field is refused: issue 18)
+    sites = rng.uniform(0, 5000, (20, 2))
+    xy = sites[rng.integers(0, 20, 200)] + rng.normal(0, 5.0, (200, 2))
+    path.write_text('"x [nm]","y [nm]"\n' + "".join(f"{a},{b}\n" for a, b in xy))
     line = _one_line_error(capsys, main(["estimate", str(path), "-o", str(tmp_path / "d.csv"), "--method", "rcc"]))
     assert "--missing-frames row" in line
     rc = main(["estimate", str(path), "-o", str(tmp_path / "d.csv"), "--method", "rcc", "--missing-frames", "row",

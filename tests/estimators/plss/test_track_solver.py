@@ -63,11 +63,12 @@ def test_too_few_tracked_frames_keep_the_first_pass():
     import pytest
 
     from smlm_drift import LocalizationTable
-    from smlm_drift.estimators import estimate_drift
+    from smlm_drift.estimators import estimate_drift_plss_tracks
 
+    # the method itself: estimate_drift refuses such data outright (no structure seen twice; issue 18)
     frame = np.array([10, 11, 12, 3000, 3001, 0, 4000])
     x = np.array([100.0, 101.0, 102.0, 5000.0, 5003.0, 9000.0, 20.0])
     locs = LocalizationTable.from_arrays(frame=frame, x_nm=x, y_nm=x[::-1].copy(), uncertainty_nm=np.full(7, 5.0))
     with pytest.warns(UserWarning, match="frames have localizations linked into tracks"):
-        result = estimate_drift(locs, method="plss-tracks", first_pass="none")
+        result = estimate_drift_plss_tracks(locs, first_pass="none")
     assert np.all(result.drift_nm == 0)

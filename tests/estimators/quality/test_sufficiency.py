@@ -73,7 +73,19 @@ def test_more_drift_than_the_field_allows_is_warned_about():
 
 
 def test_the_warnings_are_in_the_report_and_warned():
+    from smlm_drift.estimators.quality import attach_quality
+
     sim = simulate(n_frames=400, locs_per_frame=10, drift="none", rng=6)
+    frames = np.arange(sim.locs.first_frame, sim.locs.last_frame + 1)
+    rng = np.random.default_rng(0)
+    flat = DriftResult(frames=frames, drift_nm=rng.normal(0, 1.0, (len(frames), 2)), method="rcc")
+
+    def noisy_half(half):  # halves that disagree by ~10 nm: the full trace (1 nm RMS) is within its error
+        return flat.replace(drift_nm=rng.normal(0, 10.0, (len(frames), 2)))
+
     with pytest.warns(DataSufficiencyWarning, match="mostly noise"):
-        result = estimate_drift(sim.locs, method="rcc", quality=True)
+        result = attach_quality(sim.locs, flat, method="rcc", auto_reason=None, estimate_half=noisy_half,
+                                notes=["an earlier warning"])
+    assert result.quality.rmse_estimate_nm > 3.0
+    assert result.quality.warnings[0] == "an earlier warning"
     assert any("mostly noise" in text for text in result.quality.warnings)

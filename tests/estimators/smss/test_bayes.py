@@ -113,8 +113,11 @@ def test_too_few_localizations_per_bin_are_warned_about():
     # 8 localizations: even the longest bins (a third of the acquisition) hold fewer than 5
     sim = simulate(n_frames=2000, locs_per_frame=0.006, drift="smooth", drift_max_nm=50, n_filaments=3,
                    field_nm=3000, rng=2)
+    from smlm_drift.estimators import estimate_drift_smss_bayes
+
+    # the method itself: estimate_drift refuses such data outright (no structure seen twice; issue 18)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        estimate_drift(sim.locs, method="smss-bayes", max_iter=1)
+        estimate_drift_smss_bayes(sim.locs, max_iter=1)
     # (the posterior also presses against its window: that warning is expected too)
     assert any("per bin; the smoother wants 5): the drift trace follows noise" in str(w.message) for w in caught)
