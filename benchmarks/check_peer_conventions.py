@@ -14,10 +14,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
+
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import peers  # noqa: E402
+import peers_dme  # noqa: E402
 import peers_locan  # noqa: E402
 
 from smlm_drift import DriftResult, drift_rmse_nm  # noqa: E402
@@ -42,6 +45,9 @@ def main() -> int:
             ("picasso-aim", peers.picasso_aim(sim.locs, segmentation=100, pixel_size_nm=130))]
     if peers_locan.available():
         runs.append(("locan-cc", peers_locan.locan_cc(sim.locs, chunk_frames=500)))
+    if peers_dme.available():  # minutes per 100k localizations on the CPU: the first 1,000 frames only
+        first = sim.locs.take(np.flatnonzero(sim.locs.frame < 1000))
+        runs.append(("dme (first 1,000 frames)", peers_dme.dme_drift(first, frames_per_bin=10, pixel_size_nm=130)))
     for name, result in runs:
         good, bad = drift_rmse_nm(result, truth), drift_rmse_nm(result, flipped)
         verdict = "sign and units right" if good < 0.2 * bad else "CHECK THE ADAPTER"

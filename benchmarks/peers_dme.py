@@ -18,8 +18,8 @@ import numpy as np
 
 from smlm_drift import DriftResult, LocalizationTable
 
-#: Frames per spline knot tried (DME's own examples use 1-20).
-FRAMES_PER_BIN = (10,)
+#: Frames per spline knot tried (1: no spline, for random-walk drift; 10: smooth drift).
+FRAMES_PER_BIN = (1, 10)
 
 
 def available() -> bool:
