@@ -149,16 +149,27 @@ def frc_curve(
     b = render_histogram(xy[~half], pixel_nm=pixel_nm, region_nm=region).image
     size = max(a.shape)
     window = np.outer(np.hanning(a.shape[0]), np.hanning(a.shape[1]))
-    fa = np.fft.fftshift(np.fft.fft2(a * window, s=(size, size)))
-    fb = np.fft.fftshift(np.fft.fft2(b * window, s=(size, size)))
-    yy, xx = np.indices((size, size)) - size // 2
-    ring = np.rint(np.hypot(xx, yy)).astype(int).ravel()
+    # real images: the half spectrum (rfft2) holds every ring sum, the columns 0 < kx < size/2 standing for
+    # themselves and their conjugates (weight 2); several times faster than the full complex spectrum
+    from scipy import fft as sfft
+
+    fa = sfft.rfft2(a * window, s=(size, size), workers=-1)
+    fb = sfft.rfft2(b * window, s=(size, size), workers=-1)
+    ky = sfft.fftfreq(size, 1.0 / size)
+    kx = sfft.rfftfreq(size, 1.0 / size)
+    ring = np.rint(np.hypot(ky[:, None], kx[None, :])).astype(np.int64).ravel()
+    weight = np.full(len(kx), 2.0)
+    weight[0] = 1.0
+    if size % 2 == 0:
+        weight[-1] = 1.0
+    weight = np.broadcast_to(weight, fa.shape)
     n_rings = size // 2
-    num = np.bincount(ring, (fa * np.conj(fb)).real.ravel(), minlength=n_rings)[:n_rings]
-    den = np.sqrt(
-        np.bincount(ring, (np.abs(fa) ** 2).ravel(), minlength=n_rings)[:n_rings]
-        * np.bincount(ring, (np.abs(fb) ** 2).ravel(), minlength=n_rings)[:n_rings]
-    )
+
+    def ring_sum(values: np.ndarray) -> np.ndarray:
+        return np.bincount(ring, (values * weight).ravel(), minlength=n_rings)[:n_rings]
+
+    num = ring_sum((fa * np.conj(fb)).real)
+    den = np.sqrt(ring_sum(fa.real**2 + fa.imag**2) * ring_sum(fb.real**2 + fb.imag**2))
     frc = np.divide(num, den, out=np.zeros(n_rings), where=den > 0)
     freq = np.arange(n_rings) / (size * pixel_nm)
     # smooth lightly (3-ring moving average) before reading the crossing

@@ -16,7 +16,7 @@ from smlm_drift.estimators.auto import auto_candidates, explain_auto, pick_by_sp
 from smlm_drift.estimators.common.contract import option_renames
 from smlm_drift.estimators.common.option import describe_hint, numpydoc_parameters
 from smlm_drift.errors import DataSufficiencyWarning
-from smlm_drift.estimators.common.progress import Progress
+from smlm_drift.estimators.common.progress import Progress, prefixed
 from smlm_drift.estimators.quality import attach_quality, check_data
 from smlm_drift.estimators.plss import estimate_drift_plss, estimate_drift_plss_tracks
 from smlm_drift.estimators.smss import (
@@ -220,11 +220,16 @@ def _estimate_one(locs: LocalizationTable, name: str, *, options: dict[str, Any]
         raise ValueError(f"method {name!r} returned no z drift for a table with z; pass estimate_z=False to "
                          "estimate x and y only, or choose a method that estimates z (e.g. 'auto' or 'rcc')")
 
+    halves_done = [0]
+
     def estimate_half(half: LocalizationTable) -> DriftResult:
-        return METHODS[name](half, **options)
+        # the halves report progress (and so can be cancelled) like the full run
+        halves_done[0] += 1
+        inner = prefixed(progress, f"error estimate, half {halves_done[0]} of 2")
+        return METHODS[name](half, progress=inner, **options)
 
     return attach_quality(locs, result, method=name, auto_reason=reason,
-                          estimate_half=estimate_half if quality else None, notes=notes)
+                          estimate_half=estimate_half if quality else None, notes=notes, progress=progress)
 
 
 def _run_checked(locs: LocalizationTable, name: str, *, progress: Progress,

@@ -48,3 +48,27 @@ def test_segments_miss_the_wander_between_their_centres(random_walk):
     assert unresolved_drift_nm(random_walk.locs, rcc, step_variance_nm2=q) == pytest.approx(20.0, rel=0.3)
     smoother = rcc.replace(method="smss-bayes")
     assert unresolved_drift_nm(random_walk.locs, smoother, step_variance_nm2=q) == 0.0
+
+
+class _Stop(Exception):
+    pass
+
+
+@pytest.mark.parametrize("phase_start", ["error estimate, half 1 of 2", "error estimate, half 2 of 2",
+                                         "error estimate: FRC before"])
+def test_the_error_estimate_reports_progress_and_can_be_cancelled(random_walk, phase_start):
+    """The halves and the FRC renders run under the caller's progress: a cancel there stops the call."""
+    from smlm_drift import estimate_drift
+
+    seen = []
+
+    def progress(done, total, phase=""):
+        seen.append(phase)
+        if phase.startswith(phase_start):
+            raise _Stop
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(_Stop):
+            estimate_drift(random_walk.locs, method="rcc", quality=True, progress=progress)
+    assert seen[-1].startswith(phase_start)

@@ -16,6 +16,7 @@ import numpy as np
 
 from smlm_drift.drift import DriftResult, apply_drift
 from smlm_drift.errors import DataSufficiencyWarning
+from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.quality.split_half import split_half_error
 from smlm_drift.estimators.quality.sufficiency import check_result
 from smlm_drift.quality import DriftQuality
@@ -108,6 +109,7 @@ def attach_quality(
     auto_reason: str | None,
     estimate_half: Callable[[LocalizationTable], DriftResult] | None,
     notes: list[str],
+    progress: Progress = None,
 ) -> DriftResult:
     """`result` with its :class:`DriftQuality` (and, with a split half, its calibrated std).
 
@@ -123,6 +125,8 @@ def attach_quality(
         The same estimate for a half of the data; None: no split-half error, no FRC (the cheap report).
     notes : list of str
         Warnings already raised (data checks, the method's own); the result checks are added and warned.
+    progress : callable(done, total, phase), optional
+        Called before each FRC render (raise from it to cancel); the halves report through `estimate_half`.
     """
     n_frames = int(result.n_frames)
     rmse = None
@@ -151,7 +155,11 @@ def attach_quality(
                 ceiling = rmse / raw if raw > 0 else np.inf
                 factor = max(1.0, min(split.std_factor, ceiling))
                 std = std * factor
-        frc = {"before": _frc_nm(locs), "after": _frc_nm(apply_drift(locs, result, extrapolate="hold"))}
+        report(progress, 0, 2, "error estimate: FRC before")
+        before = _frc_nm(locs)
+        report(progress, 1, 2, "error estimate: FRC after")
+        frc = {"before": before, "after": _frc_nm(apply_drift(locs, result, extrapolate="hold"))}
+        report(progress, 2, 2, "error estimate: FRC after")
     mean_std = None if std is None else float(np.sqrt(np.mean(std**2)))
     found = check_result(locs, result, error_nm=rmse if rmse is not None else mean_std)
     for text in found:
