@@ -150,3 +150,28 @@ def test_arrow_and_pandas_csv_writers_give_the_same_table(small_table, tmp_path,
     for name in a.columns:
         np.testing.assert_array_equal(a.columns[name], b.columns[name])
     np.testing.assert_array_equal(a.x_nm, table.x_nm)  # exact: shortest round-trip text
+
+
+def test_csv_reading_is_exact_and_warns_nothing(tmp_path):
+    """Values read back to the last bit, and no warning from the installed pandas (pandas 3 deprecates the
+    option pandas 2 needed for exact floats: a user must not see that)."""
+    import warnings
+
+    from smlm_drift import LocalizationTable, read_drift_csv
+    from smlm_drift.io.drift_csv import write_drift_csv
+
+    rng = np.random.default_rng(3)
+    n = 20_000
+    locs = LocalizationTable.from_arrays(frame=np.sort(rng.integers(0, 500, n)), x_nm=rng.uniform(0, 3e4, n),
+                                         y_nm=rng.normal(0, 1, n) * 10.0 ** rng.integers(-6, 6, n),
+                                         uncertainty_nm=rng.uniform(1, 30, n))
+    write_localizations(locs, tmp_path / "locs.csv")
+    drift = DriftResult(frames=np.arange(500), drift_nm=rng.normal(0, 50, (500, 2)))
+    write_drift_csv(drift, tmp_path / "drift.csv")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        back = read_localizations(tmp_path / "locs.csv")
+        drift_back = read_drift_csv(tmp_path / "drift.csv")
+    np.testing.assert_array_equal(back.x_nm, locs.x_nm)
+    np.testing.assert_array_equal(back.y_nm, locs.y_nm)
+    np.testing.assert_array_equal(drift_back.drift_nm, drift.drift_nm)

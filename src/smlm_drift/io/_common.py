@@ -12,6 +12,10 @@ import pandas as pd
 
 from smlm_drift.errors import LocalizationFileError
 
+#: ``read_csv`` options that read floats back exactly as written: pandas 3's default C parser does (and
+#: deprecates ``float_precision``); pandas 2's default can be off by 1 ulp, its ``"round_trip"`` is exact.
+EXACT_FLOATS: dict[str, str] = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+
 __all__ = ["LocalizationFileError", "parse_numeric_table", "check_readable", "check_scale_nm"]
 
 
@@ -64,8 +68,7 @@ def parse_numeric_table(
                 names=header,
                 index_col=False,
                 engine="c" if delimiter is not None else "python",
-                # values read back exactly as written (pandas 2's default C parser can be off by 1 ulp)
-                **({"float_precision": "round_trip"} if delimiter is not None else {}),
+                **(EXACT_FLOATS if delimiter is not None else {}),
                 skip_blank_lines=True,
                 nrows=nrows,
                 encoding=encoding,

@@ -19,6 +19,7 @@ import pandas as pd
 
 from smlm_drift.errors import DriftFileError, OverwriteError
 from smlm_drift.io._atomic import atomic_path, is_special
+from smlm_drift.io._common import EXACT_FLOATS
 
 if TYPE_CHECKING:
     from smlm_drift.drift import DriftResult
@@ -151,7 +152,7 @@ def read_drift_csv(path: str | os.PathLike, *, frame_origin: int | None = None) 
     stated = _stated_origin(path)
     origin = stated if stated is not None else int(frame_origin or 0)
     try:
-        df = pd.read_csv(path, comment="#", skipinitialspace=True, float_precision="round_trip")
+        df = pd.read_csv(path, comment="#", skipinitialspace=True, **EXACT_FLOATS)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, ValueError) as exc:
         raise DriftFileError(f"drift file {path!r} is not a readable CSV: {str(exc).strip()}") from None
     df.columns = [str(c).strip() for c in df.columns]

@@ -67,28 +67,23 @@ class Revisits:
 
 
 def structure_revisits(locs: LocalizationTable, *, rng: np.random.Generator | int | None = 0) -> Revisits:
-    """Count the localizations that revisit structure (see the module notes); cost ~one KD-tree of the table.
+    """Count the localizations that revisit structure (see the module notes); cost ~one sort of the table.
 
     The count is ``n * min(1, mean revisits - chance revisits)`` over a sample of ``REVISIT_SAMPLE``
     localizations, a revisit being a neighbour within the radius at least ``REVISIT_MIN_GAP_FRAMES`` frames
     away: a structureless (uniform) field gives 0, a structure revisited at least once per localization on
     average gives ``n``."""
-    from scipy.spatial import cKDTree
-
     n = len(locs)
     sigma = median_uncertainty_nm(locs)
     radius = float(REVISIT_RADIUS_SIGMAS * sigma)
     if n < 2:
         return Revisits(0, 0.0, 0.0, radius)
-    xy = locs.positions_nm(("x", "y"))
-    frames = locs.frame
-    tree = cKDTree(xy)
+    from smlm_drift.estimators.quality.revisit_kernels import gap_neighbour_counts
+
     rng = np.random.default_rng(rng)
     sample = rng.choice(n, REVISIT_SAMPLE, replace=False) if n > REVISIT_SAMPLE else np.arange(n)
-    others = np.zeros(len(sample))
-    for k, (i, neighbours) in enumerate(zip(sample, tree.query_ball_point(xy[sample], r=radius))):
-        gaps = np.abs(frames[np.asarray(neighbours, dtype=np.int64)] - frames[i])
-        others[k] = np.count_nonzero(gaps >= REVISIT_MIN_GAP_FRAMES)
+    others = gap_neighbour_counts(locs.positions_nm(("x", "y")), locs.frame, sample, radius_nm=radius,
+                                  min_gap_frames=REVISIT_MIN_GAP_FRAMES)
     size = np.maximum(table_extent_nm(locs).size_nm[:2], radius)
     density = (n - 1) / float(size[0] * size[1])
     span = locs.last_frame - locs.first_frame + 1

@@ -1,0 +1,24 @@
+"""The compiled neighbour count equals a brute-force count over every pair."""
+
+import numpy as np
+import pytest
+
+from smlm_drift.estimators.quality.revisit_kernels import gap_neighbour_counts
+
+
+@pytest.mark.parametrize("radius_nm", [0.5, 7.0, 40.0])
+def test_counts_equal_brute_force(radius_nm):
+    rng = np.random.default_rng(5)
+    n = 3000
+    # clustered and spread points, some exactly on cell edges and duplicated
+    xy = np.concatenate([rng.normal(100, 15, (n // 2, 2)), rng.uniform(-300, 500, (n // 2, 2))])
+    xy[:50] = np.round(xy[:50] / radius_nm) * radius_nm
+    xy[50:60] = xy[60:70]
+    frames = rng.integers(0, 200, n)
+    sample = rng.choice(n, 400, replace=False)
+    got = gap_neighbour_counts(xy, frames, sample, radius_nm=radius_nm, min_gap_frames=10)
+    d2 = ((xy[sample, None, :] - xy[None, :, :]) ** 2).sum(axis=-1)
+    far = np.abs(frames[sample, None] - frames[None, :]) >= 10
+    expected = np.count_nonzero((d2 <= radius_nm**2) & far, axis=1)
+    np.testing.assert_array_equal(got, expected)
+    assert expected.sum() > 0  # the case has neighbours to count
