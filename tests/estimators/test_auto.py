@@ -50,3 +50,17 @@ def test_explain_auto_gives_the_measured_on_time():
     sim = simulate(n_frames=500, locs_per_frame=10, on_time_frames=1.5, rng=2)
     name, reason = explain_auto(sim.locs)
     assert name == "smss-bayes" and "on-time" in reason
+
+
+def test_auto_by_evidence_contests_blinking_data_too(monkeypatch):
+    from smlm_drift.estimators import auto
+    from smlm_drift.estimators.auto import auto_candidates
+
+    blinking = simulate(n_frames=1000, locs_per_frame=10, on_time_frames=1.5, drift="none", rng=4)
+    # either method can win on blinking data (filaments with background: benchmarks/results/robustness.md)
+    assert auto_candidates(blinking.locs) == ("plss-tracks", "smss-bayes")
+    one_frame = LocalizationTable.from_arrays(frame=np.zeros(5, int), x_nm=np.arange(5.0), y_nm=np.zeros(5))
+    assert auto_candidates(one_frame) == ("rcc",)
+    # beyond the size limit the rule's fast rcc runs alone (the contenders are slow there)
+    monkeypatch.setattr(auto, "AUTO_SMSS_BAYES_MAX_LOCS", len(blinking.locs) - 1)
+    assert auto_candidates(blinking.locs) == ("rcc",)

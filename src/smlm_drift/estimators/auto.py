@@ -6,18 +6,13 @@ from smlm_drift.estimators.common.defaults import median_uncertainty_nm
 from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["resolve_auto", "explain_auto", "auto_candidates", "pick_by_split_half", "AUTO_CONTEST_ON_TIME_FRAMES",
-           "estimated_on_time_frames", "AUTO_TRACKS_ON_TIME_FRAMES", "AUTO_SMSS_BAYES_MAX_LOCS"]
+__all__ = ["resolve_auto", "explain_auto", "auto_candidates", "pick_by_split_half", "estimated_on_time_frames",
+           "AUTO_TRACKS_ON_TIME_FRAMES", "AUTO_SMSS_BAYES_MAX_LOCS"]
 
 #: Mean on-time (frames) from which tracks carry the most information (DNA-PAINT, beads): plss-tracks.
 AUTO_TRACKS_ON_TIME_FRAMES = 3.0
 #: Largest table the Bayesian SMSS smoother is chosen for by ``auto`` (its cost grows with the states).
 AUTO_SMSS_BAYES_MAX_LOCS = 2_000_000
-#: From this mean on-time on, plss-tracks and smss-bayes are both contenders (revisited sites, dense
-#: nanoclusters, background, bumps: either can win, robustness.md); with ``quality=True`` auto runs both and
-#: keeps the one with the smaller split-half error.  Below it (blinking, on-time ~1-2 frames) smss-bayes wins
-#: every benchmark, and the split-half error of plss-tracks misses its shared bias there (random-walk drift).
-AUTO_CONTEST_ON_TIME_FRAMES = 2.5
 #: Drift step (nm per frame) assumed for the link radius of the on-time estimate.
 ON_TIME_STEP_NM = 5.0
 
@@ -60,10 +55,14 @@ def explain_auto(locs: LocalizationTable) -> tuple[str, str]:
 
 def auto_candidates(locs: LocalizationTable) -> tuple[str, ...]:
     """The methods ``auto`` with ``quality=True`` compares by their split-half error: plss-tracks and
-    smss-bayes from a mean on-time of ``AUTO_CONTEST_ON_TIME_FRAMES`` (up to ``AUTO_SMSS_BAYES_MAX_LOCS``
-    localizations); otherwise only the rule's choice (:func:`explain_auto`)."""
-    if (locs.last_frame > locs.first_frame and len(locs) <= AUTO_SMSS_BAYES_MAX_LOCS
-            and estimated_on_time_frames(locs) >= AUTO_CONTEST_ON_TIME_FRAMES):
+    smss-bayes up to ``AUTO_SMSS_BAYES_MAX_LOCS`` localizations over more than one frame; otherwise only the
+    rule's choice (:func:`explain_auto`).
+
+    Either can win on any kind of data (benchmarks/results/robustness.md: revisited sites, dense
+    nanoclusters, background, stage bumps, and blinking filaments with background, where the on-time rule's
+    smss-bayes was 1.5-1.6x worse than plss-tracks on two of five configurations), and their split-half
+    errors order them rightly on every preset and comparison set (benchmarks/results/quality_presets.md)."""
+    if locs.last_frame > locs.first_frame and len(locs) <= AUTO_SMSS_BAYES_MAX_LOCS:
         return ("plss-tracks", "smss-bayes")
     return (explain_auto(locs)[0],)
 

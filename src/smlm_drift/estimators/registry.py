@@ -16,7 +16,7 @@ from smlm_drift.estimators.auto import auto_candidates, explain_auto, pick_by_sp
 from smlm_drift.estimators.common.contract import option_renames
 from smlm_drift.estimators.common.option import describe_hint, numpydoc_parameters
 from smlm_drift.errors import DataSufficiencyWarning
-from smlm_drift.estimators.common.progress import Progress, prefixed
+from smlm_drift.estimators.common.progress import Progress, prefixed, report
 from smlm_drift.estimators.quality import attach_quality, check_data
 from smlm_drift.estimators.plss import estimate_drift_plss, estimate_drift_plss_tracks
 from smlm_drift.estimators.smss import (
@@ -241,6 +241,7 @@ def _run_checked(locs: LocalizationTable, name: str, *, progress: Progress,
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             result = METHODS[name](locs, progress=progress, **options)
+            report(progress, 0, 1, f"{name}: checking the data")
             # after the method, which checks its options and the table first; on data this check
             # refuses the method is quick (it has next to nothing to work on)
             for text in check_data(locs, method=name):

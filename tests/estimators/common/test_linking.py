@@ -49,3 +49,26 @@ def test_links_across_a_gap_join_the_frames_that_far_apart():
     assert sorted(map(tuple, link_frames(pos, frames, link_radius_nm=5, gap_frames=2))) == [(0, 2)]
     both = link_frames(pos, frames, link_radius_nm=5, gap_frames=(1, 2))
     assert sorted(map(tuple, both)) == [(0, 1), (0, 2), (1, 2)]
+
+
+def _moments(drift_kind):
+    from smlm_drift.estimators.common.linking import link_step_moments_nm2
+    from smlm_drift.simulate import simulate
+
+    kw = {"drift": "random_walk", "drift_step_nm": 3.0} if drift_kind == "walk" else {"drift": "smooth",
+                                                                                    "drift_max_nm": 100.0}
+    sim = simulate(n_frames=3000, locs_per_frame=20, on_time_frames=3, sigma_nm=8.0, rng=6, **kw)
+    locs = sim.locs
+    xy = locs.positions_nm(("x", "y"))
+    links = link_frames(xy, locs.frame, link_radius_nm=default_link_radius_nm(sigma_nm=8.0, step_nm=5.0))
+    return link_step_moments_nm2(xy, locs.frame, links, sigma_nm=8.0)
+
+
+def test_link_step_moments_resolve_a_random_walk_and_not_a_slow_drift():
+    q, error = _moments("walk")
+    # a 3 nm step: q = 9 nm^2 per axis, many standard errors above 0, within 4 of them of the truth
+    assert np.all(q > 3 * error)
+    assert np.all(np.abs(q - 9.0) < 4 * error + 1.0)  # 1 nm^2: the link radius truncates the largest steps
+    q, error = _moments("smooth")
+    # 100 nm over 3000 frames: ~1e-3 nm^2 per frame, far below what the links resolve
+    assert np.all(np.abs(q) < 3 * error)

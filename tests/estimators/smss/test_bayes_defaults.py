@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.smss.bayes_defaults import blinking_events, default_window_nm
+from smlm_drift.estimators.smss.bayes_defaults import blinking_events, default_bayes_bin_frames, default_window_nm
 from smlm_drift.estimators.xcorr import XcorrDiagnostics
 
 
@@ -34,3 +34,26 @@ def test_first_window_spans_four_expected_errors_of_the_pre_estimate():
     assert default_window_nm(pre(0.0), sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=1e-6) == pytest.approx(10.0)
     assert default_window_nm(pre(100.0), sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=0.2) == pytest.approx(60.0)
     assert default_window_nm(None, sigma_nm=10.0, grid_nm=5.0, step_variance_nm2=0.2) == pytest.approx(60.0)
+
+
+def test_bins_of_an_unresolved_link_step_follow_the_segments_motion():
+    from smlm_drift import LocalizationTable
+
+    frames = np.arange(10_001)
+    # linear drift, 10 nm per 100 frames in x: M^2 = 50 nm^2 over Delta = 100 frames (mean over x and y)
+    pre = DriftResult(frames=frames, drift_nm=np.column_stack([0.1 * frames, np.zeros(len(frames))]), axes=("x", "y"),
+                      diagnostics=XcorrDiagnostics(segment_centres=np.arange(0.0, 10_001.0, 100.0),
+                                                   segment_counts=np.full(101, 100),
+                                                   residuals_nm=np.zeros(10)))
+    locs = LocalizationTable.from_arrays(frame=frames, x_nm=np.zeros(len(frames)), y_nm=np.zeros(len(frames)))
+    smooth = int(np.ceil(0.5 * 6.0 * 100 / np.sqrt(50.0)))  # HALF_STEP_FRACTION grid Delta / M = 42.4 -> 43
+    # a small q the links resolve: a random walk that slow gets long bins (the cap: 1/50 of 10,001 frames)
+    assert default_bayes_bin_frames(locs, grid_nm=6.0, min_bin_frames=1, step_variance_nm2=0.01, pre=pre) == 200
+    # the same q unresolved (within its errors of 0): the segments' motion decides, as for smooth drift
+    assert default_bayes_bin_frames(locs, grid_nm=6.0, min_bin_frames=1, step_variance_nm2=0.01, pre=pre,
+                                    step_resolved=False) == smooth
+    # a noisy q of 0.8 nm^2 (q Delta < 2 M^2: a random walk of min(q, M^2 / Delta) = 0.5 nm^2) would give bins
+    # of (0.3 grid)^2 / 0.5 = 6.5 -> 7 frames; unresolved, the segments' motion decides again
+    assert default_bayes_bin_frames(locs, grid_nm=6.0, min_bin_frames=1, step_variance_nm2=0.8, pre=pre) == 7
+    assert default_bayes_bin_frames(locs, grid_nm=6.0, min_bin_frames=1, step_variance_nm2=0.8, pre=pre,
+                                    step_resolved=False) == smooth

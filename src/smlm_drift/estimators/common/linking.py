@@ -22,6 +22,7 @@ __all__ = [
     "mean_link_displacement",
     "default_link_radius_nm",
     "link_step_variance_nm2",
+    "link_step_moments_nm2",
     "LINK_RADIUS_SIGMAS",
 ]
 
@@ -208,16 +209,29 @@ def mean_link_displacement(
     return y, m
 
 
-def link_step_variance_nm2(
-    positions_nm: np.ndarray, frames: np.ndarray, links: np.ndarray, *, sigma_nm: float, floor_nm2: float
-) -> np.ndarray:
+def link_step_moments_nm2(
+    positions_nm: np.ndarray, frames: np.ndarray, links: np.ndarray, *, sigma_nm: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame drift step variance per axis (nm^2) from consecutive-frame `links`, by the method of
-    moments: ``E[y(k)^2] = q + 2 sigma^2 / m(k)`` for the mean link displacement ``y`` of ``m(k)`` links.
-    At least `floor_nm2`; the floor itself with fewer than 10 links."""
+    moments (``E[y(k)^2] = q + 2 sigma^2 / m(k)`` for the mean link displacement ``y`` of ``m(k)`` links),
+    and its standard error per axis (nm^2).  NaN with fewer than 10 links.
+
+    On slow or smooth drift ``q`` is the difference of two large numbers: a ``q`` within a few standard
+    errors of 0 is not resolved (it can come out as 0.01 or 2 nm^2 on two halves of one data set)."""
+    n_axes = positions_nm.shape[1]
     if len(links) < 10:
-        return np.full(positions_nm.shape[1], float(floor_nm2))
+        return np.full(n_axes, np.nan), np.full(n_axes, np.nan)
     y, m = mean_link_displacement(positions_nm, frames, links, first_frame=int(frames.min()),
                                   n_pairs=int(frames.max() - frames.min()))
     seen = m > 0
-    q = np.mean(y[seen] ** 2 - (2 * sigma_nm**2 / m[seen])[:, None], axis=0)
-    return np.maximum(q, floor_nm2)
+    excess = y[seen] ** 2 - (2 * sigma_nm**2 / m[seen])[:, None]
+    return np.mean(excess, axis=0), np.std(excess, axis=0) / np.sqrt(max(len(excess), 1))
+
+
+def link_step_variance_nm2(
+    positions_nm: np.ndarray, frames: np.ndarray, links: np.ndarray, *, sigma_nm: float, floor_nm2: float
+) -> np.ndarray:
+    """:func:`link_step_moments_nm2`'s variance, at least `floor_nm2`; the floor itself with fewer than 10
+    links."""
+    q, _ = link_step_moments_nm2(positions_nm, frames, links, sigma_nm=sigma_nm)
+    return np.maximum(np.nan_to_num(q, nan=floor_nm2), floor_nm2)

@@ -4,6 +4,7 @@ every frame of the table."""
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 
 import numpy as np
 
@@ -44,20 +45,25 @@ def covering_frames(result: DriftResult, locs: LocalizationTable) -> DriftResult
 BACKGROUND_SINGLES_EXCESS = 1.5
 
 
-def without_background_singles(locs: LocalizationTable, *, link_radius_nm: float) -> tuple[LocalizationTable, float]:
+def without_background_singles(locs: LocalizationTable, *, link_radius_nm: float,
+                               checkpoint: Callable[[int, int], None] | None = None) -> tuple[LocalizationTable, float]:
     """`locs` without its single-frame localizations when those are in excess of what the track lengths
     predict (``BACKGROUND_SINGLES_EXCESS``): uniform background (false detections, out-of-focus events) is seen
     in one frame and linked to nothing.  Returns the table (`locs` itself when nothing is left out) and the
     ratio of single-frame localizations to the predicted number (NaN when it cannot be predicted).
 
     Links: mutual nearest neighbours in consecutive frames within `link_radius_nm` on the uncorrected
-    positions (a frame's drift step is far below the radius)."""
+    positions (a frame's drift step is far below the radius).  `checkpoint(done, total)` is called after
+    the linking's sort, after the links and after the tracks (raise from it to cancel)."""
     from smlm_drift.estimators.common.linking import link_frames, tracks_from_links
 
     if len(locs) < 10 or locs.last_frame == locs.first_frame:
         return locs, float("nan")
-    links = link_frames(locs.positions_nm(("x", "y")), locs.frame, link_radius_nm=link_radius_nm, gap_frames=1)
+    links = link_frames(locs.positions_nm(("x", "y")), locs.frame, link_radius_nm=link_radius_nm, gap_frames=1,
+                        checkpoint=None if checkpoint is None else lambda done, total: checkpoint(done, 3))
     track = tracks_from_links(len(locs), links)
+    if checkpoint is not None:
+        checkpoint(3, 3)
     single = track < 0
     lengths = np.bincount(np.bincount(track[~single]), minlength=4) if (~single).any() else np.zeros(4, int)
     if lengths[3] < 10 or lengths[2] < 10:

@@ -42,7 +42,7 @@ from smlm_drift.estimators.common.defaults import (
 )
 from smlm_drift.estimators.common.grid import make_grid
 from smlm_drift.estimators.common.interpolate import segments_to_frames
-from smlm_drift.estimators.common.linking import default_link_radius_nm, link_step_variance_nm2
+from smlm_drift.estimators.common.linking import default_link_radius_nm, link_step_moments_nm2
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
 from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.common.outliers import (
@@ -54,6 +54,7 @@ from smlm_drift.estimators.common.outliers import (
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.smss.bayes_defaults import (
     BAYES_LOCS_PER_BIN,
+    STEP_RESOLVED_ERRORS,
     blinking_events,
     consecutive_links,
     default_bayes_bin_frames,
@@ -144,10 +145,14 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
     report(progress, 1, SET_UP_STEPS, phase)
     links = consecutive_links(locs)
     report(progress, 2, SET_UP_STEPS, phase)
-    link_q = link_step_variance_nm2(xy, locs.frame, links, sigma_nm=sigma, floor_nm2=MIN_STEP_VARIANCE_NM2)
+    q_moments, q_error = link_step_moments_nm2(xy, locs.frame, links, sigma_nm=sigma)
+    link_q = np.maximum(np.nan_to_num(q_moments, nan=MIN_STEP_VARIANCE_NM2), MIN_STEP_VARIANCE_NM2)
     if bin_frames is None:
+        # the mean over the axes, as the bins use it, and its standard error
+        resolved = bool(np.mean(q_moments) > STEP_RESOLVED_ERRORS * np.sqrt(np.sum(q_error**2)) / len(q_error))
         bin_frames = default_bayes_bin_frames(locs, grid_nm=grid_nm, min_bin_frames=d.bin_frames,
-                                              step_variance_nm2=float(np.mean(link_q)), pre=pre)
+                                              step_variance_nm2=float(np.mean(link_q)), pre=pre,
+                                              step_resolved=resolved)
     if window_half_width_nm is None:
         window_half_width_nm = default_window_nm(pre, sigma_nm=sigma, grid_nm=grid_nm,
                                                  step_variance_nm2=float(np.mean(link_q)))
@@ -288,7 +293,8 @@ def estimate_drift_smss_bayes(
     full, locs = locs, without_far_outliers(locs, method=METHOD, what="the density grid")
     report(progress, 0, int(max_iter), f"{METHOD}: background")
     locs, singles_ratio = without_background_singles(
-        locs, link_radius_nm=default_link_radius_nm(sigma_nm=median_uncertainty_nm(locs), step_nm=BACKGROUND_STEP_NM))
+        locs, link_radius_nm=default_link_radius_nm(sigma_nm=median_uncertainty_nm(locs), step_nm=BACKGROUND_STEP_NM),
+        checkpoint=lambda done, total: report(progress, done, total, f"{METHOD}: background"))
     problem, state, parameters, pre_3d = _set_up(
         locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
         window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,

@@ -89,6 +89,7 @@ def _run_smss(locs: LocalizationTable, *, one_d: bool, bin_frames: int | None, g
     validate_choice("initial", initial, ("rcc", "none"))
     pre_3d = first_pass(locs, caller=method, progress=progress)  # lateral; z starts from the z smoother's coarse pass
     pre = lateral_view(pre_3d)
+    report(progress, 0, int(max_iter), f"{method}: bins and grid")
     d = smss_defaults(locs, locs_per_bin=GREEDY_LOCS_PER_BIN, pre=pre)
     grid_pixel_nm = d.grid_pixel_nm if grid_pixel_nm is None else float(grid_pixel_nm)
     smooth_sigma_nm = d.smooth_sigma_nm if smooth_sigma_nm is None else float(smooth_sigma_nm)
@@ -104,6 +105,7 @@ def _run_smss(locs: LocalizationTable, *, one_d: bool, bin_frames: int | None, g
     pad = float(np.max(np.abs(drift_bins))) + 4 * max_step_nm + 3 * smooth_sigma_nm
     grid = make_grid(xy, pixel_nm=grid_pixel_nm, pad_nm=pad)
     d_max = max(int(np.ceil(max_step_nm / grid_pixel_nm)), 1)
+    report(progress, 0, int(max_iter), f"{method}: bins and grid")
     drift_bins, history, surfaces = _iterate(locs, one_d=one_d, grid=grid, bins=bins, drift_bins=drift_bins,
                                              smooth_sigma_nm=smooth_sigma_nm, d_max=d_max, tol_nm=tol_nm,
                                              max_iter=int(max_iter), progress=progress)

@@ -8,7 +8,7 @@ from typing import Literal
 import numpy as np
 
 from smlm_drift.estimators.common.messages import relay_warnings
-from smlm_drift.estimators.common.progress import Progress
+from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.xcorr.fft_engine import pair_shifts, render_spectra
 from smlm_drift.estimators.xcorr.pair_solver import solve_pairs
 from smlm_drift.estimators.xcorr.segments import split_segments
@@ -57,7 +57,9 @@ def coarse_max_drift_nm(locs: LocalizationTable, *, render_pixel_nm: float, prog
         return 5 * render_pixel_nm
     with relay_warnings("search window (coarse pass of 8 segments)"):
         window = COARSE_WINDOW_FRACTION * extent
-        spectra = render_spectra(xy, segs.index, segs.n, pixel_nm=coarse_px, blur_nm=coarse_px, pad_nm=window)
+        spectra = render_spectra(xy, segs.index, segs.n, pixel_nm=coarse_px, blur_nm=coarse_px, pad_nm=window,
+                                 checkpoint=lambda done, total: report(progress, done, total,
+                                                                       "search window (coarse pass): rendering"))
         pairs = segment_pairs(segs.n, "rcc")
         measured = pair_shifts(spectra, pairs, window_nm=window, progress=progress,
                                phase="search window (coarse pass)")
