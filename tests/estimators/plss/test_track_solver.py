@@ -10,6 +10,8 @@ from smlm_drift.estimators.plss.track_solver import (
 
 #: A still sample seen through 1 nm noise: the integrated-random-walk MAP is within this of zero (nm).
 TOL_STILL_NM = 0.3
+#: A 40 nm jump seen by 5 localizations of 5 nm error per frame, its step freed: RMS error (nm).
+TOL_FREED_JUMP_NM = 1.0
 
 
 def test_prior_precision_is_the_sum_of_squared_differences():
@@ -72,3 +74,44 @@ def test_too_few_tracked_frames_keep_the_first_pass():
     with pytest.warns(UserWarning, match="frames have localizations linked into tracks"):
         result = estimate_drift_plss_tracks(locs, first_pass="none")
     assert np.all(result.drift_nm == 0)
+
+
+def test_weighted_prior_is_the_weighted_sum_and_unit_weights_change_nothing():
+    from smlm_drift.estimators.plss.track_solver import free_step_weights
+
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=12)
+    u = rng.uniform(0.1, 1.0, 11)
+    p = prior_precision(12, step_variance_nm2=2.0, order=1, step_weights=u)
+    assert np.isclose(d @ (p @ d), np.sum(u * np.diff(d) ** 2) / 2.0)
+    # the weighted path (its own mean-velocity term) with unit weights equals the unweighted one
+    n = 300
+    frames = np.concatenate([np.arange(n), np.arange(n)])
+    groups = np.concatenate([np.zeros(n, int), np.ones(n, int)])
+    values = np.concatenate([np.cumsum(rng.normal(0, 1, n)), np.full(n, 3.0)]) + rng.normal(0, 1, 2 * n)
+    for velocity in (None, 0.01):
+        plain = solve_track_drift(values, np.ones(2 * n), frames, groups, n_frames=n, step_variance_nm2=1.0,
+                                  velocity_std_nm=velocity)
+        unit = solve_track_drift(values, np.ones(2 * n), frames, groups, n_frames=n, step_variance_nm2=1.0,
+                                 velocity_std_nm=velocity, step_weights=np.ones(n - 1))
+        np.testing.assert_allclose(unit, plain, atol=1e-6)
+    assert free_step_weights(10, order=1, jumps=[]) is None
+    np.testing.assert_array_equal(free_step_weights(6, order=1, jumps=[3]) < 1, [False, False, True, False, False])
+    np.testing.assert_array_equal(free_step_weights(6, order=2, jumps=[3]) < 1, [False, True, True, False])
+
+
+def test_a_freed_step_follows_a_jump_the_prior_would_smooth():
+    from smlm_drift.estimators.plss.track_solver import free_step_weights
+
+    n = 400
+    rng = np.random.default_rng(4)
+    truth = np.where(np.arange(n) >= 200, 40.0, 0.0)  # a 40 nm stage bump into frame 200
+    frames = np.repeat(np.arange(n), 5)
+    values = truth[frames] + rng.normal(0, 5.0, len(frames))
+    groups = np.zeros(len(frames), int)
+    weights = np.full(len(frames), 1 / 25)
+    smoothed = solve_track_drift(values, weights, frames, groups, n_frames=n, step_variance_nm2=0.01)
+    freed = solve_track_drift(values, weights, frames, groups, n_frames=n, step_variance_nm2=0.01,
+                              step_weights=free_step_weights(n, order=1, jumps=[200]))
+    err = lambda d: np.sqrt(np.mean(((d - d.mean()) - (truth - truth.mean())) ** 2))  # noqa: E731
+    assert err(freed) < TOL_FREED_JUMP_NM < err(smoothed)

@@ -22,13 +22,16 @@ from scipy.sparse.linalg import LinearOperator, cg
 
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
 
-__all__ = ["solve_track_drift", "track_system", "TrackSystem", "prior_precision", "whittle_prior", "frame_measurements"]
+__all__ = ["solve_track_drift", "track_system", "TrackSystem", "prior_precision", "whittle_prior", "frame_measurements",
+           "free_step_weights", "JUMP_FREE_WEIGHT"]
 
 #: The Whittle fit lets the per-frame measurement noise be up to exp(1.4) = 4x its nominal variance (never
 #: less): wrongly grouped localizations add noise, but drift must not be explained away as noise.
 NOISE_LOG_RANGE = 1.4
 #: Relative residual at which the conjugate-gradient solve stops (drift changes far below 0.01 nm).
 CG_RTOL = 1e-6
+#: Prior weight of a step into a detected jump (its variance ``q / weight``: practically free).
+JUMP_FREE_WEIGHT = 1e-8
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,6 +69,7 @@ def solve_track_drift(
     order: int = 1,
     velocity_std_nm: float | None = None,
     system: TrackSystem | None = None,
+    step_weights: np.ndarray | None = None,
 ) -> np.ndarray:
     """MAP drift ``D`` (n_frames,) of one axis given grouped observations ``x = p_g + D(k) + noise``.
 
@@ -95,13 +99,17 @@ def solve_track_drift(
     system : TrackSystem, optional
         :func:`track_system` of these weights, frames and groups, when several solves share them (the axes
         with equal weights, the solves before and after re-learning the prior).
+    step_weights : ndarray, shape (n_frames - order,), optional
+        Weight in (0, 1] of each step's (order 1) or velocity change's (order 2) prior term: its variance is
+        ``q / weight`` (:func:`free_step_weights`: a stage bump is a step the random walk would not take;
+        :mod:`~smlm_drift.estimators.plss.jumps`).
     """
     system = track_system(weights, frame_index, group, n_frames=n_frames) if system is None else system
     w_d, inv_wp, coupling, schur_diag = system.w_d, system.inv_wp, system.coupling, system.schur_diag
     b_d = np.bincount(frame_index, weights=weights * values_nm, minlength=n_frames)
     b_p = np.bincount(group, weights=weights * values_nm, minlength=len(inv_wp))
     ridge = 1e-9 * max(float(w_d.mean()), 1e-12)
-    penalty = prior_precision(n_frames, step_variance_nm2=step_variance_nm2, order=order)
+    penalty = prior_precision(n_frames, step_variance_nm2=step_variance_nm2, order=order, step_weights=step_weights)
     lam = 1.0 / step_variance_nm2
     steps = max(n_frames - 1, 1)
     if order == 1:
@@ -109,10 +117,23 @@ def solve_track_drift(
         velocity_coupling = -lam / steps if not np.isfinite(s2) else -lam * s2 / (step_variance_nm2 + steps * s2)
     else:
         velocity_coupling = 0.0 if velocity_std_nm is None else 1.0 / (float(velocity_std_nm) ** 2 * steps**2)
+    weighted_velocity = None
+    if order == 1 and step_weights is not None and n_frames > 2:
+        # steps N(v, q / u_k), v ~ N(0, s^2) marginalised: minus g a a^T with a = D^T (u / q) (D: the step
+        # operator) and g = 1 / (sum(u / q) + 1 / s^2); uniform weights give the e_last - e_first term below
+        lam_k = lam * np.asarray(step_weights, dtype=float)
+        a = np.zeros(n_frames)
+        a[1:] += lam_k
+        a[:-1] -= lam_k
+        s2 = np.inf if velocity_std_nm is None else float(velocity_std_nm) ** 2
+        weighted_velocity = (a, 1.0 / (float(lam_k.sum()) + (0.0 if not np.isfinite(s2) else 1.0 / s2)))
 
     def matvec(v: np.ndarray) -> np.ndarray:
         out = (w_d + ridge) * v - coupling @ (inv_wp * (coupling.T @ v)) + penalty @ v
-        if n_frames > 2:
+        if weighted_velocity is not None:
+            a, g = weighted_velocity
+            out -= g * float(a @ v) * a
+        elif n_frames > 2:
             # the mean velocity v = (D(last) - D(first)) / (n - 1) has the prior N(0, s^2); order 1: steps are
             # N(v, q), v marginalised (Sherman-Morrison: minus c u u^T, u = e_last - e_first); order 2: the
             # integrated random walk leaves v free, plus u u^T / (s^2 (n - 1)^2)
@@ -137,10 +158,11 @@ def solve_track_drift(
     return solution
 
 
-def prior_precision(n_frames: int, *, step_variance_nm2: float, order: int):
-    """Sparse precision (n_frames, n_frames) of the smoothness prior: ``sum (Delta^order D)^2 / q``, i.e. a
-    random walk (order 1: steps ``N(0, q)``) or an integrated random walk (order 2: changes of the
-    per-frame velocity ``N(0, q)``, for smooth drift; a steady velocity costs nothing)."""
+def prior_precision(n_frames: int, *, step_variance_nm2: float, order: int, step_weights: np.ndarray | None = None):
+    """Sparse precision (n_frames, n_frames) of the smoothness prior: ``sum u_k (Delta^order D)_k^2 / q``, i.e.
+    a random walk (order 1: steps ``N(0, q / u_k)``) or an integrated random walk (order 2: changes of the
+    per-frame velocity ``N(0, q / u_k)``, for smooth drift; a steady velocity costs nothing); the weights
+    ``u_k`` (`step_weights`, shape (n_frames - order,)) are 1 unless given."""
     from scipy.sparse import diags
 
     if n_frames <= order:
@@ -148,7 +170,23 @@ def prior_precision(n_frames: int, *, step_variance_nm2: float, order: int):
     stencil = (np.array([-1.0, 1.0]) if order == 1 else np.array([1.0, -2.0, 1.0]))
     diff = diags([np.full(n_frames - order, c) for c in stencil], offsets=list(range(order + 1)),
                  shape=(n_frames - order, n_frames))
-    return (diff.T @ diff).tocsr() / step_variance_nm2
+    if step_weights is None:
+        return (diff.T @ diff).tocsr() / step_variance_nm2
+    return (diff.T @ diags(np.asarray(step_weights, dtype=float)) @ diff).tocsr() / step_variance_nm2
+
+
+def free_step_weights(n_frames: int, *, order: int, jumps: list[int]) -> np.ndarray | None:
+    """Prior weights (:func:`prior_precision`) that let the drift jump at the frames `jumps` (the first frame
+    after each jump, :mod:`~smlm_drift.estimators.plss.jumps`): the step into it (order 1) or the two
+    velocity changes around it (order 2) cost ``JUMP_FREE_WEIGHT`` of a normal one.  None without jumps."""
+    if not jumps or n_frames <= order:
+        return None
+    u = np.ones(n_frames - order)
+    for frame in jumps:
+        for term in range(frame - order, frame):  # the terms whose stencil spans frames frame - 1 and frame
+            if 0 <= term < len(u):
+                u[term] = JUMP_FREE_WEIGHT
+    return u
 
 
 def whittle_prior(y: np.ndarray, noise_variance: float, *, orders: tuple[int, ...] = (1, 2)) -> tuple[int, float]:
@@ -194,8 +232,9 @@ def whittle_prior(y: np.ndarray, noise_variance: float, *, orders: tuple[int, ..
 
 
 def frame_measurements(values: np.ndarray, weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray,
-                        drift: np.ndarray, n_frames: int) -> tuple[np.ndarray, float]:
-    """Per-frame drift measurements ``mean(x - p_g)`` given the current drift, and their mean variance.
+                        drift: np.ndarray, n_frames: int) -> tuple[np.ndarray, float, np.ndarray]:
+    """Per-frame drift measurements ``mean(x - p_g)`` given the current drift, their mean variance, and
+    the variance of each (inf where a frame has none).
 
     ``p_g`` is estimated leaving the observation itself out, so a measurement is not pulled towards the
     current drift through its own group (which would make the learned step too small).
@@ -212,4 +251,5 @@ def frame_measurements(values: np.ndarray, weights: np.ndarray, frame_index: np.
     y = np.bincount(frame_index, weights=w_eff * (values - p_other), minlength=n_frames)
     with np.errstate(invalid="ignore", divide="ignore"):
         y = np.where(info > 0, y / info, np.nan)
-    return y, float(np.mean(1.0 / info[info > 0])) if np.any(info > 0) else 1.0
+        variance = np.where(info > 0, 1.0 / info, np.inf)
+    return y, float(np.mean(1.0 / info[info > 0])) if np.any(info > 0) else 1.0, variance

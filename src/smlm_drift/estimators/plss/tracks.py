@@ -24,7 +24,7 @@ from typing import Annotated, Literal
 
 import numpy as np
 
-from smlm_drift.drift import DriftResult
+from smlm_drift.drift import DriftResult, apply_drift
 from smlm_drift.estimators.common.contract import options_contract
 from smlm_drift.estimators.common.defaults import (
     estimation_axes,
@@ -42,9 +42,11 @@ from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, drift_is_
 from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
+from smlm_drift.estimators.plss.jumps import stage_jumps
 from smlm_drift.estimators.plss.track_groups import bridged_gap_frames, group_tracks, partition_change
 from smlm_drift.estimators.plss.track_solver import (
     frame_measurements,
+    free_step_weights,
     solve_track_drift,
     track_system,
     whittle_prior,
@@ -77,6 +79,8 @@ REGROUP_FRACTION = 0.05
 Z_TOL_NM = 0.1
 #: Residual drift step assumed when linking on first-pass corrected positions (nm per frame).
 RESIDUAL_STEP_NM = 2.0
+#: Stage bumps up to this size (nm) are found and followed (:mod:`.jumps`).
+JUMP_SEARCH_NM = 300.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,6 +119,21 @@ def _start(locs: LocalizationTable, first_pass: str | DriftResult, frames: np.nd
     return np.zeros((len(frames), len(axes))), None
 
 
+def _with_jumps(locs: LocalizationTable, first_pass: str | DriftResult, drift: np.ndarray, first: DriftResult | None,
+                frames: np.ndarray, jumps: list, progress: Progress) -> tuple[np.ndarray, DriftResult | None]:
+    """The lateral drift to start from with the stage `jumps` (:class:`~.jumps.StageJump`) in it: the RCC
+    first pass run again on the localizations with the jumps taken out, the jumps added back (a given
+    first pass, or none: the jumps added to it)."""
+    step = np.zeros((len(frames), 2))
+    for j in jumps:
+        step[j.frame:] += j.vector_nm
+    if first_pass != "rcc" or first is None:
+        return drift + step, first
+    flat = apply_drift(locs, DriftResult(frames=frames, drift_nm=step, axes=("x", "y")), extrapolate="hold")
+    again = rcc_first_pass(flat, caller=f"{METHOD} (stage bumps taken out)", progress=progress)
+    return np.ascontiguousarray(again.at(frames, axes=("x", "y"))) + step, again
+
+
 def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, radius: float, sigma: float,
            step_std_nm: float | None) -> tuple[np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
     """Starting step variance per axis, the prior orders to choose between, the velocity prior's std, and
@@ -137,10 +156,11 @@ def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, ra
 
 
 def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.ndarray, order: np.ndarray,
-                orders: tuple[int, ...], velocity_std: np.ndarray, learn_prior: bool,
+                orders: tuple[int, ...], velocity_std: np.ndarray, learn_prior: bool, jumps: list[list[int]],
                 checkpoint: Callable[[int, int], None] | None = None) -> None:
     """One round of MAP solves, axis by axis (in place in `drift`, `q`, `order`); with `learn_prior` the
-    prior is re-learned from the per-frame measurements and the axis solved again with it."""
+    prior is re-learned from the per-frame measurements and the axis solved again with it.  The prior's
+    steps into the frames `jumps` (per axis, frame indices; stage bumps, :mod:`.jumps`) are free."""
     used = group >= 0
     _, g = np.unique(group[used], return_inverse=True)
     frame_index = data.frame_index[used]
@@ -153,29 +173,35 @@ def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.nd
                 checkpoint(2 * j, 2 * data.pos.shape[1])
         args = (data.pos[used, j], weights[used], frame_index, g)
         solve = {"n_frames": data.n_frames, "velocity_std_nm": velocity_std[j], "system": systems[id(weights)]}
-        drift[:, j] = solve_track_drift(*args, step_variance_nm2=float(q[j]), initial_nm=drift[:, j],
-                                        order=int(order[j]), **solve)
+
+        def solved(j: int = j, args=args, solve=solve) -> np.ndarray:
+            free = free_step_weights(data.n_frames, order=int(order[j]), jumps=jumps[j])
+            return solve_track_drift(*args, step_variance_nm2=float(q[j]), initial_nm=drift[:, j],
+                                     order=int(order[j]), step_weights=free, **solve)
+
+        drift[:, j] = solved()
         if learn_prior:
             if checkpoint is not None:
                 checkpoint(2 * j + 1, 2 * data.pos.shape[1])
-            y, noise = frame_measurements(*args, drift[:, j], data.n_frames)
+            y, noise, _ = frame_measurements(*args, drift[:, j], data.n_frames)
+            for frame in jumps[j]:  # the prior is learned without the jumps it lets through
+                y[frame:] -= drift[frame, j] - drift[frame - 1, j]
             order[j], q[j] = whittle_prior(y, noise, orders=orders)
             if checkpoint is not None:
                 checkpoint(2 * j + 1, 2 * data.pos.shape[1])
-            drift[:, j] = solve_track_drift(*args, step_variance_nm2=float(q[j]), initial_nm=drift[:, j],
-                                            order=int(order[j]), **solve)
+            drift[:, j] = solved()
         if checkpoint is not None:
             checkpoint(2 * j + 2, 2 * data.pos.shape[1])
 
 
 def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarray, orders: tuple[int, ...],
             velocity_std: np.ndarray, *, radius: float, site_radius: float, sigma: float, max_gap_frames: int,
-            max_iter: int,
+            max_iter: int, jumps: list[list[int]],
             tol_nm: float, learn_prior: bool, progress: Progress
             ) -> tuple[np.ndarray | None, int, list[float]]:
     """Group on the corrected positions, solve, repeat (in place in `drift`, `q`, `order`) until the
-    grouping or the drift stops changing.  Returns the last grouping, the rounds run and the drift change
-    of each round."""
+    grouping or the drift stops changing (the prior's steps into the frames `jumps` free).  Returns the
+    last grouping, the rounds run and the drift change of each round."""
     group = None
     rounds = 0
     changes: list[float] = []
@@ -200,7 +226,7 @@ def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarra
             )
             break
         previous = drift.copy()
-        _solve_axes(data, group, drift, q, order, orders, velocity_std, learn_prior=learn_prior,
+        _solve_axes(data, group, drift, q, order, orders, velocity_std, learn_prior=learn_prior, jumps=jumps,
                     checkpoint=lambda done, total, r=rounds: report(progress, done, total,
                                                                     f"{METHOD}: round {r} of {max_iter}: solving"))
         report(progress, rounds, max_iter, f"{METHOD}: round {rounds} of {max_iter}")
@@ -287,6 +313,8 @@ def estimate_drift_plss_tracks(
         Every frame from first to last, ``d(first) = 0``; ``std_nm`` from the per-frame information of
         the grouped localizations.  Diagnostics (:class:`~smlm_drift.estimators.plss.PlssDiagnostics`):
         the groups, rounds run, groups used, grouped fraction, per-round drift change.
+        ``parameters["stage_bumps"]``: the stage bumps found and followed (frame, size in nm;
+        :mod:`~smlm_drift.estimators.plss.jumps`).
 
     Raises
     ------
@@ -327,13 +355,23 @@ def estimate_drift_plss_tracks(
     drift = np.ascontiguousarray(drift[:, :2])
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: step prior from links")
     q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm)
+    report(progress, 0, max(int(max_iter), 1), f"{METHOD}: stage bumps")
+    # measured on the uncorrected positions: the first pass spread each jump over its segment, so the
+    # corrected ones show only part of it (the drift's own motion over the windows is a few nm at most)
+    found = stage_jumps(data.pos, data.frame_index, links, n_frames=data.n_frames, sigma_nm=sigma,
+                        search_nm=JUMP_SEARCH_NM)
+    if found:  # the first pass again without the jumps (they blur its segments), the jumps added back
+        drift, first = _with_jumps(locs, first_pass, drift, first, frames, found, progress)
+        q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma,
+                                                step_std_nm=step_std_nm)
+    jumps = [[j.frame for j in found] for _ in lateral]
     order = np.ones(len(lateral), dtype=np.int64)
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: gaps worth bridging")
     gap = bridged_gap_frames(data.pos - drift[data.frame_index], data.frame, link_radius_nm=radius,
                              max_gap_frames=int(max_gap_frames))
     group, rounds, changes = _rounds(data, drift, q, order, orders, velocity_std, radius=radius,
                                      site_radius=site_radius, sigma=sigma, max_gap_frames=gap, max_iter=int(max_iter),
-                                     tol_nm=tol_nm, learn_prior=step_std_nm is None, progress=progress)
+                                     jumps=jumps, tol_nm=tol_nm, learn_prior=step_std_nm is None, progress=progress)
     std = _uncertainty(data, group, drift, q, order)
     z_parameters: dict = {}
     if "z" in axes:
@@ -348,6 +386,8 @@ def estimate_drift_plss_tracks(
         parameters={"link_radius_nm": float(radius), "max_gap_frames": int(max_gap_frames), "bridged_gap_frames": gap,
                     "site_radius_nm": site_radius, "step_std_nm": [float(np.sqrt(v)) for v in q],
                     "prior_order": [int(o) for o in order],
+                    "stage_bumps": [{"frame": int(frames[j.frame]), "size_nm": float(np.hypot(*j.vector_nm))}
+                                    for j in found],
                     "first_pass": first_pass if isinstance(first_pass, str) else first_pass.method,
                     "first_pass_segment_frames": None if first is None else first.parameters.get("segment_frames"),
                     "max_iter": int(max_iter), "tol_nm": float(tol_nm), "estimate_z": "z" in axes, **z_parameters},

@@ -18,6 +18,7 @@ import numpy as np
 from smlm_drift.drift import DriftResult
 from smlm_drift.errors import InsufficientDataError
 from smlm_drift.estimators.common.defaults import median_uncertainty_nm
+from smlm_drift.estimators.quality.revisit_kernels import gap_neighbour_counts
 from smlm_drift.extent import table_extent_nm
 from smlm_drift.table import LocalizationTable
 
@@ -78,8 +79,6 @@ def structure_revisits(locs: LocalizationTable, *, rng: np.random.Generator | in
     radius = float(REVISIT_RADIUS_SIGMAS * sigma)
     if n < 2:
         return Revisits(0, 0.0, 0.0, radius)
-    from smlm_drift.estimators.quality.revisit_kernels import gap_neighbour_counts
-
     rng = np.random.default_rng(rng)
     sample = rng.choice(n, REVISIT_SAMPLE, replace=False) if n > REVISIT_SAMPLE else np.arange(n)
     others = gap_neighbour_counts(locs.positions_nm(("x", "y")), locs.frame, sample, radius_nm=radius,

@@ -1,0 +1,150 @@
+"""Stage bumps: frames at which the drift jumps by more than the link radius, and the jump's size.
+
+A jump of the stage between two frames displaces every consecutive-frame link across it by the jump, or
+breaks them all when the jump is longer than the link radius, while the frame pairs before and after keep
+their usual links.  :func:`link_break_frames` finds frame pairs with far fewer links than their neighbours,
+:func:`displaced_link_frames` frame pairs whose mean link displacement stands out from their neighbours';
+:func:`jump_vector_nm` measures the jump there as the most frequent displacement between the
+localizations of the frames before and those of the frames after (sites seen on both sides move together,
+chance pairs spread over the search area).  plss-tracks adds the jumps to its first pass before it groups
+localizations into sites (a site split by a jump shows no jump at all) and frees the prior's step there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["StageJump", "link_break_frames", "displaced_link_frames", "jump_vector_nm", "stage_jumps",
+           "BREAK_LINK_FRACTION", "MIN_EXPECTED_LINKS", "DISPLACEMENT_SIGNIFICANCE", "JUMP_WINDOW_FRAMES",
+           "MIN_JUMP_PAIRS", "JUMP_PEAK_RATIO", "MIN_JUMP_SIGMAS"]
+
+#: A frame pair is a link break when it has at most this fraction of the links its neighbours predict ...
+BREAK_LINK_FRACTION = 0.2
+#: ... and those predict at least this many (fewer: too sparse to tell a break from chance).
+MIN_EXPECTED_LINKS = 10.0
+#: A frame pair's mean link displacement is a jump's from this many standard deviations off its neighbours'
+#: (the larger of its own error and the neighbours' robust spread: fast drift has large steps everywhere).
+DISPLACEMENT_SIGNIFICANCE = 8.0
+#: A jump counts from this many localization errors (shorter ones the smoother's prior follows).
+MIN_JUMP_SIGMAS = 3.0
+#: Frame pairs on each side whose displacements give the neighbours' median and spread.
+_DISPLACEMENT_NEIGHBOURS = 25
+#: Frames on each side of a break whose localizations measure the jump.
+JUMP_WINDOW_FRAMES = 20
+#: The jump's displacement peak holds at least this many localization pairs ...
+MIN_JUMP_PAIRS = 20
+#: ... and this many times the pairs at zero displacement (no jump: the peak is at 0).
+JUMP_PEAK_RATIO = 1.5
+#: Neighbouring frame pairs whose links predict a pair's count (on each side).
+_NEIGHBOURS = 5
+
+
+@dataclass(frozen=True)
+class StageJump:
+    """A jump of the drift between frame index ``frame - 1`` and ``frame`` by ``vector_nm`` (x, y)."""
+
+    frame: int
+    vector_nm: tuple[float, float]
+    n_pairs: int
+
+
+def link_break_frames(frame_index: np.ndarray, links: np.ndarray, *, n_frames: int) -> np.ndarray:
+    """Frame indices ``k`` (the first frame after a break) whose pair ``(k - 1, k)`` has at most
+    ``BREAK_LINK_FRACTION`` of the links the ``_NEIGHBOURS`` pairs on each side predict, scaled by the
+    localizations of the two frames, when that prediction is at least ``MIN_EXPECTED_LINKS``.
+
+    Parameters
+    ----------
+    frame_index : ndarray of int, shape (n,)
+        Frame of each localization, ``0 .. n_frames - 1``.
+    links : ndarray of int, shape (n_links, 2)
+        Consecutive-frame links ``(i, j)``, ``frame_index[j] == frame_index[i] + 1``.
+    """
+    if n_frames < 2 * _NEIGHBOURS + 2 or len(links) == 0:
+        return np.empty(0, np.int64)
+    counts = np.bincount(frame_index, minlength=n_frames).astype(float)
+    observed = np.bincount(frame_index[links[:, 0]], minlength=n_frames)[: n_frames - 1].astype(float)
+    possible = np.minimum(counts[:-1], counts[1:])  # links pair (k, k + 1) can have at most
+    kernel = np.ones(2 * _NEIGHBOURS + 1)
+    kernel[_NEIGHBOURS] = 0.0  # the neighbours only, not the pair itself
+    rate = np.convolve(observed, kernel, mode="same") / np.maximum(np.convolve(possible, kernel, mode="same"), 1e-12)
+    expected = rate * possible
+    pair = np.flatnonzero((expected >= MIN_EXPECTED_LINKS) & (observed <= BREAK_LINK_FRACTION * expected))
+    return pair + 1
+
+
+def displaced_link_frames(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.ndarray, *, n_frames: int,
+                          sigma_nm: float) -> np.ndarray:
+    """Frame indices ``k`` whose pair ``(k - 1, k)`` has a mean link displacement ``y`` (either axis) more
+    than ``DISPLACEMENT_SIGNIFICANCE`` deviations from the median of the ``_DISPLACEMENT_NEIGHBOURS`` pairs
+    on each side, a deviation being the larger of ``y``'s own error ``sqrt(2 / m) sigma`` (``m`` links) and
+    the neighbours' robust spread."""
+    from scipy.ndimage import median_filter
+
+    if n_frames < 2 * _DISPLACEMENT_NEIGHBOURS + 2 or len(links) == 0:
+        return np.empty(0, np.int64)
+    k = frame_index[links[:, 0]]
+    m = np.bincount(k, minlength=n_frames)[: n_frames - 1].astype(float)
+    seen = m > 0
+    out = np.zeros(n_frames - 1, bool)
+    for axis in range(2):
+        d = positions_nm[links[:, 1], axis] - positions_nm[links[:, 0], axis]
+        y = np.bincount(k, weights=d, minlength=n_frames)[: n_frames - 1] / np.maximum(m, 1)
+        filled = np.interp(np.arange(len(y)), np.flatnonzero(seen), y[seen]) if seen.any() else y
+        size = 2 * _DISPLACEMENT_NEIGHBOURS + 1
+        centre = median_filter(filled, size=size, mode="nearest")
+        spread = 1.4826 * median_filter(np.abs(filled - centre), size=size, mode="nearest")
+        error = np.sqrt(2.0 / np.maximum(m, 1)) * sigma_nm
+        out |= seen & (np.abs(y - centre) > DISPLACEMENT_SIGNIFICANCE * np.maximum(error, spread))
+    return np.flatnonzero(out) + 1
+
+
+def jump_vector_nm(positions_nm: np.ndarray, frame_index: np.ndarray, frame: int, *, search_nm: float,
+                   bin_nm: float) -> tuple[np.ndarray, int] | None:
+    """The jump into `frame`: the peak of the displacements from the localizations of the
+    ``JUMP_WINDOW_FRAMES`` frames before to those of the frames from `frame` on, within `search_nm`
+    (histogram bins of `bin_nm`, refined by the mean displacement within one bin of the peak).  None when
+    the peak holds fewer than ``MIN_JUMP_PAIRS`` pairs or less than ``JUMP_PEAK_RATIO`` times the pairs
+    near zero displacement.  Returns the vector (x, y) nm and the pairs at the peak."""
+    from scipy.spatial import cKDTree
+
+    before = positions_nm[(frame_index >= frame - JUMP_WINDOW_FRAMES) & (frame_index < frame), :2]
+    after = positions_nm[(frame_index >= frame) & (frame_index < frame + JUMP_WINDOW_FRAMES), :2]
+    if len(before) < MIN_JUMP_PAIRS or len(after) < MIN_JUMP_PAIRS:
+        return None
+    pairs = cKDTree(before).query_ball_tree(cKDTree(after), r=search_nm)
+    i = np.repeat(np.arange(len(before)), [len(p) for p in pairs])
+    j = np.fromiter((k for p in pairs for k in p), dtype=np.int64, count=len(i))
+    if len(i) == 0:
+        return None
+    shift = after[j] - before[i]
+    edges = np.arange(-search_nm, search_nm + bin_nm, bin_nm)
+    hist, _, _ = np.histogram2d(shift[:, 0], shift[:, 1], bins=(edges, edges))
+    px, py = np.unravel_index(int(np.argmax(hist)), hist.shape)
+    peak = np.array([(edges[px] + edges[px + 1]) / 2, (edges[py] + edges[py + 1]) / 2])
+    near = np.linalg.norm(shift - peak, axis=1) <= bin_nm
+    at_zero = int(np.count_nonzero(np.linalg.norm(shift, axis=1) <= bin_nm))
+    if near.sum() < MIN_JUMP_PAIRS or near.sum() < JUMP_PEAK_RATIO * max(at_zero, 1):
+        return None
+    return shift[near].mean(axis=0), int(near.sum())
+
+
+def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.ndarray, *, n_frames: int,
+                sigma_nm: float, search_nm: float) -> list[StageJump]:
+    """The jumps at the link breaks (:func:`link_break_frames`) and displaced links
+    (:func:`displaced_link_frames`) that measure (:func:`jump_vector_nm`, bins of 2 `sigma_nm`) at least
+    ``MIN_JUMP_SIGMAS`` `sigma_nm`; `positions_nm` are uncorrected (a first pass spreads a jump over its
+    segment, so corrected positions show only part of it), `links` consecutive-frame links."""
+    candidates = np.union1d(link_break_frames(frame_index, links, n_frames=n_frames),
+                            displaced_link_frames(positions_nm, frame_index, links, n_frames=n_frames, sigma_nm=sigma_nm))
+    out: list[StageJump] = []
+    for frame in candidates:
+        if out and frame - out[-1].frame <= 1:  # one jump seen by two adjacent pairs
+            continue
+        found = jump_vector_nm(positions_nm, frame_index, int(frame), search_nm=search_nm, bin_nm=2.0 * sigma_nm)
+        if found is not None and np.linalg.norm(found[0]) >= MIN_JUMP_SIGMAS * sigma_nm:
+            out.append(StageJump(frame=int(frame), vector_nm=(float(found[0][0]), float(found[0][1])),
+                                 n_pairs=found[1]))
+    return out

@@ -1,0 +1,72 @@
+"""Stage bumps: link breaks, displaced links, the jump's size, and plss-tracks following them."""
+
+import numpy as np
+import pytest
+
+from smlm_drift import drift_rmse_nm
+from smlm_drift.estimators import estimate_drift
+from smlm_drift.estimators.plss.jumps import displaced_link_frames, jump_vector_nm, link_break_frames
+from smlm_drift.simulate import simulate
+from smlm_drift.simulate.confounders import add_confounders
+
+#: A jump measured from the displacements of ~10 revisited sites (5 nm error): within this of the truth (nm).
+TOL_JUMP_NM = 1.5
+#: plss-tracks on DNA-PAINT-like data with a 40 nm bump: RMSE (nm) it stays below (measured: 1.24 nm before
+#: stage bumps were found, 0.60 nm since; 0.58 nm on the same data without the bump).
+TOL_BUMP_RMSE_NM = 0.9
+
+
+def _sites(n_frames=200, jump_frame=100, jump=(25.0, -15.0), sigma=5.0, seed=0):
+    """Ten sites each seen in every frame: positions (n, 2) uncorrected, frame index, and their links
+    (each site's localizations in consecutive frames)."""
+    rng = np.random.default_rng(seed)
+    sites = rng.uniform(0, 2000, (10, 2))
+    frame = np.repeat(np.arange(n_frames), 10)
+    site = np.tile(np.arange(10), n_frames)
+    drift = np.where((np.arange(n_frames) >= jump_frame)[:, None], np.asarray(jump), 0.0)
+    pos = sites[site] + drift[frame] + rng.normal(0, sigma, (len(frame), 2))
+    index = np.arange(len(frame)).reshape(n_frames, 10)
+    links = np.column_stack([index[:-1].ravel(), index[1:].ravel()])
+    return pos, frame, links
+
+
+def test_a_pair_without_links_is_a_break():
+    pos, frame, links = _sites()
+    kept = links[frame[links[:, 0]] != 99]  # the jump broke every link of pair (99, 100)
+    np.testing.assert_array_equal(link_break_frames(frame, kept, n_frames=200), [100])
+    assert len(link_break_frames(frame, links, n_frames=200)) == 0
+
+
+def test_displaced_links_mark_the_jump_and_nothing_else():
+    pos, frame, links = _sites()
+    np.testing.assert_array_equal(displaced_link_frames(pos, frame, links, n_frames=200, sigma_nm=5.0), [100])
+    still, frame, links = _sites(jump=(0.0, 0.0))
+    assert len(displaced_link_frames(still, frame, links, n_frames=200, sigma_nm=5.0)) == 0
+
+
+def test_the_jump_is_the_displacement_of_the_revisited_sites():
+    pos, frame, _ = _sites()
+    vector, pairs = jump_vector_nm(pos, frame, 100, search_nm=300.0, bin_nm=10.0)
+    assert np.linalg.norm(vector - np.array([25.0, -15.0])) < TOL_JUMP_NM
+    assert pairs >= 100
+    still, frame, _ = _sites(jump=(0.0, 0.0))
+    assert jump_vector_nm(still, frame, 100, search_nm=300.0, bin_nm=10.0) is None  # the peak is at zero
+
+
+@pytest.fixture(scope="module")
+def bumped():
+    sim = simulate(structure="clusters", n_clusters=80, sites_per_cluster=8, field_nm=8000, n_frames=3000,
+                   locs_per_frame=20, on_time_frames=5, sigma_nm=6, drift="smooth", drift_max_nm=150, rng=21)
+    return sim, add_confounders(sim, n_bumps=1, bump_nm=40.0, rng=22)
+
+
+def test_plss_tracks_follows_a_stage_bump(bumped):
+    clean, sim = bumped
+    steps = np.linalg.norm(np.diff(sim.truth.drift.drift_nm[:, :2], axis=0), axis=1)
+    into = int(sim.truth.drift.frames[np.argmax(steps) + 1])
+    result = estimate_drift(sim.locs, method="plss-tracks")
+    assert [b["frame"] for b in result.parameters["stage_bumps"]] == [into]
+    assert abs(result.parameters["stage_bumps"][0]["size_nm"] - 40.0) < 5.0
+    assert drift_rmse_nm(result, sim.truth.drift) < TOL_BUMP_RMSE_NM
+    # no bump where there is none
+    assert estimate_drift(clean.locs, method="plss-tracks").parameters["stage_bumps"] == []
