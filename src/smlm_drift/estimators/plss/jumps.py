@@ -26,7 +26,7 @@ BREAK_LINK_FRACTION = 0.2
 MIN_EXPECTED_LINKS = 10.0
 #: A frame pair's mean link displacement is a jump's from this many standard deviations off its neighbours'
 #: (the larger of its own error and the neighbours' robust spread: fast drift has large steps everywhere).
-DISPLACEMENT_SIGNIFICANCE = 8.0
+DISPLACEMENT_SIGNIFICANCE = 5.0
 #: A jump counts from this many localization errors (shorter ones the smoother's prior follows).
 MIN_JUMP_SIGMAS = 3.0
 #: Frame pairs on each side whose displacements give the neighbours' median and spread.
