@@ -102,7 +102,7 @@ def solve_track_drift(
     step_weights : ndarray, shape (n_frames - order,), optional
         Weight in (0, 1] of each step's (order 1) or velocity change's (order 2) prior term: its variance is
         ``q / weight`` (:func:`free_step_weights`: a stage bump is a step the random walk would not take;
-        :mod:`~smlm_drift.estimators.plss.jumps`).
+        :mod:`~smlm_drift.estimators.common.jumps`).
     """
     system = track_system(weights, frame_index, group, n_frames=n_frames) if system is None else system
     w_d, inv_wp, coupling, schur_diag = system.w_d, system.inv_wp, system.coupling, system.schur_diag
@@ -177,7 +177,7 @@ def prior_precision(n_frames: int, *, step_variance_nm2: float, order: int, step
 
 def free_step_weights(n_frames: int, *, order: int, jumps: list[int]) -> np.ndarray | None:
     """Prior weights (:func:`prior_precision`) that let the drift jump at the frames `jumps` (the first frame
-    after each jump, :mod:`~smlm_drift.estimators.plss.jumps`): the step into it (order 1) or the two
+    after each jump, :mod:`~smlm_drift.estimators.common.jumps`): the step into it (order 1) or the two
     velocity changes around it (order 2) cost ``JUMP_FREE_WEIGHT`` of a normal one.  None without jumps."""
     if not jumps or n_frames <= order:
         return None

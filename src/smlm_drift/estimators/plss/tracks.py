@@ -32,6 +32,7 @@ from smlm_drift.estimators.common.defaults import (
     validate_count,
     validate_positive,
 )
+from smlm_drift.estimators.common.jumps import jump_steps_nm, stage_jumps
 from smlm_drift.estimators.common.kalman import random_walk_smoother
 from smlm_drift.estimators.common.linking import (
     default_link_radius_nm,
@@ -42,7 +43,6 @@ from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, drift_is_
 from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
-from smlm_drift.estimators.plss.jumps import stage_jumps
 from smlm_drift.estimators.plss.track_groups import bridged_gap_frames, group_tracks, partition_change
 from smlm_drift.estimators.plss.track_solver import (
     frame_measurements,
@@ -79,7 +79,7 @@ REGROUP_FRACTION = 0.05
 Z_TOL_NM = 0.1
 #: Residual drift step assumed when linking on first-pass corrected positions (nm per frame).
 RESIDUAL_STEP_NM = 2.0
-#: Stage bumps up to this size (nm) are found and followed (:mod:`.jumps`).
+#: Stage bumps up to this size (nm) are found and followed (:mod:`~smlm_drift.estimators.common.jumps`).
 JUMP_SEARCH_NM = 300.0
 
 
@@ -121,12 +121,10 @@ def _start(locs: LocalizationTable, first_pass: str | DriftResult, frames: np.nd
 
 def _with_jumps(locs: LocalizationTable, first_pass: str | DriftResult, drift: np.ndarray, first: DriftResult | None,
                 frames: np.ndarray, jumps: list, progress: Progress) -> tuple[np.ndarray, DriftResult | None]:
-    """The lateral drift to start from with the stage `jumps` (:class:`~.jumps.StageJump`) in it: the RCC
+    """The lateral drift to start from with the stage `jumps` (:class:`~smlm_drift.estimators.common.jumps.StageJump`) in it: the RCC
     first pass run again on the localizations with the jumps taken out, the jumps added back (a given
     first pass, or none: the jumps added to it)."""
-    step = np.zeros((len(frames), 2))
-    for j in jumps:
-        step[j.frame:] += j.vector_nm
+    step = jump_steps_nm(jumps, len(frames))
     if first_pass != "rcc" or first is None:
         return drift + step, first
     flat = apply_drift(locs, DriftResult(frames=frames, drift_nm=step, axes=("x", "y")), extrapolate="hold")
@@ -160,7 +158,7 @@ def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.nd
                 checkpoint: Callable[[int, int], None] | None = None) -> None:
     """One round of MAP solves, axis by axis (in place in `drift`, `q`, `order`); with `learn_prior` the
     prior is re-learned from the per-frame measurements and the axis solved again with it.  The prior's
-    steps into the frames `jumps` (per axis, frame indices; stage bumps, :mod:`.jumps`) are free."""
+    steps into the frames `jumps` (per axis, frame indices; stage bumps, :mod:`~smlm_drift.estimators.common.jumps`) are free."""
     used = group >= 0
     _, g = np.unique(group[used], return_inverse=True)
     frame_index = data.frame_index[used]
@@ -314,7 +312,7 @@ def estimate_drift_plss_tracks(
         the grouped localizations.  Diagnostics (:class:`~smlm_drift.estimators.plss.PlssDiagnostics`):
         the groups, rounds run, groups used, grouped fraction, per-round drift change.
         ``parameters["stage_bumps"]``: the stage bumps found and followed (frame, size in nm;
-        :mod:`~smlm_drift.estimators.plss.jumps`).
+        :mod:`~smlm_drift.estimators.common.jumps`).
 
     Raises
     ------

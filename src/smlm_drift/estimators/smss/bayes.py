@@ -33,7 +33,7 @@ from typing import Annotated, Literal
 
 import numpy as np
 
-from smlm_drift.drift import DriftResult
+from smlm_drift.drift import DriftResult, apply_drift
 from smlm_drift.estimators.common.contract import options_contract
 from smlm_drift.estimators.common.defaults import (
     estimation_axes,
@@ -41,6 +41,7 @@ from smlm_drift.estimators.common.defaults import (
     validate_choice,
 )
 from smlm_drift.estimators.common.grid import make_grid
+from smlm_drift.estimators.common.jumps import jump_steps_nm, stage_jumps
 from smlm_drift.estimators.common.interpolate import segments_to_frames
 from smlm_drift.estimators.common.linking import default_link_radius_nm, link_step_moments_nm2
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
@@ -80,6 +81,8 @@ from smlm_drift.estimators.smss.z_axis import lateral_view, z_drift_after_latera
 from smlm_drift.estimators.xcorr import first_pass
 from smlm_drift.table import LocalizationTable
 
+#: Stage bumps up to this size (nm) are found and taken out (:mod:`~smlm_drift.estimators.common.jumps`).
+JUMP_SEARCH_NM = 300.0
 #: Drift step per frame (nm) assumed when linking uncorrected positions to find single-frame background
 #: localizations (:func:`~smlm_drift.estimators.common.outliers.without_background_singles`).
 BACKGROUND_STEP_NM = 4.0
@@ -123,6 +126,20 @@ def _single_frame(locs: LocalizationTable, start: float, axes: tuple[str, ...]) 
 
 #: Progress checkpoints of the set-up (each step of it is a fraction of a second on a million localizations).
 SET_UP_STEPS = 7
+
+
+def _without_stage_bumps(locs: LocalizationTable) -> tuple[LocalizationTable, list]:
+    """`locs` with its stage bumps (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`, on the
+    consecutive-frame links of the uncorrected positions) taken out, and the bumps; `locs` itself without
+    any.  The smoother's random walk would spread a bump of tens of nm over many bins; the trace gets the
+    bumps back, and the smoother follows what their measurement missed."""
+    frames = np.arange(locs.first_frame, locs.last_frame + 1)
+    jumps = stage_jumps(locs.positions_nm(("x", "y")), locs.frame - locs.first_frame, consecutive_links(locs),
+                        n_frames=len(frames), sigma_nm=median_uncertainty_nm(locs), search_nm=JUMP_SEARCH_NM)
+    if not jumps:
+        return locs, []
+    step = DriftResult(frames=frames, drift_nm=jump_steps_nm(jumps, len(frames)), axes=("x", "y"))
+    return apply_drift(locs, step, extrapolate="hold"), jumps
 
 
 def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_nm, window_half_width_nm,
@@ -264,8 +281,10 @@ def estimate_drift_smss_bayes(
         Posterior centre of every frame (linear between bin centres), ``d(first) = 0``, and the posterior
         standard deviation.  Diagnostics (:class:`~smlm_drift.estimators.smss.SmssDiagnostics`):
         per-iteration drift change, the posterior and log-likelihood surface of every bin, the density
-        used per iteration and its final log, the window widenings; the parameters hold the learned
-        step and its source.
+        used per iteration and its final log, the window widenings (all of these without the stage bumps);
+        the parameters hold the learned step and its source, and ``stage_bumps``: the stage bumps found,
+        taken out before the smoother and added back to the trace (frame, size in nm;
+        :mod:`~smlm_drift.estimators.common.jumps`).
 
     Raises
     ------
@@ -295,6 +314,8 @@ def estimate_drift_smss_bayes(
     locs, singles_ratio = without_background_singles(
         locs, link_radius_nm=default_link_radius_nm(sigma_nm=median_uncertainty_nm(locs), step_nm=BACKGROUND_STEP_NM),
         checkpoint=lambda done, total: report(progress, done, total, f"{METHOD}: background"))
+    report(progress, 0, int(max_iter), f"{METHOD}: stage bumps")
+    locs, jumps = _without_stage_bumps(locs)
     problem, state, parameters, pre_3d = _set_up(
         locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
         window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,
@@ -342,10 +363,13 @@ def estimate_drift_smss_bayes(
         drift = np.column_stack([drift, z.drift_nm])
         std = np.column_stack([std, z.std_nm])
         parameters.update(z.parameters)
+    drift[:, :2] += jump_steps_nm(jumps, len(frames))
     drift -= drift[0]
     grid_nm = problem.grid.pixel_nm
     parameters.update({"background_singles_ratio": singles_ratio, "background_left_out": len(full) - len(locs)
                        if singles_ratio > BACKGROUND_SINGLES_EXCESS else 0})
+    parameters["stage_bumps"] = [{"frame": int(frames[j.frame]), "size_nm": float(np.hypot(*j.vector_nm))}
+                                 for j in jumps]
     parameters.update({"window_half_width_nm": window_used * grid_nm,
                        "step_std_nm": [float(v * grid_nm) for v in state.sigma_px], "step_source": state.step_source})
     diagnostics = SmssDiagnostics(bin_centres=centres, bin_drift_nm=drift_bins, drift_change_nm=history,

@@ -1,20 +1,19 @@
-"""Stage bumps: link breaks, displaced links, the jump's size, and plss-tracks following them."""
+"""Stage bumps: link breaks, displaced links, the jump's size, and plss-tracks and smss-bayes following them."""
 
 import numpy as np
 import pytest
 
 from smlm_drift import drift_rmse_nm
 from smlm_drift.estimators import estimate_drift
-from smlm_drift.estimators.plss.jumps import displaced_link_frames, jump_vector_nm, link_break_frames
+from smlm_drift.estimators.common.jumps import displaced_link_frames, jump_vector_nm, link_break_frames
 from smlm_drift.simulate import simulate
 from smlm_drift.simulate.confounders import add_confounders
 
 #: A jump measured from the displacements of ~10 revisited sites (5 nm error): within this of the truth (nm).
 TOL_JUMP_NM = 1.5
-#: plss-tracks on DNA-PAINT-like data with a 40 nm bump: RMSE (nm) it stays below (measured: 1.24 nm before
-#: stage bumps were found, 0.60 nm since; 0.58 nm on the same data without the bump).
-TOL_BUMP_RMSE_NM = 0.9
-
+#: RMSE (nm) on DNA-PAINT-like data with a 40 nm bump, per method (measured before stage bumps were found /
+#: since / on the same data without the bump: plss-tracks 1.24 / 0.60 / 0.58, smss-bayes 1.05 / 0.69 / 0.68).
+TOL_BUMP_RMSE_NM = {"plss-tracks": 0.9, "smss-bayes": 0.85}
 
 def _sites(n_frames=200, jump_frame=100, jump=(25.0, -15.0), sigma=5.0, seed=0):
     """Ten sites each seen in every frame: positions (n, 2) uncorrected, frame index, and their links
@@ -60,13 +59,14 @@ def bumped():
     return sim, add_confounders(sim, n_bumps=1, bump_nm=40.0, rng=22)
 
 
-def test_plss_tracks_follows_a_stage_bump(bumped):
+@pytest.mark.parametrize("method", ["plss-tracks", "smss-bayes"])
+def test_the_track_methods_follow_a_stage_bump(bumped, method):
     clean, sim = bumped
     steps = np.linalg.norm(np.diff(sim.truth.drift.drift_nm[:, :2], axis=0), axis=1)
     into = int(sim.truth.drift.frames[np.argmax(steps) + 1])
-    result = estimate_drift(sim.locs, method="plss-tracks")
+    result = estimate_drift(sim.locs, method=method)
     assert [b["frame"] for b in result.parameters["stage_bumps"]] == [into]
     assert abs(result.parameters["stage_bumps"][0]["size_nm"] - 40.0) < 5.0
-    assert drift_rmse_nm(result, sim.truth.drift) < TOL_BUMP_RMSE_NM
+    assert drift_rmse_nm(result, sim.truth.drift) < TOL_BUMP_RMSE_NM[method]
     # no bump where there is none
-    assert estimate_drift(clean.locs, method="plss-tracks").parameters["stage_bumps"] == []
+    assert estimate_drift(clean.locs, method=method).parameters["stage_bumps"] == []

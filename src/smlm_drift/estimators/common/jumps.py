@@ -7,7 +7,8 @@ their usual links.  :func:`link_break_frames` finds frame pairs with far fewer l
 :func:`jump_vector_nm` measures the jump there as the most frequent displacement between the
 localizations of the frames before and those of the frames after (sites seen on both sides move together,
 chance pairs spread over the search area).  plss-tracks adds the jumps to its first pass before it groups
-localizations into sites (a site split by a jump shows no jump at all) and frees the prior's step there.
+localizations into sites (a site split by a jump shows no jump at all) and frees the prior's step there;
+smss-bayes takes them out of the localizations before its smoother and adds them back to its trace.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["StageJump", "link_break_frames", "displaced_link_frames", "jump_vector_nm", "stage_jumps",
+__all__ = ["StageJump", "jump_steps_nm", "link_break_frames", "displaced_link_frames", "jump_vector_nm", "stage_jumps",
            "BREAK_LINK_FRACTION", "MIN_EXPECTED_LINKS", "DISPLACEMENT_SIGNIFICANCE", "JUMP_WINDOW_FRAMES",
            "MIN_JUMP_PAIRS", "JUMP_PEAK_RATIO", "MIN_JUMP_SIGMAS"]
 
@@ -135,16 +136,49 @@ def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.nda
                 sigma_nm: float, search_nm: float) -> list[StageJump]:
     """The jumps at the link breaks (:func:`link_break_frames`) and displaced links
     (:func:`displaced_link_frames`) that measure (:func:`jump_vector_nm`, bins of 2 `sigma_nm`) at least
-    ``MIN_JUMP_SIGMAS`` `sigma_nm`; `positions_nm` are uncorrected (a first pass spreads a jump over its
+    ``MIN_JUMP_SIGMAS`` `sigma_nm` and as many standard deviations of a random walk's motion between the
+    two windows (the links' per-frame step variance ``q``, over ``JUMP_WINDOW_FRAMES`` frames and two axes,
+    when ``q`` is resolved); `positions_nm` are uncorrected (a first pass spreads a jump over its
     segment, so corrected positions show only part of it), `links` consecutive-frame links."""
     candidates = np.union1d(link_break_frames(frame_index, links, n_frames=n_frames),
                             displaced_link_frames(positions_nm, frame_index, links, n_frames=n_frames, sigma_nm=sigma_nm))
+    if len(candidates) == 0:
+        return []
+    # a random-walk drift moves the sites between the two windows too: a jump must beat that motion
+    walk = MIN_JUMP_SIGMAS * np.sqrt(2.0 * _resolved_step_variance_nm2(positions_nm, frame_index, links, candidates,
+                                                                         n_frames=n_frames, sigma_nm=sigma_nm)
+                                     * JUMP_WINDOW_FRAMES)
+    shortest = max(MIN_JUMP_SIGMAS * sigma_nm, walk)
     out: list[StageJump] = []
     for frame in candidates:
         if out and frame - out[-1].frame <= 1:  # one jump seen by two adjacent pairs
             continue
         found = jump_vector_nm(positions_nm, frame_index, int(frame), search_nm=search_nm, bin_nm=2.0 * sigma_nm)
-        if found is not None and np.linalg.norm(found[0]) >= MIN_JUMP_SIGMAS * sigma_nm:
+        if found is not None and np.linalg.norm(found[0]) >= shortest:
             out.append(StageJump(frame=int(frame), vector_nm=(float(found[0][0]), float(found[0][1])),
                                  n_pairs=found[1]))
     return out
+
+
+def _resolved_step_variance_nm2(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.ndarray,
+                                candidates: np.ndarray, *, n_frames: int, sigma_nm: float) -> float:
+    """The links' per-frame step variance (nm^2, mean of x and y) by moments, without the candidate frame
+    pairs (a jump's own displacement would count as drift), 0 unless 3 standard errors above 0."""
+    from smlm_drift.estimators.common.linking import mean_link_displacement
+
+    y, m = mean_link_displacement(positions_nm[:, :2], frame_index, links, first_frame=0, n_pairs=n_frames - 1)
+    keep = m > 0
+    keep[np.asarray(candidates, dtype=np.int64) - 1] = False
+    if keep.sum() < 10:
+        return 0.0
+    excess = (y[keep] ** 2 - (2 * sigma_nm**2 / m[keep])[:, None]).mean(axis=1)
+    q = float(np.mean(excess))
+    return q if q > 3.0 * float(np.std(excess)) / np.sqrt(len(excess)) else 0.0
+
+
+def jump_steps_nm(jumps: list[StageJump], n_frames: int) -> np.ndarray:
+    """The drift the `jumps` add, shape (n_frames, 2) nm: each jump's vector from its frame index on."""
+    step = np.zeros((n_frames, 2))
+    for j in jumps:
+        step[j.frame:] += j.vector_nm
+    return step
