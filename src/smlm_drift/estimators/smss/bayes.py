@@ -128,25 +128,28 @@ def _single_frame(locs: LocalizationTable, start: float, axes: tuple[str, ...]) 
 SET_UP_STEPS = 7
 
 
-def _without_stage_bumps(locs: LocalizationTable) -> tuple[LocalizationTable, list]:
+def _without_stage_bumps(locs: LocalizationTable) -> tuple[LocalizationTable, list, np.ndarray | None]:
     """`locs` with its stage bumps (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`, on the
-    consecutive-frame links of the uncorrected positions) taken out, and the bumps; `locs` itself without
-    any.  The smoother's random walk would spread a bump of tens of nm over many bins; the trace gets the
-    bumps back, and the smoother follows what their measurement missed."""
+    consecutive-frame links of the uncorrected positions) taken out, the bumps, and those links when no
+    bump changed the table (None: link again).  The smoother's random walk would spread a bump of tens of
+    nm over many bins; the trace gets the bumps back, and the smoother follows what their measurement
+    missed."""
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
-    jumps = stage_jumps(locs.positions_nm(("x", "y")), locs.frame - locs.first_frame, consecutive_links(locs),
+    links = consecutive_links(locs)
+    jumps = stage_jumps(locs.positions_nm(("x", "y")), locs.frame - locs.first_frame, links,
                         n_frames=len(frames), sigma_nm=median_uncertainty_nm(locs), search_nm=JUMP_SEARCH_NM)
     if not jumps:
-        return locs, []
+        return locs, [], links
     step = DriftResult(frames=frames, drift_nm=jump_steps_nm(jumps, len(frames)), axes=("x", "y"))
-    return apply_drift(locs, step, extrapolate="hold"), jumps
+    return apply_drift(locs, step, extrapolate="hold"), jumps, None
 
 
 def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_nm, window_half_width_nm,
-            step_std_nm, exclude_events, use_links, density, tol_nm, max_iter, estimate_z: bool, progress: Progress
-            ) -> tuple[SmootherProblem, SmootherState, dict, DriftResult | None]:
-    """Pre-estimate, data-derived defaults, validation, grid, bins, events and links: the problem, the
-    first state, the options as resolved, and the pre-estimate (with z when `estimate_z`)."""
+            step_std_nm, exclude_events, use_links, density, tol_nm, max_iter, estimate_z: bool, progress: Progress,
+            links: np.ndarray | None = None) -> tuple[SmootherProblem, SmootherState, dict, DriftResult | None]:
+    """Pre-estimate, data-derived defaults, validation, grid, bins, events and links (`links`: the
+    consecutive-frame links of `locs` when already made): the problem, the first state, the options as
+    resolved, and the pre-estimate (with z when `estimate_z`)."""
     # lateral only: z starts from the z smoother's own coarse pass, cheaper than RCC's z profiles (storm-3d:
     # 1.7 s instead of 3.8-6.4 s + 0.7 s, the same z to 0.01 nm), and the lateral result stays the 2D one
     pre_3d = first_pass(locs, caller=METHOD, estimate_z=False, max_pair_separation_segments=PRE_PAIR_SEPARATION,
@@ -160,7 +163,7 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
     sigma = median_uncertainty_nm(locs)
     xy = locs.positions_nm(("x", "y"))
     report(progress, 1, SET_UP_STEPS, phase)
-    links = consecutive_links(locs)
+    links = consecutive_links(locs) if links is None else links
     report(progress, 2, SET_UP_STEPS, phase)
     q_moments, q_error = link_step_moments_nm2(xy, locs.frame, links, sigma_nm=sigma)
     link_q = np.maximum(np.nan_to_num(q_moments, nan=MIN_STEP_VARIANCE_NM2), MIN_STEP_VARIANCE_NM2)
@@ -315,12 +318,12 @@ def estimate_drift_smss_bayes(
         locs, link_radius_nm=default_link_radius_nm(sigma_nm=median_uncertainty_nm(locs), step_nm=BACKGROUND_STEP_NM),
         checkpoint=lambda done, total: report(progress, done, total, f"{METHOD}: background"))
     report(progress, 0, int(max_iter), f"{METHOD}: stage bumps")
-    locs, jumps = _without_stage_bumps(locs)
+    locs, jumps, links = _without_stage_bumps(locs)
     problem, state, parameters, pre_3d = _set_up(
         locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
         window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,
         use_links=use_links, density=density, tol_nm=tol_nm, max_iter=max_iter, estimate_z="z" in axes,
-        progress=progress)
+        progress=progress, links=links)
     drift_bins = state.d0_nm.copy()
     history: list[float] = []
     used: list[str] = []
