@@ -19,7 +19,7 @@ import numpy as np
 
 __all__ = ["StageJump", "jump_steps_nm", "link_break_frames", "displaced_link_frames", "jump_vector_nm", "stage_jumps",
            "BREAK_LINK_FRACTION", "MIN_EXPECTED_LINKS", "DISPLACEMENT_SIGNIFICANCE", "JUMP_WINDOW_FRAMES",
-           "MIN_JUMP_PAIRS", "JUMP_PEAK_RATIO", "MIN_JUMP_SIGMAS"]
+           "MIN_JUMP_PAIRS", "JUMP_PEAK_RATIO", "JUMP_DOMINANCE", "MIN_JUMP_SIGMAS"]
 
 #: A frame pair is a link break when it has at most this fraction of the links its neighbours predict ...
 BREAK_LINK_FRACTION = 0.2
@@ -32,12 +32,19 @@ DISPLACEMENT_SIGNIFICANCE = 5.0
 MIN_JUMP_SIGMAS = 3.0
 #: Frame pairs on each side whose displacements give the neighbours' median and spread.
 _DISPLACEMENT_NEIGHBOURS = 25
+#: With at least this many links across a candidate pair, the jump is searched within
+#: ``LINKED_SEARCH_SIGMAS`` localization errors of their mean displacement (else within the search radius).
+MIN_LINKS_ACROSS = 3
+LINKED_SEARCH_SIGMAS = 6.0
 #: Frames on each side of a break whose localizations measure the jump.
 JUMP_WINDOW_FRAMES = 20
 #: The jump's displacement peak holds at least this many localization pairs ...
 MIN_JUMP_PAIRS = 20
-#: ... and this many times the pairs at zero displacement (no jump: the peak is at 0).
+#: ... and this many times the pairs at zero displacement (no jump: the peak is at 0) ...
 JUMP_PEAK_RATIO = 1.5
+#: ... and its bin this many times any bin more than two bins away (sites of a half of the data, or sparse
+#: ones, can put a chance peak of cluster-to-cluster pairs above the jump's).
+JUMP_DOMINANCE = 2.0
 #: Neighbouring frame pairs whose links predict a pair's count (on each side).
 _NEIGHBOURS = 5
 
@@ -103,28 +110,37 @@ def displaced_link_frames(positions_nm: np.ndarray, frame_index: np.ndarray, lin
 
 
 def jump_vector_nm(positions_nm: np.ndarray, frame_index: np.ndarray, frame: int, *, search_nm: float,
-                   bin_nm: float) -> tuple[np.ndarray, int] | None:
+                   bin_nm: float, centre_nm: np.ndarray | None = None) -> tuple[np.ndarray, int] | None:
     """The jump into `frame`: the peak of the displacements from the localizations of the
-    ``JUMP_WINDOW_FRAMES`` frames before to those of the frames from `frame` on, within `search_nm`
-    (histogram bins of `bin_nm`, refined by the mean displacement within one bin of the peak).  None when
-    the peak holds fewer than ``MIN_JUMP_PAIRS`` pairs or less than ``JUMP_PEAK_RATIO`` times the pairs
-    near zero displacement.  Returns the vector (x, y) nm and the pairs at the peak."""
+    ``JUMP_WINDOW_FRAMES`` frames before to those of the frames from `frame` on, within `search_nm` of
+    `centre_nm` (default 0; histogram bins of `bin_nm`, refined by the mean displacement within one bin of
+    the peak).  None when the peak holds fewer than ``MIN_JUMP_PAIRS`` pairs or less than
+    ``JUMP_PEAK_RATIO`` times the pairs near zero displacement, or, searched around 0, when its bin holds
+    less than ``JUMP_DOMINANCE`` times any bin more than two bins away.  Returns the vector (x, y) nm and
+    the pairs at the peak."""
     from scipy.spatial import cKDTree
 
     before = positions_nm[(frame_index >= frame - JUMP_WINDOW_FRAMES) & (frame_index < frame), :2]
     after = positions_nm[(frame_index >= frame) & (frame_index < frame + JUMP_WINDOW_FRAMES), :2]
     if len(before) < MIN_JUMP_PAIRS or len(after) < MIN_JUMP_PAIRS:
         return None
-    pairs = cKDTree(before).query_ball_tree(cKDTree(after), r=search_nm)
+    centre = np.zeros(2) if centre_nm is None else np.asarray(centre_nm, dtype=float)
+    pairs = cKDTree(before + centre).query_ball_tree(cKDTree(after), r=search_nm)
     i = np.repeat(np.arange(len(before)), [len(p) for p in pairs])
     j = np.fromiter((k for p in pairs for k in p), dtype=np.int64, count=len(i))
     if len(i) == 0:
         return None
     shift = after[j] - before[i]
-    edges = np.arange(-search_nm, search_nm + bin_nm, bin_nm)
-    hist, _, _ = np.histogram2d(shift[:, 0], shift[:, 1], bins=(edges, edges))
+    edges_x = centre[0] + np.arange(-search_nm, search_nm + bin_nm, bin_nm)
+    edges_y = centre[1] + np.arange(-search_nm, search_nm + bin_nm, bin_nm)
+    hist, _, _ = np.histogram2d(shift[:, 0], shift[:, 1], bins=(edges_x, edges_y))
     px, py = np.unravel_index(int(np.argmax(hist)), hist.shape)
-    peak = np.array([(edges[px] + edges[px + 1]) / 2, (edges[py] + edges[py + 1]) / 2])
+    peak = np.array([(edges_x[px] + edges_x[px + 1]) / 2, (edges_y[py] + edges_y[py + 1]) / 2])
+    if centre_nm is None:
+        rest = hist.copy()
+        rest[max(px - 2, 0):px + 3, max(py - 2, 0):py + 3] = 0
+        if hist[px, py] < JUMP_DOMINANCE * rest.max():  # another displacement as frequent: no single jump
+            return None
     near = np.linalg.norm(shift - peak, axis=1) <= bin_nm
     at_zero = int(np.count_nonzero(np.linalg.norm(shift, axis=1) <= bin_nm))
     if near.sum() < MIN_JUMP_PAIRS or near.sum() < JUMP_PEAK_RATIO * max(at_zero, 1):
@@ -149,11 +165,18 @@ def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.nda
                                                                          n_frames=n_frames, sigma_nm=sigma_nm)
                                      * JUMP_WINDOW_FRAMES)
     shortest = max(MIN_JUMP_SIGMAS * sigma_nm, walk)
+    pair = frame_index[links[:, 0]]
     out: list[StageJump] = []
     for frame in candidates:
         if out and frame - out[-1].frame <= 1:  # one jump seen by two adjacent pairs
             continue
-        found = jump_vector_nm(positions_nm, frame_index, int(frame), search_nm=search_nm, bin_nm=2.0 * sigma_nm)
+        across = links[pair == frame - 1]
+        if len(across) >= MIN_LINKS_ACROSS:  # the links across measure the jump roughly: search around them
+            centre = np.mean(positions_nm[across[:, 1], :2] - positions_nm[across[:, 0], :2], axis=0)
+            found = jump_vector_nm(positions_nm, frame_index, int(frame), search_nm=LINKED_SEARCH_SIGMAS * sigma_nm,
+                                   bin_nm=2.0 * sigma_nm, centre_nm=centre)
+        else:
+            found = jump_vector_nm(positions_nm, frame_index, int(frame), search_nm=search_nm, bin_nm=2.0 * sigma_nm)
         if found is not None and np.linalg.norm(found[0]) >= shortest:
             out.append(StageJump(frame=int(frame), vector_nm=(float(found[0][0]), float(found[0][1])),
                                  n_pairs=found[1]))
