@@ -246,6 +246,7 @@ def _run_checked(locs: LocalizationTable, name: str, *, progress: Progress,
             # refuses the method is quick (it has next to nothing to work on)
             for text in check_data(locs, method=name):
                 warnings.warn(f"{name}: {text}", DataSufficiencyWarning, stacklevel=2)
+            report(progress, 1, 1, f"{name}: checking the data")  # the progress ends complete
     finally:
         for w in caught:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
