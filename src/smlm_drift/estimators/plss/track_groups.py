@@ -80,7 +80,7 @@ GAP_CHI2 = 20.0
 
 
 def bridged_gap_frames(positions_nm: np.ndarray, frames: np.ndarray, *, link_radius_nm: float,
-                       max_gap_frames: int) -> int:
+                       max_gap_frames: int, checkpoint: Callable[[int, int], None] | None = None) -> int:
     """The largest gap (frames, 1 .. `max_gap_frames`) worth bridging: every gap up to it links track
     ends to track starts more often than chance (``GAP_EXCESS_FACTOR``, against ``CHANCE_GAPS_FRAMES``).
 
@@ -90,11 +90,13 @@ def bridged_gap_frames(positions_nm: np.ndarray, frames: np.ndarray, *, link_rad
     after: at 10-15 nm between sites and a link radius of several precisions, such false links put two
     sites into one track (measured on the DNA-PAINT-like clusters of benchmarks/robustness.py).  Where
     chance links are rare (fewer than ``CHANCE_PER_END_MAX`` per track end) every gap is bridged: the
-    consistency test of :func:`group_tracks` refuses the worst of the false links.
+    consistency test of :func:`group_tracks` refuses the worst of the false links.  `checkpoint(done,
+    total)` is called within the two linkings (raise from it to cancel).
     """
     if max_gap_frames <= 1:
         return int(max_gap_frames)
-    consecutive = link_frames(positions_nm, frames, link_radius_nm=link_radius_nm, gap_frames=1)
+    consecutive = link_frames(positions_nm, frames, link_radius_nm=link_radius_nm, gap_frames=1,
+                              checkpoint=checkpoint)
     has_next = np.zeros(len(frames), bool)
     has_prev = np.zeros(len(frames), bool)
     has_next[consecutive[:, 0]] = True
@@ -104,7 +106,8 @@ def bridged_gap_frames(positions_nm: np.ndarray, frames: np.ndarray, *, link_rad
     gaps = tuple(range(2, int(max_gap_frames) + 1))
     if not chance_gaps:
         return int(max_gap_frames)
-    all_links = link_frames(positions_nm, frames, link_radius_nm=link_radius_nm, gap_frames=gaps + chance_gaps)
+    all_links = link_frames(positions_nm, frames, link_radius_nm=link_radius_nm, gap_frames=gaps + chance_gaps,
+                            checkpoint=checkpoint)
     gap_of = frames[all_links[:, 1]] - frames[all_links[:, 0]]
     end_to_start = ~has_next[all_links[:, 0]] & ~has_prev[all_links[:, 1]]
     counts = {g: int(np.count_nonzero(end_to_start & (gap_of == g))) for g in gaps + chance_gaps}

@@ -366,7 +366,9 @@ def estimate_drift_plss_tracks(
     order = np.ones(len(lateral), dtype=np.int64)
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: gaps worth bridging")
     gap = bridged_gap_frames(data.pos - drift[data.frame_index], data.frame, link_radius_nm=radius,
-                             max_gap_frames=int(max_gap_frames))
+                             max_gap_frames=int(max_gap_frames),
+                             checkpoint=lambda done, total: report(progress, done, total,
+                                                                   f"{METHOD}: gaps worth bridging"))
     group, rounds, changes = _rounds(data, drift, q, order, orders, velocity_std, radius=radius,
                                      site_radius=site_radius, sigma=sigma, max_gap_frames=gap, max_iter=int(max_iter),
                                      jumps=jumps, tol_nm=tol_nm, learn_prior=step_std_nm is None, progress=progress)

@@ -128,7 +128,8 @@ def _single_frame(locs: LocalizationTable, start: float, axes: tuple[str, ...]) 
 SET_UP_STEPS = 7
 
 
-def _without_stage_bumps(locs: LocalizationTable) -> tuple[LocalizationTable, list, np.ndarray | None]:
+def _without_stage_bumps(locs: LocalizationTable, progress: Progress = None
+                         ) -> tuple[LocalizationTable, list, np.ndarray | None]:
     """`locs` with its stage bumps (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`, on the
     consecutive-frame links of the uncorrected positions) taken out, the bumps, and those links when no
     bump changed the table (None: link again).  The smoother's random walk would spread a bump of tens of
@@ -136,6 +137,7 @@ def _without_stage_bumps(locs: LocalizationTable) -> tuple[LocalizationTable, li
     missed."""
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     links = consecutive_links(locs)
+    report(progress, 1, 2, f"{METHOD}: stage bumps")
     jumps = stage_jumps(locs.positions_nm(("x", "y")), locs.frame - locs.first_frame, links,
                         n_frames=len(frames), sigma_nm=median_uncertainty_nm(locs), search_nm=JUMP_SEARCH_NM)
     if not jumps:
@@ -318,7 +320,7 @@ def estimate_drift_smss_bayes(
         locs, link_radius_nm=default_link_radius_nm(sigma_nm=median_uncertainty_nm(locs), step_nm=BACKGROUND_STEP_NM),
         checkpoint=lambda done, total: report(progress, done, total, f"{METHOD}: background"))
     report(progress, 0, int(max_iter), f"{METHOD}: stage bumps")
-    locs, jumps, links = _without_stage_bumps(locs)
+    locs, jumps, links = _without_stage_bumps(locs, progress)
     problem, state, parameters, pre_3d = _set_up(
         locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
         window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,

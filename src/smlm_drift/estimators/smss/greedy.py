@@ -58,10 +58,12 @@ def _iterate(locs: LocalizationTable, *, one_d: bool, grid: Grid, bins: Bins, dr
             report(progress, done, total, f"{method}: iteration {iteration} of {max_iter}: bins")
 
         corrected = xy - segments_to_frames(bins.centres, drift_bins, locs.frame, kind="linear")
+        checkpoint(0, bins.n)
         new = np.zeros_like(drift_bins)
         if one_d:
             for axis in range(2):
                 log_theta = marginal_log_density(corrected[:, axis], grid, axis, smooth_sigma_nm)
+                checkpoint(0, bins.n)
                 coord = ((xy[:, axis] - (grid.x0, grid.y0)[axis]) / grid.pixel_nm)[:, None]
                 axis_drift, axis_surfaces = greedy_pass(log_theta, grid, coord, bins, d_max,
                                                         drift_bins[:, axis:axis + 1], checkpoint=checkpoint)
@@ -69,6 +71,7 @@ def _iterate(locs: LocalizationTable, *, one_d: bool, grid: Grid, bins: Bins, dr
                 surfaces = axis_surfaces if axis == 0 else surfaces
         else:
             log_theta = density_grid(corrected, grid, smooth_sigma_nm=smooth_sigma_nm)
+            checkpoint(0, bins.n)
             coords = np.column_stack([(xy[:, 1] - grid.y0) / grid.pixel_nm, (xy[:, 0] - grid.x0) / grid.pixel_nm])
             new, surfaces = greedy_pass(log_theta, grid, coords, bins, d_max, drift_bins, checkpoint=checkpoint)
         change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))

@@ -18,7 +18,7 @@ from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.common.contract import options_contract
 from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.common.outliers import covering_frames, without_far_outliers
-from smlm_drift.estimators.common.progress import Progress
+from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.xcorr.correlate import correlate_segments, resolve_options
 from smlm_drift.table import LocalizationTable
 
@@ -89,6 +89,7 @@ def estimate_drift_dcc(
     microscopy. Opt. Express 19, 15009-15019 (2011).
     """
     work = without_far_outliers(locs, method="dcc", what="the correlation renders")
+    report(progress, 0, 1, "dcc: defaults from the data")
     opts = resolve_options(work, "dcc", segment_frames=segment_frames, render_pixel_nm=render_pixel_nm,
                            blur_sigma_nm=blur_sigma_nm, max_drift_nm=max_drift_nm, rmax_nm=None,
                            max_pair_separation_segments=None, interpolation=interpolation, estimate_z=estimate_z)
@@ -152,6 +153,7 @@ def estimate_drift_mcc(
     redundant cross-correlation algorithm. Opt. Express 22, 15982-15991 (2014).
     """
     work = without_far_outliers(locs, method="mcc", what="the correlation renders")
+    report(progress, 0, 1, "mcc: defaults from the data")
     opts = resolve_options(work, "mcc", segment_frames=segment_frames, render_pixel_nm=render_pixel_nm,
                            blur_sigma_nm=blur_sigma_nm, max_drift_nm=max_drift_nm, rmax_nm=None,
                            max_pair_separation_segments=max_pair_separation_segments, interpolation=interpolation,
@@ -227,6 +229,7 @@ def estimate_drift_rcc(
     redundant cross-correlation algorithm. Opt. Express 22, 15982-15991 (2014).
     """
     work = without_far_outliers(locs, method="rcc", what="the correlation renders")
+    report(progress, 0, 1, "rcc: defaults from the data")
     opts = resolve_options(work, "rcc", segment_frames=segment_frames, render_pixel_nm=render_pixel_nm,
                            blur_sigma_nm=blur_sigma_nm, max_drift_nm=max_drift_nm, rmax_nm=rmax_nm,
                            max_pair_separation_segments=max_pair_separation_segments, interpolation=interpolation,
