@@ -36,6 +36,7 @@ def group_tracks(
                             checkpoint=(lambda done, total: step(done)) if checkpoint is not None else None)
     if sigma_nm is not None and max_gap_frames > 1:
         all_links = _consistent_gap_links(positions_nm, frames, all_links, sigma_nm=sigma_nm)
+        step(steps - 2)
     track = tracks_from_links(len(frames), all_links)
     step(steps - 1)
     if site_radius_nm <= 0 or track.max() < 1:
