@@ -121,9 +121,10 @@ def _start(locs: LocalizationTable, first_pass: str | DriftResult, frames: np.nd
 
 def _with_jumps(locs: LocalizationTable, first_pass: str | DriftResult, drift: np.ndarray, first: DriftResult | None,
                 frames: np.ndarray, jumps: list, progress: Progress) -> tuple[np.ndarray, DriftResult | None]:
-    """The lateral drift to start from with the stage `jumps` (:class:`~smlm_drift.estimators.common.jumps.StageJump`) in it: the RCC
-    first pass run again on the localizations with the jumps taken out, the jumps added back (a given
-    first pass, or none: the jumps added to it)."""
+    """The lateral drift to start from with the stage `jumps`
+    (:class:`~smlm_drift.estimators.common.jumps.StageJump`) in it: the RCC first pass run again on the
+    localizations with the jumps taken out, the jumps added back (a given first pass, or none: the jumps
+    added to it)."""
     step = jump_steps_nm(jumps, len(frames))
     if first_pass != "rcc" or first is None:
         return drift + step, first
@@ -158,7 +159,8 @@ def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.nd
                 checkpoint: Callable[[int, int], None] | None = None) -> None:
     """One round of MAP solves, axis by axis (in place in `drift`, `q`, `order`); with `learn_prior` the
     prior is re-learned from the per-frame measurements and the axis solved again with it.  The prior's
-    steps into the frames `jumps` (per axis, frame indices; stage bumps, :mod:`~smlm_drift.estimators.common.jumps`) are free."""
+    steps into the frames `jumps` (per axis, frame indices; stage bumps,
+    :mod:`~smlm_drift.estimators.common.jumps`) are free."""
     used = group >= 0
     _, g = np.unique(group[used], return_inverse=True)
     frame_index = data.frame_index[used]
