@@ -15,16 +15,16 @@ TOL_JUMP_NM = 1.5
 #: since / on the same data without the bump: plss-tracks 1.24 / 0.60 / 0.58, smss-bayes 1.05 / 0.69 / 0.68).
 TOL_BUMP_RMSE_NM = {"plss-tracks": 0.9, "smss-bayes": 0.85}
 
-def _sites(n_frames=200, jump_frame=100, jump=(25.0, -15.0), sigma=5.0, seed=0):
-    """Ten sites each seen in every frame: positions (n, 2) uncorrected, frame index, and their links
+def _sites(n_frames=200, jump_frame=100, jump=(25.0, -15.0), sigma=5.0, seed=0, n_sites=10):
+    """`n_sites` sites each seen in every frame: positions (n, 2) uncorrected, frame index, and their links
     (each site's localizations in consecutive frames)."""
     rng = np.random.default_rng(seed)
-    sites = rng.uniform(0, 2000, (10, 2))
-    frame = np.repeat(np.arange(n_frames), 10)
-    site = np.tile(np.arange(10), n_frames)
+    sites = rng.uniform(0, 2000, (n_sites, 2))
+    frame = np.repeat(np.arange(n_frames), n_sites)
+    site = np.tile(np.arange(n_sites), n_frames)
     drift = np.where((np.arange(n_frames) >= jump_frame)[:, None], np.asarray(jump), 0.0)
     pos = sites[site] + drift[frame] + rng.normal(0, sigma, (len(frame), 2))
-    index = np.arange(len(frame)).reshape(n_frames, 10)
+    index = np.arange(len(frame)).reshape(n_frames, n_sites)
     links = np.column_stack([index[:-1].ravel(), index[1:].ravel()])
     return pos, frame, links
 
@@ -41,6 +41,17 @@ def test_displaced_links_mark_the_jump_and_nothing_else():
     np.testing.assert_array_equal(displaced_link_frames(pos, frame, links, n_frames=200, sigma_nm=5.0), [100])
     still, frame, links = _sites(jump=(0.0, 0.0))
     assert len(displaced_link_frames(still, frame, links, n_frames=200, sigma_nm=5.0)) == 0
+
+
+@pytest.mark.parametrize("seed", [1, 9, 10])
+def test_a_diagonal_jump_is_found_like_an_axial_one(seed):
+    # 40 links per pair (error sqrt(2 / 40) 5 nm = 1.12 nm per axis); a jump of 6 of those errors along x,
+    # and as long at 45 degrees: with these seeds' noise 3.8-4.7 errors per axis, which neither axis alone
+    # would flag (the test was once per axis)
+    length = 6.0 * np.sqrt(2.0 / 40.0) * 5.0
+    for direction in ([1.0, 0.0], [np.sqrt(0.5), np.sqrt(0.5)]):
+        pos, frame, links = _sites(jump=tuple(length * np.array(direction)), n_sites=40, seed=seed)
+        np.testing.assert_array_equal(displaced_link_frames(pos, frame, links, n_frames=200, sigma_nm=5.0), [100])
 
 
 def test_the_jump_is_the_displacement_of_the_revisited_sites():

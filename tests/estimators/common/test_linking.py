@@ -72,3 +72,30 @@ def test_link_step_moments_resolve_a_random_walk_and_not_a_slow_drift():
     q, error = _moments("smooth")
     # 100 nm over 3000 frames: ~1e-3 nm^2 per frame, far below what the links resolve
     assert np.all(np.abs(q) < 3 * error)
+
+
+def _walking_sites(*, n_frames=400, n_sites=20, step_nm=3.0, jump_nm=0.0, sigma=5.0, seed=3):
+    """Sites seen in every frame under a random walk of `step_nm` per frame and axis, with a jump of
+    `jump_nm` (x) into frame 200: positions, frames and the true links (each site frame to frame)."""
+    rng = np.random.default_rng(seed)
+    drift = np.cumsum(rng.normal(0, step_nm, (n_frames, 2)), axis=0)
+    drift[200:, 0] += jump_nm
+    sites = rng.uniform(0, 5000, (n_sites, 2))
+    frame = np.repeat(np.arange(n_frames), n_sites)
+    pos = sites[np.tile(np.arange(n_sites), n_frames)] + drift[frame] + rng.normal(0, sigma, (len(frame), 2))
+    index = np.arange(len(frame)).reshape(n_frames, n_sites)
+    return pos, frame, np.column_stack([index[:-1].ravel(), index[1:].ravel()])
+
+
+def test_the_resolved_step_variance_leaves_a_jump_out_and_a_still_sample_at_zero():
+    from smlm_drift.estimators.common.linking import resolved_step_variance_nm2
+
+    pos, frame, links = _walking_sites(jump_nm=200.0)
+    # counted, a 200 nm jump in one of 399 frame pairs (200^2 / 2 nm^2 of excess) swamps the standard error
+    whole = resolved_step_variance_nm2(pos, frame, links, sigma_nm=5.0, first_frame=0, n_pairs=399)
+    assert abs(whole - 9.0) > 5.0
+    without = resolved_step_variance_nm2(pos, frame, links, sigma_nm=5.0, first_frame=0, n_pairs=399,
+                                         exclude_pairs=[199])
+    assert abs(without - 9.0) < 2.0  # 3 nm per frame; ~400 pairs of 20 links: a standard error of ~0.7 nm^2
+    still = resolved_step_variance_nm2(*_walking_sites(step_nm=0.0), sigma_nm=5.0, first_frame=0, n_pairs=399)
+    assert still == 0.0  # within its standard errors of 0: not resolved

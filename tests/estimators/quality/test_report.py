@@ -145,3 +145,59 @@ def test_the_error_estimate_reports_progress_and_can_be_cancelled(random_walk, p
         with pytest.raises(_Stop):
             estimate_drift(random_walk.locs, method="rcc", quality=True, progress=progress)
     assert seen[-1].startswith(phase_start)
+
+
+@pytest.fixture(scope="module")
+def bumped():
+    """DNA-PAINT-like clusters under a smooth drift with one 40 nm stage bump (and the same without)."""
+    from smlm_drift.simulate.confounders import add_confounders
+
+    sim = simulate(structure="clusters", n_clusters=80, sites_per_cluster=8, field_nm=8000, n_frames=3000,
+                   locs_per_frame=20, on_time_frames=5, sigma_nm=6, drift="smooth", drift_max_nm=150, rng=21)
+    return sim, add_confounders(sim, n_bumps=1, bump_nm=40.0, rng=22)
+
+
+#: The segment response to a found bump against the analytic value (relative): the bump is measured
+#: from the links (~1 nm off) and the frames hold unequal numbers of localizations.
+TOL_JUMP_RESPONSE = 0.1
+
+
+def test_a_segment_method_spreads_a_stage_bump_over_its_segment(bumped):
+    from smlm_drift.estimators.quality.report import segment_jump_error_nm
+    from smlm_drift.estimators.xcorr.diagnostics import XcorrDiagnostics
+
+    clean, sim = bumped
+    steps = np.linalg.norm(np.diff(sim.truth.drift.drift_nm[:, :2], axis=0), axis=1)
+    into = int(np.argmax(steps) + 1)
+    length, n_frames = 100, 3000
+    # segments of 100 frames with the bump at the middle of one of them
+    starts = np.arange((into - length // 2) % length - length, n_frames, length)
+    bounds = np.column_stack([np.maximum(starts, 0), np.minimum(starts + length - 1, n_frames - 1)])
+    bounds = bounds[bounds[:, 0] <= bounds[:, 1]]
+    frame = sim.locs.frame
+    centres = np.array([frame[(frame >= lo) & (frame <= hi)].mean() for lo, hi in bounds])
+    result = DriftResult(frames=np.arange(n_frames), drift_nm=np.zeros((n_frames, 2)), method="rcc",
+                         parameters={"segment_frames": length, "interpolation": "linear"},
+                         diagnostics=XcorrDiagnostics(segment_centres=centres, segment_counts=np.ones(len(centres)),
+                                                      segment_bounds=bounds))
+    # linear interpolation from the segment's mean J / 2 errs by a ramp from 0 to J / 2 over the L frames on
+    # each side: |J|^2 L / 6 of squared error over the 2 axes and N frames (mean 0 by symmetry)
+    expected = np.sqrt(40.0**2 * length / 6 / (2 * n_frames))
+    assert segment_jump_error_nm(sim.locs, result) == pytest.approx(expected, rel=TOL_JUMP_RESPONSE)
+    assert unresolved_drift_nm(sim.locs, result, step_variance_nm2=0.0) == pytest.approx(expected,
+                                                                                         rel=TOL_JUMP_RESPONSE)
+    assert segment_jump_error_nm(clean.locs, result) == 0.0  # no bump, no error of this kind
+
+
+#: rcc's split-half error on data with a stage bump, as a fraction of its true RMSE: within the issue's
+#: [0.5, 2] (0.85 here; without the bump term 0.47, and 0.40-0.65 on the robustness sweep's bumped sets).
+SPLIT_RATIO_BOUNDS = (0.5, 2.0)
+
+
+def test_rccs_error_estimate_counts_the_bump_both_halves_share(bumped):
+    _, sim = bumped
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(sim.locs, method="rcc", quality=True)
+    ratio = result.quality.rmse_estimate_nm / drift_rmse_nm(result, sim.truth.drift)
+    assert SPLIT_RATIO_BOUNDS[0] <= ratio <= SPLIT_RATIO_BOUNDS[1]

@@ -17,9 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from smlm_drift.estimators.common.linking import default_link_radius_nm, resolved_step_variance_nm2
+
 __all__ = ["StageJump", "jump_steps_nm", "link_break_frames", "displaced_link_frames", "jump_vector_nm", "stage_jumps",
            "BREAK_LINK_FRACTION", "MIN_EXPECTED_LINKS", "DISPLACEMENT_SIGNIFICANCE", "JUMP_WINDOW_FRAMES",
-           "MIN_JUMP_PAIRS", "JUMP_PEAK_RATIO", "JUMP_DOMINANCE", "MIN_JUMP_SIGMAS"]
+           "MIN_JUMP_PAIRS", "JUMP_PEAK_RATIO", "JUMP_DOMINANCE", "MIN_JUMP_SIGMAS", "JUMP_SEARCH_NM"]
 
 #: A frame pair is a link break when it has at most this fraction of the links its neighbours predict ...
 BREAK_LINK_FRACTION = 0.2
@@ -28,6 +30,8 @@ MIN_EXPECTED_LINKS = 10.0
 #: A frame pair's mean link displacement is a jump's from this many standard deviations off its neighbours'
 #: (the larger of its own error and the neighbours' robust spread: fast drift has large steps everywhere).
 DISPLACEMENT_SIGNIFICANCE = 5.0
+#: Jumps up to this size (nm) are looked for where no link crosses them.
+JUMP_SEARCH_NM = 300.0
 #: A jump counts from this many localization errors (shorter ones the smoother's prior follows).
 MIN_JUMP_SIGMAS = 3.0
 #: Frame pairs on each side whose displacements give the neighbours' median and spread.
@@ -36,6 +40,8 @@ _DISPLACEMENT_NEIGHBOURS = 25
 #: ``LINKED_SEARCH_SIGMAS`` localization errors of their mean displacement (else within the search radius).
 MIN_LINKS_ACROSS = 3
 LINKED_SEARCH_SIGMAS = 6.0
+#: Drift step per frame (nm) of the link radius whose links measure the random walk's motion.
+WALK_LINK_STEP_NM = 5.0
 #: Frames on each side of a break whose localizations measure the jump.
 JUMP_WINDOW_FRAMES = 20
 #: The jump's displacement peak holds at least this many localization pairs ...
@@ -96,16 +102,17 @@ def displaced_link_frames(positions_nm: np.ndarray, frame_index: np.ndarray, lin
     k = frame_index[links[:, 0]]
     m = np.bincount(k, minlength=n_frames)[: n_frames - 1].astype(float)
     seen = m > 0
-    out = np.zeros(n_frames - 1, bool)
+    size = 2 * _DISPLACEMENT_NEIGHBOURS + 1
+    error = np.sqrt(2.0 / np.maximum(m, 1)) * sigma_nm
+    squared = np.zeros(n_frames - 1)  # squared distance from the neighbours, in deviations, summed over x, y
     for axis in range(2):
         d = positions_nm[links[:, 1], axis] - positions_nm[links[:, 0], axis]
         y = np.bincount(k, weights=d, minlength=n_frames)[: n_frames - 1] / np.maximum(m, 1)
         filled = np.interp(np.arange(len(y)), np.flatnonzero(seen), y[seen]) if seen.any() else y
-        size = 2 * _DISPLACEMENT_NEIGHBOURS + 1
         centre = median_filter(filled, size=size, mode="nearest")
         spread = 1.4826 * median_filter(np.abs(filled - centre), size=size, mode="nearest")
-        error = np.sqrt(2.0 / np.maximum(m, 1)) * sigma_nm
-        out |= seen & (np.abs(y - centre) > DISPLACEMENT_SIGNIFICANCE * np.maximum(error, spread))
+        squared += ((y - centre) / np.maximum(error, spread)) ** 2
+    out = seen & (squared > DISPLACEMENT_SIGNIFICANCE**2)
     return np.flatnonzero(out) + 1
 
 
@@ -149,7 +156,7 @@ def jump_vector_nm(positions_nm: np.ndarray, frame_index: np.ndarray, frame: int
 
 
 def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.ndarray, *, n_frames: int,
-                sigma_nm: float, search_nm: float) -> list[StageJump]:
+                sigma_nm: float, search_nm: float = JUMP_SEARCH_NM) -> list[StageJump]:
     """The jumps at the link breaks (:func:`link_break_frames`) and displaced links
     (:func:`displaced_link_frames`) that measure (:func:`jump_vector_nm`, bins of 2 `sigma_nm`) at least
     ``MIN_JUMP_SIGMAS`` `sigma_nm` and as many standard deviations of a random walk's motion between the
@@ -161,9 +168,13 @@ def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.nda
     if len(candidates) == 0:
         return []
     # a random-walk drift moves the sites between the two windows too: a jump must beat that motion
-    walk = MIN_JUMP_SIGMAS * np.sqrt(2.0 * _resolved_step_variance_nm2(positions_nm, frame_index, links, candidates,
-                                                                         n_frames=n_frames, sigma_nm=sigma_nm)
-                                     * JUMP_WINDOW_FRAMES)
+    # measured on the links within the default radius: the long ones of a wide radius are often wrong
+    # (along filaments) and would make a smooth drift look like a fast walk
+    length = np.linalg.norm(positions_nm[links[:, 1], :2] - positions_nm[links[:, 0], :2], axis=1)
+    short = links[length <= default_link_radius_nm(sigma_nm=sigma_nm, step_nm=WALK_LINK_STEP_NM)]
+    q = resolved_step_variance_nm2(positions_nm[:, :2], frame_index, short, sigma_nm=sigma_nm, first_frame=0,
+                                   n_pairs=n_frames - 1, exclude_pairs=candidates - 1)
+    walk = MIN_JUMP_SIGMAS * np.sqrt(2.0 * q * JUMP_WINDOW_FRAMES)
     shortest = max(MIN_JUMP_SIGMAS * sigma_nm, walk)
     pair = frame_index[links[:, 0]]
     out: list[StageJump] = []
@@ -175,28 +186,14 @@ def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.nda
             centre = np.mean(positions_nm[across[:, 1], :2] - positions_nm[across[:, 0], :2], axis=0)
             found = jump_vector_nm(positions_nm, frame_index, int(frame), search_nm=LINKED_SEARCH_SIGMAS * sigma_nm,
                                    bin_nm=2.0 * sigma_nm, centre_nm=centre)
+            if found is not None:  # the peak confirms a jump; the links measure it closer than its bins
+                found = (centre, found[1])
         else:
             found = jump_vector_nm(positions_nm, frame_index, int(frame), search_nm=search_nm, bin_nm=2.0 * sigma_nm)
         if found is not None and np.linalg.norm(found[0]) >= shortest:
             out.append(StageJump(frame=int(frame), vector_nm=(float(found[0][0]), float(found[0][1])),
                                  n_pairs=found[1]))
     return out
-
-
-def _resolved_step_variance_nm2(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.ndarray,
-                                candidates: np.ndarray, *, n_frames: int, sigma_nm: float) -> float:
-    """The links' per-frame step variance (nm^2, mean of x and y) by moments, without the candidate frame
-    pairs (a jump's own displacement would count as drift), 0 unless 3 standard errors above 0."""
-    from smlm_drift.estimators.common.linking import mean_link_displacement
-
-    y, m = mean_link_displacement(positions_nm[:, :2], frame_index, links, first_frame=0, n_pairs=n_frames - 1)
-    keep = m > 0
-    keep[np.asarray(candidates, dtype=np.int64) - 1] = False
-    if keep.sum() < 10:
-        return 0.0
-    excess = (y[keep] ** 2 - (2 * sigma_nm**2 / m[keep])[:, None]).mean(axis=1)
-    q = float(np.mean(excess))
-    return q if q > 3.0 * float(np.std(excess)) / np.sqrt(len(excess)) else 0.0
 
 
 def jump_steps_nm(jumps: list[StageJump], n_frames: int) -> np.ndarray:

@@ -23,11 +23,15 @@ __all__ = [
     "default_link_radius_nm",
     "link_step_variance_nm2",
     "link_step_moments_nm2",
+    "resolved_step_variance_nm2",
     "LINK_RADIUS_SIGMAS",
+    "STEP_RESOLVED_ERRORS",
 ]
 
 #: Default link radius in units of the combined spread of a displacement: sqrt(2 sigma_loc^2 + step^2).
 LINK_RADIUS_SIGMAS = 3.0
+#: A links' step variance counts as resolved from this many of its standard errors above 0.
+STEP_RESOLVED_ERRORS = 3.0
 
 
 def default_link_radius_nm(*, sigma_nm: float, step_nm: float) -> float:
@@ -226,6 +230,33 @@ def link_step_moments_nm2(
     seen = m > 0
     excess = y[seen] ** 2 - (2 * sigma_nm**2 / m[seen])[:, None]
     return np.mean(excess, axis=0), np.std(excess, axis=0) / np.sqrt(max(len(excess), 1))
+
+
+def resolved_step_variance_nm2(
+    positions_nm: np.ndarray, frames: np.ndarray, links: np.ndarray, *, sigma_nm: float, first_frame: int,
+    n_pairs: int, exclude_pairs: npt.ArrayLike | None = None,
+) -> float:
+    """Per-frame drift step variance (nm^2, the mean of the axes) of :func:`link_step_moments_nm2`, 0 unless
+    it is ``STEP_RESOLVED_ERRORS`` standard errors above 0.
+
+    On slow or smooth drift the moments' ``q`` is the difference of two large numbers and counts as 0.
+    `exclude_pairs` (0-based frame pairs ``k``: frames ``first_frame + k -> first_frame + k + 1``) are left
+    out, e.g. the candidates of a stage jump, whose displacement is no step of the drift.  0 with fewer
+    than 10 frame pairs with links.
+    """
+    if len(links) < 10:
+        return 0.0
+    y, m = mean_link_displacement(positions_nm, frames, links, first_frame=first_frame, n_pairs=n_pairs)
+    keep = m > 0
+    if exclude_pairs is not None:
+        drop = np.asarray(exclude_pairs, dtype=np.int64)
+        keep[drop[(drop >= 0) & (drop < n_pairs)]] = False
+    if keep.sum() < 10:
+        return 0.0
+    excess = y[keep] ** 2 - (2 * sigma_nm**2 / m[keep])[:, None]
+    q = float(np.mean(excess))
+    standard_error = float(np.std(excess)) / np.sqrt(excess.size)
+    return q if q > STEP_RESOLVED_ERRORS * standard_error else 0.0
 
 
 def link_step_variance_nm2(

@@ -79,8 +79,6 @@ REGROUP_FRACTION = 0.05
 Z_TOL_NM = 0.1
 #: Residual drift step assumed when linking on first-pass corrected positions (nm per frame).
 RESIDUAL_STEP_NM = 2.0
-#: Stage bumps up to this size (nm) are found and followed (:mod:`~smlm_drift.estimators.common.jumps`).
-JUMP_SEARCH_NM = 300.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -358,8 +356,7 @@ def estimate_drift_plss_tracks(
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: stage bumps")
     # measured on the uncorrected positions: the first pass spread each jump over its segment, so the
     # corrected ones show only part of it (the drift's own motion over the windows is a few nm at most)
-    found = stage_jumps(data.pos, data.frame_index, links, n_frames=data.n_frames, sigma_nm=sigma,
-                        search_nm=JUMP_SEARCH_NM)
+    found = stage_jumps(data.pos, data.frame_index, links, n_frames=data.n_frames, sigma_nm=sigma)
     if found:  # the first pass again without the jumps (they blur its segments), the jumps added back
         drift, first = _with_jumps(locs, first_pass, drift, first, frames, found, progress)
         q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma,

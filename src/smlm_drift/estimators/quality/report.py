@@ -22,7 +22,8 @@ from smlm_drift.estimators.quality.sufficiency import check_result
 from smlm_drift.quality import DriftQuality
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["attach_quality", "unresolved_drift_nm", "short_group_fraction", "link_step_variance_nm2", "stiff_prior_warning", "FRC_PIXEL_NM"]
+__all__ = ["attach_quality", "unresolved_drift_nm", "segment_jump_error_nm", "short_group_fraction",
+           "link_step_variance_nm2", "stiff_prior_warning", "FRC_PIXEL_NM"]
 
 #: Render pixel of the FRC (nm): well below the resolution of SMLM data.
 FRC_PIXEL_NM = 5.0
@@ -31,28 +32,21 @@ _SEGMENT_METHODS = ("dcc", "mcc", "rcc")
 
 
 def link_step_variance_nm2(locs: LocalizationTable) -> float:
-    """Drift step variance per frame and axis (nm^2) measured from the consecutive-frame links, by the method
-    of moments ``E[y^2] = q + 2 <sigma^2> / m`` for the mean link displacement ``y`` of ``m`` links; 0 unless
-    it exceeds ``UNRESOLVED_SIGNIFICANCE`` of its standard errors (on smooth drift ``q`` is ~0 and the
-    difference of two large numbers)."""
+    """Drift step variance per frame and axis (nm^2) measured from the consecutive-frame links of `locs`
+    (:func:`~smlm_drift.estimators.common.linking.resolved_step_variance_nm2`, with the localizations'
+    RMS uncertainty); 0 where it is not resolved (on smooth drift ``q`` is ~0 and the difference of two
+    large numbers)."""
     from smlm_drift.estimators.common.defaults import median_uncertainty_nm
-    from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, mean_link_displacement
+    from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, resolved_step_variance_nm2
 
     if len(locs) < 10:
         return 0.0
     sigma = median_uncertainty_nm(locs)
     xy = locs.positions_nm(("x", "y"))
     links = link_frames(xy, locs.frame, link_radius_nm=default_link_radius_nm(sigma_nm=sigma, step_nm=5.0))
-    if len(links) < 10:
-        return 0.0
-    y, m = mean_link_displacement(xy, locs.frame, links, first_frame=locs.first_frame,
-                                  n_pairs=locs.last_frame - locs.first_frame)
-    seen = m > 0
-    sigma2 = float(np.mean(locs.uncertainty_nm**2)) if locs.uncertainty_nm is not None else sigma**2
-    excess = y[seen] ** 2 - (2 * sigma2 / m[seen])[:, None]
-    q = float(np.mean(excess))
-    standard_error = float(np.std(excess) / np.sqrt(excess.size))
-    return q if q > UNRESOLVED_SIGNIFICANCE * standard_error else 0.0
+    rms_sigma = float(np.sqrt(np.mean(locs.uncertainty_nm**2))) if locs.uncertainty_nm is not None else sigma
+    return resolved_step_variance_nm2(xy, locs.frame, links, sigma_nm=rms_sigma, first_frame=locs.first_frame,
+                                      n_pairs=locs.last_frame - locs.first_frame)
 
 
 def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult, *, step_variance_nm2: float) -> float:
@@ -60,7 +54,8 @@ def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult, *, step_va
     split-half comparison cannot see it; it is added in quadrature).
 
     - Segment methods: a random walk of step variance ``q`` (`step_variance_nm2`, from
-      :func:`link_step_variance_nm2`) interpolated between knots ``L`` frames apart errs by ``sqrt(q L / 6)``.
+      :func:`link_step_variance_nm2`) interpolated between knots ``L`` frames apart errs by ``sqrt(q L / 6)``;
+      a stage bump is spread over its segment and the interpolation (:func:`segment_jump_error_nm`).
     - plss-tracks: it corrects its RCC first pass with groups of localizations (sites) revisited over time;
       a group seen only within one first-pass segment (``L`` frames) has its position estimated from the
       drift-corrected data of that segment, so it moves with the first pass's error there and cannot
@@ -70,13 +65,61 @@ def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult, *, step_va
     """
     if result.method in _SEGMENT_METHODS:
         segment = result.parameters.get("segment_frames")
-        return 0.0 if segment is None else float(np.sqrt(step_variance_nm2 * float(segment) / 6.0))
+        walk = 0.0 if segment is None else float(np.sqrt(step_variance_nm2 * float(segment) / 6.0))
+        return float(np.hypot(walk, segment_jump_error_nm(locs, result)))
     segment = result.parameters.get("first_pass_segment_frames")
     groups = getattr(result.diagnostics, "groups", None)
     if result.method != "plss-tracks" or segment is None or groups is None or step_variance_nm2 <= 0:
         return 0.0
     f = short_group_fraction(locs.frame, groups, span_frames=int(segment))
     return float(np.sqrt(f * step_variance_nm2 * float(segment) / 6.0))
+
+
+def segment_jump_error_nm(locs: LocalizationTable, result: DriftResult) -> float:
+    """RMS error (nm per axis, the mean removed as in the RMSE) of a segment method's trace at the stage
+    bumps of `locs`, which both halves of a split share.
+
+    The bumps are found on the uncorrected consecutive-frame links
+    (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`).  A segment's shift is modelled as the
+    localization-weighted mean of the bumps' steps over its frames (its image holds both positions of a
+    site), interpolated between the segment centres as the method does; the error is that response minus
+    the steps.  On the 8 configurations of the robustness sweep with a bump found it accounts for
+    1.6-2.9 nm of rcc's 1.8-2.7 nm error not seen by the split (sqrt(true^2 - split^2)).  0 without
+    segments in the diagnostics or without a bump.
+    """
+    from smlm_drift.estimators.common.defaults import median_uncertainty_nm
+    from smlm_drift.estimators.common.interpolate import segments_to_frames
+    from smlm_drift.estimators.common.jumps import jump_steps_nm, stage_jumps
+    from smlm_drift.estimators.smss.bayes_defaults import consecutive_links
+
+    diagnostics = result.diagnostics
+    bounds = getattr(diagnostics, "segment_bounds", None)
+    centres = getattr(diagnostics, "segment_centres", None)
+    if bounds is None or centres is None or len(centres) < 2 or len(locs) < 10:
+        return 0.0
+    first = int(result.frames[0])
+    n_frames = len(result.frames)
+    index = locs.frame - first
+    inside = (index >= 0) & (index < n_frames)
+    if not inside.all():
+        locs = locs.take(np.flatnonzero(inside))
+        index = index[inside]
+    jumps = stage_jumps(locs.positions_nm(("x", "y")), index, consecutive_links(locs), n_frames=n_frames,
+                        sigma_nm=median_uncertainty_nm(locs))
+    if not jumps:
+        return 0.0
+    step = jump_steps_nm(jumps, n_frames)
+    counts = np.bincount(index, minlength=n_frames).astype(float)
+    response = []
+    for lo, hi in np.asarray(bounds, dtype=np.int64) - first:
+        w = counts[max(lo, 0):hi + 1]
+        response.append(w @ step[max(lo, 0):hi + 1] / max(w.sum(), 1.0))
+    kind = result.parameters.get("interpolation", "cubic")
+    traced = segments_to_frames(np.asarray(centres, dtype=float) - first, np.array(response), np.arange(n_frames),
+                                kind=kind)
+    error = traced - step
+    error -= error.mean(axis=0)
+    return float(np.sqrt(np.mean(error**2)))
 
 
 def short_group_fraction(frame: np.ndarray, groups: np.ndarray, *, span_frames: int) -> float:
@@ -117,7 +160,6 @@ def stiff_prior_warning(result: DriftResult, *, step_variance_nm2: float) -> str
 #: Link-measured step variance above this multiple of the prior's: the prior is too stiff.
 STIFF_PRIOR_RATIO = 2.0
 #: The link-measured step variance counts only above this many of its standard errors.
-UNRESOLVED_SIGNIFICANCE = 3.0
 #: Median of a chi-square variable with one degree of freedom (the median of y^2 for y ~ N(0, 1)).
 _MEDIAN_CHI2_1 = 0.454936
 

@@ -41,9 +41,13 @@ from smlm_drift.estimators.common.defaults import (
     validate_choice,
 )
 from smlm_drift.estimators.common.grid import make_grid
-from smlm_drift.estimators.common.jumps import jump_steps_nm, stage_jumps
 from smlm_drift.estimators.common.interpolate import segments_to_frames
-from smlm_drift.estimators.common.linking import default_link_radius_nm, link_step_moments_nm2
+from smlm_drift.estimators.common.jumps import jump_steps_nm, stage_jumps
+from smlm_drift.estimators.common.linking import (
+    default_link_radius_nm,
+    link_step_moments_nm2,
+    resolved_step_variance_nm2,
+)
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
 from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.common.outliers import (
@@ -55,7 +59,6 @@ from smlm_drift.estimators.common.outliers import (
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.smss.bayes_defaults import (
     BAYES_LOCS_PER_BIN,
-    STEP_RESOLVED_ERRORS,
     blinking_events,
     consecutive_links,
     default_bayes_bin_frames,
@@ -81,8 +84,6 @@ from smlm_drift.estimators.smss.z_axis import lateral_view, z_drift_after_latera
 from smlm_drift.estimators.xcorr import first_pass
 from smlm_drift.table import LocalizationTable
 
-#: Stage bumps up to this size (nm) are found and taken out (:mod:`~smlm_drift.estimators.common.jumps`).
-JUMP_SEARCH_NM = 300.0
 #: Drift step per frame (nm) assumed when linking uncorrected positions to find single-frame background
 #: localizations (:func:`~smlm_drift.estimators.common.outliers.without_background_singles`).
 BACKGROUND_STEP_NM = 4.0
@@ -139,7 +140,7 @@ def _without_stage_bumps(locs: LocalizationTable, progress: Progress = None
     links = consecutive_links(locs)
     report(progress, 1, 2, f"{METHOD}: stage bumps")
     jumps = stage_jumps(locs.positions_nm(("x", "y")), locs.frame - locs.first_frame, links,
-                        n_frames=len(frames), sigma_nm=median_uncertainty_nm(locs), search_nm=JUMP_SEARCH_NM)
+                        n_frames=len(frames), sigma_nm=median_uncertainty_nm(locs))
     if not jumps:
         return locs, [], links
     step = DriftResult(frames=frames, drift_nm=jump_steps_nm(jumps, len(frames)), axes=("x", "y"))
@@ -167,11 +168,11 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
     report(progress, 1, SET_UP_STEPS, phase)
     links = consecutive_links(locs) if links is None else links
     report(progress, 2, SET_UP_STEPS, phase)
-    q_moments, q_error = link_step_moments_nm2(xy, locs.frame, links, sigma_nm=sigma)
+    q_moments, _ = link_step_moments_nm2(xy, locs.frame, links, sigma_nm=sigma)
     link_q = np.maximum(np.nan_to_num(q_moments, nan=MIN_STEP_VARIANCE_NM2), MIN_STEP_VARIANCE_NM2)
     if bin_frames is None:
-        # the mean over the axes, as the bins use it, and its standard error
-        resolved = bool(np.mean(q_moments) > STEP_RESOLVED_ERRORS * np.sqrt(np.sum(q_error**2)) / len(q_error))
+        resolved = resolved_step_variance_nm2(xy, locs.frame, links, sigma_nm=sigma, first_frame=locs.first_frame,
+                                              n_pairs=locs.last_frame - locs.first_frame) > 0
         bin_frames = default_bayes_bin_frames(locs, grid_nm=grid_nm, min_bin_frames=d.bin_frames,
                                               step_variance_nm2=float(np.mean(link_q)), pre=pre,
                                               step_resolved=resolved)

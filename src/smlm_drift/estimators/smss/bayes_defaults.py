@@ -21,8 +21,7 @@ from smlm_drift.estimators.common.linking import (
 from smlm_drift.estimators.common.motion import drift_is_smooth, segment_motion
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["blinking_events", "consecutive_links", "default_bayes_bin_frames", "default_window_nm",
-           "STEP_RESOLVED_ERRORS"]
+__all__ = ["blinking_events", "consecutive_links", "default_bayes_bin_frames", "default_window_nm"]
 
 #: Localizations per bin at least (the prior links bins, so bins can be short and fast drift is followed).
 #: Not 10: the thesis preset has 10 per frame on average, and a realisation with 9.99 got bins of 2 frames,
@@ -32,8 +31,6 @@ BAYES_LOCS_PER_BIN = 5
 BIN_MOVE_FRACTION = 0.3
 #: ... for drift that is smooth on the bin scale (moves linearly within a segment of the pre-estimate).
 HALF_STEP_FRACTION = 0.5
-#: A links' step variance counts as resolved from this many of its standard errors above 0.
-STEP_RESOLVED_ERRORS = 3.0
 #: The first window spans this many expected errors of the pre-estimate (:func:`default_window_nm`) ...
 PRE_WINDOW_STDS = 4.0
 #: ... and at least this many grid steps (a window that proves too small is widened).
@@ -67,8 +64,8 @@ def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin
     ``Delta`` frames (:mod:`smlm_drift.estimators.common.motion`): a random walk gets bins of
     ``(BIN_MOVE_FRACTION grid)^2 / q`` frames; smooth drift moves linearly, ``M / Delta`` per frame, and
     gets bins of ``HALF_STEP_FRACTION grid Delta / M`` frames.  A ``q`` the links do not resolve
-    (`step_resolved` False: within ``STEP_RESOLVED_ERRORS`` standard errors of 0) says nothing of the drift
-    but that it is slow per frame: the segments' motion decides then, as for smooth drift.  (Comparing such a
+    (`step_resolved` False: :func:`~smlm_drift.estimators.common.linking.resolved_step_variance_nm2`
+    is 0) says nothing of the drift but that it is slow per frame: the segments' motion decides then, as for smooth drift.  (Comparing such a
     ``q`` with the segments gave two halves of one smooth-drift set bins of 3 and 200 frames.)
     """
     span = locs.last_frame - locs.first_frame + 1
