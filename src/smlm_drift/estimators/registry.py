@@ -221,12 +221,16 @@ def _estimate_one(locs: LocalizationTable, name: str, *, options: dict[str, Any]
                          "estimate x and y only, or choose a method that estimates z (e.g. 'auto' or 'rcc')")
 
     halves_done = [0]
+    half_options = dict(options)
+    if "stage_bump_frames" in allowed and options.get("stage_bump_frames") is None:
+        # the halves follow the full data's stage bumps: with half the links one may miss a bump and err by it
+        half_options["stage_bump_frames"] = [b["frame"] for b in result.parameters.get("stage_bumps", [])]
 
     def estimate_half(half: LocalizationTable) -> DriftResult:
         # the halves report progress (and so can be cancelled) like the full run
         halves_done[0] += 1
         inner = prefixed(progress, f"error estimate, half {halves_done[0]} of 2")
-        return METHODS[name](half, progress=inner, **options)
+        return METHODS[name](half, progress=inner, **half_options)
 
     return attach_quality(locs, result, method=name, auto_reason=reason,
                           estimate_half=estimate_half if quality else None, notes=notes, progress=progress)

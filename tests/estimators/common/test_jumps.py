@@ -1,11 +1,13 @@
 """Stage bumps: link breaks, displaced links, the jump's size, and plss-tracks and smss-bayes following them."""
 
+import functools
+
 import numpy as np
 import pytest
 
 from smlm_drift import drift_rmse_nm
 from smlm_drift.estimators import estimate_drift
-from smlm_drift.estimators.common.jumps import displaced_link_frames, jump_vector_nm, link_break_frames
+from smlm_drift.estimators.common.jumps import displaced_link_frames, jump_vector_nm, link_break_frames, stage_jumps
 from smlm_drift.simulate import simulate
 from smlm_drift.simulate.confounders import add_confounders
 
@@ -63,6 +65,21 @@ def test_the_jump_is_the_displacement_of_the_revisited_sites():
     assert jump_vector_nm(still, frame, 100, search_nm=300.0, bin_nm=10.0) is None  # the peak is at zero
 
 
+def test_a_known_jump_is_measured_from_the_links_across_it():
+    pos, frame, links = _sites()
+    pair = frame[links[:, 0]]
+    for kept in (10, 1):  # every link across, and a half's worst case: one (the search would need 3)
+        thinned = np.concatenate([links[pair != 99], links[pair == 99][:kept]])
+        (jump,) = stage_jumps(pos, frame, thinned, n_frames=200, sigma_nm=5.0, at_frames=[100])
+        # the mean of `kept` displacements: sqrt(2 / kept) sigma per axis, within 3 of those in norm
+        assert jump.frame == 100
+        assert np.linalg.norm(np.subtract(jump.vector_nm, (25.0, -15.0))) < 3 * np.sqrt(2) * np.sqrt(2 / kept) * 5.0
+    still, frame, links = _sites(jump=(0.0, 0.0))
+    (jump,) = stage_jumps(still, frame, links, n_frames=200, sigma_nm=5.0, at_frames=[100])
+    assert np.hypot(*jump.vector_nm) < 3 * np.sqrt(2) * np.sqrt(2 / 10) * 5.0  # measured, and ~0
+    assert stage_jumps(still, frame, links, n_frames=200, sigma_nm=5.0) == []  # searched: none
+
+
 @pytest.fixture(scope="module")
 def bumped():
     sim = simulate(structure="clusters", n_clusters=80, sites_per_cluster=8, field_nm=8000, n_frames=3000,
@@ -81,3 +98,22 @@ def test_the_track_methods_follow_a_stage_bump(bumped, method):
     assert drift_rmse_nm(result, sim.truth.drift) < TOL_BUMP_RMSE_NM[method]
     # no bump where there is none
     assert estimate_drift(clean.locs, method=method).parameters["stage_bumps"] == []
+
+
+def test_the_halves_of_the_error_estimate_follow_the_full_datas_bumps(bumped, monkeypatch):
+    from smlm_drift.estimators import registry
+
+    _, sim = bumped
+    calls = []
+    original = registry.METHODS["plss-tracks"]
+
+    @functools.wraps(original)  # the same options
+    def recorded(locs, **options):
+        calls.append(options.get("stage_bump_frames"))
+        return original(locs, **options)
+
+    monkeypatch.setitem(registry.METHODS, "plss-tracks", recorded)
+    result = estimate_drift(sim.locs, method="plss-tracks", quality=True)
+    found = [b["frame"] for b in result.parameters["stage_bumps"]]
+    assert len(found) == 1
+    assert calls == [None, found, found]  # the full run searches; each half measures the bump there

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from smlm_drift.estimators.common.linking import default_link_radius_nm, resolved_step_variance_nm2
 
@@ -156,13 +157,25 @@ def jump_vector_nm(positions_nm: np.ndarray, frame_index: np.ndarray, frame: int
 
 
 def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.ndarray, *, n_frames: int,
-                sigma_nm: float, search_nm: float = JUMP_SEARCH_NM) -> list[StageJump]:
+                sigma_nm: float, search_nm: float = JUMP_SEARCH_NM,
+                at_frames: npt.ArrayLike | None = None) -> list[StageJump]:
     """The jumps at the link breaks (:func:`link_break_frames`) and displaced links
     (:func:`displaced_link_frames`) that measure (:func:`jump_vector_nm`, bins of 2 `sigma_nm`) at least
     ``MIN_JUMP_SIGMAS`` `sigma_nm` and as many standard deviations of a random walk's motion between the
     two windows (the links' per-frame step variance ``q``, over ``JUMP_WINDOW_FRAMES`` frames and two axes,
     when ``q`` is resolved); `positions_nm` are uncorrected (a first pass spreads a jump over its
-    segment, so corrected positions show only part of it), `links` consecutive-frame links."""
+    segment, so corrected positions show only part of it), `links` consecutive-frame links.
+
+    `at_frames` (frame indices): jumps known to be there, measured without the tests of their existence
+    (the halves of a split measure the full data's jumps: half the links miss some of them).  The mean
+    displacement of at least ``MIN_LINKS_ACROSS`` links across (of one, for a known jump) measures a jump,
+    confirmed by the peak of the windows' displacements when searched; without them the peak does."""
+    pair = frame_index[links[:, 0]]
+    if at_frames is not None:
+        known = np.unique(np.asarray(at_frames, dtype=np.int64))
+        return [j for frame in known[(known >= 1) & (known < n_frames)]
+                if (j := _measured_jump(positions_nm, frame_index, links[pair == frame - 1], int(frame),
+                                        sigma_nm=sigma_nm, search_nm=search_nm, confirm=False)) is not None]
     candidates = np.union1d(link_break_frames(frame_index, links, n_frames=n_frames),
                             displaced_link_frames(positions_nm, frame_index, links, n_frames=n_frames, sigma_nm=sigma_nm))
     if len(candidates) == 0:
@@ -176,24 +189,36 @@ def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.nda
                                    n_pairs=n_frames - 1, exclude_pairs=candidates - 1)
     walk = MIN_JUMP_SIGMAS * np.sqrt(2.0 * q * JUMP_WINDOW_FRAMES)
     shortest = max(MIN_JUMP_SIGMAS * sigma_nm, walk)
-    pair = frame_index[links[:, 0]]
     out: list[StageJump] = []
     for frame in candidates:
         if out and frame - out[-1].frame <= 1:  # one jump seen by two adjacent pairs
             continue
-        across = links[pair == frame - 1]
-        if len(across) >= MIN_LINKS_ACROSS:  # the links across measure the jump roughly: search around them
-            centre = np.mean(positions_nm[across[:, 1], :2] - positions_nm[across[:, 0], :2], axis=0)
-            found = jump_vector_nm(positions_nm, frame_index, int(frame), search_nm=LINKED_SEARCH_SIGMAS * sigma_nm,
-                                   bin_nm=2.0 * sigma_nm, centre_nm=centre)
-            if found is not None:  # the peak confirms a jump; the links measure it closer than its bins
-                found = (centre, found[1])
-        else:
-            found = jump_vector_nm(positions_nm, frame_index, int(frame), search_nm=search_nm, bin_nm=2.0 * sigma_nm)
-        if found is not None and np.linalg.norm(found[0]) >= shortest:
-            out.append(StageJump(frame=int(frame), vector_nm=(float(found[0][0]), float(found[0][1])),
-                                 n_pairs=found[1]))
+        found = _measured_jump(positions_nm, frame_index, links[pair == frame - 1], int(frame), sigma_nm=sigma_nm,
+                               search_nm=search_nm, confirm=True)
+        if found is not None and np.hypot(*found.vector_nm) >= shortest:
+            out.append(found)
     return out
+
+
+def _measured_jump(positions_nm: np.ndarray, frame_index: np.ndarray, across: np.ndarray, frame: int, *,
+                   sigma_nm: float, search_nm: float, confirm: bool) -> StageJump | None:
+    """The jump into `frame` from the links `across` it (their mean displacement, when at least
+    ``MIN_LINKS_ACROSS``, or one for a known jump; with `confirm`, only where the windows' displacement
+    peak lies within ``LINKED_SEARCH_SIGMAS`` `sigma_nm` of it), else the peak within `search_nm`; None:
+    not measured."""
+    if len(across) >= (MIN_LINKS_ACROSS if confirm else 1):
+        centre = np.mean(positions_nm[across[:, 1], :2] - positions_nm[across[:, 0], :2], axis=0)
+        found = jump_vector_nm(positions_nm, frame_index, frame, search_nm=LINKED_SEARCH_SIGMAS * sigma_nm,
+                               bin_nm=2.0 * sigma_nm, centre_nm=centre)
+        if found is None and confirm:
+            return None
+        # the peak confirms a jump; the links measure it closer than its bins
+        return StageJump(frame=frame, vector_nm=(float(centre[0]), float(centre[1])),
+                         n_pairs=0 if found is None else found[1])
+    found = jump_vector_nm(positions_nm, frame_index, frame, search_nm=search_nm, bin_nm=2.0 * sigma_nm)
+    if found is None:
+        return None
+    return StageJump(frame=frame, vector_nm=(float(found[0][0]), float(found[0][1])), n_pairs=found[1])
 
 
 def jump_steps_nm(jumps: list[StageJump], n_frames: int) -> np.ndarray:

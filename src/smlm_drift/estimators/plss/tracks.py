@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
@@ -263,6 +263,7 @@ def estimate_drift_plss_tracks(
     max_iter: Annotated[int, Option("Rounds (at most)", minimum=1, maximum=1000)] = 10,
     tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.05)] = 0.05,
     estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
+    stage_bump_frames: Sequence[int] | None = None,
     progress: Progress = None,
 ) -> DriftResult:
     """Absolute drift from tracks (fiducials, long on-times, revisited sites): no cumulative error.
@@ -302,6 +303,11 @@ def estimate_drift_plss_tracks(
         Also estimate z (default: when the table has z): after the lateral drift and without changing it,
         by the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`), with the
         data's axial precision.
+    stage_bump_frames : sequence of int, optional
+        Frames (the data's numbering) into which the stage jumped: the jumps are measured there instead of
+        searched for (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`); empty: no bumps.  Default:
+        found from the links.  The split-half error estimate gives its halves the full data's (half the
+        links miss some bumps, and a half that does not follow one errs by it).
     progress : callable(done, total[, phase]), optional
         Called after each round; raise from it to cancel.
 
@@ -356,7 +362,8 @@ def estimate_drift_plss_tracks(
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: stage bumps")
     # measured on the uncorrected positions: the first pass spread each jump over its segment, so the
     # corrected ones show only part of it (the drift's own motion over the windows is a few nm at most)
-    found = stage_jumps(data.pos, data.frame_index, links, n_frames=data.n_frames, sigma_nm=sigma)
+    found = stage_jumps(data.pos, data.frame_index, links, n_frames=data.n_frames, sigma_nm=sigma,
+                        at_frames=None if stage_bump_frames is None else np.asarray(stage_bump_frames) - frames[0])
     if found:  # the first pass again without the jumps (they blur its segments), the jumps added back
         drift, first = _with_jumps(locs, first_pass, drift, first, frames, found, progress)
         q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma,

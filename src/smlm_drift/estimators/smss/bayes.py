@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Sequence
 from typing import Annotated, Literal
 
 import numpy as np
@@ -129,18 +130,19 @@ def _single_frame(locs: LocalizationTable, start: float, axes: tuple[str, ...]) 
 SET_UP_STEPS = 7
 
 
-def _without_stage_bumps(locs: LocalizationTable, progress: Progress = None
+def _without_stage_bumps(locs: LocalizationTable, progress: Progress = None, *, at_frames: Sequence[int] | None = None
                          ) -> tuple[LocalizationTable, list, np.ndarray | None]:
     """`locs` with its stage bumps (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`, on the
     consecutive-frame links of the uncorrected positions) taken out, the bumps, and those links when no
     bump changed the table (None: link again).  The smoother's random walk would spread a bump of tens of
     nm over many bins; the trace gets the bumps back, and the smoother follows what their measurement
-    missed."""
+    missed.  `at_frames` (the data's frame numbers): the bumps are measured there, not searched for."""
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     links = consecutive_links(locs)
     report(progress, 1, 2, f"{METHOD}: stage bumps")
     jumps = stage_jumps(locs.positions_nm(("x", "y")), locs.frame - locs.first_frame, links,
-                        n_frames=len(frames), sigma_nm=median_uncertainty_nm(locs))
+                        n_frames=len(frames), sigma_nm=median_uncertainty_nm(locs),
+                        at_frames=None if at_frames is None else np.asarray(at_frames) - locs.first_frame)
     if not jumps:
         return locs, [], links
     step = DriftResult(frames=frames, drift_nm=jump_steps_nm(jumps, len(frames)), axes=("x", "y"))
@@ -232,6 +234,7 @@ def estimate_drift_smss_bayes(
     tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.05)] = 0.1,
     max_iter: Annotated[int, Option("EM iterations (at most)", minimum=1, maximum=1000)] = DEFAULT_MAX_ITER,
     estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
+    stage_bump_frames: Sequence[int] | None = None,
     progress: Progress = None,
 ) -> DriftResult:
     """SMSS smoother: posterior of the absolute drift of every bin under a random-walk prior.
@@ -278,6 +281,11 @@ def estimate_drift_smss_bayes(
         Also estimate z (default: when the table has z): with the lateral drift fixed, a forward–backward
         over z shifts of every bin against the xy-corrected z profiles, started from the same smoother on
         long bins, with the data's z precision (:mod:`~smlm_drift.estimators.smss.z_states`).
+    stage_bump_frames : sequence of int, optional
+        Frames (the data's numbering) into which the stage jumped: the jumps are measured there instead of
+        searched for (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`); empty: no bumps.  Default:
+        found from the links.  The split-half error estimate gives its halves the full data's (half the
+        links miss some bumps, and a half that does not follow one errs by it).
     progress : callable(done, total[, phase]), optional
         Called after each EM iteration; raise from it to cancel.
 
@@ -321,7 +329,7 @@ def estimate_drift_smss_bayes(
         locs, link_radius_nm=default_link_radius_nm(sigma_nm=median_uncertainty_nm(locs), step_nm=BACKGROUND_STEP_NM),
         checkpoint=lambda done, total: report(progress, done, total, f"{METHOD}: background"))
     report(progress, 0, int(max_iter), f"{METHOD}: stage bumps")
-    locs, jumps, links = _without_stage_bumps(locs, progress)
+    locs, jumps, links = _without_stage_bumps(locs, progress, at_frames=stage_bump_frames)
     problem, state, parameters, pre_3d = _set_up(
         locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
         window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,
