@@ -108,3 +108,17 @@ def test_estimate_refuses_data_on_which_any_drift_is_noise(tmp_path, capsys):
     assert main(["estimate", paths["locs"], "-o", str(out), "--report", str(tmp_path / "r.json")]) == 1
     assert "no structure is seen twice" in capsys.readouterr().err
     assert not out.exists() and not (tmp_path / "r.json").exists()
+
+
+def test_a_stage_bump_is_named_in_the_file_numbering(tmp_path, capsys):
+    from smlm_drift.simulate.confounders import add_confounders
+
+    clean = simulate(structure="clusters", n_clusters=80, sites_per_cluster=8, field_nm=8000, n_frames=3000,
+                     locs_per_frame=20, on_time_frames=5, sigma_nm=6, drift="smooth", drift_max_nm=150, rng=21)
+    sim = add_confounders(clean, n_bumps=1, bump_nm=40.0, rng=22)
+    steps = np.linalg.norm(np.diff(sim.truth.drift.drift_nm[:, :2], axis=0), axis=1)
+    into = int(np.argmax(steps) + 1)  # 0-based: the first frame after the bump
+    paths = sim.write(tmp_path / "bumped")  # ThunderSTORM CSV: frames from 1
+    assert main(["estimate", paths["locs"], "-o", str(tmp_path / "d.csv"), "--method", "plss-tracks"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[-1].startswith(f"stage bump followed at frame {into + 1} (")

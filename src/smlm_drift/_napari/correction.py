@@ -130,6 +130,11 @@ def correct_dataset(
 
         reason = dataclasses.replace(result.quality, auto_reason=why) if result.quality is not None else None
         result = result.replace(parameters={**result.parameters, "auto": chosen}, quality=reason)
+    from smlm_drift.estimators.common.jumps import stage_bumps_text
+
+    bumps = stage_bumps_text(result.parameters, frame_origin=result.frame_origin)
+    if bumps is not None:
+        notes.append(bumps)
     return _finish(locs, result, name=name, truth=truth, notes=notes, method=chosen, progress=progress)
 
 

@@ -86,6 +86,11 @@ def _report(args: argparse.Namespace, drift: DriftResult) -> None:
     if not args.quiet:
         for line in drift.quality.summary_lines():
             print(line)
+        from smlm_drift.estimators.common.jumps import stage_bumps_text
+
+        bumps = stage_bumps_text(drift.parameters, frame_origin=drift.frame_origin)
+        if bumps is not None:
+            print(bumps)
 
 
 def _check_drift_target(label: str, path: str | None, *, overwrite: bool) -> None:

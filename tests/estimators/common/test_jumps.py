@@ -117,3 +117,13 @@ def test_the_halves_of_the_error_estimate_follow_the_full_datas_bumps(bumped, mo
     found = [b["frame"] for b in result.parameters["stage_bumps"]]
     assert len(found) == 1
     assert calls == [None, found, found]  # the full run searches; each half measures the bump there
+
+
+def test_the_bumps_are_listed_in_the_files_frame_numbering():
+    from smlm_drift.estimators.common.jumps import stage_bumps_text
+
+    one = {"stage_bumps": [{"frame": 806, "size_nm": 42.2}]}
+    assert stage_bumps_text(one, frame_origin=1) == "stage bump followed at frame 807 (42 nm)"
+    two = {"stage_bumps": [{"frame": 806, "size_nm": 42.2}, {"frame": 1615, "size_nm": 27.6}]}
+    assert stage_bumps_text(two) == "stage bumps followed at frames 806 (42 nm), 1615 (28 nm)"
+    assert stage_bumps_text({"stage_bumps": []}) is None and stage_bumps_text({}) is None

@@ -22,7 +22,8 @@ from smlm_drift.estimators.common.linking import default_link_radius_nm, resolve
 
 __all__ = ["StageJump", "jump_steps_nm", "link_break_frames", "displaced_link_frames", "jump_vector_nm", "stage_jumps",
            "BREAK_LINK_FRACTION", "MIN_EXPECTED_LINKS", "DISPLACEMENT_SIGNIFICANCE", "JUMP_WINDOW_FRAMES",
-           "MIN_JUMP_PAIRS", "JUMP_PEAK_RATIO", "JUMP_DOMINANCE", "MIN_JUMP_SIGMAS", "JUMP_SEARCH_NM"]
+           "MIN_JUMP_PAIRS", "JUMP_PEAK_RATIO", "JUMP_DOMINANCE", "MIN_JUMP_SIGMAS", "JUMP_SEARCH_NM",
+           "stage_bumps_text"]
 
 #: A frame pair is a link break when it has at most this fraction of the links its neighbours predict ...
 BREAK_LINK_FRACTION = 0.2
@@ -227,3 +228,14 @@ def jump_steps_nm(jumps: list[StageJump], n_frames: int) -> np.ndarray:
     for j in jumps:
         step[j.frame:] += j.vector_nm
     return step
+
+
+def stage_bumps_text(parameters: dict, *, frame_origin: int = 0) -> str | None:
+    """``"stage bumps followed at frames 807 (42 nm), 1616 (28 nm)"`` from a result's
+    ``parameters["stage_bumps"]`` (frames in the file's numbering: 0-based frame + `frame_origin`), or None
+    when there are none."""
+    bumps = parameters.get("stage_bumps") or []
+    if not bumps:
+        return None
+    listed = ", ".join(f"{int(b['frame']) + int(frame_origin)} ({float(b['size_nm']):.0f} nm)" for b in bumps)
+    return f"stage bump{'s' if len(bumps) > 1 else ''} followed at frame{'s' if len(bumps) > 1 else ''} {listed}"
