@@ -53,3 +53,11 @@ def test_unmeasured_axes_are_the_all_zero_ones():
     assert series.unmeasured == ("x", "y") and series.rmse_nm is None
     truth = DriftResult(frames=frames, drift_nm=np.column_stack([frames * 1.0, frames * 0.0]))
     assert drift_series(moving, truth=truth).rmse_nm > 0
+
+
+def test_the_stage_bumps_followed_are_in_the_series_in_the_files_numbering():
+    frames = np.arange(10)
+    est = DriftResult(frames=frames, drift_nm=np.zeros((10, 2)), method="plss-tracks", frame_origin=1,
+                      parameters={"stage_bumps": [{"frame": 4, "size_nm": 40.0}]})
+    assert drift_series(est).bump_frames == (5,)
+    assert drift_series(est.replace(parameters={})).bump_frames == ()

@@ -77,3 +77,23 @@ def test_keep_previous_trace_for_comparison(make_napari_viewer, qtbot, sim_file)
     assert title.startswith("SMSS-Bayes") and "earlier: DCC" in title
     labels = [line.get_label() for line in widget.trace.plot.figure.axes[0].lines]
     assert "DCC x" in labels and "SMSS-Bayes x" in labels
+
+
+def test_the_stage_bumps_are_drawn_where_the_trace_jumps(qtbot):
+    import numpy as np
+
+    from smlm_drift import DriftResult
+    from smlm_drift._napari.results import drift_series
+    from smlm_drift._widgets.drift_plot import DriftPlot
+
+    frames = np.arange(100)
+    jump = np.where(frames >= 60, 40.0, 0.0)
+    est = DriftResult(frames=frames, drift_nm=np.column_stack([jump, -jump]), method="plss-tracks",
+                      parameters={"stage_bumps": [{"frame": 60, "size_nm": 56.6}]})
+    plot = DriftPlot()
+    qtbot.addWidget(plot)
+    plot.show_series([drift_series(est)])
+    marks = [line for line in plot.figure.axes[0].lines if line.get_label() == "stage bump"]
+    assert len(marks) == 1 and list(marks[0].get_xdata()) == [60, 60]
+    plot.show_series([drift_series(est.replace(parameters={}))])
+    assert not [line for line in plot.figure.axes[0].lines if line.get_label() == "stage bump"]

@@ -34,6 +34,7 @@ class DriftSeries:
     unmeasured: tuple[str, ...] = ()  # axes the estimator returned as zero: not measured
     rmse_nm: float | None = None  # x and y against the truth, when it is known
     rmse_z_nm: float | None = None  # z against the truth, when both have z
+    bump_frames: tuple[int, ...] = ()  # stage bumps the estimator followed, in the file's numbering
 
 
 def unmeasured_axes(drift: DriftResult) -> tuple[str, ...]:
@@ -68,7 +69,9 @@ def drift_series(drift: DriftResult, *, truth: DriftResult | None = None, label:
             rmse_z = drift_rmse_nm(drift, truth, axes=("z",))
     return DriftSeries(frames=drift.frames + drift.frame_origin, axes=drift.axes, drift_nm=d, lower_nm=lower,
                        upper_nm=upper, truth_nm=t, label=label or drift.method, unmeasured=unmeasured_axes(drift),
-                       rmse_nm=rmse, rmse_z_nm=rmse_z)
+                       rmse_nm=rmse, rmse_z_nm=rmse_z,
+                       bump_frames=tuple(int(b["frame"]) + drift.frame_origin
+                                         for b in drift.parameters.get("stage_bumps") or ()))
 
 
 def links_layer_data(

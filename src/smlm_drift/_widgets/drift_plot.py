@@ -1,5 +1,6 @@
 """The drift-trace plot: x, y (and z, on its own axes) against frame, ±1 std bands, the truth dashed in each
-axis's colour with the RMSE in the title, earlier traces kept for comparison; coloured from napari's theme."""
+axis's colour with the RMSE in the title, the stage bumps followed as dashed vertical lines, earlier traces
+kept for comparison; coloured from napari's theme."""
 
 from __future__ import annotations
 
@@ -104,6 +105,11 @@ class DriftPlot(QWidget):
                 ax.fill_between(s.frames, s.lower_nm[:, j], s.upper_nm[:, j], color=colour, alpha=0.2, lw=0)
             if current and s.truth_nm is not None:
                 ax.plot(s.frames, s.truth_nm[:, j], "--", color=colour, lw=0.9, alpha=0.9, label=f"truth {axis}")
+        if current:
+            for n, frame in enumerate(s.bump_frames):  # where the estimator let the drift jump
+                for ax in set(panels.values()):
+                    ax.axvline(frame, color=self.colours["warning"], lw=0.8, ls="--", alpha=0.8,
+                               label="stage bump" if n == 0 and ax is panels["x"] else None)
         if current and s.unmeasured:
             panels["x"].text(0.01, 0.04, f"{', '.join(s.unmeasured)} not measured: the estimate is zero",
                              transform=panels["x"].transAxes, color=self.colours["warning"], fontsize=8)
