@@ -127,3 +127,17 @@ def test_the_bumps_are_listed_in_the_files_frame_numbering():
     two = {"stage_bumps": [{"frame": 806, "size_nm": 42.2}, {"frame": 1615, "size_nm": 27.6}]}
     assert stage_bumps_text(two) == "stage bumps followed at frames 806 (42 nm), 1615 (28 nm)"
     assert stage_bumps_text({"stage_bumps": []}) is None and stage_bumps_text({}) is None
+
+
+@pytest.mark.parametrize("method", ["plss-tracks", "smss-bayes"])
+@pytest.mark.parametrize("bad", [["1305"], [12.5], [True], [[1, 2]]])
+def test_bump_frames_that_are_no_frame_numbers_are_refused_with_the_option_named(bumped, method, bad, monkeypatch):
+    from smlm_drift.estimators.xcorr import estimators
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("refused before any work")
+
+    monkeypatch.setattr(estimators, "correlate_segments", no_work)  # both methods start with an RCC pass
+    _, sim = bumped
+    with pytest.raises(ValueError, match=r"stage_bump_frames must be a sequence of whole frame numbers"):
+        estimate_drift(sim.locs, method=method, stage_bump_frames=bad)

@@ -23,7 +23,7 @@ from smlm_drift.estimators.common.linking import default_link_radius_nm, resolve
 __all__ = ["StageJump", "jump_steps_nm", "link_break_frames", "displaced_link_frames", "jump_vector_nm", "stage_jumps",
            "BREAK_LINK_FRACTION", "MIN_EXPECTED_LINKS", "DISPLACEMENT_SIGNIFICANCE", "JUMP_WINDOW_FRAMES",
            "MIN_JUMP_PAIRS", "JUMP_PEAK_RATIO", "JUMP_DOMINANCE", "MIN_JUMP_SIGMAS", "JUMP_SEARCH_NM",
-           "stage_bumps_text"]
+           "stage_bumps_text", "bump_frame_indices"]
 
 #: A frame pair is a link break when it has at most this fraction of the links its neighbours predict ...
 BREAK_LINK_FRACTION = 0.2
@@ -228,6 +228,18 @@ def jump_steps_nm(jumps: list[StageJump], n_frames: int) -> np.ndarray:
     for j in jumps:
         step[j.frame:] += j.vector_nm
     return step
+
+
+def bump_frame_indices(stage_bump_frames, *, first_frame: int) -> np.ndarray | None:
+    """The option ``stage_bump_frames`` (frames in the data's numbering, or None) as frame indices from
+    `first_frame`; ``ValueError`` naming the option for anything but whole numbers."""
+    if stage_bump_frames is None:
+        return None
+    values = np.atleast_1d(np.asarray(stage_bump_frames, dtype=object))
+    if values.ndim != 1 or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in values):
+        raise ValueError(f"stage_bump_frames must be a sequence of whole frame numbers (the data's 0-based frames), "
+                         f"got {stage_bump_frames!r}; pass e.g. [1305], [] for no bumps, or None to find them")
+    return values.astype(np.int64) - int(first_frame)
 
 
 def stage_bumps_text(parameters: dict, *, frame_origin: int = 0) -> str | None:

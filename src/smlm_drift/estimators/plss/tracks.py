@@ -32,7 +32,7 @@ from smlm_drift.estimators.common.defaults import (
     validate_count,
     validate_positive,
 )
-from smlm_drift.estimators.common.jumps import jump_steps_nm, stage_jumps
+from smlm_drift.estimators.common.jumps import bump_frame_indices, jump_steps_nm, stage_jumps
 from smlm_drift.estimators.common.kalman import random_walk_smoother
 from smlm_drift.estimators.common.linking import (
     default_link_radius_nm,
@@ -349,6 +349,7 @@ def estimate_drift_plss_tracks(
         raise ValueError(f"site_radius_nm must be >= 0, got {site_radius_nm}")
     if step_std_nm is not None:
         validate_positive(step_std_nm=step_std_nm)
+    known_bumps = bump_frame_indices(stage_bump_frames, first_frame=locs.first_frame)
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     sig = locs.uncertainty_nm if locs.uncertainty_nm is not None else np.full(len(locs), sigma)
     weights = 1.0 / np.maximum(sig, 1e-3) ** 2
@@ -363,7 +364,7 @@ def estimate_drift_plss_tracks(
     # measured on the uncorrected positions: the first pass spread each jump over its segment, so the
     # corrected ones show only part of it (the drift's own motion over the windows is a few nm at most)
     found = stage_jumps(data.pos, data.frame_index, links, n_frames=data.n_frames, sigma_nm=sigma,
-                        at_frames=None if stage_bump_frames is None else np.asarray(stage_bump_frames) - frames[0])
+                        at_frames=known_bumps)
     if found:  # the first pass again without the jumps (they blur its segments), the jumps added back
         drift, first = _with_jumps(locs, first_pass, drift, first, frames, found, progress)
         q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma,

@@ -43,7 +43,7 @@ from smlm_drift.estimators.common.defaults import (
 )
 from smlm_drift.estimators.common.grid import make_grid
 from smlm_drift.estimators.common.interpolate import segments_to_frames
-from smlm_drift.estimators.common.jumps import jump_steps_nm, stage_jumps
+from smlm_drift.estimators.common.jumps import bump_frame_indices, jump_steps_nm, stage_jumps
 from smlm_drift.estimators.common.linking import (
     default_link_radius_nm,
     link_step_moments_nm2,
@@ -142,7 +142,7 @@ def _without_stage_bumps(locs: LocalizationTable, progress: Progress = None, *, 
     report(progress, 1, 2, f"{METHOD}: stage bumps")
     jumps = stage_jumps(locs.positions_nm(("x", "y")), locs.frame - locs.first_frame, links,
                         n_frames=len(frames), sigma_nm=median_uncertainty_nm(locs),
-                        at_frames=None if at_frames is None else np.asarray(at_frames) - locs.first_frame)
+                        at_frames=bump_frame_indices(at_frames, first_frame=locs.first_frame))
     if not jumps:
         return locs, [], links
     step = DriftResult(frames=frames, drift_nm=jump_steps_nm(jumps, len(frames)), axes=("x", "y"))
@@ -321,6 +321,7 @@ def estimate_drift_smss_bayes(
     """
     start = time.perf_counter()
     axes = estimation_axes(locs, estimate_z)
+    bump_frame_indices(stage_bump_frames, first_frame=0)  # refused before any work
     if locs.last_frame == locs.first_frame:
         return _single_frame(locs, start, axes)
     full, locs = locs, without_far_outliers(locs, method=METHOD, what="the density grid")
