@@ -83,9 +83,9 @@ def segment_jump_error_nm(locs: LocalizationTable, result: DriftResult) -> float
     (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`).  A segment's shift is modelled as the
     localization-weighted mean of the bumps' steps over its frames (its image holds both positions of a
     site), interpolated between the segment centres as the method does; the error is that response minus
-    the steps.  On the 8 configurations of the robustness sweep with a bump found it accounts for
-    1.6-2.9 nm of rcc's 1.8-2.7 nm error not seen by the split (sqrt(true^2 - split^2)).  0 without
-    segments in the diagnostics or without a bump.
+    the steps.  On the 6 configurations of the robustness sweep whose bumps were found it gave 1.6-2.9 nm
+    where rcc's error not seen by the split, sqrt(true^2 - split^2), was 1.8-2.7 nm.  0 without segments in
+    the diagnostics or without a bump.
     """
     from smlm_drift.estimators.common.defaults import median_uncertainty_nm
     from smlm_drift.estimators.common.interpolate import segments_to_frames
