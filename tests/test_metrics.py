@@ -42,3 +42,24 @@ def test_frc_needs_data():
     t = LocalizationTable.from_arrays(frame=[0], x_nm=[1.0], y_nm=[1.0])
     with pytest.raises(ValueError, match="at least 2"):
         frc_curve(t)
+
+
+def test_frc_reports_each_step_and_can_be_cancelled_in_between():
+    from smlm_drift.metrics import FRC_STEPS
+
+    rng = np.random.default_rng(3)
+    locs = LocalizationTable.from_arrays(frame=np.zeros(5000, int), x_nm=rng.uniform(0, 5000, 5000),
+                                         y_nm=rng.uniform(0, 5000, 5000))
+    seen = []
+    frc_curve(locs, rng=0, checkpoint=lambda done, total: seen.append((done, total)))
+    assert seen == [(k, FRC_STEPS) for k in range(1, FRC_STEPS + 1)]
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_the_first_render(done, total):
+        if done == 1:
+            raise Stop
+
+    with pytest.raises(Stop):
+        frc_curve(locs, rng=0, checkpoint=stop_after_the_first_render)

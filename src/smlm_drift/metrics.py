@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +18,8 @@ __all__ = ["drift_rmse_nm", "drift_rmse_per_axis_nm", "drift_errors_nm", "FRCCur
 
 #: The customary fixed FRC threshold (Nieuwenhuizen et al. 2013).
 FRC_THRESHOLD = 1.0 / 7.0
+#: Checkpoints of :func:`frc_curve`: two renders, two transforms, two ring sums.
+FRC_STEPS = 6
 
 
 def _as_drift(value: DriftResult | npt.ArrayLike, axes: tuple[str, ...]) -> tuple[np.ndarray | None, np.ndarray]:
@@ -110,6 +113,7 @@ def frc_curve(
     threshold: float = FRC_THRESHOLD,
     rng: np.random.Generator | int | None = None,
     max_pixels: int = 4096,
+    checkpoint: Callable[[int, int], None] | None = None,
 ) -> FRCCurve:
     """Fourier ring correlation resolution of a localization table.
 
@@ -130,7 +134,14 @@ def frc_curve(
         Random split.
     max_pixels : int
         Largest side of the rendered images; larger fields use a coarser pixel.
+    checkpoint : callable(done, total), optional
+        Called after each render, transform and ring sum (``FRC_STEPS`` in all; raise from it to cancel).
     """
+
+    def step(done: int) -> None:
+        if checkpoint is not None:
+            checkpoint(done, FRC_STEPS)
+
     rng = np.random.default_rng(rng)
     if len(locs) < 2:
         raise ValueError(f"FRC needs at least 2 localizations, got {len(locs)}")
@@ -146,7 +157,9 @@ def frc_curve(
     region = (lo[0], lo[0] + n * pixel_nm - 1e-9, lo[1], lo[1] + n * pixel_nm - 1e-9)
     half = rng.random(len(xy)) < 0.5
     a = render_histogram(xy[half], pixel_nm=pixel_nm, region_nm=region).image
+    step(1)
     b = render_histogram(xy[~half], pixel_nm=pixel_nm, region_nm=region).image
+    step(2)
     size = max(a.shape)
     window = np.outer(np.hanning(a.shape[0]), np.hanning(a.shape[1]))
     # real images: the half spectrum (rfft2) holds every ring sum, the columns 0 < kx < size/2 standing for
@@ -154,7 +167,9 @@ def frc_curve(
     from scipy import fft as sfft
 
     fa = sfft.rfft2(a * window, s=(size, size), workers=-1)
+    step(3)
     fb = sfft.rfft2(b * window, s=(size, size), workers=-1)
+    step(4)
     ky = sfft.fftfreq(size, 1.0 / size)
     kx = sfft.rfftfreq(size, 1.0 / size)
     ring = np.rint(np.hypot(ky[:, None], kx[None, :])).astype(np.int64).ravel()
@@ -169,7 +184,9 @@ def frc_curve(
         return np.bincount(ring, (values * weight).ravel(), minlength=n_rings)[:n_rings]
 
     num = ring_sum((fa * np.conj(fb)).real)
+    step(5)
     den = np.sqrt(ring_sum(fa.real**2 + fa.imag**2) * ring_sum(fb.real**2 + fb.imag**2))
+    step(FRC_STEPS)
     frc = np.divide(num, den, out=np.zeros(n_rings), where=den > 0)
     freq = np.arange(n_rings) / (size * pixel_nm)
     # smooth lightly (3-ring moving average) before reading the crossing

@@ -164,13 +164,13 @@ STIFF_PRIOR_RATIO = 2.0
 _MEDIAN_CHI2_1 = 0.454936
 
 
-def _frc_nm(locs: LocalizationTable) -> float | None:
+def _frc_nm(locs: LocalizationTable, checkpoint: Callable[[int, int], None] | None = None) -> float | None:
     from smlm_drift.metrics import frc_curve
 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return frc_curve(locs, pixel_nm=FRC_PIXEL_NM, rng=0).resolution_nm
+            return frc_curve(locs, pixel_nm=FRC_PIXEL_NM, rng=0, checkpoint=checkpoint).resolution_nm
     except ValueError:
         return None
 
@@ -253,11 +253,19 @@ def attach_quality(
                     std = std.copy()
                     std[:, lateral] = np.sqrt(std[:, lateral] ** 2 + unresolved**2)
             rmse_z = split.z_rmse_estimate_nm
-        report(progress, 0, 2, "error estimate: FRC before")
-        before = _frc_nm(locs)
-        report(progress, 1, 2, "error estimate: FRC after")
-        frc = {"before": before, "after": _frc_nm(apply_drift(locs, result, extrapolate="hold"))}
-        report(progress, 2, 2, "error estimate: FRC after")
+        from smlm_drift.metrics import FRC_STEPS
+
+        def frc_checkpoint(offset: int, phase: str) -> Callable[[int, int], None]:
+            # the two FRCs as one progress of 2 FRC_STEPS, a checkpoint after each render, transform, ring sum
+            return lambda done, total: report(progress, offset + done, 2 * total, phase)
+
+        report(progress, 0, 2 * FRC_STEPS, "error estimate: FRC before")
+        before = _frc_nm(locs, checkpoint=frc_checkpoint(0, "error estimate: FRC before"))
+        report(progress, FRC_STEPS, 2 * FRC_STEPS, "error estimate: FRC after")
+        after = _frc_nm(apply_drift(locs, result, extrapolate="hold"),
+                        checkpoint=frc_checkpoint(FRC_STEPS, "error estimate: FRC after"))
+        frc = {"before": before, "after": after}
+        report(progress, 2 * FRC_STEPS, 2 * FRC_STEPS, "error estimate: FRC after")
     mean_std = None if std is None else float(np.sqrt(np.mean(std**2)))
     found = check_result(locs, result, error_nm=rmse if rmse is not None else mean_std)
     for text in found:
