@@ -65,8 +65,9 @@ def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin
     ``(BIN_MOVE_FRACTION grid)^2 / q`` frames; smooth drift moves linearly, ``M / Delta`` per frame, and
     gets bins of ``HALF_STEP_FRACTION grid Delta / M`` frames.  A ``q`` the links do not resolve
     (`step_resolved` False: :func:`~smlm_drift.estimators.common.linking.resolved_step_variance_nm2`
-    is 0) says nothing of the drift but that it is slow per frame: the segments' motion decides then, as for smooth drift.  (Comparing such a
-    ``q`` with the segments gave two halves of one smooth-drift set bins of 3 and 200 frames.)
+    is 0) says nothing of the drift but that it is slow per frame: the segments' motion decides then, as for
+    smooth drift.  (Comparing such a ``q`` with the segments gave two halves of one smooth-drift set bins of 3
+    and 200 frames.)
     """
     span = locs.last_frame - locs.first_frame + 1
     m2, spacing = segment_motion(pre)
