@@ -18,7 +18,7 @@ import numpy as np
 from smlm_drift.drift import DriftResult
 from smlm_drift.errors import InsufficientDataError
 from smlm_drift.estimators.common.defaults import median_uncertainty_nm
-from smlm_drift.estimators.quality.revisit_kernels import gap_neighbour_counts
+from smlm_drift.estimators.quality.revisit_counts import gap_neighbour_counts
 from smlm_drift.extent import table_extent_nm
 from smlm_drift.table import LocalizationTable
 

@@ -1,13 +1,16 @@
-"""The compiled neighbour count equals a brute-force count over every pair."""
+"""The neighbour count equals a brute-force count over every pair."""
 
 import numpy as np
 import pytest
 
-from smlm_drift.estimators.quality.revisit_kernels import gap_neighbour_counts
+from smlm_drift.estimators.quality import revisit_counts
+from smlm_drift.estimators.quality.revisit_counts import gap_neighbour_counts
 
 
+@pytest.mark.parametrize("chunk_pairs", [revisit_counts.CHUNK_PAIRS, 7])  # 7: many chunks, some one range long
 @pytest.mark.parametrize("radius_nm", [0.5, 7.0, 40.0])
-def test_counts_equal_brute_force(radius_nm):
+def test_counts_equal_brute_force(radius_nm, chunk_pairs, monkeypatch):
+    monkeypatch.setattr(revisit_counts, "CHUNK_PAIRS", chunk_pairs)
     rng = np.random.default_rng(5)
     n = 3000
     # clustered and spread points, some exactly on cell edges and duplicated
@@ -22,3 +25,9 @@ def test_counts_equal_brute_force(radius_nm):
     expected = np.count_nonzero((d2 <= radius_nm**2) & far, axis=1)
     np.testing.assert_array_equal(got, expected)
     assert expected.sum() > 0  # the case has neighbours to count
+
+
+def test_empty_sample_counts_nothing():
+    xy = np.zeros((5, 2))
+    assert gap_neighbour_counts(xy, np.arange(5), np.array([], dtype=int), radius_nm=1.0,
+                                min_gap_frames=1).shape == (0,)
