@@ -51,3 +51,12 @@ def test_take_and_dataframe(small_table):
 def test_missing_role_rejected():
     with pytest.raises(ValueError, match="needs a 'y' column"):
         LocalizationTable(columns={"f": np.zeros(2), "a": np.zeros(2)}, roles={"frame": "f", "x": "a"}, scale_to_nm={})
+
+
+def test_positions_are_column_major_copies(small_table):
+    xy = small_table.positions_nm(("x", "y"))
+    np.testing.assert_array_equal(xy, np.column_stack([small_table.x_nm, small_table.y_nm]))
+    assert xy.flags.f_contiguous and xy.flags.writeable  # per-axis reductions read contiguous memory
+    xy[:] = 0  # a copy: the table is not changed
+    assert np.any(small_table.x_nm != 0)
+    assert small_table.positions_nm(("x", "y"))[:0].shape == (0, 2)

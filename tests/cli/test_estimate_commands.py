@@ -1,11 +1,16 @@
 """``smlm-drift estimate`` / ``correct``: the CSV contract, file numbering, no lost columns."""
 
+import subprocess
+import sys
+
 import numpy as np
 import pandas as pd
 import pytest
 
 from smlm_drift import drift_rmse_nm, read_drift_csv, read_localizations
 from smlm_drift.cli.main import main
+from smlm_drift.estimators import METHODS
+from smlm_drift.estimators.options import text_options
 from smlm_drift.simulate import simulate
 
 TOL_CLI_NM = 5.0
@@ -122,3 +127,26 @@ def test_a_stage_bump_is_named_in_the_file_numbering(tmp_path, capsys):
     assert main(["estimate", paths["locs"], "-o", str(tmp_path / "d.csv"), "--method", "plss-tracks"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[-1].startswith(f"stage bump followed at frame {into + 1} (")
+
+
+def test_rcc_from_the_command_line_loads_only_what_it_runs(sim_files, tmp_path):
+    # the start-up of `estimate --method rcc` imported every estimator and numba (0.5 s of the 0.9 M
+    # DNA-PAINT run's ~4 s); the state-space families and compiled code now load only when they run
+    _, paths = sim_files
+    code = ("import sys; from smlm_drift.cli.main import main; "
+            f"rc = main(['estimate', {str(paths['locs'])!r}, '-o', {str(tmp_path / 'd.csv')!r}, '--method', 'rcc', "
+            "'--quiet']); "
+            "print(rc, sorted(m for m in ('numba', 'smlm_drift.estimators.plss', 'smlm_drift.estimators.smss', "
+            "'smlm_drift.estimators.auto') if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert proc.stdout.strip() == "0 []", proc.stderr
+
+
+def test_estimate_help_lists_every_methods_options(capsys):
+    with pytest.raises(SystemExit):
+        main(["estimate", "--help"])
+    text = "".join(capsys.readouterr().out.split())  # argparse wraps the description, also at hyphens
+    for method in METHODS:
+        assert f"{method}:--" in text
+        for option in text_options(method):
+            assert f"--{option.name.replace('_', '-')}" in text

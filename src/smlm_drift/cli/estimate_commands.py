@@ -18,7 +18,6 @@ from smlm_drift.cli._common import (
 from smlm_drift.cli._progress import ProgressBar
 from smlm_drift.drift import DriftResult, apply_drift, read_drift_csv
 from smlm_drift.estimators import METHODS, estimate_drift
-from smlm_drift.estimators.auto import explain_auto
 from smlm_drift.estimators.options import parse_option_value, text_options
 from smlm_drift.estimators.registry import renamed_options_of
 from smlm_drift.io import detect_format, output_format, write_localizations
@@ -64,7 +63,11 @@ def _estimate(args: argparse.Namespace, extra: list[str], locs: LocalizationTabl
             return estimate_drift(locs, method="auto", progress=bar, quality=quality)
         finally:
             bar.close()
-    method, reason = explain_auto(locs) if args.method == "auto" else (args.method, None)
+    method, reason = args.method, None
+    if args.method == "auto":  # with method options: the method auto chooses takes them
+        from smlm_drift.estimators.auto import explain_auto
+
+        method, reason = explain_auto(locs)
     options = parse_method_options(method, extra)
     bar = ProgressBar(f"{method}", enabled=not args.quiet)
     try:
@@ -166,18 +169,17 @@ REPORT_HELP = ("write the quality report as JSON: method, auto_reason, seconds, 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     methods = ["auto", *METHODS]
-    option_help = "; ".join(
-        f"{m}: " + " ".join(f"--{o.name.replace('_', '-')}" for o in text_options(m)) for m in METHODS
-    )
-    est = subparsers.add_parser(
-        "estimate",
-        help="estimate the drift and write it as CSV",
-        description=(
-            "Estimate the drift of a localization file. Writes frame,x_nm,y_nm[,z_nm][,x_std_nm,...], one row per "
-            "frame from the first to the last, frame numbers in the input file's own numbering. Method options "
-            f"follow as --option value ({option_help})."
-        ),
-    )
+
+    def estimate_description() -> str:  # shown with --help only: it imports every method for its options
+        option_help = "; ".join(
+            f"{m}: " + " ".join(f"--{o.name.replace('_', '-')}" for o in text_options(m)) for m in METHODS
+        )
+        return ("Estimate the drift of a localization file. Writes frame,x_nm,y_nm[,z_nm][,x_std_nm,...], one row "
+                "per frame from the first to the last, frame numbers in the input file's own numbering. Method "
+                f"options follow as --option value ({option_help}).")
+
+    est = subparsers.add_parser("estimate", help="estimate the drift and write it as CSV",
+                                description=estimate_description)
     est.add_argument("input", help="localization file")
     est.add_argument("-o", "--output", required=True, help="drift CSV to write")
     est.add_argument("--method", default="auto", choices=methods, help="estimator (default: auto)")

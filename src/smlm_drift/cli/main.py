@@ -39,15 +39,25 @@ class Terminated(BaseException):
     """Raised in the main thread on SIGTERM, so that writers remove their temporaries on the way out."""
 
 
+class HelpOnDemandParser(argparse.ArgumentParser):
+    """An argument parser whose ``description`` may be a function, called when the help is shown: the help
+    of ``estimate`` lists every method's options, which would import every method on each start-up."""
+
+    def format_help(self) -> str:
+        if callable(self.description):
+            self.description = self.description()
+        return super().format_help()
+
+
 def build_parser() -> argparse.ArgumentParser:
     from smlm_drift import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = HelpOnDemandParser(
         prog="smlm-drift",
         description="Drift estimation and correction for single-molecule localization microscopy.",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")  # subcommands: the same parser class
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(subparsers)
     return parser

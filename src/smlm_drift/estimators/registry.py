@@ -3,47 +3,78 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import inspect
 import re
 import typing
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, MutableMapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
 from smlm_drift.drift import DriftResult
-from smlm_drift.estimators.auto import auto_candidates, explain_auto, pick_by_split_half
+from smlm_drift.errors import DataSufficiencyWarning
 from smlm_drift.estimators.common.contract import option_renames
 from smlm_drift.estimators.common.option import describe_hint, numpydoc_parameters
-from smlm_drift.errors import DataSufficiencyWarning
 from smlm_drift.estimators.common.progress import Progress, prefixed, report
 from smlm_drift.estimators.quality import attach_quality, check_data
-from smlm_drift.estimators.plss import estimate_drift_plss, estimate_drift_plss_tracks
-from smlm_drift.estimators.smss import (
-    estimate_drift_smss1d,
-    estimate_drift_smss2d,
-    estimate_drift_smss_bayes,
-)
-from smlm_drift.estimators.xcorr import (
-    estimate_drift_dcc,
-    estimate_drift_mcc,
-    estimate_drift_rcc,
-)
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["METHODS", "MethodName", "estimate_drift", "method_options", "OptionSpec", "LINKING_METHODS"]
 
-#: name -> estimator function ``f(locs, *, options..., progress=None) -> DriftResult``.
-METHODS: dict[str, Callable[..., DriftResult]] = {
-    "dcc": estimate_drift_dcc,
-    "mcc": estimate_drift_mcc,
-    "rcc": estimate_drift_rcc,
-    "plss": estimate_drift_plss,
-    "plss-tracks": estimate_drift_plss_tracks,
-    "smss1d": estimate_drift_smss1d,
-    "smss2d": estimate_drift_smss2d,
-    "smss-bayes": estimate_drift_smss_bayes,
+#: name -> (module, function) of each estimator, in the order the method lists show them.
+_ESTIMATORS = {
+    "dcc": ("smlm_drift.estimators.xcorr", "estimate_drift_dcc"),
+    "mcc": ("smlm_drift.estimators.xcorr", "estimate_drift_mcc"),
+    "rcc": ("smlm_drift.estimators.xcorr", "estimate_drift_rcc"),
+    "plss": ("smlm_drift.estimators.plss", "estimate_drift_plss"),
+    "plss-tracks": ("smlm_drift.estimators.plss", "estimate_drift_plss_tracks"),
+    "smss1d": ("smlm_drift.estimators.smss", "estimate_drift_smss1d"),
+    "smss2d": ("smlm_drift.estimators.smss", "estimate_drift_smss2d"),
+    "smss-bayes": ("smlm_drift.estimators.smss", "estimate_drift_smss_bayes"),
 }
+
+
+class _Estimators(MutableMapping):
+    """name -> estimator function, each family imported on first use: a command line that runs ``rcc`` does
+    not load the state-space methods (and numba with them)."""
+
+    def __init__(self) -> None:
+        self._loaded: dict[str, Callable[..., DriftResult]] = {}
+        self._names = list(_ESTIMATORS)
+
+    def __getitem__(self, name: str) -> Callable[..., DriftResult]:
+        if name not in self._loaded:
+            if name not in _ESTIMATORS:
+                raise KeyError(name)
+            module, function = _ESTIMATORS[name]
+            self._loaded[name] = getattr(importlib.import_module(module), function)
+        return self._loaded[name]
+
+    def __setitem__(self, name: str, func: Callable[..., DriftResult]) -> None:  # tests replace an estimator
+        if name not in self._names:
+            self._names.append(name)
+        self._loaded[name] = func
+
+    def __delitem__(self, name: str) -> None:
+        self._names.remove(name)
+        self._loaded.pop(name, None)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(list(self._names))
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._names
+
+    def __repr__(self) -> str:
+        return f"METHODS({', '.join(self._names)})"
+
+
+#: name -> estimator function ``f(locs, *, options..., progress=None) -> DriftResult`` (imported on first use).
+METHODS: MutableMapping[str, Callable[..., DriftResult]] = _Estimators()
 
 MethodName = Literal["auto", "dcc", "mcc", "rcc", "plss", "plss-tracks", "smss1d", "smss2d", "smss-bayes"]
 
@@ -183,6 +214,8 @@ def estimate_drift(
         the field allows; every warning raised during the estimate is also in ``quality.warnings``.
     """
     name = _check_method(method)
+    if name == "auto":  # auto's data measures link frames (compiled code): loaded when auto runs
+        from smlm_drift.estimators.auto import auto_candidates, explain_auto, pick_by_split_half
     if name == "auto" and quality and not options:
         candidates = auto_candidates(locs)
         if len(candidates) > 1:

@@ -31,7 +31,6 @@ import numpy as np
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.common.defaults import median_uncertainty_nm
-from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, tracks_from_links
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["SplitHalf", "split_events", "split_half_error", "event_labels", "lateral_columns", "SPLIT_STEP_NM"]
@@ -80,6 +79,8 @@ def event_labels(locs: LocalizationTable, *, link_radius_nm: float | None = None
     """Blinking event of every localization (0..n_events-1): consecutive-frame localizations linked as
     mutual nearest neighbours within `link_radius_nm` (default: 3 std of a displacement of a localization
     error of the median uncertainty plus a ``SPLIT_STEP_NM`` drift step) form one event."""
+    from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, tracks_from_links
+
     n = len(locs)
     if n == 0:
         return np.empty(0, dtype=np.int64)

@@ -34,7 +34,6 @@ from smlm_drift.estimators.xcorr.segments import (
     split_segments,
 )
 from smlm_drift.estimators.xcorr.window import coarse_max_drift_nm, segment_pairs
-from smlm_drift.estimators.xcorr.z_profiles import z_pair_shifts
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["XcorrOptions", "correlate_segments"]
@@ -147,6 +146,8 @@ def _fill_missing(centres: np.ndarray, values: np.ndarray) -> np.ndarray:
 def _z_segment_drift(locs: LocalizationTable, segs: Segments, pairs: np.ndarray, seg_xy: np.ndarray,
                      opts: XcorrOptions) -> tuple[np.ndarray, dict]:
     """z drift of every segment from the pairs' z-profile shifts, after the lateral correction."""
+    from smlm_drift.estimators.xcorr.z_profiles import z_pair_shifts  # compiled code, loaded for tables with z
+
     xy_drift = segments_to_frames(segs.centres, seg_xy, locs.frame, kind=opts.interpolation)
     z_shifts, z_valid, z_params = z_pair_shifts(locs, segs, pairs, xy_drift_nm=xy_drift,
                                                 render_nm=opts.render_pixel_nm)
