@@ -169,7 +169,7 @@ def slow(self, *args, **kwargs):
     time.sleep(60)
 pd.DataFrame.to_csv = slow
 import smlm_drift.io.thunderstorm as thunderstorm
-thunderstorm._write_rows_with_arrow = lambda df, fh: False  # the pandas path, slowed down above
+thunderstorm.append_numeric_rows = lambda df, fh: False  # the pandas path, slowed down above
 sys.exit(main(["convert", sys.argv[1], sys.argv[2], "--quiet"]))
 """
 

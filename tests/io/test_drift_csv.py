@@ -49,3 +49,24 @@ def test_bad_drift_files_name_the_file_and_row(tmp_path, text, message):
         read_drift_csv(path)
     with pytest.raises(DriftFileError, match="bad_drift.csv"):
         read_drift_csv(path)
+
+
+@pytest.mark.parametrize("arrow", [True, False])  # pyarrow's writer (the `fast` extra) and pandas' alike
+def test_written_drift_reads_back_exactly(tmp_path, monkeypatch, arrow):
+    from smlm_drift.io import drift_csv
+
+    if not arrow:
+        monkeypatch.setattr(drift_csv, "append_numeric_rows", lambda df, fh: False)
+    rng = np.random.default_rng(3)
+    values = rng.normal(0, 40, (300, 2))
+    values[:3] = [[0.0, 0.0], [1.0, -0.0], [0.1, 1e-300]]  # whole, signed zero, shortest repr, tiny
+    std = rng.uniform(0.1, 3, (300, 2))
+    drift = DriftResult(frames=np.arange(300), drift_nm=values, std_nm=std, frame_origin=1)
+    drift.to_csv(tmp_path / "d.csv")
+    lines = (tmp_path / "d.csv").read_text().splitlines()
+    assert lines[:2] == ["# smlm-drift drift; frame_origin=1", "frame,x_nm,y_nm,x_std_nm,y_std_nm"]
+    assert len(lines) == 302
+    back = read_drift_csv(tmp_path / "d.csv")
+    np.testing.assert_array_equal(back.frames, drift.frames)
+    np.testing.assert_array_equal(back.drift_nm, values)  # bit for bit
+    np.testing.assert_array_equal(back.std_nm, std)

@@ -121,7 +121,7 @@ def test_failed_write_leaves_no_partial_file(small_table, tmp_path, monkeypatch)
     import smlm_drift.io.thunderstorm as thunderstorm
 
     monkeypatch.setattr(pd.DataFrame, "to_csv", boom)
-    monkeypatch.setattr(thunderstorm, "_write_rows_with_arrow", boom)  # the fast path fails the same way
+    monkeypatch.setattr(thunderstorm, "append_numeric_rows", boom)  # the fast path fails the same way
     with pytest.raises(RuntimeError, match="disk full"):
         write_localizations(small_table, target)
     assert target.read_text() == "old content"
@@ -143,7 +143,7 @@ def test_arrow_and_pandas_csv_writers_give_the_same_table(small_table, tmp_path,
                                               y_nm=small_table.y_nm * 1e-7, uncertainty_nm=small_table.uncertainty_nm,
                                               extra={"photons": np.arange(len(extra)) * 1.5e12})
     write_localizations(table, tmp_path / "arrow.csv")
-    monkeypatch.setattr(thunderstorm, "_write_rows_with_arrow", lambda df, fh: False)
+    monkeypatch.setattr(thunderstorm, "append_numeric_rows", lambda df, fh: False)
     write_localizations(table, tmp_path / "pandas.csv")
     a, b = (read_localizations(tmp_path / name) for name in ("arrow.csv", "pandas.csv"))
     assert list(a.columns) == list(b.columns) and len(a) == len(b) == len(table)

@@ -20,6 +20,7 @@ import pandas as pd
 from smlm_drift.errors import DriftFileError, OverwriteError
 from smlm_drift.io._atomic import atomic_path, is_special
 from smlm_drift.io._common import EXACT_FLOATS
+from smlm_drift.io._csv_rows import append_numeric_rows
 
 if TYPE_CHECKING:
     from smlm_drift.drift import DriftResult
@@ -90,8 +91,9 @@ def write_drift_csv(
     check_drift_target(target, overwrite=overwrite)
     table = drift.to_dataframe(frame_origin=origin)
     with atomic_path(target) as tmp, open(tmp, "w", encoding="utf-8", newline="") as fh:
-        fh.write(DRIFT_CSV_COMMENT.format(origin=origin) + "\n")
-        table.to_csv(fh, index=False, lineterminator="\n")
+        fh.write(DRIFT_CSV_COMMENT.format(origin=origin) + "\n" + ",".join(table.columns) + "\n")
+        if not append_numeric_rows(table, fh):
+            table.to_csv(fh, index=False, header=False, lineterminator="\n")
 
 
 def _stated_origin(path: str) -> int | None:

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from smlm_drift.io._atomic import atomic_path
+from smlm_drift.io._csv_rows import append_numeric_rows
 from smlm_drift.io._common import (
     LocalizationFileError,
     parse_numeric_table,
@@ -184,21 +185,5 @@ def write_thunderstorm(locs: LocalizationTable, path: str | os.PathLike) -> None
     with atomic_path(path) as tmp:
         with open(tmp, "w", newline="", encoding="utf-8") as fh:
             fh.write(",".join('"' + c.replace('"', '""') + '"' for c in df.columns) + "\n")
-            if not _write_rows_with_arrow(df, fh):
+            if not append_numeric_rows(df, fh):
                 df.to_csv(fh, index=False, header=False, lineterminator="\n")
-
-
-def _write_rows_with_arrow(df: pd.DataFrame, fh) -> bool:
-    """Append the rows of a numeric `df` to the open text file `fh` with pyarrow; False when it cannot."""
-    if not all(pd.api.types.is_numeric_dtype(t) and not pd.api.types.is_bool_dtype(t) for t in df.dtypes):
-        return False
-    try:
-        import pyarrow as pa
-        import pyarrow.csv as pacsv
-    except ImportError:
-        return False
-    fh.flush()
-    table = pa.Table.from_pandas(df, preserve_index=False)
-    with open(fh.fileno(), "ab", closefd=False) as raw:
-        pacsv.write_csv(table, raw, write_options=pacsv.WriteOptions(include_header=False))
-    return True
