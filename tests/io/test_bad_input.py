@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from smlm_drift import LocalizationFileError, read_localizations
+from smlm_drift.io import _common
 
 HEADER = '"frame","x [nm]","y [nm]","uncertainty [nm]"\n'
 
@@ -153,3 +154,22 @@ def test_row_with_extra_values_is_an_error_not_a_silent_loss(tmp_path):
     path = _write(tmp_path, HEADER + "1,10,20,5\n2,1,1,5,99\n")
     with pytest.raises(LocalizationFileError, match=r"line 3: more values (\(5\) )?than the 4 columns"):
         read_localizations(path)
+
+
+def test_pyarrow_reads_plain_tables_exactly_and_leaves_the_rest_to_pandas(tmp_path, text_parser):
+    # exact floats (shortest repr round trip), NaN for empty cells; anything else is read by pandas
+    rng = np.random.default_rng(2)
+    x = rng.uniform(0, 2e4, 500)
+    lines = ['"frame","x [nm]","y [nm]"'] + [f"{i + 1},{float(v)!r},{float(v) / 3!r}" for i, v in enumerate(x)]
+    lines[5] = "5,,1.5"  # an empty cell
+    path = tmp_path / "plain.csv"
+    path.write_text("\n".join(lines) + "\n")
+    df = _common.parse_numeric_table(str(path), ["frame", "x [nm]", "y [nm]"], skiprows=1, delimiter=",")
+    np.testing.assert_array_equal(df["x [nm]"].to_numpy()[5:], x[5:])
+    assert np.isnan(df["x [nm]"].iloc[4])
+    if text_parser == "pyarrow parser":
+        assert _common.read_plain_numbers_with_arrow(str(path), ["frame", "x [nm]", "y [nm]"], skiprows=1,
+                                                     delimiter=",", encoding="utf-8") is not None
+        (tmp_path / "bad.csv").write_text("\n".join(lines[:3] + ["3,abc,1"]) + "\n")
+        assert _common.read_plain_numbers_with_arrow(str(tmp_path / "bad.csv"), ["frame", "x [nm]", "y [nm]"],
+                                                     skiprows=1, delimiter=",", encoding="utf-8") is None

@@ -16,7 +16,35 @@ from smlm_drift.errors import LocalizationFileError
 #: deprecates ``float_precision``); pandas 2's default can be off by 1 ulp, its ``"round_trip"`` is exact.
 EXACT_FLOATS: dict[str, str] = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
 
+#: pandas 2's exact parser (``"round_trip"``) is slow: 1.6 s for 0.9 M rows of 4 columns, where pyarrow's
+#: (exact as well) takes 0.15-0.25 s; so with pandas 2 a plain numeric table is read by pyarrow when it is
+#: installed (the `fast` extra).  pandas 3's default parser is exact and as fast (0.12-0.14 s).
+ARROW_FOR_EXACT_FLOATS = bool(EXACT_FLOATS)
+
 __all__ = ["LocalizationFileError", "parse_numeric_table", "check_readable", "check_scale_nm"]
+
+
+def read_plain_numbers_with_arrow(path: str, header: list[str], *, skiprows: int, delimiter: str,
+                                  encoding: str) -> pd.DataFrame | None:
+    """The data rows read by pyarrow when every column comes out as numbers (int or float; empty cells NaN);
+    None when pyarrow is not installed or the file is anything else (a cell that is not a number, a row
+    with more or fewer values, another encoding): the pandas parser then reads it and names what is wrong."""
+    if encoding != "utf-8":
+        return None
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            df = pd.read_csv(path, sep=delimiter, skiprows=skiprows, header=None, names=header, engine="pyarrow",
+                             encoding=encoding)
+    except Exception:  # noqa: BLE001 - any refusal: the pandas parser reads the file and reports
+        return None
+    if list(df.columns) != list(header) or not all(t.kind in "iuf" for t in df.dtypes):
+        return None
+    return df
 
 
 def check_readable(path: str | os.PathLike) -> str:
@@ -57,6 +85,10 @@ def parse_numeric_table(
     """
     sep = r"\s+" if delimiter is None else delimiter
     encoding = sniff_encoding(path)
+    if ARROW_FOR_EXACT_FLOATS and delimiter is not None and nrows is None:
+        df = read_plain_numbers_with_arrow(path, header, skiprows=skiprows, delimiter=delimiter, encoding=encoding)
+        if df is not None:
+            return df
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", pd.errors.ParserWarning)
