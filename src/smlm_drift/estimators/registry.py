@@ -278,12 +278,14 @@ def _run_checked(locs: LocalizationTable, name: str, *, progress: Progress,
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             result = METHODS[name](locs, progress=progress, **options)
-            report(progress, 0, 1, f"{name}: checking the data")
+            phase = f"{name}: checking the data"
+            report(progress, 0, 1, phase)
             # after the method, which checks its options and the table first; on data this check
             # refuses the method is quick (it has next to nothing to work on)
-            for text in check_data(locs, method=name):
+            for text in check_data(locs, method=name,
+                                   checkpoint=lambda done, total: report(progress, done, max(total, 1), phase)):
                 warnings.warn(f"{name}: {text}", DataSufficiencyWarning, stacklevel=2)
-            report(progress, 1, 1, f"{name}: checking the data")  # the progress ends complete
+            report(progress, 1, 1, phase)  # the progress ends complete
     finally:
         for w in caught:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)

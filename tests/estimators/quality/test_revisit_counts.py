@@ -31,3 +31,26 @@ def test_empty_sample_counts_nothing():
     xy = np.zeros((5, 2))
     assert gap_neighbour_counts(xy, np.arange(5), np.array([], dtype=int), radius_nm=1.0,
                                 min_gap_frames=1).shape == (0,)
+
+
+def test_checkpoints_count_the_pairs_up_to_their_total(monkeypatch):
+    monkeypatch.setattr(revisit_counts, "CHUNK_PAIRS", 500)
+    rng = np.random.default_rng(1)
+    xy = rng.normal(0, 20, (2000, 2))
+    calls = []
+    gap_neighbour_counts(xy, rng.integers(0, 100, 2000), np.arange(300), radius_nm=10.0, min_gap_frames=10,
+                         checkpoint=lambda done, total: calls.append((done, total)))
+    done = [d for d, _ in calls]
+    assert len(calls) > 3 and done[0] == 0 and done == sorted(done)
+    assert calls[-1][0] == calls[-1][1] > 0  # ends complete
+
+    class Cancelled(Exception):
+        pass
+
+    def cancel(done, total):
+        if done > 0:
+            raise Cancelled
+
+    with pytest.raises(Cancelled):  # a cancel takes effect inside the count
+        gap_neighbour_counts(xy, rng.integers(0, 100, 2000), np.arange(300), radius_nm=10.0, min_gap_frames=10,
+                             checkpoint=cancel)

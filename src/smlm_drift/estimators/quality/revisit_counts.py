@@ -10,6 +10,8 @@ compiled code (the cross-correlation methods in 2D).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 __all__ = ["gap_neighbour_counts"]
@@ -19,7 +21,7 @@ CHUNK_PAIRS = 1_000_000
 
 
 def gap_neighbour_counts(xy_nm: np.ndarray, frames: np.ndarray, sample: np.ndarray, *, radius_nm: float,
-                         min_gap_frames: int) -> np.ndarray:
+                         min_gap_frames: int, checkpoint: Callable[[int, int], None] | None = None) -> np.ndarray:
     """For each sampled row, the number of rows within `radius_nm` (inclusive) at least `min_gap_frames` away.
 
     Parameters
@@ -34,6 +36,9 @@ def gap_neighbour_counts(xy_nm: np.ndarray, frames: np.ndarray, sample: np.ndarr
         Neighbour radius (nm), > 0.
     min_gap_frames : int
         Smallest frame difference that counts.
+    checkpoint : callable(done, total), optional
+        Called after the sort and after each chunk of candidate pairs, with the pairs counted and their
+        total (raise from it to cancel).
 
     Returns
     -------
@@ -59,6 +64,8 @@ def gap_neighbour_counts(xy_nm: np.ndarray, frames: np.ndarray, sample: np.ndarr
     px, py, pf = (np.repeat(v, 3) for v in (xy[sample, 0], xy[sample, 1], frames[sample]))
     r2 = float(radius_nm) ** 2
     ends = np.cumsum(lengths)
+    if checkpoint is not None:
+        checkpoint(0, int(ends[-1]))
     start = 0
     while start < lengths.size:
         done = int(ends[start - 1]) if start else 0
@@ -71,5 +78,7 @@ def gap_neighbour_counts(xy_nm: np.ndarray, frames: np.ndarray, sample: np.ndarr
             near = (xs[rows] - np.repeat(px[part], n_each)) ** 2 + (ys[rows] - np.repeat(py[part], n_each)) ** 2
             far = np.abs(fs[rows] - np.repeat(pf[part], n_each)) >= min_gap_frames
             out += np.bincount(np.repeat(owner[part], n_each)[(near <= r2) & far], minlength=sample.size)
+        if checkpoint is not None:
+            checkpoint(int(ends[stop - 1]), int(ends[-1]))
         start = stop
     return out

@@ -11,6 +11,7 @@ is not larger than its own estimated error, or when it moves by more than a set 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,13 +68,15 @@ class Revisits:
     radius_nm: float
 
 
-def structure_revisits(locs: LocalizationTable, *, rng: np.random.Generator | int | None = 0) -> Revisits:
+def structure_revisits(locs: LocalizationTable, *, rng: np.random.Generator | int | None = 0,
+                       checkpoint: Callable[[int, int], None] | None = None) -> Revisits:
     """Count the localizations that revisit structure (see the module notes); cost ~one sort of the table.
 
     The count is ``n * min(1, mean revisits - chance revisits)`` over a sample of ``REVISIT_SAMPLE``
     localizations, a revisit being a neighbour within the radius at least ``REVISIT_MIN_GAP_FRAMES`` frames
     away: a structureless (uniform) field gives 0, a structure revisited at least once per localization on
-    average gives ``n``."""
+    average gives ``n``.  `checkpoint(done, total)` is called as the neighbours are counted (raise from it to
+    cancel)."""
     n = len(locs)
     sigma = median_uncertainty_nm(locs)
     radius = float(REVISIT_RADIUS_SIGMAS * sigma)
@@ -82,7 +85,7 @@ def structure_revisits(locs: LocalizationTable, *, rng: np.random.Generator | in
     rng = np.random.default_rng(rng)
     sample = rng.choice(n, REVISIT_SAMPLE, replace=False) if n > REVISIT_SAMPLE else np.arange(n)
     others = gap_neighbour_counts(locs.positions_nm(("x", "y")), locs.frame, sample, radius_nm=radius,
-                                  min_gap_frames=REVISIT_MIN_GAP_FRAMES)
+                                  min_gap_frames=REVISIT_MIN_GAP_FRAMES, checkpoint=checkpoint)
     size = np.maximum(table_extent_nm(locs).size_nm[:2], radius)
     density = (n - 1) / float(size[0] * size[1])
     span = locs.last_frame - locs.first_frame + 1
@@ -93,8 +96,10 @@ def structure_revisits(locs: LocalizationTable, *, rng: np.random.Generator | in
                     radius_nm=radius)
 
 
-def check_data(locs: LocalizationTable, *, method: str) -> list[str]:
+def check_data(locs: LocalizationTable, *, method: str,
+               checkpoint: Callable[[int, int], None] | None = None) -> list[str]:
     """Refuse data on which any drift would be noise; return warnings for data that support it weakly.
+    `checkpoint(done, total)` is passed to :func:`structure_revisits`.
 
     Raises
     ------
@@ -104,7 +109,7 @@ def check_data(locs: LocalizationTable, *, method: str) -> list[str]:
     n, frames = len(locs), locs.last_frame - locs.first_frame + 1 if len(locs) else 0
     if n < 2 or frames < 2:
         return []
-    revisits = structure_revisits(locs)
+    revisits = structure_revisits(locs, checkpoint=checkpoint)
     facts = (f"{n:,} localizations over {frames:,} frames ({n / frames:.3g} per frame); only "
              f"{revisits.n_revisiting:,} of them have a neighbour {REVISIT_MIN_GAP_FRAMES} or more frames away within "
              f"{revisits.radius_nm:.0f} nm, counted beyond the {revisits.chance_neighbours:.2g} neighbours per "
