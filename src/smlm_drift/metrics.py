@@ -18,8 +18,8 @@ __all__ = ["drift_rmse_nm", "drift_rmse_per_axis_nm", "drift_errors_nm", "FRCCur
 
 #: The customary fixed FRC threshold (Nieuwenhuizen et al. 2013).
 FRC_THRESHOLD = 1.0 / 7.0
-#: Checkpoints of :func:`frc_curve`: two renders, two transforms, two ring sums.
-FRC_STEPS = 6
+#: Checkpoints of :func:`frc_curve`: two renders, two transforms of two passes each, two ring sums.
+FRC_STEPS = 8
 
 
 def _as_drift(value: DriftResult | npt.ArrayLike, axes: tuple[str, ...]) -> tuple[np.ndarray | None, np.ndarray]:
@@ -135,7 +135,8 @@ def frc_curve(
     max_pixels : int
         Largest side of the rendered images; larger fields use a coarser pixel.
     checkpoint : callable(done, total), optional
-        Called after each render, transform and ring sum (``FRC_STEPS`` in all; raise from it to cancel).
+        Called after each render, pass of a transform (rows, columns) and ring sum (``FRC_STEPS`` in all;
+        raise from it to cancel).
     """
 
     def step(done: int) -> None:
@@ -166,10 +167,16 @@ def frc_curve(
     # themselves and their conjugates (weight 2); several times faster than the full complex spectrum
     from scipy import fft as sfft
 
-    fa = sfft.rfft2(a * window, s=(size, size), workers=-1)
-    step(3)
-    fb = sfft.rfft2(b * window, s=(size, size), workers=-1)
-    step(4)
+    def spectrum(image: np.ndarray, done: int) -> np.ndarray:
+        # rfft2 as its two passes (rows, then columns), a checkpoint after each: ~0.3 s each at 4096^2
+        rows = sfft.rfft(image * window, n=size, axis=1, workers=-1)
+        step(done + 1)
+        out = sfft.fft(rows, n=size, axis=0, workers=-1, overwrite_x=True)
+        step(done + 2)
+        return out
+
+    fa = spectrum(a, 2)
+    fb = spectrum(b, 4)
     ky = sfft.fftfreq(size, 1.0 / size)
     kx = sfft.rfftfreq(size, 1.0 / size)
     ring = np.rint(np.hypot(ky[:, None], kx[None, :])).astype(np.int64).ravel()
@@ -184,7 +191,7 @@ def frc_curve(
         return np.bincount(ring, (values * weight).ravel(), minlength=n_rings)[:n_rings]
 
     num = ring_sum((fa * np.conj(fb)).real)
-    step(5)
+    step(7)
     den = np.sqrt(ring_sum(fa.real**2 + fa.imag**2) * ring_sum(fb.real**2 + fb.imag**2))
     step(FRC_STEPS)
     frc = np.divide(num, den, out=np.zeros(n_rings), where=den > 0)
