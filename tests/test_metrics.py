@@ -57,9 +57,10 @@ def test_frc_reports_each_step_and_can_be_cancelled_in_between():
     class Stop(Exception):
         pass
 
-    def stop_after_the_first_render(done, total):
-        if done == 1:
-            raise Stop
+    for stop_at in (2, FRC_STEPS - 1):  # after the first render; in the last block of ring sums
+        def stop(done, total, stop_at=stop_at):
+            if done == stop_at:
+                raise Stop
 
-    with pytest.raises(Stop):
-        frc_curve(locs, rng=0, checkpoint=stop_after_the_first_render)
+        with pytest.raises(Stop):
+            frc_curve(locs, rng=0, checkpoint=stop)

@@ -18,8 +18,12 @@ __all__ = ["drift_rmse_nm", "drift_rmse_per_axis_nm", "drift_errors_nm", "FRCCur
 
 #: The customary fixed FRC threshold (Nieuwenhuizen et al. 2013).
 FRC_THRESHOLD = 1.0 / 7.0
-#: Checkpoints of :func:`frc_curve`: two renders, two transforms of two passes each, two ring sums.
-FRC_STEPS = 8
+#: Blocks of rows in which :func:`frc_curve` transforms and sums rings, a checkpoint after each (~0.1 s at
+#: 4096^2 pixels).
+FRC_BLOCKS = 3
+#: Checkpoints of :func:`frc_curve`: the extent and split, two renders, two transforms (row blocks and a
+#: column pass), the ring sums' blocks.
+FRC_STEPS = 3 + 2 * (FRC_BLOCKS + 1) + FRC_BLOCKS
 
 
 def _as_drift(value: DriftResult | npt.ArrayLike, axes: tuple[str, ...]) -> tuple[np.ndarray | None, np.ndarray]:
@@ -135,8 +139,8 @@ def frc_curve(
     max_pixels : int
         Largest side of the rendered images; larger fields use a coarser pixel.
     checkpoint : callable(done, total), optional
-        Called after each render, pass of a transform (rows, columns) and ring sum (``FRC_STEPS`` in all;
-        raise from it to cancel).
+        Called after the extent and split, each render, part of a transform and block of ring sums
+        (``FRC_STEPS`` in all; raise from it to cancel).
     """
 
     def step(done: int) -> None:
@@ -157,10 +161,11 @@ def frc_curve(
     n = int(np.ceil(side / pixel_nm)) + 1
     region = (lo[0], lo[0] + n * pixel_nm - 1e-9, lo[1], lo[1] + n * pixel_nm - 1e-9)
     half = rng.random(len(xy)) < 0.5
-    a = render_histogram(xy[half], pixel_nm=pixel_nm, region_nm=region).image
     step(1)
-    b = render_histogram(xy[~half], pixel_nm=pixel_nm, region_nm=region).image
+    a = render_histogram(xy[half], pixel_nm=pixel_nm, region_nm=region).image
     step(2)
+    b = render_histogram(xy[~half], pixel_nm=pixel_nm, region_nm=region).image
+    step(3)
     size = max(a.shape)
     window = np.outer(np.hanning(a.shape[0]), np.hanning(a.shape[1]))
     # real images: the half spectrum (rfft2) holds every ring sum, the columns 0 < kx < size/2 standing for
@@ -168,32 +173,38 @@ def frc_curve(
     from scipy import fft as sfft
 
     def spectrum(image: np.ndarray, done: int) -> np.ndarray:
-        # rfft2 as its two passes (rows, then columns), a checkpoint after each: ~0.3 s each at 4096^2
-        rows = sfft.rfft(image * window, n=size, axis=1, workers=-1)
-        step(done + 1)
+        # rfft2 as its two passes (rows, in FRC_BLOCKS blocks, then columns), a checkpoint after each part
+        rows = np.empty((image.shape[0], size // 2 + 1), dtype=complex)
+        for k, part in enumerate(np.array_split(np.arange(image.shape[0]), FRC_BLOCKS)):
+            rows[part] = sfft.rfft(image[part] * window[part], n=size, axis=1, workers=-1)
+            step(done + k + 1)
         out = sfft.fft(rows, n=size, axis=0, workers=-1, overwrite_x=True)
-        step(done + 2)
+        step(done + FRC_BLOCKS + 1)
         return out
 
-    fa = spectrum(a, 2)
-    fb = spectrum(b, 4)
+    fa = spectrum(a, 3)
+    fb = spectrum(b, 4 + FRC_BLOCKS)
     ky = sfft.fftfreq(size, 1.0 / size)
     kx = sfft.rfftfreq(size, 1.0 / size)
-    ring = np.rint(np.hypot(ky[:, None], kx[None, :])).astype(np.int64).ravel()
     weight = np.full(len(kx), 2.0)
     weight[0] = 1.0
     if size % 2 == 0:
         weight[-1] = 1.0
-    weight = np.broadcast_to(weight, fa.shape)
     n_rings = size // 2
+    num, power_a, power_b = np.zeros(n_rings), np.zeros(n_rings), np.zeros(n_rings)
+    done = 5 + 2 * FRC_BLOCKS
+    for k, part in enumerate(np.array_split(np.arange(size), FRC_BLOCKS)):  # ring sums over blocks of rows
+        ring = np.rint(np.hypot(ky[part, None], kx[None, :])).astype(np.int64).ravel()
+        ca, cb = fa[part], fb[part]
 
-    def ring_sum(values: np.ndarray) -> np.ndarray:
-        return np.bincount(ring, (values * weight).ravel(), minlength=n_rings)[:n_rings]
+        def ring_sum(values: np.ndarray) -> np.ndarray:
+            return np.bincount(ring, (values * weight).ravel(), minlength=n_rings)[:n_rings]
 
-    num = ring_sum((fa * np.conj(fb)).real)
-    step(7)
-    den = np.sqrt(ring_sum(fa.real**2 + fa.imag**2) * ring_sum(fb.real**2 + fb.imag**2))
-    step(FRC_STEPS)
+        num += ring_sum(ca.real * cb.real + ca.imag * cb.imag)
+        power_a += ring_sum(ca.real**2 + ca.imag**2)
+        power_b += ring_sum(cb.real**2 + cb.imag**2)
+        step(done + k + 1)
+    den = np.sqrt(power_a * power_b)
     frc = np.divide(num, den, out=np.zeros(n_rings), where=den > 0)
     freq = np.arange(n_rings) / (size * pixel_nm)
     # smooth lightly (3-ring moving average) before reading the crossing
