@@ -20,7 +20,7 @@ from smlm_drift.extent import (
     MAX_FRAME_SPAN,
     describe_outliers,
     far_frame_outliers,
-    robust_extent_nm,
+    table_extent_nm,
 )
 from smlm_drift.io._common import check_scale_nm
 from smlm_drift.table import LocalizationTable
@@ -209,7 +209,7 @@ def warn_implausible_units(locs: LocalizationTable, *, path: str) -> None:
     if len(locs) < 3:
         return
     xy = locs.positions_nm(("x", "y"))
-    extent = robust_extent_nm(xy)
+    extent = table_extent_nm(locs)  # computed once per table: the estimators read it again
     if extent.n_outside:
         rows = describe_outliers(~extent.inside, xy, names=("x", "y"), unit="nm")
         warnings.warn(
