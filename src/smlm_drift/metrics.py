@@ -143,7 +143,11 @@ def frc_curve(
         (``FRC_STEPS`` in all; raise from it to cancel).
     """
 
-    def step(done: int) -> None:
+    done = 0
+
+    def step() -> None:
+        nonlocal done
+        done += 1
         if checkpoint is not None:
             checkpoint(done, FRC_STEPS)
 
@@ -161,29 +165,29 @@ def frc_curve(
     n = int(np.ceil(side / pixel_nm)) + 1
     region = (lo[0], lo[0] + n * pixel_nm - 1e-9, lo[1], lo[1] + n * pixel_nm - 1e-9)
     half = rng.random(len(xy)) < 0.5
-    step(1)
+    step()
     a = render_histogram(xy[half], pixel_nm=pixel_nm, region_nm=region).image
-    step(2)
+    step()
     b = render_histogram(xy[~half], pixel_nm=pixel_nm, region_nm=region).image
-    step(3)
+    step()
     size = max(a.shape)
     window = np.outer(np.hanning(a.shape[0]), np.hanning(a.shape[1]))
     # real images: the half spectrum (rfft2) holds every ring sum, the columns 0 < kx < size/2 standing for
     # themselves and their conjugates (weight 2); several times faster than the full complex spectrum
     from scipy import fft as sfft
 
-    def spectrum(image: np.ndarray, done: int) -> np.ndarray:
+    def spectrum(image: np.ndarray) -> np.ndarray:
         # rfft2 as its two passes (rows, in FRC_BLOCKS blocks, then columns), a checkpoint after each part
         rows = np.empty((image.shape[0], size // 2 + 1), dtype=complex)
-        for k, part in enumerate(np.array_split(np.arange(image.shape[0]), FRC_BLOCKS)):
+        for part in np.array_split(np.arange(image.shape[0]), FRC_BLOCKS):
             rows[part] = sfft.rfft(image[part] * window[part], n=size, axis=1, workers=-1)
-            step(done + k + 1)
+            step()
         out = sfft.fft(rows, n=size, axis=0, workers=-1, overwrite_x=True)
-        step(done + FRC_BLOCKS + 1)
+        step()
         return out
 
-    fa = spectrum(a, 3)
-    fb = spectrum(b, 4 + FRC_BLOCKS)
+    fa = spectrum(a)
+    fb = spectrum(b)
     ky = sfft.fftfreq(size, 1.0 / size)
     kx = sfft.rfftfreq(size, 1.0 / size)
     weight = np.full(len(kx), 2.0)
@@ -191,19 +195,17 @@ def frc_curve(
     if size % 2 == 0:
         weight[-1] = 1.0
     n_rings = size // 2
+    def ring_sum(ring: np.ndarray, values: np.ndarray) -> np.ndarray:
+        return np.bincount(ring, (values * weight).ravel(), minlength=n_rings)[:n_rings]
+
     num, power_a, power_b = np.zeros(n_rings), np.zeros(n_rings), np.zeros(n_rings)
-    done = 5 + 2 * FRC_BLOCKS
-    for k, part in enumerate(np.array_split(np.arange(size), FRC_BLOCKS)):  # ring sums over blocks of rows
+    for part in np.array_split(np.arange(size), FRC_BLOCKS):  # ring sums over blocks of rows
         ring = np.rint(np.hypot(ky[part, None], kx[None, :])).astype(np.int64).ravel()
         ca, cb = fa[part], fb[part]
-
-        def ring_sum(values: np.ndarray) -> np.ndarray:
-            return np.bincount(ring, (values * weight).ravel(), minlength=n_rings)[:n_rings]
-
-        num += ring_sum(ca.real * cb.real + ca.imag * cb.imag)
-        power_a += ring_sum(ca.real**2 + ca.imag**2)
-        power_b += ring_sum(cb.real**2 + cb.imag**2)
-        step(done + k + 1)
+        num += ring_sum(ring, ca.real * cb.real + ca.imag * cb.imag)
+        power_a += ring_sum(ring, ca.real**2 + ca.imag**2)
+        power_b += ring_sum(ring, cb.real**2 + cb.imag**2)
+        step()
     den = np.sqrt(power_a * power_b)
     frc = np.divide(num, den, out=np.zeros(n_rings), where=den > 0)
     freq = np.arange(n_rings) / (size * pixel_nm)
