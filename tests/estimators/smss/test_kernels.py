@@ -2,6 +2,7 @@
 chunked passes (cancel checkpoints) against one pass."""
 
 import itertools
+import threading
 
 import numpy as np
 import pytest
@@ -60,33 +61,42 @@ def test_forward_backward_equals_enumerating_every_path(seed):
     assert loglik == pytest.approx(want_loglik, rel=EXACT)
 
 
-def test_chunked_passes_give_the_same_result_and_report_every_chunk(monkeypatch):
+@pytest.mark.parametrize(("threads", "n_calls"), [("1", 3 * 14), ("2", 14 + 1 + 14)])
+def test_chunked_passes_give_the_same_result_and_report_every_chunk(monkeypatch, threads, n_calls):
+    """One thread: forward, backward and squared steps each report every chunk; two: the backward pass runs
+    beside the forward one and reports once, when it is joined.  The same numbers to the last bit."""
     log_e, args = _problem(40, 3, 2)
+    monkeypatch.setenv("SMLM_DRIFT_THREADS", "1")
     whole = kernels.forward_backward(log_e, *args)
+    monkeypatch.setenv("SMLM_DRIFT_THREADS", threads)
     monkeypatch.setattr(kernels, "CHUNK_FLOPS", 8 * 7**3 * 3)  # 3 bins per chunk
     calls = []
     chunked = kernels.forward_backward(log_e, *args, checkpoint=lambda done, total: calls.append((done, total)))
     np.testing.assert_array_equal(chunked[0], whole[0])
     np.testing.assert_array_equal(chunked[1], whole[1])
     assert chunked[2] == whole[2]
-    assert len(calls) == 2 * 14  # ceil(40 / 3) chunks each way
-    assert calls[-1] == (80, 80)
+    assert len(calls) == n_calls  # ceil(40 / 3) chunks per pass
+    assert calls[-1] == (120, 120)
     assert [done for done, _ in calls] == sorted(done for done, _ in calls)
 
 
-def test_a_cancel_inside_the_passes_stops_them(monkeypatch):
+@pytest.mark.parametrize("threads", ["1", "2"])
+@pytest.mark.parametrize("where", ["forward", "squared steps"])
+def test_a_cancel_inside_the_passes_stops_them(monkeypatch, threads, where):
     log_e, args = _problem(40, 3, 3)
+    monkeypatch.setenv("SMLM_DRIFT_THREADS", threads)
     monkeypatch.setattr(kernels, "CHUNK_FLOPS", 8 * 7**3 * 3)
 
     class Cancelled(Exception):
         pass
 
-    def cancel_in_backward(done, total):
-        if done > total // 2:
+    def cancel(done, total):
+        if (where == "forward" and done > total // 6) or done > 2 * total // 3:
             raise Cancelled
 
     with pytest.raises(Cancelled):
-        kernels.forward_backward(log_e, *args, checkpoint=cancel_in_backward)
+        kernels.forward_backward(log_e, *args, checkpoint=cancel)
+    assert not [t for t in threading.enumerate() if t.name == "smss-backward"]  # the second thread has ended
 
 
 def test_a_single_bin_is_its_normalised_emission():

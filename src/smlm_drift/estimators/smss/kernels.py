@@ -7,6 +7,8 @@ The compiled code is cached next to the module (:func:`smlm_drift._jit.njit_cach
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 from numba import prange
 
@@ -138,48 +140,54 @@ def oriented_emission_surfaces(theta_pad, width, height, kernel_pad, cos_k, sin_
 
 @njit_cached()
 def _transition(n, shift, sigma, t):  # pragma: no cover
-    """t[a, b] = p(offset b at k+1 | offset a at k) on one axis; `shift` = D0(k+1) - D0(k) in grid steps."""
+    """t[a, b] = p(offset b at k+1 | offset a at k) on one axis; `shift` = D0(k+1) - D0(k) in grid steps.
+    The unnormalised density depends on ``b - a`` only: its 2n - 1 values are computed once."""
     inv = 0.5 / max(sigma, 1e-3) ** 2
-    half = n // 2
+    values = np.empty(2 * n - 1)
+    for m in range(2 * n - 1):  # b - a = m - (n - 1)
+        d = shift + (m - (n - 1))
+        values[m] = np.exp(-d * d * inv)
     for a in range(n):
         total = 0.0
         for b in range(n):
-            d = shift + (b - half) - (a - half)
-            t[a, b] = np.exp(-d * d * inv)
+            t[a, b] = values[b - a + n - 1]
             total += t[a, b]
         total = max(total, 1e-300)
         for b in range(n):
             t[a, b] /= total
 
 
-@njit_cached()
+@njit_cached(parallel=True)
 def _scaled_emissions(log_e):  # pragma: no cover
     """exp(log_e - per-bin max) and the sum of the per-bin maxima (the scale's part of the log-likelihood)."""
     n_bins, n, _ = log_e.shape
     e = np.empty_like(log_e)
-    loglik = 0.0
-    for k in range(n_bins):
+    tops = np.empty(n_bins)
+    for k in prange(n_bins):
         top = log_e[k].max()
-        loglik += top
+        tops[k] = top
         for i in range(n):
             for j in range(n):
                 e[k, i, j] = np.exp(log_e[k, i, j] - top)
+    loglik = 0.0
+    for k in range(n_bins):  # summed in bin order
+        loglik += tops[k]
     return e, loglik
 
 
-@njit_cached()
+@njit_cached(parallel=True)
 def _transitions(n, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y):  # pragma: no cover
     """Per bin pair and axis the (n, n) transition matrices (:func:`_transition`), y then x."""
     m = max(len(shift_x), 1)
     ty = np.empty((m, n, n))
     tx = np.empty((m, n, n))
-    for k in range(len(shift_x)):
+    for k in prange(len(shift_x)):
         _transition(n, shift_y[k] - mean_y[k], sigma_y[k], ty[k])
         _transition(n, shift_x[k] - mean_x[k], sigma_x[k], tx[k])
     return ty, tx
 
 
-@njit_cached()
+@njit_cached(nogil=True)
 def _forward(e, ty, tx, alpha, k0, k1):  # pragma: no cover
     """Scaled forward messages of bins ``k0 .. k1 - 1`` into `alpha` (bin ``k0 - 1`` already there, or
     ``k0 = 0``); returns their part of the log-likelihood."""
@@ -195,18 +203,23 @@ def _forward(e, ty, tx, alpha, k0, k1):  # pragma: no cover
     return loglik
 
 
-@njit_cached()
-def _backward(e, ty, tx, alpha, beta, shift_x, shift_y, k1, k0, sq):  # pragma: no cover
-    """Scaled backward messages of bins ``k1 - 1`` down to ``k0`` into `beta` (bin ``k1`` already there),
-    adding each step's expected squared displacement per axis (x, y; px^2) to `sq`."""
-    n = e.shape[1]
+@njit_cached(nogil=True)
+def _backward(e, ty, tx, beta, k1, k0):  # pragma: no cover
+    """Scaled backward messages of bins ``k1 - 1`` down to ``k0`` into `beta` (bin ``k1`` already there).
+    They do not depend on the forward messages, so the two passes can run at the same time."""
     for k in range(k1 - 1, k0 - 1, -1):
-        lb = e[k + 1] * beta[k + 1]
-        a = ty[k] @ lb  # shared by the message and the x pairwise marginal
-        bk = a @ tx[k].T
+        bk = (ty[k] @ (e[k + 1] * beta[k + 1])) @ tx[k].T
         beta[k] = bk / max(bk.sum(), 1e-300)
-        # pairwise marginals per axis give the expected squared step (EM for the random-walk step)
-        xi_x = (alpha[k].T @ a) * tx[k]  # (x at k, x at k+1)
+
+
+@njit_cached(parallel=True, nogil=True)
+def _step_moments(e, ty, tx, alpha, beta, shift_x, shift_y, k0, k1, out):  # pragma: no cover
+    """Expected squared step per axis (x, y; px^2) of the bin pairs ``k0 .. k1 - 1`` into ``out[k]``, from
+    the pairwise marginals per axis (EM for the random-walk step); pairs in parallel."""
+    n = e.shape[1]
+    for k in prange(k0, k1):
+        lb = e[k + 1] * beta[k + 1]
+        xi_x = (alpha[k].T @ (ty[k] @ lb)) * tx[k]  # (x at k, x at k+1)
         xi_y = (alpha[k] @ (tx[k] @ lb.T)) * ty[k]  # (y at k, y at k+1)
         sx = 0.0
         sy = 0.0
@@ -216,14 +229,14 @@ def _backward(e, ty, tx, alpha, beta, shift_x, shift_y, k1, k0, sq):  # pragma: 
                 dy = shift_y[k] + j - i
                 sx += xi_x[i, j] * dx * dx
                 sy += xi_y[i, j] * dy * dy
-        sq[0] += sx / max(xi_x.sum(), 1e-300)
-        sq[1] += sy / max(xi_y.sum(), 1e-300)
+        out[k, 0] = sx / max(xi_x.sum(), 1e-300)
+        out[k, 1] = sy / max(xi_y.sum(), 1e-300)
 
 
-@njit_cached()
+@njit_cached(parallel=True)
 def _posterior(alpha, beta):  # pragma: no cover
     post = alpha * beta
-    for k in range(post.shape[0]):
+    for k in prange(post.shape[0]):
         post[k] /= max(post[k].sum(), 1e-300)
     return post
 
@@ -242,28 +255,74 @@ def forward_backward(log_e, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y, 
     ``Ty^T . alpha . Tx`` between bins.  Scaled recursions (each message normalised), the stable
     equivalent of log space.
 
-    The passes run in chunks of bins of about ``CHUNK_FLOPS`` each (compiled); `checkpoint(done, total)` is
-    called after each (raise from it to cancel).  The result does not depend on the chunking.
+    The backward messages do not need the forward ones: with two or more worker threads
+    (:func:`~smlm_drift.estimators.common.threads.worker_threads`) they are computed in a second thread
+    while this one runs the forward pass; the expected squared steps (the pairwise marginals) then run in
+    parallel over the bin pairs.  Both passes run in chunks of bins of about ``CHUNK_FLOPS`` each
+    (compiled); `checkpoint(done, total)` is called, in the calling thread, after each chunk of the forward
+    pass and of the squared steps (raise from it to cancel; the second thread stops at its next chunk).
+    The result depends neither on the chunking nor on the threads (the same operations in the same order).
     """
+    from smlm_drift.estimators.common.threads import worker_threads
+
     n_bins, n, _ = log_e.shape
     e, loglik = _scaled_emissions(log_e)
     ty, tx = _transitions(n, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y)
     per_chunk = max(int(CHUNK_FLOPS // (8 * n**3)), 1)
     edges = list(range(0, n_bins, per_chunk)) + [n_bins]
-    total = 2 * n_bins
+    total = 3 * n_bins  # forward, backward, squared steps
     alpha = np.empty_like(e)
-    for k0, k1 in zip(edges[:-1], edges[1:]):
-        loglik += _forward(e, ty, tx, alpha, k0, k1)
-        if checkpoint is not None:
-            checkpoint(k1, total)
     beta = np.empty_like(e)
     beta[n_bins - 1] = 1.0 / (n * n)
-    sq = np.zeros(2)
-    # backward over the bin pairs n_bins - 2 .. 0 in the same chunks, last first
-    for k0, k1 in zip(edges[-2::-1], edges[:0:-1]):
-        _backward(e, ty, tx, alpha, beta, shift_x, shift_y, min(k1, n_bins - 1), k0, sq)
+
+    def backward_chunks():  # bin pairs n_bins - 2 .. 0 in the same chunks, last first; yields the progress
+        for k0, k1 in zip(edges[-2::-1], edges[:0:-1]):
+            _backward(e, ty, tx, beta, min(k1, n_bins - 1), k0)
+            yield 2 * n_bins - k0
+
+    def reported(done: int) -> None:
         if checkpoint is not None:
-            checkpoint(total - k0, total)
+            checkpoint(done, total)
+
+    stop = threading.Event()
+    failed: list[BaseException] = []
+
+    def backward_in_thread() -> None:
+        try:
+            for _ in backward_chunks():
+                if stop.is_set():
+                    return
+        except BaseException as exc:  # noqa: BLE001 - raised again in the calling thread
+            failed.append(exc)
+
+    helper = None
+    if worker_threads() > 1 and len(edges) > 2:
+        helper = threading.Thread(target=backward_in_thread, name="smss-backward", daemon=True)
+        helper.start()
+    try:
+        for k0, k1 in zip(edges[:-1], edges[1:]):
+            loglik += _forward(e, ty, tx, alpha, k0, k1)
+            reported(k1)
+    except BaseException:
+        stop.set()  # a cancel: the backward thread stops after its current chunk
+        raise
+    finally:
+        if helper is not None:
+            helper.join()
+    if failed:
+        raise failed[0]
+    if helper is None:
+        for done in backward_chunks():
+            reported(done)
+    else:
+        reported(2 * n_bins)
+    moments = np.zeros((max(n_bins - 1, 0), 2))
+    for k0, k1 in zip(edges[:-1], edges[1:]):
+        _step_moments(e, ty, tx, alpha, beta, shift_x, shift_y, k0, min(k1, n_bins - 1), moments)
+        reported(2 * n_bins + k1)
+    sq = np.zeros(2)
+    for k in range(n_bins - 2, -1, -1):  # summed in the order of the single-threaded recursion
+        sq += moments[k]
     return _posterior(alpha, beta), sq / max(n_bins - 1, 1), loglik
 
 

@@ -30,6 +30,7 @@ MSc thesis, Delft University of Technology (2022) ("the thesis"; docs/algorithms
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,25 +81,35 @@ STRUCTURE_PASSES = 10
 def structure_tensor_field(hist: np.ndarray, *, scale_px: float,
                            checkpoint: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Direction of the structure (radians in [0, pi), x towards y, per pixel) and coherence in [0, 1]:
-    gradients of the histogram smoothed by `scale_px`, tensor averaged over twice that."""
+    gradients of the histogram smoothed by `scale_px`, tensor averaged over twice that.
+
+    The images of one stage (the two gradients, the three tensor components) are filtered in parallel
+    threads (``scipy.ndimage`` releases the GIL; the same numbers as one after the other)."""
     hist = np.asarray(hist, dtype=np.float32)  # directions need no more; halves the filtering cost
     done = [0]
+    threads = min(worker_threads(), 3)
 
-    def smoothed(image: np.ndarray, sigma: float, order: tuple[int, int]) -> np.ndarray:
-        # gaussian_filter's own sequence of 1D passes (axis 0, then 1), with a checkpoint after each
+    def smoothed(images: list[np.ndarray], sigma: float, orders: list[tuple[int, int]]) -> list[np.ndarray]:
+        # gaussian_filter's own sequence of 1D passes (axis 0, then 1) per image, a checkpoint after each
+        def one_pass(args: tuple[np.ndarray, tuple[int, int]], axis: int) -> np.ndarray:
+            image, order = args
+            return ndimage.gaussian_filter1d(image, sigma, axis=axis, order=order[axis], mode="constant",
+                                             truncate=4.0)
+
         for axis in (0, 1):
-            image = ndimage.gaussian_filter1d(image, sigma, axis=axis, order=order[axis], mode="constant",
-                                              truncate=4.0)
-            done[0] += 1
-            if checkpoint is not None:
-                checkpoint(done[0], STRUCTURE_PASSES)
-        return image
+            if threads > 1:
+                with ThreadPoolExecutor(threads) as pool:
+                    images = list(pool.map(lambda args: one_pass(args, axis), zip(images, orders)))
+            else:
+                images = [one_pass(args, axis) for args in zip(images, orders)]
+            for _ in images:
+                done[0] += 1
+                if checkpoint is not None:
+                    checkpoint(done[0], STRUCTURE_PASSES)
+        return images
 
-    gx = smoothed(hist, scale_px, (0, 1))
-    gy = smoothed(hist, scale_px, (1, 0))
-    jxx = smoothed(gx * gx, 2 * scale_px, (0, 0))
-    jyy = smoothed(gy * gy, 2 * scale_px, (0, 0))
-    jxy = smoothed(gx * gy, 2 * scale_px, (0, 0))
+    gx, gy = smoothed([hist, hist], scale_px, [(0, 1), (1, 0)])
+    jxx, jyy, jxy = smoothed([gx * gx, gy * gy, gx * gy], 2 * scale_px, [(0, 0)] * 3)
     gradient_angle = 0.5 * np.arctan2(2 * jxy, jxx - jyy)
     coherence = np.sqrt((jxx - jyy) ** 2 + 4 * jxy**2) / np.maximum(jxx + jyy, np.float32(1e-30))
     return np.mod(gradient_angle + 0.5 * np.pi, np.pi), coherence
