@@ -54,10 +54,11 @@ MIN_WINDOW_STEPS = 3
 #: window's edge evaluated when it widens; False evaluates every state of every bin (the exact reference).
 PER_BIN_STATES = True
 #: The oriented density's directions are recomputed when the drift moved by more than this fraction of the
-#: smoothing since they were (RMS over bins).  Measured on the thesis preset (seeds 1-3; smoothing ~10 nm):
-#: 0.25 recomputed them in the first three iterations (the third after a 3.5 nm move), 0.6 in the first two,
-#: 0.6 s less of 7-10 s at 3.061 / 3.026 / 2.999 nm instead of 3.053 / 3.022 / 3.001 nm.
-ORIENTATION_REFRESH = 0.6
+#: smoothing since they were (RMS over bins).  0.6 was measured too: on the thesis preset it skips the third
+#: structure tensor (0.6 s of 7-10 s) at 3.061 / 3.026 / 2.999 nm instead of 3.053 / 3.022 / 3.001 nm (seeds
+#: 1-3), but on the storm-3d preset it keeps the directions of the coarse first iteration (a 6.2 nm move
+#: less than 0.6 x its smoothing) and the lateral RMSE rises from 0.480 to 0.586 nm.
+ORIENTATION_REFRESH = 0.25
 
 
 @dataclass(frozen=True, eq=False)
