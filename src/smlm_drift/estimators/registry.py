@@ -12,6 +12,8 @@ from collections.abc import Callable, Iterator, MutableMapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
+import numpy as np
+
 from smlm_drift.drift import DriftResult
 from smlm_drift.errors import DataSufficiencyWarning
 from smlm_drift.estimators.common.contract import option_renames
@@ -254,10 +256,7 @@ def _estimate_one(locs: LocalizationTable, name: str, *, options: dict[str, Any]
                          "estimate x and y only, or choose a method that estimates z (e.g. 'auto' or 'rcc')")
 
     halves_done = [0]
-    half_options = dict(options)
-    if "stage_bump_frames" in allowed and options.get("stage_bump_frames") is None:
-        # the halves follow the full data's stage bumps: with half the links one may miss a bump and err by it
-        half_options["stage_bump_frames"] = [b["frame"] for b in result.parameters.get("stage_bumps", [])]
+    half_options = halves_options(name, options, result)
 
     def estimate_half(half: LocalizationTable) -> DriftResult:
         # the halves report progress (and so can be cancelled) like the full run
@@ -267,6 +266,30 @@ def _estimate_one(locs: LocalizationTable, name: str, *, options: dict[str, Any]
 
     return attach_quality(locs, result, method=name, auto_reason=reason,
                           estimate_half=estimate_half if quality else None, notes=notes, progress=progress)
+
+
+#: Settings a method derives from the data that the halves of its split-half error take from the full
+#: data's result instead of deriving their own from half the data: the difference of the halves then measures
+#: the noise of the estimate the user got, not that of a differently configured one.  smss-bayes: a half's
+#: own random-walk step (EM on half the bins), window and bins made its error grow 1.7-2.6x where the std
+#: grew 1.2x, and the split-half error over-estimated by up to 1.8x (docs/algorithms.md, "Split-half error").
+HALVES_INHERIT = {"smss-bayes": ("bin_frames", "grid_pixel_nm", "smooth_sigma_nm", "window_half_width_nm",
+                                 "step_std_nm")}
+
+
+def halves_options(name: str, options: dict[str, Any], result: DriftResult) -> dict[str, Any]:
+    """Options of the two halves of the split-half error of `result` (method `name` run with `options`):
+    the same, plus the full data's stage bumps (with half the links a half may miss a bump and err by it)
+    and the settings of ``HALVES_INHERIT`` the user left to the data (a per-axis step as its RMS)."""
+    half = dict(options)
+    allowed = {o.name for o in method_options(name)}
+    if "stage_bump_frames" in allowed and options.get("stage_bump_frames") is None:
+        half["stage_bump_frames"] = [b["frame"] for b in result.parameters.get("stage_bumps", [])]
+    for key in HALVES_INHERIT.get(name, ()):
+        value = result.parameters.get(key)
+        if options.get(key) is None and value is not None:
+            half[key] = float(np.sqrt(np.mean(np.square(value)))) if np.ndim(value) else value
+    return half
 
 
 def _run_checked(locs: LocalizationTable, name: str, *, progress: Progress,

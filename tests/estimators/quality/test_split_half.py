@@ -81,3 +81,32 @@ def test_too_few_events_cannot_be_split(sites):
     result = estimate_drift(sites.locs, method="rcc")
     with pytest.raises(ValueError, match="at least 4 blinking events"):
         split_half_error(tiny, result, estimate=lambda half: result)
+
+
+def test_the_halves_of_smss_bayes_keep_the_full_datas_settings(sites, monkeypatch):
+    """Bins, grid, smoothing, window and random-walk step are derived once, from all the data: a half that
+    derived its own (a step by EM on half the bins) erred by another estimator's error, not this one's."""
+    import functools
+
+    from smlm_drift.estimators import registry
+
+    calls = []
+    original = registry.METHODS["smss-bayes"]
+
+    @functools.wraps(original)  # the same options
+    def recorded(locs, **options):
+        calls.append({k: v for k, v in options.items() if k in registry.HALVES_INHERIT["smss-bayes"]})
+        return original(locs, **options)
+
+    monkeypatch.setitem(registry.METHODS, "smss-bayes", recorded)
+    locs = sites.locs.take(np.flatnonzero(sites.locs.frame < 1000))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(locs, method="smss-bayes", quality=True, bin_frames=20)
+    p = result.parameters
+    expected = {"bin_frames": 20, "grid_pixel_nm": p["grid_pixel_nm"], "smooth_sigma_nm": p["smooth_sigma_nm"],
+                "window_half_width_nm": p["window_half_width_nm"],
+                "step_std_nm": float(np.sqrt(np.mean(np.square(p["step_std_nm"]))))}
+    assert calls[0] == {"bin_frames": 20}  # the full run: only what the user gave
+    assert calls[1:] == [expected, expected]
+    assert p["step_source"] == "em"  # the halves' step is the full run's, not EM's on half the bins
