@@ -46,6 +46,20 @@ def test_blinking_events_are_not_cut_across_the_halves(sites):
     assert np.mean((naive_sides[long_events] > 0) & (naive_sides[long_events] < 1)) > 3 * cut
 
 
+def test_two_beads_are_split_between_the_halves(sites):
+    """Events are paired by size: the two beads (on in every frame, the longest events by far) go to
+    different halves, whatever the seed; a coin per event would put both in one half half the time."""
+    from smlm_drift.simulate.confounders import add_confounders
+
+    beads = add_confounders(sites, n_beads=2, rng=3)
+    bead_rows = np.flatnonzero(beads.truth.event >= sites.truth.event.max() + 1)
+    assert 1500 < len(bead_rows) <= 2 * 2000  # the beads' localizations
+    for seed in range(12):
+        half, _ = split_events(beads.locs, rng=seed)
+        assert 0.45 < half[bead_rows].mean() < 0.55, seed  # one bead each
+        assert 0.4 < half.mean() < 0.6
+
+
 @pytest.mark.parametrize(("data", "method"), [("sites", "plss-tracks"), ("filaments", "rcc"),
                                                ("sites", "smss-bayes")])
 def test_split_half_error_is_within_a_factor_two_of_the_truth(data, method, request):

@@ -4,7 +4,9 @@ Localizations in consecutive frames within a link radius are linked into blinkin
 (:func:`~smlm_drift.estimators.common.linking.link_frames`); the events, not the single localizations, are
 split at random into two halves, so that one molecule's localizations are never on both sides (they share
 its position error and would make the halves agree too well).  Each half is estimated with the same method
-and options; the difference of the two traces, after the removal of its mean per axis (the RMSE convention,
+and options, and with the settings the full run derived from the data where the method lists them
+(:func:`~smlm_drift.estimators.registry.halves_options`: stage bumps; smss-bayes's bins, grid, smoothing,
+window and step), so that the halves differ from the full run by their data only; the difference of the two traces, after the removal of its mean per axis (the RMSE convention,
 docs/algorithms.md), measures the estimate's own error:
 
 - with half the data each half errs by ``g`` times the full-data error, so the difference, of two
@@ -99,11 +101,21 @@ def split_events(
 ) -> tuple[np.ndarray, int]:
     """Boolean mask of the localizations of half A (its complement is half B), and the number of events.
 
-    Each blinking event (:func:`event_labels`) goes to either half with probability 1/2."""
+    Each blinking event (:func:`event_labels`) goes to either half with probability 1/2, paired by size:
+    the events ranked by their localizations (ties in random order), the first two go to different halves
+    by a coin, and so on.  A plain coin per event can put the few long ones (beads, sticky sites) all on
+    one side: with 2 beads in a DNA-PAINT field one half erred 3.5x the other and the split-half error
+    over-estimated 2x (sweep seed 2, plss-tracks ratio 1.97; paired, 1.06)."""
     rng = np.random.default_rng(rng)
     events = event_labels(locs, link_radius_nm=link_radius_nm)
     n_events = int(events.max()) + 1 if len(events) else 0
-    side = rng.random(n_events) < 0.5
+    size = np.bincount(events, minlength=n_events)
+    shuffled = rng.permutation(n_events)
+    ranked = shuffled[np.argsort(-size[shuffled], kind="stable")]
+    coin = rng.random((n_events + 1) // 2) < 0.5
+    side = np.empty(n_events, dtype=bool)
+    side[ranked[0::2]] = coin
+    side[ranked[1::2]] = ~coin[: n_events // 2]
     return side[events], n_events
 
 
