@@ -3,7 +3,7 @@
 import numpy as np
 
 from smlm_drift import LocalizationTable
-from smlm_drift.estimators.auto import estimated_on_time_frames, resolve_auto
+from smlm_drift.estimators.auto import SPLIT_HALF_WEIGHT, estimated_on_time_frames, resolve_auto
 from smlm_drift.simulate import simulate
 
 
@@ -39,8 +39,25 @@ def test_auto_with_quality_compares_the_contenders_by_split_half_error():
         others = {m: estimate_drift(sim.locs, method=m, quality=True).quality.rmse_estimate_nm
                   for m in ("plss-tracks", "smss-bayes")}
     chosen = result.parameters["auto"]
-    assert result.quality.rmse_estimate_nm == min(others.values()) == others[chosen]
+    weighed = {m: e * SPLIT_HALF_WEIGHT.get(m, 1.0) for m, e in others.items()}
+    assert chosen == min(weighed, key=weighed.get)
+    assert result.quality.rmse_estimate_nm == others[chosen]
     assert "split-half" in result.quality.auto_reason
+
+
+def test_smss_bayes_must_beat_plss_tracks_clearly():
+    """smss-bayes's split-half error reads low against the truth on clustered data: it wins only by a margin."""
+    from smlm_drift.estimators.auto import pick_by_split_half
+
+    margin = 1.0 / SPLIT_HALF_WEIGHT["smss-bayes"]
+    assert 0.7 <= margin < 1.0
+    close = {"plss-tracks": 1.0, "smss-bayes": 0.5 * (1.0 + margin)}  # smaller, but within the margin
+    name, reason = pick_by_split_half(close)
+    assert name == "plss-tracks"
+    assert "plss-tracks 1 nm" in reason and "smss-bayes's x" in reason
+    assert pick_by_split_half({"plss-tracks": 1.0, "smss-bayes": 0.9 * margin})[0] == "smss-bayes"
+    assert pick_by_split_half({"plss-tracks": None, "smss-bayes": 5.0})[0] == "smss-bayes"
+    assert pick_by_split_half({"rcc": 2.0, "plss-tracks": 1.0})[0] == "plss-tracks"  # no weight: as measured
 
 
 def test_explain_auto_gives_the_measured_on_time():

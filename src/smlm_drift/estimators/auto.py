@@ -7,7 +7,7 @@ from smlm_drift.estimators.common.linking import default_link_radius_nm, link_fr
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["resolve_auto", "explain_auto", "auto_candidates", "pick_by_split_half", "estimated_on_time_frames",
-           "AUTO_TRACKS_ON_TIME_FRAMES", "AUTO_SMSS_BAYES_MAX_LOCS"]
+           "AUTO_TRACKS_ON_TIME_FRAMES", "AUTO_SMSS_BAYES_MAX_LOCS", "SPLIT_HALF_WEIGHT"]
 
 #: Mean on-time (frames) from which tracks carry the most information (DNA-PAINT, beads): plss-tracks.
 AUTO_TRACKS_ON_TIME_FRAMES = 3.0
@@ -15,6 +15,14 @@ AUTO_TRACKS_ON_TIME_FRAMES = 3.0
 AUTO_SMSS_BAYES_MAX_LOCS = 2_000_000
 #: Drift step (nm per frame) assumed for the link radius of the on-time estimate.
 ON_TIME_STEP_NM = 5.0
+#: Factors on the candidates' split-half errors before ``auto`` compares them.  On clustered data
+#: smss-bayes's halves share more of its error (the density both build from the same blurred sites), so its
+#: split-half error reads lower against the truth than plss-tracks' does: its ratio to the truth is
+#: 0.72-0.84x plss-tracks' on the sweep's five dense-nanocluster sets and 0.69x on the DNA-PAINT preset
+#: (median 0.98x over all 20 sets and 5 presets, benchmarks/results/), and an unweighed comparison picked
+#: smss-bayes at 1.05-1.25x the better error on three of those five sets.  smss-bayes must beat
+#: plss-tracks by 15 % to be chosen.
+SPLIT_HALF_WEIGHT = {"smss-bayes": 1.0 / 0.85}
 
 
 def estimated_on_time_frames(locs: LocalizationTable) -> float:
@@ -68,15 +76,18 @@ def auto_candidates(locs: LocalizationTable) -> tuple[str, ...]:
 
 
 def pick_by_split_half(errors_nm: dict[str, float | None]) -> tuple[str, str]:
-    """The candidate with the smallest split-half error (nm), and the reason in words; candidates
-    without an error estimate lose to those with one."""
+    """The candidate with the smallest split-half error (nm), each weighed by ``SPLIT_HALF_WEIGHT``, and
+    the reason in words; candidates without an error estimate lose to those with one."""
     known = {m: e for m, e in errors_nm.items() if e is not None}
     if not known:
         name = next(iter(errors_nm))
         return name, f"no candidate has a split-half error; {name} by the on-time rule"
-    name = min(known, key=known.get)
-    compared = ", ".join(f"{m} {e:.3g} nm" for m, e in sorted(known.items(), key=lambda kv: kv[1]))
-    return name, f"smallest split-half error of the candidates ({compared})"
+    weighed = {m: e * SPLIT_HALF_WEIGHT.get(m, 1.0) for m, e in known.items()}
+    name = min(weighed, key=weighed.get)
+    compared = ", ".join(f"{m} {known[m]:.3g} nm" for m in sorted(known, key=weighed.get))
+    weights = ", ".join(f"{m}'s x {w:g}" for m, w in SPLIT_HALF_WEIGHT.items() if m in known and len(known) > 1)
+    return name, (f"smallest split-half error of the candidates ({compared}"
+                  + (f"; compared with {weights}" if weights else "") + ")")
 
 
 def resolve_auto(locs: LocalizationTable) -> str:
