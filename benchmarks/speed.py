@@ -93,8 +93,12 @@ def picasso(sim, kind: str) -> dict:
     """Every segmentation of Picasso AIM or RCC; the row with the best RMSE and the fastest."""
     px = sim.locs.pixel_size_nm
     rows = []
+    call = peers.picasso_aim if kind == "aim" else peers.picasso_rcc
+    # warmed up like ours: Picasso compiles its numba functions on the first call of a fresh install
+    # (AIM's first call on the thesis preset took 1.05 s against 0.35-0.5 s warm)
+    _quiet(call, sim.locs.take(np.arange(min(len(sim.locs), 20_000))), segmentation=min(AIM_SEGMENTS),
+           pixel_size_nm=px)
     for seg in (AIM_SEGMENTS if kind == "aim" else RCC_SEGMENTS):
-        call = peers.picasso_aim if kind == "aim" else peers.picasso_rcc
         r = _quiet(call, sim.locs, segmentation=seg, pixel_size_nm=px)
         rows.append({"segmentation": seg, "seconds": r.seconds, "rmse": drift_rmse_nm(r, sim.truth.drift)})
     return {"best": min(rows, key=lambda r: r["rmse"]), "fastest": min(rows, key=lambda r: r["seconds"]),

@@ -85,7 +85,7 @@ def pick_by_split_half(errors_nm: dict[str, float | None]) -> tuple[str, str]:
     weighed = {m: e * SPLIT_HALF_WEIGHT.get(m, 1.0) for m, e in known.items()}
     name = min(weighed, key=weighed.get)
     compared = ", ".join(f"{m} {known[m]:.3g} nm" for m in sorted(known, key=weighed.get))
-    weights = ", ".join(f"{m}'s x {w:g}" for m, w in SPLIT_HALF_WEIGHT.items() if m in known and len(known) > 1)
+    weights = ", ".join(f"{m}'s x {w:.2f}" for m, w in SPLIT_HALF_WEIGHT.items() if m in known and len(known) > 1)
     return name, (f"smallest split-half error of the candidates ({compared}"
                   + (f"; compared with {weights}" if weights else "") + ")")
 
