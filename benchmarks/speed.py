@@ -243,7 +243,8 @@ def main(argv: list[str] | None = None) -> int:
             f"machine slows every row alike). Seed {SEED}. Seconds are wall clock; 'CLI' is the whole "
             "`smlm-drift estimate` process on a ThunderSTORM CSV of the data (start-up, reading, estimate, "
             "writing), best of 2; Picasso runs in memory, every segmentation listed, the one with its best "
-            "RMSE compared.\n"]
+            "RMSE compared; ours and Picasso's in-memory calls each after a warm-up call on 20,000 rows (both "
+            "compile with numba on first use).\n"]
     if "targets" in args.only:
         text.append(f"\nCLI rows run by {cli_environment()}; the in-memory rows and the peers by "
                     f"`{_shown(sys.executable)}` (pandas {__import__('pandas').__version__}).\n")
