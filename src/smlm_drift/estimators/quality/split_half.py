@@ -3,11 +3,13 @@
 Localizations in consecutive frames within a link radius are linked into blinking events
 (:func:`~smlm_drift.estimators.common.linking.link_frames`); the events, not the single localizations, are
 split at random into two halves, so that one molecule's localizations are never on both sides (they share
-its position error and would make the halves agree too well).  Each half is estimated with the same method
-and options, and with the settings the full run derived from the data where the method lists them
+its position error and would make the halves agree too well); they are paired by size, so that the few
+long ones (beads) do not all land on one side (:func:`split_events`).  Each half is estimated with the same
+method and options, and with the settings the full run derived from the data where the method lists them
 (:func:`~smlm_drift.estimators.registry.halves_options`: stage bumps; smss-bayes's bins, grid, smoothing,
-window and step), so that the halves differ from the full run by their data only; the difference of the two traces, after the removal of its mean per axis (the RMSE convention,
-docs/algorithms.md), measures the estimate's own error:
+window and step), so that the halves differ from the full run by their data only.  The difference of the
+two traces, after the removal of its mean per axis (the RMSE convention, docs/algorithms.md), measures the
+estimate's own error:
 
 - with half the data each half errs by ``g`` times the full-data error, so the difference, of two
   independent errors, has ``RMS(diff) = sqrt(2) g RMSE_full``;
