@@ -48,6 +48,10 @@ class DriftQuality:
         Everything that limits trust in the estimate, each with its numbers and the fix.
     rmse_estimate_z_nm, std_calibration_factor_z : float or None
         The same for z, on its own (3D tables only).
+    rmse_estimate_is_lower_bound : bool
+        The method's random-walk prior allows smaller drift steps than the consecutive-frame links measure:
+        its trace is smoother than the drift and the split halves, which share the prior, see only part of
+        the error, so ``rmse_estimate_nm`` and the std are lower bounds (a warning says so, with the fix).
     """
 
     method: str
@@ -63,6 +67,7 @@ class DriftQuality:
     warnings: tuple[str, ...] = ()
     rmse_estimate_z_nm: float | None = None
     std_calibration_factor_z: float | None = None
+    rmse_estimate_is_lower_bound: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "warnings", tuple(str(w) for w in self.warnings))

@@ -81,3 +81,40 @@ def test_auto_by_evidence_contests_blinking_data_too(monkeypatch):
     # beyond the size limit the rule's fast rcc runs alone (the contenders are slow there)
     monkeypatch.setattr(auto, "AUTO_SMSS_BAYES_MAX_LOCS", len(blinking.locs) - 1)
     assert auto_candidates(blinking.locs) == ("rcc",)
+
+
+def test_an_error_estimate_known_to_be_too_small_loses():
+    from smlm_drift.estimators.auto import pick_by_split_half
+
+    name, reason = pick_by_split_half({"plss-tracks": 5.6, "smss-bayes": 0.46}, lower_bounds=["smss-bayes"])
+    assert name == "plss-tracks"
+    assert "smss-bayes's 0.46 nm is only a lower bound" in reason and "split-half error of the candidates" in reason
+    # when every candidate's is a lower bound, the numbers decide as before
+    assert pick_by_split_half({"plss-tracks": 5.6, "smss-bayes": 0.46},
+                              lower_bounds=["smss-bayes", "plss-tracks"])[0] == "smss-bayes"
+
+
+def test_auto_by_evidence_on_real_beads_keeps_the_method_closest_to_the_beads(real_beads):
+    """On the bundled beads smss-bayes's prior is stiffer than the links' steps: its halves agree to ~0.5 nm
+    while it errs ~3.8 nm against the beads' mean trajectory; plss-tracks errs ~1.5 nm (the reference's own
+    noise is ~1.2 nm).  Its estimate is flagged as a lower bound and auto keeps plss-tracks."""
+    import warnings
+
+    from smlm_drift import drift_rmse_nm, estimate_drift
+
+    locs, reference = real_beads
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        smss = estimate_drift(locs, method="smss-bayes", quality=True)
+        result = estimate_drift(locs, method="auto", quality=True)
+    assert smss.quality.rmse_estimate_is_lower_bound
+    assert any("stiffer" in w or "smoother than the drift" in w for w in smss.quality.warnings)
+    assert any("or use plss-tracks" in w for w in smss.quality.warnings)  # the fix names the other method
+    assert drift_rmse_nm(smss.drift_nm, reference) > TOL_BEADS_NM  # why it must not win here
+    assert result.parameters["auto"] == "plss-tracks" and not result.quality.rmse_estimate_is_lower_bound
+    assert drift_rmse_nm(result.drift_nm, reference) < TOL_BEADS_NM
+    assert "lower bound" in result.quality.auto_reason
+
+
+#: auto on the real beads: RMS distance (nm) to the beads' mean trajectory (as plss-tracks' own bead test).
+TOL_BEADS_NM = 2.5

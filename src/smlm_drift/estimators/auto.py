@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Collection
+
 from smlm_drift.estimators.common.defaults import median_uncertainty_nm
 from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames
 from smlm_drift.table import LocalizationTable
@@ -75,19 +77,28 @@ def auto_candidates(locs: LocalizationTable) -> tuple[str, ...]:
     return (explain_auto(locs)[0],)
 
 
-def pick_by_split_half(errors_nm: dict[str, float | None]) -> tuple[str, str]:
+def pick_by_split_half(errors_nm: dict[str, float | None], *,
+                       lower_bounds: Collection[str] = ()) -> tuple[str, str]:
     """The candidate with the smallest split-half error (nm), each weighed by ``SPLIT_HALF_WEIGHT``, and
-    the reason in words; candidates without an error estimate lose to those with one."""
+    the reason in words.  Candidates without an error estimate lose to those with one, and those whose
+    estimate is only a lower bound (`lower_bounds`: a prior stiffer than the links' steps,
+    ``DriftQuality.rmse_estimate_is_lower_bound``) to those whose estimate is not: on real beads
+    smss-bayes's stiff prior erred 3.8 nm against the beads' mean trajectory where its halves agreed to
+    0.46 nm, and plss-tracks erred 1.5 nm."""
     known = {m: e for m, e in errors_nm.items() if e is not None}
     if not known:
         name = next(iter(errors_nm))
         return name, f"no candidate has a split-half error; {name} by the on-time rule"
     weighed = {m: e * SPLIT_HALF_WEIGHT.get(m, 1.0) for m, e in known.items()}
-    name = min(weighed, key=weighed.get)
-    compared = ", ".join(f"{m} {known[m]:.3g} nm" for m in sorted(known, key=weighed.get))
+    bounded = {m for m in known if m in lower_bounds}
+    name = min(weighed, key=lambda m: (m in bounded and len(bounded) < len(known), weighed[m]))
+    parts = [", ".join(f"{m} {known[m]:.3g} nm" for m in sorted(known, key=weighed.get) if m not in bounded)]
+    parts += [f"{m}'s {known[m]:.3g} nm is only a lower bound: its prior is stiffer than the links' steps"
+              for m in sorted(bounded)]
     weights = ", ".join(f"{m}'s x {w:.2f}" for m, w in SPLIT_HALF_WEIGHT.items() if m in known and len(known) > 1)
-    return name, (f"smallest split-half error of the candidates ({compared}"
-                  + (f"; compared with {weights}" if weights else "") + ")")
+    if weights:
+        parts.append(f"compared with {weights}")
+    return name, f"smallest split-half error of the candidates ({'; '.join(p for p in parts if p)})"
 
 
 def resolve_auto(locs: LocalizationTable) -> str:

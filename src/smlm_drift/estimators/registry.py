@@ -223,7 +223,9 @@ def estimate_drift(
         if len(candidates) > 1:
             results = {c: _estimate_one(locs, c, options={}, progress=progress, quality=True, reason=None)
                        for c in candidates}
-            name, reason = pick_by_split_half({c: r.quality.rmse_estimate_nm for c, r in results.items()})
+            name, reason = pick_by_split_half(
+                {c: r.quality.rmse_estimate_nm for c, r in results.items()},
+                lower_bounds=[c for c, r in results.items() if r.quality.rmse_estimate_is_lower_bound])
             best = results[name]
             return best.replace(parameters={**best.parameters, "auto": name},
                                 quality=dataclasses.replace(best.quality, auto_reason=reason))

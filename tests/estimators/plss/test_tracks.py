@@ -3,7 +3,7 @@
 
 import numpy as np
 
-from smlm_drift import drift_rmse_nm, read_localizations
+from smlm_drift import drift_rmse_nm
 from smlm_drift.estimators import estimate_drift
 from smlm_drift.simulate import simulate
 
@@ -34,28 +34,8 @@ def test_tracks_on_dna_paint_like_data():
     assert result.diagnostics.rounds >= 2
 
 
-def test_real_beads_common_motion(shared_data):
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
-    locs = read_localizations(shared_data / "beads-cage-drift-tang2024/bead_locs_3.csv")
-    xy = locs.positions_nm(("x", "y"))
-    # independent reference: group localizations into beads by proximity (beads are microns apart),
-    # take each bead's trajectory about its mean, average over beads
-    pairs = cKDTree(xy).query_pairs(300.0, output_type="ndarray")
-    n = len(xy)
-    _, label = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)))
-    beads = np.flatnonzero(np.bincount(label) >= 200)
-    assert len(beads) >= 5
-    n_frames = locs.last_frame + 1
-    traces = []
-    for b in beads:
-        sel = label == b
-        trace = np.full((n_frames, 2), np.nan)
-        trace[locs.frame[sel]] = xy[sel]
-        traces.append(trace - np.nanmean(trace, axis=0))
-    reference = np.nanmean(np.array(traces), axis=0)
+def test_real_beads_common_motion(real_beads):
+    locs, reference = real_beads  # the beads' mean trajectory (tests/estimators/conftest.py)
     result = estimate_drift(locs, method="plss-tracks")
     assert drift_rmse_nm(result.drift_nm, reference) < TOL_BEADS_NM
 

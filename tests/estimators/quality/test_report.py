@@ -44,6 +44,20 @@ def test_a_prior_stiffer_than_the_measured_steps_is_named(random_walk):
     assert "smoother than the drift" in stiff_prior_warning(stiff, step_variance_nm2=q)
     fitting = stiff.replace(parameters={"step_std_nm": [4.0, 4.0]})
     assert stiff_prior_warning(fitting, step_variance_nm2=q) is None
+    assert "or use smss-bayes" in stiff_prior_warning(stiff, step_variance_nm2=q)
+
+
+def test_a_binned_prior_is_compared_per_frame(random_walk):
+    """smss-bayes's step is per bin: 4 nm per bin of 4 frames is 2 nm per frame, too stiff for a 4 nm/frame
+    walk (compared per bin it would pass); 8 nm per bin of 4 frames fits."""
+    frames = np.arange(2000)
+    q = link_step_variance_nm2(random_walk.locs)
+    binned = DriftResult(frames=frames, drift_nm=np.zeros((2000, 2)), method="smss-bayes",
+                         parameters={"step_std_nm": [4.0, 4.0], "bin_frames": 4})
+    text = stiff_prior_warning(binned, step_variance_nm2=q)
+    assert "(2 nm per frame)" in text and "or use plss-tracks" in text
+    assert stiff_prior_warning(binned.replace(parameters={"step_std_nm": [8.0, 8.0], "bin_frames": 4}),
+                               step_variance_nm2=q) is None
 
 
 def test_segments_miss_the_wander_between_their_centres(random_walk):

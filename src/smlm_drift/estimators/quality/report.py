@@ -142,19 +142,21 @@ def short_group_fraction(frame: np.ndarray, groups: np.ndarray, *, span_frames: 
 
 
 def stiff_prior_warning(result: DriftResult, *, step_variance_nm2: float) -> str | None:
-    """A warning when the method's random-walk prior (``step_std_nm``) allows much smaller drift steps than
-    the links measure: the trace is smoother than the drift, and neither its std nor the split halves (which
-    share the prior) see the error."""
+    """A warning when the method's random-walk prior (``step_std_nm``, per bin of ``bin_frames`` frames where
+    the method bins) allows much smaller drift steps than the links measure: the trace is smoother than the
+    drift, and neither its std nor the split halves (which share the prior) see the error."""
     step = result.parameters.get("step_std_nm")
     if step is None or step_variance_nm2 <= 0:
         return None
-    prior = float(np.mean(np.square(np.atleast_1d(np.asarray(step, dtype=float)))))
+    per_bin = float(np.mean(np.square(np.atleast_1d(np.asarray(step, dtype=float)))))
+    prior = per_bin / max(int(result.parameters.get("bin_frames") or 1), 1)  # a random walk's variance per frame
     if not prior > 0 or step_variance_nm2 < STIFF_PRIOR_RATIO * prior:
         return None
+    other = "plss-tracks" if result.method == "smss-bayes" else "smss-bayes"
     return (f"the drift steps measured from consecutive-frame links ({np.sqrt(step_variance_nm2):.2g} nm per "
             f"frame) are larger than the smoother's prior allows ({np.sqrt(prior):.2g} nm per frame): the trace is "
             "smoother than the drift and its std and estimated error are too small; pass a larger step_std_nm "
-            "or use smss-bayes")
+            f"or use {other}")
 
 
 #: Link-measured step variance above this multiple of the prior's: the prior is too stiff.
@@ -226,6 +228,7 @@ def attach_quality(
         Called before each FRC render (raise from it to cancel); the halves report through `estimate_half`.
     """
     n_frames = int(result.n_frames)
+    lower_bound = False
     rmse = rmse_z = None
     factor = factor_z = None
     std = result.std_nm
@@ -243,6 +246,7 @@ def attach_quality(
             unresolved = unresolved_drift_nm(locs, result, step_variance_nm2=q)
             rmse = float(np.hypot(split.rmse_estimate_nm, unresolved))
             stiff = stiff_prior_warning(result, step_variance_nm2=q)
+            lower_bound = stiff is not None
             if stiff is not None:
                 warnings.warn(f"{method}: {stiff}", DataSufficiencyWarning, stacklevel=4)
                 notes.append(stiff)
@@ -275,7 +279,7 @@ def attach_quality(
         method=method, auto_reason=auto_reason, seconds=float(result.seconds), n_localizations=len(locs),
         n_frames=n_frames, localizations_per_frame=len(locs) / max(n_frames, 1), rmse_estimate_nm=rmse,
         mean_std_nm=mean_std, std_calibration_factor=factor, frc_resolution_nm=frc,
-        rmse_estimate_z_nm=rmse_z, std_calibration_factor_z=factor_z,
+        rmse_estimate_z_nm=rmse_z, std_calibration_factor_z=factor_z, rmse_estimate_is_lower_bound=lower_bound,
         warnings=tuple(dict.fromkeys(" ".join(n.split()) for n in notes)),
     )
     return result.replace(std_nm=std, quality=quality)

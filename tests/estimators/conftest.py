@@ -1,0 +1,38 @@
+"""Fixtures of the estimator tests: the bundled real bead time series and its reference trajectory."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import smlm_drift
+from smlm_drift import read_localizations
+
+BEADS_CSV = Path(smlm_drift.__file__).parent / "_napari/samples/beads-cage-drift-tang2024/bead_locs_3.csv"
+
+
+@pytest.fixture(scope="session")
+def real_beads():
+    """The bundled bead time series (4,960 localizations, 240 frames) and an independent reference: the
+    localizations grouped into beads by proximity (beads are microns apart), each bead's trajectory about
+    its mean, averaged over the 7 beads seen in at least 200 frames (its own noise ~1.2 nm RMS)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    locs = read_localizations(BEADS_CSV)
+    xy = locs.positions_nm(("x", "y"))
+    pairs = cKDTree(xy).query_pairs(300.0, output_type="ndarray")
+    n = len(xy)
+    _, label = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)))
+    beads = np.flatnonzero(np.bincount(label) >= 200)
+    assert len(beads) >= 5
+    traces = []
+    for b in beads:
+        sel = label == b
+        trace = np.full((locs.last_frame + 1, 2), np.nan)
+        trace[locs.frame[sel]] = xy[sel]
+        traces.append(trace - np.nanmean(trace, axis=0))
+    return locs, np.nanmean(np.array(traces), axis=0)
