@@ -22,6 +22,15 @@ def test_to_dict_is_plain_json(tmp_path):
     first, second = q.summary_lines()
     assert "rcc" in first and "10 localizations" in first
     assert "estimated error n/a" in second and "2 warnings: a" in second
+    assert back["rmse_estimate_is_lower_bound"] is False
+
+
+def test_a_lower_bound_reads_as_one():
+    q = DriftQuality(method="smss-bayes", rmse_estimate_nm=0.46, mean_std_nm=0.66, rmse_estimate_is_lower_bound=True)
+    assert q.trust_text() == "estimated error >= 0.46 nm, std >= 0.66 nm"
+    assert q.to_dict()["rmse_estimate_is_lower_bound"] is True
+    plain = DriftQuality(method="smss-bayes", rmse_estimate_nm=0.46, mean_std_nm=0.66)
+    assert plain.trust_text() == "estimated error 0.46 nm, std 0.66 nm"
 
 
 def test_estimate_drift_attaches_the_facts_and_apply_records_them():

@@ -95,8 +95,10 @@ class DriftQuality:
             fh.write("\n")
 
     def trust_text(self) -> str:
-        """``"estimated error 1.2 nm, std 1.1 nm"`` (``n/a`` for what was not computed)."""
-        return f"estimated error {_nm(self.rmse_estimate_nm)}, std {_nm(self.mean_std_nm)}"
+        """``"estimated error 1.2 nm, std 1.1 nm"`` (``n/a`` for what was not computed; ``">= 1.2 nm"`` where
+        the estimate is only a lower bound)."""
+        at_least = ">= " if self.rmse_estimate_is_lower_bound and self.rmse_estimate_nm is not None else ""
+        return f"estimated error {at_least}{_nm(self.rmse_estimate_nm)}, std {at_least}{_nm(self.mean_std_nm)}"
 
     def summary_lines(self) -> tuple[str, str]:
         """Two lines for a terminal or a status bar: what ran on what, and how far to trust it."""
