@@ -6,6 +6,9 @@ from smlm_drift import LocalizationTable
 from smlm_drift.estimators.auto import SPLIT_HALF_WEIGHT, estimated_on_time_frames, resolve_auto
 from smlm_drift.simulate import simulate
 
+#: auto on the real beads: RMS distance (nm) to the beads' mean trajectory (as plss-tracks' own bead test).
+TOL_BEADS_NM = 2.5
+
 
 def test_on_time_estimate_tracks_the_truth():
     for on_time in (1.5, 5.0):
@@ -108,13 +111,10 @@ def test_auto_by_evidence_on_real_beads_keeps_the_method_closest_to_the_beads(re
         smss = estimate_drift(locs, method="smss-bayes", quality=True)
         result = estimate_drift(locs, method="auto", quality=True)
     assert smss.quality.rmse_estimate_is_lower_bound
-    assert any("stiffer" in w or "smoother than the drift" in w for w in smss.quality.warnings)
+    assert any("smoother than the drift" in w for w in smss.quality.warnings)
     assert any("or use plss-tracks" in w for w in smss.quality.warnings)  # the fix names the other method
     assert drift_rmse_nm(smss.drift_nm, reference) > TOL_BEADS_NM  # why it must not win here
     assert result.parameters["auto"] == "plss-tracks" and not result.quality.rmse_estimate_is_lower_bound
     assert drift_rmse_nm(result.drift_nm, reference) < TOL_BEADS_NM
     assert "lower bound" in result.quality.auto_reason
 
-
-#: auto on the real beads: RMS distance (nm) to the beads' mean trajectory (as plss-tracks' own bead test).
-TOL_BEADS_NM = 2.5
