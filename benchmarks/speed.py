@@ -94,8 +94,9 @@ def picasso(sim, kind: str) -> dict:
     px = sim.locs.pixel_size_nm
     rows = []
     call = peers.picasso_aim if kind == "aim" else peers.picasso_rcc
-    # warmed up like ours: Picasso compiles its numba functions on the first call of a fresh install
-    # (AIM's first call on the thesis preset took 1.05 s against 0.35-0.5 s warm)
+    # warmed up like ours: Picasso loads (on a fresh install, compiles) its numba functions on its first call
+    # (AIM's first call on the thesis preset took 1.05 s against 0.13 s warm); AIM's smallest segmentation, so
+    # that the 20,000 rows make several segments for RCC too
     _quiet(call, sim.locs.take(np.arange(min(len(sim.locs), 20_000))), segmentation=min(AIM_SEGMENTS),
            pixel_size_nm=px)
     for seg in (AIM_SEGMENTS if kind == "aim" else RCC_SEGMENTS):

@@ -273,8 +273,9 @@ def _estimate_one(locs: LocalizationTable, name: str, *, options: dict[str, Any]
 #: Settings a method derives from the data that the halves of its split-half error take from the full
 #: data's result instead of deriving their own from half the data: the difference of the halves then measures
 #: the noise of the estimate the user got, not that of a differently configured one.  smss-bayes: a half's
-#: own random-walk step (EM on half the bins), window and bins made its error grow 1.7-2.6x where the std
-#: grew 1.2x, and the split-half error over-estimated by up to 1.8x (docs/algorithms.md, "Split-half error").
+#: own random-walk step (EM on half the bins), window and bins made its error grow 1.7-2.5x where the std
+#: grew 1.0-1.3x, and the split-half error over-estimated by up to 1.8x (docs/algorithms.md, "Split-half
+#: error").
 HALVES_INHERIT = {"smss-bayes": ("bin_frames", "grid_pixel_nm", "smooth_sigma_nm", "window_half_width_nm",
                                  "step_std_nm")}
 
