@@ -14,10 +14,28 @@ BEADS_CSV = Path(smlm_drift.__file__).parent / "_napari/samples/beads-cage-drift
 
 
 @pytest.fixture(scope="session")
-def real_beads():
+def real_beads(_bead_traces):
     """The bundled bead time series (4,960 localizations, 240 frames) and an independent reference: the
     localizations grouped into beads by proximity (beads are microns apart), each bead's trajectory about
-    its mean, averaged over the 7 beads seen in at least 200 frames (its own noise ~1.2 nm RMS)."""
+    its mean, averaged over the 7 beads seen in at least 200 frames (its own noise:
+    :func:`real_beads_reference_noise_nm`)."""
+    locs, traces = _bead_traces
+    return locs, np.nanmean(traces, axis=0)
+
+
+@pytest.fixture(scope="session")
+def real_beads_reference_noise_nm(_bead_traces):
+    """RMS noise (nm per axis) of the beads' mean trajectory: per frame the spread of the single beads
+    about it over the number of beads seen there (~1.3 nm)."""
+    _, traces = _bead_traces
+    resid = traces - np.nanmean(traces, axis=0)
+    seen = np.sum(np.isfinite(traces[:, :, 0]), axis=0)
+    variance = np.nansum(resid**2, axis=0) / np.maximum(seen - 1, 1)[:, None] / np.maximum(seen, 1)[:, None]
+    return float(np.sqrt(np.mean(variance[seen >= 2])))
+
+
+@pytest.fixture(scope="session")
+def _bead_traces():
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
@@ -35,4 +53,4 @@ def real_beads():
         trace = np.full((locs.last_frame + 1, 2), np.nan)
         trace[locs.frame[sel]] = xy[sel]
         traces.append(trace - np.nanmean(trace, axis=0))
-    return locs, np.nanmean(np.array(traces), axis=0)
+    return locs, np.array(traces)

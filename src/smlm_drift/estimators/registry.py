@@ -278,12 +278,18 @@ def _estimate_one(locs: LocalizationTable, name: str, *, options: dict[str, Any]
 #: error").
 HALVES_INHERIT = {"smss-bayes": ("bin_frames", "grid_pixel_nm", "smooth_sigma_nm", "window_half_width_nm",
                                  "step_std_nm")}
+#: plss-tracks' halves take the full data's learned prior per axis (step and order, as ``lateral_prior``)
+#: when the user set none: on the bundled real beads, whose field shakes by ~5 nm from frame to frame, the
+#: halves learned an x step of 0.77 nm per frame (the full data 5.46 nm), missed the shake alike (3.5 nm
+#: from the beads' mean trajectory each, the full data 1.5 nm) and agreed to 0.44 nm.
+HALVES_PRIOR = {"plss-tracks": "lateral_prior"}
 
 
 def halves_options(name: str, options: dict[str, Any], result: DriftResult) -> dict[str, Any]:
     """Options of the two halves of the split-half error of `result` (method `name` run with `options`):
     the same, plus the full data's stage bumps (with half the links a half may miss a bump and err by it)
-    and the settings of ``HALVES_INHERIT`` the user left to the data (a per-axis step as its RMS)."""
+    and the settings of ``HALVES_INHERIT`` the user left to the data (a per-axis step as its RMS), and
+    ``HALVES_PRIOR``'s learned prior per axis."""
     half = dict(options)
     allowed = {o.name for o in method_options(name)}
     if "stage_bump_frames" in allowed and options.get("stage_bump_frames") is None:
@@ -292,6 +298,11 @@ def halves_options(name: str, options: dict[str, Any], result: DriftResult) -> d
         value = result.parameters.get(key)
         if options.get(key) is None and value is not None:
             half[key] = float(np.sqrt(np.mean(np.square(value)))) if np.ndim(value) else value
+    key = HALVES_PRIOR.get(name)
+    step, order = result.parameters.get("step_std_nm"), result.parameters.get("prior_order")
+    if key is not None and options.get(key) is None and options.get("step_std_nm") is None \
+            and step is not None and order is not None and len(step) == len(order) == 2:
+        half[key] = [(float(s), int(o)) for s, o in zip(step, order, strict=True)]
     return half
 
 

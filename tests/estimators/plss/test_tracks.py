@@ -2,6 +2,7 @@
 
 
 import numpy as np
+import pytest
 
 from smlm_drift import drift_rmse_nm
 from smlm_drift.estimators import estimate_drift
@@ -54,3 +55,36 @@ def test_wrong_first_pass_is_corrected():
     assert drift_rmse_nm(bad, truth) > 3.5
     fixed = estimate_drift(sim.locs, method="plss-tracks", first_pass=bad)
     assert drift_rmse_nm(fixed, truth) < TOL_TRACKS_SMOOTH_NM
+
+
+def test_a_given_lateral_prior_is_used_as_given(real_beads):
+    """The real beads' learned prior (x: a 5 nm/frame walk that follows their shake, y: smooth) given
+    back is kept, not learned again."""
+    locs, reference = real_beads
+    learned = estimate_drift(locs, method="plss-tracks")
+    given = list(zip(learned.parameters["step_std_nm"], learned.parameters["prior_order"], strict=True))
+    again = estimate_drift(locs, method="plss-tracks", lateral_prior=given)
+    np.testing.assert_allclose(again.parameters["step_std_nm"], learned.parameters["step_std_nm"])
+    assert again.parameters["prior_order"] == learned.parameters["prior_order"]
+    assert drift_rmse_nm(again.drift_nm, reference) < TOL_BEADS_NM
+    stiff = estimate_drift(locs, method="plss-tracks", lateral_prior=[(0.5, 1), (0.5, 1)])
+    assert stiff.parameters["step_std_nm"] == [0.5, 0.5] and stiff.parameters["prior_order"] == [1, 1]
+
+
+@pytest.mark.parametrize("prior, words", [
+    ([(1.0, 1)], "two (step_std_nm > 0, order 1 or 2) pairs"),
+    ([(1.0, 3), (1.0, 1)], "order 1 or 2"),
+    ([(-1.0, 1), (1.0, 1)], "step_std_nm > 0"),
+    ("1, 1", "must be two (step_std_nm, order) pairs"),
+])
+def test_a_wrong_lateral_prior_is_refused_with_its_value(prior, words):
+    sim = simulate(n_frames=200, locs_per_frame=20, on_time_frames=5, drift="smooth", rng=3)
+    with pytest.raises(ValueError, match="lateral_prior") as caught:
+        estimate_drift(sim.locs, method="plss-tracks", lateral_prior=prior)
+    assert words in str(caught.value) and repr(prior) in str(caught.value)
+
+
+def test_lateral_prior_and_step_std_nm_are_not_both_given():
+    sim = simulate(n_frames=200, locs_per_frame=20, on_time_frames=5, drift="smooth", rng=3)
+    with pytest.raises(ValueError, match="pass only one of them"):
+        estimate_drift(sim.locs, method="plss-tracks", lateral_prior=[(1.0, 1), (1.0, 1)], step_std_nm=1.0)

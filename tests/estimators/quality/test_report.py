@@ -14,6 +14,7 @@ from smlm_drift.estimators.quality.report import (
     short_group_fraction,
     stiff_prior_warning,
     unresolved_drift_nm,
+    walk_step_variance_nm2,
 )
 from smlm_drift.metrics import drift_errors_nm
 from smlm_drift.simulate import simulate, simulate_preset
@@ -29,6 +30,69 @@ def random_walk():
 
 def test_links_measure_the_random_walk_step(random_walk):
     assert abs(np.sqrt(link_step_variance_nm2(random_walk.locs)) - 4.0) < TOL_STEP_NM
+
+
+#: Per-frame jitter of the jittering field (nm per axis): the field shakes about a fixed mean, never wanders.
+JITTER_NM = 4.0
+#: The random-walk part measured on jitter must stay below this (nm^2 per frame; the walk's is 16).
+TOL_JITTER_WALK_NM2 = 3.0
+
+
+@pytest.fixture(scope="module")
+def jitter():
+    """Long-lived emitters on a field that jumps by an independent N(0, 4^2) offset every frame (like the
+    bundled bead data's 5 nm frame-to-frame shake): the consecutive-frame step is sqrt(2) x 4 nm but
+    the drift does not accumulate."""
+    sim = simulate(n_frames=2000, locs_per_frame=20, on_time_frames=20, drift="none", rng=9)
+    offset = np.random.default_rng(10).normal(0.0, JITTER_NM, size=(2000, 2))
+    locs = sim.locs
+    shift = offset[locs.frame - locs.first_frame]
+    xy = locs.positions_nm(("x", "y"))
+    return locs.with_positions(x_nm=xy[:, 0] + shift[:, 0], y_nm=xy[:, 1] + shift[:, 1])
+
+
+def test_a_random_walk_steps_are_all_walk(random_walk):
+    q = link_step_variance_nm2(random_walk.locs)
+    assert abs(np.sqrt(walk_step_variance_nm2(random_walk.locs, step_variance_nm2=q)) - 4.0) < TOL_STEP_NM
+
+
+def test_jitter_steps_are_no_walk(jitter):
+    q = link_step_variance_nm2(jitter)
+    assert abs(np.sqrt(q) - np.sqrt(2) * JITTER_NM) < TOL_STEP_NM  # the links see the shake as steps ...
+    assert walk_step_variance_nm2(jitter, step_variance_nm2=q) < TOL_JITTER_WALK_NM2  # ... that do not add up
+
+
+def test_jitter_leaves_plss_tracks_nothing_unresolved_and_segments_the_jitter(jitter):
+    """plss-tracks follows a shake frame by frame; a segment method averages it away within each
+    segment and misses it whole (per axis: the jitter's std)."""
+    frames = np.arange(2000)
+    q = link_step_variance_nm2(jitter)
+    walk = walk_step_variance_nm2(jitter, step_variance_nm2=q)
+    plss = DriftResult(frames=frames, drift_nm=np.zeros((2000, 2)), method="plss-tracks",
+                       parameters={"first_pass_segment_frames": 50},
+                       diagnostics=PlssDiagnostics(groups=np.full(len(jitter), -1)))
+    assert unresolved_drift_nm(jitter, plss, step_variance_nm2=q, walk_variance_nm2=walk) < JITTER_NM
+    assert unresolved_drift_nm(jitter, plss, step_variance_nm2=q) > 2 * JITTER_NM  # counted as a walk: wrong
+    rcc = DriftResult(frames=frames, drift_nm=np.zeros((2000, 2)), method="rcc", parameters={"segment_frames": 150})
+    assert unresolved_drift_nm(jitter, rcc, step_variance_nm2=q, walk_variance_nm2=walk) == pytest.approx(
+        JITTER_NM, abs=TOL_STEP_NM)
+
+
+#: plss-tracks' error estimate on the real beads within this factor (the issue's [0.5, 2]) of its error
+#: against the beads' mean trajectory, that trajectory's own noise taken out in quadrature.  Counting
+#: the beads' 5 nm frame-to-frame shake as a random walk made it 5.6 nm (~8x).
+BEADS_ERROR_FACTOR = 2.0
+
+
+def test_plss_tracks_error_estimate_on_real_beads(real_beads, real_beads_reference_noise_nm):
+    locs, reference = real_beads
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(locs, method="plss-tracks", quality=True)
+    distance = drift_rmse_nm(result.drift_nm, reference)
+    error = np.sqrt(distance**2 - real_beads_reference_noise_nm**2)
+    assert 1 / BEADS_ERROR_FACTOR <= result.quality.rmse_estimate_nm / error <= BEADS_ERROR_FACTOR
+    assert not any("mostly noise" in w for w in result.quality.warnings), result.quality.warnings
 
 
 def test_smooth_drift_has_no_measurable_step():

@@ -124,3 +124,33 @@ def test_the_halves_of_smss_bayes_keep_the_full_datas_settings(sites, monkeypatc
     assert calls[0] == {"bin_frames": 20}  # the full run: only what the user gave
     assert calls[1:] == [expected, expected]
     assert p["step_source"] == "em"  # the halves' step is the full run's, not EM's on half the bins
+
+
+def test_the_halves_of_plss_tracks_keep_the_full_datas_prior(real_beads, monkeypatch):
+    """The full run's learned prior per axis (step and order) goes to both halves as ``lateral_prior``: on
+    the real beads the halves' own (x step 0.77 nm/frame, the full data 5.46) missed the field's shake
+    alike and agreed to 0.44 nm."""
+    import functools
+
+    from smlm_drift.estimators import registry
+
+    calls = []
+    original = registry.METHODS["plss-tracks"]
+
+    @functools.wraps(original)  # the same options
+    def recorded(locs, **options):
+        calls.append(options.get("lateral_prior"))
+        return original(locs, **options)
+
+    monkeypatch.setitem(registry.METHODS, "plss-tracks", recorded)
+    locs, _ = real_beads
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(locs, method="plss-tracks", quality=True)
+    p = result.parameters
+    expected = [(p["step_std_nm"][0], p["prior_order"][0]), (p["step_std_nm"][1], p["prior_order"][1])]
+    assert calls == [None, expected, expected]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        estimate_drift(locs, method="plss-tracks", quality=True, step_std_nm=2.0)
+    assert calls[3:] == [None, None, None]  # the user's step goes to the halves as it is

@@ -131,10 +131,30 @@ def _with_jumps(locs: LocalizationTable, first_pass: str | DriftResult, drift: n
     return np.ascontiguousarray(again.at(frames, axes=("x", "y"))) + step, again
 
 
+def _fixed_prior(lateral_prior: Sequence[tuple[float, int]] | None, step_std_nm: float | None
+                 ) -> tuple[np.ndarray, np.ndarray] | None:
+    """`lateral_prior` checked, as (step variance per axis in nm^2, order per axis); None if not given."""
+    if lateral_prior is None:
+        return None
+    if step_std_nm is not None:
+        raise ValueError("lateral_prior and step_std_nm both set the prior; pass only one of them")
+    try:
+        pairs = [(float(step), int(order)) for step, order in lateral_prior]
+    except (TypeError, ValueError):
+        raise ValueError(f"lateral_prior must be two (step_std_nm, order) pairs, for x and y; got {lateral_prior!r}"
+                         ) from None
+    if len(pairs) != 2 or not all(step > 0 and order in (1, 2) for step, order in pairs):
+        raise ValueError(f"lateral_prior must be two (step_std_nm > 0, order 1 or 2) pairs, for x and y; got "
+                         f"{lateral_prior!r}")
+    return np.array([step**2 for step, _ in pairs]), np.array([order for _, order in pairs], dtype=np.int64)
+
+
 def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, radius: float, sigma: float,
-           step_std_nm: float | None) -> tuple[np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
+           step_std_nm: float | None, fixed: tuple[np.ndarray, np.ndarray] | None = None,
+           ) -> tuple[np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
     """Starting step variance per axis, the prior orders to choose between, the velocity prior's std, and
-    the consecutive-frame links (on the first-pass corrected positions) they were measured from.
+    the consecutive-frame links (on the first-pass corrected positions) they were measured from (the
+    step variance of `fixed`, the checked ``lateral_prior``, when given).
 
     A random walk when links and first-pass segments agree on one, else also the smooth prior (chosen by
     likelihood); the per-frame measurements alone cannot tell, they follow the current estimate.  The
@@ -145,6 +165,8 @@ def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, ra
     links = link_frames(corrected, data.frame, link_radius_nm=radius * 2, gap_frames=1)
     link_q = link_step_variance_nm2(corrected, data.frame, links, sigma_nm=sigma, floor_nm2=MIN_STEP_VARIANCE_NM2)
     q = np.full(data.pos.shape[1], float(step_std_nm) ** 2) if step_std_nm is not None else link_q.copy()
+    if fixed is not None:
+        q = fixed[0].copy()
     smooth = drift_is_smooth(link_step_variance_nm2=float(np.mean(link_q[:2])), pre=first)
     orders = (1,) if (smooth is False or step_std_nm is not None) else (1, 2)
     span = max(data.n_frames - 1, 1)
@@ -264,6 +286,7 @@ def estimate_drift_plss_tracks(
     tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.05)] = 0.05,
     estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
     stage_bump_frames: Sequence[int] | None = None,
+    lateral_prior: Sequence[tuple[float, int]] | None = None,
     progress: Progress = None,
 ) -> DriftResult:
     """Absolute drift from tracks (fiducials, long on-times, revisited sites): no cumulative error.
@@ -308,6 +331,13 @@ def estimate_drift_plss_tracks(
         searched for (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`); empty: no bumps.  Default:
         found from the links.  The split-half error estimate gives its halves the full data's (half the
         links miss some bumps, and a half that does not follow one errs by it).
+    lateral_prior : sequence of (float, int), optional
+        The prior of x and of y, used as given instead of learned: per axis its step std per frame (nm)
+        and its order (1: random walk, 2: smooth, an integrated random walk), as in the result's
+        ``parameters["step_std_nm"]`` and ``parameters["prior_order"]``.  Not with `step_std_nm`.  The
+        split-half error estimate gives its halves the full data's: a half learns from half the
+        localizations, and on a field that shakes from frame to frame it learned a prior too stiff to
+        follow the shake that the full data's prior follows.
     progress : callable(done, total[, phase]), optional
         Called after each round; raise from it to cancel.
 
@@ -349,6 +379,7 @@ def estimate_drift_plss_tracks(
         raise ValueError(f"site_radius_nm must be >= 0, got {site_radius_nm}")
     if step_std_nm is not None:
         validate_positive(step_std_nm=step_std_nm)
+    fixed = _fixed_prior(lateral_prior, step_std_nm)
     known_bumps = bump_frame_indices(stage_bump_frames, first_frame=locs.first_frame)
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     sig = locs.uncertainty_nm if locs.uncertainty_nm is not None else np.full(len(locs), sigma)
@@ -359,7 +390,8 @@ def estimate_drift_plss_tracks(
     drift, first = _start(locs, first_pass, frames, axes, progress)
     drift = np.ascontiguousarray(drift[:, :2])
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: step prior from links")
-    q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm)
+    q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm,
+                                            fixed=fixed)
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: stage bumps")
     # measured on the uncorrected positions: the first pass spread each jump over its segment, so the
     # corrected ones show only part of it (the drift's own motion over the windows is a few nm at most)
@@ -368,9 +400,9 @@ def estimate_drift_plss_tracks(
     if found:  # the first pass again without the jumps (they blur its segments), the jumps added back
         drift, first = _with_jumps(locs, first_pass, drift, first, frames, found, progress)
         q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma,
-                                                step_std_nm=step_std_nm)
+                                                step_std_nm=step_std_nm, fixed=fixed)
     jumps = [[j.frame for j in found] for _ in lateral]
-    order = np.ones(len(lateral), dtype=np.int64)
+    order = np.ones(len(lateral), dtype=np.int64) if fixed is None else fixed[1].copy()
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: gaps worth bridging")
     gap = bridged_gap_frames(data.pos - drift[data.frame_index], data.frame, link_radius_nm=radius,
                              max_gap_frames=int(max_gap_frames),
@@ -378,7 +410,8 @@ def estimate_drift_plss_tracks(
                                                                    f"{METHOD}: gaps worth bridging"))
     group, rounds, changes = _rounds(data, drift, q, order, orders, velocity_std, radius=radius,
                                      site_radius=site_radius, sigma=sigma, max_gap_frames=gap, max_iter=int(max_iter),
-                                     jumps=jumps, tol_nm=tol_nm, learn_prior=step_std_nm is None, progress=progress)
+                                     jumps=jumps, tol_nm=tol_nm, learn_prior=step_std_nm is None and fixed is None,
+                                     progress=progress)
     std = _uncertainty(data, group, drift, q, order)
     z_parameters: dict = {}
     if "z" in axes:

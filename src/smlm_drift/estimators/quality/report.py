@@ -23,7 +23,7 @@ from smlm_drift.quality import DriftQuality
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["attach_quality", "unresolved_drift_nm", "segment_jump_error_nm", "short_group_fraction",
-           "link_step_variance_nm2", "stiff_prior_warning", "FRC_PIXEL_NM"]
+           "link_step_variance_nm2", "walk_step_variance_nm2", "stiff_prior_warning", "FRC_PIXEL_NM"]
 
 #: Render pixel of the FRC (nm): well below the resolution of SMLM data.
 FRC_PIXEL_NM = 5.0
@@ -49,30 +49,82 @@ def link_step_variance_nm2(locs: LocalizationTable) -> float:
                                       n_pairs=locs.last_frame - locs.first_frame)
 
 
-def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult, *, step_variance_nm2: float) -> float:
+#: Frame gaps of the links whose displacement variances give the random-walk part of the steps (their slope).
+WALK_GAPS_FRAMES = (1, 2, 3)
+
+
+def walk_step_variance_nm2(locs: LocalizationTable, *, step_variance_nm2: float) -> float:
+    """The random-walk part (nm^2 per frame and axis) of the links' step variance `step_variance_nm2`
+    (:func:`link_step_variance_nm2`).
+
+    A drift that wanders (a random walk of step variance ``q``) moves a site by ``V(g) = q g`` (variance)
+    over ``g`` frames; a field that shakes from frame to frame about a fixed mean (jitter, seen on real
+    bead data: 5 nm per frame that never accumulates) moves it by the same ``V(g)`` at every gap.  Both
+    give the same consecutive-frame step, but only the walk leaves an error between a segment method's
+    knots.  ``V`` is measured at the gaps of ``WALK_GAPS_FRAMES`` (links between frames ``k`` and
+    ``k + g``, the mean displacement of each frame pair removed of its average over the pairs and of the
+    localization noise ``2 sigma^2 / m``); the slope, clipped to ``[0, step_variance_nm2]``, is returned.
+    0 when the step is not resolved.
+    """
+    if step_variance_nm2 <= 0 or len(locs) < 10:
+        return 0.0
+    from smlm_drift.estimators.common.defaults import median_uncertainty_nm
+    from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, mean_link_displacement
+
+    sigma = median_uncertainty_nm(locs)
+    rms_sigma = float(np.sqrt(np.mean(locs.uncertainty_nm**2))) if locs.uncertainty_nm is not None else sigma
+    xy = locs.positions_nm(("x", "y"))
+    variance = []
+    # one radius for every gap, so that its cut of the displacements' tail biases them alike
+    radius = default_link_radius_nm(sigma_nm=sigma, step_nm=5.0 * np.sqrt(max(WALK_GAPS_FRAMES)))
+    for gap in WALK_GAPS_FRAMES:
+        links = link_frames(xy, locs.frame, link_radius_nm=radius, gap_frames=gap)
+        n_pairs = locs.last_frame - locs.first_frame - gap + 1
+        if len(links) < 10 or n_pairs < 10:
+            return 0.0
+        y, m = mean_link_displacement(xy, locs.frame, links, first_frame=locs.first_frame, n_pairs=n_pairs)
+        seen = m > 0
+        if seen.sum() < 10:
+            return 0.0
+        centred = y[seen] - y[seen].mean(axis=0)
+        variance.append(float(np.mean(centred**2 - (2 * rms_sigma**2 / m[seen])[:, None])))
+    slope = np.polyfit(np.asarray(WALK_GAPS_FRAMES, dtype=float), variance, 1)[0]
+    return float(np.clip(slope, 0.0, step_variance_nm2))
+
+
+def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult, *, step_variance_nm2: float,
+                        walk_variance_nm2: float | None = None) -> float:
     """RMS drift (nm per axis) that the method cannot resolve and both halves of a split share (so the
     split-half comparison cannot see it; it is added in quadrature).
 
-    - Segment methods: a random walk of step variance ``q`` (`step_variance_nm2`, from
-      :func:`link_step_variance_nm2`) interpolated between knots ``L`` frames apart errs by ``sqrt(q L / 6)``;
-      a stage bump is spread over its segment and the interpolation (:func:`segment_jump_error_nm`).
+    The links' step variance per frame `step_variance_nm2` (:func:`link_step_variance_nm2`) is split into
+    its random-walk part ``q`` (`walk_variance_nm2`, :func:`walk_step_variance_nm2`; None: all of it)
+    and a jitter of variance ``j^2 = (step - q) / 2`` per frame about a fixed mean.
+
+    - Segment methods: a random walk interpolated between knots ``L`` frames apart errs by ``q L / 6``
+      (variance); the jitter, averaged within each segment, is missed whole (``j^2``); a stage bump is
+      spread over its segment and the interpolation (:func:`segment_jump_error_nm`).
     - plss-tracks: it corrects its RCC first pass with groups of localizations (sites) revisited over time;
       a group seen only within one first-pass segment (``L`` frames) has its position estimated from the
       drift-corrected data of that segment, so it moves with the first pass's error there and cannot
       reveal it.  The share ``f`` of the localizations outside groups spanning at least ``L`` frames keeps
-      the first pass's unresolved error: ``sqrt(f q L / 6)`` (:func:`short_group_fraction`).
+      the first pass's unresolved walk: ``sqrt(f q L / 6)`` (:func:`short_group_fraction`).  The jitter is
+      followed frame by frame (on the bundled bead data this term was 5.6 nm with the jitter counted as a
+      walk, against about 1 nm of error left).
     - 0 for the other methods.
     """
+    walk = step_variance_nm2 if walk_variance_nm2 is None else min(walk_variance_nm2, step_variance_nm2)
     if result.method in _SEGMENT_METHODS:
         segment = result.parameters.get("segment_frames")
-        walk = 0.0 if segment is None else float(np.sqrt(step_variance_nm2 * float(segment) / 6.0))
-        return float(np.hypot(walk, segment_jump_error_nm(locs, result)))
+        jitter = max(step_variance_nm2 - walk, 0.0) / 2
+        missed = 0.0 if segment is None else float(np.sqrt(walk * float(segment) / 6.0 + jitter))
+        return float(np.hypot(missed, segment_jump_error_nm(locs, result)))
     segment = result.parameters.get("first_pass_segment_frames")
     groups = getattr(result.diagnostics, "groups", None)
-    if result.method != "plss-tracks" or segment is None or groups is None or step_variance_nm2 <= 0:
+    if result.method != "plss-tracks" or segment is None or groups is None or walk <= 0:
         return 0.0
     f = short_group_fraction(locs.frame, groups, span_frames=int(segment))
-    return float(np.sqrt(f * step_variance_nm2 * float(segment) / 6.0))
+    return float(np.sqrt(f * walk * float(segment) / 6.0))
 
 
 def segment_jump_error_nm(locs: LocalizationTable, result: DriftResult) -> float:
@@ -243,7 +295,8 @@ def attach_quality(
             notes.append(f"no split-half error estimate: {exc}")
         else:
             q = link_step_variance_nm2(locs)
-            unresolved = unresolved_drift_nm(locs, result, step_variance_nm2=q)
+            unresolved = unresolved_drift_nm(locs, result, step_variance_nm2=q,
+                                             walk_variance_nm2=walk_step_variance_nm2(locs, step_variance_nm2=q))
             rmse = float(np.hypot(split.rmse_estimate_nm, unresolved))
             stiff = stiff_prior_warning(result, step_variance_nm2=q)
             lower_bound = stiff is not None
