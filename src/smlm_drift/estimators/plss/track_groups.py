@@ -10,6 +10,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from smlm_drift._jit import njit_cached
+from smlm_drift.estimators.common.labels import dense_labels
 from smlm_drift.estimators.common.linking import link_frames, tracks_from_links
 
 __all__ = ["group_tracks", "partition_change", "bridged_gap_frames"]
@@ -56,7 +57,7 @@ def group_tracks(
     spread = np.sqrt(np.bincount(site, weights=np.sum((means - centre[site]) ** 2, axis=1), minlength=n_sites) / size)
     compact = spread[site] <= site_radius_nm
     label = np.where(compact, site, n_sites + np.arange(n_tracks))
-    _, label = np.unique(label, return_inverse=True)
+    label = dense_labels(label)
     out = np.full(len(frames), -1, dtype=np.int64)
     out[linked] = label[track[linked]]
     return out
@@ -224,7 +225,7 @@ def _consistent_gap_links(positions_nm: np.ndarray, frames: np.ndarray, links: n
     seg = tracks_from_links(len(frames), one)
     n_seg = int(seg.max()) + 1
     seg = np.where(seg >= 0, seg, n_seg + np.arange(len(frames)))  # singletons: segments of their own
-    _, seg = np.unique(seg, return_inverse=True)
+    seg = dense_labels(seg)
     count = np.bincount(seg).astype(float)
     mean = np.column_stack([np.bincount(seg, weights=positions_nm[:, j]) for j in range(2)]) / count[:, None]
     a, b = seg[rest[:, 0]], seg[rest[:, 1]]

@@ -34,6 +34,7 @@ from smlm_drift.estimators.common.defaults import (
 )
 from smlm_drift.estimators.common.jumps import bump_frame_indices, jump_steps_nm, stage_jumps
 from smlm_drift.estimators.common.kalman import random_walk_smoother
+from smlm_drift.estimators.common.labels import count_distinct, dense_labels
 from smlm_drift.estimators.common.linking import (
     default_link_radius_nm,
     link_frames,
@@ -182,7 +183,7 @@ def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.nd
     steps into the frames `jumps` (per axis, frame indices; stage bumps,
     :mod:`~smlm_drift.estimators.common.jumps`) are free."""
     used = group >= 0
-    _, g = np.unique(group[used], return_inverse=True)
+    g = dense_labels(group[used])
     frame_index = data.frame_index[used]
     systems: dict[int, object] = {}  # axes with the same weights share the normal equations' structure
     for j in range(data.pos.shape[1]):
@@ -236,7 +237,7 @@ def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarra
         if converged:
             break
         used = group >= 0
-        covered = np.unique(data.frame_index[used]).size
+        covered = count_distinct(data.frame_index[used], n_values=data.n_frames)
         if used.sum() < 2 or covered < MIN_COVERED_FRACTION * data.n_frames:
             warnings.warn(
                 f"only {covered} of {data.n_frames} frames have localizations linked into tracks (at least "
@@ -431,7 +432,7 @@ def estimate_drift_plss_tracks(
                     "first_pass": first_pass if isinstance(first_pass, str) else first_pass.method,
                     "first_pass_segment_frames": None if first is None else first.parameters.get("segment_frames"),
                     "max_iter": int(max_iter), "tol_nm": float(tol_nm), "estimate_z": "z" in axes, **z_parameters},
-        diagnostics=PlssDiagnostics(groups=group, n_groups=int(len(np.unique(group[used]))) if used.any() else 0,
+        diagnostics=PlssDiagnostics(groups=group, n_groups=count_distinct(group[used]),
                                     grouped_fraction=float(used.mean()), rounds=rounds, drift_change_nm=changes),
         seconds=time.perf_counter() - start, frame_origin=locs.frame_origin,
     )

@@ -184,9 +184,11 @@ def short_group_fraction(frame: np.ndarray, groups: np.ndarray, *, span_frames: 
     grouped = groups >= 0
     if not grouped.any():
         return 1.0
-    labels, inverse = np.unique(groups[grouped], return_inverse=True)
-    first = np.full(len(labels), np.iinfo(np.int64).max)
-    last = np.full(len(labels), np.iinfo(np.int64).min)
+    from smlm_drift.estimators.common.labels import dense_labels
+
+    inverse = dense_labels(groups[grouped])
+    first = np.full(int(inverse.max()) + 1, np.iinfo(np.int64).max)
+    last = np.full(int(inverse.max()) + 1, np.iinfo(np.int64).min)
     np.minimum.at(first, inverse, frame[grouped])
     np.maximum.at(last, inverse, frame[grouped])
     long = (last - first)[inverse] >= span_frames
