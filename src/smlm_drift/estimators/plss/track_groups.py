@@ -13,7 +13,7 @@ from smlm_drift._jit import njit_cached
 from smlm_drift.estimators.common.labels import dense_labels
 from smlm_drift.estimators.common.linking import link_frames, tracks_from_links
 
-__all__ = ["group_tracks", "partition_change", "bridged_gap_frames"]
+__all__ = ["group_tracks", "partition_change", "bridged_gap_frames", "candidate_links"]
 
 
 def group_tracks(
@@ -25,16 +25,24 @@ def group_tracks(
     site_radius_nm: float,
     sigma_nm: float | None = None,
     checkpoint: Callable[[int, int], None] | None = None,
+    links: np.ndarray | None = None,
 ) -> np.ndarray:
     """Group label per localization (-1: ungrouped) from gap-bridging links and coinciding track means.
     With `sigma_nm` (the localization precision) a link across a gap is kept only when the
     consecutive-frame tracks it joins are consistent with one position (``GAP_CHI2``).
-    `checkpoint(done, total)` is called between the steps (raise from it to cancel)."""
+    `checkpoint(done, total)` is called between the steps (raise from it to cancel).  `links`: the
+    :func:`~smlm_drift.estimators.common.linking.link_frames` links of these positions and radius at every
+    gap up to `max_gap_frames` (and any others, left out here), when already made
+    (:func:`candidate_links`)."""
     steps = int(max_gap_frames) + 2
     step = (lambda done: checkpoint(done, steps)) if checkpoint is not None else (lambda done: None)
-    all_links = link_frames(positions_nm, frames, link_radius_nm=link_radius_nm,
-                            gap_frames=tuple(range(1, int(max_gap_frames) + 1)),
-                            checkpoint=(lambda done, total: step(done)) if checkpoint is not None else None)
+    if links is None:
+        all_links = link_frames(positions_nm, frames, link_radius_nm=link_radius_nm,
+                                gap_frames=tuple(range(1, int(max_gap_frames) + 1)),
+                                checkpoint=(lambda done, total: step(done)) if checkpoint is not None else None)
+    else:
+        all_links = links[frames[links[:, 1]] - frames[links[:, 0]] <= int(max_gap_frames)]
+        step(int(max_gap_frames))
     if sigma_nm is not None and max_gap_frames > 1:
         all_links = _consistent_gap_links(positions_nm, frames, all_links, sigma_nm=sigma_nm)
         step(steps - 2)
@@ -81,8 +89,21 @@ CHANCE_PER_END_MAX = 0.01
 GAP_CHI2 = 20.0
 
 
+def candidate_links(positions_nm: np.ndarray, frames: np.ndarray, *, link_radius_nm: float, max_gap_frames: int,
+                    checkpoint: Callable[[int, int], None] | None = None) -> np.ndarray:
+    """The links :func:`bridged_gap_frames` counts and :func:`group_tracks` groups by, made with one sort:
+    every gap from 1 to `max_gap_frames` and the chance gaps (``CHANCE_GAPS_FRAMES`` shorter than the
+    data's span) (:func:`~smlm_drift.estimators.common.linking.link_frames`)."""
+    span = int(frames.max() - frames.min()) if len(frames) else 0
+    gaps = tuple(range(1, int(max_gap_frames) + 1))
+    if max_gap_frames > 1:
+        gaps += tuple(g for g in CHANCE_GAPS_FRAMES if g < span)
+    return link_frames(positions_nm, frames, link_radius_nm=link_radius_nm, gap_frames=gaps, checkpoint=checkpoint)
+
+
 def bridged_gap_frames(positions_nm: np.ndarray, frames: np.ndarray, *, link_radius_nm: float,
-                       max_gap_frames: int, checkpoint: Callable[[int, int], None] | None = None) -> int:
+                       max_gap_frames: int, checkpoint: Callable[[int, int], None] | None = None,
+                       links: np.ndarray | None = None) -> int:
     """The largest gap (frames, 1 .. `max_gap_frames`) worth bridging: every gap up to it links track
     ends to track starts more often than chance (``GAP_EXCESS_FACTOR``, against ``CHANCE_GAPS_FRAMES``).
 
@@ -93,12 +114,16 @@ def bridged_gap_frames(positions_nm: np.ndarray, frames: np.ndarray, *, link_rad
     sites into one track (measured on the DNA-PAINT-like clusters of benchmarks/robustness.py).  Where
     chance links are rare (fewer than ``CHANCE_PER_END_MAX`` per track end) every gap is bridged: the
     consistency test of :func:`group_tracks` refuses the worst of the false links.  `checkpoint(done,
-    total)` is called within the two linkings (raise from it to cancel).
+    total)` is called within the linking (raise from it to cancel); `links`: those of
+    :func:`candidate_links`, when already made.
     """
     if max_gap_frames <= 1:
         return int(max_gap_frames)
-    consecutive = link_frames(positions_nm, frames, link_radius_nm=link_radius_nm, gap_frames=1,
-                              checkpoint=checkpoint)
+    if links is None:
+        links = candidate_links(positions_nm, frames, link_radius_nm=link_radius_nm, max_gap_frames=max_gap_frames,
+                                checkpoint=checkpoint)
+    gap_of = frames[links[:, 1]] - frames[links[:, 0]]
+    consecutive = links[gap_of == 1]
     has_next = np.zeros(len(frames), bool)
     has_prev = np.zeros(len(frames), bool)
     has_next[consecutive[:, 0]] = True
@@ -108,10 +133,7 @@ def bridged_gap_frames(positions_nm: np.ndarray, frames: np.ndarray, *, link_rad
     gaps = tuple(range(2, int(max_gap_frames) + 1))
     if not chance_gaps:
         return int(max_gap_frames)
-    all_links = link_frames(positions_nm, frames, link_radius_nm=link_radius_nm, gap_frames=gaps + chance_gaps,
-                            checkpoint=checkpoint)
-    gap_of = frames[all_links[:, 1]] - frames[all_links[:, 0]]
-    end_to_start = ~has_next[all_links[:, 0]] & ~has_prev[all_links[:, 1]]
+    end_to_start = ~has_next[links[:, 0]] & ~has_prev[links[:, 1]]
     counts = {g: int(np.count_nonzero(end_to_start & (gap_of == g))) for g in gaps + chance_gaps}
     chance = float(np.mean([counts[g] for g in chance_gaps]))
     rare = chance < CHANCE_PER_END_MAX * max(int(np.count_nonzero(~has_next)), 1)
@@ -228,7 +250,21 @@ def _consistent_gap_links(positions_nm: np.ndarray, frames: np.ndarray, links: n
     seg = dense_labels(seg)
     count = np.bincount(seg).astype(float)
     mean = np.column_stack([np.bincount(seg, weights=positions_nm[:, j]) for j in range(2)]) / count[:, None]
-    a, b = seg[rest[:, 0]], seg[rest[:, 1]]
-    cost = count[a] * count[b] / (count[a] + count[b]) * np.sum((mean[a] - mean[b]) ** 2, axis=1) / sigma_nm**2
-    keep = (cost <= GAP_CHI2) | (a == b)
+    keep = _consistent(np.ascontiguousarray(rest), seg, count, np.ascontiguousarray(mean), float(sigma_nm)**2, GAP_CHI2)
     return np.concatenate([one, rest[keep]])
+
+
+@njit_cached()
+def _consistent(rest, seg, count, mean, sigma2, limit):  # pragma: no cover
+    """Per gap link: its two segments are one, or ``n_a n_b / (n_a + n_b) |m_a - m_b|^2 / sigma2 <= limit``
+    (one compiled pass: on 9 M localizations 1 s less than the array expression)."""
+    keep = np.empty(len(rest), dtype=np.bool_)
+    for t in range(len(rest)):
+        a = seg[rest[t, 0]]
+        b = seg[rest[t, 1]]
+        if a == b:
+            keep[t] = True
+            continue
+        d = (mean[a, 0] - mean[b, 0]) ** 2 + (mean[a, 1] - mean[b, 1]) ** 2
+        keep[t] = count[a] * count[b] / (count[a] + count[b]) * d / sigma2 <= limit
+    return keep

@@ -44,7 +44,12 @@ from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, drift_is_
 from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
-from smlm_drift.estimators.plss.track_groups import bridged_gap_frames, group_tracks, partition_change
+from smlm_drift.estimators.plss.track_groups import (
+    bridged_gap_frames,
+    candidate_links,
+    group_tracks,
+    partition_change,
+)
 from smlm_drift.estimators.plss.track_solver import (
     frame_measurements,
     free_step_weights,
@@ -218,11 +223,12 @@ def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.nd
 def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarray, orders: tuple[int, ...],
             velocity_std: np.ndarray, *, radius: float, site_radius: float, sigma: float, max_gap_frames: int,
             max_iter: int, jumps: list[list[int]],
-            tol_nm: float, learn_prior: bool, progress: Progress
+            tol_nm: float, learn_prior: bool, progress: Progress, first_links: np.ndarray | None = None
             ) -> tuple[np.ndarray | None, int, list[float]]:
     """Group on the corrected positions, solve, repeat (in place in `drift`, `q`, `order`) until the
     grouping or the drift stops changing (the prior's steps into the frames `jumps` free).  Returns the
-    last grouping, the rounds run and the drift change of each round."""
+    last grouping, the rounds run and the drift change of each round.  `first_links`: the links of the
+    first round's positions (:func:`~smlm_drift.estimators.plss.track_groups.candidate_links`), if made."""
     group = None
     rounds = 0
     changes: list[float] = []
@@ -231,7 +237,8 @@ def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarra
         phase = f"{METHOD}: round {rounds} of {max_iter}: grouping tracks and sites"
         new_group = group_tracks(data.pos[:, :2] - drift[data.frame_index, :2], data.frame, link_radius_nm=radius,
                                  max_gap_frames=max_gap_frames, site_radius_nm=site_radius, sigma_nm=sigma,
-                                 checkpoint=lambda done, total, phase=phase: report(progress, done, total, phase))
+                                 checkpoint=lambda done, total, phase=phase: report(progress, done, total, phase),
+                                 links=first_links if rounds == 1 else None)
         converged = group is not None and partition_change(group, new_group) < REGROUPING_TOLERANCE
         group = new_group
         if converged:
@@ -405,14 +412,17 @@ def estimate_drift_plss_tracks(
     jumps = [[j.frame for j in found] for _ in lateral]
     order = np.ones(len(lateral), dtype=np.int64) if fixed is None else fixed[1].copy()
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: gaps worth bridging")
+    # one linking for the gaps' count and the first round's tracks (the same positions)
+    candidates = candidate_links(data.pos - drift[data.frame_index], data.frame, link_radius_nm=radius,
+                                 max_gap_frames=int(max_gap_frames),
+                                 checkpoint=lambda done, total: report(progress, done, total,
+                                                                       f"{METHOD}: gaps worth bridging"))
     gap = bridged_gap_frames(data.pos - drift[data.frame_index], data.frame, link_radius_nm=radius,
-                             max_gap_frames=int(max_gap_frames),
-                             checkpoint=lambda done, total: report(progress, done, total,
-                                                                   f"{METHOD}: gaps worth bridging"))
+                             max_gap_frames=int(max_gap_frames), links=candidates)
     group, rounds, changes = _rounds(data, drift, q, order, orders, velocity_std, radius=radius,
                                      site_radius=site_radius, sigma=sigma, max_gap_frames=gap, max_iter=int(max_iter),
                                      jumps=jumps, tol_nm=tol_nm, learn_prior=step_std_nm is None and fixed is None,
-                                     progress=progress)
+                                     progress=progress, first_links=candidates)
     std = _uncertainty(data, group, drift, q, order)
     z_parameters: dict = {}
     if "z" in axes:
