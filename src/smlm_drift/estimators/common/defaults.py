@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Iterable
 
 import numpy as np
@@ -30,13 +31,21 @@ RENDER_SIGMAS = 2.0
 FALLBACK_UNCERTAINTY_NM = 10.0
 
 
+#: The median precision of each table, computed once (tables are immutable; the estimators and the
+#: quality report ask for it up to 7 times per run, 0.15 s each on 9 M localizations).
+_TABLE_MEDIANS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def median_uncertainty_nm(locs: LocalizationTable) -> float:
     """Median per-localization precision (nm; finite, positive values only), or
-    ``FALLBACK_UNCERTAINTY_NM`` when the table has none."""
+    ``FALLBACK_UNCERTAINTY_NM`` when the table has none; computed once per table."""
     if locs.uncertainty_nm is None:
         return FALLBACK_UNCERTAINTY_NM
-    u = locs.uncertainty_nm[np.isfinite(locs.uncertainty_nm) & (locs.uncertainty_nm > 0)]
-    return float(np.median(u)) if len(u) else FALLBACK_UNCERTAINTY_NM
+    median = _TABLE_MEDIANS.get(locs)
+    if median is None:
+        u = locs.uncertainty_nm[np.isfinite(locs.uncertainty_nm) & (locs.uncertainty_nm > 0)]
+        median = _TABLE_MEDIANS[locs] = float(np.median(u)) if len(u) else FALLBACK_UNCERTAINTY_NM
+    return median
 
 
 def default_render_pixel_nm(

@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from numba import prange
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
@@ -186,13 +187,14 @@ def _mean_shift_clusters(points: np.ndarray, radius: float, weights: np.ndarray)
     return connected_components(graph, directed=False)[1][pool]
 
 
-@njit_cached()
+@njit_cached(parallel=True)
 def _mean_shift_modes(points, weights, sorted_key, order, width, origin, radius, iterations):  # pragma: no cover
+    """`iterations` mean-shift steps of every point (each mode moves on its own: in parallel)."""
     modes = points.copy()
     r2 = radius * radius
     for _ in range(iterations):
         moved = modes.copy()
-        for m in range(len(modes)):
+        for m in prange(len(modes)):
             cx = int(np.floor((modes[m, 0] - origin[0]) / radius)) + 1
             cy = int(np.floor((modes[m, 1] - origin[1]) / radius)) + 1
             sx = 0.0
