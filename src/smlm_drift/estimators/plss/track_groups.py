@@ -241,29 +241,31 @@ def _consistent_gap_links(positions_nm: np.ndarray, frames: np.ndarray, links: n
     """The consecutive-frame `links` and those gap links whose two consecutive-frame tracks (a localization
     without one: a track of its own) have means consistent with one position: ``n_a n_b / (n_a + n_b)
     |m_a - m_b|^2 / sigma^2`` at most ``GAP_CHI2``."""
-    gap = frames[links[:, 1]] - frames[links[:, 0]]
-    one = links[gap == 1]
-    rest = links[gap > 1]
-    if len(rest) == 0:
+    consecutive = frames[links[:, 1]] - frames[links[:, 0]] == 1
+    if consecutive.all():
         return links
-    seg = tracks_from_links(len(frames), one)
+    seg = tracks_from_links(len(frames), links[consecutive])
     n_seg = int(seg.max()) + 1
     seg = np.where(seg >= 0, seg, n_seg + np.arange(len(frames)))  # singletons: segments of their own
     seg = dense_labels(seg)
     count = np.bincount(seg).astype(float)
     mean = np.column_stack([np.bincount(seg, weights=positions_nm[:, j]) for j in range(2)]) / count[:, None]
-    keep = _consistent(np.ascontiguousarray(rest), seg, count, np.ascontiguousarray(mean), float(sigma_nm)**2, GAP_CHI2)
-    return np.concatenate([one, rest[keep]])
+    # `links` come gap by gap (link_frames), so this keeps the consecutive ones first, as before
+    return links[_consistent(np.ascontiguousarray(links), consecutive, seg, count, np.ascontiguousarray(mean),
+                             float(sigma_nm) ** 2, GAP_CHI2)]
 
 
 @njit_cached()
-def _consistent(rest, seg, count, mean, sigma2, limit):  # pragma: no cover
-    """Per gap link: its two segments are one, or ``n_a n_b / (n_a + n_b) |m_a - m_b|^2 / sigma2 <= limit``
-    (one compiled pass: on 9 M localizations 1 s less than the array expression)."""
-    keep = np.empty(len(rest), dtype=np.bool_)
-    for t in range(len(rest)):
-        a = seg[rest[t, 0]]
-        b = seg[rest[t, 1]]
+def _consistent(links, consecutive, seg, count, mean, sigma2, limit):  # pragma: no cover
+    """Per link: consecutive, or its two segments are one, or ``n_a n_b / (n_a + n_b) |m_a - m_b|^2 /
+    sigma2 <= limit`` (one compiled pass: on 9 M localizations 1.5 s less than the array expressions)."""
+    keep = np.empty(len(links), dtype=np.bool_)
+    for t in range(len(links)):
+        if consecutive[t]:
+            keep[t] = True
+            continue
+        a = seg[links[t, 0]]
+        b = seg[links[t, 1]]
         if a == b:
             keep[t] = True
             continue
