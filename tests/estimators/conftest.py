@@ -13,6 +13,30 @@ from smlm_drift import read_localizations
 BEADS_CSV = Path(smlm_drift.__file__).parent / "_napari/samples/beads-cage-drift-tang2024/bead_locs_3.csv"
 
 
+@pytest.fixture
+def record_options(monkeypatch):
+    """``record(method, keys)``: from then on every run of `method` (the full run and the split halves)
+    appends the options it was given among `keys` (a name: that option's value) to the returned list."""
+    import functools
+
+    from smlm_drift.estimators import registry
+
+    def record(method, keys):
+        calls = []
+        original = registry.METHODS[method]
+
+        @functools.wraps(original)  # the same options
+        def recorded(locs, **options):
+            calls.append(options.get(keys) if isinstance(keys, str) else
+                         {k: v for k, v in options.items() if k in keys})
+            return original(locs, **options)
+
+        monkeypatch.setitem(registry.METHODS, method, recorded)
+        return calls
+
+    return record
+
+
 @pytest.fixture(scope="session")
 def real_beads(_bead_traces):
     """The bundled bead time series (4,960 localizations, 240 frames) and an independent reference: the

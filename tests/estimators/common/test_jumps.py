@@ -1,7 +1,5 @@
 """Stage bumps: link breaks, displaced links, the jump's size, and plss-tracks and smss-bayes following them."""
 
-import functools
-
 import numpy as np
 import pytest
 
@@ -100,19 +98,9 @@ def test_the_track_methods_follow_a_stage_bump(bumped, method):
     assert estimate_drift(clean.locs, method=method).parameters["stage_bumps"] == []
 
 
-def test_the_halves_of_the_error_estimate_follow_the_full_datas_bumps(bumped, monkeypatch):
-    from smlm_drift.estimators import registry
-
+def test_the_halves_of_the_error_estimate_follow_the_full_datas_bumps(bumped, record_options):
     _, sim = bumped
-    calls = []
-    original = registry.METHODS["plss-tracks"]
-
-    @functools.wraps(original)  # the same options
-    def recorded(locs, **options):
-        calls.append(options.get("stage_bump_frames"))
-        return original(locs, **options)
-
-    monkeypatch.setitem(registry.METHODS, "plss-tracks", recorded)
+    calls = record_options("plss-tracks", "stage_bump_frames")
     result = estimate_drift(sim.locs, method="plss-tracks", quality=True)
     found = [b["frame"] for b in result.parameters["stage_bumps"]]
     assert len(found) == 1

@@ -97,22 +97,12 @@ def test_too_few_events_cannot_be_split(sites):
         split_half_error(tiny, result, estimate=lambda half: result)
 
 
-def test_the_halves_of_smss_bayes_keep_the_full_datas_settings(sites, monkeypatch):
+def test_the_halves_of_smss_bayes_keep_the_full_datas_settings(sites, record_options):
     """Bins, grid, smoothing, window and random-walk step are derived once, from all the data: a half that
     derived its own (a step by EM on half the bins) erred by another estimator's error, not this one's."""
-    import functools
-
     from smlm_drift.estimators import registry
 
-    calls = []
-    original = registry.METHODS["smss-bayes"]
-
-    @functools.wraps(original)  # the same options
-    def recorded(locs, **options):
-        calls.append({k: v for k, v in options.items() if k in registry.HALVES_INHERIT["smss-bayes"]})
-        return original(locs, **options)
-
-    monkeypatch.setitem(registry.METHODS, "smss-bayes", recorded)
+    calls = record_options("smss-bayes", registry.HALVES_INHERIT["smss-bayes"])
     locs = sites.locs.take(np.flatnonzero(sites.locs.frame < 1000))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -126,23 +116,11 @@ def test_the_halves_of_smss_bayes_keep_the_full_datas_settings(sites, monkeypatc
     assert p["step_source"] == "em"  # the halves' step is the full run's, not EM's on half the bins
 
 
-def test_the_halves_of_plss_tracks_keep_the_full_datas_prior(real_beads, monkeypatch):
+def test_the_halves_of_plss_tracks_keep_the_full_datas_prior(real_beads, record_options):
     """The full run's learned prior per axis (step and order) goes to both halves as ``lateral_prior``: on
     the real beads the halves' own (x step 0.77 nm/frame, the full data 5.46) missed the field's shake
     alike and agreed to 0.44 nm."""
-    import functools
-
-    from smlm_drift.estimators import registry
-
-    calls = []
-    original = registry.METHODS["plss-tracks"]
-
-    @functools.wraps(original)  # the same options
-    def recorded(locs, **options):
-        calls.append(options.get("lateral_prior"))
-        return original(locs, **options)
-
-    monkeypatch.setitem(registry.METHODS, "plss-tracks", recorded)
+    calls = record_options("plss-tracks", "lateral_prior")
     locs, _ = real_beads
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
