@@ -110,7 +110,7 @@ def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult, *, step_va
       reveal it.  The share ``f`` of the localizations outside groups spanning at least ``L`` frames keeps
       the first pass's unresolved walk: ``sqrt(f q L / 6)`` (:func:`short_group_fraction`).  The jitter is
       followed frame by frame (on the bundled bead data this term was 5.6 nm with the jitter counted as a
-      walk, against about 1 nm of error left).
+      walk, against about 0.7 nm of error left).
     - 0 for the other methods.
     """
     walk = step_variance_nm2 if walk_variance_nm2 is None else min(walk_variance_nm2, step_variance_nm2)
@@ -297,8 +297,9 @@ def attach_quality(
             notes.append(f"no split-half error estimate: {exc}")
         else:
             q = link_step_variance_nm2(locs)
-            unresolved = unresolved_drift_nm(locs, result, step_variance_nm2=q,
-                                             walk_variance_nm2=walk_step_variance_nm2(locs, step_variance_nm2=q))
+            walk = (walk_step_variance_nm2(locs, step_variance_nm2=q)
+                    if result.method in (*_SEGMENT_METHODS, "plss-tracks") else None)  # the others: not used
+            unresolved = unresolved_drift_nm(locs, result, step_variance_nm2=q, walk_variance_nm2=walk)
             rmse = float(np.hypot(split.rmse_estimate_nm, unresolved))
             stiff = stiff_prior_warning(result, step_variance_nm2=q)
             lower_bound = stiff is not None
