@@ -20,6 +20,7 @@ from scipy.linalg import solveh_banded
 from scipy.sparse import csr_matrix
 from scipy.sparse.linalg import LinearOperator, cg
 
+from smlm_drift._jit import njit_cached
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
 
 __all__ = ["solve_track_drift", "track_system", "TrackSystem", "prior_precision", "whittle_prior", "frame_measurements",
@@ -239,17 +240,33 @@ def frame_measurements(values: np.ndarray, weights: np.ndarray, frame_index: np.
     ``p_g`` is estimated leaving the observation itself out, so a measurement is not pulled towards the
     current drift through its own group (which would make the learned step too small).
     """
-    n_groups = int(group.max()) + 1
-    w_g = np.bincount(group, weights=weights, minlength=n_groups)
-    s_g = np.bincount(group, weights=weights * (values - drift[frame_index]), minlength=n_groups)
-    rest = w_g[group] - weights
-    usable = rest > 1e-12 * w_g[group]
-    p_other = np.where(usable, (s_g[group] - weights * (values - drift[frame_index])) / np.where(usable, rest, 1.0), 0.0)
-    # the variance of a measurement includes the uncertainty of its group position
-    w_eff = np.where(usable, 1.0 / (1.0 / weights + 1.0 / np.where(usable, rest, 1.0)), 0.0)
-    info = np.bincount(frame_index, weights=w_eff, minlength=n_frames)
-    y = np.bincount(frame_index, weights=w_eff * (values - p_other), minlength=n_frames)
+    info, y = _frame_sums(np.ascontiguousarray(values, dtype=float), np.ascontiguousarray(weights, dtype=float),
+                          np.asarray(frame_index, dtype=np.int64), np.asarray(group, dtype=np.int64),
+                          np.ascontiguousarray(drift, dtype=float), int(group.max()) + 1, int(n_frames))
     with np.errstate(invalid="ignore", divide="ignore"):
         y = np.where(info > 0, y / info, np.nan)
         variance = np.where(info > 0, 1.0 / info, np.inf)
     return y, float(np.mean(1.0 / info[info > 0])) if np.any(info > 0) else 1.0, variance
+
+
+@njit_cached()
+def _frame_sums(values, weights, frame_index, group, drift, n_groups, n_frames):  # pragma: no cover
+    """Per frame the information and the information-weighted sum of the leave-one-out measurements of
+    :func:`frame_measurements` (two compiled passes in row order: on 9 M localizations 0.37 -> ~0.1 s)."""
+    w_g = np.zeros(n_groups)
+    s_g = np.zeros(n_groups)
+    for i in range(len(values)):
+        w_g[group[i]] += weights[i]
+        s_g[group[i]] += weights[i] * (values[i] - drift[frame_index[i]])
+    info = np.zeros(n_frames)
+    y = np.zeros(n_frames)
+    for i in range(len(values)):
+        g = group[i]
+        rest = w_g[g] - weights[i]
+        if rest > 1e-12 * w_g[g]:
+            p_other = (s_g[g] - weights[i] * (values[i] - drift[frame_index[i]])) / rest
+            # the variance of a measurement includes the uncertainty of its group position
+            w_eff = 1.0 / (1.0 / weights[i] + 1.0 / rest)
+            info[frame_index[i]] += w_eff
+            y[frame_index[i]] += w_eff * (values[i] - p_other)
+    return info, y
