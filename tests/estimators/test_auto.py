@@ -118,3 +118,23 @@ def test_auto_by_evidence_on_real_beads_keeps_the_method_closest_to_the_beads(re
     assert drift_rmse_nm(result.drift_nm, reference) < TOL_BEADS_NM
     assert "lower bound" in result.quality.auto_reason
 
+
+def test_auto_passes_on_only_the_chosen_candidates_warnings(real_beads):
+    """smss-bayes's stiff-prior warning ("... or use plss-tracks") is not raised when auto took plss-tracks:
+    the reason says why smss-bayes lost, and the summary's warning count matches what was printed."""
+    import warnings
+
+    from smlm_drift import estimate_drift
+
+    locs, _ = real_beads
+    with warnings.catch_warnings(record=True) as raised:
+        warnings.simplefilter("always")
+        result = estimate_drift(locs, method="auto", quality=True)
+    assert result.parameters["auto"] == "plss-tracks"
+    texts = [str(w.message) for w in raised]
+    assert not any(t.startswith("smss-bayes:") for t in texts), texts
+    with warnings.catch_warnings(record=True) as alone:
+        warnings.simplefilter("always")
+        estimate_drift(locs, method="smss-bayes", quality=True)
+    assert any("or use plss-tracks" in str(w.message) for w in alone)  # the warning exists, on its own run
+

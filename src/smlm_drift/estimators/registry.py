@@ -221,11 +221,16 @@ def estimate_drift(
     if name == "auto" and quality and not options:
         candidates = auto_candidates(locs)
         if len(candidates) > 1:
-            results = {c: _estimate_one(locs, c, options={}, progress=progress, quality=True, reason=None)
-                       for c in candidates}
+            results, raised = {}, {}
+            for c in candidates:  # only the chosen one's warnings are passed on (the reason names the others')
+                with warnings.catch_warnings(record=True) as raised[c]:
+                    warnings.simplefilter("always")
+                    results[c] = _estimate_one(locs, c, options={}, progress=progress, quality=True, reason=None)
             name, reason = pick_by_split_half(
                 {c: r.quality.rmse_estimate_nm for c, r in results.items()},
                 lower_bounds=[c for c, r in results.items() if r.quality.rmse_estimate_is_lower_bound])
+            for w in raised[name]:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
             best = results[name]
             return best.replace(parameters={**best.parameters, "auto": name},
                                 quality=dataclasses.replace(best.quality, auto_reason=reason))
