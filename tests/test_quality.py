@@ -33,6 +33,24 @@ def test_a_lower_bound_reads_as_one():
     assert plain.trust_text() == "estimated error 0.46 nm, std 0.66 nm"
 
 
+def test_the_summary_gives_the_whole_calls_time_when_it_is_longer():
+    q = DriftQuality(method="plss-tracks", seconds=0.68, total_seconds=13.4)
+    assert q.summary_lines()[0].endswith("0.68 s (13.4 s with the error estimate)")
+    assert q.to_dict()["total_seconds"] == 13.4
+    assert "with the error estimate" not in DriftQuality(method="rcc", seconds=0.68, total_seconds=0.7).summary_lines()[0]
+    assert "with the error estimate" not in DriftQuality(method="rcc", seconds=0.68).summary_lines()[0]
+
+
+def test_the_whole_call_is_timed():
+    """The error estimate runs the method twice more (and auto by evidence every candidate): the call
+    takes longer than the estimate it keeps, and total_seconds says so."""
+    sim = simulate(n_frames=800, locs_per_frame=20, drift="smooth", drift_max_nm=100, rng=8)
+    result = estimate_drift(sim.locs, method="rcc", quality=True)
+    assert result.quality.total_seconds > result.quality.seconds > 0
+    plain = estimate_drift(sim.locs, method="rcc").quality  # the cheap report: the estimate and the data check
+    assert plain.total_seconds >= plain.seconds
+
+
 def test_estimate_drift_attaches_the_facts_and_apply_records_them():
     sim = simulate(n_frames=800, locs_per_frame=20, drift="smooth", drift_max_nm=100, rng=8)
     result = estimate_drift(sim.locs, method="auto")

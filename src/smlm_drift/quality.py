@@ -29,6 +29,9 @@ class DriftQuality:
         What decided ``auto``'s choice (None when a method was named).
     seconds : float
         Wall-clock time of the estimate (s), without the quality report's own work.
+    total_seconds : float or None
+        Wall-clock time of the whole call (s): the estimate, the quality report's halves and FRC, and for
+        ``auto`` by evidence every candidate it ran; None when not measured.
     n_localizations, n_frames : int
         Size of the data: localizations, and frames from the first to the last.
     localizations_per_frame : float
@@ -68,11 +71,12 @@ class DriftQuality:
     rmse_estimate_z_nm: float | None = None
     std_calibration_factor_z: float | None = None
     rmse_estimate_is_lower_bound: bool = False
+    total_seconds: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "warnings", tuple(str(w) for w in self.warnings))
         for name in ("rmse_estimate_nm", "mean_std_nm", "std_calibration_factor", "rmse_estimate_z_nm",
-                     "std_calibration_factor_z"):
+                     "std_calibration_factor_z", "total_seconds"):
             object.__setattr__(self, name, _finite(getattr(self, name)))
         object.__setattr__(self, "frc_resolution_nm", {"before": _finite(self.frc_resolution_nm.get("before")),
                                                        "after": _finite(self.frc_resolution_nm.get("after"))})
@@ -105,6 +109,8 @@ class DriftQuality:
         chosen = f"{self.method} (auto: {self.auto_reason})" if self.auto_reason else self.method
         first = (f"{chosen}: {self.n_localizations:,} localizations, {self.n_frames:,} frames "
                  f"({self.localizations_per_frame:.3g} per frame), {self.seconds:.2f} s")
+        if self.total_seconds is not None and self.total_seconds > self.seconds + TOTAL_SHOWN_ABOVE_S:
+            first += f" ({self.total_seconds:.1f} s with the error estimate)"
         parts = [self.trust_text()]
         before, after = self.frc_resolution_nm["before"], self.frc_resolution_nm["after"]
         if before is not None or after is not None:
@@ -112,6 +118,10 @@ class DriftQuality:
         parts.append(f"{len(self.warnings)} warning{'s' if len(self.warnings) != 1 else ''}"
                      + (f": {self.warnings[0]}" if self.warnings else ""))
         return first, "; ".join(parts)
+
+
+#: The summary gives the whole call's time too when it exceeds the estimate's by more than this (s).
+TOTAL_SHOWN_ABOVE_S = 0.5
 
 
 def _finite(value: Any) -> float | None:

@@ -6,6 +6,7 @@ import dataclasses
 import importlib
 import inspect
 import re
+import time
 import typing
 import warnings
 from collections.abc import Callable, Iterator, MutableMapping
@@ -215,6 +216,7 @@ def estimate_drift(
         Data that support the estimate weakly, a trace not larger than its own error, a drift beyond what
         the field allows; every warning raised during the estimate is also in ``quality.warnings``.
     """
+    began = time.perf_counter()
     name = _check_method(method)
     if name == "auto":  # auto's data measures link frames (compiled code): loaded when auto runs
         from smlm_drift.estimators.auto import auto_candidates, explain_auto, pick_by_split_half
@@ -233,14 +235,15 @@ def estimate_drift(
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
             best = results[name]
             return best.replace(parameters={**best.parameters, "auto": name},
-                                quality=dataclasses.replace(best.quality, auto_reason=reason))
+                                quality=dataclasses.replace(best.quality, auto_reason=reason,
+                                                            total_seconds=time.perf_counter() - began))
     reason = None
     if name == "auto":
         name, reason = explain_auto(locs)
     result = _estimate_one(locs, name, options=options, progress=progress, quality=quality, reason=reason)
     if method == "auto":
         result = result.replace(parameters={**result.parameters, "auto": name})
-    return result
+    return result.replace(quality=dataclasses.replace(result.quality, total_seconds=time.perf_counter() - began))
 
 
 def _estimate_one(locs: LocalizationTable, name: str, *, options: dict[str, Any], progress: Progress,
