@@ -35,10 +35,10 @@ def test_a_lower_bound_reads_as_one():
 
 def test_the_summary_gives_the_whole_calls_time_when_it_is_longer():
     q = DriftQuality(method="plss-tracks", seconds=0.68, total_seconds=13.4)
-    assert q.summary_lines()[0].endswith("0.68 s (13.4 s with the error estimate)")
+    assert q.summary_lines()[0].endswith("0.68 s (13.4 s in all)")
     assert q.to_dict()["total_seconds"] == 13.4
-    assert "with the error estimate" not in DriftQuality(method="rcc", seconds=0.68, total_seconds=0.7).summary_lines()[0]
-    assert "with the error estimate" not in DriftQuality(method="rcc", seconds=0.68).summary_lines()[0]
+    assert "in all" not in DriftQuality(method="rcc", seconds=0.68, total_seconds=0.7).summary_lines()[0]
+    assert "in all" not in DriftQuality(method="rcc", seconds=0.68).summary_lines()[0]
 
 
 def test_the_whole_call_is_timed():

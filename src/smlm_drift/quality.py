@@ -110,7 +110,7 @@ class DriftQuality:
         first = (f"{chosen}: {self.n_localizations:,} localizations, {self.n_frames:,} frames "
                  f"({self.localizations_per_frame:.3g} per frame), {self.seconds:.2f} s")
         if self.total_seconds is not None and self.total_seconds > self.seconds + TOTAL_SHOWN_ABOVE_S:
-            first += f" ({self.total_seconds:.1f} s with the error estimate)"
+            first += f" ({self.total_seconds:.1f} s in all)"
         parts = [self.trust_text()]
         before, after = self.frc_resolution_nm["before"], self.frc_resolution_nm["after"]
         if before is not None or after is not None:
@@ -120,7 +120,8 @@ class DriftQuality:
         return first, "; ".join(parts)
 
 
-#: The summary gives the whole call's time too when it exceeds the estimate's by more than this (s).
+#: The summary gives the whole call's time too (the error estimate's halves and FRC, auto's candidates, the
+#: data check) when it exceeds the estimate's by more than this (s).
 TOTAL_SHOWN_ABOVE_S = 0.5
 
 

@@ -131,4 +131,4 @@ def test_the_halves_of_plss_tracks_keep_the_full_datas_prior(real_beads, record_
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         estimate_drift(locs, method="plss-tracks", quality=True, step_std_nm=2.0)
-    assert calls[3:] == [None, None, None]  # the user's step goes to the halves as it is
+    assert calls[3:] == [None, None, None]  # with the user's step_std_nm (passed on as it is) no lateral_prior

@@ -31,20 +31,31 @@ FRC_PIXEL_NM = 5.0
 _SEGMENT_METHODS = ("dcc", "mcc", "rcc")
 
 
+#: Drift step (nm per frame) assumed in the link radius of the report's link measurements.
+LINK_STEP_NM = 5.0
+
+
+def _link_inputs(locs: LocalizationTable) -> tuple[float, float, np.ndarray]:
+    """The median precision (for the link radius), the RMS precision (for the links' noise, ``2 sigma^2``)
+    and the lateral positions of `locs`."""
+    from smlm_drift.estimators.common.defaults import median_uncertainty_nm
+
+    sigma = median_uncertainty_nm(locs)
+    rms_sigma = float(np.sqrt(np.mean(locs.uncertainty_nm**2))) if locs.uncertainty_nm is not None else sigma
+    return sigma, rms_sigma, locs.positions_nm(("x", "y"))
+
+
 def link_step_variance_nm2(locs: LocalizationTable) -> float:
     """Drift step variance per frame and axis (nm^2) measured from the consecutive-frame links of `locs`
     (:func:`~smlm_drift.estimators.common.linking.resolved_step_variance_nm2`, with the localizations'
     RMS uncertainty); 0 where it is not resolved (on smooth drift ``q`` is ~0 and the difference of two
     large numbers)."""
-    from smlm_drift.estimators.common.defaults import median_uncertainty_nm
     from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, resolved_step_variance_nm2
 
     if len(locs) < 10:
         return 0.0
-    sigma = median_uncertainty_nm(locs)
-    xy = locs.positions_nm(("x", "y"))
-    links = link_frames(xy, locs.frame, link_radius_nm=default_link_radius_nm(sigma_nm=sigma, step_nm=5.0))
-    rms_sigma = float(np.sqrt(np.mean(locs.uncertainty_nm**2))) if locs.uncertainty_nm is not None else sigma
+    sigma, rms_sigma, xy = _link_inputs(locs)
+    links = link_frames(xy, locs.frame, link_radius_nm=default_link_radius_nm(sigma_nm=sigma, step_nm=LINK_STEP_NM))
     return resolved_step_variance_nm2(xy, locs.frame, links, sigma_nm=rms_sigma, first_frame=locs.first_frame,
                                       n_pairs=locs.last_frame - locs.first_frame)
 
@@ -68,15 +79,12 @@ def walk_step_variance_nm2(locs: LocalizationTable, *, step_variance_nm2: float)
     """
     if step_variance_nm2 <= 0 or len(locs) < 10:
         return 0.0
-    from smlm_drift.estimators.common.defaults import median_uncertainty_nm
     from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames, mean_link_displacement
 
-    sigma = median_uncertainty_nm(locs)
-    rms_sigma = float(np.sqrt(np.mean(locs.uncertainty_nm**2))) if locs.uncertainty_nm is not None else sigma
-    xy = locs.positions_nm(("x", "y"))
+    sigma, rms_sigma, xy = _link_inputs(locs)
     variance = []
     # one radius for every gap, so that its cut of the displacements' tail biases them alike
-    radius = default_link_radius_nm(sigma_nm=sigma, step_nm=5.0 * np.sqrt(max(WALK_GAPS_FRAMES)))
+    radius = default_link_radius_nm(sigma_nm=sigma, step_nm=LINK_STEP_NM * np.sqrt(max(WALK_GAPS_FRAMES)))
     for gap in WALK_GAPS_FRAMES:
         links = link_frames(xy, locs.frame, link_radius_nm=radius, gap_frames=gap)
         n_pairs = locs.last_frame - locs.first_frame - gap + 1
