@@ -65,10 +65,10 @@ for line in sys.stdin:
 class Worker:
     """A reader process with a capped address space, fed one path per line."""
 
-    def __init__(self) -> None:
+    def __init__(self, limit_bytes: int = ALLOCATION_LIMIT_BYTES) -> None:
         env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
                "NUMBA_NUM_THREADS": "1"}
-        self.proc = subprocess.Popen([sys.executable, "-c", WORKER, str(ALLOCATION_LIMIT_BYTES)], stdin=subprocess.PIPE,
+        self.proc = subprocess.Popen([sys.executable, "-c", WORKER, str(limit_bytes)], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         assert self._reply() == "ready"
 
@@ -117,6 +117,36 @@ def test_the_limit_is_enforced(worker):
     """The check can fail: an allocation over the limit is reported, a small one is not."""
     assert worker.ask(allocate=2 * ALLOCATION_LIMIT_BYTES) == "MemoryError"
     assert worker.ask(allocate=64 * 2**20) == "allocated"
+
+
+def _narrow_picasso(path, *, rows, written=4096):
+    """A Picasso file declaring `rows` rows of 8 bytes (frame u4, x and y i2), only the first `written` stored."""
+    with h5py.File(path, "w") as fh:
+        data = fh.create_dataset("locs", shape=(rows,), dtype=[("frame", "u4"), ("x", "i2"), ("y", "i2")],
+                                 chunks=(4096,))
+        block = np.zeros(written, dtype=data.dtype)
+        block["x"], block["y"] = 100, 200
+        data[:written] = block
+    path.with_suffix(".yaml").write_text("Pixelsize: 100\n")
+    return path
+
+
+#: A narrow table's rows: 6 M rows of 8 bytes declare 48 MB but take ~115 bytes each (~690 MB) to read.
+NARROW_ROWS = 6_000_000
+
+
+@pytest.mark.parametrize(("limit_bytes", "outcome"), [(400 * 2**20, "our error"), (ALLOCATION_LIMIT_BYTES, "table")])
+def test_a_narrow_table_is_read_only_when_memory_suffices(folder, limit_bytes, outcome):
+    """The memory check counts what reading costs (~115 B a row), not the file's 8 B a row: with 400 MiB left,
+    48 MB declared (an eighth of it) used to pass the check and then fail with MemoryError; with 1 GiB the
+    table is read.  A fresh worker each: memory a read leaves reserved counts against the next one."""
+    path = _narrow_picasso(_path(folder, "_locs.hdf5"), rows=NARROW_ROWS)
+    assert os.path.getsize(path) < MAX_INPUT_BYTES
+    fresh = Worker(limit_bytes=limit_bytes)
+    try:
+        assert fresh.read(path) == outcome
+    finally:
+        fresh.close()
 
 
 # ------------------------------------------------------------------ strategies

@@ -31,5 +31,6 @@ def read_datasets(datasets: Sequence[h5py.Dataset], *, path: str, what: str) -> 
     """
     declared = sum(declared_bytes(d) for d in datasets)
     stored = sum(int(d.id.get_storage_size()) for d in datasets)
-    check_declared_bytes(declared, stored=stored, path=path, what=what)
+    rows = max((max(int(n) for n in d.shape) for d in datasets if d.shape), default=0)  # SMAP stores (1, n)
+    check_declared_bytes(declared, rows=rows, stored=stored, path=path, what=what)
     return [d[...] for d in datasets]

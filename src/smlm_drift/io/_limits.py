@@ -13,16 +13,21 @@ import os
 
 from smlm_drift.errors import LocalizationFileError
 
-__all__ = ["available_memory_bytes", "check_declared_bytes", "MAX_INFLATION", "CHECK_FROM_BYTES", "MEMORY_SHARE"]
+__all__ = ["available_memory_bytes", "check_declared_bytes", "read_bytes_needed", "MAX_INFLATION", "CHECK_FROM_BYTES",
+           "READ_COPIES", "READ_BYTES_PER_ROW"]
 
 #: Largest ratio of declared to stored bytes accepted for a whole table.  Real files measured:
 #: Picasso 1.0 (uncompressed), SMAP v7.3 1.9 (gzip; constant columns alone up to ~180).
 MAX_INFLATION = 100.0
 #: Tables declaring less than this are read without the inflation check.
 CHECK_FROM_BYTES = 64 * 2**20
-#: Share of the memory still available that one table may declare (it is copied a few times while the
-#: table is built and checked).
-MEMORY_SHARE = 0.25
+#: Copies of the declared bytes alive at once while a table is read, converted and checked.
+READ_COPIES = 3
+#: Bytes per row a read needs whatever the file's layout: the table's own int64 frames and float64 positions,
+#: the checks' masks and sort order.  Measured peak (VmPeak) of reading 2-6 M rows: Picasso with 8-byte rows
+#: 114-121 B/row, 20-byte rows 139, 44-byte rows (11 columns) 203; SMAP 12-byte rows 147, 24-byte rows 167 --
+#: all below ``READ_COPIES * row bytes + READ_BYTES_PER_ROW``.
+READ_BYTES_PER_ROW = 120
 
 
 def _meminfo_available() -> int | None:
@@ -82,13 +87,25 @@ def _size(n: float) -> str:
     return f"{n:.1f} TiB"  # pragma: no cover
 
 
-def check_declared_bytes(declared: int, *, stored: int | None, path: str, what: str) -> None:
-    """Refuse a table whose declared size is far beyond what the file stores, or beyond free memory.
+def read_bytes_needed(declared: int, *, rows: int) -> int:
+    """Peak bytes reading a table of `rows` rows declaring `declared` bytes takes (an upper estimate):
+    ``READ_COPIES * declared + READ_BYTES_PER_ROW * rows``."""
+    return READ_COPIES * int(declared) + READ_BYTES_PER_ROW * int(rows)
+
+
+def check_declared_bytes(declared: int, *, rows: int, stored: int | None, path: str, what: str) -> None:
+    """Refuse a table whose declared size is far beyond what the file stores, or that cannot be read in the
+    memory still free.
+
+    A narrow table costs far more than its bytes to read (8-byte rows take ~115 bytes each once the
+    table is built and checked), so the check is on :func:`read_bytes_needed`, not on `declared` alone.
 
     Parameters
     ----------
     declared : int
         Bytes the table will take once read (rows x row size).
+    rows : int
+        Rows the table declares.
     stored : int or None
         Bytes the file actually holds for it (compressed size), when known.
     path : str
@@ -106,8 +123,9 @@ def check_declared_bytes(declared: int, *, stored: int | None, path: str, what: 
             "is damaged (data never written) or built to exhaust memory, so it is not read"
         )
     free = available_memory_bytes()
-    if free is not None and declared > MEMORY_SHARE * free:
+    needed = read_bytes_needed(declared, rows=rows)
+    if free is not None and needed > free:
         raise LocalizationFileError(
-            f"{path!r}: {what} needs {_size(declared)} to read, but only {_size(free)} of memory are free; "
-            "free memory, or split the file"
+            f"{path!r}: {what} declares {_size(declared)}, and reading it needs about {_size(needed)}, but only "
+            f"{_size(free)} of memory are free; free memory, or split the file"
         )

@@ -117,7 +117,7 @@ def read_smlm_zip(path: str | os.PathLike, *, drop_invalid: bool = False) -> Loc
                     f"{path!r}: entry {member.filename!r} holds {member.file_size:,} bytes, but the manifest declares "
                     f"{rows:,} rows of {record.itemsize} bytes ({expected:,}); the file is damaged"
                 )
-            check_declared_bytes(expected, stored=member.compress_size, path=path,
+            check_declared_bytes(expected, rows=rows, stored=member.compress_size, path=path,
                                  what=f"entry {member.filename!r} ({rows:,} rows)")
             raw = _read_entry(zf, member.filename, size=expected, path=path)
     except _ZIP_ERRORS as exc:
