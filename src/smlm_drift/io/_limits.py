@@ -3,8 +3,9 @@
 A compressed container (``.smlm`` zip, HDF5 with gzip) states how large its
 tables are; a damaged or malicious file can state far more than it stores
 (unwritten HDF5 chunks, a zip entry that inflates to gigabytes).  Readers call
-:func:`check_declared_bytes` with the declared and the stored size before
-reading, and read zip entries only up to the size the manifest implies.
+:func:`check_declared_bytes` with the declared size, rows and stored size before
+reading (a read needs several times the declared bytes: :func:`read_bytes_needed`), and read zip entries only
+up to the size the manifest implies.
 """
 
 from __future__ import annotations
