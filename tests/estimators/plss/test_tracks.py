@@ -88,3 +88,39 @@ def test_lateral_prior_and_step_std_nm_are_not_both_given():
     sim = simulate(n_frames=200, locs_per_frame=20, on_time_frames=5, drift="smooth", rng=3)
     with pytest.raises(ValueError, match="pass only one of them"):
         estimate_drift(sim.locs, method="plss-tracks", lateral_prior=[(1.0, 1), (1.0, 1)], step_std_nm=1.0)
+
+
+#: Track offsets read from the tracks' scatter: with none, at most this share of groups gets one by chance
+#: (the scatter exceeds its mean by one standard deviation ~16 % of the time for 14 degrees of freedom) ...
+CHANCE_OFFSET_SHARE = 0.25
+#: ... and with offsets of known variance the mean estimate is within these factors of it (low by design:
+#: only the excess beyond one standard deviation counts, ~0.85x here).
+OFFSET_FACTOR_RANGE = (0.6, 1.1)
+
+
+def _sites_of_tracks(rng, *, offset_var_nm2, n_groups=300, tracks_per_group=8, track_frames=4, sigma_nm=5.0):
+    from smlm_drift.estimators.plss.tracks import _TrackData
+
+    n_tracks = n_groups * tracks_per_group
+    track = np.repeat(np.arange(n_tracks), track_frames)
+    group = track // tracks_per_group
+    site = rng.uniform(0, 10_000, (n_groups, 2))
+    offset = rng.normal(0, np.sqrt(offset_var_nm2), (n_tracks, 2)) if offset_var_nm2 > 0 else np.zeros((n_tracks, 2))
+    pos = site[group] + offset[track] + rng.normal(0, sigma_nm, (len(track), 2))
+    frame = rng.integers(0, 1000, len(track))
+    weights = np.full(len(track), 1 / sigma_nm**2)
+    data = _TrackData(pos=pos, frame=frame, frame_index=frame, n_frames=1000, weights=[weights, weights])
+    return data, group, track
+
+
+def test_track_offsets_are_found_only_where_tracks_scatter_more_than_their_precision():
+    from smlm_drift.estimators.plss.tracks import track_offset_variances
+
+    rng = np.random.default_rng(3)
+    data, group, track = _sites_of_tracks(rng, offset_var_nm2=0.0)
+    none = track_offset_variances(data, group, track, np.zeros((1000, 2)))
+    assert np.mean(none > 0) < CHANCE_OFFSET_SHARE
+    data, group, track = _sites_of_tracks(rng, offset_var_nm2=16.0)
+    some = track_offset_variances(data, group, track, np.zeros((1000, 2)))
+    low, high = OFFSET_FACTOR_RANGE
+    assert low * 16.0 < some.mean() < high * 16.0
