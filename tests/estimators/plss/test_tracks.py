@@ -118,9 +118,10 @@ def test_track_offsets_are_found_only_where_tracks_scatter_more_than_their_preci
 
     rng = np.random.default_rng(3)
     data, group, track = _sites_of_tracks(rng, offset_var_nm2=0.0)
-    none = track_offset_variances(data, group, track, np.zeros((1000, 2)))
+    every = np.ones(len(track), bool)
+    none = track_offset_variances(data, every, group, track, np.zeros((1000, 2)))
     assert np.mean(none > 0) < CHANCE_OFFSET_SHARE
     data, group, track = _sites_of_tracks(rng, offset_var_nm2=16.0)
-    some = track_offset_variances(data, group, track, np.zeros((1000, 2)))
+    some = track_offset_variances(data, every, group, track, np.zeros((1000, 2)))
     low, high = OFFSET_FACTOR_RANGE
     assert low * 16.0 < some.mean() < high * 16.0

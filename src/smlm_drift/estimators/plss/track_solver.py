@@ -44,7 +44,7 @@ class TrackSystem:
     """The part of the track model's normal equations that depends only on weights, frames and groups:
     per-frame information, the eliminated positions' terms and the diagonal of the Schur complement.
 
-    Each term ``(obs_weights, labels, coupling, coeff)`` subtracts ``coupling diag(coeff) coupling^T``
+    Each term ``(rows, obs_weights, labels, coupling, coeff)``, over the observations `rows` (None: all), subtracts ``coupling diag(coeff) coupling^T``
     (``coupling`` sparse frames x labels, the observations' ``obs_weights`` summed per frame and label)
     and takes ``coupling (coeff * sum_label(obs_weights * x))`` from the right-hand side."""
 
@@ -54,9 +54,10 @@ class TrackSystem:
 
 
 def _term(obs_weights: np.ndarray, labels: np.ndarray, coeff: np.ndarray, frame_index: np.ndarray,
-          n_frames: int) -> tuple:
+          n_frames: int, rows: np.ndarray | None = None) -> tuple:
+    """One eliminated term over the observations `rows` (None: all)."""
     coupling = csr_matrix((obs_weights, (frame_index, labels)), shape=(n_frames, len(coeff)))  # duplicates summed
-    return obs_weights, labels, coupling, coeff
+    return rows, obs_weights, labels, coupling, coeff
 
 
 def track_system(weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray, *, n_frames: int,
@@ -69,7 +70,8 @@ def track_system(weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray
     sites a few nm apart): ``x = p_g + b_t + D(k) + noise``.  Eliminating ``b_t`` and ``p_g`` leaves the
     tracks' own terms at weight ``1 - a_t`` and the group's at ``a_t`` per observation,
     ``a_t = 1 / (1 + W_t s_t^2)`` (``W_t`` the track's information): the frames within a track are tied as
-    before, the tracks of a group to each other only as far as their offsets allow.  Zero variances give
+    before, the tracks of a group to each other only as far as their offsets allow.  Tracks without an
+    offset (``a_t = 1``) add nothing to the tracks' term, which holds only the others; zero variances give
     the model without offsets."""
     w_d = np.bincount(frame_index, weights=weights, minlength=n_frames)
     n_groups = int(group.max()) + 1
@@ -77,15 +79,19 @@ def track_system(weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray
         terms = (_term(weights, group, 1.0 / np.bincount(group, weights=weights, minlength=n_groups), frame_index,
                        n_frames),)
     else:
+        track_var_nm2 = np.asarray(track_var_nm2, dtype=float)
         w_t = np.bincount(track, weights=weights, minlength=len(track_var_nm2))
-        alpha = 1.0 / (1.0 + w_t * np.asarray(track_var_nm2, dtype=float))
+        alpha = 1.0 / (1.0 + w_t * track_var_nm2)
         own = alpha[track] * weights
-        with np.errstate(divide="ignore", invalid="ignore"):
-            coeff_t = np.where(w_t > 0, (1.0 - alpha) / w_t, 0.0)
-        terms = (_term(weights, track, coeff_t, frame_index, n_frames),
+        offset = np.flatnonzero(track_var_nm2 > 0)  # the tracks with an offset, renumbered 0 .. len - 1
+        number = np.full(len(track_var_nm2), -1, np.int64)
+        number[offset] = np.arange(len(offset))
+        rows = np.flatnonzero(number[track] >= 0)
+        coeff_t = (1.0 - alpha[offset]) / w_t[offset]
+        terms = (_term(weights[rows], number[track[rows]], coeff_t, frame_index[rows], n_frames, rows),
                  _term(own, group, 1.0 / np.bincount(group, weights=own, minlength=n_groups), frame_index, n_frames))
     schur_diag = w_d.copy()
-    for _, _, coupling, coeff in terms:
+    for _, _, _, coupling, coeff in terms:
         schur_diag -= np.asarray(coupling.multiply(coupling).dot(coeff)).ravel()
     return TrackSystem(w_d=w_d, terms=terms, schur_diag=schur_diag)
 
@@ -169,7 +175,7 @@ def solve_track_drift(
     def matvec(v: np.ndarray) -> np.ndarray:
         out = (w_d + ridge) * v + penalty @ v
         out[0] += pin * v[0]
-        for _, _, coupling, coeff in terms:
+        for _, _, _, coupling, coeff in terms:
             out -= coupling @ (coeff * (coupling.T @ v))
         if weighted_velocity is not None:
             a, g = weighted_velocity
@@ -184,8 +190,9 @@ def solve_track_drift(
         return out
 
     rhs = b_d.copy()
-    for obs_weights, labels, coupling, coeff in terms:
-        rhs -= coupling @ (coeff * np.bincount(labels, weights=obs_weights * values_nm, minlength=len(coeff)))
+    for rows, obs_weights, labels, coupling, coeff in terms:
+        values = values_nm if rows is None else values_nm[rows]
+        rhs -= coupling @ (coeff * np.bincount(labels, weights=obs_weights * values, minlength=len(coeff)))
     rhs[0] += pin * anchor
     # preconditioner: the banded part (prior + the per-frame diagonal of the Schur complement)
     banded = np.zeros((order + 1, n_frames))

@@ -190,17 +190,14 @@ def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, ra
 OFFSET_CHI2_STDS = 1.0
 
 
-def track_offset_variances(data: _TrackData, group: np.ndarray, track: np.ndarray, drift: np.ndarray) -> np.ndarray:
-    """Per track (numbered as :func:`~smlm_drift.estimators.common.labels.dense_labels` numbers `track` over
-    the grouped rows) the variance (nm^2, per axis) of its position about its group's beyond the tracks' own
+def track_offset_variances(data: _TrackData, used: np.ndarray, g: np.ndarray, t: np.ndarray,
+                           drift: np.ndarray) -> np.ndarray:
+    """Per track (labels `t` ``0 .. n_tracks - 1`` of the grouped rows `used`, in the groups `g`) the variance (nm^2, per axis) of its position about its group's beyond the tracks' own
     precision, from the lateral residuals at the current `drift`: per group, the tracks' information-weighted
     scatter about the group mean (a chi-square with ``2 (tracks - 1)`` degrees of freedom when the group is
     one site) less its mean and ``OFFSET_CHI2_STDS`` of its standard deviations, over the scatter a unit of
     variance adds; 0 where it is not larger.  A group that joins sites a few nm apart (dense nanoclusters)
     has such offsets, one site has none."""
-    used = group >= 0
-    g = dense_labels(group[used])
-    t = dense_labels(track[used])
     n_g, n_t = int(g.max()) + 1, int(t.max()) + 1
     group_of_track = np.zeros(n_t, np.int64)
     group_of_track[t] = g
@@ -232,7 +229,10 @@ def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.nd
     used = group >= 0
     g = dense_labels(group[used])
     frame_index = data.frame_index[used]
-    offsets = None if track is None else (dense_labels(track[used]), track_offset_variances(data, group, track, drift))
+    offsets = None
+    if track is not None:
+        t = dense_labels(track[used])
+        offsets = (t, track_offset_variances(data, used, g, t, drift))
     systems: dict[int, object] = {}  # axes with the same weights share the normal equations' structure
     for j in range(data.pos.shape[1]):
         weights = data.weights[j]
