@@ -1,12 +1,10 @@
-"""plss-tracks' solver: the banded prior precision, Whittle's choice of random walk vs smooth drift, the
-eliminated group positions and track offsets, the gauge."""
+"""plss-tracks' smoothness prior: the banded precision, Whittle's choice of random walk vs smooth drift."""
 
 import numpy as np
 
 from smlm_drift.estimators.plss.track_solver import (
     prior_precision,
     solve_track_drift,
-    track_system,
     whittle_prior,
 )
 
@@ -117,86 +115,3 @@ def test_a_freed_step_follows_a_jump_the_prior_would_smooth():
                               step_weights=free_step_weights(n, order=1, jumps=[200]))
     err = lambda d: np.sqrt(np.mean(((d - d.mean()) - (truth - truth.mean())) ** 2))  # noqa: E731
     assert err(freed) < TOL_FREED_JUMP_NM < err(smoothed)
-
-
-#: The eliminated track-offset system against the same model solved with every unknown explicit (nm): the
-#: conjugate gradients' relative tolerance (1e-6) on values of ~10 nm.
-TOL_ELIMINATION_NM = 1e-4
-
-
-def _grouped_tracks(rng, *, n_frames=60, n_groups=4, tracks_per_group=5, track_frames=4):
-    """Observations of tracks (consecutive frames) grouped into sites: values, weights, frames, groups, tracks."""
-    values, weights, frames, groups, tracks = [], [], [], [], []
-    t = 0
-    for g in range(n_groups):
-        for _ in range(tracks_per_group):
-            start = int(rng.integers(0, n_frames - track_frames))
-            f = np.arange(start, start + track_frames)
-            frames.append(f)
-            values.append(rng.normal(0, 5, track_frames) + 10 * g)
-            weights.append(rng.uniform(0.5, 2.0, track_frames))
-            groups.append(np.full(track_frames, g))
-            tracks.append(np.full(track_frames, t))
-            t += 1
-    return tuple(np.concatenate(a) for a in (values, weights, frames, groups, tracks))
-
-
-def test_track_offsets_are_eliminated_exactly():
-    """The two-term system equals the model with every group position, track offset and the mean velocity an
-    explicit unknown (dense weighted least squares), up to the constant the data cannot fix."""
-    rng = np.random.default_rng(5)
-    values, weights, frames, groups, tracks = _grouped_tracks(rng)
-    n_frames, n_groups, n_tracks = 60, int(groups.max()) + 1, int(tracks.max()) + 1
-    q = 0.5
-    track_var = rng.uniform(0.0, 20.0, n_tracks)
-    track_var[::3] = 0.0  # tracks without an offset too
-    system = track_system(weights, frames, groups, n_frames=n_frames, track=tracks, track_var_nm2=track_var)
-    solved = solve_track_drift(values, weights, frames, groups, n_frames=n_frames, step_variance_nm2=q, system=system)
-    # unknowns: D (n_frames), p (n_groups), b (tracks with an offset), v (mean velocity)
-    free = np.flatnonzero(track_var > 0)
-    column = {t: n_frames + n_groups + i for i, t in enumerate(free)}
-    n_unknowns = n_frames + n_groups + len(free) + 1
-    rows, rhs = [], []
-    for x, w, k, g, t in zip(values, weights, frames, groups, tracks):
-        row = np.zeros(n_unknowns)
-        row[k] = row[n_frames + g] = 1.0
-        if t in column:
-            row[column[t]] = 1.0
-        rows.append(np.sqrt(w) * row)
-        rhs.append(np.sqrt(w) * x)
-    for t in free:  # b_t ~ N(0, s_t^2)
-        row = np.zeros(n_unknowns)
-        row[column[t]] = 1.0 / np.sqrt(track_var[t])
-        rows.append(row)
-        rhs.append(0.0)
-    for k in range(n_frames - 1):  # D(k + 1) - D(k) ~ N(v, q), v free
-        row = np.zeros(n_unknowns)
-        row[k + 1], row[k], row[-1] = 1.0, -1.0, -1.0
-        rows.append(row / np.sqrt(q))
-        rhs.append(0.0)
-    explicit = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)[0][:n_frames]
-    ignored = solve_track_drift(values, weights, frames, groups, n_frames=n_frames, step_variance_nm2=q)
-    assert np.max(np.abs((ignored - ignored[0]) - (explicit - explicit[0]))) > 0.1  # the offsets matter here
-    assert np.max(np.abs((solved - solved[0]) - (explicit - explicit[0]))) < TOL_ELIMINATION_NM
-
-
-def test_zero_track_offsets_are_the_model_without_them():
-    rng = np.random.default_rng(6)
-    values, weights, frames, groups, tracks = _grouped_tracks(rng)
-    kwargs = {"n_frames": 60, "step_variance_nm2": 0.5, "order": 2}
-    without = solve_track_drift(values, weights, frames, groups, **kwargs)
-    zero = track_system(weights, frames, groups, n_frames=60, track=tracks, track_var_nm2=np.zeros(int(tracks.max()) + 1))
-    assert np.array_equal(solve_track_drift(values, weights, frames, groups, system=zero, **kwargs), without)
-
-
-def test_the_drift_keeps_its_starting_first_frame():
-    """The data fix D only up to a constant; the solver holds D(0) at the start it is given (its gauge), and a
-    different start moves the whole solution by the difference only."""
-    rng = np.random.default_rng(7)
-    values, weights, frames, groups, _ = _grouped_tracks(rng)
-    kwargs = {"n_frames": 60, "step_variance_nm2": 0.5}
-    from_zero = solve_track_drift(values, weights, frames, groups, initial_nm=np.zeros(60), **kwargs)
-    from_ten = solve_track_drift(values, weights, frames, groups, initial_nm=np.full(60, 10.0), **kwargs)
-    shift = from_ten - from_zero
-    assert abs(shift.mean() - 10.0) < 0.5
-    assert np.ptp(shift) < TOL_ELIMINATION_NM

@@ -27,10 +27,8 @@ def group_tracks(
     sigma_nm: float | None = None,
     checkpoint: Callable[[int, int], None] | None = None,
     links: np.ndarray | None = None,
-    return_tracks: bool = False,
-) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-    """Group label per localization (-1: ungrouped) from gap-bridging links and coinciding track means
-    (with `return_tracks`, also the track label of each, -1 where ungrouped; every track within one group).
+) -> np.ndarray:
+    """Group label per localization (-1: ungrouped) from gap-bridging links and coinciding track means.
     With `sigma_nm` (the localization precision) a link across a gap is kept only when the
     consecutive-frame tracks it joins are consistent with one position (``GAP_CHI2``).
     `checkpoint(done, total)` is called between the steps (raise from it to cancel).  `links`: the
@@ -52,7 +50,7 @@ def group_tracks(
     track = tracks_from_links(len(frames), all_links)
     step(steps - 1)
     if site_radius_nm <= 0 or track.max() < 1:
-        return (track, track.copy()) if return_tracks else track
+        return track
     linked = track >= 0
     n_tracks = int(track.max()) + 1
     counts = np.bincount(track[linked], minlength=n_tracks)
@@ -71,7 +69,7 @@ def group_tracks(
     label = dense_labels(label)
     out = np.full(len(frames), -1, dtype=np.int64)
     out[linked] = label[track[linked]]
-    return (out, track) if return_tracks else out
+    return out
 
 
 #: A gap of ``g`` frames is bridged only when track ends are linked to track starts ``g`` frames later at

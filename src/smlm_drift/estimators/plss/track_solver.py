@@ -2,9 +2,8 @@
 the prior learned by Whittle's likelihood (docs/algorithms.md, "Tracks and sites").
 
 Model per axis, for localization ``i`` of group ``g`` in frame ``k``: ``x_i = p_g + D(k) + noise_i`` with
-``noise_i ~ N(0, sigma_i^2)``; a random-walk (or integrated random-walk) prior on ``D``; optionally each track
-``t`` of a group sits at ``p_g + b_t`` with ``b_t ~ N(0, s_t^2)`` (:func:`track_system`).  The group positions
-(and offsets) are eliminated and the reduced system is solved by preconditioned conjugate gradients.
+``noise_i ~ N(0, sigma_i^2)``; a random-walk (or integrated random-walk) prior on ``D``.  The group positions
+``p_g`` are eliminated and the reduced system is solved by preconditioned conjugate gradients.
 
 References
 ----------
@@ -32,9 +31,6 @@ __all__ = ["solve_track_drift", "track_system", "TrackSystem", "prior_precision"
 NOISE_LOG_RANGE = 1.4
 #: Relative residual at which the conjugate-gradient solve stops (drift changes far below 0.01 nm).
 CG_RTOL = 1e-6
-#: Weight (in units of the mean per-frame information) that holds D(0) at its starting value: the gauge
-#: of a model that fixes D only up to a constant.
-ANCHOR_WEIGHT = 1.0
 #: Prior weight of a step into a detected jump (its variance ``q / weight``: practically free).
 JUMP_FREE_WEIGHT = 1e-8
 
@@ -42,58 +38,24 @@ JUMP_FREE_WEIGHT = 1e-8
 @dataclass(frozen=True, eq=False)
 class TrackSystem:
     """The part of the track model's normal equations that depends only on weights, frames and groups:
-    per-frame information, the eliminated positions' terms and the diagonal of the Schur complement.
-
-    Each term ``(rows, obs_weights, labels, coupling, coeff)``, over the observations `rows` (None: all), subtracts ``coupling diag(coeff) coupling^T``
-    (``coupling`` sparse frames x labels, the observations' ``obs_weights`` summed per frame and label)
-    and takes ``coupling (coeff * sum_label(obs_weights * x))`` from the right-hand side."""
+    per-frame and per-group information, the frame-group coupling (sparse, duplicates summed) and the
+    diagonal of the Schur complement after the group positions are eliminated."""
 
     w_d: np.ndarray
-    terms: tuple
+    inv_wp: np.ndarray
+    coupling: csr_matrix
     schur_diag: np.ndarray
 
 
-def _term(obs_weights: np.ndarray, labels: np.ndarray, coeff: np.ndarray, frame_index: np.ndarray,
-          n_frames: int, rows: np.ndarray | None = None) -> tuple:
-    """One eliminated term over the observations `rows` (None: all)."""
-    coupling = csr_matrix((obs_weights, (frame_index, labels)), shape=(n_frames, len(coeff)))  # duplicates summed
-    return rows, obs_weights, labels, coupling, coeff
-
-
-def track_system(weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray, *, n_frames: int,
-                 track: np.ndarray | None = None, track_var_nm2: np.ndarray | None = None) -> TrackSystem:
+def track_system(weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray, *, n_frames: int) -> TrackSystem:
     """Build the :class:`TrackSystem` of observations with inverse variances `weights` in frames
-    `frame_index` (``0 .. n_frames - 1``) and groups `group` (``0 .. n_groups - 1``).
-
-    With `track` (``0 .. n_tracks - 1``, each track within one group) and `track_var_nm2` (n_tracks,), each
-    track's position is its group's plus an offset ``N(0, track_var_nm2[t])`` (a group that joins two
-    sites a few nm apart): ``x = p_g + b_t + D(k) + noise``.  Eliminating ``b_t`` and ``p_g`` leaves the
-    tracks' own terms at weight ``1 - a_t`` and the group's at ``a_t`` per observation,
-    ``a_t = 1 / (1 + W_t s_t^2)`` (``W_t`` the track's information): the frames within a track are tied as
-    before, the tracks of a group to each other only as far as their offsets allow.  Tracks without an
-    offset (``a_t = 1``) add nothing to the tracks' term, which holds only the others; zero variances give
-    the model without offsets."""
-    w_d = np.bincount(frame_index, weights=weights, minlength=n_frames)
+    `frame_index` (``0 .. n_frames - 1``) and groups `group` (``0 .. n_groups - 1``)."""
     n_groups = int(group.max()) + 1
-    if track is None or track_var_nm2 is None or not np.any(track_var_nm2 > 0):
-        terms = (_term(weights, group, 1.0 / np.bincount(group, weights=weights, minlength=n_groups), frame_index,
-                       n_frames),)
-    else:
-        track_var_nm2 = np.asarray(track_var_nm2, dtype=float)
-        w_t = np.bincount(track, weights=weights, minlength=len(track_var_nm2))
-        alpha = 1.0 / (1.0 + w_t * track_var_nm2)
-        own = alpha[track] * weights
-        offset = np.flatnonzero(track_var_nm2 > 0)  # the tracks with an offset, renumbered 0 .. len - 1
-        number = np.full(len(track_var_nm2), -1, np.int64)
-        number[offset] = np.arange(len(offset))
-        rows = np.flatnonzero(number[track] >= 0)
-        coeff_t = (1.0 - alpha[offset]) / w_t[offset]
-        terms = (_term(weights[rows], number[track[rows]], coeff_t, frame_index[rows], n_frames, rows),
-                 _term(own, group, 1.0 / np.bincount(group, weights=own, minlength=n_groups), frame_index, n_frames))
-    schur_diag = w_d.copy()
-    for _, _, _, coupling, coeff in terms:
-        schur_diag -= np.asarray(coupling.multiply(coupling).dot(coeff)).ravel()
-    return TrackSystem(w_d=w_d, terms=terms, schur_diag=schur_diag)
+    w_d = np.bincount(frame_index, weights=weights, minlength=n_frames)
+    inv_wp = 1.0 / np.bincount(group, weights=weights, minlength=n_groups)
+    coupling = csr_matrix((weights, (frame_index, group)), shape=(n_frames, n_groups))  # duplicates are summed
+    schur_diag = w_d - np.asarray(coupling.multiply(coupling).dot(inv_wp)).ravel()
+    return TrackSystem(w_d=w_d, inv_wp=inv_wp, coupling=coupling, schur_diag=schur_diag)
 
 
 def solve_track_drift(
@@ -144,15 +106,10 @@ def solve_track_drift(
         :mod:`~smlm_drift.estimators.common.jumps`).
     """
     system = track_system(weights, frame_index, group, n_frames=n_frames) if system is None else system
-    w_d, terms, schur_diag = system.w_d, system.terms, system.schur_diag
+    w_d, inv_wp, coupling, schur_diag = system.w_d, system.inv_wp, system.coupling, system.schur_diag
     b_d = np.bincount(frame_index, weights=weights * values_nm, minlength=n_frames)
+    b_p = np.bincount(group, weights=weights * values_nm, minlength=len(inv_wp))
     ridge = 1e-9 * max(float(w_d.mean()), 1e-12)
-    # the model fixes D only up to a constant (the group positions take any common shift): its normal matrix
-    # is singular along the constant vector, and rounding in the eliminated terms can make it slightly
-    # negative there, where conjugate gradients then diverge.  The gauge is pinned instead: D(0) is held at
-    # its starting value with the weight of a well-measured frame (the solution's shape is unchanged).
-    pin = ANCHOR_WEIGHT * max(float(w_d.mean()), 1e-12)
-    anchor = 0.0 if initial_nm is None else float(initial_nm[0])
     penalty = prior_precision(n_frames, step_variance_nm2=step_variance_nm2, order=order, step_weights=step_weights)
     lam = 1.0 / step_variance_nm2
     steps = max(n_frames - 1, 1)
@@ -173,10 +130,7 @@ def solve_track_drift(
         weighted_velocity = (a, 1.0 / (float(lam_k.sum()) + (0.0 if not np.isfinite(s2) else 1.0 / s2)))
 
     def matvec(v: np.ndarray) -> np.ndarray:
-        out = (w_d + ridge) * v + penalty @ v
-        out[0] += pin * v[0]
-        for _, _, _, coupling, coeff in terms:
-            out -= coupling @ (coeff * (coupling.T @ v))
+        out = (w_d + ridge) * v - coupling @ (inv_wp * (coupling.T @ v)) + penalty @ v
         if weighted_velocity is not None:
             a, g = weighted_velocity
             out -= g * float(a @ v) * a
@@ -189,18 +143,13 @@ def solve_track_drift(
             out[0] -= t
         return out
 
-    rhs = b_d.copy()
-    for rows, obs_weights, labels, coupling, coeff in terms:
-        values = values_nm if rows is None else values_nm[rows]
-        rhs -= coupling @ (coeff * np.bincount(labels, weights=obs_weights * values, minlength=len(coeff)))
-    rhs[0] += pin * anchor
+    rhs = b_d - coupling @ (inv_wp * b_p)
     # preconditioner: the banded part (prior + the per-frame diagonal of the Schur complement)
     banded = np.zeros((order + 1, n_frames))
     for offset in range(order + 1):
         band = penalty.diagonal(offset)
         banded[order - offset, offset:] = band
     banded[order] += np.maximum(schur_diag, 0) + ridge + 1e-12
-    banded[order, 0] += pin
     precond = LinearOperator((n_frames, n_frames), matvec=lambda v: solveh_banded(banded, v, lower=False))
     operator = LinearOperator((n_frames, n_frames), matvec=matvec)
     x0 = None if initial_nm is None else np.asarray(initial_nm, dtype=float)

@@ -180,48 +180,9 @@ def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, ra
     return q, orders, velocity_std, links
 
 
-#: A group's track offsets (see :func:`track_offset_variances`) count only the tracks' scatter beyond this
-#: many standard deviations of its chance level (chi-square with 2 (tracks - 1) degrees of freedom).
-#: Measured (plss-tracks RMSE with the offsets against without them), over the 20 sweep configurations
-#: (benchmarks/robustness.py) and five presets with seeds 1 and 2: 1 changes the RMSE by -12 % to +1.0 %
-#: (median -1 %; dense nanoclusters -1 to -4 %, DNA-PAINT -3 to -6 %, storm-3d -4 to -12 %); 0 (all of the
-#: excess) by -13 % to +17.5 % (storm seed 2: the first pass's error read as offsets); 2 (presets and three
-#: configurations) by -8 % to +1.3 %.
-OFFSET_CHI2_STDS = 1.0
-
-
-def track_offset_variances(data: _TrackData, used: np.ndarray, g: np.ndarray, t: np.ndarray,
-                           drift: np.ndarray) -> np.ndarray:
-    """Per track (labels `t` ``0 .. n_tracks - 1`` of the grouped rows `used`, in the groups `g`) the variance (nm^2, per axis) of its position about its group's beyond the tracks' own
-    precision, from the lateral residuals at the current `drift`: per group, the tracks' information-weighted
-    scatter about the group mean (a chi-square with ``2 (tracks - 1)`` degrees of freedom when the group is
-    one site) less its mean and ``OFFSET_CHI2_STDS`` of its standard deviations, over the scatter a unit of
-    variance adds; 0 where it is not larger.  A group that joins sites a few nm apart (dense nanoclusters)
-    has such offsets, one site has none."""
-    n_g, n_t = int(g.max()) + 1, int(t.max()) + 1
-    group_of_track = np.zeros(n_t, np.int64)
-    group_of_track[t] = g
-    chi = np.zeros(n_g)
-    denom = np.zeros(n_g)
-    for j in range(2):
-        w = data.weights[j][used]
-        r = data.pos[used, j] - drift[data.frame_index[used], j]
-        w_t = np.bincount(t, weights=w, minlength=n_t)
-        mean_t = np.bincount(t, weights=w * r, minlength=n_t) / w_t
-        w_g = np.bincount(group_of_track, weights=w_t, minlength=n_g)
-        mean_g = np.bincount(group_of_track, weights=w_t * mean_t, minlength=n_g) / w_g
-        chi += np.bincount(group_of_track, weights=w_t * (mean_t - mean_g[group_of_track]) ** 2, minlength=n_g)
-        denom += np.bincount(group_of_track, weights=w_t * (1 - w_t / w_g[group_of_track]), minlength=n_g)
-    dof = 2.0 * (np.bincount(group_of_track, minlength=n_g) - 1)
-    excess = chi - dof - OFFSET_CHI2_STDS * np.sqrt(2 * dof)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        var = np.where((denom > 0) & (excess > 0), excess / denom, 0.0)
-    return var[group_of_track]
-
-
 def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.ndarray, order: np.ndarray,
                 orders: tuple[int, ...], velocity_std: np.ndarray, learn_prior: bool, jumps: list[list[int]],
-                checkpoint: Callable[[int, int], None] | None = None, track: np.ndarray | None = None) -> None:
+                checkpoint: Callable[[int, int], None] | None = None) -> None:
     """One round of MAP solves, axis by axis (in place in `drift`, `q`, `order`); with `learn_prior` the
     prior is re-learned from the per-frame measurements and the axis solved again with it.  The prior's
     steps into the frames `jumps` (per axis, frame indices; stage bumps,
@@ -229,16 +190,11 @@ def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.nd
     used = group >= 0
     g = dense_labels(group[used])
     frame_index = data.frame_index[used]
-    offsets = None
-    if track is not None:
-        t = dense_labels(track[used])
-        offsets = (t, track_offset_variances(data, used, g, t, drift))
     systems: dict[int, object] = {}  # axes with the same weights share the normal equations' structure
     for j in range(data.pos.shape[1]):
         weights = data.weights[j]
         if id(weights) not in systems:
-            extra = {} if offsets is None or j >= 2 else {"track": offsets[0], "track_var_nm2": offsets[1]}
-            systems[id(weights)] = track_system(weights[used], frame_index, g, n_frames=data.n_frames, **extra)
+            systems[id(weights)] = track_system(weights[used], frame_index, g, n_frames=data.n_frames)
             if checkpoint is not None:
                 checkpoint(2 * j, 2 * data.pos.shape[1])
         args = (data.pos[used, j], weights[used], frame_index, g)
@@ -279,11 +235,10 @@ def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarra
     for rounds in range(1, max_iter + 1):
         report(progress, rounds - 1, max_iter, f"{METHOD}: round {rounds} of {max_iter}: grouping tracks and sites")
         phase = f"{METHOD}: round {rounds} of {max_iter}: grouping tracks and sites"
-        new_group, track = group_tracks(
-            data.pos[:, :2] - drift[data.frame_index, :2], data.frame, link_radius_nm=radius,
-            max_gap_frames=max_gap_frames, site_radius_nm=site_radius, sigma_nm=sigma,
-            checkpoint=lambda done, total, phase=phase: report(progress, done, total, phase),
-            links=first_links if rounds == 1 else None, return_tracks=True)
+        new_group = group_tracks(data.pos[:, :2] - drift[data.frame_index, :2], data.frame, link_radius_nm=radius,
+                                 max_gap_frames=max_gap_frames, site_radius_nm=site_radius, sigma_nm=sigma,
+                                 checkpoint=lambda done, total, phase=phase: report(progress, done, total, phase),
+                                 links=first_links if rounds == 1 else None)
         converged = group is not None and partition_change(group, new_group) < REGROUPING_TOLERANCE
         group = new_group
         if converged:
@@ -300,7 +255,7 @@ def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarra
             break
         previous = drift.copy()
         _solve_axes(data, group, drift, q, order, orders, velocity_std, learn_prior=learn_prior, jumps=jumps,
-                    track=track, checkpoint=lambda done, total, r=rounds: report(progress, done, total,
+                    checkpoint=lambda done, total, r=rounds: report(progress, done, total,
                                                                     f"{METHOD}: round {r} of {max_iter}: solving"))
         report(progress, rounds, max_iter, f"{METHOD}: round {rounds} of {max_iter}")
         change = float(np.sqrt(np.mean(((drift - drift[0]) - (previous - previous[0])) ** 2)))
