@@ -141,8 +141,7 @@ def test_a_narrow_table_is_read_only_when_memory_suffices(folder, limit_bytes, o
     48 MB declared (an eighth of it) used to pass the check and then fail with MemoryError; with 1 GiB the
     table is read.  A fresh worker each: memory a read leaves reserved counts against the next one."""
     path = _narrow_picasso(_path(folder, "_locs.hdf5"), rows=NARROW_ROWS)
-    assert os.path.getsize(path) < MAX_INPUT_BYTES
-    fresh = Worker(limit_bytes=limit_bytes)
+    fresh = Worker(limit_bytes=limit_bytes)  # its read() checks the file is under MAX_INPUT_BYTES
     try:
         assert fresh.read(path) == outcome
     finally:
