@@ -82,8 +82,15 @@ def test_usage_errors_are_one_line(sim_dir, tmp_path, capsys, monkeypatch):
     assert 'pip install "napari-smlm-drift[distributed]"' in capsys.readouterr().err
 
 
+#: Runs the command line with Python's own Ctrl-C handler: a process started from a shell's background job
+#: (``cmd &`` without job control, as CI runners may start the tests) inherits SIGINT ignored, and Python then
+#: keeps it ignored, so the interrupt the test sends would be lost (the batch then finished all 5 files, exit 0).
+CTRL_C_HANDLED = ("import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+                  "sys.argv[0] = 'smlm-drift'; runpy.run_module('smlm_drift.cli.main', run_name='__main__')")
+
+
 def _start_batch(sim_dir, out):
-    argv = [sys.executable, "-m", "smlm_drift.cli.main", "batch", *_inputs(sim_dir, N_INTERRUPT_FILES), "-o", str(out),
+    argv = [sys.executable, "-c", CTRL_C_HANDLED, "batch", *_inputs(sim_dir, N_INTERRUPT_FILES), "-o", str(out),
             "--method", "rcc", "--workers", "1", "--verbose"]
     return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
 
