@@ -46,6 +46,28 @@ def test_sparse_tails_and_tiny_fields_are_not_outliers():
     assert not far_outliers(tiny, widths=1.0, min_width=MIN_CORE_WIDTH_NM).any()
 
 
+@pytest.mark.parametrize("n", [6, 7, 8, 999, 1000, 1001, 3001, 12_345])
+def test_the_core_is_numpys_quantiles_read_from_one_partial_sort(n):
+    """far_outliers reads both core ends from one np.partition: they must be np.quantile's 'higher' value
+    at q and its 'lower' value at 1 - q, so the mask is the definition's (checked with wild rows and NaN)."""
+    from smlm_drift.extent import CORE_QUANTILE
+
+    rng = np.random.default_rng(n)
+    values = rng.normal(0, 100, n)
+    values[rng.choice(n, 2, replace=False)] = [5e5, -5e5]
+    values[rng.integers(n)] = np.nan
+    kept = values[np.isfinite(values)]
+    q = max(CORE_QUANTILE, min(0.05, 3.0 / len(kept)))
+    lo = np.quantile(kept, q, method="higher")
+    hi = np.quantile(kept, 1.0 - q, method="lower")
+    reach = 1.0 * max(hi - lo, 50.0)
+    expected = np.zeros(n, dtype=bool)
+    expected[np.isfinite(values)] = (kept < lo - reach) | (kept > hi + reach)
+    got = far_outliers(values, widths=1.0, min_width=50.0)
+    np.testing.assert_array_equal(got, expected)
+    assert not got[~np.isfinite(values)].any()
+
+
 def test_few_points_have_no_outliers():
     assert not far_outliers([0.0, 1.0, 1e9], widths=1.0, min_width=1.0).any()
 

@@ -81,22 +81,26 @@ class RobustExtent:
 def far_outliers(values: npt.ArrayLike, *, widths: float, min_width: float) -> np.ndarray:
     """Mask of the values more than `widths` core widths outside the core ``[q, 1 - q]``.
 
-    The core's ends are actual values (no interpolation towards an outlier);
-    its width is at least `min_width`.  Non-finite values are never flagged
-    (the readers handle those).
+    The core's ends are actual values (no interpolation towards an outlier): those of
+    ``np.quantile(..., method="higher")`` at ``q`` and ``method="lower"`` at ``1 - q``, read from one
+    partial sort; its width is at least `min_width`.  Non-finite values are never flagged (the readers
+    handle those).
     """
     values = np.asarray(values, dtype=float)
     finite = np.isfinite(values)
-    out = np.zeros(values.shape, dtype=bool)
-    if np.count_nonzero(finite) < MIN_VALUES:
-        return out
-    kept = values[finite]
-    q = max(CORE_QUANTILE, min(0.05, 3.0 / len(kept)))
-    lo = float(np.quantile(kept, q, method="higher"))
-    hi = float(np.quantile(kept, 1.0 - q, method="lower"))
+    all_finite = bool(finite.all())
+    n = values.size if all_finite else int(np.count_nonzero(finite))
+    if n < MIN_VALUES:
+        return np.zeros(values.shape, dtype=bool)
+    q = max(CORE_QUANTILE, min(0.05, 3.0 / n))
+    # numpy's indices for the two methods (numpy/lib/_function_base_impl.py, `_QuantileMethods`)
+    low_at, high_at = int(np.ceil((n - 1) * q)), int(np.floor((n - 1) * (1.0 - q)))
+    core = np.partition(values if all_finite else values[finite], [low_at, high_at])
+    lo, hi = float(core[low_at]), float(core[high_at])
+    del core
     reach = widths * max(hi - lo, min_width)
-    out[finite] = (kept < lo - reach) | (kept > hi + reach)
-    return out
+    out = (values < lo - reach) | (values > hi + reach)
+    return out if all_finite else out & finite
 
 
 def robust_extent_nm(positions_nm: npt.ArrayLike) -> RobustExtent:
@@ -118,11 +122,14 @@ def robust_extent_nm(positions_nm: npt.ArrayLike) -> RobustExtent:
     inside = np.ones(len(xy), dtype=bool)
     for j in range(xy.shape[1]):
         inside &= ~far_outliers(xy[:, j], widths=FAR_POSITION_WIDTHS, min_width=MIN_CORE_WIDTH_NM)
-    kept = xy[inside]
-    if len(kept) == 0:
+    if not inside.any():
         zeros = np.zeros(xy.shape[1])
         return RobustExtent(lo_nm=zeros, hi_nm=zeros.copy(), inside=inside)
-    return RobustExtent(lo_nm=kept.min(axis=0), hi_nm=kept.max(axis=0), inside=inside)
+    # per axis, and without a copy when nothing is left out (a row-major copy of the kept rows made the
+    # reductions ~10x slower on 9 M localizations)
+    columns = [xy[:, j] if inside.all() else xy[:, j][inside] for j in range(xy.shape[1])]
+    return RobustExtent(lo_nm=np.array([c.min() for c in columns]), hi_nm=np.array([c.max() for c in columns]),
+                        inside=inside)
 
 
 #: The lateral robust extent of each table, computed once (tables are immutable).
