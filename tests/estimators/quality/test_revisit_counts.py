@@ -54,3 +54,40 @@ def test_checkpoints_count_the_pairs_up_to_their_total(monkeypatch):
     with pytest.raises(Cancelled):  # a cancel takes effect inside the count
         gap_neighbour_counts(xy, rng.integers(0, 100, 2000), np.arange(300), radius_nm=10.0, min_gap_frames=10,
                              checkpoint=cancel)
+
+
+def test_a_count_stopped_at_a_total_is_exact_for_the_rows_it_reached(monkeypatch):
+    monkeypatch.setattr(revisit_counts, "CHUNK_PAIRS", 200)
+    rng = np.random.default_rng(3)
+    xy = rng.normal(0, 10, (3000, 2))  # dense: every sampled row has many neighbours
+    frames = rng.integers(0, 300, 3000)
+    sample = rng.choice(3000, 400, replace=False)
+    full = gap_neighbour_counts(xy, frames, sample, radius_nm=5.0, min_gap_frames=10)
+    stop = int(full.sum() // 4)
+    part = gap_neighbour_counts(xy, frames, sample, radius_nm=5.0, min_gap_frames=10, stop_at_total=stop)
+    assert stop <= part.sum() < full.sum()
+    reached = np.flatnonzero(part)  # rows are taken in sample order; a row reached is counted whole
+    last = reached.max()
+    np.testing.assert_array_equal(part[:last], full[:last])
+    assert part[last] <= full[last] and not part[last + 1:].any()
+
+
+def test_the_revisit_fraction_is_the_same_when_the_count_stops_at_the_cap(monkeypatch):
+    """structure_revisits stops counting once the mean reaches chance + 1 (the cap of the fraction): the
+    result must equal the full count's."""
+    from smlm_drift.estimators.quality import sufficiency
+    from smlm_drift.simulate import simulate_preset
+
+    locs = simulate_preset("dna-paint", n_frames=3000, rng=4).locs
+    stopped = sufficiency.structure_revisits(locs)
+    calls = []
+    full_counts = revisit_counts.gap_neighbour_counts
+
+    def never_stop(*args, stop_at_total=None, **kwargs):
+        calls.append(stop_at_total)
+        return full_counts(*args, **kwargs)
+
+    monkeypatch.setattr(sufficiency, "gap_neighbour_counts", never_stop)
+    full = sufficiency.structure_revisits(locs)
+    assert calls and calls[0] is not None  # the cap was asked for
+    assert stopped == full and full.fraction == 1.0  # dense sites: the cap is reached

@@ -21,7 +21,8 @@ CHUNK_PAIRS = 1_000_000
 
 
 def gap_neighbour_counts(xy_nm: np.ndarray, frames: np.ndarray, sample: np.ndarray, *, radius_nm: float,
-                         min_gap_frames: int, checkpoint: Callable[[int, int], None] | None = None) -> np.ndarray:
+                         min_gap_frames: int, checkpoint: Callable[[int, int], None] | None = None,
+                         stop_at_total: int | None = None) -> np.ndarray:
     """For each sampled row, the number of rows within `radius_nm` (inclusive) at least `min_gap_frames` away.
 
     Parameters
@@ -39,6 +40,10 @@ def gap_neighbour_counts(xy_nm: np.ndarray, frames: np.ndarray, sample: np.ndarr
     checkpoint : callable(done, total), optional
         Called after the sort and after each chunk of candidate pairs, with the pairs counted and their
         total (raise from it to cancel).
+    stop_at_total : int, optional
+        Stop counting once the counts reach this sum (for a caller that only needs to know whether their
+        mean reaches a level): the sampled rows not reached yet, taken in the order of `sample`, are left
+        0.  On dense DNA-PAINT data (9 M localizations, ~2,000 neighbours per row) the first chunk does.
 
     Returns
     -------
@@ -53,9 +58,7 @@ def gap_neighbour_counts(xy_nm: np.ndarray, frames: np.ndarray, sample: np.ndarr
     cells = np.floor((xy - xy.min(axis=0)) / radius_nm).astype(np.int64)
     n_rows = int(cells[:, 1].max()) + 3  # a free row each side: the neighbour keys below never wrap
     keys = (cells[:, 0] + 1) * n_rows + (cells[:, 1] + 1)
-    order = np.argsort(keys)
-    sorted_keys = keys[order]
-    xs, ys, fs = xy[order, 0], xy[order, 1], frames[order]
+    order, sorted_keys = _sort_keys(keys)
     # the three columns of cells around each sampled row: ranges [lo, lo + length) of the sorted table
     column = keys[sample][:, None] + np.array([-n_rows, 0, n_rows])
     lo = np.searchsorted(sorted_keys, column - 1, side="left").ravel()
@@ -74,11 +77,28 @@ def gap_neighbour_counts(xy_nm: np.ndarray, frames: np.ndarray, sample: np.ndarr
         n_each = lengths[part]
         total = int(ends[stop - 1]) - done
         if total:
-            rows = np.repeat(lo[part] - (np.cumsum(n_each) - n_each), n_each) + np.arange(total)
-            near = (xs[rows] - np.repeat(px[part], n_each)) ** 2 + (ys[rows] - np.repeat(py[part], n_each)) ** 2
-            far = np.abs(fs[rows] - np.repeat(pf[part], n_each)) >= min_gap_frames
+            rows = order[np.repeat(lo[part] - (np.cumsum(n_each) - n_each), n_each) + np.arange(total)]
+            near = (xy[rows, 0] - np.repeat(px[part], n_each)) ** 2 + (xy[rows, 1] - np.repeat(py[part], n_each)) ** 2
+            far = np.abs(frames[rows] - np.repeat(pf[part], n_each)) >= min_gap_frames
             out += np.bincount(np.repeat(owner[part], n_each)[(near <= r2) & far], minlength=sample.size)
+        if stop_at_total is not None and out.sum() >= stop_at_total:
+            stop = lengths.size
         if checkpoint is not None:
             checkpoint(int(ends[stop - 1]), int(ends[-1]))
         start = stop
     return out
+
+
+def _sort_keys(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(order, keys[order])`` for non-negative int64 `keys`: each key and its row packed into one int64
+    and sorted by value, which numpy does several times faster than ``argsort`` (9 M keys: 0.2 s against
+    1.0-1.7 s); ``argsort`` when the two do not fit in 63 bits.  Equal keys come in row order."""
+    bits = max(int(len(keys) - 1).bit_length(), 1)
+    if len(keys) == 0 or int(keys.max()) >= 2 ** (62 - bits):
+        order = np.argsort(keys, kind="stable")
+        return order, keys[order]
+    packed = (keys << bits) | np.arange(len(keys), dtype=np.int64)
+    packed.sort()
+    order = packed & ((1 << bits) - 1)
+    packed >>= bits
+    return order, packed

@@ -84,14 +84,17 @@ def structure_revisits(locs: LocalizationTable, *, rng: np.random.Generator | in
         return Revisits(0, 0.0, 0.0, radius)
     rng = np.random.default_rng(rng)
     sample = rng.choice(n, REVISIT_SAMPLE, replace=False) if n > REVISIT_SAMPLE else np.arange(n)
-    others = gap_neighbour_counts(locs.positions_nm(("x", "y")), locs.frame, sample, radius_nm=radius,
-                                  min_gap_frames=REVISIT_MIN_GAP_FRAMES, checkpoint=checkpoint)
     size = np.maximum(table_extent_nm(locs).size_nm[:2], radius)
     density = (n - 1) / float(size[0] * size[1])
     span = locs.last_frame - locs.first_frame + 1
     chance = float(density * np.pi * radius**2 * max(0.0, 1.0 - 2.0 * REVISIT_MIN_GAP_FRAMES / span))
-    # mean later/earlier neighbours beyond a uniform field's, capped at one per localization
-    excess = float(np.clip(np.mean(others) - chance, 0.0, 1.0))
+    # mean later/earlier neighbours beyond a uniform field's, capped at one per localization: the count
+    # stops once the cap is reached (then so it is with every row counted)
+    capped = int(np.ceil((chance + 1.0) * sample.size))
+    others = gap_neighbour_counts(locs.positions_nm(("x", "y")), locs.frame, sample, radius_nm=radius,
+                                  min_gap_frames=REVISIT_MIN_GAP_FRAMES, checkpoint=checkpoint,
+                                  stop_at_total=capped)
+    excess = 1.0 if others.sum() >= capped else float(np.clip(np.mean(others) - chance, 0.0, 1.0))
     return Revisits(n_revisiting=int(round(excess * n)), fraction=excess, chance_neighbours=chance,
                     radius_nm=radius)
 
