@@ -78,6 +78,30 @@ def test_a_known_jump_is_measured_from_the_links_across_it():
     assert stage_jumps(still, frame, links, n_frames=200, sigma_nm=5.0) == []  # searched: none
 
 
+def test_jumps_do_not_depend_on_the_order_of_the_rows_or_links(bumped):
+    """stage_jumps finds the rows of a frame and the links across a pair by binary search when they are in
+    frame order and sorts them once otherwise: the same jumps either way, as with a mask per query."""
+    from smlm_drift.estimators.common.defaults import median_uncertainty_nm
+    from smlm_drift.estimators.smss.bayes_defaults import consecutive_links
+
+    _, sim = bumped
+    locs = sim.locs
+    pos, frame = locs.positions_nm(("x", "y")), locs.frame - locs.first_frame
+    links = consecutive_links(locs)
+    n_frames, sigma = int(frame.max()) + 1, median_uncertainty_nm(locs)
+    found = stage_jumps(pos, frame, links, n_frames=n_frames, sigma_nm=sigma)
+    assert len(found) == 1  # the bump of the fixture
+    rng = np.random.default_rng(0)
+    rows = rng.permutation(len(frame))  # rows shuffled, links renumbered and shuffled too
+    new_index = np.empty_like(rows)
+    new_index[rows] = np.arange(len(rows))
+    shuffled_links = new_index[links][rng.permutation(len(links))]
+    again = stage_jumps(pos[rows], frame[rows], shuffled_links, n_frames=n_frames, sigma_nm=sigma)
+    assert [j.frame for j in again] == [j.frame for j in found]
+    np.testing.assert_allclose([j.vector_nm for j in again], [j.vector_nm for j in found], atol=1e-9)
+    assert [j.n_pairs for j in again] == [j.n_pairs for j in found]
+
+
 @pytest.fixture(scope="module")
 def bumped():
     sim = simulate(structure="clusters", n_clusters=80, sites_per_cluster=8, field_nm=8000, n_frames=3000,

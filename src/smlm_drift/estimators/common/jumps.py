@@ -118,19 +118,40 @@ def displaced_link_frames(positions_nm: np.ndarray, frame_index: np.ndarray, lin
     return np.flatnonzero(out) + 1
 
 
+class RowsByKey:
+    """The rows whose integer key lies in ``[lo, hi)``, in increasing row order (what a boolean mask over the
+    key gives), by binary search: on 9 M localizations a mask costs ~0.05 s per query, a search nothing.
+    A key that is not sorted (tables not in frame order) is sorted once, stably."""
+
+    def __init__(self, key: np.ndarray) -> None:
+        key = np.asarray(key)
+        self.in_order = bool(np.all(key[1:] >= key[:-1]))
+        self.order = None if self.in_order else np.argsort(key, kind="stable")
+        self.keys = key if self.in_order else key[self.order]
+
+    def rows(self, lo: int, hi: int) -> slice | np.ndarray:
+        a, b = (int(v) for v in np.searchsorted(self.keys, [lo, hi]))
+        return slice(a, b) if self.in_order else np.sort(self.order[a:b])
+
+
 def jump_vector_nm(positions_nm: np.ndarray, frame_index: np.ndarray, frame: int, *, search_nm: float,
-                   bin_nm: float, centre_nm: np.ndarray | None = None) -> tuple[np.ndarray, int] | None:
+                   bin_nm: float, centre_nm: np.ndarray | None = None,
+                   frame_rows: RowsByKey | None = None) -> tuple[np.ndarray, int] | None:
     """The jump into `frame`: the peak of the displacements from the localizations of the
     ``JUMP_WINDOW_FRAMES`` frames before to those of the frames from `frame` on, within `search_nm` of
     `centre_nm` (default 0; histogram bins of `bin_nm`, refined by the mean displacement within one bin of
     the peak).  None when the peak holds fewer than ``MIN_JUMP_PAIRS`` pairs or less than
     ``JUMP_PEAK_RATIO`` times the pairs near zero displacement, or, searched around 0, when its bin holds
     less than ``JUMP_DOMINANCE`` times any bin more than two bins away.  Returns the vector (x, y) nm and
-    the pairs at the peak."""
+    the pairs at the peak.  `frame_rows`: ``RowsByKey(frame_index)``, when made already (for several jumps)."""
     from scipy.spatial import cKDTree
 
-    before = positions_nm[(frame_index >= frame - JUMP_WINDOW_FRAMES) & (frame_index < frame), :2]
-    after = positions_nm[(frame_index >= frame) & (frame_index < frame + JUMP_WINDOW_FRAMES), :2]
+    if frame_rows is not None:
+        before = positions_nm[frame_rows.rows(frame - JUMP_WINDOW_FRAMES, frame), :2]
+        after = positions_nm[frame_rows.rows(frame, frame + JUMP_WINDOW_FRAMES), :2]
+    else:
+        before = positions_nm[(frame_index >= frame - JUMP_WINDOW_FRAMES) & (frame_index < frame), :2]
+        after = positions_nm[(frame_index >= frame) & (frame_index < frame + JUMP_WINDOW_FRAMES), :2]
     if len(before) < MIN_JUMP_PAIRS or len(after) < MIN_JUMP_PAIRS:
         return None
     centre = np.zeros(2) if centre_nm is None else np.asarray(centre_nm, dtype=float)
@@ -171,12 +192,14 @@ def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.nda
     (the halves of a split measure the full data's jumps: half the links miss some of them).  The mean
     displacement of at least ``MIN_LINKS_ACROSS`` links across (of one, for a known jump) measures a jump,
     confirmed by the peak of the windows' displacements when searched; without them the peak does."""
-    pair = frame_index[links[:, 0]]
+    pair = RowsByKey(frame_index[links[:, 0]])  # the links across each frame pair
+    frame_rows = RowsByKey(frame_index)  # the localizations of each frame
     if at_frames is not None:
         known = np.unique(np.asarray(at_frames, dtype=np.int64))
         return [j for frame in known[(known >= 1) & (known < n_frames)]
-                if (j := _measured_jump(positions_nm, frame_index, links[pair == frame - 1], int(frame),
-                                        sigma_nm=sigma_nm, search_nm=search_nm, confirm=False)) is not None]
+                if (j := _measured_jump(positions_nm, frame_index, links[pair.rows(frame - 1, frame)], int(frame),
+                                        sigma_nm=sigma_nm, search_nm=search_nm, confirm=False,
+                                        frame_rows=frame_rows)) is not None]
     candidates = np.union1d(link_break_frames(frame_index, links, n_frames=n_frames),
                             displaced_link_frames(positions_nm, frame_index, links, n_frames=n_frames, sigma_nm=sigma_nm))
     if len(candidates) == 0:
@@ -184,7 +207,12 @@ def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.nda
     # a random-walk drift moves the sites between the two windows too: a jump must beat that motion
     # measured on the links within the default radius: the long ones of a wide radius are often wrong
     # (along filaments) and would make a smooth drift look like a fast walk
-    length = np.linalg.norm(positions_nm[links[:, 1], :2] - positions_nm[links[:, 0], :2], axis=1)
+    # per axis (a gather of (n, 2) rows from the column-major positions is several times slower); the same
+    # sum of squares as np.linalg.norm(..., axis=1)
+    dx = positions_nm[links[:, 1], 0] - positions_nm[links[:, 0], 0]
+    dy = positions_nm[links[:, 1], 1] - positions_nm[links[:, 0], 1]
+    length = np.sqrt(dx * dx + dy * dy)
+    del dx, dy
     short = links[length <= default_link_radius_nm(sigma_nm=sigma_nm, step_nm=WALK_LINK_STEP_NM)]
     q = resolved_step_variance_nm2(positions_nm[:, :2], frame_index, short, sigma_nm=sigma_nm, first_frame=0,
                                    n_pairs=n_frames - 1, exclude_pairs=candidates - 1)
@@ -194,15 +222,15 @@ def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.nda
     for frame in candidates:
         if out and frame - out[-1].frame <= 1:  # one jump seen by two adjacent pairs
             continue
-        found = _measured_jump(positions_nm, frame_index, links[pair == frame - 1], int(frame), sigma_nm=sigma_nm,
-                               search_nm=search_nm, confirm=True)
+        found = _measured_jump(positions_nm, frame_index, links[pair.rows(frame - 1, frame)], int(frame),
+                               sigma_nm=sigma_nm, search_nm=search_nm, confirm=True, frame_rows=frame_rows)
         if found is not None and np.hypot(*found.vector_nm) >= shortest:
             out.append(found)
     return out
 
 
 def _measured_jump(positions_nm: np.ndarray, frame_index: np.ndarray, across: np.ndarray, frame: int, *,
-                   sigma_nm: float, search_nm: float, confirm: bool) -> StageJump | None:
+                   sigma_nm: float, search_nm: float, confirm: bool, frame_rows: RowsByKey) -> StageJump | None:
     """The jump into `frame` from the links `across` it (their mean displacement, when at least
     ``MIN_LINKS_ACROSS``, or one for a known jump; with `confirm`, only where the windows' displacement
     peak lies within ``LINKED_SEARCH_SIGMAS`` `sigma_nm` of it), else the peak within `search_nm`; None:
@@ -210,13 +238,14 @@ def _measured_jump(positions_nm: np.ndarray, frame_index: np.ndarray, across: np
     if len(across) >= (MIN_LINKS_ACROSS if confirm else 1):
         centre = np.mean(positions_nm[across[:, 1], :2] - positions_nm[across[:, 0], :2], axis=0)
         found = jump_vector_nm(positions_nm, frame_index, frame, search_nm=LINKED_SEARCH_SIGMAS * sigma_nm,
-                               bin_nm=2.0 * sigma_nm, centre_nm=centre)
+                               bin_nm=2.0 * sigma_nm, centre_nm=centre, frame_rows=frame_rows)
         if found is None and confirm:
             return None
         # the peak confirms a jump; the links measure it closer than its bins
         return StageJump(frame=frame, vector_nm=(float(centre[0]), float(centre[1])),
                          n_pairs=0 if found is None else found[1])
-    found = jump_vector_nm(positions_nm, frame_index, frame, search_nm=search_nm, bin_nm=2.0 * sigma_nm)
+    found = jump_vector_nm(positions_nm, frame_index, frame, search_nm=search_nm, bin_nm=2.0 * sigma_nm,
+                           frame_rows=frame_rows)
     if found is None:
         return None
     return StageJump(frame=frame, vector_nm=(float(found[0][0]), float(found[0][1])), n_pairs=found[1])

@@ -60,6 +60,8 @@ def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, ce
                 x0 = min(x0, cell_x[loc_order[u]])
                 x1 = max(x1, cell_x[loc_order[u]])
             # cells read: (cell - offset) for offsets within +-r; the image covers them all
+            cy0 = y0
+            cx0 = x0
             y0 -= r
             x0 -= r
             sub = np.zeros((y1 + r - y0 + 1, x1 + r - x0 + 1))
@@ -70,19 +72,39 @@ def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, ce
                     ky = kern[reach + yy - cell_y[o]]
                     for xx in range(max(cell_x[o] - reach, x0), min(cell_x[o] + reach, x0 + sub.shape[1] - 1) + 1):
                         sub[yy - y0, xx - x0] += ky * kern[reach + xx - cell_x[o]]
-            for u in range(t, end):
-                a = loc_order[u]
-                for i in range(w - r, w + r + 1):
-                    y = cell_y[a] - (i - w)
-                    row = min(max(y, 0), height - 1) * width
-                    for j in range(w - r, w + r + 1):
-                        x = cell_x[a] - (j - w)
-                        lin = theta_pad[row + min(max(x, 0), width - 1)] - sub[y - y0, x - x0]
-                        if lin < floor_lin:
-                            lin = floor_lin
-                        out[k, i, j] += np.log(lin)
+            if end - t == 1:
+                a = loc_order[t]
+                _add_log_surface(out[k], cell_y[a], cell_x[a], 1.0, theta_pad, width, height, sub, y0, x0, w, r,
+                                 floor_lin)
+            else:
+                # the run's localizations in one cell read the same values: each cell once, times its count
+                # (DNA-PAINT-like data: 37 % of the localizations share their bin, event and cell)
+                count = np.zeros((y1 - cy0 + 1, x1 - cx0 + 1))
+                for u in range(t, end):
+                    count[cell_y[loc_order[u]] - cy0, cell_x[loc_order[u]] - cx0] += 1.0
+                for cy in range(count.shape[0]):
+                    for cx in range(count.shape[1]):
+                        if count[cy, cx] > 0:
+                            _add_log_surface(out[k], cy0 + cy, cx0 + cx, count[cy, cx], theta_pad, width, height,
+                                             sub, y0, x0, w, r, floor_lin)
             t = end
     return out
+
+
+@njit_cached(inline="always")
+def _add_log_surface(surface, cy, cx, weight, theta_pad, width, height, sub, y0, x0, w, r,
+                     floor_lin):  # pragma: no cover
+    """``surface[i, j] += weight * log(theta(cell - offset) - sub)`` over the offsets within ``±r`` of a
+    localization in padded cell ``(cy, cx)``; `sub` the left-out image of its event, origin ``(y0, x0)``."""
+    for i in range(w - r, w + r + 1):
+        y = cy - (i - w)
+        row = min(max(y, 0), height - 1) * width
+        for j in range(w - r, w + r + 1):
+            x = cx - (j - w)
+            lin = theta_pad[row + min(max(x, 0), width - 1)] - sub[y - y0, x - x0]
+            if lin < floor_lin:
+                lin = floor_lin
+            surface[i, j] += weight * np.log(lin)
 
 
 @njit_cached(parallel=True)
