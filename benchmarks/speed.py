@@ -168,6 +168,7 @@ STAGES = (
     ("pypocketfft", "FFTs"),
     ("correlate1d", "Gaussian filters"),
     ("_nearest_in_frame", "linking (compiled)"),
+    ("_mutual_partners", "linking (compiled)"),
     ("_mean_shift_modes", "mean shift (compiled)"),
     ("scatter_posterior", "posterior reconstruction (compiled)"),
     ("random_walk", "random-walk smoother"),
