@@ -1,6 +1,7 @@
 """plss-tracks' smoothness prior: the banded precision, Whittle's choice of random walk vs smooth drift."""
 
 import numpy as np
+import pytest
 
 from smlm_drift.estimators.plss.track_solver import (
     prior_precision,
@@ -115,3 +116,23 @@ def test_a_freed_step_follows_a_jump_the_prior_would_smooth():
                               step_weights=free_step_weights(n, order=1, jumps=[200]))
     err = lambda d: np.sqrt(np.mean(((d - d.mean()) - (truth - truth.mean())) ** 2))  # noqa: E731
     assert err(freed) < TOL_FREED_JUMP_NM < err(smoothed)
+
+
+@pytest.mark.parametrize("rows", [2, 3])  # the random walk's tridiagonal and the smooth prior's pentadiagonal
+def test_the_preconditioner_factored_once_solves_like_solveh_banded(rows):
+    """The CG preconditioner factors its band matrix once and reuses the factor: the same LAPACK steps as
+    solveh_banded, so the solution must be the same bit for bit (the rounds' regrouping depends on it)."""
+    from scipy.linalg import solveh_banded
+
+    from smlm_drift.estimators.plss.track_solver import _banded_solver
+
+    rng = np.random.default_rng(rows)
+    n = 5000
+    banded = np.zeros((rows, n))
+    banded[-1] = rng.uniform(2.5, 6.0, n)  # diagonally dominant: positive definite
+    for offset in range(1, rows):
+        banded[rows - 1 - offset, offset:] = rng.uniform(-1.0, 1.0, n - offset)
+    solve = _banded_solver(banded)
+    for _ in range(3):
+        v = rng.normal(0, 1, n)
+        np.testing.assert_array_equal(solve(v), solveh_banded(banded, v, lower=False))

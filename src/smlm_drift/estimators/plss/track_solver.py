@@ -16,7 +16,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solveh_banded
+from scipy.linalg import cho_solve_banded, cholesky_banded, lapack
 from scipy.sparse import csr_matrix
 from scipy.sparse.linalg import LinearOperator, cg
 
@@ -150,13 +150,28 @@ def solve_track_drift(
         band = penalty.diagonal(offset)
         banded[order - offset, offset:] = band
     banded[order] += np.maximum(schur_diag, 0) + ridge + 1e-12
-    precond = LinearOperator((n_frames, n_frames), matvec=lambda v: solveh_banded(banded, v, lower=False))
+    precond = LinearOperator((n_frames, n_frames), matvec=_banded_solver(banded))
     operator = LinearOperator((n_frames, n_frames), matvec=matvec)
     x0 = None if initial_nm is None else np.asarray(initial_nm, dtype=float)
     solution, info = cg(operator, rhs, x0=x0, M=precond, rtol=CG_RTOL, maxiter=2000)
     if info > 0:
         warnings.warn(f"track drift solver stopped after {info} iterations before full convergence", stacklevel=3)
     return solution
+
+
+def _banded_solver(banded: np.ndarray):
+    """``v -> A^-1 v`` for the symmetric positive definite band matrix `banded` (upper form, as
+    :func:`scipy.linalg.solveh_banded` takes it), factored once.  The same LAPACK steps as
+    ``solveh_banded`` (which factors on every call: 8 solves on 300,000 frames spent 1.1 s in it): ``ptsv``
+    = ``pttrf`` + ``pttrs`` for a tridiagonal matrix, ``pbsv`` = ``pbtrf`` + ``pbtrs`` otherwise, so the
+    result is bit for bit the same."""
+    if banded.shape[0] == 2:
+        d, e, info = lapack.dpttrf(banded[1].copy(), banded[0, 1:].copy())
+        if info != 0:
+            raise np.linalg.LinAlgError(f"{info}th leading minor of the preconditioner not positive definite")
+        return lambda v: lapack.dpttrs(d, e, v)[0]
+    factor = cholesky_banded(banded, lower=False)
+    return lambda v: cho_solve_banded((factor, False), v)
 
 
 def prior_precision(n_frames: int, *, step_variance_nm2: float, order: int, step_weights: np.ndarray | None = None):
