@@ -44,6 +44,10 @@ def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, ce
     for k in prange(n_bins):
         r = radius[k]
         t = bin_start[k] if r >= 0 else bin_start[k + 1]
+        # scratch images reused by the bin's runs, grown when a run needs more (an allocation per run cost
+        # ~20 % of the emissions on 9 M DNA-PAINT localizations)
+        sub_buffer = np.empty(256)
+        count_buffer = np.empty(64)
         while t < bin_start[k + 1]:
             # the run of this bin's localizations from one event shares the event's left-out image
             e = event[loc_order[t]]
@@ -64,7 +68,12 @@ def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, ce
             cx0 = x0
             y0 -= r
             x0 -= r
-            sub = np.zeros((y1 + r - y0 + 1, x1 + r - x0 + 1))
+            sub_h = y1 + r - y0 + 1
+            sub_w = x1 + r - x0 + 1
+            if sub_h * sub_w > len(sub_buffer):
+                sub_buffer = np.empty(2 * sub_h * sub_w)
+            sub = sub_buffer[:sub_h * sub_w].reshape((sub_h, sub_w))
+            sub[:] = 0.0
             for p in range(event_start[e], event_start[e + 1]):
                 o = event_members[p]
                 kern = bin_kernel[loc_bin[o]]
@@ -79,7 +88,12 @@ def emission_surfaces(theta_pad, width, height, bin_start, loc_order, cell_y, ce
             else:
                 # the run's localizations in one cell read the same values: each cell once, times its count
                 # (DNA-PAINT-like data: 37 % of the localizations share their bin, event and cell)
-                count = np.zeros((y1 - cy0 + 1, x1 - cx0 + 1))
+                count_h = y1 - cy0 + 1
+                count_w = x1 - cx0 + 1
+                if count_h * count_w > len(count_buffer):
+                    count_buffer = np.empty(2 * count_h * count_w)
+                count = count_buffer[:count_h * count_w].reshape((count_h, count_w))
+                count[:] = 0.0
                 for u in range(t, end):
                     count[cell_y[loc_order[u]] - cy0, cell_x[loc_order[u]] - cx0] += 1.0
                 for cy in range(count.shape[0]):
