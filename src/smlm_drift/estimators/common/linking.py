@@ -19,6 +19,7 @@ from smlm_drift.estimators.common.labels import dense_labels
 
 __all__ = [
     "link_frames",
+    "FrameOrder",
     "tracks_from_links",
     "mean_link_displacement",
     "default_link_radius_nm",
@@ -82,37 +83,68 @@ def link_frames(
     neighbour of each one in frame ``k +- gap`` is found in the strip of that
     frame with ``|dx| <= radius`` (binary search, then a scan), compiled with
     numba.  Cost O(n log n) plus the strip sizes (a few candidates at SMLM
-    densities).
+    densities).  To link the same positions at several radii, sort them once
+    (:class:`FrameOrder`).
     """
+    _check_link_options(link_radius_nm, gap_frames)
+    return FrameOrder(positions_nm, frames).links(link_radius_nm=link_radius_nm, gap_frames=gap_frames,
+                                                  checkpoint=checkpoint)
+
+
+def _check_link_options(link_radius_nm: float, gap_frames: int | tuple[int, ...]) -> tuple[int, ...]:
     if not (link_radius_nm > 0):
         raise ValueError(f"link_radius_nm must be > 0, got {link_radius_nm}")
     gaps = (gap_frames,) if np.ndim(gap_frames) == 0 else tuple(gap_frames)
     for gap in gaps:
         if int(gap) != gap or gap < 1:
             raise ValueError(f"gap_frames must be a whole number >= 1, got {gap}")
-    pos = np.asarray(positions_nm, dtype=float)
-    frames = np.asarray(frames, dtype=np.int64)
-    if len(pos) < 2:
-        return np.empty((0, 2), dtype=np.int64)
-    # by frame, then x: one sort of a composite key (frame * span + x; float64 keeps x to ~1e-6 nm
-    # for a million frames over 100 um) is several times faster than lexsort
-    x0 = pos[:, 0] - pos[:, 0].min()
-    order = np.argsort((frames - frames.min()) * (float(x0.max()) + 1.0) + x0)
-    pos_s = np.ascontiguousarray(pos[order])
-    f_s = frames[order] - frames.min()
-    n_frames = int(f_s[-1]) + 1
-    start = np.searchsorted(f_s, np.arange(n_frames + 1)).astype(np.int64)
-    x_s = np.ascontiguousarray(pos_s[:, 0])
-    if checkpoint is not None:
-        checkpoint(0, len(gaps))
-    out = []
-    for gap in gaps:
-        partner = _mutual_partners(pos_s, x_s, f_s, start, int(gap), float(link_radius_nm))
-        first = np.flatnonzero(partner >= 0)  # increasing sorted-order index, as the links always came
-        out.append(np.column_stack([order[first], order[partner[first]]]))
+    return gaps
+
+
+class FrameOrder:
+    """Positions sorted by frame and, within a frame, by x: what :func:`link_frames` searches, made once for
+    several linkings of the same positions (on 9 M localizations the sort and its copies cost ~0.7 s).
+
+    Parameters
+    ----------
+    positions_nm : array_like, shape (n_locs, n_axes)
+        Positions (nm); lateral only or with z.
+    frames : array_like of int, shape (n_locs,)
+        Frame of each localization.
+    """
+
+    def __init__(self, positions_nm: npt.ArrayLike, frames: npt.ArrayLike) -> None:
+        pos = np.asarray(positions_nm, dtype=float)
+        frames = np.asarray(frames, dtype=np.int64)
+        self.n = len(pos)
+        if self.n < 2:
+            return
+        # by frame, then x: one sort of a composite key (frame * span + x; float64 keeps x to ~1e-6 nm
+        # for a million frames over 100 um) is several times faster than lexsort
+        x0 = pos[:, 0] - pos[:, 0].min()
+        self.order = np.argsort((frames - frames.min()) * (float(x0.max()) + 1.0) + x0)
+        del x0
+        self.pos = np.ascontiguousarray(pos[self.order])
+        self.frame = frames[self.order] - frames.min()
+        self.start = np.searchsorted(self.frame, np.arange(int(self.frame[-1]) + 2)).astype(np.int64)
+        self.x = np.ascontiguousarray(self.pos[:, 0])
+
+    def links(self, *, link_radius_nm: float, gap_frames: int | tuple[int, ...] = 1,
+              checkpoint: Callable[[int, int], None] | None = None) -> np.ndarray:
+        """The links of :func:`link_frames` (same arguments, same rows in the same order)."""
+        gaps = _check_link_options(link_radius_nm, gap_frames)
+        if self.n < 2:
+            return np.empty((0, 2), dtype=np.int64)
         if checkpoint is not None:
-            checkpoint(len(out), len(gaps))
-    return np.concatenate(out)
+            checkpoint(0, len(gaps))
+        out = []
+        for gap in gaps:
+            partner = _mutual_partners(self.pos, self.x, self.frame, self.start, int(gap), float(link_radius_nm))
+            first = np.flatnonzero(partner >= 0)  # increasing sorted-order index, as the links always came
+            out.append(np.column_stack([self.order[first], self.order[partner[first]]]))
+            if checkpoint is not None:
+                checkpoint(len(out), len(gaps))
+        return np.concatenate(out)
 
 
 @njit_cached(parallel=True)

@@ -5,12 +5,16 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.extent import outlier_warning, table_extent_nm
 from smlm_drift.table import LocalizationTable
+
+if TYPE_CHECKING:  # compiled code, loaded when a method links
+    from smlm_drift.estimators.common.linking import FrameOrder
 
 __all__ = ["without_far_outliers", "covering_frames", "without_background_singles"]
 
@@ -46,7 +50,8 @@ BACKGROUND_SINGLES_EXCESS = 1.5
 
 
 def without_background_singles(locs: LocalizationTable, *, link_radius_nm: float,
-                               checkpoint: Callable[[int, int], None] | None = None) -> tuple[LocalizationTable, float]:
+                               checkpoint: Callable[[int, int], None] | None = None,
+                               frame_order: FrameOrder | None = None) -> tuple[LocalizationTable, float]:
     """`locs` without its single-frame localizations when those are in excess of what the track lengths
     predict (``BACKGROUND_SINGLES_EXCESS``): uniform background (false detections, out-of-focus events) is seen
     in one frame and linked to nothing.  Returns the table (`locs` itself when nothing is left out) and the
@@ -54,13 +59,15 @@ def without_background_singles(locs: LocalizationTable, *, link_radius_nm: float
 
     Links: mutual nearest neighbours in consecutive frames within `link_radius_nm` on the uncorrected
     positions (a frame's drift step is far below the radius).  `checkpoint(done, total)` is called after
-    the linking's sort, after the links and after the tracks (raise from it to cancel)."""
-    from smlm_drift.estimators.common.linking import link_frames, tracks_from_links
+    the linking's sort, after the links and after the tracks (raise from it to cancel).  `frame_order`: the
+    :class:`~smlm_drift.estimators.common.linking.FrameOrder` of the table's (x, y) positions, when made."""
+    from smlm_drift.estimators.common.linking import FrameOrder, tracks_from_links
 
     if len(locs) < 10 or locs.last_frame == locs.first_frame:
         return locs, float("nan")
-    links = link_frames(locs.positions_nm(("x", "y")), locs.frame, link_radius_nm=link_radius_nm, gap_frames=1,
-                        checkpoint=None if checkpoint is None else lambda done, total: checkpoint(done, 3))
+    frame_order = FrameOrder(locs.positions_nm(("x", "y")), locs.frame) if frame_order is None else frame_order
+    links = frame_order.links(link_radius_nm=link_radius_nm, gap_frames=1,
+                              checkpoint=None if checkpoint is None else lambda done, total: checkpoint(done, 3))
     track = tracks_from_links(len(locs), links)
     if checkpoint is not None:
         checkpoint(3, 3)

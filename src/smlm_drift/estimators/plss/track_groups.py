@@ -12,7 +12,7 @@ from scipy.sparse.csgraph import connected_components
 
 from smlm_drift._jit import njit_cached
 from smlm_drift.estimators.common.labels import dense_labels
-from smlm_drift.estimators.common.linking import link_frames, tracks_from_links
+from smlm_drift.estimators.common.linking import FrameOrder, link_frames, tracks_from_links
 
 __all__ = ["group_tracks", "partition_change", "bridged_gap_frames", "candidate_links"]
 
@@ -91,15 +91,18 @@ GAP_CHI2 = 20.0
 
 
 def candidate_links(positions_nm: np.ndarray, frames: np.ndarray, *, link_radius_nm: float, max_gap_frames: int,
-                    checkpoint: Callable[[int, int], None] | None = None) -> np.ndarray:
+                    checkpoint: Callable[[int, int], None] | None = None,
+                    frame_order: FrameOrder | None = None) -> np.ndarray:
     """The links :func:`bridged_gap_frames` counts and :func:`group_tracks` groups by, made with one sort:
     every gap from 1 to `max_gap_frames` and the chance gaps (``CHANCE_GAPS_FRAMES`` shorter than the
-    data's span) (:func:`~smlm_drift.estimators.common.linking.link_frames`)."""
+    data's span) (:func:`~smlm_drift.estimators.common.linking.link_frames`); `frame_order`: the
+    :class:`~smlm_drift.estimators.common.linking.FrameOrder` of these positions, when made."""
     span = int(frames.max() - frames.min()) if len(frames) else 0
     gaps = tuple(range(1, int(max_gap_frames) + 1))
     if max_gap_frames > 1:
         gaps += tuple(g for g in CHANCE_GAPS_FRAMES if g < span)
-    return link_frames(positions_nm, frames, link_radius_nm=link_radius_nm, gap_frames=gaps, checkpoint=checkpoint)
+    frame_order = FrameOrder(positions_nm, frames) if frame_order is None else frame_order
+    return frame_order.links(link_radius_nm=link_radius_nm, gap_frames=gaps, checkpoint=checkpoint)
 
 
 def bridged_gap_frames(positions_nm: np.ndarray, frames: np.ndarray, *, link_radius_nm: float,

@@ -36,8 +36,8 @@ from smlm_drift.estimators.common.jumps import bump_frame_indices, jump_steps_nm
 from smlm_drift.estimators.common.kalman import random_walk_smoother
 from smlm_drift.estimators.common.labels import count_distinct, dense_labels
 from smlm_drift.estimators.common.linking import (
+    FrameOrder,
     default_link_radius_nm,
-    link_frames,
     link_step_variance_nm2,
 )
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, drift_is_smooth
@@ -157,7 +157,7 @@ def _fixed_prior(lateral_prior: Sequence[tuple[float, int]] | None, step_std_nm:
 
 def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, radius: float, sigma: float,
            step_std_nm: float | None, fixed: tuple[np.ndarray, np.ndarray] | None = None,
-           ) -> tuple[np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
+           frame_order: FrameOrder | None = None) -> tuple[np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
     """Starting step variance per axis, the prior orders to choose between, the velocity prior's std, and
     the consecutive-frame links (on the first-pass corrected positions) they were measured from (the
     step variance of `fixed`, the checked ``lateral_prior``, when given).
@@ -165,10 +165,12 @@ def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, ra
     A random walk when links and first-pass segments agree on one, else also the smooth prior (chosen by
     likelihood); the per-frame measurements alone cannot tell, they follow the current estimate.  The
     mean drift velocity may carry the drift by up to ``VELOCITY_PRIOR_NM`` over the acquisition, or 3x
-    what the first pass saw, whichever is larger.
+    what the first pass saw, whichever is larger.  `frame_order`: the
+    :class:`~smlm_drift.estimators.common.linking.FrameOrder` of the corrected positions, when made.
     """
     corrected = data.pos - drift[data.frame_index]
-    links = link_frames(corrected, data.frame, link_radius_nm=radius * 2, gap_frames=1)
+    frame_order = FrameOrder(corrected, data.frame) if frame_order is None else frame_order
+    links = frame_order.links(link_radius_nm=radius * 2, gap_frames=1)
     link_q = link_step_variance_nm2(corrected, data.frame, links, sigma_nm=sigma, floor_nm2=MIN_STEP_VARIANCE_NM2)
     q = np.full(data.pos.shape[1], float(step_std_nm) ** 2) if step_std_nm is not None else link_q.copy()
     if fixed is not None:
@@ -398,8 +400,10 @@ def estimate_drift_plss_tracks(
     drift, first = _start(locs, first_pass, frames, axes, progress)
     drift = np.ascontiguousarray(drift[:, :2])
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: step prior from links")
+    # the prior's links and the first round's candidates link the same corrected positions: sorted once
+    frame_order = FrameOrder(data.pos - drift[data.frame_index], data.frame)
     q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm,
-                                            fixed=fixed)
+                                            fixed=fixed, frame_order=frame_order)
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: stage bumps")
     # measured on the uncorrected positions: the first pass spread each jump over its segment, so the
     # corrected ones show only part of it (the drift's own motion over the windows is a few nm at most)
@@ -407,8 +411,9 @@ def estimate_drift_plss_tracks(
                         at_frames=known_bumps)
     if found:  # the first pass again without the jumps (they blur its segments), the jumps added back
         drift, first = _with_jumps(locs, first_pass, drift, first, frames, found, progress)
+        frame_order = FrameOrder(data.pos - drift[data.frame_index], data.frame)
         q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma,
-                                                step_std_nm=step_std_nm, fixed=fixed)
+                                                step_std_nm=step_std_nm, fixed=fixed, frame_order=frame_order)
     jumps = [[j.frame for j in found] for _ in lateral]
     order = np.ones(len(lateral), dtype=np.int64) if fixed is None else fixed[1].copy()
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: gaps worth bridging")
@@ -416,7 +421,9 @@ def estimate_drift_plss_tracks(
     candidates = candidate_links(data.pos - drift[data.frame_index], data.frame, link_radius_nm=radius,
                                  max_gap_frames=int(max_gap_frames),
                                  checkpoint=lambda done, total: report(progress, done, total,
-                                                                       f"{METHOD}: gaps worth bridging"))
+                                                                       f"{METHOD}: gaps worth bridging"),
+                                 frame_order=frame_order)
+    del frame_order
     gap = bridged_gap_frames(data.pos - drift[data.frame_index], data.frame, link_radius_nm=radius,
                              max_gap_frames=int(max_gap_frames), links=candidates)
     group, rounds, changes = _rounds(data, drift, q, order, orders, velocity_std, radius=radius,

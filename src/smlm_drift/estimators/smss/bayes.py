@@ -45,6 +45,7 @@ from smlm_drift.estimators.common.grid import make_grid
 from smlm_drift.estimators.common.interpolate import segments_to_frames
 from smlm_drift.estimators.common.jumps import bump_frame_indices, jump_steps_nm, stage_jumps
 from smlm_drift.estimators.common.linking import (
+    FrameOrder,
     default_link_radius_nm,
     link_step_moments_nm2,
     resolved_step_variance_nm2,
@@ -130,15 +131,16 @@ def _single_frame(locs: LocalizationTable, start: float, axes: tuple[str, ...]) 
 SET_UP_STEPS = 7
 
 
-def _without_stage_bumps(locs: LocalizationTable, progress: Progress = None, *, at_frames: Sequence[int] | None = None
-                         ) -> tuple[LocalizationTable, list, np.ndarray | None]:
+def _without_stage_bumps(locs: LocalizationTable, progress: Progress = None, *, at_frames: Sequence[int] | None = None,
+                         frame_order: FrameOrder | None = None) -> tuple[LocalizationTable, list, np.ndarray | None]:
     """`locs` with its stage bumps (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`, on the
     consecutive-frame links of the uncorrected positions) taken out, the bumps, and those links when no
     bump changed the table (None: link again).  The smoother's random walk would spread a bump of tens of
     nm over many bins; the trace gets the bumps back, and the smoother follows what their measurement
-    missed.  `at_frames` (the data's frame numbers): the bumps are measured there, not searched for."""
+    missed.  `at_frames` (the data's frame numbers): the bumps are measured there, not searched for;
+    `frame_order`: the :class:`~smlm_drift.estimators.common.linking.FrameOrder` of `locs`' (x, y), if made."""
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
-    links = consecutive_links(locs)
+    links = consecutive_links(locs, frame_order=frame_order)
     report(progress, 1, 2, f"{METHOD}: stage bumps")
     jumps = stage_jumps(locs.positions_nm(("x", "y")), locs.frame - locs.first_frame, links,
                         n_frames=len(frames), sigma_nm=median_uncertainty_nm(locs),
@@ -326,11 +328,18 @@ def estimate_drift_smss_bayes(
         return _single_frame(locs, start, axes)
     full, locs = locs, without_far_outliers(locs, method=METHOD, what="the density grid")
     report(progress, 0, int(max_iter), f"{METHOD}: background")
-    locs, singles_ratio = without_background_singles(
+    # the background and the stage bumps link the same positions (at two radii): sorted once
+    frame_order = FrameOrder(locs.positions_nm(("x", "y")), locs.frame)
+    kept, singles_ratio = without_background_singles(
         locs, link_radius_nm=default_link_radius_nm(sigma_nm=median_uncertainty_nm(locs), step_nm=BACKGROUND_STEP_NM),
-        checkpoint=lambda done, total: report(progress, done, total, f"{METHOD}: background"))
+        checkpoint=lambda done, total: report(progress, done, total, f"{METHOD}: background"),
+        frame_order=frame_order)
+    if kept is not locs:
+        frame_order = None
+    locs = kept
     report(progress, 0, int(max_iter), f"{METHOD}: stage bumps")
-    locs, jumps, links = _without_stage_bumps(locs, progress, at_frames=stage_bump_frames)
+    locs, jumps, links = _without_stage_bumps(locs, progress, at_frames=stage_bump_frames, frame_order=frame_order)
+    del frame_order
     problem, state, parameters, pre_3d = _set_up(
         locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
         window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,

@@ -14,6 +14,7 @@ import numpy as np
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.common.defaults import median_uncertainty_nm
 from smlm_drift.estimators.common.linking import (
+    FrameOrder,
     default_link_radius_nm,
     link_frames,
     tracks_from_links,
@@ -49,9 +50,12 @@ def blinking_events(n_locs: int, links: np.ndarray) -> tuple[np.ndarray, np.ndar
     return event.astype(np.int64), start, members
 
 
-def consecutive_links(locs: LocalizationTable) -> np.ndarray:
-    """Mutual-nearest links between consecutive frames within twice the default link radius."""
+def consecutive_links(locs: LocalizationTable, *, frame_order: FrameOrder | None = None) -> np.ndarray:
+    """Mutual-nearest links between consecutive frames within twice the default link radius (`frame_order`:
+    the :class:`~smlm_drift.estimators.common.linking.FrameOrder` of the table's (x, y), when made)."""
     radius = 2 * default_link_radius_nm(sigma_nm=median_uncertainty_nm(locs), step_nm=5.0)
+    if frame_order is not None:
+        return frame_order.links(link_radius_nm=radius, gap_frames=1)
     return link_frames(locs.positions_nm(("x", "y")), locs.frame, link_radius_nm=radius, gap_frames=1)
 
 
