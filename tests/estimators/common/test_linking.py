@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from smlm_drift.estimators.common.linking import (
+    FrameOrder,
     default_link_radius_nm,
     link_frames,
     tracks_from_links,
@@ -99,3 +100,37 @@ def test_the_resolved_step_variance_leaves_a_jump_out_and_a_still_sample_at_zero
     assert abs(without - 9.0) < 2.0  # 3 nm per frame; ~400 pairs of 20 links: a standard error of ~0.7 nm^2
     still = resolved_step_variance_nm2(*_walking_sites(step_nm=0.0), sigma_nm=5.0, first_frame=0, n_pairs=399)
     assert still == 0.0  # within its standard errors of 0: not resolved
+
+
+def _mutual_by_brute_force(pos, frames, radius, gap):
+    """Every pair (i, j), frame[j] = frame[i] + gap, each the other's nearest in that frame within radius."""
+    out = set()
+    for i in range(len(pos)):
+        later = np.flatnonzero(frames == frames[i] + gap)
+        if len(later) == 0:
+            continue
+        d = np.linalg.norm(pos[later] - pos[i], axis=1)
+        j = later[np.argmin(d)]
+        if d.min() >= radius:
+            continue
+        earlier = np.flatnonzero(frames == frames[j] - gap)
+        if earlier[np.argmin(np.linalg.norm(pos[earlier] - pos[j], axis=1))] == i:
+            out.add((i, int(j)))
+    return out
+
+
+def test_links_are_the_mutual_nearest_pairs_and_one_sort_serves_every_radius():
+    """link_frames against a brute-force mutual-nearest search (several gaps, rows in random frame order), and
+    a FrameOrder made once giving link_frames' links at each radius, row for row."""
+    rng = np.random.default_rng(7)
+    n = 600
+    frames = rng.integers(0, 40, n)
+    pos = rng.uniform(0, 300, (n, 2))
+    order = FrameOrder(pos, frames)
+    for radius in (8.0, 25.0):
+        for gap in (1, 3):
+            links = link_frames(pos, frames, link_radius_nm=radius, gap_frames=gap)
+            assert set(map(tuple, links.tolist())) == _mutual_by_brute_force(pos, frames, radius, gap)
+            assert len(links) > 10  # the case has links to find
+        both = link_frames(pos, frames, link_radius_nm=radius, gap_frames=(1, 3))
+        np.testing.assert_array_equal(order.links(link_radius_nm=radius, gap_frames=(1, 3)), both)
