@@ -6,6 +6,9 @@ import numpy as np
 
 __all__ = ["segments_to_frames"]
 
+#: Frames repeated on average more than this many times (one per localization) are evaluated once per frame.
+REPEATS_FOR_TABLE = 4
+
 
 def segments_to_frames(centres: np.ndarray, values: np.ndarray, frames: np.ndarray, *, kind: str = "cubic") -> np.ndarray:
     """Interpolate per-segment drift to every frame.
@@ -32,9 +35,17 @@ def segments_to_frames(centres: np.ndarray, values: np.ndarray, frames: np.ndarr
 
     centres = np.asarray(centres, dtype=float)
     values = np.asarray(values, dtype=float)
-    frames = np.asarray(frames, dtype=float)
     if kind not in ("cubic", "linear"):
         raise ValueError(f"interpolation must be 'cubic' or 'linear', got {kind!r}")
+    whole = np.asarray(frames)
+    if whole.dtype.kind in "iu" and len(whole) > REPEATS_FOR_TABLE * 2 and len(centres) > 1:
+        lo, hi = int(whole.min()), int(whole.max())
+        if len(whole) > REPEATS_FOR_TABLE * (hi - lo + 1):
+            # a localization's frame, many per frame: each frame evaluated once (the same values: the
+            # interpolation is pointwise), then looked up
+            table = segments_to_frames(centres, values, np.arange(lo, hi + 1, dtype=float), kind=kind)
+            return table[whole - lo]
+    frames = np.asarray(frames, dtype=float)
     if len(centres) == 1:
         return np.repeat(values[:1], len(frames), axis=0)
     if kind == "cubic" and len(centres) >= 3:
