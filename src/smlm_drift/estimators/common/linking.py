@@ -174,7 +174,16 @@ def _nearest(pos, x, frame, start, n_frames, i, gap, radius):  # pragma: no cove
     lo, hi = start[g], start[g + 1]
     if lo >= hi:
         return -1
-    j = lo + np.searchsorted(x[lo:hi], x[i] - radius)
+    # the first of the frame's localizations with x >= x[i] - radius: np.searchsorted's binary search
+    # written out (numba's searchsorted on a slice of the frame cost more than the search itself)
+    left = x[i] - radius
+    j, top = lo, hi
+    while j < top:
+        mid = (j + top) // 2
+        if x[mid] < left:
+            j = mid + 1
+        else:
+            top = mid
     best = radius * radius
     found = -1
     while j < hi and x[j] - x[i] <= radius:
