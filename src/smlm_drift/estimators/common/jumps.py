@@ -213,7 +213,7 @@ def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.nda
     dy = positions_nm[links[:, 1], 1] - positions_nm[links[:, 0], 1]
     length = np.sqrt(dx * dx + dy * dy)
     del dx, dy
-    short = links[length <= default_link_radius_nm(sigma_nm=sigma_nm, step_nm=WALK_LINK_STEP_NM)]
+    short = np.compress(length <= default_link_radius_nm(sigma_nm=sigma_nm, step_nm=WALK_LINK_STEP_NM), links, axis=0)
     q = resolved_step_variance_nm2(positions_nm[:, :2], frame_index, short, sigma_nm=sigma_nm, first_frame=0,
                                    n_pairs=n_frames - 1, exclude_pairs=candidates - 1)
     walk = MIN_JUMP_SIGMAS * np.sqrt(2.0 * q * JUMP_WINDOW_FRAMES)

@@ -42,7 +42,8 @@ def group_tracks(
                                 gap_frames=tuple(range(1, int(max_gap_frames) + 1)),
                                 checkpoint=(lambda done, total: step(done)) if checkpoint is not None else None)
     else:
-        all_links = links[frames[links[:, 1]] - frames[links[:, 0]] <= int(max_gap_frames)]
+        # np.compress: rows of a (n, 2) array by a mask, ~8x faster than boolean indexing on 16 M links
+        all_links = np.compress(frames[links[:, 1]] - frames[links[:, 0]] <= int(max_gap_frames), links, axis=0)
         step(int(max_gap_frames))
     if sigma_nm is not None and max_gap_frames > 1:
         all_links = _consistent_gap_links(positions_nm, frames, all_links, sigma_nm=sigma_nm)
@@ -127,7 +128,7 @@ def bridged_gap_frames(positions_nm: np.ndarray, frames: np.ndarray, *, link_rad
         links = candidate_links(positions_nm, frames, link_radius_nm=link_radius_nm, max_gap_frames=max_gap_frames,
                                 checkpoint=checkpoint)
     gap_of = frames[links[:, 1]] - frames[links[:, 0]]
-    consecutive = links[gap_of == 1]
+    consecutive = np.compress(gap_of == 1, links, axis=0)
     has_next = np.zeros(len(frames), bool)
     has_prev = np.zeros(len(frames), bool)
     has_next[consecutive[:, 0]] = True
@@ -247,15 +248,15 @@ def _consistent_gap_links(positions_nm: np.ndarray, frames: np.ndarray, links: n
     consecutive = frames[links[:, 1]] - frames[links[:, 0]] == 1
     if consecutive.all():
         return links
-    seg = tracks_from_links(len(frames), links[consecutive])
+    seg = tracks_from_links(len(frames), np.compress(consecutive, links, axis=0))
     n_seg = int(seg.max()) + 1
     seg = np.where(seg >= 0, seg, n_seg + np.arange(len(frames)))  # singletons: segments of their own
     seg = dense_labels(seg)
     count = np.bincount(seg).astype(float)
     mean = np.column_stack([np.bincount(seg, weights=positions_nm[:, j]) for j in range(2)]) / count[:, None]
     # `links` come gap by gap (link_frames), so this keeps the consecutive ones first, as before
-    return links[_consistent(np.ascontiguousarray(links), consecutive, seg, count, np.ascontiguousarray(mean),
-                             float(sigma_nm) ** 2, GAP_CHI2)]
+    return np.compress(_consistent(np.ascontiguousarray(links), consecutive, seg, count, np.ascontiguousarray(mean),
+                                   float(sigma_nm) ** 2, GAP_CHI2), links, axis=0)
 
 
 @njit_cached()
