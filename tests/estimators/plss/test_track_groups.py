@@ -63,3 +63,24 @@ def test_gap_link_between_two_sites_is_refused():
         assert bool(label[0] == label[-1]) is joined
         without = group_tracks(pos, frames, link_radius_nm=80.0, max_gap_frames=2, site_radius_nm=0.0)
         assert without[0] == without[-1]  # without the test the gap link joins them either way
+
+
+def test_modes_within_reach_are_the_components_of_every_pair():
+    """Modes are merged by searching pairs among the distinct modes only: the components, and their numbering
+    (by first mode), must be those of scipy's connected components over every pair of modes."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    from smlm_drift.estimators.plss.track_groups import _modes_within
+
+    rng = np.random.default_rng(11)
+    centres = rng.uniform(0, 200, (60, 2))
+    modes = centres[rng.integers(0, 60, 3000)]  # many modes on the very same point ...
+    modes[::7] += rng.normal(0, 0.2, modes[::7].shape)  # ... some near it, some of them chained
+    pairs = cKDTree(modes).query_pairs(0.45, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(modes), len(modes)))
+    expected = connected_components(graph, directed=False)[1]
+    got = _modes_within(modes, 0.45)
+    np.testing.assert_array_equal(got, expected)
+    assert 1 < got.max() + 1 < len(np.unique(modes, axis=0))  # merged beyond the identical modes

@@ -170,8 +170,6 @@ def _mean_shift_clusters(points: np.ndarray, radius: float, weights: np.ndarray)
     cluster.  The pooled points are hashed into cells of `radius` (compiled loop over the 3 x 3
     neighbouring cells).
     """
-    from scipy.spatial import cKDTree
-
     pts = np.ascontiguousarray(points[:, :2], dtype=float)
     origin = pts.min(axis=0)
     fine = np.floor((pts - origin) / (_POOL_FRACTION * radius)).astype(np.int64)
@@ -184,11 +182,35 @@ def _mean_shift_clusters(points: np.ndarray, radius: float, weights: np.ndarray)
     order = np.argsort(key, kind="stable")
     modes = _mean_shift_modes(np.ascontiguousarray(pooled), pool_w, key[order], order, width, origin,
                               float(radius), _MEAN_SHIFT_ITERATIONS)
-    pairs = cKDTree(modes).query_pairs(0.1 * radius, output_type="ndarray")
+    return _modes_within(modes, 0.1 * radius)[pool]
+
+
+def _modes_within(modes: np.ndarray, reach: float) -> np.ndarray:
+    """Connected components of the modes within `reach` of each other, numbered by their first mode (as
+    ``scipy.sparse.csgraph.connected_components`` numbers them).  Many pooled points climb to the very same
+    mode: the pairs are searched among the distinct modes only (9 M DNA-PAINT localizations: 7.1 M pairs of
+    394 k modes, 0.85 s, otherwise)."""
+    from scipy.spatial import cKDTree
+
+    # the same bits, the same mode (np.unique(axis=0) sorts rows ~10x slower than this lexsort)
+    bits = np.ascontiguousarray(modes, dtype=np.float64).view(np.int64).reshape(len(modes), -1)
+    order = np.lexsort(bits.T[::-1])
+    starts = np.ones(len(order), dtype=bool)
+    starts[1:] = np.any(bits[order[1:]] != bits[order[:-1]], axis=1)
+    which = np.empty(len(order), dtype=np.int64)
+    which[order] = np.cumsum(starts) - 1
+    distinct = modes[order[starts]]
+    pairs = cKDTree(distinct).query_pairs(reach, output_type="ndarray")
     if len(pairs) == 0:
-        return pool
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(modes), len(modes)))
-    return connected_components(graph, directed=False)[1][pool]
+        component = which
+    else:
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(distinct), len(distinct)))
+        component = connected_components(graph, directed=False)[1][which]
+    # renumbered in the order of each component's first mode
+    _, first = np.unique(component, return_index=True)
+    rank = np.empty(len(first), dtype=np.int64)
+    rank[np.argsort(first)] = np.arange(len(first))
+    return rank[component]
 
 
 @njit_cached(parallel=True)
