@@ -99,6 +99,16 @@ class _TrackData:
     weights: list[np.ndarray]
 
 
+def _corrected(data: _TrackData, drift: np.ndarray) -> np.ndarray:
+    """The positions minus the drift of each localization's frame, column by column (column-major, as the
+    positions; on 9 M localizations 0.16 s instead of 0.5 s for ``pos - drift[frame_index]``, the same
+    values)."""
+    out = np.empty(data.pos.shape, order="F")
+    for j in range(data.pos.shape[1]):
+        np.subtract(data.pos[:, j], np.ascontiguousarray(drift[:, j])[data.frame_index], out=out[:, j])
+    return out
+
+
 def _z_drift(locs: LocalizationTable, lateral_nm: np.ndarray, frames: np.ndarray, first: DriftResult | None,
              links: np.ndarray, progress: Progress = None):
     """z after the lateral drift: the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`),
@@ -157,7 +167,8 @@ def _fixed_prior(lateral_prior: Sequence[tuple[float, int]] | None, step_std_nm:
 
 def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, radius: float, sigma: float,
            step_std_nm: float | None, fixed: tuple[np.ndarray, np.ndarray] | None = None,
-           frame_order: FrameOrder | None = None) -> tuple[np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
+           corrected: np.ndarray | None = None, frame_order: FrameOrder | None = None,
+           ) -> tuple[np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
     """Starting step variance per axis, the prior orders to choose between, the velocity prior's std, and
     the consecutive-frame links (on the first-pass corrected positions) they were measured from (the
     step variance of `fixed`, the checked ``lateral_prior``, when given).
@@ -165,10 +176,10 @@ def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, ra
     A random walk when links and first-pass segments agree on one, else also the smooth prior (chosen by
     likelihood); the per-frame measurements alone cannot tell, they follow the current estimate.  The
     mean drift velocity may carry the drift by up to ``VELOCITY_PRIOR_NM`` over the acquisition, or 3x
-    what the first pass saw, whichever is larger.  `frame_order`: the
-    :class:`~smlm_drift.estimators.common.linking.FrameOrder` of the corrected positions, when made.
+    what the first pass saw, whichever is larger.  `corrected` (:func:`_corrected`) and `frame_order` (the
+    :class:`~smlm_drift.estimators.common.linking.FrameOrder` of `corrected`): when made already.
     """
-    corrected = data.pos - drift[data.frame_index]
+    corrected = _corrected(data, drift) if corrected is None else corrected
     frame_order = FrameOrder(corrected, data.frame) if frame_order is None else frame_order
     links = frame_order.links(link_radius_nm=radius * 2, gap_frames=1)
     link_q = link_step_variance_nm2(corrected, data.frame, links, sigma_nm=sigma, floor_nm2=MIN_STEP_VARIANCE_NM2)
@@ -237,7 +248,7 @@ def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarra
     for rounds in range(1, max_iter + 1):
         report(progress, rounds - 1, max_iter, f"{METHOD}: round {rounds} of {max_iter}: grouping tracks and sites")
         phase = f"{METHOD}: round {rounds} of {max_iter}: grouping tracks and sites"
-        new_group = group_tracks(data.pos[:, :2] - drift[data.frame_index, :2], data.frame, link_radius_nm=radius,
+        new_group = group_tracks(_corrected(data, drift), data.frame, link_radius_nm=radius,
                                  max_gap_frames=max_gap_frames, site_radius_nm=site_radius, sigma_nm=sigma,
                                  checkpoint=lambda done, total, phase=phase: report(progress, done, total, phase),
                                  links=first_links if rounds == 1 else None)
@@ -401,9 +412,10 @@ def estimate_drift_plss_tracks(
     drift = np.ascontiguousarray(drift[:, :2])
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: step prior from links")
     # the prior's links and the first round's candidates link the same corrected positions: sorted once
-    frame_order = FrameOrder(data.pos - drift[data.frame_index], data.frame)
+    corrected = _corrected(data, drift)
+    frame_order = FrameOrder(corrected, data.frame)
     q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm,
-                                            fixed=fixed, frame_order=frame_order)
+                                            fixed=fixed, corrected=corrected, frame_order=frame_order)
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: stage bumps")
     # measured on the uncorrected positions: the first pass spread each jump over its segment, so the
     # corrected ones show only part of it (the drift's own motion over the windows is a few nm at most)
@@ -411,21 +423,24 @@ def estimate_drift_plss_tracks(
                         at_frames=known_bumps)
     if found:  # the first pass again without the jumps (they blur its segments), the jumps added back
         drift, first = _with_jumps(locs, first_pass, drift, first, frames, found, progress)
-        frame_order = FrameOrder(data.pos - drift[data.frame_index], data.frame)
+        corrected = _corrected(data, drift)
+        frame_order = FrameOrder(corrected, data.frame)
         q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma,
-                                                step_std_nm=step_std_nm, fixed=fixed, frame_order=frame_order)
+                                                step_std_nm=step_std_nm, fixed=fixed, corrected=corrected,
+                                                frame_order=frame_order)
     jumps = [[j.frame for j in found] for _ in lateral]
     order = np.ones(len(lateral), dtype=np.int64) if fixed is None else fixed[1].copy()
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: gaps worth bridging")
     # one linking for the gaps' count and the first round's tracks (the same positions)
-    candidates = candidate_links(data.pos - drift[data.frame_index], data.frame, link_radius_nm=radius,
+    candidates = candidate_links(corrected, data.frame, link_radius_nm=radius,
                                  max_gap_frames=int(max_gap_frames),
                                  checkpoint=lambda done, total: report(progress, done, total,
                                                                        f"{METHOD}: gaps worth bridging"),
                                  frame_order=frame_order)
     del frame_order
-    gap = bridged_gap_frames(data.pos - drift[data.frame_index], data.frame, link_radius_nm=radius,
+    gap = bridged_gap_frames(corrected, data.frame, link_radius_nm=radius,
                              max_gap_frames=int(max_gap_frames), links=candidates)
+    del corrected
     group, rounds, changes = _rounds(data, drift, q, order, orders, velocity_std, radius=radius,
                                      site_radius=site_radius, sigma=sigma, max_gap_frames=gap, max_iter=int(max_iter),
                                      jumps=jumps, tol_nm=tol_nm, learn_prior=step_std_nm is None and fixed is None,
