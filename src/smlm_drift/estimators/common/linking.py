@@ -122,12 +122,19 @@ class FrameOrder:
         # by frame, then x: one sort of a composite key (frame * span + x; float64 keeps x to ~1e-6 nm
         # for a million frames over 100 um) is several times faster than lexsort
         x0 = pos[:, 0] - pos[:, 0].min()
-        self.order = np.argsort((frames - frames.min()) * (float(x0.max()) + 1.0) + x0)
+        key = (frames - frames.min()) * (float(x0.max()) + 1.0)
+        key += x0
         del x0
-        self.pos = np.ascontiguousarray(pos[self.order])
+        self.order = np.argsort(key)
+        del key
+        # gathered column by column (from column-major positions a row gather is ~25 % slower)
+        self.x = np.take(pos[:, 0], self.order)
+        self.pos = np.empty(pos.shape)
+        self.pos[:, 0] = self.x
+        for j in range(1, pos.shape[1]):
+            self.pos[:, j] = np.take(pos[:, j], self.order)
         self.frame = frames[self.order] - frames.min()
         self.start = np.searchsorted(self.frame, np.arange(int(self.frame[-1]) + 2)).astype(np.int64)
-        self.x = np.ascontiguousarray(self.pos[:, 0])
 
     def links(self, *, link_radius_nm: float, gap_frames: int | tuple[int, ...] = 1,
               checkpoint: Callable[[int, int], None] | None = None) -> np.ndarray:
