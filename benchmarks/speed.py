@@ -169,6 +169,15 @@ STAGES = (
     ("correlate1d", "Gaussian filters"),
     ("_nearest_in_frame", "linking (compiled)"),
     ("_mutual_partners", "linking (compiled)"),
+    ("_partner_rows", "linking (compiled)"),
+    ("_mutual_links", "linking (compiled)"),
+    ("linking.py:", "linking (sort, copies)"),
+    ("revisit_counts.py:", "data check (revisit count)"),
+    ("extent.py:", "robust extent"),
+    ("jumps.py:", "stage bumps"),
+    ("solveh_banded", "CG preconditioner (banded solves)"),
+    ("cho_solve_banded", "CG preconditioner (banded solves)"),
+    ("dpttrs", "CG preconditioner (banded solves)"),
     ("_mean_shift_modes", "mean shift (compiled)"),
     ("scatter_posterior", "posterior reconstruction (compiled)"),
     ("random_walk", "random-walk smoother"),
@@ -211,7 +220,7 @@ import warnings, numpy as np
 warnings.simplefilter("ignore")
 from smlm_drift import estimate_drift
 from smlm_drift.simulate import simulate_preset
-sim = simulate_preset({preset!r}, rng=1)
+sim = simulate_preset({preset!r}, rng=1, **{extra!r})
 def run(warm):
     locs = sim.locs.take(np.arange(20000)) if warm else sim.locs
     estimate_drift(locs, method={method!r})
@@ -230,7 +239,8 @@ SECTIONS = ("targets", "latency", "profiles")
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--large", action="store_true", help="also 9 M localizations (smss-bayes, plss-tracks)")
+    parser.add_argument("--large", action="store_true",
+                        help="also 9 M localizations (smss-bayes, plss-tracks): their times and profiles")
     parser.add_argument("--before", default=None, help="src folder of an older version, profiled the same way")
     parser.add_argument("--out", default=str(HERE / "results" / "speed.md"))
     parser.add_argument("--cli-python", default=sys.executable,
@@ -254,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     if "latency" in args.only:
         text.extend(latency())
     if "profiles" in args.only:
-        text.extend(profiles(before=args.before))
+        text.extend(profiles(before=args.before, large=args.large))
     flags = (" --large" if args.large else "") \
         + ("" if args.cli_python == sys.executable else f" --cli-python {_shown(args.cli_python)}") \
         + ("" if set(args.only) == set(SECTIONS) else " --only " + " ".join(args.only))
@@ -344,11 +354,15 @@ def latency() -> list[str]:
     return text
 
 
-def profiles(*, before: str | None) -> list[str]:
-    """cProfile stage tables of smss-bayes (thesis) and plss-tracks (DNA-PAINT), with `before`'s code too."""
+def profiles(*, before: str | None, large: bool = False) -> list[str]:
+    """cProfile stage tables of smss-bayes (thesis) and plss-tracks (DNA-PAINT), with `before`'s code too;
+    `large`: both on the 9 M-localization DNA-PAINT set as well."""
     text = []
-    for preset, method in (("thesis", "smss-bayes"), ("dna-paint", "plss-tracks")):
-        code = PROFILE_CODE.format(preset=preset, method=method)
+    cases = [("thesis", "smss-bayes", {}), ("dna-paint", "plss-tracks", {})]
+    if large:
+        cases += [("dna-paint", method, {"n_frames": 300_000}) for method in ("smss-bayes", "plss-tracks")]
+    for preset, method, extra in cases:
+        code = PROFILE_CODE.format(preset=preset, method=method, extra=extra)
         after = profile_table(code)
         cols = [("stage", "stage", ""), ("after", "now (s)", ".2f")]
         data = {stage: {"stage": stage, "after": s, "before": float("nan")} for stage, s in after}
@@ -357,7 +371,8 @@ def profiles(*, before: str | None) -> list[str]:
             for stage, s in profile_table(code, env=env):
                 data.setdefault(stage, {"stage": stage, "after": float("nan")})["before"] = s
             cols.insert(1, ("before", "before (s)", ".2f"))
-        text.append(f"\n## Where {method} spends its time ({preset} preset, cProfile, one run after a warm-up)\n\n"
+        data_name = f"{preset} preset" + (f", {extra['n_frames']:,} frames (9 M localizations)" if extra else "")
+        text.append(f"\n## Where {method} spends its time ({data_name}, cProfile, one run after a warm-up)\n\n"
                     + table(list(data.values()), cols))
     return text
 
