@@ -104,13 +104,7 @@ def _check_link_options(link_radius_nm: float, gap_frames: int | tuple[int, ...]
 class FrameOrder:
     """Positions sorted by frame and, within a frame, by x: what :func:`link_frames` searches, made once for
     several linkings of the same positions (on 9 M localizations the sort and its copies cost ~0.7 s).
-
-    Parameters
-    ----------
-    positions_nm : array_like, shape (n_locs, n_axes)
-        Positions (nm); lateral only or with z.
-    frames : array_like of int, shape (n_locs,)
-        Frame of each localization.
+    `positions_nm` (n_locs, n_axes; nm) and `frames` (n_locs,) as for :func:`link_frames`.
     """
 
     def __init__(self, positions_nm: npt.ArrayLike, frames: npt.ArrayLike) -> None:
