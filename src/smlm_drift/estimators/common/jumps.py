@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from smlm_drift.estimators.common.linking import default_link_radius_nm, resolved_step_variance_nm2
 
-__all__ = ["StageJump", "jump_steps_nm", "link_break_frames", "displaced_link_frames", "jump_vector_nm", "stage_jumps",
+__all__ = ["StageJump", "RowsByKey", "jump_steps_nm", "link_break_frames", "displaced_link_frames", "jump_vector_nm", "stage_jumps",
            "BREAK_LINK_FRACTION", "MIN_EXPECTED_LINKS", "DISPLACEMENT_SIGNIFICANCE", "JUMP_WINDOW_FRAMES",
            "MIN_JUMP_PAIRS", "JUMP_PEAK_RATIO", "JUMP_DOMINANCE", "MIN_JUMP_SIGMAS", "JUMP_SEARCH_NM",
            "stage_bumps_text", "bump_frame_indices"]
