@@ -17,9 +17,7 @@ like the square root of time.
 from __future__ import annotations
 
 import time
-import warnings
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import Annotated, Literal
 
 import numpy as np
@@ -33,8 +31,7 @@ from smlm_drift.estimators.common.defaults import (
     validate_positive,
 )
 from smlm_drift.estimators.common.jumps import bump_frame_indices, jump_steps_nm, stage_jumps
-from smlm_drift.estimators.common.kalman import random_walk_smoother
-from smlm_drift.estimators.common.labels import count_distinct, dense_labels
+from smlm_drift.estimators.common.labels import count_distinct
 from smlm_drift.estimators.common.linking import (
     FrameOrder,
     default_link_radius_nm,
@@ -44,39 +41,27 @@ from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, drift_is_
 from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
-from smlm_drift.estimators.plss.track_groups import (
-    bridged_gap_frames,
-    candidate_links,
-    group_tracks,
-    partition_change,
-)
-from smlm_drift.estimators.plss.track_solver import (
-    frame_measurements,
-    free_step_weights,
-    solve_track_drift,
-    track_system,
-    whittle_prior,
+from smlm_drift.estimators.plss.track_groups import bridged_gap_frames, candidate_links
+from smlm_drift.estimators.plss.track_rounds import (
+    METHOD,
+    TrackData,
+    corrected_positions,
+    regroup_rounds,
+    track_uncertainty,
 )
 from smlm_drift.estimators.xcorr import first_pass as rcc_first_pass
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["estimate_drift_plss_tracks"]
 
-METHOD = "plss-tracks"
 #: Default largest gap (frames) a track may bridge: blinking molecules are often off for a frame or two.
 DEFAULT_MAX_GAP_FRAMES = 3
 #: Default site radius in localization-precision units: track means of one site (precision sigma/sqrt(L))
 #: lie well within it; neighbouring sites of an origami or nanocluster (10-20 nm apart) mostly do not.
 SITE_RADIUS_SIGMAS = 1.0
-#: Regrouping stops when fewer than this fraction of localizations change group between rounds.
-REGROUPING_TOLERANCE = 0.01
-#: Fewer frames with tracked localizations than this fraction: too little to estimate from, first pass kept.
-MIN_COVERED_FRACTION = 0.05
 #: Scale of the prior on the mean drift velocity: this many nm over the whole acquisition (see
 #: ``velocity_std_nm`` of :func:`~smlm_drift.estimators.plss.track_solver.solve_track_drift`).
 VELOCITY_PRIOR_NM = 1000.0
-#: Rounds stop when the drift changed by less than this fraction of the site radius (or link radius).
-REGROUP_FRACTION = 0.05
 #: z: the tracks-and-sites model in z was measured against the SMSS z smoother on the tracks' lateral drift
 #: (seed 1): storm-3d 1.41 vs 0.55 nm, dna-paint-3d 0.26 vs 0.23 nm, the storm preset with sites scattered
 #: +-90 nm in z 15.5 nm vs (see benchmarks/results/three_d.md): sites merged in xy mix depths.  So z is the
@@ -85,28 +70,6 @@ REGROUP_FRACTION = 0.05
 Z_TOL_NM = 0.1
 #: Residual drift step assumed when linking on first-pass corrected positions (nm per frame).
 RESIDUAL_STEP_NM = 2.0
-
-
-@dataclass(frozen=True, eq=False)
-class _TrackData:
-    """The fixed inputs of the rounds: positions (n, n_axes) nm, frame index from the first frame, and the
-    inverse variance of every localization per axis."""
-
-    pos: np.ndarray
-    frame: np.ndarray
-    frame_index: np.ndarray
-    n_frames: int
-    weights: list[np.ndarray]
-
-
-def _corrected(data: _TrackData, drift: np.ndarray) -> np.ndarray:
-    """The positions minus the drift of each localization's frame, column by column (column-major, as the
-    positions; on 9 M localizations 0.16 s instead of 0.5 s for ``pos - drift[frame_index]``, the same
-    values)."""
-    out = np.empty(data.pos.shape, order="F")
-    for j in range(data.pos.shape[1]):
-        np.subtract(data.pos[:, j], np.ascontiguousarray(drift[:, j])[data.frame_index], out=out[:, j])
-    return out
 
 
 def _z_drift(locs: LocalizationTable, lateral_nm: np.ndarray, frames: np.ndarray, first: DriftResult | None,
@@ -165,7 +128,7 @@ def _fixed_prior(lateral_prior: Sequence[tuple[float, int]] | None, step_std_nm:
     return np.array([step**2 for step, _ in pairs]), np.array([order for _, order in pairs], dtype=np.int64)
 
 
-def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, radius: float, sigma: float,
+def _prior(data: TrackData, drift: np.ndarray, first: DriftResult | None, *, radius: float, sigma: float,
            step_std_nm: float | None, fixed: tuple[np.ndarray, np.ndarray] | None = None,
            corrected: np.ndarray | None = None, frame_order: FrameOrder | None = None,
            ) -> tuple[np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
@@ -176,10 +139,10 @@ def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, ra
     A random walk when links and first-pass segments agree on one, else also the smooth prior (chosen by
     likelihood); the per-frame measurements alone cannot tell, they follow the current estimate.  The
     mean drift velocity may carry the drift by up to ``VELOCITY_PRIOR_NM`` over the acquisition, or 3x
-    what the first pass saw, whichever is larger.  `corrected` (:func:`_corrected`) and `frame_order` (the
+    what the first pass saw, whichever is larger.  `corrected` (:func:`corrected_positions`) and `frame_order` (the
     :class:`~smlm_drift.estimators.common.linking.FrameOrder` of `corrected`): when made already.
     """
-    corrected = _corrected(data, drift) if corrected is None else corrected
+    corrected = corrected_positions(data, drift) if corrected is None else corrected
     frame_order = FrameOrder(corrected, data.frame) if frame_order is None else frame_order
     links = frame_order.links(link_radius_nm=radius * 2, gap_frames=1)
     link_q = link_step_variance_nm2(corrected, data.frame, links, sigma_nm=sigma, floor_nm2=MIN_STEP_VARIANCE_NM2)
@@ -191,107 +154,6 @@ def _prior(data: _TrackData, drift: np.ndarray, first: DriftResult | None, *, ra
     span = max(data.n_frames - 1, 1)
     velocity_std = np.maximum(VELOCITY_PRIOR_NM, 3 * np.abs(drift[-1] - drift[0])) / span
     return q, orders, velocity_std, links
-
-
-def _solve_axes(data: _TrackData, group: np.ndarray, drift: np.ndarray, q: np.ndarray, order: np.ndarray,
-                orders: tuple[int, ...], velocity_std: np.ndarray, learn_prior: bool, jumps: list[list[int]],
-                checkpoint: Callable[[int, int], None] | None = None) -> None:
-    """One round of MAP solves, axis by axis (in place in `drift`, `q`, `order`); with `learn_prior` the
-    prior is re-learned from the per-frame measurements and the axis solved again with it.  The prior's
-    steps into the frames `jumps` (per axis, frame indices; stage bumps,
-    :mod:`~smlm_drift.estimators.common.jumps`) are free."""
-    used = group >= 0
-    g = dense_labels(group[used])
-    frame_index = data.frame_index[used]
-    systems: dict[int, object] = {}  # axes with the same weights share the normal equations' structure
-    for j in range(data.pos.shape[1]):
-        weights = data.weights[j]
-        if id(weights) not in systems:
-            systems[id(weights)] = track_system(weights[used], frame_index, g, n_frames=data.n_frames)
-            if checkpoint is not None:
-                checkpoint(2 * j, 2 * data.pos.shape[1])
-        args = (data.pos[used, j], weights[used], frame_index, g)
-        solve = {"n_frames": data.n_frames, "velocity_std_nm": velocity_std[j], "system": systems[id(weights)]}
-
-        def solved(j: int = j, args=args, solve=solve) -> np.ndarray:
-            free = free_step_weights(data.n_frames, order=int(order[j]), jumps=jumps[j])
-            return solve_track_drift(*args, step_variance_nm2=float(q[j]), initial_nm=drift[:, j],
-                                     order=int(order[j]), step_weights=free, **solve)
-
-        drift[:, j] = solved()
-        if learn_prior:
-            if checkpoint is not None:
-                checkpoint(2 * j + 1, 2 * data.pos.shape[1])
-            y, noise, _ = frame_measurements(*args, drift[:, j], data.n_frames)
-            for frame in jumps[j]:  # the prior is learned without the jumps it lets through
-                y[frame:] -= drift[frame, j] - drift[frame - 1, j]
-            order[j], q[j] = whittle_prior(y, noise, orders=orders)
-            if checkpoint is not None:
-                checkpoint(2 * j + 1, 2 * data.pos.shape[1])
-            drift[:, j] = solved()
-        if checkpoint is not None:
-            checkpoint(2 * j + 2, 2 * data.pos.shape[1])
-
-
-def _rounds(data: _TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarray, orders: tuple[int, ...],
-            velocity_std: np.ndarray, *, radius: float, site_radius: float, sigma: float, max_gap_frames: int,
-            max_iter: int, jumps: list[list[int]],
-            tol_nm: float, learn_prior: bool, progress: Progress, first_links: np.ndarray | None = None
-            ) -> tuple[np.ndarray | None, int, list[float]]:
-    """Group on the corrected positions, solve, repeat (in place in `drift`, `q`, `order`) until the
-    grouping or the drift stops changing (the prior's steps into the frames `jumps` free).  Returns the
-    last grouping, the rounds run and the drift change of each round.  `first_links`: the links of the
-    first round's positions (:func:`~smlm_drift.estimators.plss.track_groups.candidate_links`), if made."""
-    group = None
-    rounds = 0
-    changes: list[float] = []
-    for rounds in range(1, max_iter + 1):
-        report(progress, rounds - 1, max_iter, f"{METHOD}: round {rounds} of {max_iter}: grouping tracks and sites")
-        phase = f"{METHOD}: round {rounds} of {max_iter}: grouping tracks and sites"
-        new_group = group_tracks(_corrected(data, drift), data.frame, link_radius_nm=radius,
-                                 max_gap_frames=max_gap_frames, site_radius_nm=site_radius, sigma_nm=sigma,
-                                 checkpoint=lambda done, total, phase=phase: report(progress, done, total, phase),
-                                 links=first_links if rounds == 1 else None)
-        converged = group is not None and partition_change(group, new_group) < REGROUPING_TOLERANCE
-        group = new_group
-        if converged:
-            break
-        used = group >= 0
-        covered = count_distinct(data.frame_index[used], n_values=data.n_frames)
-        if used.sum() < 2 or covered < MIN_COVERED_FRACTION * data.n_frames:
-            warnings.warn(
-                f"only {covered} of {data.n_frames} frames have localizations linked into tracks (at least "
-                f"{MIN_COVERED_FRACTION:.0%} needed to tie the drift together); increase link_radius_nm or "
-                "max_gap_frames - returning the first-pass drift",
-                stacklevel=4,
-            )
-            break
-        previous = drift.copy()
-        _solve_axes(data, group, drift, q, order, orders, velocity_std, learn_prior=learn_prior, jumps=jumps,
-                    checkpoint=lambda done, total, r=rounds: report(progress, done, total,
-                                                                    f"{METHOD}: round {r} of {max_iter}: solving"))
-        report(progress, rounds, max_iter, f"{METHOD}: round {rounds} of {max_iter}")
-        change = float(np.sqrt(np.mean(((drift - drift[0]) - (previous - previous[0])) ** 2)))
-        changes.append(change)
-        # a drift change far below the site radius cannot move localizations between groups: no regrouping
-        if rounds > 1 and change < max(tol_nm, REGROUP_FRACTION * (site_radius if site_radius > 0 else radius)):
-            break
-    return group, rounds, changes
-
-
-def _uncertainty(data: _TrackData, group: np.ndarray | None, drift: np.ndarray, q: np.ndarray,
-                 order: np.ndarray) -> np.ndarray:
-    """Per-frame std from the information of the grouped localizations, under a random walk; for the
-    smooth (order 2) prior, one with the estimate's own mean squared step."""
-    n_frames = data.n_frames
-    used = group >= 0 if group is not None else np.zeros(len(data.frame), bool)
-    info = np.column_stack([np.bincount(data.frame_index[used], weights=w[used], minlength=n_frames)
-                            for w in data.weights])
-    variance = np.where(info > 0, 1.0 / np.maximum(info, 1e-300), np.inf)
-    q_std = np.where(order == 1, q, np.maximum(np.mean(np.diff(drift, axis=0) ** 2, axis=0) if n_frames > 1 else q,
-                                               MIN_STEP_VARIANCE_NM2))
-    smoothed = random_walk_smoother(np.where(info > 0, 0.0, np.nan), variance, step_variance=q_std)
-    return np.sqrt(smoothed.variance)
 
 
 @options_contract(step_nm="step_std_nm")
@@ -406,13 +268,13 @@ def estimate_drift_plss_tracks(
     sig = locs.uncertainty_nm if locs.uncertainty_nm is not None else np.full(len(locs), sigma)
     weights = 1.0 / np.maximum(sig, 1e-3) ** 2
     lateral = ("x", "y")
-    data = _TrackData(pos=locs.positions_nm(lateral), frame=locs.frame, frame_index=locs.frame - frames[0],
+    data = TrackData(pos=locs.positions_nm(lateral), frame=locs.frame, frame_index=locs.frame - frames[0],
                       n_frames=len(frames), weights=[weights, weights])
     drift, first = _start(locs, first_pass, frames, axes, progress)
     drift = np.ascontiguousarray(drift[:, :2])
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: step prior from links")
     # the prior's links and the first round's candidates link the same corrected positions: sorted once
-    corrected = _corrected(data, drift)
+    corrected = corrected_positions(data, drift)
     frame_order = FrameOrder(corrected, data.frame)
     q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm,
                                             fixed=fixed, corrected=corrected, frame_order=frame_order)
@@ -423,7 +285,7 @@ def estimate_drift_plss_tracks(
                         at_frames=known_bumps)
     if found:  # the first pass again without the jumps (they blur its segments), the jumps added back
         drift, first = _with_jumps(locs, first_pass, drift, first, frames, found, progress)
-        corrected = _corrected(data, drift)
+        corrected = corrected_positions(data, drift)
         frame_order = FrameOrder(corrected, data.frame)
         q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma,
                                                 step_std_nm=step_std_nm, fixed=fixed, corrected=corrected,
@@ -441,11 +303,11 @@ def estimate_drift_plss_tracks(
     gap = bridged_gap_frames(corrected, data.frame, link_radius_nm=radius,
                              max_gap_frames=int(max_gap_frames), links=candidates)
     del corrected
-    group, rounds, changes = _rounds(data, drift, q, order, orders, velocity_std, radius=radius,
-                                     site_radius=site_radius, sigma=sigma, max_gap_frames=gap, max_iter=int(max_iter),
-                                     jumps=jumps, tol_nm=tol_nm, learn_prior=step_std_nm is None and fixed is None,
-                                     progress=progress, first_links=candidates)
-    std = _uncertainty(data, group, drift, q, order)
+    group, rounds, changes = regroup_rounds(
+        data, drift, q, order, orders, velocity_std, radius=radius, site_radius=site_radius, sigma=sigma,
+        max_gap_frames=gap, max_iter=int(max_iter), jumps=jumps, tol_nm=tol_nm,
+        learn_prior=step_std_nm is None and fixed is None, progress=progress, first_links=candidates)
+    std = track_uncertainty(data, group, drift, q, order)
     z_parameters: dict = {}
     if "z" in axes:
         report(progress, int(max_iter), int(max_iter), f"{METHOD}: z drift")
