@@ -38,6 +38,8 @@ from smlm_drift.simulate import simulate_preset  # noqa: E402
 SEED = 1
 AIM_SEGMENTS = (50, 100, 200)
 RCC_SEGMENTS = (250, 500, 1000)
+#: Frames of the DNA-PAINT preset in the `--large` rows: 9 M localizations.
+LARGE_FRAMES = 300_000
 #: Cancel latency is measured on these presets for every method.
 LATENCY_PRESETS = ("thesis", "dna-paint")
 
@@ -319,7 +321,7 @@ def targets(*, large: bool) -> list[str]:
                 "AIM, RMSE ≤ 0.12 nm; smss-bayes on DNA-PAINT ≤ 2 × AIM; rcc CLI ≥ 3 × faster than Picasso RCC's "
                 "fastest segmentation.\n")
     if large:
-        big = simulate_preset("dna-paint", rng=SEED, n_frames=300_000)
+        big = simulate_preset("dna-paint", rng=SEED, n_frames=LARGE_FRAMES)
         large = []
         for method in ("smss-bayes", "plss-tracks"):
             r = ours(big, method)
@@ -360,7 +362,7 @@ def profiles(*, before: str | None, large: bool = False) -> list[str]:
     text = []
     cases = [("thesis", "smss-bayes", {}), ("dna-paint", "plss-tracks", {})]
     if large:
-        cases += [("dna-paint", method, {"n_frames": 300_000}) for method in ("smss-bayes", "plss-tracks")]
+        cases += [("dna-paint", method, {"n_frames": LARGE_FRAMES}) for method in ("smss-bayes", "plss-tracks")]
     for preset, method, extra in cases:
         code = PROFILE_CODE.format(preset=preset, method=method, extra=extra)
         after = profile_table(code)

@@ -127,7 +127,8 @@ def robust_extent_nm(positions_nm: npt.ArrayLike) -> RobustExtent:
         return RobustExtent(lo_nm=zeros, hi_nm=zeros.copy(), inside=inside)
     # per axis, and without a copy when nothing is left out (a row-major copy of the kept rows made the
     # reductions ~10x slower on 9 M localizations)
-    columns = [xy[:, j] if inside.all() else xy[:, j][inside] for j in range(xy.shape[1])]
+    every = bool(inside.all())
+    columns = [xy[:, j] if every else xy[:, j][inside] for j in range(xy.shape[1])]
     return RobustExtent(lo_nm=np.array([c.min() for c in columns]), hi_nm=np.array([c.max() for c in columns]),
                         inside=inside)
 

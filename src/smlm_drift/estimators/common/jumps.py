@@ -20,10 +20,10 @@ import numpy.typing as npt
 
 from smlm_drift.estimators.common.linking import default_link_radius_nm, resolved_step_variance_nm2
 
-__all__ = ["StageJump", "RowsByKey", "jump_steps_nm", "link_break_frames", "displaced_link_frames", "jump_vector_nm", "stage_jumps",
+__all__ = ["StageJump", "jump_steps_nm", "link_break_frames", "displaced_link_frames", "jump_vector_nm", "stage_jumps",
            "BREAK_LINK_FRACTION", "MIN_EXPECTED_LINKS", "DISPLACEMENT_SIGNIFICANCE", "JUMP_WINDOW_FRAMES",
            "MIN_JUMP_PAIRS", "JUMP_PEAK_RATIO", "JUMP_DOMINANCE", "MIN_JUMP_SIGMAS", "JUMP_SEARCH_NM",
-           "stage_bumps_text", "bump_frame_indices"]
+           "stage_bumps_text", "bump_frame_indices", "RowsByKey"]
 
 #: A frame pair is a link break when it has at most this fraction of the links its neighbours predict ...
 BREAK_LINK_FRACTION = 0.2
@@ -192,9 +192,9 @@ def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.nda
     (the halves of a split measure the full data's jumps: half the links miss some of them).  The mean
     displacement of at least ``MIN_LINKS_ACROSS`` links across (of one, for a known jump) measures a jump,
     confirmed by the peak of the windows' displacements when searched; without them the peak does."""
-    pair = RowsByKey(frame_index[links[:, 0]])  # the links across each frame pair
-    frame_rows = RowsByKey(frame_index)  # the localizations of each frame
     if at_frames is not None:
+        pair = RowsByKey(frame_index[links[:, 0]])  # the links across each frame pair
+        frame_rows = RowsByKey(frame_index)  # the localizations of each frame
         known = np.unique(np.asarray(at_frames, dtype=np.int64))
         return [j for frame in known[(known >= 1) & (known < n_frames)]
                 if (j := _measured_jump(positions_nm, frame_index, links[pair.rows(frame - 1, frame)], int(frame),
@@ -218,6 +218,8 @@ def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.nda
                                    n_pairs=n_frames - 1, exclude_pairs=candidates - 1)
     walk = MIN_JUMP_SIGMAS * np.sqrt(2.0 * q * JUMP_WINDOW_FRAMES)
     shortest = max(MIN_JUMP_SIGMAS * sigma_nm, walk)
+    # made only when there are candidates to measure (a table not in frame order is sorted for them)
+    pair, frame_rows = RowsByKey(frame_index[links[:, 0]]), RowsByKey(frame_index)
     out: list[StageJump] = []
     for frame in candidates:
         if out and frame - out[-1].frame <= 1:  # one jump seen by two adjacent pairs
