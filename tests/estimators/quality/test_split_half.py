@@ -132,3 +132,47 @@ def test_the_halves_of_plss_tracks_keep_the_full_datas_prior(real_beads, record_
         warnings.simplefilter("ignore")
         estimate_drift(locs, method="plss-tracks", quality=True, step_std_nm=2.0)
     assert calls[3:] == [None, None, None]  # with the user's step_std_nm (passed on as it is) no lateral_prior
+
+
+def split_half_error_of(sites, *, difference_rms_nm: float, std_nm: float | None, half_std_nm: float | None):
+    """A split of `sites` whose two estimates differ by an alternating trace of RMS `difference_rms_nm` per
+    axis (nothing else; the full estimate has a constant std `std_nm`, each half `half_std_nm`)."""
+    frames = np.arange(sites.locs.first_frame, sites.locs.last_frame + 1)
+    sign = np.where(frames % 2 == 0, 1.0, -1.0)[:, None] * np.ones((1, 2))
+
+    def result(drift, std):
+        from smlm_drift.drift import DriftResult
+
+        return DriftResult(frames=frames, drift_nm=drift, std_nm=None if std is None else np.full_like(drift, std))
+
+    halves = iter([result(sign * difference_rms_nm / 2, half_std_nm), result(-sign * difference_rms_nm / 2,
+                                                                              half_std_nm)])
+    full = result(np.zeros_like(sign), std_nm)
+    return split_half_error(sites.locs, full, estimate=lambda half: next(halves))
+
+
+def test_a_difference_the_std_predicts_grows_as_the_std(sites):
+    """Halves whose std is 1.2x the full data's and which differ by exactly what those stds predict:
+    the error estimate is the full data's std, RMS(diff) / (sqrt(2) 1.2)."""
+    std, growth = 0.5, 1.2
+    split = split_half_error_of(sites, difference_rms_nm=np.sqrt(2) * growth * std, std_nm=std,
+                                half_std_nm=growth * std)
+    assert split.growth == pytest.approx(growth)
+    assert split.rmse_estimate_nm == pytest.approx(std, rel=1e-9)
+
+
+def test_a_difference_beyond_the_std_grows_as_independent_errors(sites):
+    """An error the model ignores (here 2 nm against a std of 0.5 nm) is made by each half's events
+    independently: a half has it sqrt(2)x larger, so the difference is sqrt(2 (g^2 s^2 + 2 x^2)) and the
+    estimate sqrt(s^2 + x^2), where the std's growth alone would give sqrt(s^2 + 2 x^2 / g^2)."""
+    std, growth, ignored = 0.5, 1.2, 2.0
+    difference = np.sqrt(2 * ((growth * std) ** 2 + 2 * ignored**2))
+    split = split_half_error_of(sites, difference_rms_nm=difference, std_nm=std, half_std_nm=growth * std)
+    assert split.rmse_estimate_nm == pytest.approx(np.hypot(std, ignored), rel=1e-9)
+    assert difference / (np.sqrt(2) * growth) > 1.15 * split.rmse_estimate_nm  # the std's growth overestimates
+
+
+def test_without_a_std_the_error_estimate_is_half_the_difference(sites):
+    split = split_half_error_of(sites, difference_rms_nm=3.0, std_nm=None, half_std_nm=None)
+    assert split.growth == pytest.approx(np.sqrt(2))
+    assert split.rmse_estimate_nm == pytest.approx(1.5, rel=1e-9)

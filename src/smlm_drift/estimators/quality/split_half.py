@@ -16,7 +16,15 @@ estimate's own error:
 - ``g = sqrt(2)`` where the error is averaged over independent measurements (segments, frames), giving the
   ``RMS(diff) / 2`` of the issue; a random-walk smoother's error falls as the fourth root of the data
   (``g = 2^(1/4)``); a method that reports a per-frame std measures ``g`` itself as the ratio of the halves'
-  std to the full data's std, which is what is used (clipped to ``[2^(1/4), 2^(1/2)]``).
+  std to the full data's std (clipped to ``[2^(1/4), 2^(1/2)]``), which holds for the error its model knows of;
+- the part of the difference its model does not predict (wrong links, grouping, density errors: the excess of
+  ``RMS(diff)^2 / 2`` over the model's ``g^2 std^2``) is error the model ignores, made by the events of each
+  half independently, so it grows as ``sqrt(2)``: the estimate is
+  ``sqrt(std^2 + (RMS(diff)^2 / 2 - g^2 std^2) / 2)`` (``std`` the RMS of the full data's std), which is
+  ``RMS(diff) / (sqrt(2) g)`` when the model predicts the whole difference and ``RMS(diff) / 2`` when
+  ``g = sqrt(2)``.  Measured on the presets and the robustness sweep: the halves of plss-tracks err
+  1.2-1.7x the full data (median 1.45x) where its std grows by 1.19-1.25x, and taking that std growth
+  for the whole difference overestimated the error by up to 1.6x.
 
 The same difference calibrates the method's std: ``c = rms(diff / sqrt(std_a^2 + std_b^2))`` is 1 for a
 std that means what it says; where the model ignores a source of error (wrong links, density uncertainty,
@@ -57,7 +65,8 @@ class SplitHalf:
     difference_rms_nm : float
         RMS of the difference of the two halves' traces (nm, mean removed per axis; lateral axes).
     growth : float
-        Error of a half relative to the full data's (``g`` of the module notes).
+        Growth of the error the method's model knows of, from the full data to a half (``g`` of the module
+        notes: the ratio of the stds, clipped; ``sqrt(2)`` without a std).
     std_factor : float or None
         ``rms(diff / sqrt(std_a^2 + std_b^2))`` over the lateral axes: 1 for a calibrated std; None without
         a std.
@@ -184,7 +193,8 @@ def split_half_error(
             if ok.any():
                 factor = float(np.sqrt(np.mean((d[ok] / combined[ok]) ** 2)))
         rms = float(np.sqrt(np.mean(d**2)))
-        estimates.append((rms, rms / (_SQRT2 * growth), growth, factor))
+        estimates.append((rms, _error_estimate(rms, growth=growth, std_nm=full if with_std else None), growth,
+                          factor))
     (difference_rms, rmse, growth, factor), z = estimates[0], (estimates[1] if len(estimates) > 1 else None)
     return SplitHalf(rmse_estimate_nm=rmse, difference_rms_nm=difference_rms, growth=growth, std_factor=factor,
                      halves=(half_a, half_b), n_events=n_events,
@@ -192,6 +202,18 @@ def split_half_error(
 
 
 _SQRT2 = float(np.sqrt(2.0))
+
+
+def _error_estimate(difference_rms_nm: float, *, growth: float, std_nm: float | None) -> float:
+    """Full-data error (nm) from the RMS difference of the halves: the error the model knows of (RMS std
+    `std_nm`, growing by `growth` in a half) plus the excess of the difference over it, growing by sqrt(2)
+    (module notes); without a std all of it grows by `growth`."""
+    if std_nm is None or not np.isfinite(std_nm):
+        return difference_rms_nm / (_SQRT2 * growth)
+    excess = difference_rms_nm**2 / 2 - (growth * std_nm) ** 2
+    if excess <= 0:  # the model predicts the whole difference
+        return difference_rms_nm / (_SQRT2 * growth)
+    return float(np.sqrt(std_nm**2 + excess / 2))
 
 
 def lateral_columns(axes: tuple[str, ...]) -> list[int]:
