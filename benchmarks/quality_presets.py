@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/quality_presets.py --frames 3000   # smaller, for a smoke test
 
 For each preset (seed 1) and each method that matters (rcc, smss-bayes, plss-tracks, and ``auto`` with
-``quality=True``): the RMSE against the truth (ALGORITHMS.md §0), the split-half error estimate
+``quality=True``): the RMSE against the truth (docs/algorithms.md, Accuracy), the split-half error estimate
 (``result.quality.rmse_estimate_nm``) and its ratio to the RMSE (target [0.5, 2]), and for methods with a
 std the calibration rms(error / std) after the mean-offset removal (target [0.7, 1.4]), both of the
 method's own std (``raw``) and of the std calibrated by the split halves (``calibrated``).

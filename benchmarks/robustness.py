@@ -14,7 +14,7 @@ Every method runs with ``quality=True`` (split-half error, calibrated std).  ``a
 ``estimate_drift(method="auto", quality=True)`` does: where plss-tracks and smss-bayes contend
 (:func:`~smlm_drift.estimators.auto.auto_candidates`) the one with the smaller split-half error, else the
 on-time rule's choice; it is computed from the same runs (the split is seeded, so the runs are the ones
-auto would make).  ``rule`` is auto's choice without evidence (``quality=False``).  RMSE: ALGORITHMS.md §0;
+auto would make).  ``rule`` is auto's choice without evidence (``quality=False``).  RMSE: docs/algorithms.md, Accuracy;
 oracle: :func:`~smlm_drift.simulate.oracle.oracle_drift` (sites known, random-walk prior, step by maximum
 likelihood); calibration: rms(error / std) after the mean-offset removal, 1 = the std means what it says.
 """

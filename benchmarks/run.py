@@ -3,7 +3,7 @@
     .venv-bench/bin/python benchmarks/run.py            # full run (several minutes on 2 cores)
     .venv-bench/bin/python benchmarks/run.py --quick    # smaller data, for a smoke test
 
-Accuracy is the drift RMSE of ALGORITHMS.md §0 (mean offset removed per axis, then the per-axis RMS over
+Accuracy is the drift RMSE of docs/algorithms.md, Accuracy (mean offset removed per axis, then the per-axis RMS over
 all frames) against the simulator's truth; seconds are the wall-clock time of the estimation call.
 Peers (Picasso RCC and AIM, locan's cross-correlation) run when ``picassosr`` / ``locan`` are installed
 (``pip install -e ".[bench]"``).  The slow peers join the comparison only when asked for:
@@ -178,7 +178,7 @@ def plot_rmse_seconds(name: str, rows: list[dict], oracle: float, path: Path) ->
 
 def comparison(quick: bool, out: Path, slow_peers: tuple[str, ...] = ()) -> str:
     text = ["# Every estimator against the peers and the oracle bound (thesis Fig. 5-2 and beyond)\n",
-            f"Machine: {machine()}. RMSE: ALGORITHMS.md §0 (mean offset removed per axis, per-axis RMS over all frames). Seed {SEED}. Our methods run with their data-derived "
+            f"Machine: {machine()}. RMSE: docs/algorithms.md, Accuracy (mean offset removed per axis, per-axis RMS over all frames). Seed {SEED}. Our methods run with their data-derived "
             "defaults; each peer with every segment setting listed (its best is the fair comparison).\n"]
     for n, (name, params) in enumerate(datasets(quick).items()):
         params = dict(params)
@@ -217,7 +217,7 @@ with its RMSE-vs-seconds panel ![3D RMSE vs seconds](three_d_rmse_vs_seconds.png
 
 def plss_study(quick: bool) -> str:
     text = ["# PLSS versus link radius and on-time (thesis §5-5)\n",
-            f"Machine: {machine()}. RMSE: ALGORITHMS.md §0 (mean offset removed per axis, per-axis RMS over all frames). Preset `thesis` (random walk 4 nm/frame), seed {SEED}; fraction of correct links "
+            f"Machine: {machine()}. RMSE: docs/algorithms.md, Accuracy (mean offset removed per axis, per-axis RMS over all frames). Preset `thesis` (random walk 4 nm/frame), seed {SEED}; fraction of correct links "
             "scored against the truth.\n\n"]
     rows = []
     for on_time in (2.0, 5.0, 10.0):
@@ -265,7 +265,7 @@ def controlled_links(sim, fraction_correct: float, rng: np.random.Generator) -> 
 
 def links_study(quick: bool) -> str:
     text = ["# PLSS versus the fraction of correct links (thesis §5-5, Fig. 5-5c)\n",
-            f"Machine: {machine()}. RMSE: ALGORITHMS.md §0 (mean offset removed per axis, per-axis RMS over all frames). Preset `thesis` (on-time 2 frames), seed {SEED}; links built from the truth "
+            f"Machine: {machine()}. RMSE: docs/algorithms.md, Accuracy (mean offset removed per axis, per-axis RMS over all frames). Preset `thesis` (on-time 2 frames), seed {SEED}; links built from the truth "
             "(consecutive frames of one binding event) with a share replaced by wrong links (to the nearest "
             "localization of another site in the next frame), then PLSS identification and smoothing on them. "
             "Wrong links are outliers PLSS does not reject, so a few percent ruin the cumulative sum.\n\n"]
@@ -286,7 +286,7 @@ def links_study(quick: bool) -> str:
 
 def smss_complexity(quick: bool) -> str:
     text = ["# SMSS 1D versus 2D as the sample grows more complex (thesis §5-3)\n",
-            f"Machine: {machine()}. RMSE: ALGORITHMS.md §0 (mean offset removed per axis, per-axis RMS over all frames). Preset `thesis` on a 200 x 200 px field (20 µm, as in thesis Fig. 5-3), random walk "
+            f"Machine: {machine()}. RMSE: docs/algorithms.md, Accuracy (mean offset removed per axis, per-axis RMS over all frames). Preset `thesis` on a 200 x 200 px field (20 µm, as in thesis Fig. 5-3), random walk "
             f"4 nm/frame, seed {SEED}, number of microtubules varied. e_x, e_y: the likelihood mismatch of eq. 5-1 "
             "(total-variation distance between the 2D shift likelihood marginalised over one axis and the 1D one, "
             "both per localization - a bin's log-likelihood over its number of localizations - at convergence, "
@@ -311,7 +311,7 @@ def scaling(quick: bool) -> str:
     import tracemalloc
 
     text = ["# Scaling: seconds and peak traced memory per estimator\n",
-            f"Machine: {machine()}. RMSE: ALGORITHMS.md §0 (mean offset removed per axis, per-axis RMS over all frames). Preset `dna-paint` with n_frames scaled; seconds from an untraced run, memory "
+            f"Machine: {machine()}. RMSE: docs/algorithms.md, Accuracy (mean offset removed per axis, per-axis RMS over all frames). Preset `dna-paint` with n_frames scaled; seconds from an untraced run, memory "
             "the peak of Python-traced allocations (numpy included) during a second, traced run of the same call.\n\n"]
     rows = []
     sizes = (3_000, 30_000) if quick else (3_000, 30_000, 300_000)

@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/thesis_seeds.py
 
 comparison.md runs one realisation (seed 1); this runs seeds 1-4 of the same preset and prints, per seed,
-the oracle bound, smss-bayes at its defaults and the ratio (nm, ALGORITHMS.md §0).
+the oracle bound, smss-bayes at its defaults and the ratio (nm, docs/algorithms.md, Accuracy).
 """
 
 from __future__ import annotations
