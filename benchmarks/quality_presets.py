@@ -26,6 +26,9 @@ from smlm_drift.simulate import PRESETS, simulate_preset
 
 HERE = Path(__file__).resolve().parent
 METHODS = ("rcc", "smss-bayes", "plss-tracks", "auto")
+#: The issue's targets: split-half error / true RMSE, and rms(error / calibrated std).
+RATIO_TARGET = (0.5, 2.0)
+CALIBRATION_TARGET = (0.7, 1.4)
 
 
 def _calibration(result, truth, std) -> float | None:
@@ -61,11 +64,16 @@ def main(argv: list[str] | None = None) -> int:
             ratio = None if q.rmse_estimate_nm is None else q.rmse_estimate_nm / rmse
             name = method if method != "auto" else f"auto -> {q.method}"
 
-            def f(v, spec=".2f"):
-                return "–" if v is None else format(v, spec)
+            def f(v, spec=".2f", target=None):
+                if v is None:
+                    return "–"
+                outside = target is not None and not target[0] <= v <= target[1]
+                # a value just outside its target would print as its limit: three decimals and a mark
+                return f"{v:.3f} (outside)" if outside else format(v, spec)
 
             line = (f"| {preset} | {name} | {len(sim.locs):,} | {rmse:.3f} | {f(q.rmse_estimate_nm, '.3f')} | "
-                    f"{f(ratio)} | {f(raw)} | {f(calibrated)} | {f(factor)} | {seconds:.1f} |")
+                    f"{f(ratio, target=RATIO_TARGET)} | {f(raw)} | {f(calibrated, target=CALIBRATION_TARGET)} | "
+                    f"{f(factor)} | {seconds:.1f} |")
             print(line, flush=True)
             lines.append(line)
     Path(args.output).write_text("\n".join(lines) + "\n")
