@@ -7,8 +7,10 @@ Where ``auto`` with ``quality=True`` runs both candidates anyway (robustness.py)
 the smaller split-half error.  This script measures the alternative of keeping both: the inverse-variance
 combination ``w d_smss + (1 - w) d_plss`` with ``w = E_p^-2 / (E_s^-2 + E_p^-2)`` from their split-half
 errors ``E`` (smss-bayes's weighed by ``auto.SPLIT_HALF_WEIGHT`` as the pick does): truth-free weights.
-The errors of the two methods are partly independent (their correlation ``rho`` per configuration is
-listed), which is what a combination gains from.  Lateral axes only (the RMSE convention,
+The errors of the two methods are partly independent (their correlation ``rho`` against the truth is
+listed, and the truth-free one of the two methods' half differences on the same split), which is what a
+combination gains from; the second weight, ``w = (E_p^2 - rho E_s E_p) / (E_s^2 + E_p^2 - 2 rho E_s E_p)``
+with the halves' ``rho`` (clipped to [0, 1]), is the minimum-variance one for correlated errors.  Lateral axes only (the RMSE convention,
 docs/algorithms.md, Accuracy); the robustness sweep's configurations (``robustness.draw_config``) against
 the oracle bound, and the simulation presets (seed 1) against the truth.
 """
@@ -24,6 +26,8 @@ import numpy as np
 
 from smlm_drift import drift_rmse_nm, estimate_drift
 from smlm_drift.estimators.auto import SPLIT_HALF_WEIGHT, pick_by_split_half
+from smlm_drift.estimators.quality import split_half_error
+from smlm_drift.estimators.registry import halves_options
 from smlm_drift.metrics import drift_errors_nm
 from smlm_drift.simulate import PRESETS, simulate, simulate_preset
 from smlm_drift.simulate.confounders import add_confounders
@@ -55,14 +59,34 @@ def compare(sim, reference_nm: float) -> dict:
     weighed = {m: estimates[m] * SPLIT_HALF_WEIGHT.get(m, 1.0) for m in CANDIDATES}
     inverse = {m: 1.0 / weighed[m] ** 2 for m in CANDIDATES}
     w = inverse["smss-bayes"] / sum(inverse.values())
-    combined = w * errors["smss-bayes"] + (1 - w) * errors["plss-tracks"]
+    # the same split for both methods (split_half_error's seeded default, as quality=True used): the
+    # correlation of the two methods' half differences estimates that of their errors, truth-free
+    differences = {}
+    for method, result in results.items():
+        options = halves_options(method, {}, result)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            split = split_half_error(sim.locs, result,
+                                     estimate=lambda half, m=method, o=options: estimate_drift(half, method=m, **o))
+        a_half, b_half = split.halves
+        differences[method] = (a_half.at(result.frames, axes=("x", "y"))
+                               - b_half.at(result.frames, axes=("x", "y")))
+    ds, dp = (differences[m] - differences[m].mean(axis=0) for m in CANDIDATES)
+    rho_halves = float(np.sum(ds * dp) / np.sqrt(np.sum(ds * ds) * np.sum(dp * dp)))
+    s_s, s_p = weighed["smss-bayes"], weighed["plss-tracks"]
+    w_rho = float(np.clip((s_p**2 - rho_halves * s_s * s_p) / (s_s**2 + s_p**2 - 2 * rho_halves * s_s * s_p), 0, 1))
     a, b = (errors[m] - errors[m].mean(axis=0) for m in CANDIDATES)
     rmse = {m: _rms(e) for m, e in errors.items()}
     best = min(rmse.values())
+
+    def combined(weight: float) -> float:
+        return _rms(weight * errors["smss-bayes"] + (1 - weight) * errors["plss-tracks"])
+
     return {"smss": rmse["smss-bayes"] / reference_nm, "plss": rmse["plss-tracks"] / reference_nm,
             "pick": pick, "pick_rel": rmse[pick] / reference_nm, "w_smss": w,
-            "rho": float(np.sum(a * b) / np.sqrt(np.sum(a * a) * np.sum(b * b))),
-            "combined": _rms(combined) / reference_nm, "combined_over_best": _rms(combined) / best}
+            "rho": float(np.sum(a * b) / np.sqrt(np.sum(a * a) * np.sum(b * b))), "rho_halves": rho_halves,
+            "combined": combined(w) / reference_nm, "combined_over_best": combined(w) / best,
+            "w_rho": w_rho, "combined_rho": combined(w_rho) / reference_nm, "rho_over_best": combined(w_rho) / best}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -71,16 +95,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-presets", action="store_true", help="leave the presets out")
     parser.add_argument("--output", default=str(HERE / "results" / "ensemble.md"))
     args = parser.parse_args(argv)
-    header = ("| {} | smss-bayes | plss-tracks | auto's pick | rho | w (smss-bayes) | combined | combined / best |\n"
-              "|---|---|---|---|---|---|---|---|")
+    header = ("| {} | smss-bayes | plss-tracks | auto's pick | rho (truth; halves) | w (smss-bayes) | combined | "
+              "combined / best | w with rho | combined | combined / best |\n|---|---|---|---|---|---|---|---|---|---|---|")
     lines = ["# Combining smss-bayes and plss-tracks (a measured lead)", "", __doc__.split("\n\n", 2)[2].strip(),
              "", "## Robustness sweep (RMSE / oracle)", "", header.format("seed (family)")]
-    ratios = []
+    ratios, ratios_rho = [], []
 
     def row(label: str, r: dict) -> str:
         ratios.append(r["combined_over_best"])
-        return (f"| {label} | {r['smss']:.2f} | {r['plss']:.2f} | {r['pick']} {r['pick_rel']:.2f} | {r['rho']:.2f} | "
-                f"{r['w_smss']:.2f} | {r['combined']:.2f} | {r['combined_over_best']:.2f} |")
+        ratios_rho.append(r["rho_over_best"])
+        return (f"| {label} | {r['smss']:.2f} | {r['plss']:.2f} | {r['pick']} {r['pick_rel']:.2f} | {r['rho']:.2f}; "
+                f"{r['rho_halves']:.2f} | {r['w_smss']:.2f} | {r['combined']:.2f} | {r['combined_over_best']:.2f} | "
+                f"{r['w_rho']:.2f} | {r['combined_rho']:.2f} | {r['rho_over_best']:.2f} |")
 
     for seed in range(args.configs):
         config = draw_config(seed)
@@ -89,20 +115,21 @@ def main(argv: list[str] | None = None) -> int:
         oracle = drift_rmse_nm(oracle_drift(sim), sim.truth.drift)
         lines.append(row(f"{seed} ({config['family']})", compare(sim, oracle)))
         print(lines[-1], flush=True)
-    sweep = list(ratios)
+    sweep, sweep_rho = list(ratios), list(ratios_rho)
     if not args.no_presets:
         lines += ["", "## Presets, seed 1 (RMSE in nm)", "", header.format("preset")]
         for preset in PRESETS:
             lines.append(row(preset, compare(simulate_preset(preset, rng=1), 1.0)))
             print(lines[-1], flush=True)
-    lines += ["", "## Summary", "",
-              f"- sweep: the combination beats the better of the two on {sum(r < 1 for r in sweep)} of "
-              f"{len(sweep)} configurations; combined / best median {np.median(sweep):.2f}, range "
-              f"{min(sweep):.2f}-{max(sweep):.2f}"]
-    if len(ratios) > len(sweep):
-        rest = ratios[len(sweep):]
-        lines.append(f"- presets: better than the better of the two on {sum(r < 1 for r in rest)} of {len(rest)}; "
-                     f"combined / best {min(rest):.2f}-{max(rest):.2f}")
+    lines += ["", "## Summary", ""]
+    for name, values, n_sweep in (("inverse-variance weights", ratios, len(sweep)),
+                                  ("weights with the halves' correlation", ratios_rho, len(sweep_rho))):
+        on_sweep, rest = values[:n_sweep], values[n_sweep:]
+        lines.append(f"- {name}: on the sweep better than the better of the two on {sum(r < 1 for r in on_sweep)} "
+                     f"of {len(on_sweep)} (combined / best median {np.median(on_sweep):.2f}, "
+                     f"{min(on_sweep):.2f}-{max(on_sweep):.2f})"
+                     + (f"; on the presets on {sum(r < 1 for r in rest)} of {len(rest)} ({min(rest):.2f}-{max(rest):.2f})"
+                        if rest else ""))
     Path(args.output).write_text("\n".join(lines) + "\n")
     return 0
 
