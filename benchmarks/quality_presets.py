@@ -38,6 +38,24 @@ def _calibration(result, truth, std) -> float | None:
     return float(np.sqrt(np.mean((errors / std[:, : errors.shape[1]]) ** 2)))
 
 
+def _z_row(preset: str, name: str, result, truth) -> str:
+    errors = drift_errors_nm(result, truth, axes=("z",))[:, 0]
+    rmse = float(np.sqrt(np.mean(errors**2)))
+    calibration = float(np.sqrt(np.mean((errors / result.std_nm[:, result.axes.index("z")]) ** 2)))
+    q = result.quality
+    estimate = q.rmse_estimate_z_nm
+    ratio = None if estimate is None else estimate / rmse
+
+    def f(v, target):
+        if v is None:
+            return "–"
+        return f"{v:.3f} (outside)" if not target[0] <= v <= target[1] else f"{v:.2f}"
+
+    factor = "–" if q.std_calibration_factor_z is None else f"{q.std_calibration_factor_z:.2f}"
+    return (f"| {preset} | {name} | {rmse:.3f} | {'–' if estimate is None else f'{estimate:.3f}'} | "
+            f"{f(ratio, RATIO_TARGET)} | {f(calibration, CALIBRATION_TARGET)} | {factor} |")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=None, help="override n_frames of every preset")
@@ -46,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     lines = ["# Calibration and split-half error on every preset", "", __doc__.split("\n\n", 2)[2].strip(), "",
              "| preset | method | locs | RMSE (nm) | split-half (nm) | ratio | calibration raw | calibrated | "
              "factor | seconds |", "|---|---|---|---|---|---|---|---|---|---|"]
+    z_rows: list[str] = []
     for preset in PRESETS:
         overrides = {"n_frames": args.frames} if args.frames else {}
         sim = simulate_preset(preset, rng=1, **overrides)
@@ -76,6 +95,14 @@ def main(argv: list[str] | None = None) -> int:
                     f"{f(factor)} | {seconds:.1f} |")
             print(line, flush=True)
             lines.append(line)
+            if "z" in result.axes and result.std_nm is not None:
+                z_rows.append(_z_row(preset, name, result, sim.truth.drift))
+    if z_rows:
+        lines += ["", "## z on the 3D presets", "",
+                  "The same for z alone (its own split-half error, `quality.rmse_estimate_z_nm`, and std; "
+                  "z is estimated after the lateral drift, which it does not change).", "",
+                  "| preset | method | z RMSE (nm) | z split-half (nm) | ratio | z calibration | z factor |",
+                  "|---|---|---|---|---|---|---|", *z_rows]
     Path(args.output).write_text("\n".join(lines) + "\n")
     return 0
 

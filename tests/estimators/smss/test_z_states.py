@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from smlm_drift.estimators import estimate_drift
-from smlm_drift.estimators.smss.z_states import likelihood_peaks
+from smlm_drift.estimators.smss.z_states import _smoothed_std, likelihood_peaks
 from smlm_drift.metrics import drift_rmse_per_axis_nm
 from smlm_drift.simulate import simulate
 from smlm_drift.table import LocalizationTable
@@ -190,3 +190,19 @@ def test_emission_surfaces_equal_the_brute_force_leave_event_out_sum():
     c_want, v_want = likelihood_peaks(want, pixel_nm)
     assert np.array_equal(np.isfinite(v_got), np.isfinite(v_want)) and np.isfinite(v_want).all()
     assert np.max(np.abs(c_got - c_want)) < TOL_LOG32_PEAK_NM
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_the_smoothed_z_std_is_the_posterior_of_the_smoothing_model(order):
+    """The std reported with the smoothed z drift is that of its own model (bins' peaks as Gaussian
+    measurements, ``Delta^order d ~ N(0, q)``): the diagonal of the inverse posterior precision, computed
+    densely here, within 1e-6 relative (the Kalman smoother's diffuse start differs from no prior by less)."""
+    rng = np.random.default_rng(3)
+    n, q = 60, 0.3
+    variance = rng.uniform(0.5, 4.0, n)
+    observed = rng.random(n) > 0.25
+    diff = np.diff(np.eye(n), n=order, axis=0)
+    precision = np.diag(np.where(observed, 1 / variance, 0.0)) + diff.T @ diff / q
+    dense = np.sqrt(np.diag(np.linalg.inv(precision)))
+    std = _smoothed_std(observed, np.where(observed, variance, np.inf), order=order, step_variance_nm2=q)
+    np.testing.assert_allclose(std, dense, rtol=1e-6)

@@ -158,10 +158,15 @@ def likelihood_peaks(log_e: np.ndarray, pixel_nm: float) -> tuple[np.ndarray, np
     return centre, variance
 
 
-def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray, pixel_nm: float) -> tuple[np.ndarray, int, float] | None:
+def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray,
+                pixel_nm: float) -> tuple[np.ndarray, int, float, np.ndarray] | None:
     """The bins' likelihood peaks (about `drift_nm`) smoothed under the prior Whittle's likelihood prefers
     (random walk or integrated random walk: :func:`~smlm_drift.estimators.plss.track_solver.whittle_prior`);
-    None when fewer than 8 bins have a peak.  Returns the drift (nm), the prior order and its step variance."""
+    None when fewer than 8 bins have a peak.  Returns the drift (nm), the prior order, its step variance and
+    the std of the smoothed drift (nm, per bin, :func:`_smoothed_std`: the posterior std of the same
+    model).  The std of the last grid posterior (a random-walk prior over the states, before the smoothing
+    pooled the bins' peaks under the prior Whittle prefers) was 5-7x the error of the smoothed trace on the
+    3D presets (rms(error / std) 0.15-0.20)."""
     from smlm_drift.estimators.plss.track_solver import solve_track_drift, whittle_prior
 
     centre, variance = likelihood_peaks(log_e, pixel_nm)
@@ -173,7 +178,25 @@ def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray, pixel_nm: float) -> tup
     k = np.flatnonzero(ok)
     smoothed = solve_track_drift(y[ok], 1.0 / variance[ok], k, np.zeros(len(k), dtype=np.int64), n_frames=len(y),
                                  step_variance_nm2=q, order=order)
-    return smoothed, int(order), float(q)
+    return smoothed, int(order), float(q), _smoothed_std(ok, variance, order=int(order), step_variance_nm2=float(q))
+
+
+def _smoothed_std(observed: np.ndarray, variance: np.ndarray, *, order: int, step_variance_nm2: float) -> np.ndarray:
+    """Posterior std (nm) of every bin under the prior of :func:`smooth_bins` (the same model the solve
+    uses: ``Delta^order d ~ N(0, q)`` per bin, measurements of `variance` nm^2 where `observed`): a random-walk
+    smoother for order 1, for order 2 a Kalman smoother of (drift, step) with the step as a random walk."""
+    from smlm_drift.estimators.common.kalman import kalman_smoother, random_walk_smoother
+
+    y = np.where(observed, 0.0, np.nan)  # the variances do not depend on the values
+    q = max(step_variance_nm2, 1e-12)
+    # a diffuse start, far wider than any measurement or step, but not so wide that its rounding shows
+    diffuse = 1e6 * (float(np.max(variance[observed])) + q * len(y) ** order)
+    if order == 1:
+        return np.sqrt(random_walk_smoother(y, variance, step_variance=q, prior_variance=diffuse).variance)
+    r = np.where(observed, variance, 1.0)[:, None, None]
+    out = kalman_smoother(y[:, None], A=[[1.0, 1.0], [0.0, 1.0]], C=[[1.0, 0.0]], Q=[[0.0, 0.0], [0.0, q]], R=r,
+                          x0=[0.0, 0.0], P0=np.eye(2) * diffuse)
+    return np.sqrt(out.variance[:, 0])
 
 
 def estimate_z_bins(
@@ -292,6 +315,6 @@ def estimate_z_bins(
     peaked = float(np.mean(np.isfinite(likelihood_peaks(log_e, p_s)[1])))
     smoothed = smooth_bins(drift - offset, log_e, p_s)
     if smoothed is not None:
-        drift = smoothed[0]
+        drift, std = smoothed[0], smoothed[3]
     return ZStates(drift_nm=drift, std_nm=std, step_std_nm=float(np.sqrt(step_var)), iterations=len(history),
                    drift_change_nm=history, window_nm=w * p_s, peaked_fraction=peaked)
