@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from smlm_drift.estimators import estimate_drift
-from smlm_drift.estimators.smss.z_states import _smoothed_std, likelihood_peaks
+from smlm_drift.estimators.smss.z_states import _smoothed_std, likelihood_peaks, smooth_bins
 from smlm_drift.metrics import drift_rmse_per_axis_nm
 from smlm_drift.simulate import simulate
 from smlm_drift.table import LocalizationTable
@@ -206,3 +206,27 @@ def test_the_smoothed_z_std_is_the_posterior_of_the_smoothing_model(order):
     dense = np.sqrt(np.diag(np.linalg.inv(precision)))
     std = _smoothed_std(observed, np.where(observed, variance, np.inf), order=order, step_variance_nm2=q)
     np.testing.assert_allclose(std, dense, rtol=1e-6)
+
+
+#: rms(error / std) of the smoothed z trace within these limits (the issue's calibration target).
+Z_CALIBRATION_LIMITS = (0.7, 1.4)
+
+
+def test_the_smoothed_z_std_takes_the_peaks_measured_scatter():
+    """Bins whose log-likelihood curvature claims 4x the variance their peaks really have (as the smoothed z
+    profiles do): the trace's std follows the peaks' scatter about the trace, not the curvature, and
+    rms(error / std) against the known drift is within the calibration limits (with the curvature's
+    variances it is about half of that)."""
+    rng = np.random.default_rng(7)
+    n_bins, pixel_nm, true_variance = 400, 1.0, 1.0
+    truth = 3.0 * np.sin(2 * np.pi * np.arange(n_bins) / n_bins)
+    peaks = truth + rng.normal(0.0, np.sqrt(true_variance), n_bins)
+    offsets = (np.arange(41) - 20) * pixel_nm
+    log_e = -((offsets[None, :] - peaks[:, None]) ** 2) / (2 * 4 * true_variance)
+    drift, order, q, std = smooth_bins(np.zeros(n_bins), log_e, pixel_nm)
+    error = (drift - truth) - np.mean(drift - truth)
+    calibration = float(np.sqrt(np.mean((error / std) ** 2)))
+    assert Z_CALIBRATION_LIMITS[0] <= calibration <= Z_CALIBRATION_LIMITS[1], calibration
+    claimed = _smoothed_std(np.ones(n_bins, bool), np.full(n_bins, 4 * true_variance), order=order,
+                            step_variance_nm2=q)
+    assert float(np.sqrt(np.mean((error / claimed) ** 2))) < 0.7 * calibration

@@ -163,10 +163,15 @@ def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray,
     """The bins' likelihood peaks (about `drift_nm`) smoothed under the prior Whittle's likelihood prefers
     (random walk or integrated random walk: :func:`~smlm_drift.estimators.plss.track_solver.whittle_prior`);
     None when fewer than 8 bins have a peak.  Returns the drift (nm), the prior order, its step variance and
-    the std of the smoothed drift (nm, per bin, :func:`_smoothed_std`: the posterior std of the same
-    model).  The std of the last grid posterior (a random-walk prior over the states, before the smoothing
-    pooled the bins' peaks under the prior Whittle prefers) was 5-7x the error of the smoothed trace on the
-    3D presets (rms(error / std) 0.15-0.20)."""
+    the std of the smoothed drift (nm, per bin): the posterior std of the same model
+    (:func:`_smoothed_std`) with the peaks' variances scaled to their measured scatter about the trace.
+
+    The curvature of a bin's log-likelihood over-states its peak's variance 2-4x (the z profiles are
+    smoothed by 2 z precisions; rms(peak error / its std) 0.49 / 0.61 on storm-3d / dna-paint-3d, seed 1).
+    The trace keeps the variances as they are: scaled before the prior's fit and the solve, the z error grew
+    6-21 % on both 3D presets and seeds 1-2.  The std takes the scale: rms(error / std) 0.63-0.91 there,
+    0.39-0.64 with the unscaled variances and 0.15-0.20 from the last grid posterior (a random-walk prior
+    over the states, before the smoothing pooled the bins' peaks under the prior Whittle prefers)."""
     from smlm_drift.estimators.plss.track_solver import solve_track_drift, whittle_prior
 
     centre, variance = likelihood_peaks(log_e, pixel_nm)
@@ -178,7 +183,12 @@ def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray,
     k = np.flatnonzero(ok)
     smoothed = solve_track_drift(y[ok], 1.0 / variance[ok], k, np.zeros(len(k), dtype=np.int64), n_frames=len(y),
                                  step_variance_nm2=q, order=order)
-    return smoothed, int(order), float(q), _smoothed_std(ok, variance, order=int(order), step_variance_nm2=float(q))
+    std = _smoothed_std(ok, variance, order=int(order), step_variance_nm2=float(q))
+    # the peaks' scatter about the trace measures their noise: E[(y - s)^2] = v - var(s) under the model
+    residual = y[ok] - smoothed[ok]
+    scale = float(np.sum(residual**2) / np.sum(np.maximum(variance[ok] - std[ok] ** 2, 1e-12 * variance[ok])))
+    return smoothed, int(order), float(q), _smoothed_std(ok, variance * scale, order=int(order),
+                                                         step_variance_nm2=float(q))
 
 
 def _smoothed_std(observed: np.ndarray, variance: np.ndarray, *, order: int, step_variance_nm2: float) -> np.ndarray:
