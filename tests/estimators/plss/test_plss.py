@@ -91,3 +91,29 @@ def test_plss_with_given_links():
     assert np.array_equal(np.flatnonzero(~robust.diagnostics.links_kept), np.sort(bad))
     with pytest.raises(ValueError, match="must index rows"):
         estimate_drift(locs, method="plss", links=np.array([[0, 99999]]))
+
+
+def test_a_drift_too_slow_for_the_links_is_not_a_silent_zero():
+    """Slow smooth drift (150 nm over 3000 frames) with 8 nm localizations: the frame-to-frame links cannot
+    resolve it, PEM finds nothing to predict and the trace is the model's 'no drift' (its std a few pm).
+    That must come with a warning naming the axes, the links' summed noise and another method."""
+    from smlm_drift.errors import DataSufficiencyWarning
+    from smlm_drift.simulate import simulate
+
+    slow = simulate(structure="clusters", n_clusters=60, sites_per_cluster=6, field_nm=6000, n_frames=3000,
+                    locs_per_frame=20, on_time_frames=5, sigma_nm=8, drift="smooth", drift_max_nm=150, rng=5)
+    with pytest.warns(DataSufficiencyWarning, match="no drift to follow") as caught:
+        result = estimate_drift(slow.locs, method="plss")
+    text = next(str(w.message) for w in caught if "no drift to follow" in str(w.message))
+    assert "nm)" in text and "plss-tracks" in text
+    assert drift_rmse_nm(result, slow.truth.drift) > 10.0  # nm: it did miss the drift the warning is about
+
+
+def test_a_random_walk_the_links_follow_gives_no_such_warning():
+    from smlm_drift.simulate import simulate_preset
+
+    walk = simulate_preset("thesis", rng=2, n_frames=2000)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        estimate_drift(walk.locs, method="plss")
+    assert not [w for w in caught if "no drift to follow" in str(w.message)]

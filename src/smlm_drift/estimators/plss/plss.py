@@ -14,6 +14,7 @@ sum, whose variance accumulates.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Annotated
@@ -22,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from smlm_drift.drift import DriftResult
+from smlm_drift.errors import DataSufficiencyWarning
 from smlm_drift.estimators.common.contract import options_contract
 from smlm_drift.estimators.common.defaults import (
     estimation_axes,
@@ -146,6 +148,28 @@ def _smooth_relative(obs: LinkObservations, axis: int, checkpoint: Callable[[], 
                                               "innovation_var": s}
 
 
+#: An identified process noise Q at most this fraction of a link's displacement variance is PEM's floor: the
+#: links showed no relative drift to predict (measured: 1e-9 nm^2 on slow smooth drift, where the thesis
+#: preset's random walk gives 12-14 nm^2 against 194 nm^2 per link).
+UNPREDICTABLE_Q_FRACTION = 1e-6
+
+
+def _warn_unpredictable(obs: LinkObservations, identified: dict, axes: tuple[str, ...]) -> None:
+    """Warn when PEM found nothing to predict on an axis: the trace there is the model's prior (no drift),
+    and a drift too slow for frame-to-frame links to resolve (their noise summed over the run) is possible."""
+    flat = []
+    for j, axis in enumerate(axes):
+        q, r_link = identified[axis]["Q"], identified[axis]["R_link"]
+        observed = obs.m > 0
+        if observed.sum() >= 3 and q <= UNPREDICTABLE_Q_FRACTION * r_link:
+            flat.append(f"{axis} (±{np.sqrt(np.sum(r_link / obs.m[observed])):.0f} nm)")
+    if flat:
+        warnings.warn(f"plss: the consecutive-frame links show no drift to follow on {', '.join(flat)}: their noise "
+                      "summed over the run (in brackets) hides any slow drift, so the trace there is the model's "
+                      "'no drift' and its std is not a measurement; use plss-tracks or smss-bayes, which compare "
+                      "positions across many frames", DataSufficiencyWarning, stacklevel=3)
+
+
 @options_contract()
 def estimate_drift_plss(
     locs: LocalizationTable,
@@ -225,6 +249,7 @@ def estimate_drift_plss(
         report(progress, j + 1, len(axes), f"plss: identified and smoothed {axis}")
     drift = np.vstack([np.zeros((1, len(axes))), np.cumsum(relative, axis=0)])
     std = np.sqrt(np.vstack([np.zeros((1, len(axes))), np.cumsum(rel_var, axis=0)]))
+    _warn_unpredictable(obs, identified, axes)
     return DriftResult(
         frames=frames, drift_nm=drift, axes=axes, std_nm=std, method="plss", parameters=params,
         diagnostics=PlssDiagnostics(links=links, links_kept=obs.kept, links_per_frame=obs.m, identified=identified),
