@@ -170,7 +170,7 @@ def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray,
     smoothed by 2 z precisions; rms(peak error / its std) 0.49 / 0.61 on storm-3d / dna-paint-3d, seed 1).
     The trace keeps the variances as they are: scaled before the prior's fit and the solve, the z error grew
     6-21 % on both 3D presets and seeds 1-2.  The std takes the scale: rms(error / std) 0.63-0.91 there,
-    0.39-0.64 with the unscaled variances and 0.15-0.20 from the last grid posterior (a random-walk prior
+    0.38-0.64 with the unscaled variances and 0.15-0.20 from the last grid posterior (a random-walk prior
     over the states, before the smoothing pooled the bins' peaks under the prior Whittle prefers)."""
     from smlm_drift.estimators.plss.track_solver import solve_track_drift, whittle_prior
 
