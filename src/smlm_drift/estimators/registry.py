@@ -301,7 +301,9 @@ def halves_options(name: str, options: dict[str, Any], result: DriftResult) -> d
     half = dict(options)
     allowed = {o.name for o in method_options(name)}
     if "stage_bump_frames" in allowed and options.get("stage_bump_frames") is None:
-        half["stage_bump_frames"] = [b["frame"] for b in result.parameters.get("stage_bumps", [])]
+        # with their vectors: a jump beyond the link radius is measured near the full data's vector
+        half["stage_bump_frames"] = [{k: b[k] for k in ("frame", "vector_nm") if k in b}
+                                     for b in result.parameters.get("stage_bumps", [])]
     for key in HALVES_INHERIT.get(name, ()):
         value = result.parameters.get(key)
         if options.get(key) is None and value is not None:

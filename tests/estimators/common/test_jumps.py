@@ -1,5 +1,7 @@
 """Stage bumps: link breaks, displaced links, the jump's size, and plss-tracks and smss-bayes following them."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -11,6 +13,9 @@ from smlm_drift.simulate.confounders import add_confounders
 
 #: A jump measured from the displacements of ~10 revisited sites (5 nm error): within this of the truth (nm).
 TOL_JUMP_NM = 1.5
+#: A known jump without links across, measured in half the data near a vector 7 nm off, by the peak of the
+#: windows' displacements (bins of 2 sigma = 12 nm there): within 1.5 bins (nm; measured 13.6).
+JUMP_MEASURED_NM = 18.0
 #: RMSE (nm) on DNA-PAINT-like data with a 40 nm bump, per method (measured before stage bumps were found /
 #: since / on the same data without the bump: plss-tracks 1.24 / 0.60 / 0.58, smss-bayes 1.05 / 0.69 / 0.68).
 TOL_BUMP_RMSE_NM = {"plss-tracks": 0.9, "smss-bayes": 0.85}
@@ -126,9 +131,10 @@ def test_the_halves_of_the_error_estimate_follow_the_full_datas_bumps(bumped, re
     _, sim = bumped
     calls = record_options("plss-tracks", "stage_bump_frames")
     result = estimate_drift(sim.locs, method="plss-tracks", quality=True)
-    found = [b["frame"] for b in result.parameters["stage_bumps"]]
+    found = [{"frame": b["frame"], "vector_nm": b["vector_nm"]} for b in result.parameters["stage_bumps"]]
     assert len(found) == 1
-    assert calls == [None, found, found]  # the full run searches; each half measures the bump there
+    # the full run searches; each half measures the bump there, near the full data's vector
+    assert calls == [None, found, found]
 
 
 def test_the_bumps_are_listed_in_the_files_frame_numbering():
@@ -153,3 +159,42 @@ def test_bump_frames_that_are_no_frame_numbers_are_refused_with_the_option_named
     _, sim = bumped
     with pytest.raises(ValueError, match=r"stage_bump_frames must be a sequence of whole frame numbers"):
         estimate_drift(sim.locs, method=method, stage_bump_frames=bad)
+
+
+def test_a_known_jump_beyond_the_link_radius_is_measured_near_its_given_vector():
+    """A 112 nm jump on clustered sites (8 nm precision; the link radius ~30 nm, so no link crosses it):
+    a half of the data searched over +-300 nm finds a chance shift between clusters instead; given the
+    full data's vector it measures the jump near the truth (to its histogram's resolution).  Also checked through the
+    split-half error: its ratio to the true RMSE stays within [0.5, 2] (4.4x for plss-tracks before)."""
+    from smlm_drift.estimators.common.defaults import median_uncertainty_nm
+    from smlm_drift.estimators.quality.split_half import split_events
+    from smlm_drift.estimators.smss.bayes_defaults import consecutive_links
+    from smlm_drift.simulate import simulate
+
+    sim = simulate(structure="clusters", n_clusters=60, sites_per_cluster=6, field_nm=6000, n_frames=2000,
+                   locs_per_frame=20, on_time_frames=5, sigma_nm=6, drift="step", drift_max_nm=100, rng=12)
+    truth = sim.truth.drift.drift_nm
+    jump = truth[1000] - truth[999]
+    half = sim.locs.take(~split_events(sim.locs, rng=0)[0])
+    pos, index = half.positions_nm(("x", "y")), half.frame - half.first_frame
+    links, sigma = consecutive_links(half), median_uncertainty_nm(half)
+    blind = stage_jumps(pos, index, links, n_frames=half.n_frames, sigma_nm=sigma, at_frames=[1000])
+    assert not blind or np.hypot(*(np.array(blind[0].vector_nm) - jump)) > 20.0  # what went wrong before
+    given = stage_jumps(pos, index, links, n_frames=half.n_frames, sigma_nm=sigma, at_frames=[1000],
+                        near_nm={1000: (jump[0] + 5.0, jump[1] - 5.0)})
+    assert len(given) == 1 and np.hypot(*(np.array(given[0].vector_nm) - jump)) < JUMP_MEASURED_NM
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(sim.locs, method="plss-tracks", quality=True)
+    ratio = result.quality.rmse_estimate_nm / drift_rmse_nm(result, sim.truth.drift)
+    assert 0.5 <= ratio <= 2.0, ratio
+
+
+def test_bump_entries_may_carry_their_vector():
+    from smlm_drift.estimators.common.jumps import bump_frame_indices, bump_vectors_nm
+
+    entries = [1305, {"frame": 2000, "vector_nm": [12.0, -3.5]}, {"frame": 40}]
+    assert list(bump_frame_indices(entries, first_frame=5)) == [1300, 1995, 35]
+    assert bump_vectors_nm(entries, first_frame=5) == {1995: (12.0, -3.5)}
+    with pytest.raises(ValueError, match="stage_bump_frames"):
+        bump_frame_indices([{"frame": 10, "vector_nm": [1.0]}], first_frame=0)

@@ -23,7 +23,7 @@ from smlm_drift.estimators.common.linking import default_link_radius_nm, resolve
 __all__ = ["StageJump", "jump_steps_nm", "link_break_frames", "displaced_link_frames", "jump_vector_nm", "stage_jumps",
            "BREAK_LINK_FRACTION", "MIN_EXPECTED_LINKS", "DISPLACEMENT_SIGNIFICANCE", "JUMP_WINDOW_FRAMES",
            "MIN_JUMP_PAIRS", "JUMP_PEAK_RATIO", "JUMP_DOMINANCE", "MIN_JUMP_SIGMAS", "JUMP_SEARCH_NM",
-           "stage_bumps_text", "bump_frame_indices", "RowsByKey"]
+           "stage_bumps_text", "bump_frame_indices", "bump_vectors_nm", "RowsByKey"]
 
 #: A frame pair is a link break when it has at most this fraction of the links its neighbours predict ...
 BREAK_LINK_FRACTION = 0.2
@@ -180,7 +180,8 @@ def jump_vector_nm(positions_nm: np.ndarray, frame_index: np.ndarray, frame: int
 
 def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.ndarray, *, n_frames: int,
                 sigma_nm: float, search_nm: float = JUMP_SEARCH_NM,
-                at_frames: npt.ArrayLike | None = None) -> list[StageJump]:
+                at_frames: npt.ArrayLike | None = None,
+                near_nm: dict[int, tuple[float, float]] | None = None) -> list[StageJump]:
     """The jumps at the link breaks (:func:`link_break_frames`) and displaced links
     (:func:`displaced_link_frames`) that measure (:func:`jump_vector_nm`, bins of 2 `sigma_nm`) at least
     ``MIN_JUMP_SIGMAS`` `sigma_nm` and as many standard deviations of a random walk's motion between the
@@ -191,15 +192,20 @@ def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.nda
     `at_frames` (frame indices): jumps known to be there, measured without the tests of their existence
     (the halves of a split measure the full data's jumps: half the links miss some of them).  The mean
     displacement of at least ``MIN_LINKS_ACROSS`` links across (of one, for a known jump) measures a jump,
-    confirmed by the peak of the windows' displacements when searched; without them the peak does."""
+    confirmed by the peak of the windows' displacements when searched; without them the peak does, for a
+    known jump with a vector in `near_nm` (frame index -> (x, y) nm: the full data's, for a half) the peak
+    within ``LINKED_SEARCH_SIGMAS`` `sigma_nm` of that vector first.  A jump longer than the link radius has
+    no link across; searched over ``±search_nm``, half the data's peak can be a chance shift between
+    clusters (a 115 nm jump: 108 pairs at a chance shift against 81 at the jump)."""
     if at_frames is not None:
         pair = RowsByKey(frame_index[links[:, 0]])  # the links across each frame pair
         frame_rows = RowsByKey(frame_index)  # the localizations of each frame
         known = np.unique(np.asarray(at_frames, dtype=np.int64))
+        near_nm = near_nm or {}
         return [j for frame in known[(known >= 1) & (known < n_frames)]
                 if (j := _measured_jump(positions_nm, frame_index, links[pair.rows(frame - 1, frame)], int(frame),
                                         sigma_nm=sigma_nm, search_nm=search_nm, confirm=False,
-                                        frame_rows=frame_rows)) is not None]
+                                        frame_rows=frame_rows, near_nm=near_nm.get(int(frame)))) is not None]
     candidates = np.union1d(link_break_frames(frame_index, links, n_frames=n_frames),
                             displaced_link_frames(positions_nm, frame_index, links, n_frames=n_frames, sigma_nm=sigma_nm))
     if len(candidates) == 0:
@@ -232,7 +238,8 @@ def stage_jumps(positions_nm: np.ndarray, frame_index: np.ndarray, links: np.nda
 
 
 def _measured_jump(positions_nm: np.ndarray, frame_index: np.ndarray, across: np.ndarray, frame: int, *,
-                   sigma_nm: float, search_nm: float, confirm: bool, frame_rows: RowsByKey) -> StageJump | None:
+                   sigma_nm: float, search_nm: float, confirm: bool, frame_rows: RowsByKey,
+                   near_nm: tuple[float, float] | None = None) -> StageJump | None:
     """The jump into `frame` from the links `across` it (their mean displacement, when at least
     ``MIN_LINKS_ACROSS``, or one for a known jump; with `confirm`, only where the windows' displacement
     peak lies within ``LINKED_SEARCH_SIGMAS`` `sigma_nm` of it), else the peak within `search_nm`; None:
@@ -246,8 +253,14 @@ def _measured_jump(positions_nm: np.ndarray, frame_index: np.ndarray, across: np
         # the peak confirms a jump; the links measure it closer than its bins
         return StageJump(frame=frame, vector_nm=(float(centre[0]), float(centre[1])),
                          n_pairs=0 if found is None else found[1])
-    found = jump_vector_nm(positions_nm, frame_index, frame, search_nm=search_nm, bin_nm=2.0 * sigma_nm,
-                           frame_rows=frame_rows)
+    found = None
+    if near_nm is not None:  # a known jump's vector: its peak there, not a chance one further away
+        found = jump_vector_nm(positions_nm, frame_index, frame, search_nm=LINKED_SEARCH_SIGMAS * sigma_nm,
+                               bin_nm=2.0 * sigma_nm, centre_nm=np.asarray(near_nm, dtype=float),
+                               frame_rows=frame_rows)
+    if found is None:
+        found = jump_vector_nm(positions_nm, frame_index, frame, search_nm=search_nm, bin_nm=2.0 * sigma_nm,
+                               frame_rows=frame_rows)
     if found is None:
         return None
     return StageJump(frame=frame, vector_nm=(float(found[0][0]), float(found[0][1])), n_pairs=found[1])
@@ -261,16 +274,42 @@ def jump_steps_nm(jumps: list[StageJump], n_frames: int) -> np.ndarray:
     return step
 
 
+def _is_frame(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _bump_entries(stage_bump_frames) -> list[tuple[int, tuple[float, float] | None]]:
+    """``(frame, vector or None)`` of every entry of the option ``stage_bump_frames``: a whole frame number,
+    or a mapping with ``"frame"`` and optionally ``"vector_nm"`` (x, y), as a result's
+    ``parameters["stage_bumps"]`` lists them; ``ValueError`` naming the option for anything else."""
+    entries = []
+    for v in (stage_bump_frames if isinstance(stage_bump_frames, (list, tuple, np.ndarray)) else [stage_bump_frames]):
+        vector = v.get("vector_nm") if isinstance(v, dict) else None
+        frame = v.get("frame") if isinstance(v, dict) else v
+        ok = _is_frame(frame) and (vector is None or (np.shape(vector) == (2,) and np.all(np.isfinite(vector))))
+        if not ok:
+            raise ValueError(f"stage_bump_frames must be a sequence of whole frame numbers (the data's 0-based "
+                             f"frames) or of a result's stage_bumps entries ({{'frame': ..., 'vector_nm': [x, y]}}), "
+                             f"got {stage_bump_frames!r}; pass e.g. [1305], [] for no bumps, or None to find them")
+        entries.append((int(frame), None if vector is None else (float(vector[0]), float(vector[1]))))
+    return entries
+
+
 def bump_frame_indices(stage_bump_frames, *, first_frame: int) -> np.ndarray | None:
-    """The option ``stage_bump_frames`` (frames in the data's numbering, or None) as frame indices from
-    `first_frame`; ``ValueError`` naming the option for anything but whole numbers."""
+    """The option ``stage_bump_frames`` (frames in the data's numbering, or entries of a result's
+    ``parameters["stage_bumps"]``; or None) as frame indices from `first_frame`; ``ValueError`` naming the
+    option for anything else."""
     if stage_bump_frames is None:
         return None
-    values = np.atleast_1d(np.asarray(stage_bump_frames, dtype=object))
-    if values.ndim != 1 or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in values):
-        raise ValueError(f"stage_bump_frames must be a sequence of whole frame numbers (the data's 0-based frames), "
-                         f"got {stage_bump_frames!r}; pass e.g. [1305], [] for no bumps, or None to find them")
-    return values.astype(np.int64) - int(first_frame)
+    return np.array([f for f, _ in _bump_entries(stage_bump_frames)], dtype=np.int64) - int(first_frame)
+
+
+def bump_vectors_nm(stage_bump_frames, *, first_frame: int) -> dict[int, tuple[float, float]]:
+    """The jump vectors (x, y nm) the option ``stage_bump_frames`` gives, by frame index from `first_frame`
+    (entries with a ``"vector_nm"``: a known jump is measured near it when no link crosses it)."""
+    if stage_bump_frames is None:
+        return {}
+    return {f - int(first_frame): v for f, v in _bump_entries(stage_bump_frames) if v is not None}
 
 
 def stage_bumps_text(parameters: dict, *, frame_origin: int = 0) -> str | None:

@@ -30,7 +30,7 @@ from smlm_drift.estimators.common.defaults import (
     validate_count,
     validate_positive,
 )
-from smlm_drift.estimators.common.jumps import bump_frame_indices, jump_steps_nm, stage_jumps
+from smlm_drift.estimators.common.jumps import bump_frame_indices, bump_vectors_nm, jump_steps_nm, stage_jumps
 from smlm_drift.estimators.common.labels import count_distinct
 from smlm_drift.estimators.common.linking import (
     FrameOrder,
@@ -209,11 +209,13 @@ def estimate_drift_plss_tracks(
         Also estimate z (default: when the table has z): after the lateral drift and without changing it,
         by the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`), with the
         data's axial precision.
-    stage_bump_frames : sequence of int, optional
+    stage_bump_frames : sequence of int or of dict, optional
         Frames (the data's numbering) into which the stage jumped: the jumps are measured there instead of
-        searched for (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`); empty: no bumps.  Default:
-        found from the links.  The split-half error estimate gives its halves the full data's (half the
-        links miss some bumps, and a half that does not follow one errs by it).
+        searched for (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`); empty: no bumps.  Entries may
+        be a result's ``parameters["stage_bumps"]`` items (``frame`` and ``vector_nm``): a jump no link
+        crosses is then measured near that vector.  Default: found from the links.  The split-half error
+        estimate gives its halves the full data's, with their vectors (half the links miss some bumps, and a
+        half that does not follow one errs by it).
     lateral_prior : sequence of (float, int), optional
         The prior of x and of y, used as given instead of learned: per axis its step std per frame (nm)
         and its order (1: random walk, 2: smooth, an integrated random walk), as in the result's
@@ -282,7 +284,7 @@ def estimate_drift_plss_tracks(
     # measured on the uncorrected positions: the first pass spread each jump over its segment, so the
     # corrected ones show only part of it (the drift's own motion over the windows is a few nm at most)
     found = stage_jumps(data.pos, data.frame_index, links, n_frames=data.n_frames, sigma_nm=sigma,
-                        at_frames=known_bumps)
+                        at_frames=known_bumps, near_nm=bump_vectors_nm(stage_bump_frames, first_frame=locs.first_frame))
     if found:  # the first pass again without the jumps (they blur its segments), the jumps added back
         drift, first = _with_jumps(locs, first_pass, drift, first, frames, found, progress)
         corrected = corrected_positions(data, drift)
@@ -321,7 +323,8 @@ def estimate_drift_plss_tracks(
         parameters={"link_radius_nm": float(radius), "max_gap_frames": int(max_gap_frames), "bridged_gap_frames": gap,
                     "site_radius_nm": site_radius, "step_std_nm": [float(np.sqrt(v)) for v in q],
                     "prior_order": [int(o) for o in order],
-                    "stage_bumps": [{"frame": int(frames[j.frame]), "size_nm": float(np.hypot(*j.vector_nm))}
+                    "stage_bumps": [{"frame": int(frames[j.frame]), "size_nm": float(np.hypot(*j.vector_nm)),
+                                     "vector_nm": [float(v) for v in j.vector_nm]}
                                     for j in found],
                     "first_pass": first_pass if isinstance(first_pass, str) else first_pass.method,
                     "first_pass_segment_frames": None if first is None else first.parameters.get("segment_frames"),

@@ -43,7 +43,7 @@ from smlm_drift.estimators.common.defaults import (
 )
 from smlm_drift.estimators.common.grid import make_grid
 from smlm_drift.estimators.common.interpolate import segments_to_frames
-from smlm_drift.estimators.common.jumps import bump_frame_indices, jump_steps_nm, stage_jumps
+from smlm_drift.estimators.common.jumps import bump_frame_indices, bump_vectors_nm, jump_steps_nm, stage_jumps
 from smlm_drift.estimators.common.linking import (
     FrameOrder,
     default_link_radius_nm,
@@ -144,7 +144,8 @@ def _without_stage_bumps(locs: LocalizationTable, progress: Progress = None, *, 
     report(progress, 1, 2, f"{METHOD}: stage bumps")
     jumps = stage_jumps(locs.positions_nm(("x", "y")), locs.frame - locs.first_frame, links,
                         n_frames=len(frames), sigma_nm=median_uncertainty_nm(locs),
-                        at_frames=bump_frame_indices(at_frames, first_frame=locs.first_frame))
+                        at_frames=bump_frame_indices(at_frames, first_frame=locs.first_frame),
+                        near_nm=bump_vectors_nm(at_frames, first_frame=locs.first_frame))
     if not jumps:
         return locs, [], links
     step = DriftResult(frames=frames, drift_nm=jump_steps_nm(jumps, len(frames)), axes=("x", "y"))
@@ -283,11 +284,13 @@ def estimate_drift_smss_bayes(
         Also estimate z (default: when the table has z): with the lateral drift fixed, a forward–backward
         over z shifts of every bin against the xy-corrected z profiles, started from the same smoother on
         long bins, with the data's z precision (:mod:`~smlm_drift.estimators.smss.z_states`).
-    stage_bump_frames : sequence of int, optional
+    stage_bump_frames : sequence of int or of dict, optional
         Frames (the data's numbering) into which the stage jumped: the jumps are measured there instead of
-        searched for (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`); empty: no bumps.  Default:
-        found from the links.  The split-half error estimate gives its halves the full data's (half the
-        links miss some bumps, and a half that does not follow one errs by it).
+        searched for (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`); empty: no bumps.  Entries may
+        be a result's ``parameters["stage_bumps"]`` items (``frame`` and ``vector_nm``): a jump no link
+        crosses is then measured near that vector.  Default: found from the links.  The split-half error
+        estimate gives its halves the full data's, with their vectors (half the links miss some bumps, and a
+        half that does not follow one errs by it).
     progress : callable(done, total[, phase]), optional
         Called after each EM iteration; raise from it to cancel.
 
@@ -392,7 +395,8 @@ def estimate_drift_smss_bayes(
     grid_nm = problem.grid.pixel_nm
     parameters.update({"background_singles_ratio": singles_ratio, "background_left_out": len(full) - len(locs)
                        if singles_ratio > BACKGROUND_SINGLES_EXCESS else 0})
-    parameters["stage_bumps"] = [{"frame": int(frames[j.frame]), "size_nm": float(np.hypot(*j.vector_nm))}
+    parameters["stage_bumps"] = [{"frame": int(frames[j.frame]), "size_nm": float(np.hypot(*j.vector_nm)),
+                                  "vector_nm": [float(v) for v in j.vector_nm]}
                                  for j in jumps]
     parameters.update({"window_half_width_nm": window_used * grid_nm,
                        "step_std_nm": [float(v * grid_nm) for v in state.sigma_px], "step_source": state.step_source})
