@@ -46,14 +46,18 @@ def _z_row(preset: str, name: str, result, truth) -> str:
     estimate = q.rmse_estimate_z_nm
     ratio = None if estimate is None else estimate / rmse
 
-    def f(v, target):
-        if v is None:
-            return "–"
-        return f"{v:.3f} (outside)" if not target[0] <= v <= target[1] else f"{v:.2f}"
+    return (f"| {preset} | {name} | {rmse:.3f} | {_fmt(estimate, '.3f')} | {_fmt(ratio, target=RATIO_TARGET)} | "
+            f"{_fmt(calibration, target=CALIBRATION_TARGET)} | {_fmt(q.std_calibration_factor_z)} |")
 
-    factor = "–" if q.std_calibration_factor_z is None else f"{q.std_calibration_factor_z:.2f}"
-    return (f"| {preset} | {name} | {rmse:.3f} | {'–' if estimate is None else f'{estimate:.3f}'} | "
-            f"{f(ratio, RATIO_TARGET)} | {f(calibration, CALIBRATION_TARGET)} | {factor} |")
+
+def _fmt(value: float | None, spec: str = ".2f", target: tuple[float, float] | None = None) -> str:
+    """A table cell: "–" for None; a value outside `target` with three decimals and a mark (it would
+    print as its limit)."""
+    if value is None:
+        return "–"
+    if target is not None and not target[0] <= value <= target[1]:
+        return f"{value:.3f} (outside)"
+    return format(value, spec)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -83,16 +87,9 @@ def main(argv: list[str] | None = None) -> int:
             ratio = None if q.rmse_estimate_nm is None else q.rmse_estimate_nm / rmse
             name = method if method != "auto" else f"auto -> {q.method}"
 
-            def f(v, spec=".2f", target=None):
-                if v is None:
-                    return "–"
-                outside = target is not None and not target[0] <= v <= target[1]
-                # a value just outside its target would print as its limit: three decimals and a mark
-                return f"{v:.3f} (outside)" if outside else format(v, spec)
-
-            line = (f"| {preset} | {name} | {len(sim.locs):,} | {rmse:.3f} | {f(q.rmse_estimate_nm, '.3f')} | "
-                    f"{f(ratio, target=RATIO_TARGET)} | {f(raw)} | {f(calibrated, target=CALIBRATION_TARGET)} | "
-                    f"{f(factor)} | {seconds:.1f} |")
+            line = (f"| {preset} | {name} | {len(sim.locs):,} | {rmse:.3f} | {_fmt(q.rmse_estimate_nm, '.3f')} | "
+                    f"{_fmt(ratio, target=RATIO_TARGET)} | {_fmt(raw)} | "
+                    f"{_fmt(calibrated, target=CALIBRATION_TARGET)} | {_fmt(factor)} | {seconds:.1f} |")
             print(line, flush=True)
             lines.append(line)
             if "z" in result.axes and result.std_nm is not None:

@@ -23,7 +23,7 @@ from smlm_drift.estimators.common.linking import default_link_radius_nm, resolve
 __all__ = ["StageJump", "jump_steps_nm", "link_break_frames", "displaced_link_frames", "jump_vector_nm", "stage_jumps",
            "BREAK_LINK_FRACTION", "MIN_EXPECTED_LINKS", "DISPLACEMENT_SIGNIFICANCE", "JUMP_WINDOW_FRAMES",
            "MIN_JUMP_PAIRS", "JUMP_PEAK_RATIO", "JUMP_DOMINANCE", "MIN_JUMP_SIGMAS", "JUMP_SEARCH_NM",
-           "stage_bumps_text", "bump_frame_indices", "bump_vectors_nm", "RowsByKey"]
+           "stage_bumps_text", "stage_bumps_parameters", "bump_frame_indices", "bump_vectors_nm", "RowsByKey"]
 
 #: A frame pair is a link break when it has at most this fraction of the links its neighbours predict ...
 BREAK_LINK_FRACTION = 0.2
@@ -310,6 +310,13 @@ def bump_vectors_nm(stage_bump_frames, *, first_frame: int) -> dict[int, tuple[f
     if stage_bump_frames is None:
         return {}
     return {f - int(first_frame): v for f, v in _bump_entries(stage_bump_frames) if v is not None}
+
+
+def stage_bumps_parameters(jumps: list[StageJump], frames: np.ndarray) -> list[dict]:
+    """A result's ``parameters["stage_bumps"]``: per jump its frame (the data's numbering, from `frames`,
+    the result's frames), size and vector (nm); entries the option ``stage_bump_frames`` accepts back."""
+    return [{"frame": int(frames[j.frame]), "size_nm": float(np.hypot(*j.vector_nm)),
+             "vector_nm": [float(v) for v in j.vector_nm]} for j in jumps]
 
 
 def stage_bumps_text(parameters: dict, *, frame_origin: int = 0) -> str | None:

@@ -157,11 +157,13 @@ UNPREDICTABLE_Q_FRACTION = 1e-6
 def _warn_unpredictable(obs: LinkObservations, identified: dict, axes: tuple[str, ...]) -> None:
     """Warn when PEM found nothing to predict on an axis: the trace there is the model's prior (no drift),
     and a drift too slow for frame-to-frame links to resolve (their noise summed over the run) is possible."""
+    observed = obs.m > 0
+    if observed.sum() < 3:
+        return
     flat = []
-    for j, axis in enumerate(axes):
+    for axis in axes:
         q, r_link = identified[axis]["Q"], identified[axis]["R_link"]
-        observed = obs.m > 0
-        if observed.sum() >= 3 and q <= UNPREDICTABLE_Q_FRACTION * r_link:
+        if q <= UNPREDICTABLE_Q_FRACTION * r_link:
             flat.append(f"{axis} (±{np.sqrt(np.sum(r_link / obs.m[observed])):.0f} nm)")
     if flat:
         warnings.warn(f"plss: the consecutive-frame links show no drift to follow on {', '.join(flat)}: their noise "

@@ -30,7 +30,13 @@ from smlm_drift.estimators.common.defaults import (
     validate_count,
     validate_positive,
 )
-from smlm_drift.estimators.common.jumps import bump_frame_indices, bump_vectors_nm, jump_steps_nm, stage_jumps
+from smlm_drift.estimators.common.jumps import (
+    bump_frame_indices,
+    bump_vectors_nm,
+    jump_steps_nm,
+    stage_bumps_parameters,
+    stage_jumps,
+)
 from smlm_drift.estimators.common.labels import count_distinct
 from smlm_drift.estimators.common.linking import (
     FrameOrder,
@@ -323,9 +329,7 @@ def estimate_drift_plss_tracks(
         parameters={"link_radius_nm": float(radius), "max_gap_frames": int(max_gap_frames), "bridged_gap_frames": gap,
                     "site_radius_nm": site_radius, "step_std_nm": [float(np.sqrt(v)) for v in q],
                     "prior_order": [int(o) for o in order],
-                    "stage_bumps": [{"frame": int(frames[j.frame]), "size_nm": float(np.hypot(*j.vector_nm)),
-                                     "vector_nm": [float(v) for v in j.vector_nm]}
-                                    for j in found],
+                    "stage_bumps": stage_bumps_parameters(found, frames),
                     "first_pass": first_pass if isinstance(first_pass, str) else first_pass.method,
                     "first_pass_segment_frames": None if first is None else first.parameters.get("segment_frames"),
                     "max_iter": int(max_iter), "tol_nm": float(tol_nm), "estimate_z": "z" in axes, **z_parameters},

@@ -43,7 +43,13 @@ from smlm_drift.estimators.common.defaults import (
 )
 from smlm_drift.estimators.common.grid import make_grid
 from smlm_drift.estimators.common.interpolate import segments_to_frames
-from smlm_drift.estimators.common.jumps import bump_frame_indices, bump_vectors_nm, jump_steps_nm, stage_jumps
+from smlm_drift.estimators.common.jumps import (
+    bump_frame_indices,
+    bump_vectors_nm,
+    jump_steps_nm,
+    stage_bumps_parameters,
+    stage_jumps,
+)
 from smlm_drift.estimators.common.linking import (
     FrameOrder,
     default_link_radius_nm,
@@ -395,9 +401,7 @@ def estimate_drift_smss_bayes(
     grid_nm = problem.grid.pixel_nm
     parameters.update({"background_singles_ratio": singles_ratio, "background_left_out": len(full) - len(locs)
                        if singles_ratio > BACKGROUND_SINGLES_EXCESS else 0})
-    parameters["stage_bumps"] = [{"frame": int(frames[j.frame]), "size_nm": float(np.hypot(*j.vector_nm)),
-                                  "vector_nm": [float(v) for v in j.vector_nm]}
-                                 for j in jumps]
+    parameters["stage_bumps"] = stage_bumps_parameters(jumps, frames)
     parameters.update({"window_half_width_nm": window_used * grid_nm,
                        "step_std_nm": [float(v * grid_nm) for v in state.sigma_px], "step_source": state.step_source})
     diagnostics = SmssDiagnostics(bin_centres=centres, bin_drift_nm=drift_bins, drift_change_nm=history,
