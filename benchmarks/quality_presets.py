@@ -29,6 +29,8 @@ METHODS = ("rcc", "smss-bayes", "plss-tracks", "auto")
 #: The issue's targets: split-half error / true RMSE, and rms(error / calibrated std).
 RATIO_TARGET = (0.5, 2.0)
 CALIBRATION_TARGET = (0.7, 1.4)
+#: The 3D presets again with a focus jitter (``z_jitter_step_nm``, nm per frame) on their smooth focus drift.
+Z_JITTER_STEP_NM = 0.3
 
 
 def _calibration(result, truth, std) -> float | None:
@@ -47,7 +49,8 @@ def _z_row(preset: str, name: str, result, truth) -> str:
     ratio = None if estimate is None else estimate / rmse
 
     return (f"| {preset} | {name} | {rmse:.3f} | {_fmt(estimate, '.3f')} | {_fmt(ratio, target=RATIO_TARGET)} | "
-            f"{_fmt(calibration, target=CALIBRATION_TARGET)} | {_fmt(q.std_calibration_factor_z)} |")
+            f"{_fmt(calibration, target=CALIBRATION_TARGET)} | {_fmt(q.std_calibration_factor_z)} | "
+            f"{result.parameters.get('z_prior', '–')} |")
 
 
 def _fmt(value: float | None, spec: str = ".2f", target: tuple[float, float] | None = None) -> str:
@@ -94,12 +97,30 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(line)
             if "z" in result.axes and result.std_nm is not None:
                 z_rows.append(_z_row(preset, name, result, sim.truth.drift))
+    jitter_rows: list[str] = []
+    for preset in (p for p in PRESETS if PRESETS[p].get("three_d")):
+        overrides = {"n_frames": args.frames} if args.frames else {}
+        sim = simulate_preset(preset, rng=1, z_jitter_step_nm=Z_JITTER_STEP_NM, **overrides)
+        for method in ("smss-bayes", "plss-tracks"):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                result = estimate_drift(sim.locs, method=method, quality=True)
+            row = _z_row(f"{preset} + jitter", method, result, sim.truth.drift)
+            print(row, flush=True)
+            jitter_rows.append(row)
+    header = ["| preset | method | z RMSE (nm) | z split-half (nm) | ratio | z calibration | z factor | z prior |",
+              "|---|---|---|---|---|---|---|---|"]
     if z_rows:
         lines += ["", "## z on the 3D presets", "",
                   "The same for z alone (its own split-half error, `quality.rmse_estimate_z_nm`, and std; "
-                  "z is estimated after the lateral drift, which it does not change).", "",
-                  "| preset | method | z RMSE (nm) | z split-half (nm) | ratio | z calibration | z factor |",
-                  "|---|---|---|---|---|---|---|", *z_rows]
+                  "z is estimated after the lateral drift, which it does not change).", "", *header, *z_rows]
+    if jitter_rows:
+        lines += ["", "## z with a focus jitter", "",
+                  f"The 3D presets with a random walk of {Z_JITTER_STEP_NM} nm per frame on their smooth focus "
+                  "drift (`z_jitter_step_nm`; a focus lock's jitter): the z smoother's prior switches to a random "
+                  "walk plus a smooth drift where the data show it (docs/algorithms.md, z drift). The split "
+                  "halves share the part of the jitter the smoother cannot follow, so their estimate is low.",
+                  "", *header, *jitter_rows]
     Path(args.output).write_text("\n".join(lines) + "\n")
     return 0
 

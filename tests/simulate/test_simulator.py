@@ -105,6 +105,18 @@ def test_three_d():
     assert noise.std() == pytest.approx(20.0, rel=0.05)
 
 
+def test_z_jitter_adds_a_random_walk_to_the_z_drift_only():
+    """The same seed with and without focus jitter: the lateral drift and the smooth z drift are the same,
+    the difference is a random walk of the given per-frame step."""
+    plain = simulate(three_d=True, n_frames=4000, z_drift_max_nm=40, rng=5)
+    jittered = simulate(three_d=True, n_frames=4000, z_drift_max_nm=40, z_jitter_step_nm=0.5, rng=5)
+    np.testing.assert_array_equal(plain.truth.drift.drift_nm[:, :2], jittered.truth.drift.drift_nm[:, :2])
+    jitter = jittered.truth.drift.axis("z") - plain.truth.drift.axis("z")
+    assert jitter[0] == 0 and np.std(np.diff(jitter)) == pytest.approx(0.5, rel=0.05)
+    with pytest.raises(ValueError, match="z_jitter_step_nm"):
+        simulate(three_d=True, n_frames=100, z_jitter_step_nm=-1.0)
+
+
 def test_uncertainty_spread():
     sim = simulate(sigma_spread=0.4, n_frames=2000, rng=2)
     u = sim.locs.uncertainty_nm

@@ -139,6 +139,7 @@ def simulate(
     z_range_nm: float = 600.0,
     sigma_z_nm: float | None = None,
     z_drift_max_nm: float = 50.0,
+    z_jitter_step_nm: float = 0.0,
     z_scatter_nm: float | None = None,
     n_filaments: int = 10,
     site_spacing_nm: float = 5.0,
@@ -183,6 +184,9 @@ def simulate(
         Give sites z positions within ±`z_range_nm`/2, axial error `sigma_z_nm`
         (default 2 × `sigma_nm`) and a smooth z drift of at most `z_drift_max_nm`.  The table then
         carries the axial precision of every localization as column ``uncertainty_z [nm]``.
+    z_jitter_step_nm : float
+        With `three_d`: a random walk with per-frame steps N(0, `z_jitter_step_nm`) added to the z drift
+        (focus jitter, e.g. of a focus lock, on the slow focus drift); 0 = none.
     z_scatter_nm : float, optional
         Scatter of the sites about the smooth z surface (see :func:`~smlm_drift.simulate.structures.add_z`;
         default 0.15 × `z_range_nm`).
@@ -206,6 +210,8 @@ def simulate(
         raise ValueError(f"n_frames must be a whole number, got {n_frames}")
     if sigma_spread < 0:
         raise ValueError(f"sigma_spread must be >= 0, got {sigma_spread}")
+    if not z_jitter_step_nm >= 0:
+        raise ValueError(f"z_jitter_step_nm must be >= 0, got {z_jitter_step_nm}")
     n_frames = int(n_frames)
     sites = _make_sites(structure, rng=rng, field_nm=field_nm, n_filaments=n_filaments, site_spacing_nm=site_spacing_nm,
                         n_clusters=n_clusters, sites_per_cluster=sites_per_cluster, cluster_radius_nm=cluster_radius_nm,
@@ -221,6 +227,8 @@ def simulate(
             dz = drift_models.linear_drift(n_frames=n_frames, n_axes=3, velocity_nm_per_frame=velocity_nm_per_frame)[:, 2:]
         else:
             dz = drift_models.smooth_drift(n_frames=n_frames, n_axes=1, max_nm=z_drift_max_nm, rng=rng)
+        if z_jitter_step_nm > 0:  # drawn only then: the data of every other setting stay as they were
+            dz = dz + drift_models.random_walk_drift(n_frames=n_frames, n_axes=1, step_nm=z_jitter_step_nm, rng=rng)
         d = np.column_stack([d, dz])
     blinks = blink(n_sites=len(sites), n_frames=n_frames, locs_per_frame=locs_per_frame,
                    on_time_frames=on_time_frames, rng=rng)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from smlm_drift.estimators.common.kalman import kalman_smoother, random_walk_smoother
+from smlm_drift.estimators.common.kalman import kalman_smoother, local_trend_log_likelihood, random_walk_smoother
 
 
 def test_constant_state_is_the_weighted_mean():
@@ -58,3 +58,28 @@ def test_ar1_fast_path_matches_general_smoother():
     res = kalman_smoother(y[:, None], A=[[0.7]], C=[[1.0]], Q=[[0.3]], R=r[:, None, None], x0=[0.0], P0=[[0.6]])
     np.testing.assert_allclose(mean, res.mean[:, 0], atol=1e-10)
     np.testing.assert_allclose(var, res.cov[:, 0, 0], atol=1e-10)
+
+
+@pytest.mark.parametrize(("level", "slope"), [(0.3, 0.02), (0.3, 0.0), (0.0, 0.02)])
+def test_local_trend_log_likelihood_is_the_dense_gaussian_one(level, slope):
+    """The compiled filter's diffuse log-likelihood equals ``log p(y[2:] | y[:2])`` of the same model written
+    as one dense Gaussian (the start ``(d, s)`` with a prior variance of 1e6, missing entries skipped)."""
+    rng = np.random.default_rng(0)
+    n = 60
+    r = rng.uniform(0.5, 2.0, n)
+    y = np.cumsum(np.cumsum(rng.normal(0, 0.15, n)) + rng.normal(0, 0.5, n)) + rng.normal(0, np.sqrt(r))
+    y[[5, 17, 18]] = np.nan
+    k = np.arange(n)
+    start = np.column_stack([np.ones(n), k])                 # d(0) and s(0)
+    level_steps = np.tril(np.ones((n, n)), -1)                # u(j) enters d(k) for j < k
+    slope_steps = np.maximum(k[:, None] - 1 - k[None, :], 0)  # w(j) enters d(k) k - 1 - j times
+    cov = 1e6 * start @ start.T + level * level_steps @ level_steps.T + slope * slope_steps @ slope_steps.T
+    cov += np.diag(r)
+    idx = np.flatnonzero(np.isfinite(y))
+    a, b = idx[:2], idx[2:]
+    gain = cov[np.ix_(b, a)] @ np.linalg.inv(cov[np.ix_(a, a)])
+    c = cov[np.ix_(b, b)] - gain @ cov[np.ix_(a, b)]
+    res = y[b] - gain @ y[a]
+    dense = -0.5 * (np.linalg.slogdet(2 * np.pi * c)[1] + res @ np.linalg.solve(c, res))
+    got = local_trend_log_likelihood(y, r, level_variance=level, slope_variance=slope)
+    assert got == pytest.approx(dense, abs=1e-4)

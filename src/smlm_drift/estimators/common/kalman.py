@@ -24,7 +24,7 @@ import numpy.typing as npt
 
 from smlm_drift._jit import njit_cached
 
-__all__ = ["SmootherResult", "kalman_smoother", "random_walk_smoother", "ar1_smoother"]
+__all__ = ["SmootherResult", "kalman_smoother", "random_walk_smoother", "ar1_smoother", "local_trend_log_likelihood"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -204,6 +204,73 @@ def _random_walk_pass(y, r, q, obs, prior_variance):  # pragma: no cover
             xs[k, j] = xf[k, j] + g * (xs[k + 1, j] - xf[k, j])
             ps[k, j] = pf[k, j] + g**2 * (ps[k + 1, j] - pp[k + 1, j])
     return xs, ps, loglik
+
+
+def local_trend_log_likelihood(y: npt.ArrayLike, variance: npt.ArrayLike, *, level_variance: float,
+                               slope_variance: float) -> float:
+    """Diffuse log-likelihood of a scalar series under the local linear trend model.
+
+    ``d(k+1) = d(k) + s(k) + u``, ``u ~ N(0, level_variance)``; ``s(k+1) = s(k) + w``,
+    ``w ~ N(0, slope_variance)``; ``y(k) = d(k) + v``, ``v ~ N(0, variance[k])``: a random walk
+    (``slope_variance = 0``: a steady velocity), an integrated random walk (``level_variance = 0``: a smooth
+    drift) or both.  The start ``(d, s)`` is diffuse: the prediction-error terms of the first two observed
+    entries, which only fix it, are left out, so models of either kind compare on the same observations.
+
+    Parameters
+    ----------
+    y : array_like, shape (n,)
+        Observations (nm); NaN entries are missing.
+    variance : array_like, shape (n,)
+        Their variances (nm^2).
+    level_variance, slope_variance : float
+        Variances of the steps of the level and of the slope (nm^2 per step, nm^2 per step^3).
+
+    Returns
+    -------
+    float
+        ``log p(y)`` of the observed entries after the first two.
+    """
+    y = np.ascontiguousarray(y, dtype=float)
+    r = np.ascontiguousarray(variance, dtype=float)
+    obs = np.isfinite(y) & np.isfinite(r) & (r > 0)
+    if obs.sum() < 3:
+        return 0.0
+    scale = float(np.var(y[obs]) + np.max(r[obs]))
+    return float(_local_trend_filter(np.where(obs, y - float(np.mean(y[obs])), 0.0), r, obs, float(level_variance),
+                                     float(slope_variance), 1e6 * scale))
+
+
+@njit_cached()
+def _local_trend_filter(y, r, obs, q_level, q_slope, prior_variance):  # pragma: no cover
+    """Kalman filter of :func:`local_trend_log_likelihood` (compiled; the covariance as three numbers,
+    updated in the forms without cancellation where they exist)."""
+    x0 = 0.0
+    x1 = 0.0
+    p00 = prior_variance
+    p01 = 0.0
+    p11 = prior_variance
+    loglik = 0.0
+    seen = 0
+    for k in range(len(y)):
+        if k > 0:
+            x0 = x0 + x1
+            p00 = p00 + 2.0 * p01 + p11 + q_level
+            p01 = p01 + p11
+            p11 = p11 + q_slope
+        if obs[k]:
+            s = p00 + r[k]
+            innov = y[k] - x0
+            k0 = p00 / s
+            k1 = p01 / s
+            x0 = x0 + k0 * innov
+            x1 = x1 + k1 * innov
+            p11 = p11 - p01 * p01 / s
+            p01 = p01 * r[k] / s
+            p00 = p00 * r[k] / s
+            seen += 1
+            if seen > 2:
+                loglik -= 0.5 * (np.log(2.0 * np.pi * s) + innov * innov / s)
+    return loglik
 
 
 def ar1_smoother(

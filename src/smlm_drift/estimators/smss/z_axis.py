@@ -156,6 +156,6 @@ def z_drift_after_lateral(
     std = segments_to_frames(centres, states.std_nm[:, None], frames, kind="linear")[:, 0]
     std = np.clip(std, states.std_nm.min(), None)
     parameters = {"z_bin_frames": z_bin_frames(len(locs), len(frames)), "z_precision_nm": precision.sigma_nm, "z_precision_source": precision.source,
-                  "z_step_std_nm": states.step_std_nm, "z_iterations": states.iterations,
+                  "z_step_std_nm": states.step_std_nm, "z_iterations": states.iterations, "z_prior": states.prior,
                   "z_window_half_width_nm": states.window_nm, "z_peaked_bin_fraction": states.peaked_fraction}
     return ZTrace(drift_nm=drift, std_nm=std, states=states, parameters=parameters)

@@ -28,7 +28,8 @@ from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
 from smlm_drift.estimators.smss.bins import Bins
 from smlm_drift.estimators.smss.z_kernels import z_emission_surfaces, z_forward_backward, z_smoothed_profiles
 
-__all__ = ["ZStates", "estimate_z_bins", "Z_CELL_SIGMAS", "Z_PROFILE_PIXEL_SIGMAS", "Z_SMOOTH_SIGMAS",
+__all__ = ["ZStates", "SmoothedBins", "estimate_z_bins", "smooth_bins", "Z_JITTER_LOG_LR", "Z_CELL_SIGMAS",
+           "Z_PROFILE_PIXEL_SIGMAS", "Z_SMOOTH_SIGMAS",
            "Z_STATE_PIXEL_SIGMAS", "Z_WINDOW_STATES", "Z_MAX_ITER", "Z_WINDOW_POSTERIOR_STDS",
            "Z_PEAK_MARGIN_STATES", "Z_MIN_WINDOW_STATES"]
 
@@ -73,6 +74,13 @@ Z_MAX_ITER = 3
 #: Cells are numbered through a table of every possible cell while it has at most this many entries per
 #: localization (plus a million), else by sorting.
 DENSE_CELL_KEYS_PER_LOC = 8
+#: The final smoothing switches from the smooth prior to a random walk plus a smooth drift (focus jitter on
+#: a slow focus drift) when that model's likelihood exceeds the better of the two alone by this much
+#: (log units; ``2 x 5`` is beyond the 0.2 % point of the chi-square of one parameter, halved for a variance
+#: tested at zero).  Measured (bins of seed 1-2 of both 3D presets with a random-walk focus jitter of 0.3 nm
+#: per frame): log-likelihood gains 2.6-36, z RMSE 1.06-1.61 -> 0.87-1.09 nm (the three above 5), the z std
+#: 1.5-2.2x over-confident -> 1.1-1.6x; on the presets as they are: gains of 0.0.
+Z_JITTER_LOG_LR = 5.0
 #: Least weight of a localization's log-likelihood (the precision ratio squared is clipped to this) ...
 MIN_Z_WEIGHT = 0.1
 #: ... and this at most (3 instead of 1 measured worse on storm-3d: 0.487 vs 0.448 nm, 2 sigma cells).
@@ -96,6 +104,9 @@ class ZStates:
         Half-width of the last window of states (nm).
     peaked_fraction : float
         Fraction of the bins whose own likelihood has a peak inside the window (the rest follow the prior).
+    prior : str
+        Prior of the final smoothing (:func:`smooth_bins`): ``"random walk"``, ``"smooth"`` or
+        ``"random walk + smooth"``.
     """
 
     drift_nm: np.ndarray
@@ -105,6 +116,7 @@ class ZStates:
     drift_change_nm: list
     window_nm: float
     peaked_fraction: float = 0.0
+    prior: str = "random walk"
 
 
 def _cells(xy_nm: np.ndarray, cell_nm: float) -> tuple[np.ndarray, int]:
@@ -158,20 +170,51 @@ def likelihood_peaks(log_e: np.ndarray, pixel_nm: float) -> tuple[np.ndarray, np
     return centre, variance
 
 
-def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray,
-                pixel_nm: float) -> tuple[np.ndarray, int, float, np.ndarray] | None:
-    """The bins' likelihood peaks (about `drift_nm`) smoothed under the prior Whittle's likelihood prefers
-    (random walk or integrated random walk: :func:`~smlm_drift.estimators.plss.track_solver.whittle_prior`);
-    None when fewer than 8 bins have a peak.  Returns the drift (nm), the prior order, its step variance and
-    the std of the smoothed drift (nm, per bin): the posterior std of the same model
-    (:func:`_smoothed_std`) with the peaks' variances scaled to their measured scatter about the trace.
+@dataclass(frozen=True, eq=False)
+class SmoothedBins:
+    """The bins' likelihood peaks smoothed (:func:`smooth_bins`).
 
-    The curvature of a bin's log-likelihood over-states its peak's variance 2-4x (the z profiles are
+    Attributes
+    ----------
+    drift_nm, std_nm : ndarray of shape (n_bins,)
+        Smoothed z drift and its posterior std (nm).
+    prior : str
+        ``"random walk"``, ``"smooth"`` (integrated random walk) or ``"random walk + smooth"``.
+    level_step_variance_nm2, slope_step_variance_nm2 : float
+        The prior's step variances of the drift (nm^2 per bin) and of its velocity (nm^2 per bin^3; 0 for a
+        random walk, whose velocity is a free constant).
+    """
+
+    drift_nm: np.ndarray
+    std_nm: np.ndarray
+    prior: str
+    level_step_variance_nm2: float
+    slope_step_variance_nm2: float
+
+
+PRIOR_NAMES = {1: "random walk", 2: "smooth", 3: "random walk + smooth"}
+
+
+def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray, pixel_nm: float) -> SmoothedBins | None:
+    """The bins' likelihood peaks (about `drift_nm`) smoothed under the prior the data prefer; None when
+    fewer than 8 bins have a peak.
+
+    The prior is the random walk or integrated random walk Whittle's likelihood prefers
+    (:func:`~smlm_drift.estimators.plss.track_solver.whittle_prior`), and the std the posterior std of the
+    same model (:func:`_smoothed_std`) with the peaks' variances scaled to their measured scatter about the
+    trace.  The curvature of a bin's log-likelihood over-states its peak's variance 2-4x (the z profiles are
     smoothed by 2 z precisions; rms(peak error / its std) 0.49 / 0.61 on storm-3d / dna-paint-3d, seed 1).
     The trace keeps the variances as they are: scaled before the prior's fit and the solve, the z error grew
     6-21 % on both 3D presets and seeds 1-2.  The std takes the scale: rms(error / std) 0.63-0.91 there,
     0.38-0.64 with the unscaled variances and 0.15-0.20 from the last grid posterior (a random-walk prior
-    over the states, before the smoothing pooled the bins' peaks under the prior Whittle prefers)."""
+    over the states, before the smoothing pooled the bins' peaks under the prior Whittle prefers).
+
+    Where the peaks hold a random walk on top of a smooth drift (focus jitter on a slow focus drift), a prior
+    of either kind alone follows neither: the exact likelihood of the local linear trend model
+    (:func:`_local_trend_fits`; the peaks' noise scale, the drift's and the velocity's step variances fitted)
+    decides, and when the model with both steps beats the better one alone by ``Z_JITTER_LOG_LR``, the trace
+    and the std are that model's posterior (:func:`~smlm_drift.estimators.common.kalman.kalman_smoother`).
+    """
     from smlm_drift.estimators.plss.track_solver import solve_track_drift, whittle_prior
 
     centre, variance = likelihood_peaks(log_e, pixel_nm)
@@ -179,6 +222,12 @@ def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray,
     if ok.sum() < 8:
         return None
     y = np.where(ok, drift_nm + centre, np.nan)
+    fits = _local_trend_fits(y, variance)
+    if fits["both"][0] > max(fits["level"][0], fits["slope"][0]) + Z_JITTER_LOG_LR:
+        _, scale, q_level, q_slope = fits["both"]
+        trace, std = _local_trend_posterior(y, variance * scale, level_variance=q_level, slope_variance=q_slope)
+        return SmoothedBins(drift_nm=trace, std_nm=std, prior=PRIOR_NAMES[3], level_step_variance_nm2=q_level,
+                            slope_step_variance_nm2=q_slope)
     order, q = whittle_prior(y, float(np.mean(variance[ok])), orders=(1, 2))
     k = np.flatnonzero(ok)
     smoothed = solve_track_drift(y[ok], 1.0 / variance[ok], k, np.zeros(len(k), dtype=np.int64), n_frames=len(y),
@@ -187,8 +236,78 @@ def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray,
     # the peaks' scatter about the trace measures their noise: E[(y - s)^2] = v - var(s) under the model
     residual = y[ok] - smoothed[ok]
     scale = float(np.sum(residual**2) / np.sum(np.maximum(variance[ok] - std[ok] ** 2, 1e-12 * variance[ok])))
-    return smoothed, int(order), float(q), _smoothed_std(ok, variance * scale, order=int(order),
-                                                         step_variance_nm2=float(q))
+    return SmoothedBins(drift_nm=smoothed, std_nm=_smoothed_std(ok, variance * scale, order=int(order),
+                                                                step_variance_nm2=float(q)),
+                        prior=PRIOR_NAMES[int(order)], level_step_variance_nm2=float(q) if order == 1 else 0.0,
+                        slope_step_variance_nm2=float(q) if order == 2 else 0.0)
+
+
+#: Bounds of the local-trend fits: the noise scale of the peaks' variances, and the step variances relative
+#: to the peaks' mean variance.
+NOISE_SCALE_BOUNDS = (1e-2, 1e2)
+STEP_VARIANCE_BOUNDS = (1e-12, 1e2)
+
+
+def _local_trend_fits(y: np.ndarray, variance: np.ndarray) -> dict[str, tuple[float, float, float, float]]:
+    """Maximum-likelihood local linear trend models of the peaks `y` (nm; NaN where a bin has none) of
+    `variance` (nm^2) times a fitted scale: ``"level"`` (random walk, steady velocity), ``"slope"``
+    (integrated random walk) and ``"both"``.  Each ``(log-likelihood, noise scale, level step variance,
+    slope step variance)`` (:func:`~smlm_drift.estimators.common.kalman.local_trend_log_likelihood`)."""
+    from scipy.optimize import minimize
+
+    from smlm_drift.estimators.common.kalman import local_trend_log_likelihood
+
+    ok = np.isfinite(y) & np.isfinite(variance)
+    r = np.where(ok, variance, np.inf)
+    unit = float(np.mean(variance[ok]))
+    lo, hi = np.log(STEP_VARIANCE_BOUNDS[0] * unit), np.log(STEP_VARIANCE_BOUNDS[1] * unit)
+    bounds = {"scale": np.log(NOISE_SCALE_BOUNDS), "level": (lo, hi), "slope": (lo, hi)}
+
+    def fit(free: tuple[str, ...], starts: list[dict[str, float]]) -> tuple[float, float, float, float]:
+        names = ("scale", *free)
+
+        def unpack(p: np.ndarray) -> dict[str, float]:
+            values = {"level": 0.0, "slope": 0.0} | {n: float(np.exp(v)) for n, v in zip(names, p, strict=True)}
+            return values
+
+        def cost(p: np.ndarray) -> float:
+            v = unpack(p)
+            return -local_trend_log_likelihood(y, r * v["scale"], level_variance=v["level"],
+                                               slope_variance=v["slope"])
+
+        best = None
+        for start in starts:
+            x0 = np.clip([np.log(max(start[n], 1e-300)) for n in names], [bounds[n][0] for n in names],
+                         [bounds[n][1] for n in names])
+            res = minimize(cost, x0, method="L-BFGS-B", bounds=[bounds[n] for n in names])
+            if best is None or res.fun < best.fun:
+                best = res
+        v = unpack(best.x)
+        return -float(best.fun), v["scale"], v["level"], v["slope"]
+
+    dy = np.diff(y[ok])
+    rough = max(float(np.var(dy)), 1e-6 * unit)
+    level = fit(("level",), [{"scale": 1.0, "level": rough / 10}, {"scale": 0.3, "level": rough / 100}])
+    slope = fit(("slope",), [{"scale": 1.0, "slope": rough / 100}, {"scale": 0.3, "slope": rough / 1e4}])
+    both = fit(("level", "slope"), [{"scale": level[1], "level": level[2], "slope": slope[3] / 10},
+                                    {"scale": slope[1], "level": level[2] / 10, "slope": slope[3]}])
+    if both[0] < max(level[0], slope[0]):  # the optimiser stopped short: the nested models are inside it
+        both = max(level, slope)
+    return {"level": level, "slope": slope, "both": both}
+
+
+def _local_trend_posterior(y: np.ndarray, variance: np.ndarray, *, level_variance: float,
+                           slope_variance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Posterior mean and std (nm) of the drift under the local linear trend model (diffuse start)."""
+    from smlm_drift.estimators.common.kalman import kalman_smoother
+
+    ok = np.isfinite(y) & np.isfinite(variance)
+    mean = float(np.mean(y[ok]))
+    scale = float(np.var(y[ok]) + np.max(variance[ok]))
+    out = kalman_smoother(np.where(ok, y - mean, np.nan)[:, None], A=[[1.0, 1.0], [0.0, 1.0]], C=[[1.0, 0.0]],
+                          Q=[[level_variance, 0.0], [0.0, slope_variance]],
+                          R=np.where(ok, variance, 1.0)[:, None, None], x0=[0.0, 0.0], P0=np.eye(2) * 1e6 * scale)
+    return out.mean[:, 0] + mean, np.sqrt(out.variance[:, 0])
 
 
 def _smoothed_std(observed: np.ndarray, variance: np.ndarray, *, order: int, step_variance_nm2: float) -> np.ndarray:
@@ -324,7 +443,8 @@ def estimate_z_bins(
         checkpoint("smoothing the likelihood peaks")
     peaked = float(np.mean(np.isfinite(likelihood_peaks(log_e, p_s)[1])))
     smoothed = smooth_bins(drift - offset, log_e, p_s)
+    prior = "random walk"  # the grid posterior's
     if smoothed is not None:
-        drift, std = smoothed[0], smoothed[3]
+        drift, std, prior = smoothed.drift_nm, smoothed.std_nm, smoothed.prior
     return ZStates(drift_nm=drift, std_nm=std, step_std_nm=float(np.sqrt(step_var)), iterations=len(history),
-                   drift_change_nm=history, window_nm=w * p_s, peaked_fraction=peaked)
+                   drift_change_nm=history, window_nm=w * p_s, peaked_fraction=peaked, prior=prior)
