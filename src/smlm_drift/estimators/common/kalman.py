@@ -24,7 +24,8 @@ import numpy.typing as npt
 
 from smlm_drift._jit import njit_cached
 
-__all__ = ["SmootherResult", "kalman_smoother", "random_walk_smoother", "ar1_smoother", "local_trend_log_likelihood"]
+__all__ = ["SmootherResult", "kalman_smoother", "random_walk_smoother", "ar1_smoother", "local_trend_log_likelihood",
+           "local_trend_likelihood_function"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,14 +231,27 @@ def local_trend_log_likelihood(y: npt.ArrayLike, variance: npt.ArrayLike, *, lev
     float
         ``log p(y)`` of the observed entries after the first two.
     """
-    y = np.ascontiguousarray(y, dtype=float)
+    return local_trend_likelihood_function(y, variance)(level_variance, slope_variance)
+
+
+def local_trend_likelihood_function(y: npt.ArrayLike, variance: npt.ArrayLike):
+    """:func:`local_trend_log_likelihood` of `y` and `variance` as a function of
+    ``(level_variance, slope_variance, noise_scale=1)`` (the variances times `noise_scale`), the data prepared
+    once for the many calls of a fit."""
+    y = np.asarray(y, dtype=float)
     r = np.ascontiguousarray(variance, dtype=float)
     obs = np.isfinite(y) & np.isfinite(r) & (r > 0)
     if obs.sum() < 3:
-        return 0.0
-    scale = float(np.var(y[obs]) + np.max(r[obs]))
-    return float(_local_trend_filter(np.where(obs, y - float(np.mean(y[obs])), 0.0), r, obs, float(level_variance),
-                                     float(slope_variance), 1e6 * scale))
+        return lambda level_variance, slope_variance, noise_scale=1.0: 0.0
+    centred = np.ascontiguousarray(np.where(obs, y - float(np.mean(y[obs])), 0.0))
+    r = np.where(obs, r, 1.0)
+    prior = 1e6 * float(np.var(y[obs]) + np.max(r[obs]))
+
+    def log_likelihood(level_variance: float, slope_variance: float, noise_scale: float = 1.0) -> float:
+        return float(_local_trend_filter(centred, r * noise_scale, obs, float(level_variance),
+                                         float(slope_variance), prior))
+
+    return log_likelihood
 
 
 @njit_cached()

@@ -78,9 +78,13 @@ DENSE_CELL_KEYS_PER_LOC = 8
 #: a slow focus drift) when that model's likelihood exceeds the better of the two alone by this much
 #: (log units; ``2 x 5`` is beyond the 0.2 % point of the chi-square of one parameter, halved for a variance
 #: tested at zero).  Measured (bins of seed 1-2 of both 3D presets with a random-walk focus jitter of 0.3 nm
-#: per frame): log-likelihood gains 2.6-36, z RMSE 1.06-1.61 -> 0.87-1.09 nm (the three above 5), the z std
-#: 1.5-2.2x over-confident -> 1.1-1.6x; on the presets as they are: gains of 0.0.
+#: per frame, smss-bayes / plss-tracks): z RMSE 1.08-1.40 -> 0.86-1.07 nm and rms(error / std) 1.7-2.0 ->
+#: 1.1-1.4 on the three sets that pass, the fourth (storm-3d seed 2) keeps the smooth prior; on the presets
+#: as they are the gain is 0.0 and nothing changes.
 Z_JITTER_LOG_LR = 5.0
+#: ... tested only with at least this many bins with a peak (the 32 bins of the coarse first pass gained 0.0
+#: on every jittered set, and it only starts the final pass).
+Z_JITTER_MIN_BINS = 64
 #: Least weight of a localization's log-likelihood (the precision ratio squared is clipped to this) ...
 MIN_Z_WEIGHT = 0.1
 #: ... and this at most (3 instead of 1 measured worse on storm-3d: 0.487 vs 0.448 nm, 2 sigma cells).
@@ -212,8 +216,9 @@ def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray, pixel_nm: float) -> Smo
     Where the peaks hold a random walk on top of a smooth drift (focus jitter on a slow focus drift), a prior
     of either kind alone follows neither: the exact likelihood of the local linear trend model
     (:func:`_local_trend_fits`; the peaks' noise scale, the drift's and the velocity's step variances fitted)
-    decides, and when the model with both steps beats the better one alone by ``Z_JITTER_LOG_LR``, the trace
-    and the std are that model's posterior (:func:`~smlm_drift.estimators.common.kalman.kalman_smoother`).
+    decides (from ``Z_JITTER_MIN_BINS`` bins with a peak), and when the model with both steps beats the better
+    one alone by ``Z_JITTER_LOG_LR``, the trace and the std are that model's posterior
+    (:func:`~smlm_drift.estimators.common.kalman.kalman_smoother`).
     """
     from smlm_drift.estimators.plss.track_solver import solve_track_drift, whittle_prior
 
@@ -222,8 +227,8 @@ def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray, pixel_nm: float) -> Smo
     if ok.sum() < 8:
         return None
     y = np.where(ok, drift_nm + centre, np.nan)
-    fits = _local_trend_fits(y, variance)
-    if fits["both"][0] > max(fits["level"][0], fits["slope"][0]) + Z_JITTER_LOG_LR:
+    fits = _local_trend_fits(y, variance) if ok.sum() >= Z_JITTER_MIN_BINS else None
+    if fits is not None and fits["both"][0] > max(fits["level"][0], fits["slope"][0]) + Z_JITTER_LOG_LR:
         _, scale, q_level, q_slope = fits["both"]
         trace, std = _local_trend_posterior(y, variance * scale, level_variance=q_level, slope_variance=q_slope)
         return SmoothedBins(drift_nm=trace, std_nm=std, prior=PRIOR_NAMES[3], level_step_variance_nm2=q_level,
@@ -255,10 +260,10 @@ def _local_trend_fits(y: np.ndarray, variance: np.ndarray) -> dict[str, tuple[fl
     slope step variance)`` (:func:`~smlm_drift.estimators.common.kalman.local_trend_log_likelihood`)."""
     from scipy.optimize import minimize
 
-    from smlm_drift.estimators.common.kalman import local_trend_log_likelihood
+    from smlm_drift.estimators.common.kalman import local_trend_likelihood_function
 
     ok = np.isfinite(y) & np.isfinite(variance)
-    r = np.where(ok, variance, np.inf)
+    log_likelihood = local_trend_likelihood_function(y, np.where(ok, variance, np.inf))
     unit = float(np.mean(variance[ok]))
     lo, hi = np.log(STEP_VARIANCE_BOUNDS[0] * unit), np.log(STEP_VARIANCE_BOUNDS[1] * unit)
     bounds = {"scale": np.log(NOISE_SCALE_BOUNDS), "level": (lo, hi), "slope": (lo, hi)}
@@ -272,8 +277,7 @@ def _local_trend_fits(y: np.ndarray, variance: np.ndarray) -> dict[str, tuple[fl
 
         def cost(p: np.ndarray) -> float:
             v = unpack(p)
-            return -local_trend_log_likelihood(y, r * v["scale"], level_variance=v["level"],
-                                               slope_variance=v["slope"])
+            return -log_likelihood(v["level"], v["slope"], v["scale"])
 
         best = None
         for start in starts:
