@@ -15,6 +15,7 @@ from smlm_drift.estimators.quality.report import (
     stiff_prior_warning,
     unresolved_drift_nm,
     walk_step_variance_nm2,
+    z_error_estimate_nm,
 )
 from smlm_drift.metrics import drift_errors_nm
 from smlm_drift.simulate import simulate, simulate_preset
@@ -191,12 +192,12 @@ def test_lateral_and_z_std_are_calibrated_each_by_their_own_halves():
     # lateral std 3x too small by the halves; z std already too large (the halves cannot shrink it)
     split = SplitHalf(rmse_estimate_nm=1.0, difference_rms_nm=1.7, growth=1.2, std_factor=3.0, halves=(result, result),
                       n_events=1000, z_rmse_estimate_nm=0.4, z_std_factor=0.2)
-    out, lateral, z = _calibrated_std(result, std, split, 1.0)
+    out, lateral, z = _calibrated_std(result, std, split, 1.0, split.z_rmse_estimate_nm)
     assert lateral == pytest.approx(3.0) and z == 1.0
     np.testing.assert_allclose(out[:, :2], 0.9)
     np.testing.assert_allclose(out[:, 2], 2.0)
     # never beyond the group's own error estimate: a factor of 10 stops at RMS std = 1 nm
-    out, lateral, _ = _calibrated_std(result, std, dataclasses.replace(split, std_factor=10.0), 1.0)
+    out, lateral, _ = _calibrated_std(result, std, dataclasses.replace(split, std_factor=10.0), 1.0, 0.4)
     assert lateral == pytest.approx(1.0 / 0.3)
     np.testing.assert_allclose(out[:, :2], 1.0)
 
@@ -279,3 +280,16 @@ def test_rccs_error_estimate_counts_the_bump_both_halves_share(bumped):
         result = estimate_drift(sim.locs, method="rcc", quality=True)
     ratio = result.quality.rmse_estimate_nm / drift_rmse_nm(result, sim.truth.drift)
     assert SPLIT_RATIO_BOUNDS[0] <= ratio <= SPLIT_RATIO_BOUNDS[1]
+
+
+@pytest.mark.parametrize(("prior", "expected"), [("random walk + smooth", 1.0), ("smooth", 0.4), (None, 0.4)])
+def test_the_z_error_estimate_counts_the_jitter_the_halves_share(prior, expected):
+    """Where the z smoother followed a focus jitter, the z error estimate is at least the z std's RMS (the
+    halves share the jitter's unfollowed part); under the other priors it is the split halves' alone."""
+    frames = np.arange(100)
+    std = np.column_stack([np.full(100, 0.2), np.full(100, 0.2), np.full(100, 1.0)])
+    parameters = {} if prior is None else {"z_prior": prior}
+    result = DriftResult(frames=frames, drift_nm=np.zeros((100, 3)), std_nm=std, axes=("x", "y", "z"),
+                         parameters=parameters)
+    assert z_error_estimate_nm(result, 0.4) == pytest.approx(expected)
+    assert z_error_estimate_nm(result, None) is None

@@ -239,7 +239,24 @@ def _frc_nm(locs: LocalizationTable, checkpoint: Callable[[int, int], None] | No
         return None
 
 
-def _calibrated_std(result: DriftResult, std: np.ndarray, split, rmse: float
+def z_error_estimate_nm(result: DriftResult, split_estimate_nm: float | None) -> float | None:
+    """The z error estimate: the split halves' (`split_estimate_nm`), and at least the RMS of the z std where
+    the z smoother followed a focus jitter (``parameters["z_prior"]`` a random walk plus a smooth drift,
+    :func:`~smlm_drift.estimators.smss.z_states.smooth_bins`).  Both halves see the same jitter, so the part
+    of it the smoother cannot follow is an error they share and their difference misses; that model's own
+    posterior std counts it (the prior's random walk between the bins).  Measured on both 3D presets with a
+    jitter of 0.3 nm per frame: split halves 0.41-0.61 nm against a true z error of 0.86-1.07 nm (ratio
+    0.39-0.70), the z std's RMS 0.63-0.95 nm (rms(error / std) 1.11-1.38)."""
+    from smlm_drift.estimators.smss.z_states import PRIOR_NAMES
+
+    if split_estimate_nm is None or result.std_nm is None or "z" not in result.axes \
+            or result.parameters.get("z_prior") != PRIOR_NAMES[3]:
+        return split_estimate_nm
+    z_std = result.std_nm[:, result.axes.index("z")]
+    return max(float(split_estimate_nm), float(np.sqrt(np.mean(z_std**2))))
+
+
+def _calibrated_std(result: DriftResult, std: np.ndarray, split, rmse: float, rmse_z: float | None
                     ) -> tuple[np.ndarray, float | None, float | None]:
     """The std multiplied by the halves' calibration factors (lateral axes together, z on its own): never
     shrunk, and never beyond an RMS std equal to that axis group's error estimate (halves that degrade
@@ -249,7 +266,7 @@ def _calibrated_std(result: DriftResult, std: np.ndarray, split, rmse: float
     out = []
     groups = [(lateral, split.std_factor, rmse)]
     if "z" in result.axes and len(result.axes) > 1:
-        groups.append(([result.axes.index("z")], split.z_std_factor, split.z_rmse_estimate_nm))
+        groups.append(([result.axes.index("z")], split.z_std_factor, rmse_z))
     for columns, measured, error in groups:
         if measured is None or error is None:
             out.append(None)
@@ -314,13 +331,13 @@ def attach_quality(
             if stiff is not None:
                 warnings.warn(f"{method}: {stiff}", DataSufficiencyWarning, stacklevel=4)
                 notes.append(stiff)
+            rmse_z = z_error_estimate_nm(result, split.z_rmse_estimate_nm)
             if std is not None:
-                std, factor, factor_z = _calibrated_std(result, std, split, rmse)
+                std, factor, factor_z = _calibrated_std(result, std, split, rmse, rmse_z)
                 if unresolved > 0:  # the shared error the model does not know of (lateral)
                     lateral = lateral_columns(result.axes)
                     std = std.copy()
                     std[:, lateral] = np.sqrt(std[:, lateral] ** 2 + unresolved**2)
-            rmse_z = split.z_rmse_estimate_nm
         from smlm_drift.metrics import FRC_STEPS
 
         def frc_checkpoint(offset: int, phase: str) -> Callable[[int, int], None]:
