@@ -119,7 +119,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"The 3D presets with a random walk of {Z_JITTER_STEP_NM} nm per frame on their smooth focus "
                   "drift (`z_jitter_step_nm`; a focus lock's jitter): the z smoother's prior switches to a random "
                   "walk plus a smooth drift where the data show it (docs/algorithms.md, z drift). The split "
-                  "halves share the part of the jitter the smoother cannot follow, so their estimate is low.",
+                  "halves share the part of the jitter the smoother cannot follow; under that prior the z "
+                  "error estimate is at least the z std's RMS.",
                   "", *header, *jitter_rows]
     Path(args.output).write_text("\n".join(lines) + "\n")
     return 0
