@@ -101,7 +101,7 @@ def test_picasso_writer_needs_a_pixel_size_and_says_where_to_give_it(tmp_path):
 
     locs = LocalizationTable.from_arrays(frame=[0, 1], x_nm=[100.0, 200.0], y_nm=[50.0, 60.0])  # nm, no pixel
     data, kwargs, _ = points_layer_data(locs)
-    with pytest.raises(ValueError, match="no camera pixel size.*Save corrected"):
+    with pytest.raises(RuntimeError, match="no camera pixel size.*Save corrected"):
         write_picasso_points(str(tmp_path / "a.hdf5"), data, kwargs)
     kwargs["metadata"]["pixel_size_nm"] = 100.0
     write_picasso_points(str(tmp_path / "b.hdf5"), data, kwargs)

@@ -47,6 +47,40 @@ def test_writer_contribution_round_trip(make_napari_viewer, sim_file, tmp_path):
     np.testing.assert_array_equal(back.columns["site"], read_localizations(sim_file["locs"]).columns["site"])
 
 
+def test_a_layer_saved_by_naparis_own_csv_writer_reads_back(make_napari_viewer, sim_file, tmp_path):
+    """File > Save Selected Layer(s) offers napari's builtin Points CSV first for .csv: the file it writes
+    (coordinates as index, axis-0, axis-1, then the layer's features) opens with the plugin again, with the
+    same localizations, frames and extra columns."""
+    viewer = make_napari_viewer()
+    layers = open_file(viewer, sim_file["locs"])
+    out = tmp_path / "saved_by_napari.csv"
+    viewer.layers.selection = {layers[1]}
+    assert viewer.layers.save(str(out), selected=True, plugin="napari")
+    assert open(out).readline().startswith("index,axis-0,axis-1")
+    back, original = read_localizations(out), read_localizations(sim_file["locs"])
+    assert back.source_format == "napari-points"
+    np.testing.assert_array_equal(back.frame, original.frame)
+    np.testing.assert_allclose(back.x_nm, original.x_nm)
+    np.testing.assert_allclose(back.y_nm, original.y_nm)
+    np.testing.assert_array_equal(back.columns["site"], original.columns["site"])
+    reopened = viewer.open(str(out), plugin=PLUGIN)
+    assert len(reopened[-1].data) == len(original)
+
+
+def test_the_plugin_writers_refusal_reaches_the_user(make_napari_viewer, sim_file, tmp_path):
+    """Points deleted in the viewer: the plugin's writer refuses with its own message (napari would replace a
+    ValueError's by "not a valid writer"), and writes nothing."""
+    viewer = make_napari_viewer()
+    points = open_file(viewer, sim_file["locs"])[1]
+    points.selected_data = set(range(10))
+    points.remove_selected()
+    viewer.layers.selection = {points}
+    out = tmp_path / "edited.csv"
+    with pytest.raises(RuntimeError, match="points were added or deleted in the viewer"):
+        viewer.layers.save(str(out), selected=True, plugin=PLUGIN)
+    assert not out.exists()
+
+
 def test_broken_file_gives_clear_error(make_napari_viewer, tmp_path):
     viewer = make_napari_viewer()
     bad = tmp_path / "broken_locs.hdf5"

@@ -13,12 +13,35 @@ from smlm_drift.io import write_localizations
 PIXEL_SIZE_KEY = "pixel_size_nm"
 
 
+class LayerWriteError(RuntimeError):
+    """A layer this plugin's writer cannot write; the message says why and what to do.  Not a ValueError:
+    napari takes a ValueError from a writer for "not a valid writer" and shows only that, dropping the
+    message."""
+
+
+def _shown(write):
+    """The writer with its ValueErrors (bad layer, bad path, missing pixel size) raised as LayerWriteError,
+    so that napari shows their message."""
+    import functools
+
+    @functools.wraps(write)
+    def wrapped(path: str, data: np.ndarray, attributes: dict[str, Any]) -> list[str]:
+        try:
+            return write(path, data, attributes)
+        except ValueError as exc:
+            raise LayerWriteError(str(exc)) from exc
+
+    return wrapped
+
+
+@_shown
 def write_thunderstorm_points(path: str, data: np.ndarray, attributes: dict[str, Any]) -> list[str]:
     """Write a localizations Points layer as ThunderSTORM CSV."""
     write_localizations(table_from_layer(data, attributes), path, format="thunderstorm")
     return [path]
 
 
+@_shown
 def write_picasso_points(path: str, data: np.ndarray, attributes: dict[str, Any]) -> list[str]:
     """Write a localizations Points layer as Picasso HDF5 + YAML.
 

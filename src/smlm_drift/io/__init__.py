@@ -50,6 +50,7 @@ READ_FORMATS: dict[str, str] = {
     "nanoimager": "ONI Nanoimager CSV (.csv)",
     "elyra": "Zeiss Elyra (.txt)",
     "rapidstorm": "rapidSTORM (.txt)",
+    "napari-points": "napari's own Points CSV of a layer of this plugin (.csv)",
     "smlm": "smlm zip (.smlm)",
     "csv": "generic CSV/TSV with a column mapping",
 }
@@ -58,7 +59,8 @@ WRITE_FORMATS: dict[str, tuple[str, ...]] = {
     "picasso": (".hdf5", ".h5"),
 }
 
-FormatName = Literal["auto", "thunderstorm", "picasso", "smap", "decode", "epfl", "nanoimager", "elyra", "rapidstorm", "smlm", "csv"]
+FormatName = Literal["auto", "thunderstorm", "picasso", "smap", "decode", "epfl", "nanoimager", "elyra", "rapidstorm",
+                     "napari-points", "smlm", "csv"]
 
 
 def _supported() -> str:

@@ -32,6 +32,8 @@ class Layout:
     frame_origin: int
     delimiter: str | None
     footer: bool = False  # table ends at the first blank line (metadata follows)
+    #: other columns the header must have to be this layout (they play no role)
+    requires: tuple[str, ...] = ()
 
 
 LAYOUTS: dict[str, Layout] = {
@@ -49,7 +51,21 @@ LAYOUTS: dict[str, Layout] = {
         delimiter="\t",
         footer=True,
     ),
+    # napari's own Points CSV writer ("napari builtins points", File > Save Selected Layer(s)' first
+    # choice for .csv): the coordinates as index, axis-0, axis-1[, axis-2], then the layer's features, which
+    # for a layer of this plugin are the table's columns (frame 0-based, x_nm, y_nm[, z_nm, uncertainty_nm])
+    "napari-points": Layout(
+        "napari-points",
+        {"frame": "frame", "x": "x_nm", "y": "y_nm", "z": "z_nm", "uncertainty": "uncertainty_nm"},
+        "nm",
+        0,
+        delimiter=",",
+        requires=("index", "axis-0", "axis-1"),
+    ),
 }
+
+#: Roles a known layout may lack (a 2D file of a 3D-capable layout, a file without precisions).
+OPTIONAL_LAYOUT_ROLES = ("z", "uncertainty")
 
 
 def detect_layout(first_line: str) -> Layout | None:
@@ -59,7 +75,7 @@ def detect_layout(first_line: str) -> Layout | None:
             names = set(split_header(first_line, layout.delimiter or ","))
         except Exception:  # noqa: BLE001 - any unparsable header simply does not match
             continue
-        if {layout.roles["frame"], layout.roles["x"], layout.roles["y"]} <= names:
+        if {layout.roles["frame"], layout.roles["x"], layout.roles["y"], *layout.requires} <= names:
             return layout
     return None
 
@@ -111,7 +127,8 @@ def read_text_table(
             f"{path!r} is not a format recognised from its header {header}; read it as a generic table with "
             "format='csv', columns={'frame': ..., 'x': ..., 'y': ...} (and units='nm'|'um'|'px')"
         )
-    columns = {role: name for role, name in columns.items() if not (layout and name not in header and role == "z")}
+    columns = {role: name for role, name in columns.items()
+               if not (layout and name not in header and role in OPTIONAL_LAYOUT_ROLES)}
     missing = {role: name for role, name in columns.items() if name not in header}
     if missing or not {"frame", "x", "y"} <= set(columns):
         need = sorted({"frame", "x", "y"} - set(columns))
