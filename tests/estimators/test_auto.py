@@ -61,6 +61,11 @@ def test_smss_bayes_must_beat_plss_tracks_clearly():
     assert pick_by_split_half({"plss-tracks": 1.0, "smss-bayes": 0.9 * margin})[0] == "smss-bayes"
     assert pick_by_split_half({"plss-tracks": None, "smss-bayes": 5.0})[0] == "smss-bayes"
     assert pick_by_split_half({"rcc": 2.0, "plss-tracks": 1.0})[0] == "plss-tracks"  # no weight: as measured
+    # a trace of zeros (no drift measured) is no evidence, even with halves that agree to 0 nm
+    name, reason = pick_by_split_half({"plss-tracks": 0.0, "smss-bayes": 3.0}, no_drift=["plss-tracks"])
+    assert name == "smss-bayes" and "plss-tracks returned no drift" in reason
+    assert pick_by_split_half({"plss-tracks": 0.0, "smss-bayes": 0.0}, no_drift=["plss-tracks", "smss-bayes"])[0] \
+        == "plss-tracks"  # none measured: the first, the on-time rule's choice
 
 
 def test_explain_auto_gives_the_measured_on_time():

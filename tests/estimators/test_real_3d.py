@@ -31,3 +31,21 @@ def test_auto_estimates_every_axis_or_says_which_not(shared_data):
         assert np.ptp(result.axis("z")) > 0  # measured, not a zero trace
     # the first pass (rcc) finds no correlation here and says so; the smoother still measures x and y
     assert np.all(np.ptp(result.drift_nm[:, :2], axis=0) > 0)
+
+
+def test_auto_by_evidence_does_not_pick_a_method_that_measured_no_drift(shared_data):
+    """plss-tracks falls back to its first pass here, which found no correlation: a trace of zeros, whose
+    halves are zeros too (split-half error 0 nm).  That is no evidence: auto keeps smss-bayes, which measured
+    a drift, and says why; the first pass's warning says what the method did with it (it starts from zero,
+    it does not return zero)."""
+    path = shared_data / NAME
+    if not path.exists():
+        pytest.skip(f"{path} is not present")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = estimate_drift(read_localizations(path), method="auto", quality=True)
+    assert result.parameters["auto"] == "smss-bayes"
+    assert "plss-tracks returned no drift" in result.quality.auto_reason
+    assert np.all(np.ptp(result.drift_nm[:, :2], axis=0) > 0)
+    first = [str(w.message) for w in caught if "first pass (rcc)" in str(w.message)]
+    assert first and all("returned as zero" not in m and "starts from zero drift" in m for m in first)

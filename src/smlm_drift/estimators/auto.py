@@ -77,17 +77,19 @@ def auto_candidates(locs: LocalizationTable) -> tuple[str, ...]:
     return (explain_auto(locs)[0],)
 
 
-def pick_by_split_half(errors_nm: dict[str, float | None], *,
-                       lower_bounds: Collection[str] = ()) -> tuple[str, str]:
+def pick_by_split_half(errors_nm: dict[str, float | None], *, lower_bounds: Collection[str] = (),
+                       no_drift: Collection[str] = ()) -> tuple[str, str]:
     """The candidate with the smallest split-half error (nm), each weighed by ``SPLIT_HALF_WEIGHT``, and
     the reason in words.  Candidates without an error estimate lose to those with one, and those whose
     estimate is only a lower bound (`lower_bounds`: a prior stiffer than the links' steps,
     ``DriftQuality.rmse_estimate_is_lower_bound``) to those whose estimate is not: on real beads
     smss-bayes's stiff prior erred 3.8 nm against the beads' mean trajectory where its halves agreed to
-    0.46 nm, and plss-tracks erred 1.5 nm."""
-    known = {m: e for m, e in errors_nm.items() if e is not None}
+    0.46 nm, and plss-tracks erred 1.5 nm.  A candidate that returned no drift at all (`no_drift`: a trace
+    of zeros, its fallback where it could not measure one — its halves return zeros too, so their split-half
+    error of 0 says nothing) counts as one without an estimate."""
+    known = {m: e for m, e in errors_nm.items() if e is not None and m not in no_drift}
     if not known:
-        name = next(iter(errors_nm))
+        name = next((m for m in errors_nm if m not in no_drift), next(iter(errors_nm)))
         return name, f"no candidate has a split-half error; {name} by the on-time rule"
     weighed = {m: e * SPLIT_HALF_WEIGHT.get(m, 1.0) for m, e in known.items()}
     bounded = {m for m in known if m in lower_bounds}
@@ -98,6 +100,7 @@ def pick_by_split_half(errors_nm: dict[str, float | None], *,
     weights = ", ".join(f"{m}'s x {w:.2f}" for m, w in SPLIT_HALF_WEIGHT.items() if m in known and len(known) > 1)
     if weights:
         parts.append(f"compared with {weights}")
+    parts += [f"{m} returned no drift (a trace of zeros: it could not measure one)" for m in errors_nm if m in no_drift]
     return name, f"smallest split-half error of the candidates ({'; '.join(p for p in parts if p)})"
 
 

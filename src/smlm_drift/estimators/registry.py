@@ -230,7 +230,8 @@ def estimate_drift(
                     results[c] = _estimate_one(locs, c, options={}, progress=progress, quality=True, reason=None)
             name, reason = pick_by_split_half(
                 {c: r.quality.rmse_estimate_nm for c, r in results.items()},
-                lower_bounds=[c for c, r in results.items() if r.quality.rmse_estimate_is_lower_bound])
+                lower_bounds=[c for c, r in results.items() if r.quality.rmse_estimate_is_lower_bound],
+                no_drift=[c for c, r in results.items() if _no_drift(r)])
             for w in raised[name]:
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
             best = results[name]
@@ -244,6 +245,12 @@ def estimate_drift(
     if method == "auto":
         result = result.replace(parameters={**result.parameters, "auto": name})
     return result.replace(quality=dataclasses.replace(result.quality, total_seconds=time.perf_counter() - began))
+
+
+def _no_drift(result: DriftResult) -> bool:
+    """Whether `result`'s lateral trace is all zeros: no drift measured (a method's fallback), not an estimate."""
+    lateral = [i for i, a in enumerate(result.axes) if a != "z"]
+    return bool(np.all(result.drift_nm[:, lateral] == 0))
 
 
 def _estimate_one(locs: LocalizationTable, name: str, *, options: dict[str, Any], progress: Progress,

@@ -13,6 +13,9 @@ __all__ = ["solve_pairs", "PairSolution", "robust_rmax_nm"]
 #: Default RCC rejection threshold, in robust standard deviations of the first-pass residuals.
 RMAX_ROBUST_SIGMAS = 3.0
 
+#: The start of the warning when no segment pair correlates (the first pass of other methods rewrites it).
+NO_CORRELATION = "no pair of segments has a usable correlation"
+
 
 @dataclass(frozen=True, eq=False)
 class PairSolution:
@@ -115,11 +118,8 @@ def solve_pairs(
     res[~used] = np.nan
     lost = int(np.isnan(d[:, 0]).sum())
     if lost == n:
-        warnings.warn(
-            "no pair of segments has a usable correlation, so the drift could not be measured and is returned as "
-            "zero - use longer segments (segment_frames) or a larger max_drift_nm",
-            stacklevel=3,
-        )
+        warnings.warn(f"{NO_CORRELATION}, so the drift could not be measured and is returned as zero - use longer "
+                      "segments (segment_frames) or a larger max_drift_nm", stacklevel=3)
     elif lost:
         warnings.warn(
             f"{lost} of {n} segments have no usable correlation with the others; their drift was interpolated "
