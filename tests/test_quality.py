@@ -21,7 +21,8 @@ def test_to_dict_is_plain_json(tmp_path):
     assert back["warnings"] == ["a", "b"]
     first, second = q.summary_lines()
     assert "rcc" in first and "10 localizations" in first
-    assert "estimated error n/a" in second and "2 warnings: a" in second
+    assert second.startswith("no error estimate;") and "2 warnings: a" in second
+    assert DriftQuality(method="rcc", mean_std_nm=0.5).trust_text() == "std 0.5 nm"  # only what was computed
     assert back["rmse_estimate_is_lower_bound"] is False
 
 

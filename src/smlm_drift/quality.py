@@ -99,10 +99,12 @@ class DriftQuality:
             fh.write("\n")
 
     def trust_text(self) -> str:
-        """``"estimated error 1.2 nm, std 1.1 nm"`` (``n/a`` for what was not computed; ``">= 1.2 nm"`` where
-        the estimate is only a lower bound)."""
+        """``"estimated error 1.2 nm, std 1.1 nm"``: what was computed of the two (``">= 1.2 nm"`` where the
+        estimate is only a lower bound), ``"no error estimate"`` where neither was."""
         at_least = ">= " if self.rmse_estimate_is_lower_bound and self.rmse_estimate_nm is not None else ""
-        return f"estimated error {at_least}{_nm(self.rmse_estimate_nm)}, std {at_least}{_nm(self.mean_std_nm)}"
+        parts = [f"{name} {at_least}{_nm(value)}" for name, value in
+                 (("estimated error", self.rmse_estimate_nm), ("std", self.mean_std_nm)) if value is not None]
+        return ", ".join(parts) or NO_ERROR_ESTIMATE
 
     def summary_lines(self) -> tuple[str, str]:
         """Two lines for a terminal or a status bar: what ran on what, and how far to trust it."""
@@ -120,6 +122,8 @@ class DriftQuality:
         return first, "; ".join(parts)
 
 
+#: What :meth:`DriftQuality.trust_text` says when neither an error estimate nor a std was computed.
+NO_ERROR_ESTIMATE = "no error estimate"
 #: The summary gives the whole call's time too (the error estimate's halves and FRC, auto's candidates, the
 #: data check) when it exceeds the estimate's by more than this (s).
 TOTAL_SHOWN_ABOVE_S = 0.5

@@ -90,6 +90,15 @@ def test_broken_file_gives_clear_error(make_napari_viewer, tmp_path):
     assert len(viewer.layers) == 0
 
 
+def test_the_first_status_fits_what_is_open(make_napari_viewer, qtbot, sim_file):
+    """With a file already open the widget does not ask for one; it says how many localizations it has."""
+    viewer = make_napari_viewer()
+    open_file(viewer, sim_file["locs"])
+    widget = drift_widget(viewer, qtbot)
+    n = len(read_localizations(sim_file["locs"]))
+    assert "Open a localization file" not in widget.status.value and f"{n:,} localizations" in widget.status.value
+
+
 def test_no_data_set_is_an_error_status_not_a_crash(make_napari_viewer, qtbot):
     widget = drift_widget(make_napari_viewer(), qtbot)
     widget.estimate_button.native.click()

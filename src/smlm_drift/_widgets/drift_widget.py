@@ -28,12 +28,15 @@ from smlm_drift._widgets.drift_actions import DriftFileActions
 from smlm_drift._widgets.option_controls import OptionsPanel
 from smlm_drift._widgets.trace_dock import TraceDock
 from smlm_drift.estimators import METHODS
+from smlm_drift.quality import NO_ERROR_ESTIMATE
 
 if TYPE_CHECKING:
     import napari
 
 __all__ = ["DriftCorrectionWidget", "PREVIEW_DEBOUNCE_MS", "PREVIEW_MAX_SECONDS", "MAX_TRACES"]
 
+#: The status before any data set is open.
+OPEN_A_FILE = "Open a localization file (File > Open) or a sample, then press Estimate."
 #: Quiet time (ms) after the last option change before the live preview re-estimates.
 PREVIEW_DEBOUNCE_MS = 600
 #: Live preview re-runs a method only when its last run on this data set took at most this long (s);
@@ -80,7 +83,7 @@ class DriftCorrectionWidget(Container):
         self.cancel_button = PushButton(text="Cancel", enabled=False)
         self.phase = Label(value="")
         self.progress_bar = ProgressBar(min=0, max=1, value=0, label="")
-        self.status = Label(value="Open a localization file (File > Open) or a sample, then press Estimate.")
+        self.status = Label(value=OPEN_A_FILE)
         self.view = ComboBox(label="Before / after", choices=[(w, k) for k, w in VIEWS.items()], value="after",
                              enabled=False, tooltip="Compare the corrected data with the original")
         self.frc_label = Label(value="")
@@ -156,7 +159,11 @@ class DriftCorrectionWidget(Container):
         try:
             dataset = self.dataset.current()
         except ValueError:
+            if self.correction is None and not self.runner.busy:
+                self.set_status(OPEN_A_FILE)
             return
+        if self.correction is None and not self.runner.busy:
+            self.set_status(f"{len(dataset.table()):,} localizations: choose a method and press Estimate.")
         project_all_z(self.viewer, dataset.table())
 
     def _update_z_control(self) -> None:
@@ -347,7 +354,8 @@ class DriftCorrectionWidget(Container):
             z = f", z {current.rmse_z_nm:.2f} nm" if current.rmse_z_nm is not None else ""
             parts.append(f"RMSE vs truth {current.rmse_nm:.2f} nm{z}")
         if result.quality is not None:
-            parts.append(result.quality.trust_text())
+            trust = result.quality.trust_text()
+            parts.append(f"{trust} (tick 'Estimate the error' for one)" if trust == NO_ERROR_ESTIMATE else trust)
         parts.extend(n for n in correction.notes if not n.startswith("Auto chose"))  # that one is under Method
         warnings = self._warnings(correction)
         if warnings:
