@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from smlm_drift._napari.layers import TABLE_KEY, points_layer_data, render_layer_data, table_from_layer
+from smlm_drift import read_localizations
 from smlm_drift._napari.reader import get_reader
 from smlm_drift._napari.writer import write_picasso_points, write_thunderstorm_points
-from smlm_drift import read_localizations
+from smlm_drift.io import LocalizationFileError
 
 
 def test_points_layer_in_nm_with_features(small_table):
@@ -63,6 +64,21 @@ def test_reader_declines_foreign_files(tmp_path):
     (tmp_path / "notes.txt").write_text("hello\nworld\n")
     assert get_reader(str(tmp_path / "notes.txt")) is None
     assert get_reader(str(tmp_path)) is None
+
+
+@pytest.mark.parametrize(("name", "content", "message"), [
+    ("empty.csv", b"", "is empty \\(0 bytes\\)"),
+    ("garbage.h5", b"garbage", "not a localization file of a supported HDF5 format"),
+])
+def test_reader_reports_a_broken_file_instead_of_refusing_it(tmp_path, name, content, message):
+    """An empty CSV or a corrupt .h5 is this plugin's to report (napari would only say the reader 'refused'
+    it): the reader takes it and raises the clear error."""
+    path = tmp_path / name
+    path.write_bytes(content)
+    reader = get_reader(str(path))
+    assert reader is not None
+    with pytest.raises(LocalizationFileError, match=message):
+        reader(str(path))
 
 
 def _table_3d():

@@ -42,8 +42,16 @@ def test_nan_coordinates_counted_or_dropped(tmp_path):
 def test_empty_table(tmp_path):
     with pytest.raises(LocalizationFileError, match="holds no localizations"):
         read_localizations(_write(tmp_path, HEADER))
-    with pytest.raises(LocalizationFileError):
+    with pytest.raises(LocalizationFileError, match=r"is empty \(0 bytes\)"):
         read_localizations(_write(tmp_path, "", name="empty.csv"))
+
+
+def test_positions_without_a_unit_are_read_as_nm_with_a_warning(tmp_path):
+    """A ThunderSTORM header whose 'x', 'y' name no unit (the others do): nm is assumed, and the warning says
+    so and how to name another."""
+    with pytest.warns(UserWarning, match=r"'x', 'y' name no unit, so they are read as nm.*'x \[px\]'"):
+        locs = read_localizations(_write(tmp_path, "frame,x,y,sigma [nm]\n1,10,20,100\n2,30,40,100\n"))
+    np.testing.assert_allclose(locs.x_nm, [10.0, 30.0])
 
 
 def test_negative_frames(tmp_path):

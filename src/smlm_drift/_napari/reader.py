@@ -11,6 +11,12 @@ from smlm_drift.drift import read_drift_csv
 from smlm_drift.io import LocalizationFileError, detect_format, read_localizations
 
 
+#: Extensions only localization files have here: a broken file of these is reported, not refused.
+BROKEN_IS_OURS = (".hdf5", ".h5", ".smlm", ".mat")
+#: Text extensions: an empty file of these is reported (it cannot be anyone's table).
+TEXT_EXTENSIONS = (".csv", ".txt", ".tsv", ".dat")
+
+
 def get_reader(path: str | list[str]) -> Callable[[str | list[str]], list[LayerDataTuple]] | None:
     """Return a reader when `path` is a localization file this plugin understands."""
     paths = [path] if isinstance(path, (str, os.PathLike)) else list(path)
@@ -20,8 +26,10 @@ def get_reader(path: str | list[str]) -> Callable[[str | list[str]], list[LayerD
         try:
             detect_format(p)
         except LocalizationFileError:
-            # a file of the right extension that is broken: still ours, so the user gets our error
-            if os.path.splitext(p)[1].lower() not in (".hdf5", ".smlm", ".mat"):
+            # a file of the right extension that is broken, or empty: still ours, so the user gets our error
+            # (a CSV that is not a localization table is left to other readers: it may be theirs)
+            ext = os.path.splitext(p)[1].lower()
+            if ext not in BROKEN_IS_OURS and not (ext in TEXT_EXTENSIONS and os.path.getsize(p) == 0):
                 return None
         except OSError:
             return None

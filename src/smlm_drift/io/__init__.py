@@ -93,6 +93,10 @@ def detect_format(path: str | os.PathLike) -> str:
     """
     path = check_readable(path)
     ext = os.path.splitext(path)[1].lower()
+    if os.path.getsize(path) == 0:
+        raise LocalizationFileError(f"{path!r} is empty (0 bytes): it holds no localizations; export the table "
+                                    "again from the localization software (an interrupted copy or save leaves "
+                                    "such a file)")
     with open(path, "rb") as fh:
         magic = fh.read(8)
     if magic.startswith(b"\x89HDF\r\n\x1a\n") or ext in (".hdf5", ".h5", ".mat"):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import os
 import re
+import warnings
 from collections import Counter
 
 import numpy as np
@@ -109,6 +110,12 @@ def read_thunderstorm(
                 _split_name(name)[1], column=name, path=path, pixel_size_nm=pixel_size_nm
             )
             break
+    unitless = [roles[r] for r in ("x", "y", "z") if r in roles and _split_name(roles[r])[1] is None]
+    if unitless:
+        warnings.warn(
+            f"{path!r}: column{'s' if len(unitless) > 1 else ''} {', '.join(map(repr, unitless))} name{'' if len(unitless) > 1 else 's'} no "
+            "unit, so they are read as nm; if they are camera pixels or um, name the unit in the header "
+            "('x [px]', 'x [um]'; pixels need pixel_size_nm=... / --pixel-size-nm)", UserWarning, stacklevel=3)
     missing = [r for r in ("x", "y") if r not in roles]
     if missing:
         raise LocalizationFileError(
