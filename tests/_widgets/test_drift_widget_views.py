@@ -58,9 +58,13 @@ def test_stale_diagnostic_layers_go_when_the_method_changes(make_napari_viewer, 
     widget = drift_widget(viewer, qtbot)
     run_estimate(qtbot, widget, "smss2d", max_iter=2)
     assert "sim_locs likelihood (bin)" in viewer.layers and not widget.bin_spin.native.isHidden()
+    likelihood = viewer.layers["sim_locs likelihood (bin)"]
+    # a diagnostic in shift coordinates: hidden and not selected until the user chooses a bin
+    assert not likelihood.visible and likelihood not in viewer.layers.selection
     surfaces = widget.correction.result.diagnostics.likelihood_surfaces
     widget.bin_spin.value = 3
-    np.testing.assert_allclose(viewer.layers["sim_locs likelihood (bin)"].data, surfaces[3] - surfaces[3].max())
+    np.testing.assert_allclose(likelihood.data, surfaces[3] - surfaces[3].max())
+    assert likelihood.visible
     run_estimate(qtbot, widget, "plss")
     assert "sim_locs likelihood (bin)" not in viewer.layers and widget.bin_spin.native.isHidden()
     links = viewer.layers["sim_locs links"]

@@ -88,7 +88,9 @@ class DriftCorrectionWidget(Container):
                              enabled=False, tooltip="Compare the corrected data with the original")
         self.frc_label = Label(value="")
         self.bin_spin = SpinBox(label="Likelihood of bin", min=0, max=10**7, visible=False,
-                                tooltip="SMSS methods: the log-likelihood over candidate shifts of this bin")
+                                tooltip="SMSS methods: the log-likelihood over candidate shifts of this bin, "
+                                        "shown as the layer '... likelihood (bin)' (its axes are the shifts in "
+                                        "nm, not sample positions)")
         self.trace_button = PushButton(text="Show drift trace")
         self.files = DriftFileActions(self)
         for label in (self.auto_reason, self.status, self.phase, self.frc_label):
@@ -384,8 +386,11 @@ class DriftCorrectionWidget(Container):
     def _likelihood_name(self) -> str:
         return f"{self.correction.name} likelihood (bin)"
 
-    def _show_likelihood(self, *_: Any) -> None:
-        """SMSS results: the log-likelihood surface over candidate shifts of the chosen bin, as an Image."""
+    def _show_likelihood(self, *chosen: Any) -> None:
+        """SMSS results: the log-likelihood surface over candidate shifts of the chosen bin, as an Image.
+        A diagnostic: made hidden and not selected after a run (its axes are shifts in nm, not the sample's
+        positions, so it would sit far from the data), shown when the user chooses a bin (`chosen`: the
+        spin box's new value)."""
         if self.correction is None:
             return
         diagnostics = self.correction.result.diagnostics
@@ -395,4 +400,11 @@ class DriftCorrectionWidget(Container):
         k = min(int(self.bin_spin.value), len(surfaces) - 1)
         layer = likelihood_layer_data(surfaces[k], step_nm=grid.pixel_nm, name=self._likelihood_name())
         layer[1]["metadata"] = {"bin": k}
-        update_or_add(self.viewer, layer, owner=self.correction.name)
+        selected = set(self.viewer.layers.selection)
+        added = self._likelihood_name() not in self.viewer.layers
+        shown = update_or_add(self.viewer, layer, owner=self.correction.name)
+        if chosen:
+            shown.visible = True
+        elif added:
+            shown.visible = False
+            self.viewer.layers.selection = selected & set(self.viewer.layers)
