@@ -36,6 +36,23 @@ def test_views_show_what_they_say_and_side_by_side_restores():
         views.show("overlay", before=before, after=after)
 
 
+def test_points_hidden_by_default_are_not_shown_by_a_view_unless_the_user_showed_them():
+    from smlm_drift._napari.layers import HIDDEN_POINTS_KEY
+
+    viewer, before, after, _ = _viewer()
+    for layer in (before[1], after[1]):  # too many points to see the render through: hidden at opening
+        layer.metadata[HIDDEN_POINTS_KEY] = True
+        layer.visible = False
+    views = BeforeAfter(viewer)
+    views.show("before", before=before, after=after)
+    assert [l.visible for l in before + after] == [True, False, False, False]
+    views.show("after", before=before, after=after)
+    assert [l.visible for l in before + after] == [False, False, True, False]
+    after[1].visible = True  # the user ticks their eye: kept while their view is shown
+    views.show("after", before=before, after=after)
+    assert after[1].visible
+
+
 def test_frc_text_words():
     assert frc_text(None, None) == "FRC resolution: before …, after …"
     assert frc_text(FrcResolution(math.nan, 10.0), FrcResolution(41.26, 10.0)) == (

@@ -123,3 +123,18 @@ def test_picasso_writer_needs_a_pixel_size_and_says_where_to_give_it(tmp_path):
     write_picasso_points(str(tmp_path / "b.hdf5"), data, kwargs)
     back = read_localizations(tmp_path / "b.hdf5")
     assert back.pixel_size_nm == 100.0 and np.allclose(back.x_nm, [100.0, 200.0])
+
+
+def test_points_of_a_large_table_open_hidden_behind_the_render():
+    from smlm_drift import LocalizationTable
+    from smlm_drift._napari.layers import HIDDEN_POINTS_KEY, POINTS_SHOWN_LIMIT
+
+    def table(n):
+        rng = np.random.default_rng(0)
+        return LocalizationTable.from_arrays(frame=np.arange(n) % 100, x_nm=rng.uniform(0, 1e4, n),
+                                             y_nm=rng.uniform(0, 1e4, n))
+
+    _, big, _ = points_layer_data(table(POINTS_SHOWN_LIMIT + 1))
+    assert big["visible"] is False and big["metadata"][HIDDEN_POINTS_KEY]
+    _, small, _ = points_layer_data(table(1000))
+    assert small.get("visible", True) and HIDDEN_POINTS_KEY not in small["metadata"]

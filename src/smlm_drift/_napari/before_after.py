@@ -10,6 +10,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+from smlm_drift._napari.layers import HIDDEN_POINTS_KEY
+
 __all__ = ["VIEWS", "BeforeAfter", "frc_text"]
 
 #: View name -> words for the picker.
@@ -76,10 +78,12 @@ class BeforeAfter:
             overlay.visible = True
             self.viewer.reset_view()
         else:
-            for layer in before:
-                layer.visible = view == "before"
-            for layer in after:
-                layer.visible = view == "after"
+            for layers, shown in ((before, view == "before"), (after, view == "after")):
+                for layer in layers:
+                    # Points hidden by default (too many to see the render through) are hidden with their view
+                    # but shown again only if the user had shown them
+                    hidden_by_default = layer.metadata.get(HIDDEN_POINTS_KEY, False)
+                    layer.visible = shown and (layer.visible or not hidden_by_default)
             overlay.text = text
             overlay.visible = bool(text)
         self.view = view

@@ -23,6 +23,8 @@ __all__ = [
     "TABLE_KEY",
     "DATASET_KEY",
     "POINTS_LIMIT",
+    "POINTS_SHOWN_LIMIT",
+    "HIDDEN_POINTS_KEY",
     "points_layer_data",
     "render_layer_data",
     "table_from_layer",
@@ -38,6 +40,12 @@ DATASET_KEY = "smlm_drift_dataset"
 #: Tables larger than this open as a rendered Image only: Points of millions of
 #: localizations make the viewer unresponsive under software OpenGL.
 POINTS_LIMIT = 200_000
+#: Points layers of more localizations than this open hidden (and the before / after views never show them):
+#: at the default point size they cover the render as one solid patch (100 k localizations of the thesis
+#: preset over 20 um); the render shows the data, the Points are there to inspect (tick their eye).
+POINTS_SHOWN_LIMIT = 20_000
+#: Layer metadata key marking such a Points layer.
+HIDDEN_POINTS_KEY = "smlm_drift_points_hidden_by_default"
 
 LayerDataTuple = tuple[Any, dict[str, Any], str]
 #: Colour of the Points of a 2D table (3D tables are coloured by z).
@@ -60,7 +68,7 @@ def _units(locs: LocalizationTable) -> tuple[str, ...]:
 
 def points_layer_data(locs: LocalizationTable, *, name: str = "localizations") -> LayerDataTuple:
     """Points layer: one point per localization at (y, x) nm, or (z, y, x) nm when the table has z (then
-    coloured by z), every column as a feature."""
+    coloured by z), every column as a feature; hidden above ``POINTS_SHOWN_LIMIT`` localizations."""
     columns = [locs.z_nm, locs.y_nm, locs.x_nm] if locs.has_z else [locs.y_nm, locs.x_nm]
     data = np.column_stack(columns)
     features = locs.to_dataframe()
@@ -77,6 +85,9 @@ def points_layer_data(locs: LocalizationTable, *, name: str = "localizations") -
         "border_width": 0,
         "metadata": {TABLE_KEY: locs},
     }
+    if len(locs) > POINTS_SHOWN_LIMIT:
+        kwargs["visible"] = False
+        kwargs["metadata"][HIDDEN_POINTS_KEY] = True
     if locs.has_z and len(locs):
         limits = z_limits_nm(locs)
         kwargs.update(face_color="z_nm", face_colormap=Z_COLORMAP, face_contrast_limits=limits,
