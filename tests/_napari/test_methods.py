@@ -31,3 +31,15 @@ def test_auto_reason_for_one_frame():
     locs = LocalizationTable.from_arrays(frame=np.zeros(5, int), x_nm=np.arange(5.0), y_nm=np.arange(5.0))
     method, why = auto_choice(locs)
     assert method == "rcc" and why.startswith("Auto chose Cross-correlation (RCC)") and "one frame" in why
+
+
+def test_engine_messages_read_in_the_widgets_words():
+    """A warning names the fix by option name; the widget shows the control's label with it, and the method
+    by the short name of its list."""
+    from smlm_drift._napari.methods import in_widget_terms
+
+    text = in_widget_terms("plss-tracks: first pass (rcc): use longer segments (segment_frames) or a larger "
+                           "max_drift_nm")
+    assert text == ("PLSS tracks: first pass (rcc): use longer segments ('Segment length', segment_frames) or a "
+                    "larger 'Search window (±)' (max_drift_nm)")
+    assert in_widget_terms("nothing to translate here: window, radius") == "nothing to translate here: window, radius"

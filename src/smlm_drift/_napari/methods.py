@@ -5,6 +5,9 @@ Labels name what a method does, with the short name a user finds in papers and i
 
 from __future__ import annotations
 
+import functools
+import re
+
 from smlm_drift.estimators.auto import (
     AUTO_SMSS_BAYES_MAX_LOCS,
     AUTO_TRACKS_ON_TIME_FRAMES,
@@ -13,7 +16,8 @@ from smlm_drift.estimators.auto import (
 )
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["METHOD_LABELS", "method_label", "method_short", "method_choices", "auto_choice", "AUTO_RULE"]
+__all__ = ["METHOD_LABELS", "method_label", "method_short", "method_choices", "auto_choice", "AUTO_RULE",
+           "in_widget_terms"]
 
 #: Method name -> label in words (the short name in brackets).
 METHOD_LABELS: dict[str, str] = {
@@ -45,6 +49,38 @@ def method_short(method: str) -> str:
     """The short name of a method (``"RCC"``, ``"SMSS-Bayes"``), for legends."""
     label = method_label(method)
     return label[label.rindex("(") + 1: -1] if label.endswith(")") and method != "auto" else label
+
+
+@functools.cache
+def _option_labels() -> dict[str, str]:
+    """Option name -> the label of its control, over every method (names with an underscore only: a plain
+    word in a message is not taken for an option)."""
+    from smlm_drift.estimators.registry import METHODS, method_options
+
+    return {spec.name: spec.label for m in METHODS for spec in method_options(m) if "_" in spec.name}
+
+
+def in_widget_terms(text: str) -> str:
+    """A message of the engine in the words of the widget: a leading ``"plss-tracks: "`` as the method's
+    short name (``"PLSS tracks: "``), each option name as its control's label with the name after it
+    (``"segment_frames"`` -> ``"'Segment length' (segment_frames)"``; ``"(segment_frames)"`` ->
+    ``"('Segment length', segment_frames)"``), so that the fix a message names can be found among the
+    controls."""
+    for method in METHOD_LABELS:
+        if method != "auto" and text.startswith(f"{method}: "):
+            text = f"{method_short(method)}: {text[len(method) + 2:]}"
+            break
+    labels = _option_labels()
+    if not labels:
+        return text
+    names = "|".join(map(re.escape, sorted(labels, key=len, reverse=True)))
+
+    def labelled(match: re.Match) -> str:
+        if match.group(1):  # "(name)"
+            return f"('{labels[match.group(1)]}', {match.group(1)})"
+        return f"'{labels[match.group(2)]}' ({match.group(2)})"
+
+    return re.sub(r"\((" + names + r")\)|(?<!\w)(" + names + r")(?!\w)", labelled, text)
 
 
 def method_choices(methods: list[str] | tuple[str, ...]) -> list[tuple[str, str]]:

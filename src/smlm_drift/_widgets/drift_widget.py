@@ -20,7 +20,7 @@ from qtpy.QtWidgets import QSizePolicy
 from smlm_drift._napari.before_after import VIEWS, BeforeAfter, frc_text
 from smlm_drift._napari.correction import Correction, FrcResolution, can_estimate_z, correct_dataset, frc_resolution
 from smlm_drift._napari.datasets import project_all_z, remove_owned, update_or_add
-from smlm_drift._napari.methods import AUTO_RULE, method_choices, method_label, method_short
+from smlm_drift._napari.methods import AUTO_RULE, in_widget_terms, method_choices, method_label, method_short
 from smlm_drift._napari.results import TRUTH_KEY, drift_series, likelihood_layer_data
 from smlm_drift._widgets._worker import JobRunner
 from smlm_drift._widgets.dataset_picker import DatasetPicker
@@ -268,7 +268,7 @@ class DriftCorrectionWidget(Container):
                 phase = f"{method_short(method)}: {phase[len(method) + 2:]}"
             elif not phase.startswith(method):
                 phase = f"{method_short(method)}: {phase}"
-        self.phase.value = phase
+        self.phase.value = in_widget_terms(phase)
         self.progress_bar.max = max(int(total), 1)
         self.progress_bar.value = min(int(done), self.progress_bar.max)
         pbar = self._pbar
@@ -336,7 +336,7 @@ class DriftCorrectionWidget(Container):
             if note.startswith("Auto chose"):
                 self.auto_reason.value = note
         for message in correction.warnings:
-            show_warning(message)
+            show_warning(in_widget_terms(message))
         self.frc = {"before": None, "after": None}
         self.frc_label.value = frc_text(None, None)
         self.view.enabled = True
@@ -345,7 +345,7 @@ class DriftCorrectionWidget(Container):
         self.set_status(self._summary(correction), level="warning" if self._warnings(correction) else "info")
 
     def _warnings(self, correction: Correction) -> list[str]:
-        return [*self.run_warnings, *correction.warnings]
+        return [in_widget_terms(w) for w in (*self.run_warnings, *correction.warnings)]
 
     def _summary(self, correction: Correction) -> str:
         result = correction.result
