@@ -74,7 +74,9 @@ class BeforeAfter:
             self._grid_before = (grid.enabled, grid.stride)
             grid.stride = 1  # the original (lower in the layer list) on the left
             grid.enabled = True
-            overlay.text = f"before (left) | after (right)   {text}".rstrip()
+            # two short lines from the top left: one centred line of both was cut off at both edges
+            overlay.text = f"before (left) | after (right)\n{text}".rstrip()
+            overlay.position = "top_left"
             overlay.visible = True
             self.viewer.reset_view()
         else:

@@ -40,9 +40,10 @@ DATASET_KEY = "smlm_drift_dataset"
 #: Tables larger than this open as a rendered Image only: Points of millions of
 #: localizations make the viewer unresponsive under software OpenGL.
 POINTS_LIMIT = 200_000
-#: Points layers of more localizations than this open hidden (and the before / after views never show them):
-#: at the default point size they cover the render as one solid patch (100 k localizations of the thesis
-#: preset over 20 um); the render shows the data, the Points are there to inspect (tick their eye).
+#: Points layers of a 2D table of more localizations than this open hidden (and the before / after views show
+#: them only if the user did): at the default point size they cover the render as one solid patch (100 k
+#: localizations of the thesis preset over 20 um); the render shows the data, the Points are there to
+#: inspect (tick their eye).  Those of a 3D table stay shown: they are what napari's 3D view draws.
 POINTS_SHOWN_LIMIT = 20_000
 #: Layer metadata key marking such a Points layer.
 HIDDEN_POINTS_KEY = "smlm_drift_points_hidden_by_default"
@@ -68,7 +69,7 @@ def _units(locs: LocalizationTable) -> tuple[str, ...]:
 
 def points_layer_data(locs: LocalizationTable, *, name: str = "localizations") -> LayerDataTuple:
     """Points layer: one point per localization at (y, x) nm, or (z, y, x) nm when the table has z (then
-    coloured by z), every column as a feature; hidden above ``POINTS_SHOWN_LIMIT`` localizations."""
+    coloured by z), every column as a feature; a 2D table's hidden above ``POINTS_SHOWN_LIMIT`` localizations."""
     columns = [locs.z_nm, locs.y_nm, locs.x_nm] if locs.has_z else [locs.y_nm, locs.x_nm]
     data = np.column_stack(columns)
     features = locs.to_dataframe()
@@ -85,7 +86,7 @@ def points_layer_data(locs: LocalizationTable, *, name: str = "localizations") -
         "border_width": 0,
         "metadata": {TABLE_KEY: locs},
     }
-    if len(locs) > POINTS_SHOWN_LIMIT:
+    if len(locs) > POINTS_SHOWN_LIMIT and not locs.has_z:  # 3D: the Points are what napari's 3D view shows
         kwargs["visible"] = False
         kwargs["metadata"][HIDDEN_POINTS_KEY] = True
     if locs.has_z and len(locs):
