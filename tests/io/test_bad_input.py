@@ -181,3 +181,11 @@ def test_pyarrow_reads_plain_tables_exactly_and_leaves_the_rest_to_pandas(tmp_pa
         (tmp_path / "bad.csv").write_text("\n".join(lines[:3] + ["3,abc,1"]) + "\n")
         assert _common.read_plain_numbers_with_arrow(str(tmp_path / "bad.csv"), ["frame", "x [nm]", "y [nm]"],
                                                      skiprows=1, delimiter=",", encoding="utf-8") is None
+
+
+def test_a_table_whose_every_frame_is_too_large_is_refused_clearly(tmp_path):
+    """Found by the fuzzer: every row's frame beyond 2^53 (no 'other' frames to compare with) raised numpy's
+    'zero-size array' instead of the reader's error."""
+    path = _write(tmp_path, HEADER + "9007199254740994,10,20,5\n")
+    with pytest.raises(LocalizationFileError, match="beyond 9,007,199,254,740,992, the largest frame number"):
+        read_localizations(path)

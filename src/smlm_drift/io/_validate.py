@@ -98,9 +98,11 @@ def _frame_checks(
     far = huge | far_frame_outliers(rounded)
     if far.any():
         core = rounded[~far]
+        beyond = (f"far beyond the frames {core.min():.0f}..{core.max():.0f} of the others" if core.size
+                  else f"beyond {MAX_FRAME_NUMBER:,}, the largest frame number a table can have")
         columns = _invalid_rows(
             columns, far, path=path, drop_invalid=drop_invalid,
-            what=f"have a frame number far beyond the frames {core.min():.0f}..{core.max():.0f} of the others",
+            what=f"have a frame number {beyond}",
             rows=describe_outliers(far, rounded, names=("frame",), unit=""),
             fix=f"fix or remove those rows, or {_DROP_HINT}",
         )
