@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from smlm_drift.estimators.common.local_trend import local_trend_fits, local_trend_posterior
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
 from smlm_drift.estimators.smss.bins import Bins
 from smlm_drift.estimators.smss.z_kernels import z_emission_surfaces, z_forward_backward, z_smoothed_profiles
@@ -215,7 +216,7 @@ def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray, pixel_nm: float) -> Smo
 
     Where the peaks hold a random walk on top of a smooth drift (focus jitter on a slow focus drift), a prior
     of either kind alone follows neither: the exact likelihood of the local linear trend model
-    (:func:`_local_trend_fits`; the peaks' noise scale, the drift's and the velocity's step variances fitted)
+    (:func:`~smlm_drift.estimators.common.local_trend.local_trend_fits`; the peaks' noise scale, the drift's and the velocity's step variances fitted)
     decides (from ``Z_JITTER_MIN_BINS`` bins with a peak), and when the model with both steps beats the better
     one alone by ``Z_JITTER_LOG_LR``, the trace and the std are that model's posterior
     (:func:`~smlm_drift.estimators.common.kalman.kalman_smoother`).
@@ -227,10 +228,10 @@ def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray, pixel_nm: float) -> Smo
     if ok.sum() < 8:
         return None
     y = np.where(ok, drift_nm + centre, np.nan)
-    fits = _local_trend_fits(y, variance) if ok.sum() >= Z_JITTER_MIN_BINS else None
+    fits = local_trend_fits(y, variance) if ok.sum() >= Z_JITTER_MIN_BINS else None
     if fits is not None and fits["both"][0] > max(fits["level"][0], fits["slope"][0]) + Z_JITTER_LOG_LR:
         _, scale, q_level, q_slope = fits["both"]
-        trace, std = _local_trend_posterior(y, variance * scale, level_variance=q_level, slope_variance=q_slope)
+        trace, std = local_trend_posterior(y, variance * scale, level_variance=q_level, slope_variance=q_slope)
         return SmoothedBins(drift_nm=trace, std_nm=std, prior=PRIOR_NAMES[3], level_step_variance_nm2=q_level,
                             slope_step_variance_nm2=q_slope)
     order, q = whittle_prior(y, float(np.mean(variance[ok])), orders=(1, 2))
@@ -245,73 +246,6 @@ def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray, pixel_nm: float) -> Smo
                                                                 step_variance_nm2=float(q)),
                         prior=PRIOR_NAMES[int(order)], level_step_variance_nm2=float(q) if order == 1 else 0.0,
                         slope_step_variance_nm2=float(q) if order == 2 else 0.0)
-
-
-#: Bounds of the local-trend fits: the noise scale of the peaks' variances, and the step variances relative
-#: to the peaks' mean variance.
-NOISE_SCALE_BOUNDS = (1e-2, 1e2)
-STEP_VARIANCE_BOUNDS = (1e-12, 1e2)
-
-
-def _local_trend_fits(y: np.ndarray, variance: np.ndarray) -> dict[str, tuple[float, float, float, float]]:
-    """Maximum-likelihood local linear trend models of the peaks `y` (nm; NaN where a bin has none) of
-    `variance` (nm^2) times a fitted scale: ``"level"`` (random walk, steady velocity), ``"slope"``
-    (integrated random walk) and ``"both"``.  Each ``(log-likelihood, noise scale, level step variance,
-    slope step variance)`` (:func:`~smlm_drift.estimators.common.kalman.local_trend_log_likelihood`)."""
-    from scipy.optimize import minimize
-
-    from smlm_drift.estimators.common.kalman import local_trend_likelihood_function
-
-    ok = np.isfinite(y) & np.isfinite(variance)
-    log_likelihood = local_trend_likelihood_function(y, np.where(ok, variance, np.inf))
-    unit = float(np.mean(variance[ok]))
-    lo, hi = np.log(STEP_VARIANCE_BOUNDS[0] * unit), np.log(STEP_VARIANCE_BOUNDS[1] * unit)
-    bounds = {"scale": np.log(NOISE_SCALE_BOUNDS), "level": (lo, hi), "slope": (lo, hi)}
-
-    def fit(free: tuple[str, ...], starts: list[dict[str, float]]) -> tuple[float, float, float, float]:
-        names = ("scale", *free)
-
-        def unpack(p: np.ndarray) -> dict[str, float]:
-            values = {"level": 0.0, "slope": 0.0} | {n: float(np.exp(v)) for n, v in zip(names, p, strict=True)}
-            return values
-
-        def cost(p: np.ndarray) -> float:
-            v = unpack(p)
-            return -log_likelihood(v["level"], v["slope"], v["scale"])
-
-        best = None
-        for start in starts:
-            x0 = np.clip([np.log(max(start[n], 1e-300)) for n in names], [bounds[n][0] for n in names],
-                         [bounds[n][1] for n in names])
-            res = minimize(cost, x0, method="L-BFGS-B", bounds=[bounds[n] for n in names])
-            if best is None or res.fun < best.fun:
-                best = res
-        v = unpack(best.x)
-        return -float(best.fun), v["scale"], v["level"], v["slope"]
-
-    dy = np.diff(y[ok])
-    rough = max(float(np.var(dy)), 1e-6 * unit)
-    level = fit(("level",), [{"scale": 1.0, "level": rough / 10}, {"scale": 0.3, "level": rough / 100}])
-    slope = fit(("slope",), [{"scale": 1.0, "slope": rough / 100}, {"scale": 0.3, "slope": rough / 1e4}])
-    both = fit(("level", "slope"), [{"scale": level[1], "level": level[2], "slope": slope[3] / 10},
-                                    {"scale": slope[1], "level": level[2] / 10, "slope": slope[3]}])
-    if both[0] < max(level[0], slope[0]):  # the optimiser stopped short: the nested models are inside it
-        both = max(level, slope)
-    return {"level": level, "slope": slope, "both": both}
-
-
-def _local_trend_posterior(y: np.ndarray, variance: np.ndarray, *, level_variance: float,
-                           slope_variance: float) -> tuple[np.ndarray, np.ndarray]:
-    """Posterior mean and std (nm) of the drift under the local linear trend model (diffuse start)."""
-    from smlm_drift.estimators.common.kalman import kalman_smoother
-
-    ok = np.isfinite(y) & np.isfinite(variance)
-    mean = float(np.mean(y[ok]))
-    scale = float(np.var(y[ok]) + np.max(variance[ok]))
-    out = kalman_smoother(np.where(ok, y - mean, np.nan)[:, None], A=[[1.0, 1.0], [0.0, 1.0]], C=[[1.0, 0.0]],
-                          Q=[[level_variance, 0.0], [0.0, slope_variance]],
-                          R=np.where(ok, variance, 1.0)[:, None, None], x0=[0.0, 0.0], P0=np.eye(2) * 1e6 * scale)
-    return out.mean[:, 0] + mean, np.sqrt(out.variance[:, 0])
 
 
 def _smoothed_std(observed: np.ndarray, variance: np.ndarray, *, order: int, step_variance_nm2: float) -> np.ndarray:
