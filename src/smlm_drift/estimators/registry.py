@@ -249,8 +249,9 @@ def estimate_drift(
 
 def _no_drift(result: DriftResult) -> bool:
     """Whether `result`'s lateral trace is all zeros: no drift measured (a method's fallback), not an estimate."""
-    lateral = [i for i, a in enumerate(result.axes) if a != "z"]
-    return bool(np.all(result.drift_nm[:, lateral] == 0))
+    from smlm_drift.estimators.quality.split_half import lateral_columns
+
+    return bool(np.all(result.drift_nm[:, lateral_columns(result.axes)] == 0))
 
 
 def _estimate_one(locs: LocalizationTable, name: str, *, options: dict[str, Any], progress: Progress,
