@@ -71,16 +71,27 @@ def in_widget_terms(text: str) -> str:
             text = f"{method_short(method)}: {text[len(method) + 2:]}"
             break
     labels = _option_labels()
-    if not labels:
+    pattern = _option_pattern()
+    if pattern is None:
         return text
-    names = "|".join(map(re.escape, sorted(labels, key=len, reverse=True)))
 
     def labelled(match: re.Match) -> str:
         if match.group(1):  # "(name)"
             return f"('{labels[match.group(1)]}', {match.group(1)})"
         return f"'{labels[match.group(2)]}' ({match.group(2)})"
 
-    return re.sub(r"\((" + names + r")\)|(?<!\w)(" + names + r")(?!\w)", labelled, text)
+    return pattern.sub(labelled, text)
+
+
+@functools.cache
+def _option_pattern() -> re.Pattern | None:
+    """Every option name, in parentheses (group 1) or alone (group 2); compiled once (the phase line calls
+    :func:`in_widget_terms` at every progress checkpoint)."""
+    labels = _option_labels()
+    if not labels:
+        return None
+    names = "|".join(map(re.escape, sorted(labels, key=len, reverse=True)))
+    return re.compile(r"\((" + names + r")\)|(?<!\w)(" + names + r")(?!\w)")
 
 
 def method_choices(methods: list[str] | tuple[str, ...]) -> list[tuple[str, str]]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -22,7 +23,6 @@ class LayerWriteError(RuntimeError):
 def _shown(write):
     """The writer with its ValueErrors (bad layer, bad path, missing pixel size) raised as LayerWriteError,
     so that napari shows their message."""
-    import functools
 
     @functools.wraps(write)
     def wrapped(path: str, data: np.ndarray, attributes: dict[str, Any]) -> list[str]:

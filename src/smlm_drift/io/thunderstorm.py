@@ -112,10 +112,11 @@ def read_thunderstorm(
             break
     unitless = [roles[r] for r in ("x", "y", "z") if r in roles and _split_name(roles[r])[1] is None]
     if unitless:
-        warnings.warn(
-            f"{path!r}: column{'s' if len(unitless) > 1 else ''} {', '.join(map(repr, unitless))} name{'' if len(unitless) > 1 else 's'} no "
-            "unit, so they are read as nm; if they are camera pixels or um, name the unit in the header "
-            "('x [px]', 'x [um]'; pixels need pixel_size_nm=... / --pixel-size-nm)", UserWarning, stacklevel=3)
+        names = ", ".join(map(repr, unitless))
+        what = f"columns {names} name no unit, so they are" if len(unitless) > 1 else f"column {names} names no unit, so it is"
+        warnings.warn(f"{path!r}: {what} read as nm; if the positions are camera pixels or um, name the unit in the "
+                      "header ('x [px]', 'x [um]'; pixels need pixel_size_nm=... / --pixel-size-nm)", UserWarning,
+                      stacklevel=3)
     missing = [r for r in ("x", "y") if r not in roles]
     if missing:
         raise LocalizationFileError(

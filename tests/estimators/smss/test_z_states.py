@@ -259,7 +259,7 @@ def _smoothed_peaks(truth: np.ndarray, rng: np.random.Generator):
 def test_a_random_walk_on_a_smooth_focus_drift_switches_the_prior_and_keeps_the_std_calibrated():
     """Peaks of a slow drift (100 nm) plus a random walk of 1 nm per bin (noise 1 nm), five seeds: the prior
     with both steps wins by more than ``Z_JITTER_LOG_LR`` on at least four, where it does its trace errs
-    less than the smooth prior's alone (20-30 % less, measured) and its std is calibrated over them."""
+    less than the smooth prior's alone (19-30 % less, measured) and its std is calibrated over them."""
     from smlm_drift.estimators.plss.track_solver import solve_track_drift, whittle_prior
 
     switched, ratios = [], []

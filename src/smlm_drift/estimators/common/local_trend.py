@@ -37,8 +37,7 @@ def local_trend_fits(y: np.ndarray, variance: np.ndarray) -> dict[str, tuple[flo
         names = ("scale", *free)
 
         def unpack(p: np.ndarray) -> dict[str, float]:
-            values = {"level": 0.0, "slope": 0.0} | {n: float(np.exp(v)) for n, v in zip(names, p, strict=True)}
-            return values
+            return {"level": 0.0, "slope": 0.0} | {n: float(np.exp(v)) for n, v in zip(names, p, strict=True)}
 
         def cost(p: np.ndarray) -> float:
             v = unpack(p)

@@ -216,10 +216,10 @@ def smooth_bins(drift_nm: np.ndarray, log_e: np.ndarray, pixel_nm: float) -> Smo
 
     Where the peaks hold a random walk on top of a smooth drift (focus jitter on a slow focus drift), a prior
     of either kind alone follows neither: the exact likelihood of the local linear trend model
-    (:func:`~smlm_drift.estimators.common.local_trend.local_trend_fits`; the peaks' noise scale, the drift's and the velocity's step variances fitted)
-    decides (from ``Z_JITTER_MIN_BINS`` bins with a peak), and when the model with both steps beats the better
-    one alone by ``Z_JITTER_LOG_LR``, the trace and the std are that model's posterior
-    (:func:`~smlm_drift.estimators.common.kalman.kalman_smoother`).
+    (:func:`~smlm_drift.estimators.common.local_trend.local_trend_fits`; the peaks' noise scale, the drift's
+    and the velocity's step variances fitted) decides (from ``Z_JITTER_MIN_BINS`` bins with a peak), and when
+    the model with both steps beats the better one alone by ``Z_JITTER_LOG_LR``, the trace and the std are that
+    model's posterior (:func:`~smlm_drift.estimators.common.local_trend.local_trend_posterior`).
     """
     from smlm_drift.estimators.plss.track_solver import solve_track_drift, whittle_prior
 
