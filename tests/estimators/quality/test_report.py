@@ -189,13 +189,23 @@ def test_lateral_and_z_std_are_calibrated_each_by_their_own_halves():
     std = np.column_stack([np.full(100, 0.3), np.full(100, 0.3), np.full(100, 2.0)])
     result = DriftResult(frames=frames, drift_nm=np.zeros((100, 3)), axes=("x", "y", "z"), std_nm=std,
                          method="plss-tracks")
-    # lateral std 3x too small by the halves; z std already too large (the halves cannot shrink it)
+    # lateral std 3x too small by the halves; z std 5x its error estimate: shrunk to it (RMS std = 0.4 nm)
     split = SplitHalf(rmse_estimate_nm=1.0, difference_rms_nm=1.7, growth=1.2, std_factor=3.0, halves=(result, result),
                       n_events=1000, z_rmse_estimate_nm=0.4, z_std_factor=0.2)
     out, lateral, z = _calibrated_std(result, std, split, 1.0, split.z_rmse_estimate_nm)
-    assert lateral == pytest.approx(3.0) and z == 1.0
+    assert lateral == pytest.approx(3.0) and z == pytest.approx(0.2)
     np.testing.assert_allclose(out[:, :2], 0.9)
-    np.testing.assert_allclose(out[:, 2], 2.0)
+    np.testing.assert_allclose(out[:, 2], 0.4)
+    # the halves' factor below 1 alone does not shrink z: only the error estimate does (0.4 nm of 0.3 nm std)
+    small_z = std.copy()
+    small_z[:, 2] = 0.3
+    out, _, z = _calibrated_std(result, small_z, split, 1.0, 0.4)
+    assert z == 1.0
+    np.testing.assert_allclose(out[:, 2], 0.3)
+    # the lateral std is never shrunk, even 5x above its error estimate
+    out, lateral, _ = _calibrated_std(result, std * [5, 5, 1], dataclasses.replace(split, std_factor=0.2), 0.3, 0.4)
+    assert lateral == 1.0
+    np.testing.assert_allclose(out[:, :2], 1.5)
     # never beyond the group's own error estimate: a factor of 10 stops at RMS std = 1 nm
     out, lateral, _ = _calibrated_std(result, std, dataclasses.replace(split, std_factor=10.0), 1.0, 0.4)
     assert lateral == pytest.approx(1.0 / 0.3)

@@ -258,22 +258,31 @@ def z_error_estimate_nm(result: DriftResult, split_estimate_nm: float | None) ->
 
 def _calibrated_std(result: DriftResult, std: np.ndarray, split, rmse: float, rmse_z: float | None
                     ) -> tuple[np.ndarray, float | None, float | None]:
-    """The std multiplied by the halves' calibration factors (lateral axes together, z on its own): never
-    shrunk, and never beyond an RMS std equal to that axis group's error estimate (halves that degrade
-    faster than the data would otherwise inflate a sound std).  Returns the std and the two factors."""
+    """The std multiplied by the halves' calibration factors (lateral axes together, z on its own), never
+    beyond an RMS std equal to that axis group's error estimate (halves that degrade faster than the data
+    would otherwise inflate a sound std).  Returns the std and the two factors.
+
+    The lateral std is never shrunk.  The z std is also shrunk to its error estimate where its RMS exceeds
+    it: the z smoother's smooth prior (an integrated random walk, step variance fitted by Whittle's
+    likelihood) puts more curvature into the posterior than the focus drift has, so its std over-states
+    the z error (rms(error / std) 0.63-0.67 for smss-bayes on both 3D presets, against z split-half ratios of
+    1.14-1.28; ``benchmarks/results/quality_presets.md``).  Under the focus-jitter prior the z error
+    estimate is at least the z std's RMS (:func:`z_error_estimate_nm`), so nothing shrinks there.  The
+    lateral std is left alone because its halves under-read its error on filaments (split-half ratio 0.75
+    on the thesis preset), where shrinking to them would make a calibrated std (1.06) over-confident."""
     std = np.array(std, dtype=float)
     lateral = lateral_columns(result.axes)
     out = []
-    groups = [(lateral, split.std_factor, rmse)]
+    groups = [(lateral, split.std_factor, rmse, False)]
     if "z" in result.axes and len(result.axes) > 1:
-        groups.append(([result.axes.index("z")], split.z_std_factor, rmse_z))
-    for columns, measured, error in groups:
+        groups.append(([result.axes.index("z")], split.z_std_factor, rmse_z, True))
+    for columns, measured, error, shrink in groups:
         if measured is None or error is None:
             out.append(None)
             continue
         raw = float(np.sqrt(np.mean(std[:, columns] ** 2)))
         ceiling = error / raw if raw > 0 else np.inf
-        factor = max(1.0, min(measured, ceiling))
+        factor = min(max(1.0, measured), ceiling) if shrink else max(1.0, min(measured, ceiling))
         std[:, columns] *= factor
         out.append(factor)
     return std, out[0], (out[1] if len(out) > 1 else None)
