@@ -212,6 +212,22 @@ def test_lateral_and_z_std_are_calibrated_each_by_their_own_halves():
     np.testing.assert_allclose(out[:, :2], 1.0)
 
 
+@pytest.mark.parametrize("seed", [1, 2])
+def test_smss_bayes_z_std_is_calibrated_by_the_report_on_clusters(seed):
+    """The DNA-PAINT-like 3D preset cut to 3000 frames: smss-bayes' smooth z prior over-states its z std
+    (rms(error / raw std) 0.69 and 0.81 at seeds 1 and 2, measured); the report shrinks it to the z error
+    estimate, which brings the calibration into the target."""
+    sim = simulate_preset("dna-paint-3d", rng=seed, n_frames=3000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(sim.locs, method="smss-bayes", quality=True)
+    assert result.parameters["z_prior"] == "smooth"
+    assert result.quality.std_calibration_factor_z < 1.0  # shrunk
+    error = drift_errors_nm(result, sim.truth.drift, axes=("z",))[:, 0]
+    calibration = float(np.sqrt(np.mean((error / result.std_nm[:, result.axes.index("z")]) ** 2)))
+    assert CALIBRATION_BOUNDS[0] <= calibration <= CALIBRATION_BOUNDS[1], calibration
+
+
 class _Stop(Exception):
     pass
 
