@@ -42,7 +42,8 @@ def test_auto_toggle_greys_the_control_and_values_follow_the_controls(qtbot):
     qtbot.addWidget(panel.native)
     segment = panel.controls["segment_frames"]
     assert segment.is_auto and not segment.control.enabled
-    assert segment.control.native.text().strip() == "auto"  # not a number before a run
+    assert segment.control.native.text().strip() == "auto (frames)"  # not a number before a run; its unit
+    assert panel.controls["max_drift_nm"].control.native.text().strip() == "auto (nm)"
     assert "segment_frames" not in panel.values()
     segment.auto.value = False
     assert segment.control.enabled

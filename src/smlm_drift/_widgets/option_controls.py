@@ -38,6 +38,12 @@ def _tooltip(spec: OptionSpec) -> str:
     return f"<p><b>{html.escape(spec.label)}</b>{unit}<br>{html.escape(spec.description)}</p>"
 
 
+def _auto_text(spec: OptionSpec) -> str:
+    """What an auto control shows before a run: "auto" and its unit (Qt's special value text replaces the
+    suffix, so without it the unit would be hidden until a value is used)."""
+    return f"auto ({spec.unit})" if spec.unit else "auto"
+
+
 def _is_auto(spec: OptionSpec) -> bool:
     """Data-derived: None allowed, or a number next to the word "auto" (``rmax_nm``)."""
     return spec.kind in ("int", "float") and (spec.optional or "auto" in spec.choices)
@@ -93,7 +99,7 @@ class OptionControl:
         self.control.enabled = not self.is_auto
         if self.auto is not None:
             waiting = self.is_auto and self.last_used is None
-            self.control.native.setSpecialValueText("auto" if waiting else "")
+            self.control.native.setSpecialValueText(_auto_text(self.spec) if waiting else "")
             if waiting:
                 self.control.value = self.control.min  # shown as "auto" (Qt's special value text)
 
