@@ -112,3 +112,16 @@ def test_no_option_is_a_free_text_field(make_napari_viewer, qtbot):
         edits = [e for e in widget.options_box.native.findChildren(QLineEdit)
                  if e.parent() is not None and not hasattr(e.parent(), "setDecimals")]
         assert edits == [], method  # only the line edits inside spin boxes
+
+
+def test_a_value_per_axis_is_shown_beside_the_control_with_its_unit(qtbot):
+    panel = OptionsPanel("smss-bayes")
+    qtbot.addWidget(panel.native)
+    panel.native.show()  # a label's visibility is its window's
+    step = panel.controls["step_std_nm"]
+    assert step.control.native.text().strip() == "auto (nm)"
+    step.show_used([4.27, 4.54])
+    assert step.used.visible and step.used.value == "= 4.27, 4.54 nm"
+    assert step.control.native.text().strip() == "→"  # not "auto (nm)" cut to "(nm)" in a narrow box
+    step.reset_used()
+    assert not step.used.visible and step.control.native.text().strip() == "auto (nm)"
