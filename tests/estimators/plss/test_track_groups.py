@@ -84,3 +84,27 @@ def test_modes_within_reach_are_the_components_of_every_pair():
     got = _modes_within(modes, 0.45)
     np.testing.assert_array_equal(got, expected)
     assert 1 < got.max() + 1 < len(np.unique(modes, axis=0))  # merged beyond the identical modes
+
+
+def test_groups_consistent_with_one_position_are_merged_and_others_kept_apart():
+    """sigma 10 nm; group means on a line (nm): A0 (20 localizations) at 0, A1 (20) at 1.1, B (5) at 7, C (20)
+    at 14.  A0-A1 (statistic 0.12) and B-A1 (1.39) are consistent; so is B-C alone (1.96), but once B has
+    joined the A's their mean is 12.7 nm from C's (statistic 22 > 9.2): no chain from A to C."""
+    from smlm_drift.estimators.plss.track_groups import MERGE_CHI2, merge_consistent_groups
+
+    rng = np.random.default_rng(0)
+
+    def around(x, n):
+        pts = rng.normal(0, 10.0, (n, 2))
+        return pts - pts.mean(axis=0) + [x, 0.0]  # the mean exactly at x
+
+    pos = np.vstack([around(0.0, 20), around(1.1, 20), around(7.0, 5), around(14.0, 20), [[500.0, 0.0]]])
+    group = np.repeat([0, 1, 2, 3, -1], [20, 20, 5, 20, 1])
+    out = merge_consistent_groups(pos, group, sigma_nm=10.0, reach_nm=30.0)
+    assert MERGE_CHI2 == 9.2
+    assert len(set(out[:45])) == 1  # A0, A1 and B
+    assert len(set(out[45:65])) == 1 and out[45] != out[0]  # C apart
+    assert out[-1] == -1  # ungrouped stays so
+    # nothing within reach: the partition unchanged
+    far = merge_consistent_groups(pos, group, sigma_nm=10.0, reach_nm=0.5)
+    assert len(set(far[group >= 0])) == 4

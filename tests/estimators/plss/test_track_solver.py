@@ -136,3 +136,45 @@ def test_the_preconditioner_factored_once_solves_like_solveh_banded(rows):
     for _ in range(3):
         v = rng.normal(0, 1, n)
         np.testing.assert_array_equal(solve(v), solveh_banded(banded, v, lower=False))
+
+
+#: A stiff smooth prior's MAP by the iterations agrees with the dense solve of the same equations within
+#: this (nm, both relative to the first frame).
+TOL_STIFF_NM = 0.05
+
+
+def test_a_stiff_smooth_prior_solves_like_the_dense_equations_and_keeps_the_first_frame():
+    """Order 2 with a velocity-change variance of 4e-7 nm^2 (what Whittle learns on smooth drift): the
+    constant shared by the drift and every group's position is pinned at the first frame, where a ridge of
+    ~1e-17 of the prior's scale let the iterations wander off by 1e4-1e5 nm (a half of the storm preset)."""
+    from scipy.sparse import csr_matrix
+
+    rng = np.random.default_rng(3)
+    n_frames, n_groups = 2000, 400
+    truth = 60 * np.sin(np.arange(n_frames) / 400.0)
+    sites = rng.uniform(0, 5000, n_groups)
+    starts = rng.integers(0, n_frames - 3, 3000)
+    frame = np.concatenate([starts + k for k in range(3)])
+    group = np.concatenate([np.arange(3000) % n_groups] * 3)
+    values = sites[group] + truth[frame] + rng.normal(0, 10.0, len(frame))
+    weights = np.full(len(frame), 0.01)
+    q, velocity = 4e-7, 0.05
+    est = solve_track_drift(values, weights, frame, group, n_frames=n_frames, step_variance_nm2=q, order=2,
+                            velocity_std_nm=velocity, initial_nm=truth + 5.0)
+    # the same normal equations, dense: data (drift and group positions) + prior + the velocity term
+    data = csr_matrix((weights, (frame, group)), shape=(n_frames, n_groups)).toarray()
+    w_d, w_p = data.sum(axis=1), data.sum(axis=0)
+    a = np.diag(w_d) - data @ np.diag(1 / w_p) @ data.T + prior_precision(n_frames, step_variance_nm2=q,
+                                                                          order=2).toarray()
+    u = np.zeros(n_frames)
+    u[[0, -1]] = -1, 1
+    a += np.outer(u, u) / (velocity**2 * (n_frames - 1) ** 2)
+    b_d = np.bincount(frame, weights=weights * values, minlength=n_frames)
+    b_p = np.bincount(group, weights=weights * values, minlength=n_groups)
+    rhs = b_d - data @ (b_p / w_p)
+    a[0, :] = 0
+    a[0, 0] = 1.0  # the constant fixed by D(0) = 0
+    rhs[0] = 0.0
+    dense = np.linalg.solve(a, rhs)
+    assert abs(est[0]) < TOL_STIFF_NM
+    assert np.max(np.abs((est - est[0]) - dense)) < TOL_STIFF_NM

@@ -1,6 +1,8 @@
 """plss-tracks: bounded error on long acquisitions, DNA-PAINT-like sites, real beads, a wrong first pass."""
 
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -88,3 +90,23 @@ def test_lateral_prior_and_step_std_nm_are_not_both_given():
     sim = simulate(n_frames=200, locs_per_frame=20, on_time_frames=5, drift="smooth", rng=3)
     with pytest.raises(ValueError, match="pass only one of them"):
         estimate_drift(sim.locs, method="plss-tracks", lateral_prior=[(1.0, 1), (1.0, 1)], step_std_nm=1.0)
+
+
+#: plss-tracks on thesis-like blinking filaments (3000 frames, seed 11; a 4 nm/frame random walk): 10.98 nm
+#: with the mean-shift pieces of each filament as groups, 6.86 nm with the consistent pieces merged.
+TOL_BLINKING_FILAMENTS_NM = 8.5
+
+
+def test_blinking_filaments_merge_consistent_groups_and_dna_paint_does_not():
+    from smlm_drift.simulate import simulate_preset
+
+    sim = simulate_preset("thesis", rng=11, n_frames=3000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(sim.locs, method="plss-tracks")
+    assert result.parameters["merged_consistent_groups"] is True  # mean on-time 1.5 frames
+    assert drift_rmse_nm(result, sim.truth.drift) < TOL_BLINKING_FILAMENTS_NM
+    paint = simulate_preset("dna-paint", rng=1, n_frames=2000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert estimate_drift(paint.locs, method="plss-tracks").parameters["merged_consistent_groups"] is False

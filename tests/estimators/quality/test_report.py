@@ -137,27 +137,39 @@ def test_segments_miss_the_wander_between_their_centres(random_walk):
     assert unresolved_drift_nm(random_walk.locs, smoother, step_variance_nm2=q) == 0.0
 
 
-def test_short_group_fraction_counts_localizations_outside_long_groups():
-    frame = np.array([0, 50, 99, 10, 300, 5, 6, 7, 400, 401])
-    groups = np.array([0, 0, 0, 1, 1, 2, 2, 2, -1, -1])  # spans 99, 290, 2; two ungrouped
-    assert short_group_fraction(frame, groups, span_frames=100) == pytest.approx(1 - 2 / 10)
-    assert short_group_fraction(frame, groups, span_frames=99) == pytest.approx(1 - 5 / 10)
-    assert short_group_fraction(frame, np.full(10, -1), span_frames=1) == 1.0
+def test_short_group_fraction_is_the_mean_squared_share_of_short_groups_per_frame():
+    """Frames 0-3: frame 0 two long-group localizations and two short ones (share 1/2), frame 1 one short
+    (share 1), frame 2 one long (share 0), frame 3 only an ungrouped one (share 1: nothing ties it)."""
+    frame = np.array([0, 0, 0, 0, 1, 2, 3, 200])
+    groups = np.array([0, 0, 1, 1, 1, 0, -1, 0])  # group 0 spans 0-200, group 1 spans 0-1
+    assert short_group_fraction(frame, groups, span_frames=100) == pytest.approx((0.25 + 1 + 0 + 1 + 0) / 5)
+    assert short_group_fraction(frame, groups, span_frames=1) == pytest.approx(1 / 5)  # only frame 3
+    assert short_group_fraction(frame, np.full(8, -1), span_frames=1) == 1.0
 
 
 def test_plss_tracks_keeps_the_first_pass_error_where_its_groups_are_short(random_walk):
-    n = len(random_walk.locs)
+    locs = random_walk.locs
+    n = len(locs)
     frames = np.arange(2000)
-    half = np.where(np.arange(n) % 2 == 0, -1, 0)  # half ungrouped, half in one group spanning every frame
+    # in every frame about half the localizations in one group spanning every frame, the others in groups of
+    # 100 frames (shorter than the 150-frame first-pass segments)
+    alternate = np.arange(n) % 2 == 0
+    half = np.where(alternate, 1 + locs.frame // 100, 0)
     result = DriftResult(frames=frames, drift_nm=np.zeros((2000, 2)), method="plss-tracks",
                          parameters={"first_pass_segment_frames": 150},
                          diagnostics=PlssDiagnostics(groups=half))
     q = 16.0
-    assert unresolved_drift_nm(random_walk.locs, result, step_variance_nm2=q) == pytest.approx(
-        np.sqrt(0.5 * q * 150 / 6))
+    counts = np.bincount(locs.frame, minlength=2000)
+    short = np.bincount(locs.frame[alternate], minlength=2000)
+    f = float(np.mean((short / counts)[counts > 0] ** 2))
+    assert 0.2 < f < 0.3  # about a half, squared
+    assert unresolved_drift_nm(locs, result, step_variance_nm2=q) == pytest.approx(np.sqrt(f * q * 150 / 6))
     everyone = result.replace(diagnostics=PlssDiagnostics(groups=np.zeros(n, np.int64)))
-    assert unresolved_drift_nm(random_walk.locs, everyone, step_variance_nm2=q) == 0.0
-    assert unresolved_drift_nm(random_walk.locs, result, step_variance_nm2=0.0) == 0.0
+    assert unresolved_drift_nm(locs, everyone, step_variance_nm2=q) == 0.0
+    # ungrouped localizations tell the solver nothing: beside one long group they leave nothing unresolved
+    ungrouped = result.replace(diagnostics=PlssDiagnostics(groups=np.where(alternate, -1, 0)))
+    assert unresolved_drift_nm(locs, ungrouped, step_variance_nm2=q) == 0.0
+    assert unresolved_drift_nm(locs, result, step_variance_nm2=0.0) == 0.0
 
 
 #: The error estimate of plss-tracks on thesis-like data (sites seen once, a 4 nm/frame random walk) must be

@@ -14,7 +14,8 @@ from smlm_drift._jit import njit_cached
 from smlm_drift.estimators.common.labels import dense_labels
 from smlm_drift.estimators.common.linking import FrameOrder, link_frames, tracks_from_links
 
-__all__ = ["group_tracks", "partition_change", "bridged_gap_frames", "candidate_links"]
+__all__ = ["group_tracks", "partition_change", "bridged_gap_frames", "candidate_links", "merge_consistent_groups",
+           "MERGE_CHI2", "MERGE_REACH_SITES"]
 
 
 def group_tracks(
@@ -27,8 +28,11 @@ def group_tracks(
     sigma_nm: float | None = None,
     checkpoint: Callable[[int, int], None] | None = None,
     links: np.ndarray | None = None,
+    merge_consistent: bool = False,
 ) -> np.ndarray:
     """Group label per localization (-1: ungrouped) from gap-bridging links and coinciding track means.
+    With `merge_consistent` (and `sigma_nm`) groups whose means are consistent with one position are then
+    merged (:func:`merge_consistent_groups`; blinking data on continuous structures).
     With `sigma_nm` (the localization precision) a link across a gap is kept only when the
     consecutive-frame tracks it joins are consistent with one position (``GAP_CHI2``).
     `checkpoint(done, total)` is called between the steps (raise from it to cancel).  `links`: the
@@ -70,7 +74,90 @@ def group_tracks(
     label = dense_labels(label)
     out = np.full(len(frames), -1, dtype=np.int64)
     out[linked] = label[track[linked]]
+    if merge_consistent and sigma_nm is not None:
+        out = merge_consistent_groups(positions_nm, out, sigma_nm=sigma_nm, reach_nm=MERGE_REACH_SITES * site_radius_nm)
     return out
+
+
+#: Two groups are merged when their means are consistent with one position: ``n_a n_b / (n_a + n_b)
+#: |m_a - m_b|^2 / sigma^2`` at most this (chi-square, 2 degrees of freedom, p = 0.01).
+MERGE_CHI2 = 9.2
+#: ... and their means are within this many site radii (the candidate pairs).
+MERGE_REACH_SITES = 2.0
+
+
+def merge_consistent_groups(positions_nm: np.ndarray, group: np.ndarray, *, sigma_nm: float, reach_nm: float,
+                            chi2_max: float = MERGE_CHI2) -> np.ndarray:
+    """`group` (label per localization, -1 ungrouped) with groups merged whose means are consistent with one
+    position, most consistent pair first: pairs of group means within `reach_nm` are taken in increasing
+    ``n_a n_b / (n_a + n_b) |m_a - m_b|^2 / sigma^2`` and two groups (as merged so far) are joined while
+    that statistic of their current means is at most `chi2_max`.
+
+    Mean shift with a flat kernel of one precision cuts a continuous structure (a filament, whose binding
+    sites are nm apart) into pieces of about its radius, and a piece ties together only the frames in which
+    its few blinking events fell; the pieces that are one position within their own precision are joined
+    here (docs/algorithms.md, Tracks and sites)."""
+    used = group >= 0
+    if not used.any() or reach_nm <= 0:
+        return group
+    g = group[used]
+    n = int(g.max()) + 1
+    count = np.bincount(g, minlength=n).astype(float)
+    sums = np.column_stack([np.bincount(g, weights=positions_nm[used, j], minlength=n) for j in range(2)])
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(sums / np.maximum(count, 1.0)[:, None]).query_pairs(float(reach_nm), output_type="ndarray")
+    if len(pairs) == 0:
+        return group
+    root = _merge_pairs(np.ascontiguousarray(pairs, dtype=np.int64), count, np.ascontiguousarray(sums),
+                        float(sigma_nm) ** 2, float(chi2_max))
+    out = group.copy()
+    out[used] = dense_labels(root[g])
+    return out
+
+
+@njit_cached()
+def _merge_pairs(pairs, count, sums, sigma2, limit):  # pragma: no cover
+    """Union-find over `pairs` (group indices) in increasing consistency statistic of the groups' means;
+    a pair joins the two current groups when the statistic of their current means is at most `limit`.
+    Returns each group's root."""
+    n = len(count)
+    parent = np.arange(n)
+    total = count.copy()
+    sx = sums[:, 0].copy()
+    sy = sums[:, 1].copy()
+    stat = np.empty(len(pairs))
+    for t in range(len(pairs)):
+        a, b = pairs[t, 0], pairs[t, 1]
+        dx = sx[a] / total[a] - sx[b] / total[b]
+        dy = sy[a] / total[a] - sy[b] / total[b]
+        stat[t] = total[a] * total[b] / (total[a] + total[b]) * (dx * dx + dy * dy) / sigma2
+    for t in np.argsort(stat, kind="mergesort"):
+        if stat[t] > limit:
+            break
+        a, b = pairs[t, 0], pairs[t, 1]
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        if a == b:
+            continue
+        dx = sx[a] / total[a] - sx[b] / total[b]
+        dy = sy[a] / total[a] - sy[b] / total[b]
+        if total[a] * total[b] / (total[a] + total[b]) * (dx * dx + dy * dy) / sigma2 > limit:
+            continue
+        parent[b] = a
+        total[a] += total[b]
+        sx[a] += sx[b]
+        sy[a] += sy[b]
+    for i in range(n):
+        r = i
+        while parent[r] != r:
+            r = parent[r]
+        parent[i] = r
+    return parent
 
 
 #: A gap of ``g`` frames is bridged only when track ends are linked to track starts ``g`` frames later at

@@ -99,12 +99,14 @@ def solve_axes(data: TrackData, group: np.ndarray, drift: np.ndarray, q: np.ndar
 def regroup_rounds(data: TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarray, orders: tuple[int, ...],
                    velocity_std: np.ndarray, *, radius: float, site_radius: float, sigma: float, max_gap_frames: int,
                    max_iter: int, jumps: list[list[int]],
-                   tol_nm: float, learn_prior: bool, progress: Progress, first_links: np.ndarray | None = None
-                   ) -> tuple[np.ndarray | None, int, list[float]]:
+                   tol_nm: float, learn_prior: bool, progress: Progress, first_links: np.ndarray | None = None,
+                   merge_consistent: bool = False) -> tuple[np.ndarray | None, int, list[float]]:
     """Group on the corrected positions, solve, repeat (in place in `drift`, `q`, `order`) until the
     grouping or the drift stops changing (the prior's steps into the frames `jumps` free).  Returns the
     last grouping, the rounds run and the drift change of each round.  `first_links`: the links of the
-    first round's positions (:func:`~smlm_drift.estimators.plss.track_groups.candidate_links`), if made."""
+    first round's positions (:func:`~smlm_drift.estimators.plss.track_groups.candidate_links`), if made;
+    `merge_consistent`: groups consistent with one position are merged
+    (:func:`~smlm_drift.estimators.plss.track_groups.merge_consistent_groups`)."""
     group = None
     rounds = 0
     changes: list[float] = []
@@ -114,7 +116,7 @@ def regroup_rounds(data: TrackData, drift: np.ndarray, q: np.ndarray, order: np.
         new_group = group_tracks(corrected_positions(data, drift), data.frame, link_radius_nm=radius,
                                  max_gap_frames=max_gap_frames, site_radius_nm=site_radius, sigma_nm=sigma,
                                  checkpoint=lambda done, total, phase=phase: report(progress, done, total, phase),
-                                 links=first_links if rounds == 1 else None)
+                                 links=first_links if rounds == 1 else None, merge_consistent=merge_consistent)
         converged = group is not None and partition_change(group, new_group) < REGROUPING_TOLERANCE
         group = new_group
         if converged:

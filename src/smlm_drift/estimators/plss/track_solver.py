@@ -129,8 +129,23 @@ def solve_track_drift(
         s2 = np.inf if velocity_std_nm is None else float(velocity_std_nm) ** 2
         weighted_velocity = (a, 1.0 / (float(lam_k.sum()) + (0.0 if not np.isfinite(s2) else 1.0 / s2)))
 
+    # the preconditioner's band: the prior + the per-frame diagonal of the Schur complement
+    banded = np.zeros((order + 1, n_frames))
+    for offset in range(order + 1):
+        band = penalty.diagonal(offset)
+        banded[order - offset, offset:] = band
+    banded[order] += np.maximum(schur_diag, 0) + ridge + 1e-12
+    # a constant added to the drift and taken from every group's position fits alike: the system is singular
+    # in that direction but for the ridge, ~1e-17 of a stiff prior's scale (order 2, q = 4e-7 nm^2 on a half
+    # of the storm preset), where the iterations lost it and went to 1e5 nm and beyond.  D(0) is pinned at 0
+    # with the band's mean weight instead: it fixes that constant only (the rest is invariant to it), and the
+    # drift is reported relative to its first frame anyway.
+    pin = float(banded[order].mean())
+    banded[order, 0] += pin
+
     def matvec(v: np.ndarray) -> np.ndarray:
         out = (w_d + ridge) * v - coupling @ (inv_wp * (coupling.T @ v)) + penalty @ v
+        out[0] += pin * v[0]
         if weighted_velocity is not None:
             a, g = weighted_velocity
             out -= g * float(a @ v) * a
@@ -144,12 +159,6 @@ def solve_track_drift(
         return out
 
     rhs = b_d - coupling @ (inv_wp * b_p)
-    # preconditioner: the banded part (prior + the per-frame diagonal of the Schur complement)
-    banded = np.zeros((order + 1, n_frames))
-    for offset in range(order + 1):
-        band = penalty.diagonal(offset)
-        banded[order - offset, offset:] = band
-    banded[order] += np.maximum(schur_diag, 0) + ridge + 1e-12
     precond = LinearOperator((n_frames, n_frames), matvec=_banded_solver(banded))
     operator = LinearOperator((n_frames, n_frames), matvec=matvec)
     x0 = None if initial_nm is None else np.asarray(initial_nm, dtype=float)

@@ -23,6 +23,7 @@ from typing import Annotated, Literal
 import numpy as np
 
 from smlm_drift.drift import DriftResult, apply_drift
+from smlm_drift.estimators.auto import AUTO_TRACKS_ON_TIME_FRAMES
 from smlm_drift.estimators.common.contract import options_contract
 from smlm_drift.estimators.common.defaults import (
     estimation_axes,
@@ -60,6 +61,13 @@ from smlm_drift.table import LocalizationTable
 
 __all__ = ["estimate_drift_plss_tracks"]
 
+#: Groups consistent with one position are merged on blinking data: a mean on-time (from the
+#: consecutive-frame links) below this many frames, auto's own boundary between blinking and revisited
+#: sites (:data:`~smlm_drift.estimators.auto.AUTO_TRACKS_ON_TIME_FRAMES`).  On blinking filaments mean shift
+#: cuts each filament into pieces, and joining the consistent ones took the thesis preset from 10.36 to
+#: 5.97 nm, storm 0.873 to 0.711 nm, storm-3d 1.143 to 0.854 nm; on revisited DNA-PAINT sites it cost 4-7 %
+#: (dna-paint 0.094 to 0.100 nm, dna-paint-3d 0.141 to 0.151 nm), where mean shift already finds the sites.
+MERGE_ON_TIME_FRAMES = AUTO_TRACKS_ON_TIME_FRAMES
 #: Default largest gap (frames) a track may bridge: blinking molecules are often off for a frame or two.
 DEFAULT_MAX_GAP_FRAMES = 3
 #: Default site radius in localization-precision units: track means of one site (precision sigma/sqrt(L))
@@ -299,6 +307,8 @@ def estimate_drift_plss_tracks(
                                                 step_std_nm=step_std_nm, fixed=fixed, corrected=corrected,
                                                 frame_order=frame_order)
     jumps = [[j.frame for j in found] for _ in lateral]
+    # mean on-time from the consecutive-frame links (geometric on-times), as auto's rule measures it
+    on_time = 1.0 / (1.0 - min(len(links) / max(len(locs), 1), 0.999))
     order = np.ones(len(lateral), dtype=np.int64) if fixed is None else fixed[1].copy()
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: gaps worth bridging")
     # one linking for the gaps' count and the first round's tracks (the same positions)
@@ -314,7 +324,8 @@ def estimate_drift_plss_tracks(
     group, rounds, changes = regroup_rounds(
         data, drift, q, order, orders, velocity_std, radius=radius, site_radius=site_radius, sigma=sigma,
         max_gap_frames=gap, max_iter=int(max_iter), jumps=jumps, tol_nm=tol_nm,
-        learn_prior=step_std_nm is None and fixed is None, progress=progress, first_links=candidates)
+        learn_prior=step_std_nm is None and fixed is None, progress=progress, first_links=candidates,
+        merge_consistent=on_time < MERGE_ON_TIME_FRAMES)
     std = track_uncertainty(data, group, drift, q, order)
     z_parameters: dict = {}
     if "z" in axes:
@@ -327,7 +338,8 @@ def estimate_drift_plss_tracks(
     return DriftResult(
         frames=frames, drift_nm=drift, axes=axes, std_nm=std, method=METHOD,
         parameters={"link_radius_nm": float(radius), "max_gap_frames": int(max_gap_frames), "bridged_gap_frames": gap,
-                    "site_radius_nm": site_radius, "step_std_nm": [float(np.sqrt(v)) for v in q],
+                    "site_radius_nm": site_radius, "merged_consistent_groups": bool(on_time < MERGE_ON_TIME_FRAMES),
+                    "step_std_nm": [float(np.sqrt(v)) for v in q],
                     "prior_order": [int(o) for o in order],
                     "stage_bumps": stage_bumps_parameters(found, frames),
                     "first_pass": first_pass if isinstance(first_pass, str) else first_pass.method,

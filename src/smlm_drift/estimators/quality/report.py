@@ -115,8 +115,9 @@ def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult, *, step_va
     - plss-tracks: it corrects its RCC first pass with groups of localizations (sites) revisited over time;
       a group seen only within one first-pass segment (``L`` frames) has its position estimated from the
       drift-corrected data of that segment, so it moves with the first pass's error there and cannot
-      reveal it.  The share ``f`` of the localizations outside groups spanning at least ``L`` frames keeps
-      the first pass's unresolved walk: ``sqrt(f q L / 6)`` (:func:`short_group_fraction`).  The jitter is
+      reveal it.  Where a frame's grouped localizations are a share ``1 - r`` in such short groups, its
+      drift keeps that share of the first pass's unresolved walk: ``sqrt(f q L / 6)`` with ``f`` the mean
+      of ``(1 - r)^2`` over the frames (:func:`short_group_fraction`).  The jitter is
       followed frame by frame (on the bundled bead data this term was 5.6 nm with the jitter counted as a
       walk, against about 0.7 nm of error left).
     - 0 for the other methods.
@@ -183,8 +184,14 @@ def segment_jump_error_nm(locs: LocalizationTable, result: DriftResult) -> float
 
 
 def short_group_fraction(frame: np.ndarray, groups: np.ndarray, *, span_frames: int) -> float:
-    """Share of the localizations (0 to 1) not in a group whose frames span at least `span_frames`
-    (`groups`: per localization its group, negative = in none)."""
+    """Mean over the frames with localizations of ``(1 - r_k)^2``, ``r_k`` the share of frame ``k``'s grouped
+    localizations in a group whose frames span at least `span_frames` (`groups`: per localization its group,
+    negative = in none; a frame with no grouped localization has ``r_k = 0``).
+
+    The drift at a frame is the weighted mean of what its grouped localizations measure: those of long
+    groups the drift itself, those of short groups (positions from first-pass-corrected data of one
+    segment) the first pass, so the first pass's error there is kept in the share ``1 - r_k`` and its
+    variance in ``(1 - r_k)^2``."""
     frame = np.asarray(frame)
     groups = np.asarray(groups)
     if len(groups) == 0:
@@ -200,7 +207,14 @@ def short_group_fraction(frame: np.ndarray, groups: np.ndarray, *, span_frames: 
     np.minimum.at(first, inverse, frame[grouped])
     np.maximum.at(last, inverse, frame[grouped])
     long = (last - first)[inverse] >= span_frames
-    return float(1.0 - long.sum() / len(groups))
+    origin = int(frame.min())
+    n_frames = int(frame.max()) - origin + 1
+    index = frame[grouped] - origin
+    n_grouped = np.bincount(index, minlength=n_frames).astype(float)
+    n_long = np.bincount(index[long], minlength=n_frames).astype(float)
+    seen = np.bincount(frame - origin, minlength=n_frames) > 0
+    share = np.where(n_grouped > 0, n_long / np.maximum(n_grouped, 1.0), 0.0)
+    return float(np.mean((1.0 - share[seen]) ** 2))
 
 
 def stiff_prior_warning(result: DriftResult, *, step_variance_nm2: float) -> str | None:
