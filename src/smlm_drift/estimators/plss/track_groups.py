@@ -174,7 +174,8 @@ CHANCE_PER_END_MAX = 0.01
 #: A gap link joins two consecutive-frame tracks only when their means are consistent with one position:
 #: ``n_a n_b / (n_a + n_b) |m_a - m_b|^2 / sigma^2`` (chi-square, 2 degrees of freedom) at most this
 #: (p = 5e-5: only joins of clearly different positions are refused; 9.2 and 13.8 were measured too: thesis
-#: preset plss-tracks 10.49 and 10.45 nm against 10.36 nm here, DNA-PAINT-like preset 0.094-0.095 nm all).
+#: preset plss-tracks 10.49 and 10.45 nm against 10.36 nm here, DNA-PAINT-like preset 0.094-0.095 nm all;
+#: measured before the merge of consistent groups).
 GAP_CHI2 = 20.0
 
 

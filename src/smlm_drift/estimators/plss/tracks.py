@@ -65,7 +65,7 @@ __all__ = ["estimate_drift_plss_tracks"]
 #: consecutive-frame links) below this many frames, auto's own boundary between blinking and revisited
 #: sites (:data:`~smlm_drift.estimators.auto.AUTO_TRACKS_ON_TIME_FRAMES`).  On blinking filaments mean shift
 #: cuts each filament into pieces, and joining the consistent ones took the thesis preset from 10.36 to
-#: 5.97 nm, storm 0.873 to 0.711 nm, storm-3d 1.143 to 0.854 nm; on revisited DNA-PAINT sites it cost 4-7 %
+#: 5.96 nm, storm 0.873 to 0.711 nm, storm-3d 1.143 to 0.854 nm; on revisited DNA-PAINT sites it cost 4-7 %
 #: (dna-paint 0.094 to 0.100 nm, dna-paint-3d 0.141 to 0.151 nm), where mean shift already finds the sites.
 MERGE_ON_TIME_FRAMES = AUTO_TRACKS_ON_TIME_FRAMES
 #: Default largest gap (frames) a track may bridge: blinking molecules are often off for a frame or two.
