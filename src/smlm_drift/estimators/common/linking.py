@@ -19,6 +19,8 @@ from smlm_drift.estimators.common.labels import dense_labels
 
 __all__ = [
     "link_frames",
+    "union_find_root",
+    "union_find_roots",
     "FrameOrder",
     "tracks_from_links",
     "mean_link_displacement",
@@ -237,28 +239,38 @@ def tracks_from_links(n_locs: int, links: np.ndarray) -> np.ndarray:
 
 
 @njit_cached()
-def _component_roots(n, links):  # pragma: no cover
-    """Smallest row index of every row's connected component (union-find, path halving)."""
-    parent = np.arange(n)
-    for t in range(len(links)):
-        a = links[t, 0]
-        b = links[t, 1]
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        while parent[b] != b:
-            parent[b] = parent[parent[b]]
-            b = parent[b]
-        if a < b:
-            parent[b] = a
-        elif b < a:
-            parent[a] = b
-    for i in range(n):
+def union_find_root(parent, i):  # pragma: no cover
+    """Root of `i` in the union-find forest `parent` (``parent[r] == r`` at a root), halving the path to it
+    on the way (in place)."""
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@njit_cached()
+def union_find_roots(parent):  # pragma: no cover
+    """Every element's root in the forest `parent`, written into it (in place; returned)."""
+    for i in range(len(parent)):
         r = i
         while parent[r] != r:
             r = parent[r]
         parent[i] = r
     return parent
+
+
+@njit_cached()
+def _component_roots(n, links):  # pragma: no cover
+    """Smallest row index of every row's connected component (union-find, path halving)."""
+    parent = np.arange(n)
+    for t in range(len(links)):
+        a = union_find_root(parent, links[t, 0])
+        b = union_find_root(parent, links[t, 1])
+        if a < b:
+            parent[b] = a
+        elif b < a:
+            parent[a] = b
+    return union_find_roots(parent)
 
 
 def mean_link_displacement(

@@ -12,7 +12,13 @@ from scipy.sparse.csgraph import connected_components
 
 from smlm_drift._jit import njit_cached
 from smlm_drift.estimators.common.labels import dense_labels
-from smlm_drift.estimators.common.linking import FrameOrder, link_frames, tracks_from_links
+from smlm_drift.estimators.common.linking import (
+    FrameOrder,
+    link_frames,
+    tracks_from_links,
+    union_find_root,
+    union_find_roots,
+)
 
 __all__ = ["group_tracks", "partition_change", "bridged_gap_frames", "candidate_links", "merge_consistent_groups",
            "MERGE_CHI2", "MERGE_REACH_SITES"]
@@ -117,47 +123,37 @@ def merge_consistent_groups(positions_nm: np.ndarray, group: np.ndarray, *, sigm
 
 
 @njit_cached()
+def _consistency(total, sx, sy, a, b, sigma2):  # pragma: no cover
+    """``n_a n_b / (n_a + n_b) |m_a - m_b|^2 / sigma2`` of groups `a` and `b` (counts, coordinate sums)."""
+    dx = sx[a] / total[a] - sx[b] / total[b]
+    dy = sy[a] / total[a] - sy[b] / total[b]
+    return total[a] * total[b] / (total[a] + total[b]) * (dx * dx + dy * dy) / sigma2
+
+
+@njit_cached()
 def _merge_pairs(pairs, count, sums, sigma2, limit):  # pragma: no cover
     """Union-find over `pairs` (group indices) in increasing consistency statistic of the groups' means;
     a pair joins the two current groups when the statistic of their current means is at most `limit`.
     Returns each group's root."""
-    n = len(count)
-    parent = np.arange(n)
+    parent = np.arange(len(count))
     total = count.copy()
     sx = sums[:, 0].copy()
     sy = sums[:, 1].copy()
     stat = np.empty(len(pairs))
     for t in range(len(pairs)):
-        a, b = pairs[t, 0], pairs[t, 1]
-        dx = sx[a] / total[a] - sx[b] / total[b]
-        dy = sy[a] / total[a] - sy[b] / total[b]
-        stat[t] = total[a] * total[b] / (total[a] + total[b]) * (dx * dx + dy * dy) / sigma2
+        stat[t] = _consistency(total, sx, sy, pairs[t, 0], pairs[t, 1], sigma2)
     for t in np.argsort(stat, kind="mergesort"):
         if stat[t] > limit:
             break
-        a, b = pairs[t, 0], pairs[t, 1]
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        while parent[b] != b:
-            parent[b] = parent[parent[b]]
-            b = parent[b]
-        if a == b:
-            continue
-        dx = sx[a] / total[a] - sx[b] / total[b]
-        dy = sy[a] / total[a] - sy[b] / total[b]
-        if total[a] * total[b] / (total[a] + total[b]) * (dx * dx + dy * dy) / sigma2 > limit:
+        a = union_find_root(parent, pairs[t, 0])
+        b = union_find_root(parent, pairs[t, 1])
+        if a == b or _consistency(total, sx, sy, a, b, sigma2) > limit:
             continue
         parent[b] = a
         total[a] += total[b]
         sx[a] += sx[b]
         sy[a] += sy[b]
-    for i in range(n):
-        r = i
-        while parent[r] != r:
-            r = parent[r]
-        parent[i] = r
-    return parent
+    return union_find_roots(parent)
 
 
 #: A gap of ``g`` frames is bridged only when track ends are linked to track starts ``g`` frames later at
