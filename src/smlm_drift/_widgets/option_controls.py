@@ -134,7 +134,8 @@ class OptionControl:
             unit = f" {self.spec.unit}" if self.spec.unit else ""
             self.used.value = "= " + ", ".join(f"{float(v):.3g}" for v in used) + unit
             self.used.visible = True
-            self.control.native.setSpecialValueText("→")  # the values, one per axis with their unit, beside it (a narrow box)
+            # the values, one per axis with their unit, are beside it (the box is too narrow for "auto (nm)")
+            self.control.native.setSpecialValueText("→")
 
     def reset_used(self) -> None:
         """Forget the values of the last run (another data set or method): auto shows "auto" again."""

@@ -204,7 +204,10 @@ def estimate_drift_plss_tracks(
         Tracks whose mean positions lie within this distance of each other form one group (the same
         binding site revisited), provided the group stays compact (spread of its track means at most
         this radius: chains along a filament stay separate tracks).  Default 1 × the localization
-        precision; 0 disables the merging.
+        precision; 0 disables the merging.  On blinking data (mean on-time below ``MERGE_ON_TIME_FRAMES``)
+        groups whose means are consistent with one position within two such radii are then merged too
+        (:func:`~smlm_drift.estimators.plss.track_groups.merge_consistent_groups`; the result's
+        ``parameters["merged_consistent_groups"]``).
     step_std_nm : float, optional
         Standard deviation of the random-walk prior per frame (nm).  Default learned from the data each
         round: Whittle maximum likelihood on the per-frame measurements (started from a method-of-moments
@@ -307,8 +310,8 @@ def estimate_drift_plss_tracks(
                                                 step_std_nm=step_std_nm, fixed=fixed, corrected=corrected,
                                                 frame_order=frame_order)
     jumps = [[j.frame for j in found] for _ in lateral]
-    # mean on-time from the consecutive-frame links (geometric on-times), as auto's rule measures it
-    on_time = 1.0 / (1.0 - min(len(links) / max(len(locs), 1), 0.999))
+    # mean on-time from the consecutive-frame links (geometric on-times), the measure of auto's rule
+    merge = 1.0 / (1.0 - min(len(links) / max(len(locs), 1), 0.999)) < MERGE_ON_TIME_FRAMES
     order = np.ones(len(lateral), dtype=np.int64) if fixed is None else fixed[1].copy()
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: gaps worth bridging")
     # one linking for the gaps' count and the first round's tracks (the same positions)
@@ -325,7 +328,7 @@ def estimate_drift_plss_tracks(
         data, drift, q, order, orders, velocity_std, radius=radius, site_radius=site_radius, sigma=sigma,
         max_gap_frames=gap, max_iter=int(max_iter), jumps=jumps, tol_nm=tol_nm,
         learn_prior=step_std_nm is None and fixed is None, progress=progress, first_links=candidates,
-        merge_consistent=on_time < MERGE_ON_TIME_FRAMES)
+        merge_consistent=merge)
     std = track_uncertainty(data, group, drift, q, order)
     z_parameters: dict = {}
     if "z" in axes:
@@ -338,7 +341,7 @@ def estimate_drift_plss_tracks(
     return DriftResult(
         frames=frames, drift_nm=drift, axes=axes, std_nm=std, method=METHOD,
         parameters={"link_radius_nm": float(radius), "max_gap_frames": int(max_gap_frames), "bridged_gap_frames": gap,
-                    "site_radius_nm": site_radius, "merged_consistent_groups": bool(on_time < MERGE_ON_TIME_FRAMES),
+                    "site_radius_nm": site_radius, "merged_consistent_groups": bool(merge),
                     "step_std_nm": [float(np.sqrt(v)) for v in q],
                     "prior_order": [int(o) for o in order],
                     "stage_bumps": stage_bumps_parameters(found, frames),
