@@ -97,3 +97,24 @@ def test_the_stage_bumps_are_drawn_where_the_trace_jumps(qtbot):
     assert len(marks) == 1 and list(marks[0].get_xdata()) == [60, 60]
     plot.show_series([drift_series(est.replace(parameters={}))])
     assert not [line for line in plot.figure.axes[0].lines if line.get_label() == "stage bump"]
+
+
+def test_the_canvas_is_refitted_when_the_dock_opens(make_napari_viewer, qtbot, sim_file):
+    """The bottom dock takes its height from the canvas; afterwards the whole field is still in view."""
+    import numpy as np
+
+    viewer = make_napari_viewer(show=True)
+    open_file(viewer, sim_file["locs"])
+    viewer.reset_view()
+    widget = drift_widget(viewer, qtbot)
+    canvas = viewer.window._qt_viewer.canvas
+    before = tuple(canvas.size)
+    run_estimate(qtbot, widget, "rcc")
+    qtbot.waitUntil(lambda: tuple(canvas.size) != before, timeout=5000)
+    qtbot.wait(100)  # the queued re-fit
+    height_px, width_px = canvas.size
+    extent = np.asarray(viewer.layers.extent.world)[:, -2:]  # (min, max) of y and x, nm
+    span = extent[1] - extent[0]
+    assert height_px < before[0]  # the dock took its height from the canvas
+    assert height_px / viewer.camera.zoom >= 0.99 * span[0]
+    assert width_px / viewer.camera.zoom >= 0.99 * span[1]

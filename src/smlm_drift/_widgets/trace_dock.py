@@ -47,6 +47,11 @@ class TraceDock:
         window = getattr(self.viewer, "window", None)
         if window is not None and not self.is_docked:
             self.dock = window.add_dock_widget(self.plot, name=self.title, area="bottom")
+            # the dock takes its height from the canvas: fit the data to the smaller canvas once Qt has laid
+            # it out (measured: the thesis-sized field's bottom fifth was cut off)
+            from qtpy.QtCore import QTimer
+
+            QTimer.singleShot(0, self.viewer.reset_view)
         if self.dock is not None:
             self.dock.show()
             self.dock.raise_()
