@@ -106,6 +106,10 @@ def test_blinking_filaments_merge_consistent_groups_and_dna_paint_does_not():
         result = estimate_drift(sim.locs, method="plss-tracks")
     assert result.parameters["merged_consistent_groups"] is True  # mean on-time 1.5 frames
     assert drift_rmse_nm(result, sim.truth.drift) < TOL_BLINKING_FILAMENTS_NM
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tracks_only = estimate_drift(sim.locs, method="plss-tracks", site_radius_nm=0.0)
+    assert tracks_only.parameters["merged_consistent_groups"] is False  # no sites, nothing merged
     paint = simulate_preset("dna-paint", rng=1, n_frames=2000)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -310,8 +310,9 @@ def estimate_drift_plss_tracks(
                                                 step_std_nm=step_std_nm, fixed=fixed, corrected=corrected,
                                                 frame_order=frame_order)
     jumps = [[j.frame for j in found] for _ in lateral]
-    # mean on-time from the consecutive-frame links (geometric on-times), the measure of auto's rule
-    merge = 1.0 / (1.0 - min(len(links) / max(len(locs), 1), 0.999)) < MERGE_ON_TIME_FRAMES
+    # mean on-time from the consecutive-frame links (geometric on-times), the measure of auto's rule; no site
+    # radius: tracks alone, nothing merged
+    merge = site_radius > 0 and 1.0 / (1.0 - min(len(links) / max(len(locs), 1), 0.999)) < MERGE_ON_TIME_FRAMES
     order = np.ones(len(lateral), dtype=np.int64) if fixed is None else fixed[1].copy()
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: gaps worth bridging")
     # one linking for the gaps' count and the first round's tracks (the same positions)
