@@ -114,6 +114,15 @@ LINKED_STEPS_FOR_Q = 0.5
 #: first EM iteration (the thesis preset: RCC is 13 nm off, the first window 9 steps, widened to 14).
 COARSE_START_STEPS = 6
 COARSE_FACTOR = 2.0
+#: EM iterations on that coarser grid (at most ``max_iter - 1``: the last is always fine).  Measured on the thesis
+#: preset (seeds 1-3, 4 iterations; the other comparison presets start narrow and never go coarse): one coarse
+#: iteration gives 3.053 / 3.022 / 3.001 nm in 2.9-3.3 s, two (with the coarse structure directions carried to
+#: the fine grid, ``bayes_steps.CARRY_DIRECTIONS``) 3.072 / 3.041 / 3.015 nm in 1.9-2.2 s: the first fine
+#: iteration then starts from a posterior 2x sharper, its window has 50 instead of 169 states per bin, and the
+#: fine grid's costliest iteration is gone.  On the preset's 3000- and 5000-frame cuts (seeds 1-3) two coarse
+#: iterations give 3.667 / 3.516 / 3.382 and 3.205 / 3.212 / 3.198 nm against 4.083 / 3.457 / 3.330 and
+#: 3.191 / 3.194 / 3.173 nm with one (directions not carried in either).
+COARSE_ITERATIONS = 2
 #: EM iterations by default.  Measured (seed 1, comparison presets) against 6: thesis 3.053 vs 3.045 nm,
 #: smooth 0.586 vs 0.580, step 1.140 vs 1.142, DNA-PAINT-like 0.265 either way (converged at 2), for a
 #: third less time where all iterations run; 3 iterations lose 2.5 % on the smooth set.
@@ -285,7 +294,8 @@ def estimate_drift_smss_bayes(
     tol_nm : float
         Stop when the RMS change of the drift between EM iterations is below this (nm).
     max_iter : int
-        Most EM iterations (default 4; the first, when the pre-estimate is poor, on a 2× coarser grid).
+        Most EM iterations (default 4; when the pre-estimate is poor, the first two on a 2× coarser grid,
+        whose structure directions the fine iterations keep; ``parameters["coarse_iterations"]`` says how many).
     estimate_z : bool, optional
         Also estimate z (default: when the table has z): with the lateral drift fixed, a forward–backward
         over z shifts of every bin against the xy-corrected z profiles, started from the same smoother on
@@ -359,13 +369,15 @@ def estimate_drift_smss_bayes(
     used: list[str] = []
     theta = std_bins = None
     fine = problem
+    coarse_iterations = 0
     if state.w > COARSE_START_STEPS and int(max_iter) > 1:
         # a wide first window (a poor pre-estimate) is searched on a coarser grid first: COARSE_FACTOR^4 fewer
         # state evaluations, and the fine iterations start close
+        coarse_iterations = min(COARSE_ITERATIONS, int(max_iter) - 1)
         problem = coarser_problem(fine, COARSE_FACTOR)
         state = state_on_grid(state, fine.grid, problem.grid)
     for iteration in range(1, int(max_iter) + 1):
-        if problem is not fine and iteration > 1:
+        if problem is not fine and iteration > coarse_iterations:
             problem, state = fine, state_on_grid(state, problem.grid, fine.grid)
         step = f"{METHOD}: EM iteration {iteration} of {int(max_iter)}"
         report(progress, iteration - 1, int(max_iter), f"{step}: reference density")
@@ -402,6 +414,7 @@ def estimate_drift_smss_bayes(
     parameters.update({"background_singles_ratio": singles_ratio, "background_left_out": len(full) - len(locs)
                        if singles_ratio > BACKGROUND_SINGLES_EXCESS else 0})
     parameters["stage_bumps"] = stage_bumps_parameters(jumps, frames)
+    parameters["coarse_iterations"] = coarse_iterations
     parameters.update({"window_half_width_nm": window_used * grid_nm,
                        "step_std_nm": [float(v * grid_nm) for v in state.sigma_px], "step_source": state.step_source})
     diagnostics = SmssDiagnostics(bin_centres=centres, bin_drift_nm=drift_bins, drift_change_nm=history,

@@ -38,7 +38,7 @@ from smlm_drift.estimators.smss.oriented_density import (
 from smlm_drift.estimators.smss.posterior import posterior_centre, posterior_histogram
 
 __all__ = ["SmootherProblem", "SmootherState", "reference_density", "link_measurements", "smooth_states",
-           "update_states", "coarser_problem", "state_on_grid", "bin_radii"]
+           "update_states", "coarser_problem", "state_on_grid", "kernels_on_finer_grid", "bin_radii"]
 
 #: Posterior mass on the window edge above which the window is widened.
 EDGE_MASS = 1e-3
@@ -59,6 +59,12 @@ PER_BIN_STATES = True
 #: 1-3), but on the storm-3d preset it keeps the directions of the coarse first iteration (a 6.2 nm move
 #: less than 0.6 x its smoothing) and the lateral RMSE rises from 0.480 to 0.586 nm.
 ORIENTATION_REFRESH = 0.25
+#: The oriented kernels of the coarse first iterations are carried to the fine grid (:func:`state_on_grid`)
+#: instead of computed again from the fine histogram.  Measured against False (smss-bayes defaults, seed 1-3):
+#: thesis preset 3.072 / 3.041 / 3.015 nm against 3.064 / 3.033 / 3.011 nm, 0.2-0.3 s less of 2 s; its
+#: 3000- and 5000-frame cuts 1.1-2.4 % higher RMSE (3.691 / 3.541 / 3.386 and 3.239 / 3.230 / 3.218 nm against
+#: 3.667 / 3.516 / 3.382 and 3.205 / 3.212 / 3.198 nm).
+CARRY_DIRECTIONS = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -320,17 +326,39 @@ def coarser_problem(problem: SmootherProblem, factor: float) -> SmootherProblem:
     return dataclasses.replace(problem, grid=grid, coords=coords)
 
 
+def kernels_on_finer_grid(kernels: OrientedKernels, factor: int, shape: tuple[int, int]) -> OrientedKernels:
+    """The oriented kernels of a grid `factor` (an integer) times coarser, on the finer grid of `shape` over the
+    same field (origin shared): each coarse pixel's kernel for its ``factor x factor`` fine pixels, its
+    variances in fine pixels."""
+    def finer(image: np.ndarray) -> np.ndarray:
+        return np.repeat(np.repeat(image, factor, axis=0), factor, axis=1)[:shape[0], :shape[1]]
+
+    if kernels.index.shape[0] * factor < shape[0] or kernels.index.shape[1] * factor < shape[1]:
+        raise ValueError(f"a {kernels.index.shape} grid {factor}x coarser does not cover a {shape} one")
+    return dataclasses.replace(kernels, index=finer(kernels.index), coherence=finer(kernels.coherence),
+                               var_along_px=kernels.var_along_px * factor**2,
+                               var_across_px=kernels.var_across_px * factor**2)
+
+
 def state_on_grid(state: SmootherState, old: Grid, new: Grid) -> SmootherState:
     """The state in the pixels of another grid: the estimate (nm) and the posterior variance carry over,
     the window and the step are rescaled; the posterior itself (on the old grid) is dropped, so the next
-    density is the histogram at the estimate; oriented kernels and link measurements are rebuilt."""
+    density is the histogram at the estimate; link measurements are rebuilt.  Oriented kernels are rebuilt on
+    a coarser grid and carried to a finer one (an integer factor; :func:`kernels_on_finer_grid`), where they
+    count as made at the current estimate: the structure tensor of the fine histogram (0.3 s of the thesis
+    preset's 2 s) is not computed again.  Measured there (seeds 1-3): 3.072 / 3.041 / 3.015 nm with the carried
+    directions, 3.064 / 3.033 / 3.011 nm with the fine grid's own."""
     factor = old.pixel_nm / new.pixel_nm
     post_var = state.post_var_px * factor**2
     w = max(int(np.ceil(state.w * factor)), 1)
     if post_var.any():  # the window the posterior's spread asks for, in the new pixels
         w = max(int(np.ceil(WINDOW_STDS * np.sqrt(post_var.max()))) + WINDOW_MARGIN_STEPS, MIN_WINDOW_STEPS)
+    carried = None
+    if CARRY_DIRECTIONS and state.oriented is not None and factor > 1 and float(factor).is_integer():
+        carried = kernels_on_finer_grid(state.oriented, int(factor), (new.ny, new.nx))
     return SmootherState(d0_nm=state.d0_nm.copy(), w=w,
                          sigma_px=state.sigma_px * factor, step_source=state.step_source,
                          post_var_px=post_var, consider_oriented=state.consider_oriented,
-                         widenings=state.widenings,
+                         widenings=state.widenings, oriented=carried,
+                         oriented_at=None if carried is None else state.d0_nm.copy(),
                          spread_px=None if state.spread_px is None else state.spread_px * factor)
