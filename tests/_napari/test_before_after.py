@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from napari.components import ViewerModel
 
-from smlm_drift._napari.before_after import BeforeAfter, frc_text
+from smlm_drift._napari.before_after import FRC_WORSE_FRACTION, BeforeAfter, frc_text, frc_warning
 from smlm_drift._napari.correction import FrcResolution
 
 
@@ -57,3 +57,28 @@ def test_frc_text_words():
     assert frc_text(None, None) == "FRC resolution: before …, after …"
     assert frc_text(FrcResolution(math.nan, 10.0), FrcResolution(41.26, 10.0)) == (
         "FRC resolution: before not defined (above the 1/7 threshold down to 10 nm), after 41.3 nm")
+
+
+def _frc(nm, finest_nm=10.0):
+    return FrcResolution(nm, finest_nm)
+
+
+def test_a_worse_frc_after_the_correction_is_a_warning():
+    warning = frc_warning(_frc(868.0), _frc(1258.5))
+    assert warning.startswith("Warning: the correction made the FRC resolution worse")
+    assert "probably not reliable" in warning and "another method" in warning
+
+
+@pytest.mark.parametrize(("before", "after"), [
+    (_frc(52.7), _frc(41.3)),  # better
+    (_frc(100.0), _frc(100.0 * (1 + FRC_WORSE_FRACTION) - 0.1)),  # within the FRC's own scatter
+    (_frc(52.7), _frc(math.nan)),  # after: sharper than the renders resolve
+    (_frc(math.nan, math.nan), _frc(50.0, math.nan)),  # not computed (too few localizations)
+    (None, _frc(50.0)), (_frc(50.0), None),  # still being computed
+])
+def test_no_warning_when_the_frc_did_not_get_worse(before, after):
+    assert frc_warning(before, after) == ""
+
+
+def test_sharper_than_resolved_before_and_a_resolution_after_is_worse():
+    assert "worse" in frc_warning(_frc(math.nan), _frc(60.0))

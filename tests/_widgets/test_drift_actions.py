@@ -1,37 +1,16 @@
-"""Item 6: saving: ``<stem>_undrift.hdf5`` suggested next to the source, the default suffix, the pixel size asked
-for a Picasso file of an nm-only table; Save drift trace…; Apply drift from file… to another data set."""
+"""Item 6: saving: ``<stem>_undrift`` suggested next to the source in the source's format when it is writable
+(Picasso HDF5 otherwise), the default suffix, the pixel size asked for a Picasso file of an nm-only table, never
+over the source; Save drift trace…; Apply drift from file… to another data set."""
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-from qtpy.QtWidgets import QFileDialog, QInputDialog
-from widget_harness import add_table, drift_widget, open_file, press, run_estimate, wait_idle
+from widget_harness import Dialogs, add_table, drift_widget, open_file, press, run_estimate, wait_idle
 
-from smlm_drift import apply_drift, read_drift_csv, read_localizations
-
-
-class Dialogs:
-    """Stands in for the modal dialogs: records what they were asked, answers as the test says."""
-
-    def __init__(self, monkeypatch, *, save=None, open_=None, pixel=None):
-        self.asked: dict[str, tuple] = {}
-
-        def get_save(parent, title, start, filters, initial=""):
-            self.asked["save"] = (title, start, filters, initial)
-            return (save(start) if callable(save) else save or "", initial)
-
-        def get_open(parent, title, folder, filters):
-            self.asked["open"] = (title, folder, filters)
-            return (open_ or "", "")
-
-        def get_double(parent, title, text, value, low, high, decimals):
-            self.asked["pixel"] = (title, text, value)
-            return (pixel, True) if pixel is not None else (value, False)
-
-        monkeypatch.setattr(QFileDialog, "getSaveFileName", staticmethod(get_save))
-        monkeypatch.setattr(QFileDialog, "getOpenFileName", staticmethod(get_open))
-        monkeypatch.setattr(QInputDialog, "getDouble", staticmethod(get_double))
+from smlm_drift import LocalizationTable, apply_drift, read_drift_csv, read_localizations, write_localizations
+from smlm_drift._widgets.drift_actions import corrected_suffix
 
 
 @pytest.fixture
@@ -43,16 +22,53 @@ def corrected(make_napari_viewer, qtbot, sim_file):
     return viewer, widget
 
 
-def test_save_suggests_undrift_hdf5_next_to_the_source_and_asks_the_pixel_size(corrected, sim_file, monkeypatch):
-    viewer, widget = corrected
-    assert widget.correction.corrected.pixel_size_nm is None  # a ThunderSTORM file in nm: no camera pixel
-    dialogs = Dialogs(monkeypatch, save=lambda start: start, pixel=107.0)
+def test_a_thunderstorm_source_is_saved_as_undrift_csv_next_to_it_without_a_pixel_size(corrected, sim_file,
+                                                                                      monkeypatch):
+    _, widget = corrected
+    dialogs = Dialogs(monkeypatch, save=lambda start: start)  # the user takes the suggestion
     press(widget.files.save_button)
     title, start, filters, initial = dialogs.asked["save"]
-    assert Path(start) == Path(sim_file["locs"]).with_name("sim_locs_undrift.hdf5")
-    assert initial.startswith("Picasso HDF5")
-    assert "sim_locs_undrift.hdf5" in dialogs.asked["pixel"][1]  # the question names the file it is for
+    assert Path(start) == Path(sim_file["locs"]).with_name("sim_locs_undrift.csv")
+    assert initial.startswith("ThunderSTORM CSV")
+    assert "pixel" not in dialogs.asked  # a CSV stores nm: nothing to ask
     back = read_localizations(start)
+    assert back.source_format == "thunderstorm" and len(back) == len(widget.correction.corrected)
+    np.testing.assert_allclose(back.x_nm, widget.correction.corrected.x_nm)
+
+
+@pytest.mark.parametrize(("source_format", "suffix"), [
+    ("thunderstorm", "_undrift.csv"), ("picasso", "_undrift.hdf5"),  # the source's own, writable format
+    ("smap", "_undrift.hdf5"), ("napari-points", "_undrift.hdf5"), ("memory", "_undrift.hdf5"),  # no writer
+])
+def test_the_suggested_format_is_the_sources_when_it_is_writable(source_format, suffix):
+    locs = LocalizationTable.from_arrays(frame=np.arange(3), x_nm=np.zeros(3), y_nm=np.zeros(3))
+    assert corrected_suffix(replace(locs, source_format=source_format)) == suffix
+
+
+def test_a_picasso_source_is_saved_as_undrift_hdf5_with_its_pixel_size(make_napari_viewer, qtbot, small_sim,
+                                                                       tmp_path, monkeypatch):
+    source = tmp_path / "cell_locs.hdf5"
+    write_localizations(small_sim.locs, source, pixel_size_nm=110.0)
+    viewer = make_napari_viewer()
+    open_file(viewer, source)
+    widget = drift_widget(viewer, qtbot)
+    run_estimate(qtbot, widget, "rcc")
+    dialogs = Dialogs(monkeypatch, save=lambda start: start)
+    press(widget.files.save_button)
+    title, start, filters, initial = dialogs.asked["save"]
+    assert Path(start) == tmp_path / "cell_locs_undrift.hdf5" and initial.startswith("Picasso HDF5")
+    assert "pixel" not in dialogs.asked  # the source's pixel size is kept
+    assert read_localizations(start).pixel_size_nm == pytest.approx(110.0)
+
+
+def test_saving_as_picasso_asks_the_pixel_size_of_an_nm_table(corrected, tmp_path, monkeypatch):
+    _, widget = corrected
+    assert widget.correction.corrected.pixel_size_nm is None  # a ThunderSTORM file in nm: no camera pixel
+    target = tmp_path / "sim_locs_undrift.hdf5"
+    dialogs = Dialogs(monkeypatch, save=str(target), pixel=107.0)
+    press(widget.files.save_button)
+    assert "sim_locs_undrift.hdf5" in dialogs.asked["pixel"][1]  # the question names the file it is for
+    back = read_localizations(target)
     assert back.pixel_size_nm == pytest.approx(107.0)
     np.testing.assert_allclose(back.x_nm, widget.correction.corrected.x_nm, atol=1e-3)  # float32 pixels
     assert back.metadata["picasso_info"][-1]["Drift correction"]["method"] == "rcc"
@@ -68,9 +84,21 @@ def test_cancelling_the_pixel_size_writes_nothing(corrected, tmp_path, monkeypat
 
 def test_a_name_without_extension_gets_the_filter_suffix(corrected, tmp_path, monkeypatch):
     _, widget = corrected
-    Dialogs(monkeypatch, save=str(tmp_path / "typed_name"), pixel=100.0)
+    Dialogs(monkeypatch, save=str(tmp_path / "typed_name"), pixel=100.0)  # the preselected filter: CSV
     press(widget.files.save_button)
-    assert (tmp_path / "typed_name.hdf5").is_file()
+    assert (tmp_path / "typed_name.csv").is_file() and not (tmp_path / "typed_name.hdf5").exists()
+
+
+def test_saving_over_the_source_is_refused_in_the_widgets_words(corrected, sim_file, monkeypatch, notifications):
+    _, widget = corrected
+    source = Path(sim_file["locs"])
+    original = source.read_bytes()
+    Dialogs(monkeypatch, save=str(source))  # the user picks the file the localizations came from
+    press(widget.files.save_button)
+    refusal = "Can't overwrite sim_locs.csv: the localizations were read from it; choose another name."
+    assert widget.status.value == refusal and widget.status_level == "error"
+    assert any(m == refusal for s, m in notifications if "error" in s.lower())
+    assert source.read_bytes() == original
 
 
 def test_csv_keeps_every_column_and_row(corrected, sim_file, tmp_path, monkeypatch):
@@ -153,4 +181,4 @@ def test_the_bundled_sample_is_not_written_into_the_package(make_napari_viewer, 
     run_estimate(qtbot, widget, "plss")
     dialogs = Dialogs(monkeypatch)  # the user cancels the dialog
     press(widget.files.save_button)
-    assert Path(dialogs.asked["save"][1]) == tmp_path / "bead_locs_3_undrift.hdf5"
+    assert Path(dialogs.asked["save"][1]) == tmp_path / "bead_locs_3_undrift.csv"  # a ThunderSTORM CSV

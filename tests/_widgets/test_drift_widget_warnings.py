@@ -84,3 +84,34 @@ def test_a_failed_run_is_an_error_status_and_leaves_the_viewer_alone(make_napari
     assert widget.status_level == "error" and "segment_frames must be" in widget.status.value
     assert any("segment_frames must be" in m for s, m in notifications if "error" in s.lower())
     assert [layer.name for layer in viewer.layers] == names and widget.estimate_button.enabled
+
+
+def test_a_worse_frc_after_the_correction_is_a_warning_and_saving_says_so(make_napari_viewer, qtbot, sim_file):
+    """The UX review's case: "FRC resolution: before 868.0 nm, after 1258.5 nm" was reported without comment."""
+    from smlm_drift._napari.correction import FrcResolution
+    from smlm_drift._widgets.drift_actions import SAVE_TIP
+    from smlm_drift._widgets.drift_widget import STATUS_COLOURS
+
+    viewer = make_napari_viewer()
+    open_file(viewer, sim_file["locs"])
+    widget = drift_widget(viewer, qtbot)
+    run_estimate(qtbot, widget, "rcc")  # a finished correction and its FRC, then the values of the review
+    widget.show_frc(FrcResolution(868.0, 10.0), FrcResolution(1258.5, 10.0))
+    text = widget.frc_label.value
+    assert text.startswith("FRC resolution: before 868.0 nm, after 1258.5 nm\n")
+    assert "the correction made the FRC resolution worse" in text and "probably not reliable" in text
+    assert STATUS_COLOURS["warning"] in widget.frc_label.native.styleSheet()
+    assert widget.files.save_button.tooltip.startswith("Warning: the correction made the FRC resolution worse")
+    widget.show_frc(FrcResolution(868.0, 10.0), FrcResolution(52.0, 10.0))
+    assert widget.frc_label.value == "FRC resolution: before 868.0 nm, after 52.0 nm"
+    assert widget.frc_label.native.styleSheet() == "" and widget.files.save_button.tooltip == SAVE_TIP
+
+
+def test_the_frc_of_a_good_correction_is_no_warning(make_napari_viewer, qtbot, sim_file):
+    viewer = make_napari_viewer()
+    open_file(viewer, sim_file["locs"])
+    widget = drift_widget(viewer, qtbot)
+    run_estimate(qtbot, widget, "smss-bayes")
+    before, after = widget.frc["before"], widget.frc["after"]
+    assert after.nm < before.nm and "worse" not in widget.frc_label.value
+    assert widget.frc_label.native.styleSheet() == ""

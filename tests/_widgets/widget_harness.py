@@ -1,4 +1,5 @@
-"""Driving the widgets as a user does: open a file, set a control, press a button, wait for the worker."""
+"""Driving the widgets as a user does: open a file, set a control, press a button, answer a dialog, wait for
+the worker."""
 
 from __future__ import annotations
 
@@ -51,3 +52,37 @@ def run_estimate(qtbot, widget, method=None, **options):
 def shown(widget):
     """Whether a control is shown (not hidden) in its widget; the viewer's window itself is not on screen."""
     return not widget.native.isHidden()
+
+
+class Dialogs:
+    """Stands in for the modal dialogs: records what they were asked, answers as the test says (`save`: the path
+    chosen, or a function of the suggested one; `open_`: the file chosen; `pixel`: the pixel size, None for
+    Cancel; `yes`: the answer to a yes/no question)."""
+
+    def __init__(self, monkeypatch, *, save=None, open_=None, pixel=None, yes=None):
+        from qtpy.QtWidgets import QFileDialog, QInputDialog, QMessageBox
+
+        self.asked: dict[str, tuple] = {}
+
+        def get_save(parent, title, start, filters, initial=""):
+            self.asked["save"] = (title, start, filters, initial)
+            return (save(start) if callable(save) else save or "", initial)
+
+        def get_open(parent, title, folder, filters):
+            self.asked["open"] = (title, folder, filters)
+            return (open_ or "", "")
+
+        def get_double(parent, title, text, value, low, high, decimals):
+            self.asked["pixel"] = (title, text, value)
+            return (pixel, True) if pixel is not None else (value, False)
+
+        def question(parent, title, text, buttons, default):
+            self.asked["question"] = (title, text, default)
+            if yes is None:
+                raise AssertionError(f"unexpected question {title!r}: {text}")
+            return QMessageBox.StandardButton.Yes if yes else QMessageBox.StandardButton.No
+
+        monkeypatch.setattr(QFileDialog, "getSaveFileName", staticmethod(get_save))
+        monkeypatch.setattr(QFileDialog, "getOpenFileName", staticmethod(get_open))
+        monkeypatch.setattr(QInputDialog, "getDouble", staticmethod(get_double))
+        monkeypatch.setattr(QMessageBox, "question", staticmethod(question))

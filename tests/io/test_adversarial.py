@@ -230,7 +230,7 @@ def test_positions_overflowing_once_in_nm_are_invalid_rows(tmp_path):
     path = tmp_path / "huge_px.csv"
     path.write_text('"frame","x [px]","y [px]"\n1,1.5,2.5\n2,1e307,2.5\n3,2,2\n')
     with pytest.raises(LocalizationFileError, match=r"1 of 3 localizations have missing, NaN or infinite positions "
-                       r"or frames \(also once converted to nm\) \(first at data row 2\)"):
+                       r"or frames \(also once converted to nm\) \(first at line 3 of the file\)"):
         read_localizations(path, pixel_size_nm=100.0)
 
 

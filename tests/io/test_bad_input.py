@@ -39,6 +39,34 @@ def test_nan_coordinates_counted_or_dropped(tmp_path):
     assert len(locs) == 2
 
 
+def test_invalid_rows_are_their_own_error_naming_the_files_line(tmp_path):
+    """The count, the total, the file and the first row (its line: the header and blank lines counted), for
+    callers that offer to drop them (the widget's Open file…); it survives pickling (batch worker processes)."""
+    import pickle
+
+    from smlm_drift.errors import InvalidRowsError
+
+    path = _write(tmp_path, HEADER + "1,10,20,5\n\n2,10,20,5\n3,,20,5\n4,1,1,5\n5,1,nan,5\n")
+    with pytest.raises(InvalidRowsError, match=r"2 of 5 localizations .* \(first at line 5 of the file\); pass "
+                                               r"drop_invalid=True \(--drop-invalid\)") as caught:
+        read_localizations(path)
+    error = caught.value
+    assert (error.path, error.count, error.total, error.first_row, error.first_line) == (str(path), 2, 5, 3, 5)
+    assert error.problem == "have no valid x/y or frame"
+    assert path.read_text().splitlines()[error.first_line - 1] == "3,,20,5"
+    back = pickle.loads(pickle.dumps(error))
+    assert type(back) is InvalidRowsError and str(back) == str(error) and back.first_line == 5
+
+
+def test_frames_below_the_first_are_invalid_rows_too(tmp_path):
+    from smlm_drift.errors import InvalidRowsError
+
+    with pytest.raises(InvalidRowsError) as caught:
+        read_localizations(_write(tmp_path, HEADER + "1,10,20,5\n-3,1,1,5\n2,1,1,5\n"))
+    assert (caught.value.count, caught.value.total, caught.value.first_line) == (1, 3, 3)
+    assert caught.value.problem.startswith("have a frame below the first frame 1")
+
+
 def test_empty_table(tmp_path):
     with pytest.raises(LocalizationFileError, match="holds no localizations"):
         read_localizations(_write(tmp_path, HEADER))

@@ -7,12 +7,13 @@ takes a grid cell) and puts them back when the view changes.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
 from smlm_drift._napari.layers import HIDDEN_POINTS_KEY
 
-__all__ = ["VIEWS", "BeforeAfter", "frc_text"]
+__all__ = ["VIEWS", "BeforeAfter", "frc_text", "frc_warning", "FRC_WORSE_FRACTION"]
 
 #: View name -> words for the picker.
 VIEWS: dict[str, str] = {
@@ -29,6 +30,30 @@ def frc_text(before: Any, after: Any) -> str:
         return "…" if value is None else value.text
 
     return f"FRC resolution: before {word(before)}, after {word(after)}"
+
+
+#: An FRC resolution after the correction coarser than before by more than this fraction is a warning; smaller
+#: differences are within the scatter of the FRC itself (a correct estimate adds a few nm of its own error).
+FRC_WORSE_FRACTION = 0.05
+
+
+def _got_worse(before: Any, after: Any) -> bool:
+    if not (math.isfinite(after.nm) and math.isfinite(before.finest_nm)):
+        return False  # after: sharper than the renders resolve, or no FRC computed
+    if not math.isfinite(before.nm):  # before: sharper than the renders resolve; after: not
+        return True
+    return after.nm > before.nm * (1.0 + FRC_WORSE_FRACTION)
+
+
+def frc_warning(before: Any, after: Any) -> str:
+    """The warning, to show under :func:`frc_text`, when the correction made the FRC resolution worse (coarser
+    after than before by more than ``FRC_WORSE_FRACTION``, or defined after but finer than the renders resolve
+    before): the drift estimate is then probably wrong.  ``""`` otherwise, and while either is still being
+    computed (None)."""
+    if before is None or after is None or not _got_worse(before, after):
+        return ""
+    return ("Warning: the correction made the FRC resolution worse, so the drift estimate is probably not "
+            "reliable. Try another method or check its options before saving.")
 
 
 def _grid(viewer: Any) -> Any:

@@ -1,4 +1,9 @@
-"""npe2 reader: a localization file opens as a render (Image) and, when not huge, a Points layer."""
+"""npe2 reader: a localization file opens as a render (Image) and, when not huge, a Points layer.
+
+A file with rows that cannot be localizations (a blank or NaN position) is refused with the fix in the viewer's
+words: the Drift correction dock's *Open file…* reads it through :func:`read_layers` too, and offers to drop
+them (:func:`drop_invalid_question`).
+"""
 
 from __future__ import annotations
 
@@ -8,13 +13,17 @@ from collections.abc import Callable
 from smlm_drift._napari.layers import LayerDataTuple, table_layer_data
 from smlm_drift._napari.results import TRUTH_KEY
 from smlm_drift.drift import read_drift_csv
+from smlm_drift.errors import InvalidRowsError
 from smlm_drift.io import LocalizationFileError, detect_format, read_localizations
 
+__all__ = ["get_reader", "read_layers", "invalid_rows_message", "drop_invalid_question", "OPEN_FILE_BUTTON"]
 
 #: Extensions only localization files have here: a broken file of these is reported, not refused.
 BROKEN_IS_OURS = (".hdf5", ".h5", ".smlm", ".mat")
 #: Text extensions: an empty file of these is reported (it cannot be anyone's table).
 TEXT_EXTENSIONS = (".csv", ".txt", ".tsv", ".dat")
+#: The Drift correction dock's button that opens a file and offers to drop its invalid rows.
+OPEN_FILE_BUTTON = "Open file…"
 
 
 def get_reader(path: str | list[str]) -> Callable[[str | list[str]], list[LayerDataTuple]] | None:
@@ -36,16 +45,47 @@ def get_reader(path: str | list[str]) -> Callable[[str | list[str]], list[LayerD
     return read_layers
 
 
-def read_layers(path: str | list[str]) -> list[LayerDataTuple]:
-    """Read each file into layer-data tuples (raises our clear error for a broken file)."""
+def read_layers(path: str | list[str], *, drop_invalid: bool = False) -> list[LayerDataTuple]:
+    """Read each file into layer-data tuples, with the true drift of a simulation beside it.
+
+    Raises our clear error for a broken file; rows without a valid position or frame raise
+    :class:`~smlm_drift.errors.InvalidRowsError` with the fix in the viewer's words
+    (:func:`invalid_rows_message`), or are dropped (with a warning) when `drop_invalid`.
+    """
     paths = [path] if isinstance(path, (str, os.PathLike)) else list(path)
     layers: list[LayerDataTuple] = []
     for p in paths:
-        locs = read_localizations(p)
+        try:
+            locs = read_localizations(p, drop_invalid=drop_invalid)
+        except InvalidRowsError as exc:
+            raise exc.with_message(invalid_rows_message(exc)) from exc
         stem = os.path.splitext(os.path.basename(p))[0]
         truth = _companion_truth(p, locs.frame_origin)
         layers.extend(table_layer_data(locs, name=stem, metadata={TRUTH_KEY: truth} if truth is not None else None))
     return layers
+
+
+def _first_bad(exc: InvalidRowsError) -> str:
+    return f"file line {exc.first_line}" if exc.first_line is not None else f"row {exc.first_row}"
+
+
+def invalid_rows_message(exc: InvalidRowsError) -> str:
+    """What File > Open reports for a file with invalid rows: what is wrong, then the fix in the viewer (a
+    notification shows the start only), then the command line's, the first bad row and the folder."""
+    folder, name = os.path.split(os.path.abspath(exc.path))
+    stem, ext = os.path.splitext(name)
+    clean = f"{stem}_clean{ext if ext.lower() in ('.csv', '.hdf5') else '.csv'}"
+    return (f"{exc.count:,} of {exc.total:,} rows of {name} {exc.problem}: open it with '{OPEN_FILE_BUTTON}' in "
+            f"the Drift correction dock, which offers to drop them, or clean it: smlm-drift convert {name} {clean} "
+            f"--drop-invalid (first at {_first_bad(exc)}; folder {folder})")
+
+
+def drop_invalid_question(exc: InvalidRowsError) -> str:
+    """The question *Open file…* asks before it drops the invalid rows of a file."""
+    name = os.path.basename(exc.path)
+    rows = "row" if exc.count == 1 else f"{exc.count:,} rows"
+    return (f"{exc.count:,} of {exc.total:,} rows of {name} {exc.problem} (first at {_first_bad(exc)}). "
+            f"Open the other {exc.total - exc.count:,}? The corrected table you save will not contain the {rows}.")
 
 
 def _companion_truth(path: str, frame_origin: int):

@@ -43,8 +43,8 @@ class DatasetPicker(ComboBox):
         for dataset in self.datasets():
             if dataset.name == self.value:
                 return dataset
-        raise ValueError("no localizations to correct: open a localization file (File > Open) or a sample "
-                         "(File > Open Sample > SMLM Drift Correction)")
+        raise ValueError("no localizations to correct: open a localization file (Open file…, or File > Open) or "
+                         "a sample (File > Open Sample > SMLM Drift Correction)")
 
     def _refresh(self, *_: Any) -> None:
         self.reset_choices()

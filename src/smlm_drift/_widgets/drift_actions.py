@@ -1,34 +1,69 @@
-"""The Drift correction widget's file actions: *Save corrected…* (``<stem>_undrift.hdf5`` suggested next to
-the source, the camera pixel size asked for when a Picasso file needs it), *Save drift trace…* and
-*Apply drift from file…* (estimate on one channel, correct the others)."""
+"""The Drift correction widget's file actions: *Open file…* (as File > Open, offering to drop the rows without a
+valid position), *Save corrected…* (``<stem>_undrift`` next to the source, in its format when it is a writable
+one, the camera pixel size asked for when a Picasso file needs it; never over the source), *Save drift trace…*
+and *Apply drift from file…* (estimate on one channel, correct the others)."""
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from magicgui.widgets import Container, PushButton
 
 from smlm_drift._napari.correction import Correction, correction_from_drift
+from smlm_drift._napari.reader import OPEN_FILE_BUTTON, drop_invalid_question, read_layers
 from smlm_drift._napari.results import TRUTH_KEY, unmeasured_axes
 from smlm_drift._widgets.file_dialogs import (
     DRIFT_FILTERS,
     LOCALIZATION_FILTERS,
+    OPEN_FILTERS,
     ask_open_path,
     ask_pixel_size,
     ask_save_path,
+    ask_yes_no,
     suggested_path,
 )
 from smlm_drift.drift import read_drift_csv
-from smlm_drift.io import output_format, write_localizations
+from smlm_drift.errors import InvalidRowsError, LocalizationFileError, OverwriteError
+from smlm_drift.io import WRITE_FORMATS, output_format, write_localizations
+from smlm_drift.table import LocalizationTable
 
 if TYPE_CHECKING:
     from smlm_drift._widgets.drift_widget import DriftCorrectionWidget
 
-__all__ = ["DriftFileActions"]
+__all__ = ["DriftFileActions", "corrected_suffix", "overwrite_refusal"]
 
+OPEN_TIP = ("Open a localization file as File > Open does; when some rows have no valid position or frame, "
+            "offers to open the others")
 SAVE_TIP = "Write the corrected localizations (Picasso HDF5 or ThunderSTORM CSV)"
 SAVE_TRACE_TIP = "Write the drift per frame (CSV), to apply to other channels"
+#: The format a corrected table is saved in when its source's is not one the writers have.
+DEFAULT_SAVE_FORMAT = "picasso"
+
+
+def corrected_suffix(locs: LocalizationTable) -> str:
+    """``_undrift`` and the extension of the source's own format when it is writable (ThunderSTORM CSV ->
+    ``.csv``, Picasso -> ``.hdf5``), else of Picasso HDF5 (the other readers' formats have no writer)."""
+    extensions = WRITE_FORMATS.get(locs.source_format, WRITE_FORMATS[DEFAULT_SAVE_FORMAT])
+    return f"_undrift{extensions[0]}"
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)
+
+
+def overwrite_refusal(path: str, source: str | None) -> str:
+    """Why a save to `path` was refused (it would replace `source`, the file the localizations were read from,
+    or the companion YAML of a Picasso source) and what to do, in the widget's words."""
+    name = Path(path).name
+    if source is None or _same_file(path, source):
+        return f"Can't overwrite {name}: the localizations were read from it; choose another name."
+    return (f"Can't save as {name}: it would overwrite {Path(path).with_suffix('.yaml').name}, which the "
+            "localizations were read with; choose another name.")
 
 
 class DriftFileActions:
@@ -36,6 +71,8 @@ class DriftFileActions:
 
     def __init__(self, widget: DriftCorrectionWidget) -> None:
         self.widget = widget
+        self._save_notes = {"unmeasured": "", "frc": ""}  # why saving deserves a second look, for its tooltip
+        self.open_button = PushButton(text=OPEN_FILE_BUTTON, tooltip=OPEN_TIP)
         self.save_button = PushButton(text="Save corrected…", enabled=False, tooltip=SAVE_TIP)
         self.save_trace_button = PushButton(text="Save drift trace…", enabled=False, tooltip=SAVE_TRACE_TIP)
         self.apply_button = PushButton(text="Apply drift from file…",
@@ -43,6 +80,7 @@ class DriftFileActions:
                                                "(e.g. estimated on another channel)")
         self.buttons = Container(widgets=[self.save_button, self.save_trace_button, self.apply_button],
                                  layout="vertical", labels=False)
+        self.open_button.changed.connect(self.open_file_dialog)
         self.save_button.changed.connect(self.save_corrected_dialog)
         self.save_trace_button.changed.connect(self.save_trace_dialog)
         self.apply_button.changed.connect(self.apply_drift_dialog)
@@ -61,8 +99,57 @@ class DriftFileActions:
         lost = sorted(set(unmeasured_axes(correction.result)) & {"x", "y"})
         self.save_button.enabled = self.save_trace_button.enabled = not lost
         why = f"Not offered: the {' and '.join(lost)} drift was not measured. " if lost else ""
+        self._save_notes = {"unmeasured": why, "frc": ""}
         self.save_button.tooltip = why + SAVE_TIP
         self.save_trace_button.tooltip = why + SAVE_TRACE_TIP
+
+    def frc_checked(self, warning: str) -> None:
+        """The FRC of the correction is known: a `warning` (it got worse) heads *Save corrected…*'s tooltip."""
+        self._save_notes["frc"] = f"{warning} " if warning else ""
+        self.save_button.tooltip = self._save_notes["frc"] + self._save_notes["unmeasured"] + SAVE_TIP
+
+    # ----------------------------------------------------------------- open
+    def open_file(self, path: str | os.PathLike) -> list | None:
+        """Open a localization file as File > Open does (:func:`~smlm_drift._napari.reader.read_layers`: render,
+        Points, a simulation's truth); when rows have no valid position or frame, ask whether to open the
+        others (the file itself is never changed).  Returns the layers added, None when the user said No.
+
+        Read in the GUI thread, like File > Open: the question comes between two reads.
+        """
+        widget, name = self.widget, os.path.basename(os.fspath(path))
+        dropped = None
+        try:
+            layers = read_layers(os.fspath(path))
+        except InvalidRowsError as exc:
+            if not ask_yes_no(widget.native, "Rows without a valid position", drop_invalid_question(exc)):
+                widget.set_status(f"{name} was not opened.")
+                return None
+            layers = read_layers(os.fspath(path), drop_invalid=True)
+            dropped = exc
+        added = [getattr(widget.viewer, f"add_{kind}")(data, **kwargs) for data, kwargs, kind in layers]
+        if dropped is not None:
+            widget.set_status(f"Opened {name} without its {dropped.count:,} rows that {dropped.problem}: "
+                              f"{dropped.total - dropped.count:,} localizations. Choose a method and press Estimate.")
+        return added
+
+    def open_file_dialog(self, *_: Any) -> list | None:
+        from napari.utils.notifications import show_error
+
+        widget = self.widget
+        try:
+            source = widget.dataset.current().table().source_path
+        except ValueError:
+            source = None
+        folder = os.path.dirname(source) if source else os.getcwd()
+        path = ask_open_path(widget.native, "Open localization file", folder, OPEN_FILTERS)
+        if path is None:
+            return None
+        try:
+            return self.open_file(path)
+        except (LocalizationFileError, OSError) as exc:
+            show_error(f"Could not open {path}: {exc}")
+            widget.set_status(f"Could not open {os.path.basename(path)}: {exc}", level="error")
+            return None
 
     # ----------------------------------------------------------------- save
     def save_corrected(self, path: str | os.PathLike, *, pixel_size_nm: float | None = None) -> str:
@@ -83,7 +170,7 @@ class DriftFileActions:
         c = self.correction
         if c is None:
             return None
-        suggested = suggested_path(c.locs, name=c.name, suffix="_undrift.hdf5")
+        suggested = suggested_path(c.locs, name=c.name, suffix=corrected_suffix(c.locs))
         path = ask_save_path(self.widget.native, "Save corrected localizations", suggested, LOCALIZATION_FILTERS)
         if path is None:
             return None
@@ -94,6 +181,11 @@ class DriftFileActions:
                 if pixel is None:
                     return None
             kind = self.save_corrected(path, pixel_size_nm=pixel)
+        except OverwriteError:  # the writer's advice is the command line's (overwrite=True, --overwrite)
+            refusal = overwrite_refusal(path, c.locs.source_path)
+            show_error(refusal)
+            self.widget.set_status(refusal, level="error")
+            return None
         except (ValueError, OSError) as exc:
             show_error(f"Could not save {path}: {exc}")
             return None

@@ -3,8 +3,10 @@ Estimate / Cancel with the phase and a bar per phase, see every warning, compare
 
 A thin shell: the work (estimate, correct, render, checks, FRC) runs in a worker
 (:mod:`smlm_drift._napari.correction`); :meth:`DriftCorrectionWidget.show_correction` hands finished layer data
-to napari.  File actions (save corrected / save trace / apply a drift file) are in
-:mod:`smlm_drift._widgets.drift_actions`.
+to napari.  File actions (open a file / save corrected / save trace / apply a drift file) are in
+:mod:`smlm_drift._widgets.drift_actions`.  The controls scroll: with the drift-trace dock open below, the
+window's height is shared, and a squeezed dock would cut its rows and the status's last lines
+(:class:`~smlm_drift._widgets.scroll_container.ScrollContainer`).
 """
 
 from __future__ import annotations
@@ -17,15 +19,17 @@ from magicgui.widgets import CheckBox, ComboBox, Container, Label, ProgressBar, 
 from qtpy.QtCore import Qt, QTimer
 from qtpy.QtWidgets import QSizePolicy
 
-from smlm_drift._napari.before_after import VIEWS, BeforeAfter, frc_text
+from smlm_drift._napari.before_after import VIEWS, BeforeAfter, frc_text, frc_warning
 from smlm_drift._napari.correction import Correction, FrcResolution, can_estimate_z, correct_dataset, frc_resolution
 from smlm_drift._napari.datasets import project_all_z, remove_owned, update_or_add
 from smlm_drift._napari.methods import AUTO_RULE, in_widget_terms, method_choices, method_label, method_short
+from smlm_drift._napari.reader import OPEN_FILE_BUTTON
 from smlm_drift._napari.results import TRUTH_KEY, drift_series, likelihood_layer_data
 from smlm_drift._widgets._worker import JobRunner
 from smlm_drift._widgets.dataset_picker import DatasetPicker
 from smlm_drift._widgets.drift_actions import DriftFileActions
 from smlm_drift._widgets.option_controls import OptionsPanel
+from smlm_drift._widgets.scroll_container import ScrollContainer
 from smlm_drift._widgets.trace_dock import TraceDock
 from smlm_drift.estimators import METHODS
 from smlm_drift.quality import NO_ERROR_ESTIMATE
@@ -36,7 +40,7 @@ if TYPE_CHECKING:
 __all__ = ["DriftCorrectionWidget", "PREVIEW_DEBOUNCE_MS", "PREVIEW_MAX_SECONDS", "MAX_TRACES"]
 
 #: The status before any data set is open.
-OPEN_A_FILE = "Open a localization file (File > Open) or a sample, then press Estimate."
+OPEN_A_FILE = f"Open a localization file ({OPEN_FILE_BUTTON} or File > Open) or a sample, then press Estimate."
 #: Quiet time (ms) after the last option change before the live preview re-estimates.
 PREVIEW_DEBOUNCE_MS = 600
 #: Live preview re-runs a method only when its last run on this data set took at most this long (s);
@@ -48,7 +52,13 @@ MAX_TRACES = 3
 STATUS_COLOURS = {"info": "", "warning": "#e3b617", "error": "#ff6b6b"}
 
 
-class DriftCorrectionWidget(Container):
+def _set_level(label: Label, level: str) -> None:
+    """Colour a text of the widget as information, a warning or an error."""
+    colour = STATUS_COLOURS[level]
+    label.native.setStyleSheet(f"color: {colour};" if colour else "")
+
+
+class DriftCorrectionWidget(ScrollContainer):
     """Estimate the drift of a data set, preview and compare the correction, save it."""
 
     def __init__(self, napari_viewer: napari.Viewer) -> None:
@@ -98,7 +108,10 @@ class DriftCorrectionWidget(Container):
             label.native.setAlignment(Qt.AlignmentFlag.AlignLeft | Qt.AlignmentFlag.AlignTop)
             label.native.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Preferred)
         # labelled rows in small groups; the texts (reason, phase, status, FRC) span the whole width
-        top = Container(widgets=[self.dataset, self.method], labels=True)
+        source = Container(widgets=[self.dataset, self.files.open_button], layout="horizontal", labels=False,
+                           label=self.dataset.label)
+        source.native.layout().setStretch(0, 1)  # the picker takes the width, the button its own
+        top = Container(widgets=[source, self.method], labels=True)
         buttons = Container(widgets=[self.estimate_button, self.cancel_button], layout="horizontal", labels=False)
         checks = Container(widgets=[self.correct_z, self.live_preview, self.keep_previous, self.estimate_error],
                            labels=False)
@@ -106,7 +119,7 @@ class DriftCorrectionWidget(Container):
         super().__init__(widgets=[top, self.auto_reason, self.options_box, checks, buttons, self.phase,
                                   self.progress_bar, self.status, views, self.frc_label, self.trace_button,
                                   self.files.buttons], labels=False)
-        for group in (top, buttons, checks, views, self.options_box, self.files.buttons):
+        for group in (source, top, buttons, checks, views, self.options_box, self.files.buttons):
             group.margins = (0, 0, 0, 0)
 
         self.runner = JobRunner(on_progress=self._on_progress)
@@ -297,9 +310,17 @@ class DriftCorrectionWidget(Container):
         elif isinstance(value, tuple) and value and value[0] == "frc":
             _, locs, before, after = value
             self._frc_before[id(locs)] = (locs, before)
-            self.frc = {"before": before, "after": after}
-            self.frc_label.value = frc_text(before, after)
+            self.show_frc(before, after)
             self._show_view()
+
+    def show_frc(self, before: FrcResolution | None, after: FrcResolution | None) -> None:
+        """Show the FRC resolution before and after the correction (None: still being computed); a worse one
+        after is a warning, and *Save corrected…* says so."""
+        self.frc = {"before": before, "after": after}
+        warning = frc_warning(before, after)
+        self.frc_label.value = frc_text(before, after) + (f"\n{warning}" if warning else "")
+        _set_level(self.frc_label, "warning" if warning else "info")
+        self.files.frc_checked(warning)
 
     # -------------------------------------------------------------- results
     def show_correction(self, correction: Correction) -> None:
@@ -337,11 +358,10 @@ class DriftCorrectionWidget(Container):
                 self.auto_reason.value = note
         for message in correction.warnings:
             show_warning(in_widget_terms(message))
-        self.frc = {"before": None, "after": None}
-        self.frc_label.value = frc_text(None, None)
+        self.files.result_ready(correction)
+        self.show_frc(None, None)
         self.view.enabled = True
         self._show_view()
-        self.files.result_ready(correction)
         self.set_status(self._summary(correction), level="warning" if self._warnings(correction) else "info")
 
     def _warnings(self, correction: Correction) -> list[str]:
@@ -367,8 +387,7 @@ class DriftCorrectionWidget(Container):
     def set_status(self, text: str, *, level: str = "info") -> None:
         self.status_level = level
         self.status.value = text
-        colour = STATUS_COLOURS[level]
-        self.status.native.setStyleSheet(f"color: {colour};" if colour else "")
+        _set_level(self.status, level)
         self.status.tooltip = html.escape(text)
 
     def _show_view(self, *_: Any) -> None:
@@ -380,8 +399,8 @@ class DriftCorrectionWidget(Container):
         except ValueError:
             before = []
         after = [layer for layer in self.viewer.layers if layer.name in self.correction.layer_names[:2]]
-        self.before_after.show(self.view.value, before=before, after=after,
-                               text=self.frc_label.value if self.view.value == "side by side" else "")
+        text = frc_text(self.frc["before"], self.frc["after"]) if self.view.value == "side by side" else ""
+        self.before_after.show(self.view.value, before=before, after=after, text=text)
 
     def _likelihood_name(self) -> str:
         return f"{self.correction.name} likelihood (bin)"

@@ -1,21 +1,23 @@
 """File dialogs of the widgets: a suggested name next to the source file, the default suffix of the chosen
-filter, and the camera pixel size when a Picasso file needs one."""
+filter, the camera pixel size when a Picasso file needs one, and yes/no questions."""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
-from qtpy.QtWidgets import QFileDialog, QInputDialog, QWidget
+from qtpy.QtWidgets import QFileDialog, QInputDialog, QMessageBox, QWidget
 
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["suggested_path", "ask_save_path", "ask_open_path", "ask_pixel_size", "LOCALIZATION_FILTERS",
-           "DRIFT_FILTERS", "DEFAULT_PIXEL_SIZE_NM"]
+__all__ = ["suggested_path", "ask_save_path", "ask_open_path", "ask_pixel_size", "ask_yes_no",
+           "LOCALIZATION_FILTERS", "DRIFT_FILTERS", "OPEN_FILTERS", "DEFAULT_PIXEL_SIZE_NM"]
 
-#: Save filters: Picasso first (what ``<stem>_undrift.hdf5`` suggests), each with its default suffix.
+#: Save filters, each with its default suffix; the one of the suggested name's extension is preselected.
 LOCALIZATION_FILTERS = {"Picasso HDF5 (*.hdf5)": ".hdf5", "ThunderSTORM CSV (*.csv)": ".csv"}
 DRIFT_FILTERS = {"Drift trace CSV (*.csv)": ".csv"}
+#: Open filter: the file names of the plugin's reader (``napari.yaml``, readers: filename_patterns).
+OPEN_FILTERS = {"Localization files (*.csv *.txt *.tsv *.hdf5 *.h5 *.mat *.smlm)": ""}
 #: Starting value of the pixel-size question (a common EMCCD/sCMOS pixel behind a 100x objective).
 DEFAULT_PIXEL_SIZE_NM = 100.0
 
@@ -66,3 +68,9 @@ def ask_pixel_size(parent: QWidget | None, *, target: str) -> float | None:
         f"Pixel size of the camera (nm) for {Path(target).name}:",
         DEFAULT_PIXEL_SIZE_NM, 1.0, 100_000.0, 2)
     return float(value) if ok else None
+
+
+def ask_yes_no(parent: QWidget | None, title: str, question: str) -> bool:
+    """Ask `question` with Yes (the default) and No; True for Yes."""
+    yes, no = QMessageBox.StandardButton.Yes, QMessageBox.StandardButton.No
+    return QMessageBox.question(parent, title, question, yes | no, yes) == yes

@@ -12,6 +12,7 @@ import math
 from typing import Any
 
 from magicgui.widgets import CheckBox, Container, Label, create_widget
+from qtpy.QtCore import Qt
 
 from smlm_drift.estimators import OptionSpec, method_options
 
@@ -88,6 +89,10 @@ class OptionControl:
         parts = [self.control] + ([self.auto] if self.auto is not None else []) + [self.used]
         self.row = Container(widgets=parts, layout="horizontal", labels=False, label=spec.label, tooltip=tooltip)
         self.row.margins = (0, 0, 0, 0)
+        for part in parts[1:]:
+            # centred, so the auto box and the note (shorter than a spin box) do not cap the row's height: a
+            # row takes the least of its parts' largest heights, and the spin box was squeezed to the box's
+            self.row.native.layout().setAlignment(part.native, Qt.AlignmentFlag.AlignVCenter)
         self._auto_changed()
 
     # ------------------------------------------------------------------ state

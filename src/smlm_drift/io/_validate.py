@@ -15,14 +15,14 @@ from typing import Any
 
 import numpy as np
 
-from smlm_drift.errors import LocalizationFileError
+from smlm_drift.errors import InvalidRowsError, LocalizationFileError
 from smlm_drift.extent import (
     MAX_FRAME_SPAN,
     describe_outliers,
     far_frame_outliers,
     table_extent_nm,
 )
-from smlm_drift.io._common import check_scale_nm
+from smlm_drift.io._common import _line_number, check_scale_nm
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["finish_table", "warn_implausible_units"]
@@ -38,23 +38,40 @@ _MIN_FIELD_PRECISIONS = 10.0
 #: Median spacing of sorted x below this (nm) in a small field: far denser than any real data.
 _FINE_SPACING_NM = 0.01
 _DROP_HINT = "pass drop_invalid=True (--drop-invalid) to drop them"
+#: Formats whose files are not text (their rows have no line numbers).
+_BINARY_FORMATS = ("picasso", "smap", "decode", "smlm")
+#: Header lines of the text formats: every text reader reads a one-line header.
+_TEXT_HEADER_LINES = 1
 
 
 def _drop(columns: dict[str, np.ndarray], bad: np.ndarray) -> dict[str, np.ndarray]:
     return {k: v[~bad] for k, v in columns.items()}
 
 
+def _file_line(path: str, source_format: str, row: int) -> int | None:
+    """1-based line of the 0-based data row `row` in a text file; None for a binary format (or unreadable)."""
+    if source_format in _BINARY_FORMATS:
+        return None
+    line = _line_number(path, _TEXT_HEADER_LINES, row)
+    return line if isinstance(line, int) else None
+
+
 def _invalid_rows(
-    columns: dict[str, np.ndarray], bad: np.ndarray, *, path: str, what: str, fix: str, drop_invalid: bool,
-    rows: str | None = None,
+    columns: dict[str, np.ndarray], bad: np.ndarray, *, path: str, source_format: str, what: str, fix: str,
+    drop_invalid: bool, rows: str | None = None, problem: str | None = None,
 ) -> dict[str, np.ndarray]:
-    """Raise for the rows in `bad` (naming them: `rows`, or the first), or drop them with a warning."""
+    """Raise ``InvalidRowsError`` for the rows in `bad` (naming them: `rows`, or the first, by its line in a
+    text file), or drop them with a warning.  `problem` is `what` in fewer words, for the error's attribute."""
     if not bad.any():
         return columns
     count, n = int(bad.sum()), len(bad)
     if not drop_invalid:
-        rows = rows or f"first at data row {int(np.flatnonzero(bad)[0]) + 1}"
-        raise LocalizationFileError(f"{path!r}: {count:,} of {n:,} localizations {what} ({rows}); {fix}")
+        first = int(np.flatnonzero(bad)[0])
+        line = _file_line(path, source_format, first)
+        if rows is None:
+            rows = f"first at line {line} of the file" if line is not None else f"first at data row {first + 1}"
+        raise InvalidRowsError(f"{path!r}: {count:,} of {n:,} localizations {what} ({rows}); {fix}", path=path,
+                               count=count, total=n, problem=problem or what, first_row=first + 1, first_line=line)
     warnings.warn(f"{path!r}: dropped {count:,} of {n:,} localizations that {what}", stacklevel=4)
     kept = _drop(columns, bad)
     if not bad.size or bad.all():
@@ -88,7 +105,7 @@ def _frame_checks(
     below = rounded < frame_origin
     if below.any():
         columns = _invalid_rows(
-            columns, below, path=path, drop_invalid=drop_invalid,
+            columns, below, path=path, source_format=source_format, drop_invalid=drop_invalid,
             what=f"have a frame below the first frame {frame_origin} of the {source_format} format",
             rows=describe_outliers(below, rounded, names=("frame",), unit=""),
             fix=f"{fix}, or {_DROP_HINT}",
@@ -101,7 +118,7 @@ def _frame_checks(
         beyond = (f"far beyond the frames {core.min():.0f}..{core.max():.0f} of the others" if core.size
                   else f"beyond {MAX_FRAME_NUMBER:,}, the largest frame number a table can have")
         columns = _invalid_rows(
-            columns, far, path=path, drop_invalid=drop_invalid,
+            columns, far, path=path, source_format=source_format, drop_invalid=drop_invalid,
             what=f"have a frame number {beyond}",
             rows=describe_outliers(far, rounded, names=("frame",), unit=""),
             fix=f"fix or remove those rows, or {_DROP_HINT}",
@@ -138,9 +155,9 @@ def finish_table(
     Checks: non-empty; every scale a finite positive number; finite positions
     and frames, also once scaled to nm; whole frame numbers from `frame_origin`
     on, none far beyond the others, the range within ``MAX_FRAME_SPAN``.  Invalid
-    rows raise ``LocalizationFileError`` naming the rows, or are dropped with a
-    warning when `drop_invalid`.  `renumber_hint` is the fix a user can type
-    when frames start below `frame_origin` (the readers that take
+    rows raise ``InvalidRowsError`` naming the rows (a text file's first by its
+    line), or are dropped with a warning when `drop_invalid`.  `renumber_hint`
+    is the fix a user can type when frames start below `frame_origin` (the readers that take
     ``frame_origin=`` say so; the others suggest reading the file as a generic table).
     """
     columns = {k: np.asarray(v) for k, v in columns.items()}
@@ -160,8 +177,9 @@ def finish_table(
         pos_nm = np.column_stack([columns[roles[r]].astype(float) * scale_to_nm.get(r, 1.0) for r in pos_roles])
     bad = ~np.all(np.isfinite(pos_nm), axis=1) | ~np.isfinite(columns[frame_name].astype(float))
     columns = _invalid_rows(
-        columns, bad, path=path, drop_invalid=drop_invalid,
+        columns, bad, path=path, source_format=source_format, drop_invalid=drop_invalid,
         what="have missing, NaN or infinite positions or frames (also once converted to nm)", fix=_DROP_HINT,
+        problem=f"have no valid {'/'.join(pos_roles)} or frame",
     )
     columns = _frame_checks(
         columns, path=path, frame_name=frame_name, frame_origin=frame_origin, source_format=source_format,
