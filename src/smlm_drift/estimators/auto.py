@@ -20,11 +20,12 @@ ON_TIME_STEP_NM = 5.0
 #: Factors on the candidates' split-half errors before ``auto`` compares them.  On clustered data
 #: smss-bayes's halves share more of its error (the density both build from the same blurred sites), so its
 #: split-half error reads lower against the truth than plss-tracks' does: its ratio to the truth is
-#: 0.72-0.84x plss-tracks' on the sweep's five dense-nanocluster sets and 0.69x on the DNA-PAINT preset
-#: (median 0.98x over all 20 sets and 5 presets, benchmarks/results/), and an unweighed comparison picked
-#: smss-bayes at 1.05-1.25x the better error on three of those five sets.  smss-bayes must beat
-#: plss-tracks by 15 % to be chosen.
-SPLIT_HALF_WEIGHT = {"smss-bayes": 1.0 / 0.85}
+#: 0.72-0.89x plss-tracks' on four of the sweep's five dense-nanocluster sets (1.04x on the fifth; median 1.02x
+#: over all 20 sets, benchmarks/results/robustness.json).  Measured on that sweep with smss-bayes's smoothed
+#: lateral bins: a weight of 1 / 0.9 keeps auto within 1.20x of the better method on all 20 sets; 1 / 0.85
+#: (the weight before that smoothing) 1.24x (it kept plss-tracks where smss-bayes had become better), 1 / 0.95
+#: and 1 1.40x (smss-bayes picked on blinking filaments where plss-tracks is better).
+SPLIT_HALF_WEIGHT = {"smss-bayes": 1.0 / 0.9}
 
 
 def estimated_on_time_frames(locs: LocalizationTable) -> float:

@@ -298,7 +298,14 @@ HALVES_INHERIT = {"smss-bayes": ("bin_frames", "grid_pixel_nm", "smooth_sigma_nm
 #: when the user set none: on the bundled real beads, whose field shakes by ~5 nm from frame to frame, the
 #: halves learned an x step of 0.77 nm per frame (the full data 5.46 nm), missed the shake alike (3.5 nm
 #: from the beads' mean trajectory each, the full data 1.5 nm) and agreed to 0.44 nm.
-HALVES_PRIOR = {"plss-tracks": "lateral_prior"}
+HALVES_PRIOR = {"plss-tracks": ("lateral_prior", "step_std_nm", "prior_order"),
+                "smss-bayes": ("lateral_prior", "smoothing_step_std_nm", "smoothing_prior_order")}
+#: ... smss-bayes's halves the prior of its final smoothing (:mod:`~smlm_drift.estimators.smss.lateral_smoothing`):
+#: on blinking filaments with background (robustness sweep sets 3 and 15) the halves' own fits chose a random
+#: walk where the full data chose a smooth prior, and the split-half error read 2.00 / 1.85x the true error
+#: (std calibration 0.52 / 0.55); with the full data's prior 1.29 / 1.12x (0.94 / 1.10).
+#: A user's option that sets the same prior instead (plss-tracks: a step for both axes) keeps the halves' own.
+PRIOR_CONFLICTS = {"plss-tracks": "step_std_nm"}
 
 
 def halves_options(name: str, options: dict[str, Any], result: DriftResult) -> dict[str, Any]:
@@ -316,9 +323,12 @@ def halves_options(name: str, options: dict[str, Any], result: DriftResult) -> d
         value = result.parameters.get(key)
         if options.get(key) is None and value is not None:
             half[key] = float(np.sqrt(np.mean(np.square(value)))) if np.ndim(value) else value
-    key = HALVES_PRIOR.get(name)
-    step, order = result.parameters.get("step_std_nm"), result.parameters.get("prior_order")
-    if key is not None and options.get(key) is None and options.get("step_std_nm") is None \
+    if name not in HALVES_PRIOR:
+        return half
+    key, step_key, order_key = HALVES_PRIOR[name]
+    step, order = result.parameters.get(step_key), result.parameters.get(order_key)
+    conflict = PRIOR_CONFLICTS.get(name)
+    if options.get(key) is None and (conflict is None or options.get(conflict) is None) \
             and step is not None and order is not None and len(step) == len(order) == 2:
         half[key] = [(float(s), int(o)) for s, o in zip(step, order, strict=True)]
     return half

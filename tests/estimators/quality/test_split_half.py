@@ -116,6 +116,28 @@ def test_the_halves_of_smss_bayes_keep_the_full_datas_settings(sites, record_opt
     assert p["step_source"] == "em"  # the halves' step is the full run's, not EM's on half the bins
 
 
+def test_the_halves_of_smss_bayes_keep_the_full_datas_smoothing_prior(sites, record_options):
+    """Bins of several frames end smoothed under a prior fitted to all the data (step and order per axis), and
+    the halves smooth under the same: on blinking filaments with background the halves' own fits chose a random
+    walk where the full data chose a smooth prior, and their difference over-read the error 1.85-2x."""
+    calls = record_options("smss-bayes", "lateral_prior")
+    locs = sites.locs.take(np.flatnonzero(sites.locs.frame < 1000))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(locs, method="smss-bayes", quality=True, bin_frames=20)
+    p = result.parameters
+    assert p["lateral_smoothing"] in (["smooth", "smooth"], ["random walk", "smooth"], ["smooth", "random walk"],
+                                      ["random walk", "random walk"])
+    expected = [(p["smoothing_step_std_nm"][0], p["smoothing_prior_order"][0]),
+                (p["smoothing_step_std_nm"][1], p["smoothing_prior_order"][1])]
+    assert calls == [None, expected, expected]
+
+
+def test_a_lateral_prior_that_is_not_two_pairs_is_refused(sites):
+    with pytest.raises(ValueError, match=r"lateral_prior must be two \(step_std_nm > 0, order 1 or 2\) pairs"):
+        estimate_drift(sites.locs, method="smss-bayes", lateral_prior=[(1.0, 3), (1.0, 2)])
+
+
 def test_the_halves_of_plss_tracks_keep_the_full_datas_prior(real_beads, record_options):
     """The full run's learned prior per axis (step and order) goes to both halves as ``lateral_prior``: on
     the real beads the halves' own (x step 0.77 nm/frame, the full data 5.46) missed the field's shake

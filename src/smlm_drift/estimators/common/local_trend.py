@@ -3,7 +3,7 @@
 ``d(k+1) = d(k) + s(k) + u`` (drift steps of variance ``q_d``), ``s(k+1) = s(k) + w`` (velocity steps of
 variance ``q_v``), ``y(k) = d(k) + v`` with ``v`` of a given variance times a fitted scale: a random walk
 (``q_v = 0``), an integrated random walk (``q_d = 0``) or both.  The z smoother chooses among them
-(:func:`~smlm_drift.estimators.smss.z_states.smooth_bins`); the likelihood is the compiled filter of
+(:func:`~smlm_drift.estimators.smss.bin_smoothing.smooth_bins`); the likelihood is the compiled filter of
 :func:`~smlm_drift.estimators.common.kalman.local_trend_log_likelihood`.
 """
 

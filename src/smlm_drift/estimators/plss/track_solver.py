@@ -215,7 +215,15 @@ def free_step_weights(n_frames: int, *, order: int, jumps: list[int]) -> np.ndar
 
 
 def whittle_prior(y: np.ndarray, noise_variance: float, *, orders: tuple[int, ...] = (1, 2)) -> tuple[int, float]:
-    """Smoothness prior of a drift seen through white noise, by Whittle's likelihood: ``(order, q)``.
+    """Smoothness prior of a drift seen through white noise, by Whittle's likelihood: ``(order, q)``
+    (:func:`whittle_fit` without the noise variance)."""
+    order, q, _ = whittle_fit(y, noise_variance, orders=orders)
+    return order, q
+
+
+def whittle_fit(y: np.ndarray, noise_variance: float, *, orders: tuple[int, ...] = (1, 2),
+                prior: tuple[int, float] | None = None) -> tuple[int, float, float]:
+    """Smoothness prior of a drift seen through white noise, by Whittle's likelihood: ``(order, q, R)``.
 
     The increments of ``y(k) = D(k) + v(k)`` have the spectrum ``q + R s(f)`` for a random walk (order 1)
     and ``q / s(f) + R s(f)`` for an integrated random walk (order 2: smooth drift), with
@@ -223,14 +231,15 @@ def whittle_prior(y: np.ndarray, noise_variance: float, *, orders: tuple[int, ..
     instead of a Kalman pass per trial value) and the one of `orders` with the higher likelihood is returned.  ``R``
     is fitted too, between `noise_variance` and ``exp(NOISE_LOG_RANGE)`` times it: measurements noisier
     than their nominal variance (wrongly grouped localizations) would otherwise be read as drift.  NaN
-    entries are interpolated.
+    entries are interpolated.  `prior` ``(order, q)``: only ``R`` is fitted, under that prior.
     """
     from scipy.optimize import minimize
 
     y = np.asarray(y, dtype=float)
     ok = np.isfinite(y)
+    r0 = max(float(noise_variance), 1e-12)
     if ok.sum() < 8:
-        return 1, MIN_STEP_VARIANCE_NM2
+        return (1, MIN_STEP_VARIANCE_NM2, r0) if prior is None else (int(prior[0]), float(prior[1]), r0)
     k = np.arange(len(y))
     y = np.interp(k, k[ok], y[ok])
     dy = np.diff(y)
@@ -238,22 +247,32 @@ def whittle_prior(y: np.ndarray, noise_variance: float, *, orders: tuple[int, ..
     f = np.fft.rfftfreq(len(dy))[1:]
     periodogram = periodogram[1:]
     shape = 2 * (1 - np.cos(2 * np.pi * f))
-    r0 = max(float(noise_variance), 1e-12)
     low = float(np.mean(periodogram[: max(len(f) // 50, 1)]))
+    noise_bounds = (np.log(r0), np.log(r0) + NOISE_LOG_RANGE)
     fits = []
     for order, signal, q0 in ((1, np.ones_like(f), low), (2, 1.0 / shape, low * float(shape[max(len(f) // 100, 0)]))):
-        if order not in orders:
+        if (order not in orders and prior is None) or (prior is not None and order != int(prior[0])):
             continue
+        if prior is not None:
+            fixed = float(prior[1]) * signal
+
+            def cost_r(log_r: np.ndarray, fixed=fixed) -> float:
+                spectrum = fixed + np.exp(log_r[0]) * shape
+                return float(np.sum(np.log(spectrum) + periodogram / spectrum))
+
+            best = minimize(cost_r, [noise_bounds[0]], method="L-BFGS-B", bounds=[noise_bounds])
+            return int(prior[0]), float(prior[1]), float(np.exp(best.x[0]))
+
         def cost(log_qr: np.ndarray, signal=signal) -> float:
             spectrum = np.exp(log_qr[0]) * signal + np.exp(log_qr[1]) * shape
             return float(np.sum(np.log(spectrum) + periodogram / spectrum))
 
-        bounds = [(np.log(1e-14), np.log(1e4)), (np.log(r0), np.log(r0) + NOISE_LOG_RANGE)]
+        bounds = [(np.log(1e-14), np.log(1e4)), noise_bounds]
         start = np.clip([np.log(max(q0, 1e-14)), np.log(r0)], [b[0] for b in bounds], [b[1] for b in bounds])
         best = minimize(cost, start, method="L-BFGS-B", bounds=bounds)
-        fits.append((float(best.fun), order, float(np.exp(best.x[0]))))
-    _, order, q = min(fits)
-    return order, max(q, 1e-14) if order == 2 else max(q, MIN_STEP_VARIANCE_NM2)
+        fits.append((float(best.fun), order, float(np.exp(best.x[0])), float(np.exp(best.x[1]))))
+    _, order, q, r = min(fits)
+    return order, (max(q, 1e-14) if order == 2 else max(q, MIN_STEP_VARIANCE_NM2)), r
 
 
 def frame_measurements(values: np.ndarray, weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray,

@@ -256,12 +256,12 @@ def _frc_nm(locs: LocalizationTable, checkpoint: Callable[[int, int], None] | No
 def z_error_estimate_nm(result: DriftResult, split_estimate_nm: float | None) -> float | None:
     """The z error estimate: the split halves' (`split_estimate_nm`), and at least the RMS of the z std where
     the z smoother followed a focus jitter (``parameters["z_prior"]`` a random walk plus a smooth drift,
-    :func:`~smlm_drift.estimators.smss.z_states.smooth_bins`).  Both halves see the same jitter, so the part
+    :func:`~smlm_drift.estimators.smss.bin_smoothing.smooth_bins`).  Both halves see the same jitter, so the part
     of it the smoother cannot follow is an error they share and their difference misses; that model's own
     posterior std counts it (the prior's random walk between the bins).  Measured on both 3D presets with a
     jitter of 0.3 nm per frame: split halves 0.41-0.61 nm against a true z error of 0.86-1.07 nm (ratio
     0.39-0.70), the z std's RMS 0.63-0.95 nm (rms(error / std) 1.11-1.38)."""
-    from smlm_drift.estimators.smss.z_states import PRIOR_NAMES
+    from smlm_drift.estimators.smss.bin_smoothing import PRIOR_NAMES
 
     if split_estimate_nm is None or result.std_nm is None or "z" not in result.axes \
             or result.parameters.get("z_prior") != PRIOR_NAMES[3]:

@@ -87,6 +87,7 @@ from smlm_drift.estimators.smss.bayes_steps import (
 from smlm_drift.estimators.smss.bins import bin_localizations
 from smlm_drift.estimators.smss.defaults import check_smss_options, smss_defaults
 from smlm_drift.estimators.smss.diagnostics import SmssDiagnostics
+from smlm_drift.estimators.smss.lateral_smoothing import checked_lateral_prior, smooth_lateral_bins
 from smlm_drift.estimators.smss.link_steps import linked_fraction
 from smlm_drift.estimators.smss.z_axis import lateral_view, z_drift_after_lateral
 from smlm_drift.estimators.xcorr import first_pass
@@ -127,6 +128,10 @@ COARSE_ITERATIONS = 2
 #: smooth 0.586 vs 0.580, step 1.140 vs 1.142, DNA-PAINT-like 0.265 either way (converged at 2), for a
 #: third less time where all iterations run; 3 iterations lose 2.5 % on the smooth set.
 DEFAULT_MAX_ITER = 4
+#: Bins of several frames end with their likelihood peaks smoothed under the prior the data prefer
+#: (:mod:`.lateral_smoothing`): measured on the sweep of benchmarks/robustness.py and the presets (see the note of
+#: that module's commit); False keeps the grid's random-walk trace.
+SMOOTH_LATERAL = True
 #: Old option names (accepted for one release, with a DeprecationWarning).
 RENAMED = {"grid_nm": "grid_pixel_nm", "smooth_nm": "smooth_sigma_nm", "window_nm": "window_half_width_nm",
            "step_nm": "step_std_nm"}
@@ -237,6 +242,19 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
     return problem, state, options, pre_3d
 
 
+def _smoothing_parameters(smoothing, centres: np.ndarray) -> dict:
+    """What the result's parameters say of the lateral smoothing (:mod:`.lateral_smoothing`; None: not run)."""
+    if smoothing is None:
+        return {"lateral_smoothing": "random walk (grid)", "smoothing_step_std_nm": None,
+                "smoothing_prior_order": None, "lateral_jump_frames": []}
+    pairs = smoothing.orders_and_variances
+    known = all(pair is not None for pair in pairs)
+    return {"lateral_smoothing": list(smoothing.priors),
+            "smoothing_step_std_nm": [float(np.sqrt(q)) for _, q in pairs] if known else None,
+            "smoothing_prior_order": [int(order) for order, _ in pairs] if known else None,
+            "lateral_jump_frames": [int((centres[k - 1] + centres[k]) // 2) for k in smoothing.jump_bins]}
+
+
 @options_contract(**RENAMED)
 def estimate_drift_smss_bayes(
     locs: LocalizationTable,
@@ -253,6 +271,7 @@ def estimate_drift_smss_bayes(
     max_iter: Annotated[int, Option("EM iterations (at most)", minimum=1, maximum=1000)] = DEFAULT_MAX_ITER,
     estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
     stage_bump_frames: Sequence[int] | None = None,
+    lateral_prior: Sequence[tuple[float, int]] | None = None,
     progress: Progress = None,
 ) -> DriftResult:
     """SMSS smoother: posterior of the absolute drift of every bin under a random-walk prior.
@@ -307,6 +326,13 @@ def estimate_drift_smss_bayes(
         crosses is then measured near that vector.  Default: found from the links.  The split-half error
         estimate gives its halves the full data's, with their vectors (half the links miss some bumps, and a
         half that does not follow one errs by it).
+    lateral_prior : sequence of (float, int), optional
+        The prior of the final smoothing of bins of several frames, used as given instead of the one the
+        bins' likelihoods prefer: per axis (x, y) its step std per bin (nm) and order (1: random walk, 2:
+        smooth, an integrated random walk), as in a result's ``parameters["smoothing_step_std_nm"]`` and
+        ``parameters["smoothing_prior_order"]``.  The split-half error estimate gives its halves the full
+        data's: on blinking filaments with background the halves' own fits chose a random walk where the full
+        data chose a smooth prior, and their difference read 1.85-2.0x the full data's error.
     progress : callable(done, total[, phase]), optional
         Called after each EM iteration; raise from it to cancel.
 
@@ -319,7 +345,10 @@ def estimate_drift_smss_bayes(
         used per iteration and its final log, the window widenings (all of these without the stage bumps);
         the parameters hold the learned step and its source, and ``stage_bumps``: the stage bumps found,
         taken out before the smoother and added back to the trace (frame, size in nm;
-        :mod:`~smlm_drift.estimators.common.jumps`).
+        :mod:`~smlm_drift.estimators.common.jumps`); with bins of several frames, ``lateral_smoothing`` (the
+        prior of the final smoothing per axis, :mod:`~smlm_drift.estimators.smss.lateral_smoothing`; "random
+        walk (grid)" where it did not run), ``smoothing_step_std_nm``, ``smoothing_prior_order`` and
+        ``lateral_jump_frames`` (the frames where it found the drift to jump).
 
     Raises
     ------
@@ -343,6 +372,7 @@ def estimate_drift_smss_bayes(
     start = time.perf_counter()
     axes = estimation_axes(locs, estimate_z)
     bump_frame_indices(stage_bump_frames, first_frame=0)  # refused before any work
+    given_prior = checked_lateral_prior(lateral_prior)
     if locs.last_frame == locs.first_frame:
         return _single_frame(locs, start, axes)
     full, locs = locs, without_far_outliers(locs, method=METHOD, what="the density grid")
@@ -386,7 +416,7 @@ def estimate_drift_smss_bayes(
         used.append("oriented" if kernels is not None else "isotropic")
         sq = smooth_states(problem, state, theta, kernels, link_measurements(problem, state, kernels),
                            progress=progress, phase=step)
-        window_used = state.w
+        window_used, window_centres_nm = state.w, state.d0_nm.copy()
         new, std_bins = update_states(problem, state, sq)
         change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))
         history.append(change)
@@ -397,6 +427,13 @@ def estimate_drift_smss_bayes(
     if state.widenings >= MAX_WIDENINGS and state.edge_mass > EDGE_MASS:
         warnings.warn(f"the drift posterior still presses against the ±{state.w * problem.grid.pixel_nm:.0f} nm "
                       f"window after {state.widenings} widenings; pass a larger window_half_width_nm", stacklevel=3)
+    smoothing = None
+    if SMOOTH_LATERAL and parameters["bin_frames"] > 1 and state.log_e is not None:
+        smoothing = smooth_lateral_bins(window_centres_nm, state.log_e, state.post, problem.grid.pixel_nm,
+                                        trace_nm=drift_bins, std_nm=std_bins, priors=given_prior)
+    if smoothing is not None:
+        drift_bins, std_bins = smoothing.drift_nm, smoothing.std_nm
+    parameters.update(_smoothing_parameters(smoothing, problem.bins.centres))
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     centres = problem.bins.centres
     drift = segments_to_frames(centres, drift_bins, frames, kind="linear")
