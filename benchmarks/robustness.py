@@ -32,6 +32,7 @@ import numpy as np
 
 from smlm_drift import drift_rmse_nm, estimate_drift
 from smlm_drift.estimators.auto import auto_candidates, explain_auto, pick_by_split_half
+from smlm_drift.estimators.ensemble import COMBINED, combine_auto_candidates
 from smlm_drift.metrics import drift_errors_nm
 from smlm_drift.simulate import simulate
 from smlm_drift.simulate.confounders import add_confounders
@@ -109,6 +110,16 @@ def run_config(config: dict) -> dict:
                    "over_best": row["methods"][auto]["rmse_nm"] / best,
                    "rule_over_best": row["methods"][rule]["rmse_nm"] / best,
                    "over_oracle": row["methods"][auto]["over_oracle"]}
+    # what estimate_drift(method="auto", quality=True) returns where both candidates have an error estimate
+    combined = combine_auto_candidates(sim.locs, {c: results[c] for c in candidates}) if len(candidates) > 1 else None
+    if combined is not None:
+        rmse = drift_rmse_nm(combined, sim.truth.drift)
+        errors = drift_errors_nm(combined, sim.truth.drift)
+        row["auto"].update({"method": COMBINED, "reason": combined.quality.auto_reason, "pick": auto,
+                            "pick_over_best": row["auto"]["over_best"], "over_best": rmse / best,
+                            "over_oracle": rmse / oracle, "rmse_nm": rmse,
+                            "calibration": float(np.sqrt(np.mean((errors / combined.std_nm[:, :2]) ** 2))),
+                            "split_half_ratio": combined.quality.rmse_estimate_nm / rmse})
     return row
 
 
@@ -119,17 +130,23 @@ def _fmt(value: float | None, spec: str = ".2f") -> str:
 def markdown(rows: list[dict]) -> str:
     head = ["# Robustness sweep: harder simulation families", "", __doc__.split("\n\n", 2)[2].strip(), "",
             "Per configuration: RMSE / oracle (calibration rms(error/std); split-half error / true RMSE).", "",
-            "| seed | family | locs | oracle (nm) | " + " | ".join(METHODS) + " | auto (rule) | auto / best |",
-            "|---|---|---|---|" + "---|" * len(METHODS) + "---|---|"]
+            "auto with `quality=True` returns the combination of its two candidates weighed by their split-half "
+            "errors (smlm_drift.estimators.ensemble, method `smss-bayes + plss-tracks`); the one those errors pick "
+            "alone and the on-time rule's choice (auto without `quality`) are listed beside it.", "",
+            "| seed | family | locs | oracle (nm) | " + " | ".join(METHODS) + " | auto (calibration; split-half) "
+            "| auto / best | pick / best | rule / best |",
+            "|---|---|---|---|" + "---|" * len(METHODS) + "---|---|---|---|"]
     for r in rows:
         cells = []
         for m in METHODS:
             v = r["methods"][m]
             cells.append(f"{v['over_oracle']:.2f} ({_fmt(v['calibration'])}; {_fmt(v['split_half_ratio'])})")
         a = r["auto"]
+        pick = a.get("pick", a["method"])
         head.append(f"| {r['config']['seed']} | {r['config']['family']} | {r['n_localizations']:,} | "
-                    f"{r['oracle_nm']:.3f} | " + " | ".join(cells) + f" | {a['method']} ({a['rule']}) | "
-                    f"{a['over_best']:.2f} (rule {a['rule_over_best']:.2f}) |")
+                    f"{r['oracle_nm']:.3f} | " + " | ".join(cells) + f" | {a['method']} "
+                    f"({_fmt(a.get('calibration'))}; {_fmt(a.get('split_half_ratio'))}) | {a['over_best']:.2f} | "
+                    f"{pick} {a.get('pick_over_best', a['over_best']):.2f} | {a['rule']} {a['rule_over_best']:.2f} |")
     head += ["", "## Summary", ""]
     for m in METHODS:
         cal = [r["methods"][m]["calibration"] for r in rows if r["methods"][m]["calibration"] is not None]
@@ -145,10 +162,18 @@ def markdown(rows: list[dict]) -> str:
                      f"(range {min(ratio):.2f}-{max(ratio):.2f})")
         head.append(line)
     over_best = [r["auto"]["over_best"] for r in rows]
+    pick_best = [r["auto"].get("pick_over_best", r["auto"]["over_best"]) for r in rows]
     rule_best = [r["auto"]["rule_over_best"] for r in rows]
-    head.append(f"- auto (by evidence): within 1.2x of the best method on {sum(x <= 1.2 for x in over_best)} of "
-                f"{len(rows)} (worst {max(over_best):.2f}x); the on-time rule alone: "
-                f"{sum(x <= 1.2 for x in rule_best)} of {len(rows)} (worst {max(rule_best):.2f}x)")
+    head.append(f"- auto (quality=True): within 1.2x of the best method on {sum(x <= 1.2 for x in over_best)} of "
+                f"{len(rows)} (range {min(over_best):.2f}-{max(over_best):.2f}x); the split-half pick alone: "
+                f"{sum(x <= 1.2 for x in pick_best)} of {len(rows)} (worst {max(pick_best):.2f}x); the on-time rule "
+                f"alone: {sum(x <= 1.2 for x in rule_best)} of {len(rows)} (worst {max(rule_best):.2f}x)")
+    cal = [r["auto"]["calibration"] for r in rows if r["auto"].get("calibration") is not None]
+    ratio = [r["auto"]["split_half_ratio"] for r in rows if r["auto"].get("split_half_ratio") is not None]
+    if cal:
+        head.append(f"- auto's combination: calibration in [0.7, 1.4] on {sum(0.7 <= c <= 1.4 for c in cal)} of "
+                    f"{len(cal)} (range {min(cal):.2f}-{max(cal):.2f}); split-half ratio in [0.5, 2] on "
+                    f"{sum(0.5 <= x <= 2.0 for x in ratio)} of {len(ratio)} (range {min(ratio):.2f}-{max(ratio):.2f})")
     for family in FAMILIES:
         fam = [r for r in rows if r["config"]["family"] == family]
         if fam:

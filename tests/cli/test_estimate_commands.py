@@ -87,9 +87,10 @@ def test_estimate_report_json_and_two_line_summary(sim_files, tmp_path, capsys):
     content = json.loads(report.read_text())
     assert REPORT_KEYS <= set(content)
     assert content["n_localizations"] == len(sim.locs)
-    # with a report, auto runs plss-tracks and smss-bayes and keeps the smaller split-half error
-    assert "split-half error of the candidates" in content["auto_reason"]
-    assert content["method"] in content["auto_reason"]
+    # with a report, auto runs plss-tracks and smss-bayes and combines them by their split-half errors
+    assert content["method"] == "smss-bayes + plss-tracks"
+    assert "split-half errors" in content["auto_reason"]
+    assert "plss-tracks" in content["auto_reason"] and "smss-bayes" in content["auto_reason"]
     drift = read_drift_csv(tmp_path / "d.csv", frame_origin=1)
     true_rmse = drift_rmse_nm(drift, sim.truth.drift)
     assert 0.5 <= content["rmse_estimate_nm"] / true_rmse <= 2.0

@@ -25,12 +25,17 @@ def test_auto_choices():
     assert resolve_auto(one_frame) == "rcc"
 
 
-def test_auto_with_quality_compares_the_contenders_by_split_half_error():
+def test_auto_with_quality_compares_the_contenders_by_split_half_error(monkeypatch):
+    """Without the combination (``registry.COMBINE_CANDIDATES``; tests/estimators/test_ensemble.py has it)
+    auto keeps the candidate with the smaller weighed split-half error."""
     import warnings
 
     from smlm_drift import estimate_drift
+    from smlm_drift.estimators import registry
     from smlm_drift.estimators.auto import auto_candidates
     from smlm_drift.simulate import simulate
+
+    monkeypatch.setattr(registry, "COMBINE_CANDIDATES", False)
 
     sim = simulate(structure="clusters", n_clusters=40, sites_per_cluster=10, cluster_radius_nm=25, field_nm=5000,
                    n_frames=800, locs_per_frame=15, on_time_frames=5, sigma_nm=8, drift="smooth", drift_max_nm=100,

@@ -189,8 +189,11 @@ def estimate_drift(
         before and after; see :class:`~smlm_drift.quality.DriftQuality`.  Without it the result's
         ``quality`` holds the facts of the run and the warnings only.  With ``method="auto"`` (and no
         options) on data where several methods contend
-        (:func:`~smlm_drift.estimators.auto.auto_candidates`), each runs and the one with the smallest
-        split-half error is kept; ``quality.auto_reason`` gives the numbers.
+        (:func:`~smlm_drift.estimators.auto.auto_candidates`), each runs and, where both have a split-half
+        error, the result is their combination weighed by their inverse squared errors (method
+        ``"smss-bayes + plss-tracks"``, :mod:`~smlm_drift.estimators.ensemble`; more accurate than either on
+        every configuration of the robustness sweep), else the one with the smaller error is kept;
+        ``quality.auto_reason`` gives the numbers.
     **options
         Options of the chosen method (see its function, e.g.
         :func:`~smlm_drift.estimators.xcorr.estimate_drift_rcc`).
@@ -220,6 +223,7 @@ def estimate_drift(
     name = _check_method(method)
     if name == "auto":  # auto's data measures link frames (compiled code): loaded when auto runs
         from smlm_drift.estimators.auto import auto_candidates, explain_auto, pick_by_split_half
+        from smlm_drift.estimators.ensemble import combine_auto_candidates
     if name == "auto" and quality and not options:
         candidates = auto_candidates(locs)
         if len(candidates) > 1:
@@ -232,6 +236,15 @@ def estimate_drift(
                 {c: r.quality.rmse_estimate_nm for c, r in results.items()},
                 lower_bounds=[c for c, r in results.items() if r.quality.rmse_estimate_is_lower_bound],
                 no_drift=[c for c, r in results.items() if _no_drift(r)])
+            combined = combine_auto_candidates(locs, results, began=began) \
+                if COMBINE_CANDIDATES and not any(_no_drift(r) for r in results.values()) else None
+            if combined is not None:
+                seen = set()
+                for w in (w for c in candidates for w in raised[c]):
+                    if str(w.message) not in seen:
+                        seen.add(str(w.message))
+                        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+                return combined
             for w in raised[name]:
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
             best = results[name]
@@ -245,6 +258,11 @@ def estimate_drift(
     if method == "auto":
         result = result.replace(parameters={**result.parameters, "auto": name})
     return result.replace(quality=dataclasses.replace(result.quality, total_seconds=time.perf_counter() - began))
+
+
+#: ``auto`` with ``quality=True`` returns the combination of its two candidates where both have a split-half
+#: error (:mod:`~smlm_drift.estimators.ensemble`); False returns the one with the smaller error.
+COMBINE_CANDIDATES = True
 
 
 def _no_drift(result: DriftResult) -> bool:

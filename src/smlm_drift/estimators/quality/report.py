@@ -22,7 +22,7 @@ from smlm_drift.estimators.quality.sufficiency import check_result
 from smlm_drift.quality import DriftQuality
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["attach_quality", "unresolved_drift_nm", "segment_jump_error_nm", "short_group_fraction",
+__all__ = ["attach_quality", "frc_nm", "unresolved_drift_nm", "segment_jump_error_nm", "short_group_fraction",
            "link_step_variance_nm2", "walk_step_variance_nm2", "stiff_prior_warning", "FRC_PIXEL_NM"]
 
 #: Render pixel of the FRC (nm): well below the resolution of SMLM data.
@@ -242,7 +242,8 @@ STIFF_PRIOR_RATIO = 2.0
 _MEDIAN_CHI2_1 = 0.454936
 
 
-def _frc_nm(locs: LocalizationTable, checkpoint: Callable[[int, int], None] | None = None) -> float | None:
+def frc_nm(locs: LocalizationTable, checkpoint: Callable[[int, int], None] | None = None) -> float | None:
+    """The FRC resolution (nm) of `locs` as the report measures it (None where it cannot be measured)."""
     from smlm_drift.metrics import frc_curve
 
     try:
@@ -368,9 +369,9 @@ def attach_quality(
             return lambda done, total: report(progress, offset + done, 2 * total, phase)
 
         report(progress, 0, 2 * FRC_STEPS, "error estimate: FRC before")
-        before = _frc_nm(locs, checkpoint=frc_checkpoint(0, "error estimate: FRC before"))
+        before = frc_nm(locs, checkpoint=frc_checkpoint(0, "error estimate: FRC before"))
         report(progress, FRC_STEPS, 2 * FRC_STEPS, "error estimate: FRC after")
-        after = _frc_nm(apply_drift(locs, result, extrapolate="hold"),
+        after = frc_nm(apply_drift(locs, result, extrapolate="hold"),
                         checkpoint=frc_checkpoint(FRC_STEPS, "error estimate: FRC after"))
         frc = {"before": before, "after": after}
         report(progress, 2 * FRC_STEPS, 2 * FRC_STEPS, "error estimate: FRC after")
