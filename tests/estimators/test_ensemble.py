@@ -8,7 +8,13 @@ import pytest
 from smlm_drift import drift_rmse_nm
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators import estimate_drift
-from smlm_drift.estimators.ensemble import COMBINED, ERROR_CORRELATION, combination_weights, combine_candidates
+from smlm_drift.estimators.ensemble import (
+    COMBINE_WITHIN,
+    COMBINED,
+    ERROR_CORRELATION,
+    combination_weights,
+    combine_candidates,
+)
 from smlm_drift.quality import DriftQuality
 from smlm_drift.simulate import simulate
 
@@ -40,27 +46,30 @@ def test_two_independent_estimates_combine_to_the_inverse_variance_error(small_t
     rng = np.random.default_rng(1)
     truth = np.cumsum(rng.normal(0, 1.0, (5000, 2)), axis=0)
     results = {"a": _estimate(truth, 1.0, rng, method="a", error_estimate_nm=1.0),
-               "b": _estimate(truth, 2.0, rng, method="b", error_estimate_nm=2.0)}
+               "b": _estimate(truth, 1.5, rng, method="b", error_estimate_nm=1.5)}
     combined = combine_candidates(small_table, results, weigh=lambda name, e: e, frc=_no_frc, began=0.0)
     assert combined.method == COMBINED
-    assert combined.parameters["weights"] == pytest.approx({"a": 0.8, "b": 0.2})
-    expected = 1.0 / np.sqrt(1.0 + 1.0 / 4.0)
+    wa, wb = 1.0 / (1.0 + 1.0 / 1.5**2), (1.0 / 1.5**2) / (1.0 + 1.0 / 1.5**2)
+    assert combined.parameters["weights"] == pytest.approx({"a": wa, "b": wb})
+    expected = 1.0 / np.sqrt(1.0 + 1.0 / 1.5**2)
     truth_result = DriftResult(frames=np.arange(len(truth)), drift_nm=truth - truth[0], axes=("x", "y"))
     assert drift_rmse_nm(combined, truth_result) == pytest.approx(expected, rel=TOL_COMBINED_FRACTION)
     # its std and error estimate are those of the combination with the assumed error correlation
-    predicted = np.sqrt(0.8**2 * 1.0 + 0.2**2 * 4.0 + 2 * 0.8 * 0.2 * ERROR_CORRELATION * 1.0 * 2.0)
+    predicted = np.sqrt(wa**2 * 1.0 + wb**2 * 1.5**2 + 2 * wa * wb * ERROR_CORRELATION * 1.0 * 1.5)
     assert combined.quality.rmse_estimate_nm == pytest.approx(predicted)
     np.testing.assert_allclose(combined.std_nm, predicted)
     assert "both kept" in combined.quality.auto_reason
 
 
-def test_no_combination_without_both_error_estimates_or_on_other_frames(small_table):
+def test_no_combination_without_both_error_estimates_far_apart_errors_or_other_frames(small_table):
     rng = np.random.default_rng(2)
     truth = np.cumsum(rng.normal(0, 1.0, (100, 2)), axis=0)
     a = _estimate(truth, 1.0, rng, method="a", error_estimate_nm=1.0)
     missing = _estimate(truth, 1.0, rng, method="b", error_estimate_nm=None)
     assert combine_candidates(small_table, {"a": a, "b": missing}, weigh=lambda n, e: e, frc=_no_frc,
                               began=0.0) is None
+    far = _estimate(truth, 1.0, rng, method="b", error_estimate_nm=1.01 * COMBINE_WITHIN)
+    assert combine_candidates(small_table, {"a": a, "b": far}, weigh=lambda n, e: e, frc=_no_frc, began=0.0) is None
     shorter = _estimate(truth[:50], 1.0, rng, method="b", error_estimate_nm=1.0)
     assert combine_candidates(small_table, {"a": a, "b": shorter}, weigh=lambda n, e: e, frc=_no_frc,
                               began=0.0) is None

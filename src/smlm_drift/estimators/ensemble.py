@@ -7,7 +7,8 @@ robustness sweep, median 0.25), and the inverse-variance combination ``w_s d_s +
 ``w ∝ E^-2``, is more accurate than either.  Measured (``benchmarks/ensemble.py``, the 20 configurations of
 ``benchmarks/robustness.py``): 0.77-0.98x the better method's RMSE on every configuration, where picking the
 smaller split-half error came out up to 1.27-1.38x it (the two errors' estimates are too close to order
-the methods rightly every time).  The weights use the estimates as ``auto`` compares them
+the methods rightly every time).  Where the two errors are far apart (``COMBINE_WITHIN``), the better one is
+kept alone.  The weights use the estimates as ``auto`` compares them
 (:data:`~smlm_drift.estimators.auto.SPLIT_HALF_WEIGHT`); z, where both have a z error estimate, has its own.
 
 The std and the error estimate are those of the combination with the candidates' errors correlated by
@@ -26,10 +27,18 @@ import numpy as np
 from smlm_drift.drift import DriftResult, apply_drift
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["combine_candidates", "combine_auto_candidates", "combination_weights", "COMBINED", "ERROR_CORRELATION"]
+__all__ = ["combine_candidates", "combine_auto_candidates", "combination_weights", "COMBINED", "COMBINE_WITHIN",
+           "ERROR_CORRELATION"]
 
 #: The method name of a combination.
 COMBINED = "smss-bayes + plss-tracks"
+#: The candidates are combined only where their (weighed) split-half errors are within this factor of each
+#: other; beyond it the one with the smaller error is kept.  Measured: on the simulation presets (seed 1) the
+#: errors differ by 1.66-2.4x and the combination came out 0.96-1.10x the better method (thesis 3.371 against
+#: 3.072 nm, dna-paint 0.103 against 0.094 nm, storm 0.244 against 0.228 nm); on the robustness sweep the sets
+#: where picking erred (up to 1.38x the better) have errors within 1.54x, and the two sets beyond 1.6x lose
+#: nothing by the pick (their better method has the smaller error).
+COMBINE_WITHIN = 1.6
 #: Correlation of the two candidates' errors assumed for the combination's std and error estimate: the median
 #: over the robustness sweep of their errors' correlation against the truth (benchmarks/results/ensemble.md).
 ERROR_CORRELATION = 0.25
@@ -56,8 +65,9 @@ def _combined_error(weights: Mapping[str, float], errors: Mapping[str, np.ndarra
 def combine_candidates(locs: LocalizationTable, results: Mapping[str, DriftResult], *,
                        weigh: Callable[[str, float], float], frc: Callable[[LocalizationTable], float | None],
                        began: float) -> DriftResult | None:
-    """The combination of `results` (candidate -> its estimate with ``quality``), or None when it cannot be
-    made: a candidate without a split-half error (or only a lower bound), or traces on other frames or axes.
+    """The combination of `results` (candidate -> its estimate with ``quality``), or None when it is not made:
+    a candidate without a split-half error (or only a lower bound), errors further apart than
+    ``COMBINE_WITHIN``, or traces on other frames or axes.
 
     Parameters
     ----------
@@ -80,7 +90,10 @@ def combine_candidates(locs: LocalizationTable, results: Mapping[str, DriftResul
             return None
         if r.axes != first.axes or not np.array_equal(r.frames, first.frames):
             return None
-    lateral = combination_weights({n: weigh(n, r.quality.rmse_estimate_nm) for n, r in results.items()})
+    weighed = {n: weigh(n, r.quality.rmse_estimate_nm) for n, r in results.items()}
+    if max(weighed.values()) > COMBINE_WITHIN * min(weighed.values()):
+        return None
+    lateral = combination_weights(weighed)
     z_known = "z" in first.axes and all(r.quality.rmse_estimate_z_nm for r in results.values())
     z_weights = combination_weights({n: weigh(n, r.quality.rmse_estimate_z_nm) for n, r in results.items()}) \
         if z_known else lateral
