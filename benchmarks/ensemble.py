@@ -3,8 +3,9 @@
     .venv/bin/python benchmarks/ensemble.py                  # sweep + presets -> results/ensemble.md
     .venv/bin/python benchmarks/ensemble.py --configs 4 --no-presets   # a smoke test
 
-Where ``auto`` with ``quality=True`` runs both candidates anyway (robustness.py), it keeps the one with
-the smaller split-half error.  This script measures the alternative of keeping both: the inverse-variance
+``auto`` with ``quality=True`` runs both candidates and keeps both, combined as below, where their
+split-half errors are within 1.6x of each other (smlm_drift.estimators.ensemble), else the one with the
+smaller error.  This script measures, on every configuration, picking against keeping both: the inverse-variance
 combination ``w d_smss + (1 - w) d_plss`` with ``w = E_p^-2 / (E_s^-2 + E_p^-2)`` from their split-half
 errors ``E`` (smss-bayes's weighed by ``auto.SPLIT_HALF_WEIGHT`` as the pick does): truth-free weights.
 The errors of the two methods are partly independent (their correlation ``rho`` against the truth is
