@@ -87,7 +87,11 @@ from smlm_drift.estimators.smss.bayes_steps import (
 from smlm_drift.estimators.smss.bins import bin_localizations
 from smlm_drift.estimators.smss.defaults import check_smss_options, smss_defaults
 from smlm_drift.estimators.smss.diagnostics import SmssDiagnostics
-from smlm_drift.estimators.smss.lateral_smoothing import checked_lateral_prior, smooth_lateral_bins
+from smlm_drift.estimators.smss.lateral_smoothing import (
+    checked_lateral_prior,
+    smooth_lateral_bins,
+    smoothing_parameters,
+)
 from smlm_drift.estimators.smss.link_steps import linked_fraction
 from smlm_drift.estimators.smss.z_axis import lateral_view, z_drift_after_lateral
 from smlm_drift.estimators.xcorr import first_pass
@@ -116,13 +120,9 @@ LINKED_STEPS_FOR_Q = 0.5
 COARSE_START_STEPS = 6
 COARSE_FACTOR = 2.0
 #: EM iterations on that coarser grid (at most ``max_iter - 1``: the last is always fine).  Measured on the thesis
-#: preset (seeds 1-3, 4 iterations; the other comparison presets start narrow and never go coarse): one coarse
-#: iteration gives 3.053 / 3.022 / 3.001 nm in 2.9-3.3 s, two (with the coarse structure directions carried to
-#: the fine grid, ``bayes_steps.CARRY_DIRECTIONS``) 3.072 / 3.041 / 3.015 nm in 1.9-2.2 s: the first fine
-#: iteration then starts from a posterior 2x sharper, its window has 50 instead of 169 states per bin, and the
-#: fine grid's costliest iteration is gone.  On the preset's 3000- and 5000-frame cuts (seeds 1-3) two coarse
-#: iterations give 3.667 / 3.516 / 3.382 and 3.205 / 3.212 / 3.198 nm against 4.083 / 3.457 / 3.330 and
-#: 3.191 / 3.194 / 3.173 nm with one (directions not carried in either).
+#: preset (seeds 1-3): one coarse iteration 3.053 / 3.022 / 3.001 nm in 2.9-3.3 s, two (the coarse structure
+#: directions carried, ``bayes_steps.CARRY_DIRECTIONS``) 3.072 / 3.041 / 3.015 nm in 1.9-2.2 s; on its 3000- and
+#: 5000-frame cuts (seeds 1-3) 1.1-2.4 % higher RMSE on five, 4.083 -> 3.691 nm on the sixth (3000 frames, seed 1).
 COARSE_ITERATIONS = 2
 #: EM iterations by default.  Measured (seed 1, comparison presets) against 6: thesis 3.053 vs 3.045 nm,
 #: smooth 0.586 vs 0.580, step 1.140 vs 1.142, DNA-PAINT-like 0.265 either way (converged at 2), for a
@@ -240,19 +240,6 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
                "exclude_events": bool(exclude_events), "use_links": problem.use_links, "density": density,
                "tol_nm": tol_nm, "max_iter": int(max_iter), "estimate_z": bool(estimate_z)}
     return problem, state, options, pre_3d
-
-
-def _smoothing_parameters(smoothing, centres: np.ndarray) -> dict:
-    """What the result's parameters say of the lateral smoothing (:mod:`.lateral_smoothing`; None: not run)."""
-    if smoothing is None:
-        return {"lateral_smoothing": "random walk (grid)", "smoothing_step_std_nm": None,
-                "smoothing_prior_order": None, "lateral_jump_frames": []}
-    pairs = smoothing.orders_and_variances
-    known = all(pair is not None for pair in pairs)
-    return {"lateral_smoothing": list(smoothing.priors),
-            "smoothing_step_std_nm": [float(np.sqrt(q)) for _, q in pairs] if known else None,
-            "smoothing_prior_order": [int(order) for order, _ in pairs] if known else None,
-            "lateral_jump_frames": [int((centres[k - 1] + centres[k]) // 2) for k in smoothing.jump_bins]}
 
 
 @options_contract(**RENAMED)
@@ -427,13 +414,12 @@ def estimate_drift_smss_bayes(
     if state.widenings >= MAX_WIDENINGS and state.edge_mass > EDGE_MASS:
         warnings.warn(f"the drift posterior still presses against the ±{state.w * problem.grid.pixel_nm:.0f} nm "
                       f"window after {state.widenings} widenings; pass a larger window_half_width_nm", stacklevel=3)
-    smoothing = None
-    if SMOOTH_LATERAL and parameters["bin_frames"] > 1 and state.log_e is not None:
-        smoothing = smooth_lateral_bins(window_centres_nm, state.log_e, state.post, problem.grid.pixel_nm,
-                                        trace_nm=drift_bins, std_nm=std_bins, priors=given_prior)
+    smoothing = smooth_lateral_bins(window_centres_nm, state.log_e, state.post, problem.grid.pixel_nm,
+                                    trace_nm=drift_bins, std_nm=std_bins, priors=given_prior) \
+        if SMOOTH_LATERAL and parameters["bin_frames"] > 1 and state.log_e is not None else None
     if smoothing is not None:
         drift_bins, std_bins = smoothing.drift_nm, smoothing.std_nm
-    parameters.update(_smoothing_parameters(smoothing, problem.bins.centres))
+    parameters.update(smoothing_parameters(smoothing, problem.bins.centres))
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     centres = problem.bins.centres
     drift = segments_to_frames(centres, drift_bins, frames, kind="linear")

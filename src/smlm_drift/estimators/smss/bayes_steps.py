@@ -62,7 +62,7 @@ ORIENTATION_REFRESH = 0.25
 #: The oriented kernels of the coarse first iterations are carried to the fine grid (:func:`state_on_grid`)
 #: instead of computed again from the fine histogram.  Measured against False (smss-bayes defaults, seed 1-3):
 #: thesis preset 3.072 / 3.041 / 3.015 nm against 3.064 / 3.033 / 3.011 nm, 0.2-0.3 s less of 2 s; its
-#: 3000- and 5000-frame cuts 1.1-2.4 % higher RMSE (3.691 / 3.541 / 3.386 and 3.239 / 3.230 / 3.218 nm against
+#: 3000- and 5000-frame cuts 0.1-1.1 % higher RMSE (3.691 / 3.541 / 3.386 and 3.239 / 3.230 / 3.218 nm against
 #: 3.667 / 3.516 / 3.382 and 3.205 / 3.212 / 3.198 nm).
 CARRY_DIRECTIONS = True
 

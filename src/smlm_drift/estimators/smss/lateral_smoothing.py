@@ -26,7 +26,8 @@ import numpy as np
 
 from smlm_drift.estimators.smss.bin_smoothing import smooth_bins
 
-__all__ = ["LateralSmoothing", "smooth_lateral_bins", "trace_jumps", "checked_lateral_prior", "JUMP_MADS",
+__all__ = ["LateralSmoothing", "smooth_lateral_bins", "smoothing_parameters", "trace_jumps", "checked_lateral_prior",
+           "JUMP_MADS",
            "JUMP_MIN_STDS"]
 
 #: A step of the grid trace between two bins is a jump when it is this many robust deviations (1.4826 x the
@@ -140,3 +141,17 @@ def smooth_lateral_bins(centres_nm: np.ndarray, log_e: np.ndarray, post: np.ndar
         return None
     return LateralSmoothing(drift_nm=drift, std_nm=std, priors=tuple(names), orders_and_variances=tuple(pairs),
                             jump_bins=tuple(int(k) for k in jumps))
+
+
+def smoothing_parameters(smoothing: LateralSmoothing | None, centres: np.ndarray) -> dict:
+    """What smss-bayes's result parameters say of its lateral smoothing (None: not run); `centres` the bins'
+    centre frames."""
+    if smoothing is None:
+        return {"lateral_smoothing": "random walk (grid)", "smoothing_step_std_nm": None,
+                "smoothing_prior_order": None, "lateral_jump_frames": []}
+    pairs = smoothing.orders_and_variances
+    known = all(pair is not None for pair in pairs)
+    return {"lateral_smoothing": list(smoothing.priors),
+            "smoothing_step_std_nm": [float(np.sqrt(q)) for _, q in pairs] if known else None,
+            "smoothing_prior_order": [int(order) for order, _ in pairs] if known else None,
+            "lateral_jump_frames": [int((centres[k - 1] + centres[k]) // 2) for k in smoothing.jump_bins]}
