@@ -112,6 +112,9 @@ def test_the_error_estimate_runs_on_estimate_but_never_in_the_live_preview(make_
     first = run_estimate(qtbot, widget, "rcc")
     assert first.result.quality.rmse_estimate_nm is not None
     assert "estimated error" in widget.status.value and "estimated error n/a" not in widget.status.value
+    # the status gives the time of the whole run, halves and FRC included, beside the estimate's own
+    total = first.result.quality.total_seconds
+    assert total > first.result.seconds and f"({total:.1f} s with the error estimate)" in widget.status.value
     widget.set_option("segment_frames", 150)  # the live preview re-runs, without the split halves
     qtbot.waitUntil(lambda: widget.correction is not first and not widget.runner.alive, timeout=60_000)
     assert widget.correction.result.quality.rmse_estimate_nm is None

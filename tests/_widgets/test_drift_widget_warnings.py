@@ -46,6 +46,8 @@ def test_engine_warnings_reach_the_notifications_and_the_status(make_napari_view
     correction = run_estimate(qtbot, widget, "rcc")
     engine = "no pair of segments has a usable correlation"
     assert any(engine in m for m in _warnings(notifications))  # the estimator's own warning, as a notification
+    # in the widget's words there: the controls it names by their labels, as the status does
+    assert any("('Segment length', segment_frames)" in m for m in _warnings(notifications) if engine in m)
     assert any(engine in m for m in widget.run_warnings) and engine in widget.status.value
     assert widget.status_level == "warning"
     # the flat trace says it was not measured and cannot be saved as a result
@@ -81,8 +83,9 @@ def test_a_failed_run_is_an_error_status_and_leaves_the_viewer_alone(make_napari
     monkeypatch.setattr(module, "correct_dataset", broken)
     widget.estimate_button.native.click()
     qtbot.waitUntil(lambda: not widget.runner.alive, timeout=30_000)
-    assert widget.status_level == "error" and "segment_frames must be" in widget.status.value
-    assert any("segment_frames must be" in m for s, m in notifications if "error" in s.lower())
+    # in the widget's words: the control's label with the option's name
+    assert widget.status_level == "error" and "'Segment length' (segment_frames) must be" in widget.status.value
+    assert any("'Segment length' (segment_frames) must be" in m for s, m in notifications if "error" in s.lower())
     assert [layer.name for layer in viewer.layers] == names and widget.estimate_button.enabled
 
 

@@ -25,6 +25,8 @@ from typing import Any
 
 from qtpy.QtCore import QObject, Signal
 
+from smlm_drift._napari.methods import in_widget_terms
+
 __all__ = ["Cancelled", "CancelRecord", "JobRunner", "PROGRESS_INTERVAL_S"]
 
 #: Progress reaches the GUI at most this often (s) within a phase; a new phase is always sent at once.
@@ -157,7 +159,7 @@ class JobRunner(QObject):
             message = str(args[0])
             if current() and message not in shown:
                 shown.add(message)
-                show_warning(message)
+                show_warning(in_widget_terms(message))  # the controls' labels, as the dock shows it
                 on_warning(message)
 
         def errored(exc: BaseException) -> None:
@@ -166,7 +168,7 @@ class JobRunner(QObject):
             if current():
                 self.worker = None
                 if isinstance(exc, ValueError | OSError):  # bad input: the message says what to fix
-                    show_error(str(exc))
+                    show_error(in_widget_terms(str(exc)))
                 else:  # a bug: napari's error notification, with the traceback
                     notification_manager.receive_error(type(exc), exc, exc.__traceback__)
                 on_error(exc)

@@ -85,10 +85,12 @@ class DriftCorrectionWidget(ScrollContainer):
                                   tooltip="3D data: estimate and subtract the axial drift too")
         self.live_preview = CheckBox(value=True, text=f"Live preview (runs under {PREVIEW_MAX_SECONDS:g} s)")
         self.keep_previous = CheckBox(value=False, text="Keep the previous trace for comparison")
-        self.estimate_error = CheckBox(value=False, text="Estimate the error (split halves, ~2x the time)",
+        self.estimate_error = CheckBox(value=False, text="Estimate the error (split halves, 3x the time or more)",
                                        tooltip="Estimate again on two random halves of the blinking events: the "
-                                               "drift's own error without ground truth, and a calibrated std. "
-                                               "Estimate only, not the live preview")
+                                               "drift's own error without ground truth, and a calibrated std "
+                                               "(three runs and two FRC renders; with Automatic both candidate "
+                                               "methods run so, and are combined by their errors). Estimate only, "
+                                               "not the live preview")
         self.estimate_button = PushButton(text="Estimate")
         self.cancel_button = PushButton(text="Cancel", enabled=False)
         self.phase = Label(value="")
@@ -297,7 +299,7 @@ class DriftCorrectionWidget(ScrollContainer):
 
     def _on_error(self, exc: BaseException) -> None:
         self._set_running(False)
-        self.set_status(f"Estimation failed: {exc}", level="error")
+        self.set_status(f"Estimation failed: {in_widget_terms(str(exc))}", level="error")
 
     def _on_done(self) -> None:
         self._set_running(False)
@@ -369,7 +371,10 @@ class DriftCorrectionWidget(ScrollContainer):
 
     def _summary(self, correction: Correction) -> str:
         result = correction.result
-        parts = [f"{method_label(correction.method)}: {result.seconds:.2f} s" if correction.method != "file"
+        total = result.quality.total_seconds if result.quality is not None else None
+        with_error = f" ({total:.1f} s with the error estimate)" \
+            if total is not None and result.quality.rmse_estimate_nm is not None else ""
+        parts = [f"{method_label(correction.method)}: {result.seconds:.2f} s{with_error}" if correction.method != "file"
                  else "drift from file applied"]
         current = self.traces[0] if self.traces else None
         if correction.truth is not None and current is not None and current.rmse_nm is not None:
