@@ -56,6 +56,10 @@ def test_engine_warnings_reach_the_notifications_and_the_status(make_napari_view
     assert set(series.unmeasured) == {"x", "y"}
     assert "not measured" in " ".join(t.get_text() for t in widget.trace.plot.figure.axes[0].texts)
     assert not widget.files.save_button.enabled and not widget.files.save_trace_button.enabled
+    # choosing another method to follow the warning's advice keeps the warning in view
+    widget.method.value = "smss-bayes"
+    assert "press Estimate" in widget.status.value and engine in widget.status.value
+    assert widget.status_level == "warning"
     assert "not measured" in widget.files.save_button.tooltip
 
 

@@ -75,6 +75,7 @@ class DriftCorrectionWidget(ScrollContainer):
         self._pbar: Any = None
         self.panels: dict[str, OptionsPanel] = {}
         self._showing_used = False
+        self._run_summary = ""  # the status the last finished run set
 
         self.dataset = DatasetPicker(napari_viewer)
         self.method = ComboBox(label="Method", choices=method_choices(["auto", *METHODS]), value="auto",
@@ -166,7 +167,11 @@ class DriftCorrectionWidget(ScrollContainer):
         self.auto_reason.visible = method == "auto"
         self._update_z_control()
         if self.correction is not None and not self.runner.busy:
-            self.set_status(f"{method_label(method)}: press Estimate to run it.")
+            hint = f"{method_label(method)}: press Estimate to run it."
+            if self.status_level == "warning" and self._run_summary:  # the last run's warnings (and fixes) stay
+                self.set_status(f"{hint} The last run: {self._run_summary}", level="warning")
+            else:
+                self.set_status(hint)
 
     def _dataset_changed(self, *_: Any) -> None:
         for panel in self.panels.values():
@@ -364,7 +369,8 @@ class DriftCorrectionWidget(ScrollContainer):
         self.show_frc(None, None)
         self.view.enabled = True
         self._show_view()
-        self.set_status(self._summary(correction), level="warning" if self._warnings(correction) else "info")
+        self._run_summary = self._summary(correction)
+        self.set_status(self._run_summary, level="warning" if self._warnings(correction) else "info")
 
     def _warnings(self, correction: Correction) -> list[str]:
         return [in_widget_terms(w) for w in (*self.run_warnings, *correction.warnings)]
