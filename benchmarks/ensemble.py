@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from smlm_drift import drift_rmse_nm, estimate_drift
-from smlm_drift.estimators.auto import SPLIT_HALF_WEIGHT, pick_by_split_half
+from smlm_drift.estimators.auto import pick_by_split_half, weighed_error
 from smlm_drift.estimators.quality import split_half_error
 from smlm_drift.estimators.registry import halves_options
 from smlm_drift.metrics import drift_errors_nm
@@ -57,7 +57,7 @@ def compare(sim, reference_nm: float) -> dict:
     estimates = {m: r.quality.rmse_estimate_nm for m, r in results.items()}
     pick, _ = pick_by_split_half(estimates, lower_bounds=[m for m, r in results.items()
                                                           if r.quality.rmse_estimate_is_lower_bound])
-    weighed = {m: estimates[m] * SPLIT_HALF_WEIGHT.get(m, 1.0) for m in CANDIDATES}
+    weighed = {m: weighed_error(m, estimates[m]) for m in CANDIDATES}
     inverse = {m: 1.0 / weighed[m] ** 2 for m in CANDIDATES}
     w = inverse["smss-bayes"] / sum(inverse.values())
     # the same split for both methods (split_half_error's seeded default, as quality=True used): the

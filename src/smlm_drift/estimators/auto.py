@@ -9,7 +9,8 @@ from smlm_drift.estimators.common.linking import default_link_radius_nm, link_fr
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["resolve_auto", "explain_auto", "auto_candidates", "pick_by_split_half", "estimated_on_time_frames",
-           "AUTO_TRACKS_ON_TIME_FRAMES", "AUTO_SMSS_BAYES_MAX_LOCS", "SPLIT_HALF_WEIGHT"]
+           "AUTO_TRACKS_ON_TIME_FRAMES", "AUTO_SMSS_BAYES_MAX_LOCS", "SPLIT_HALF_WEIGHT",
+           "weighed_error"]
 
 #: Mean on-time (frames) from which tracks carry the most information (DNA-PAINT, beads): plss-tracks.
 AUTO_TRACKS_ON_TIME_FRAMES = 3.0
@@ -78,6 +79,11 @@ def auto_candidates(locs: LocalizationTable) -> tuple[str, ...]:
     return (explain_auto(locs)[0],)
 
 
+def weighed_error(method: str, error_nm: float) -> float:
+    """A candidate's split-half error (nm) as ``auto`` compares and combines them (``SPLIT_HALF_WEIGHT``)."""
+    return error_nm * SPLIT_HALF_WEIGHT.get(method, 1.0)
+
+
 def pick_by_split_half(errors_nm: dict[str, float | None], *, lower_bounds: Collection[str] = (),
                        no_drift: Collection[str] = ()) -> tuple[str, str]:
     """The candidate with the smallest split-half error (nm), each weighed by ``SPLIT_HALF_WEIGHT``, and
@@ -92,7 +98,7 @@ def pick_by_split_half(errors_nm: dict[str, float | None], *, lower_bounds: Coll
     if not known:
         name = next((m for m in errors_nm if m not in no_drift), next(iter(errors_nm)))
         return name, f"no candidate has a split-half error; {name} by the on-time rule"
-    weighed = {m: e * SPLIT_HALF_WEIGHT.get(m, 1.0) for m, e in known.items()}
+    weighed = {m: weighed_error(m, e) for m, e in known.items()}
     bounded = {m for m in known if m in lower_bounds}
     name = min(weighed, key=lambda m: (m in bounded and len(bounded) < len(known), weighed[m]))
     parts = [", ".join(f"{m} {known[m]:.3g} nm" for m in sorted(known, key=weighed.get) if m not in bounded)]

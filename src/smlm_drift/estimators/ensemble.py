@@ -135,10 +135,10 @@ def combine_candidates(locs: LocalizationTable, results: Mapping[str, DriftResul
 
 def combine_auto_candidates(locs: LocalizationTable, results: Mapping[str, DriftResult], *,
                             began: float | None = None) -> DriftResult | None:
-    """:func:`combine_candidates` as ``auto`` calls it: the errors weighed by ``SPLIT_HALF_WEIGHT``, the FRC
-    the quality report's."""
-    from smlm_drift.estimators.auto import SPLIT_HALF_WEIGHT
+    """:func:`combine_candidates` as ``auto`` calls it: the errors weighed as its pick weighs them
+    (:func:`~smlm_drift.estimators.auto.weighed_error`), the FRC the quality report's."""
+    from smlm_drift.estimators.auto import weighed_error
     from smlm_drift.estimators.quality.report import frc_nm
 
     return combine_candidates(locs, results, began=time.perf_counter() if began is None else began, frc=frc_nm,
-                              weigh=lambda name, error: error * SPLIT_HALF_WEIGHT.get(name, 1.0))
+                              weigh=weighed_error)

@@ -238,15 +238,13 @@ def estimate_drift(
                 no_drift=[c for c, r in results.items() if _no_drift(r)])
             combined = combine_auto_candidates(locs, results, began=began) \
                 if COMBINE_CANDIDATES and not any(_no_drift(r) for r in results.values()) else None
+            seen = set()  # a combination passes on both candidates' warnings, each once
+            for w in (w for c in (candidates if combined is not None else (name,)) for w in raised[c]):
+                if str(w.message) not in seen:
+                    seen.add(str(w.message))
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
             if combined is not None:
-                seen = set()
-                for w in (w for c in candidates for w in raised[c]):
-                    if str(w.message) not in seen:
-                        seen.add(str(w.message))
-                        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
                 return combined
-            for w in raised[name]:
-                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
             best = results[name]
             return best.replace(parameters={**best.parameters, "auto": name},
                                 quality=dataclasses.replace(best.quality, auto_reason=reason,

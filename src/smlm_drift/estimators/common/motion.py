@@ -13,7 +13,7 @@ import numpy as np
 
 from smlm_drift.drift import DriftResult
 
-__all__ = ["segment_motion", "drift_is_smooth", "LINKS_AGREE", "MIN_STEP_VARIANCE_NM2"]
+__all__ = ["segment_motion", "drift_is_smooth", "checked_prior_pairs", "LINKS_AGREE", "MIN_STEP_VARIANCE_NM2"]
 
 #: Links and segments agree on a random walk when ``q Delta`` is at most this many times ``M^2``.
 LINKS_AGREE = 2.0
@@ -40,3 +40,20 @@ def drift_is_smooth(*, link_step_variance_nm2: float, pre: DriftResult | None) -
     if not np.isfinite(m2):
         return None
     return bool(link_step_variance_nm2 * spacing > LINKS_AGREE * m2)
+
+
+def checked_prior_pairs(lateral_prior) -> list[tuple[float, int]] | None:
+    """The ``lateral_prior`` option of plss-tracks and smss-bayes checked: two ``(step_std_nm, order)`` pairs,
+    for x and y, each step > 0 and finite, each order 1 (random walk) or 2 (smooth); None when not given.
+    Raises ValueError naming the option, what it takes and the value given."""
+    if lateral_prior is None:
+        return None
+    try:
+        pairs = [(float(step), int(order)) for step, order in lateral_prior]
+    except (TypeError, ValueError):
+        raise ValueError(f"lateral_prior must be two (step_std_nm, order) pairs, for x and y; got {lateral_prior!r}"
+                         ) from None
+    if len(pairs) != 2 or not all(np.isfinite(step) and step > 0 and order in (1, 2) for step, order in pairs):
+        raise ValueError(f"lateral_prior must be two (step_std_nm > 0, order 1 or 2) pairs, for x and y; got "
+                         f"{lateral_prior!r}")
+    return pairs

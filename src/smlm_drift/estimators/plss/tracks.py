@@ -44,7 +44,7 @@ from smlm_drift.estimators.common.linking import (
     default_link_radius_nm,
     link_step_variance_nm2,
 )
-from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, drift_is_smooth
+from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, checked_prior_pairs, drift_is_smooth
 from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
@@ -131,14 +131,7 @@ def _fixed_prior(lateral_prior: Sequence[tuple[float, int]] | None, step_std_nm:
         return None
     if step_std_nm is not None:
         raise ValueError("lateral_prior and step_std_nm both set the prior; pass only one of them")
-    try:
-        pairs = [(float(step), int(order)) for step, order in lateral_prior]
-    except (TypeError, ValueError):
-        raise ValueError(f"lateral_prior must be two (step_std_nm, order) pairs, for x and y; got {lateral_prior!r}"
-                         ) from None
-    if len(pairs) != 2 or not all(step > 0 and order in (1, 2) for step, order in pairs):
-        raise ValueError(f"lateral_prior must be two (step_std_nm > 0, order 1 or 2) pairs, for x and y; got "
-                         f"{lateral_prior!r}")
+    pairs = checked_prior_pairs(lateral_prior)
     return np.array([step**2 for step, _ in pairs]), np.array([order for _, order in pairs], dtype=np.int64)
 
 

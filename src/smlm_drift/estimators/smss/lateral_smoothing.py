@@ -24,11 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from smlm_drift.estimators.common.motion import checked_prior_pairs
 from smlm_drift.estimators.smss.bin_smoothing import smooth_bins
 
 __all__ = ["LateralSmoothing", "smooth_lateral_bins", "smoothing_parameters", "trace_jumps", "checked_lateral_prior",
-           "JUMP_MADS",
-           "JUMP_MIN_STDS"]
+           "JUMP_MADS", "JUMP_MIN_STDS"]
 
 #: A step of the grid trace between two bins is a jump when it is this many robust deviations (1.4826 x the
 #: median absolute deviation of the steps about their median, per axis) from the median step ...
@@ -65,18 +65,12 @@ class LateralSmoothing:
 
 
 def checked_lateral_prior(lateral_prior) -> tuple[tuple[int, float], tuple[int, float]] | None:
-    """smss-bayes's `lateral_prior` option, two ``(step_std_nm, order)`` pairs (x, y), as ``(order, step variance
-    nm^2)`` per axis; None when not given.  Raises ValueError naming the option and what it takes."""
-    if lateral_prior is None:
+    """smss-bayes's `lateral_prior` option, two ``(step_std_nm, order)`` pairs (x, y;
+    :func:`~smlm_drift.estimators.common.motion.checked_prior_pairs`), as ``(order, step variance nm^2)`` per
+    axis; None when not given."""
+    pairs = checked_prior_pairs(lateral_prior)
+    if pairs is None:
         return None
-    try:
-        pairs = [(float(step), int(order)) for step, order in lateral_prior]
-    except (TypeError, ValueError):
-        pairs = []
-    if len(pairs) != 2 or not all(np.isfinite(step) and step > 0 and order in (1, 2) for step, order in pairs):
-        raise ValueError(f"lateral_prior must be two (step_std_nm > 0, order 1 or 2) pairs, for x and y (a "
-                         f"result's parameters['smoothing_step_std_nm'] and ['smoothing_prior_order']); got "
-                         f"{lateral_prior!r}")
     return tuple((order, step**2) for step, order in pairs)
 
 
