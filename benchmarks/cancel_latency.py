@@ -37,13 +37,24 @@ def _kind(phase: str) -> str:
     return re.sub(r"\d+ of \d+", "k of n", phase)
 
 
-def _phases(locs, method: str) -> tuple[list[tuple[str, float, float]], float]:
-    """(phase, start s, duration s) of each distinct phase kind's first occurrence, and the run's seconds."""
+#: Rows beyond the methods: `auto` with the split-half error estimate and its combination of two candidates
+#: (what ``--report`` and the widget's error-estimate box run).
+EXTRA_RUNS = {"auto (quality)": {"method": "auto", "quality": True}}
+#: The issue's target for every method and phase (seconds from Cancel to the end of the call).
+TARGET_S = 0.5
+
+
+def _call(locs, run: str, progress) -> None:
     from smlm_drift.estimators import estimate_drift
 
+    estimate_drift(locs, **EXTRA_RUNS.get(run, {"method": run}), progress=progress)
+
+
+def _phases(locs, method: str) -> tuple[list[tuple[str, float, float]], float]:
+    """(phase, start s, duration s) of each distinct phase kind's first occurrence, and the run's seconds."""
     marks: list[tuple[str, float]] = []
     start = time.perf_counter()
-    estimate_drift(locs, method=method, progress=lambda d, t, phase: marks.append((phase, time.perf_counter())))
+    _call(locs, method, lambda d, t, phase: marks.append((phase, time.perf_counter())))
     total = time.perf_counter() - start
     seen: dict[str, tuple[str, float, float]] = {}
     for n, (phase, at) in enumerate(marks):
@@ -58,7 +69,6 @@ def _cancel_in(locs, method: str, phase: str, at_s: float) -> Latency:
     """Cancel after `at_s` seconds (meant to fall in `phase`); "cancelled in" is the phase the run was really in
     (the last one reported before the cancel), so a run slower or faster than the first one is reported as it
     went."""
-    from smlm_drift.estimators import estimate_drift
 
     flag = threading.Event()
     current: list[str] = ["(before the first checkpoint)"]
@@ -78,7 +88,7 @@ def _cancel_in(locs, method: str, phase: str, at_s: float) -> Latency:
     timer = threading.Timer(at_s, cancel)
     timer.start()
     try:
-        estimate_drift(locs, method=method, progress=progress)
+        _call(locs, method, progress)
     except Stop:
         pass
     end = time.perf_counter()
@@ -103,7 +113,7 @@ def main() -> int:
     locs = simulate_preset(args.preset, rng=1).locs
     rows: list[Latency] = []
     totals: dict[str, float] = {}
-    for method in args.methods or sorted(METHODS):
+    for method in args.methods or [*sorted(METHODS), *EXTRA_RUNS]:
         _phases(locs, method)  # compiles the numba kernels, so the timed runs are alike
         phases, totals[method] = _phases(locs, method)
         for phase, start, duration in phases:
@@ -123,6 +133,9 @@ def main() -> int:
     for r in rows:
         lines.append(f"| {r.method} | {totals[r.method]:.1f} | {r.phase} | {r.stopped_in} | {r.to_checkpoint_s:.3f} | "
                      f"{r.to_end_s:.3f} |")
+    ends = [r.to_end_s for r in rows if r.to_end_s == r.to_end_s]
+    lines += ["", f"Longest from Cancel to the end of the call: **{max(ends):.3f} s** over {len(ends)} cancelled runs "
+              f"(target ≤ {TARGET_S} s); runs past the target: {sum(e > TARGET_S for e in ends)}."]
     Path(args.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")
     return 0

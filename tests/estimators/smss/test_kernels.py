@@ -81,6 +81,23 @@ def test_chunked_passes_give_the_same_result_and_report_every_chunk(monkeypatch,
 
 
 @pytest.mark.parametrize("threads", ["1", "2"])
+def test_without_step_moments_the_posterior_is_the_same_and_the_steps_are_not_computed(monkeypatch, threads):
+    """EM's step update is the only reader of the squared steps: without them the posterior and the
+    log-likelihood are the same to the last bit, the steps are NaN and the progress ends at 2 passes."""
+    log_e, args = _problem(40, 3, 5)
+    monkeypatch.setenv("SMLM_DRIFT_THREADS", threads)
+    monkeypatch.setattr(kernels, "CHUNK_FLOPS", 8 * 7**3 * 3)
+    full = kernels.forward_backward(log_e, *args)
+    calls = []
+    post, sq, loglik = kernels.forward_backward(log_e, *args, step_moments=False,
+                                                checkpoint=lambda done, total: calls.append((done, total)))
+    np.testing.assert_array_equal(post, full[0])
+    assert loglik == full[2]
+    assert np.isnan(sq).all() and sq.shape == (2,)
+    assert calls[-1] == (80, 80)
+
+
+@pytest.mark.parametrize("threads", ["1", "2"])
 @pytest.mark.parametrize("where", ["forward", "squared steps"])
 def test_a_cancel_inside_the_passes_stops_them(monkeypatch, threads, where):
     log_e, args = _problem(40, 3, 3)

@@ -234,7 +234,7 @@ def smooth_states(problem: SmootherProblem, state: SmootherState, theta: np.ndar
     times over the run) while posterior mass presses against its edge, and each bin's radius of evaluated
     states (:func:`bin_radii`) while its posterior presses against that — only the bins that press are
     evaluated again.  Sets ``state.post``, ``state.log_e`` and returns the expected squared steps per axis
-    (px^2)."""
+    (px^2; NaN unless the step is learnt by EM, ``state.step_source == "em"``, the only reader)."""
     n_bins = problem.bins.n
     d0_px = state.d0_nm / problem.grid.pixel_nm
     radius = np.full(n_bins, state.w, np.int64) if state.spread_px is None or not PER_BIN_STATES else \
@@ -252,7 +252,8 @@ def smooth_states(problem: SmootherProblem, state: SmootherState, theta: np.ndar
         report(progress, 0, 1, f"{phase}: forward-backward")
         state.post, sq, _ = forward_backward(state.log_e, shift_px[:, 0].copy(), shift_px[:, 1].copy(),
                                              mu[:, 0].copy(), mu[:, 1].copy(), tau[:, 0].copy(),
-                                             tau[:, 1].copy(), checkpoint=checkpoint if progress is not None else None)
+                                             tau[:, 1].copy(), checkpoint=checkpoint if progress is not None else None,
+                                             step_moments=state.step_source == "em")
         # a bin whose posterior presses against its own radius gets a wider one
         pressed = (radius < state.w) & (_ring_mass(state.post, radius) > EDGE_MASS)
         if pressed.any() and radius_rounds <= MAX_WIDENINGS:

@@ -282,7 +282,8 @@ def _posterior(alpha, beta):  # pragma: no cover
 CHUNK_FLOPS = 100_000_000
 
 
-def forward_backward(log_e, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y, *, checkpoint=None):
+def forward_backward(log_e, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y, *, checkpoint=None,
+                     step_moments=True):
     """Posterior marginals (n_bins, n, n), expected squared steps per axis (x, y) in px^2, log-likelihood.
 
     The step between bins ``k`` and ``k+1`` is ``shift[k] + b - a`` (px) for offsets ``a -> b``; its
@@ -298,6 +299,8 @@ def forward_backward(log_e, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y, 
     (compiled); `checkpoint(done, total)` is called, in the calling thread, after each chunk of the forward
     pass and of the squared steps (raise from it to cancel; the second thread stops at its next chunk).
     The result depends neither on the chunking nor on the threads (the same operations in the same order).
+    Without `step_moments` the expected squared steps (a quarter to a third of the work) are not computed
+    and are returned as NaN: only EM's step update reads them.
     """
     from smlm_drift.estimators.common.threads import worker_threads
 
@@ -306,7 +309,7 @@ def forward_backward(log_e, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y, 
     ty, tx = _transitions(n, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y)
     per_chunk = max(int(CHUNK_FLOPS // (8 * n**3)), 1)
     edges = list(range(0, n_bins, per_chunk)) + [n_bins]
-    total = 3 * n_bins  # forward, backward, squared steps
+    total = (3 if step_moments else 2) * n_bins  # forward, backward, squared steps
     alpha = np.empty_like(e)
     beta = np.empty_like(e)
     beta[n_bins - 1] = 1.0 / (n * n)
@@ -352,6 +355,8 @@ def forward_backward(log_e, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y, 
             reported(done)
     else:
         reported(2 * n_bins)
+    if not step_moments:
+        return _posterior(alpha, beta), np.full(2, np.nan), loglik
     moments = np.zeros((max(n_bins - 1, 0), 2))
     for k0, k1 in zip(edges[:-1], edges[1:]):
         _step_moments(e, ty, tx, alpha, beta, shift_x, shift_y, k0, min(k1, n_bins - 1), moments)
