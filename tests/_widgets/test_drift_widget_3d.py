@@ -75,3 +75,19 @@ def test_correct_z_is_on_for_every_method_and_hidden_for_2d(make_napari_viewer, 
     assert rmse_z < TOL_Z_NM and rmse_z < TOL_Z_FRACTION * sim3d.truth.drift.axis("z").std()
     open_file(viewer, sim_file["locs"])
     assert widget.dataset.value == "sim_locs" and not shown(widget.correct_z)
+
+
+def test_the_dims_slider_of_3d_data_says_it_is_z(make_napari_viewer, qtbot, sim3d_file, sim_file):
+    """The one slider napari shows for a 3D table is its z (nm, in 1 nm steps), not frames: it is labelled so."""
+    viewer = make_napari_viewer()
+    open_file(viewer, sim3d_file["locs"])
+    assert viewer.dims.axis_labels == ("z", "y", "x")
+    (slider,) = [w for w in viewer.window._qt_viewer.dims.slider_widgets if not w.isHidden()]
+    assert slider.axis_label.text() == "z"
+    widget = drift_widget(viewer, qtbot)
+    run_estimate(qtbot, widget, "rcc")  # the corrected layers and the links are labelled alike
+    assert viewer.dims.axis_labels == ("z", "y", "x")
+    assert all(layer.axis_labels[-2:] == ("y", "x") for layer in viewer.layers)
+    flat = make_napari_viewer()
+    open_file(flat, sim_file["locs"])
+    assert flat.dims.axis_labels == ("y", "x")

@@ -122,3 +122,62 @@ def test_the_frc_of_a_good_correction_is_no_warning(make_napari_viewer, qtbot, s
     before, after = widget.frc["before"], widget.frc["after"]
     assert after.nm < before.nm and "worse" not in widget.frc_label.value
     assert widget.frc_label.native.styleSheet() == ""
+
+
+def test_a_warning_the_status_shows_is_not_notified_again_by_the_next_run(make_napari_viewer, qtbot, notifications,
+                                                                          monkeypatch):
+    """The live preview re-runs after each option change: the same warnings would stack up as notifications.
+    Those the status shows for this data set and method are not notified again (they stay in the status); a
+    new one is, and so are those of another method."""
+    import warnings
+
+    import smlm_drift._widgets.drift_widget as module
+    from smlm_drift._napari.methods import in_widget_terms
+    from smlm_drift.simulate import simulate
+
+    real = module.correct_dataset
+
+    def warning(*args, **kwargs):  # an estimator's warning, reported from the worker as the engine's are
+        warnings.warn("the estimator is not sure", UserWarning, stacklevel=2)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(module, "correct_dataset", warning)
+    monkeypatch.setattr(module, "PREVIEW_MAX_SECONDS", 1e9)  # the preview re-runs whatever the machine
+    sim = simulate(n_frames=3000, locs_per_frame=1.0, field_nm=3000, n_filaments=3, drift="smooth",
+                   drift_max_nm=50, rng=1)
+    viewer = make_napari_viewer()
+    add_table(viewer, sim.locs, "sparse")
+    widget = drift_widget(viewer, qtbot)
+    first = run_estimate(qtbot, widget, "rcc", segment_frames=50)  # the widget's check: too few per segment
+    warned = _warnings(notifications)
+    assert any("localizations per segment" in m for m in warned) and "the estimator is not sure" in warned
+
+    def in_status():
+        """The warnings of the last run, in the dock's words (the status shows them all)."""
+        shown = {in_widget_terms(m) for m in (*widget.run_warnings, *widget.correction.warnings)}
+        assert widget.status_level == "warning" and all(m in widget.status.value for m in shown)
+        return shown
+
+    assert len(warned) == len(set(warned)) and set(warned) == in_status()
+
+    def again(run):
+        """The notifications of the run `run` starts, and its warnings."""
+        before = len(notifications)
+        run()
+        return set(_warnings(notifications[before:])), in_status()
+
+    def preview():
+        widget.set_option("interpolation", "linear")  # the live preview re-runs
+        qtbot.waitUntil(lambda: widget.correction is not first and not widget.runner.alive, timeout=60_000)
+
+    notified, shown = again(preview)
+    assert widget.correction.result.parameters["interpolation"] == "linear"
+    assert "the estimator is not sure" in shown and any("localizations per segment" in m for m in shown)
+    assert notified == shown - set(warned)  # those the status showed are not notified again; new ones are
+    previous = shown
+    notified, shown = again(lambda: run_estimate(qtbot, widget))  # Estimate pressed again: the same
+    assert notified == shown - previous and "the estimator is not sure" not in notified
+    notified, shown = again(lambda: run_estimate(qtbot, widget, segment_frames=40))
+    assert [m for m in notified if "localizations per segment" in m]  # its count changed: a new warning
+    notified, shown = again(lambda: run_estimate(qtbot, widget, "dcc"))  # another method: all notified
+    assert notified == shown and "the estimator is not sure" in notified

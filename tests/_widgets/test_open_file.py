@@ -3,6 +3,7 @@ truth); a ThunderSTORM CSV with blank or NaN positions, which File > Open refuse
 once the user says Yes, and not at all on No.  The file itself is never changed."""
 
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -35,14 +36,18 @@ def holes(sim_file, tmp_path):
 
 
 def test_yes_opens_the_other_rows_with_their_truth_and_leaves_the_file_alone(make_napari_viewer, qtbot, holes,
-                                                                             sim_file, monkeypatch):
+                                                                             sim_file, monkeypatch, notifications):
     viewer = make_napari_viewer()
     widget = drift_widget(viewer, qtbot)
     original = holes.read_bytes()
     total = len(read_localizations(sim_file["locs"]))
     dialogs = Dialogs(monkeypatch, open_=str(holes), yes=True)
-    with pytest.warns(UserWarning, match=f"dropped 3 of {total:,} localizations"):  # a notification in napari
+    with warnings.catch_warnings(record=True) as caught:  # a warning would be a second message (a notification)
+        warnings.simplefilter("always")
         press(widget.files.open_button)
+    # the user is told once, in the status (below): not again by the reader's "dropped 3 of ..." warning
+    assert not [w for w in caught if "dropped" in str(w.message)]
+    assert not [m for _, m in notifications if "dropped" in m]
     title, question, default = dialogs.asked["question"]
     first_line = min(HOLES) + 2
     assert question == (f"3 of {total:,} rows of holes_locs.csv have no valid x/y or frame (first at file line "
@@ -57,8 +62,28 @@ def test_yes_opens_the_other_rows_with_their_truth_and_leaves_the_file_alone(mak
     kept[list(HOLES)] = False
     np.testing.assert_allclose(dataset.table().x_nm, read_localizations(sim_file["locs"]).x_nm[kept])
     assert dataset.metadata.get(TRUTH_KEY) is not None  # holes_drift.csv, as File > Open finds it
-    assert f"without its 3 rows that have no valid x/y or frame: {total - 3:,} localizations" in widget.status.value
+    assert widget.status.value == (f"Opened holes_locs.csv without its 3 rows that have no valid x/y or frame: "
+                                   f"{total - 3:,} localizations. Choose a method and press Estimate.")
     assert holes.read_bytes() == original
+
+
+def test_other_warnings_of_the_read_still_reach_the_user(make_napari_viewer, qtbot, holes, monkeypatch):
+    """Only the warning of the rows the user agreed to drop is held back."""
+    import smlm_drift._widgets.drift_actions as actions
+
+    real = actions.read_layers
+
+    def reading(path, **kwargs):
+        if kwargs.get("drop_invalid"):
+            warnings.warn("something else about this file", UserWarning, stacklevel=2)
+        return real(path, **kwargs)
+
+    monkeypatch.setattr(actions, "read_layers", reading)
+    widget = drift_widget(make_napari_viewer(), qtbot)
+    Dialogs(monkeypatch, open_=str(holes), yes=True)
+    with pytest.warns(UserWarning, match="something else about this file") as caught:
+        press(widget.files.open_button)
+    assert not [w for w in caught if "dropped" in str(w.message)]
 
 
 def test_no_opens_nothing_and_leaves_the_viewer_unchanged(make_napari_viewer, qtbot, holes, sim_file, monkeypatch):

@@ -76,7 +76,55 @@ def test_keep_previous_trace_for_comparison(make_napari_viewer, qtbot, sim_file)
     title = widget.trace.plot.figure.axes[0].get_title(loc="left")
     assert title.startswith("SMSS-Bayes") and "earlier: DCC" in title
     labels = [line.get_label() for line in widget.trace.plot.figure.axes[0].lines]
-    assert "DCC x" in labels and "SMSS-Bayes x" in labels
+    assert "earlier: DCC x" in labels and "SMSS-Bayes x" in labels
+
+
+def _legend_rows(ax):
+    """The legend of `ax` as the user reads it: row by row from the top, left to right (empty cells left out)."""
+    ax.figure.canvas.draw()
+    rows: dict[float, list] = {}
+    for text in ax.get_legend().get_texts():
+        if text.get_text():
+            box = text.get_window_extent()
+            rows.setdefault(round(box.y0), []).append((box.x0, text.get_text()))
+    return [[label for _, label in sorted(row)] for _, row in sorted(rows.items(), reverse=True)]
+
+
+def test_the_legend_reads_x_y_z_each_estimate_before_its_band_and_the_truth(make_napari_viewer, qtbot, sim3d_file):
+    """A row per axis, in the order x, y (z under its own axes): the estimate, its ±1 std band, the truth, then
+    the earlier trace, which is told apart from the current one even when both are of the same method (a live
+    preview against the run before it)."""
+    viewer = make_napari_viewer()
+    open_file(viewer, sim3d_file["locs"])  # with its truth
+    widget = drift_widget(viewer, qtbot)
+    widget.keep_previous.value = True
+    run_estimate(qtbot, widget, "smss-bayes")
+    run_estimate(qtbot, widget, max_iter=3)  # the same method again, with another option
+    assert widget.trace.series[0].lower_nm is not None  # a band to name
+    xy, z = widget.trace.plot.figure.axes
+    name = "SMSS-Bayes"
+    assert _legend_rows(xy) == [[f"{name} {a}", f"{a} ±1 std", f"truth {a}", f"earlier: {name} {a}"] for a in "xy"]
+    assert _legend_rows(z) == [[f"{name} z", "z ±1 std", "truth z", f"earlier: {name} z"]]
+    assert xy.get_title(loc="left").startswith(name) and f"| earlier: {name}" in xy.get_title(loc="left")
+
+
+def test_several_earlier_traces_are_numbered_and_stage_bumps_have_their_own_row(qtbot):
+    import numpy as np
+
+    from smlm_drift import DriftResult
+    from smlm_drift._napari.results import drift_series
+    from smlm_drift._widgets.drift_plot import DriftPlot
+
+    frames = np.arange(100)
+    jump = np.where(frames >= 60, 40.0, 0.0)
+    est = DriftResult(frames=frames, drift_nm=np.column_stack([jump, -jump]), method="plss-tracks",
+                      parameters={"stage_bumps": [{"frame": 60, "size_nm": 56.6}]})
+    plot = DriftPlot()
+    qtbot.addWidget(plot)
+    plot.show_series([drift_series(est, label="PLSS tracks")] * 4)  # a fourth line style too
+    assert _legend_rows(plot.figure.axes[0]) == [
+        [f"{who}PLSS tracks {a}" for who in ("", "earlier 1: ", "earlier 2: ", "earlier 3: ")] for a in "xy"
+    ] + [["stage bump"]]
 
 
 def test_the_stage_bumps_are_drawn_where_the_trace_jumps(qtbot):

@@ -2,7 +2,8 @@
 
 Plain data only (numpy, pandas, dicts): no napari or Qt import at module level, so every adapter is
 testable without a viewer.  Layer coordinates are nm in napari's order: (y, x) for 2D tables, (z, y, x) for
-tables with z (so napari's 3D view shows them in depth); ``units`` are nm on every axis.
+tables with z (so napari's 3D view shows them in depth); ``units`` are nm on every axis, and the axes are
+labelled ``z``, ``y``, ``x`` (napari's slider of a 3D table's z then says it is z, not frames).
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ __all__ = [
     "table_from_layer",
     "table_layer_data",
     "default_render_pixel_nm",
+    "AXIS_LABELS_2D",
+    "AXIS_LABELS_3D",
 ]
 
 #: Layer metadata key under which the full LocalizationTable travels with a layer.
@@ -63,8 +66,17 @@ def default_render_pixel_nm(locs: LocalizationTable, *, max_side: int = DISPLAY_
     return default_pixel(locs, sigmas=1.0, max_side_px=max_side, min_nm=2.0, max_nm=50.0)
 
 
+#: Labels of the layers' axes, napari's order (the dims slider of a 3D table's z shows "z").
+AXIS_LABELS_3D = ("z", "y", "x")
+AXIS_LABELS_2D = AXIS_LABELS_3D[1:]
+
+
 def _units(locs: LocalizationTable) -> tuple[str, ...]:
     return ("nm",) * (3 if locs.has_z else 2)
+
+
+def _axis_labels(locs: LocalizationTable) -> tuple[str, ...]:
+    return AXIS_LABELS_3D if locs.has_z else AXIS_LABELS_2D
 
 
 def points_layer_data(locs: LocalizationTable, *, name: str = "localizations") -> LayerDataTuple:
@@ -79,6 +91,7 @@ def points_layer_data(locs: LocalizationTable, *, name: str = "localizations") -
         "features": features,
         "size": max(size, 5.0),
         "units": _units(locs),
+        "axis_labels": _axis_labels(locs),
         "face_color": POINTS_COLOUR,
         # the border in the face colour: napari draws points smaller than a screen pixel mostly as their
         # anti-aliased border, which would otherwise make an overview grey
@@ -113,6 +126,7 @@ def render_layer_data(
         "name": name,
         "scale": (pixel_nm, pixel_nm),
         "units": ("nm", "nm"),
+        "axis_labels": AXIS_LABELS_2D,
         "blending": "additive",
         "metadata": metadata,
     }

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from smlm_drift._napari.layers import LayerDataTuple
+from smlm_drift._napari.layers import AXIS_LABELS_2D, LayerDataTuple
 from smlm_drift.drift import DriftResult
 from smlm_drift.table import LocalizationTable
 
@@ -99,6 +99,7 @@ def links_layer_data(
         else "cyan",
         "vector_style": "line",
         "units": ("nm", "nm"),
+        "axis_labels": AXIS_LABELS_2D,
         "features": {"frame": locs.frame[links[:, 0]] + locs.frame_origin, "rejected": ~kept} if len(links)
         else {"frame": np.zeros(0), "rejected": np.zeros(0, bool)},
     }

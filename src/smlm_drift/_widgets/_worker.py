@@ -4,7 +4,8 @@ A job is a generator function ``job(progress)``: it runs the compute tier (which
 ``progress(done, total, phase)`` at its checkpoints) and yields what the GUI should show as soon as it is
 ready (the correction first, the FRC after).  Every signal of the worker is connected: ``yielded`` to the
 widget's handler, ``warned`` to a napari warning notification and the widget's status line (each distinct
-message of a run once), ``errored`` to an error notification and status, ``finished`` to going idle.
+message of a run once), ``errored`` to an error notification and status, ``finished`` to going idle.  A widget
+may hold back a notification its status already shows (``notify``).
 
 The worker is superqt's (the one napari's ``thread_worker`` wraps) rather than napari's own: napari's relays
 warnings to its notification manager, which shows a message only the first time in a session - the second
@@ -106,8 +107,13 @@ class JobRunner(QObject):
         on_warning: Callable[[str], None],
         on_error: Callable[[BaseException], None],
         on_done: Callable[[], None],
+        notify: Callable[[str], bool] | None = None,
     ) -> None:
-        """Run `job` in a worker thread; handlers are called in the GUI thread, only for the current run."""
+        """Run `job` in a worker thread; handlers are called in the GUI thread, only for the current run.
+
+        `notify` tells whether a warning or an error (bad input), in the widget's words, is shown as a napari
+        notification as well (by default every one is); the handlers get it either way.
+        """
         from superqt.utils import create_worker
 
         self.cancel()
@@ -159,7 +165,9 @@ class JobRunner(QObject):
             message = str(args[0])
             if current() and message not in shown:
                 shown.add(message)
-                show_warning(in_widget_terms(message))  # the controls' labels, as the dock shows it
+                words = in_widget_terms(message)  # the controls' labels, as the dock shows it
+                if notify is None or notify(words):
+                    show_warning(words)
                 on_warning(message)
 
         def errored(exc: BaseException) -> None:
@@ -168,7 +176,9 @@ class JobRunner(QObject):
             if current():
                 self.worker = None
                 if isinstance(exc, ValueError | OSError):  # bad input: the message says what to fix
-                    show_error(in_widget_terms(str(exc)))
+                    words = in_widget_terms(str(exc))
+                    if notify is None or notify(words):
+                        show_error(words)
                 else:  # a bug: napari's error notification, with the traceback
                     notification_manager.receive_error(type(exc), exc, exc.__traceback__)
                 on_error(exc)

@@ -6,6 +6,7 @@ and *Apply drift from file…* (estimate on one channel, correct the others)."""
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -66,6 +67,20 @@ def overwrite_refusal(path: str, source: str | None) -> str:
             "localizations were read with; choose another name.")
 
 
+def _read_dropping(path: str, asked: InvalidRowsError) -> list:
+    """The layers of `path` without its invalid rows, once the user agreed to drop the rows `asked` about:
+    the reader's "dropped N of M" warning of those rows is not passed on (the status says it, once); any
+    other warning of the read is."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        layers = read_layers(path, drop_invalid=True)
+    agreed = f"dropped {asked.count:,} of {asked.total:,} localizations"
+    for w in caught:
+        if agreed not in str(w.message):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return layers
+
+
 class DriftFileActions:
     """Buttons and actions; `widget` is the Drift correction widget they act for."""
 
@@ -124,7 +139,7 @@ class DriftFileActions:
             if not ask_yes_no(widget.native, "Rows without a valid position", drop_invalid_question(exc)):
                 widget.set_status(f"{name} was not opened.")
                 return None
-            layers = read_layers(os.fspath(path), drop_invalid=True)
+            layers = _read_dropping(os.fspath(path), exc)
             dropped = exc
         added = [getattr(widget.viewer, f"add_{kind}")(data, **kwargs) for data, kwargs, kind in layers]
         if dropped is not None:

@@ -4,14 +4,14 @@ Estimate / Cancel with the phase and a bar per phase, see every warning, compare
 A thin shell: the work (estimate, correct, render, checks, FRC) runs in a worker
 (:mod:`smlm_drift._napari.correction`); :meth:`DriftCorrectionWidget.show_correction` hands finished layer data
 to napari.  File actions (open a file / save corrected / save trace / apply a drift file) are in
-:mod:`smlm_drift._widgets.drift_actions`.  The controls scroll: with the drift-trace dock open below, the
+:mod:`smlm_drift._widgets.drift_actions`, the status line's texts and which warnings it already shows in
+:mod:`smlm_drift._widgets.drift_status`.  The controls scroll: with the drift-trace dock open below, the
 window's height is shared, and a squeezed dock would cut its rows and the status's last lines
 (:class:`~smlm_drift._widgets.scroll_container.ScrollContainer`).
 """
 
 from __future__ import annotations
 
-import html
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -23,24 +23,22 @@ from smlm_drift._napari.before_after import VIEWS, BeforeAfter, frc_text, frc_wa
 from smlm_drift._napari.correction import Correction, FrcResolution, can_estimate_z, correct_dataset, frc_resolution
 from smlm_drift._napari.datasets import project_all_z, remove_owned, update_or_add
 from smlm_drift._napari.methods import AUTO_RULE, in_widget_terms, method_choices, method_label, method_short
-from smlm_drift._napari.reader import OPEN_FILE_BUTTON
 from smlm_drift._napari.results import TRUTH_KEY, drift_series, likelihood_layer_data
 from smlm_drift._widgets._worker import JobRunner
 from smlm_drift._widgets.dataset_picker import DatasetPicker
 from smlm_drift._widgets.drift_actions import DriftFileActions
+from smlm_drift._widgets.drift_status import (OPEN_A_FILE, STATUS_COLOURS, Notices, hint_text,  # noqa: F401
+                                              phase_in_words, run_summary, run_warnings, set_level, show_status)
 from smlm_drift._widgets.option_controls import OptionsPanel
 from smlm_drift._widgets.scroll_container import ScrollContainer
 from smlm_drift._widgets.trace_dock import TraceDock
 from smlm_drift.estimators import METHODS
-from smlm_drift.quality import NO_ERROR_ESTIMATE
 
 if TYPE_CHECKING:
     import napari
 
 __all__ = ["DriftCorrectionWidget", "PREVIEW_DEBOUNCE_MS", "PREVIEW_MAX_SECONDS", "MAX_TRACES"]
 
-#: The status before any data set is open.
-OPEN_A_FILE = f"Open a localization file ({OPEN_FILE_BUTTON} or File > Open) or a sample, then press Estimate."
 #: Quiet time (ms) after the last option change before the live preview re-estimates.
 PREVIEW_DEBOUNCE_MS = 600
 #: Live preview re-runs a method only when its last run on this data set took at most this long (s);
@@ -48,14 +46,6 @@ PREVIEW_DEBOUNCE_MS = 600
 PREVIEW_MAX_SECONDS = 3.0
 #: Traces in the plot when earlier ones are kept: the current one and this many minus one before it.
 MAX_TRACES = 3
-#: Colours of the status line (napari's dark theme has no "error" legible on its background).
-STATUS_COLOURS = {"info": "", "warning": "#e3b617", "error": "#ff6b6b"}
-
-
-def _set_level(label: Label, level: str) -> None:
-    """Colour a text of the widget as information, a warning or an error."""
-    colour = STATUS_COLOURS[level]
-    label.native.setStyleSheet(f"color: {colour};" if colour else "")
 
 
 class DriftCorrectionWidget(ScrollContainer):
@@ -76,6 +66,7 @@ class DriftCorrectionWidget(ScrollContainer):
         self.panels: dict[str, OptionsPanel] = {}
         self._showing_used = False
         self._run_summary = ""  # the status the last finished run set
+        self.notices = Notices()  # the warnings (or error) the status shows: not notified again
 
         self.dataset = DatasetPicker(napari_viewer)
         self.method = ComboBox(label="Method", choices=method_choices(["auto", *METHODS]), value="auto",
@@ -166,12 +157,9 @@ class DriftCorrectionWidget(ScrollContainer):
         self.options_box.append(self.panel)
         self.auto_reason.visible = method == "auto"
         self._update_z_control()
-        if self.correction is not None and not self.runner.busy:
-            hint = f"{method_label(method)}: press Estimate to run it."
-            if self.status_level == "warning" and self._run_summary:  # the last run's warnings (and fixes) stay
-                self.set_status(f"{hint} The last run: {self._run_summary}", level="warning")
-            else:
-                self.set_status(hint)
+        if self.correction is not None and not self.runner.busy:  # the last run's warnings (and fixes) stay
+            self.set_status(*hint_text(f"{method_label(method)}: press Estimate to run it.", self.status_level,
+                                       self._run_summary))
 
     def _dataset_changed(self, *_: Any) -> None:
         for panel in self.panels.values():
@@ -208,8 +196,9 @@ class DriftCorrectionWidget(ScrollContainer):
         if self.runner.busy and self._run != last[:2]:
             return  # a run of another method or data set is going on: it is not replaced by a preview
         if last[2] > PREVIEW_MAX_SECONDS:
-            self.set_status(f"Live preview waits for Estimate: the last run took {last[2]:.1f} s "
-                             f"(it re-runs by itself only under {PREVIEW_MAX_SECONDS:g} s).", level=self.status_level)
+            self.set_status(*hint_text(f"Live preview waits for Estimate: the last run took {last[2]:.1f} s (it "
+                                       f"re-runs by itself only under {PREVIEW_MAX_SECONDS:g} s).", self.status_level,
+                                       self._run_summary))
             return
         self.debounce.start()
 
@@ -257,7 +246,7 @@ class DriftCorrectionWidget(ScrollContainer):
             self._pbar.close()
         self._pbar = napari_progress(total=0, desc=text)
         self.runner.start(job, on_yield=self._on_yield, on_warning=self._on_warning, on_error=self._on_error,
-                          on_done=self._on_done)
+                          on_done=self._on_done, notify=lambda message: self.notices.is_new(run, message))
 
     def cancel(self, *_: Any) -> None:
         """Stop the running estimate at its next checkpoint; the widget is idle at once and the viewer keeps
@@ -266,6 +255,7 @@ class DriftCorrectionWidget(ScrollContainer):
         if self.runner.cancel() is None:
             return
         self._set_running(False)
+        self.notices.forget()
         self.set_status("Cancelled; the layers show the last finished estimate.")
 
     def _set_running(self, running: bool) -> None:
@@ -282,12 +272,7 @@ class DriftCorrectionWidget(ScrollContainer):
     def _on_progress(self, done: int, total: int, phase: str) -> None:
         if not self.runner.busy:
             return
-        method = self._run[1]
-        if method in METHODS:  # name the method the phase belongs to, in the words of the method list
-            if phase.startswith(f"{method}: "):
-                phase = f"{method_short(method)}: {phase[len(method) + 2:]}"
-            elif not phase.startswith(method):
-                phase = f"{method_short(method)}: {phase}"
+        phase = phase_in_words(self._run[1], phase)
         self.phase.value = in_widget_terms(phase)
         self.progress_bar.max = max(int(total), 1)
         self.progress_bar.value = min(int(done), self.progress_bar.max)
@@ -300,10 +285,11 @@ class DriftCorrectionWidget(ScrollContainer):
 
     def _on_warning(self, message: str) -> None:
         self.run_warnings.append(message)
-        self.set_status(f"Warning: {message}", level="warning")
+        self.set_status(f"Warning: {in_widget_terms(message)}", level="warning")
 
     def _on_error(self, exc: BaseException) -> None:
         self._set_running(False)
+        self.notices.shown(self._run, [in_widget_terms(str(exc))])
         self.set_status(f"Estimation failed: {in_widget_terms(str(exc))}", level="error")
 
     def _on_done(self) -> None:
@@ -326,15 +312,13 @@ class DriftCorrectionWidget(ScrollContainer):
         self.frc = {"before": before, "after": after}
         warning = frc_warning(before, after)
         self.frc_label.value = frc_text(before, after) + (f"\n{warning}" if warning else "")
-        _set_level(self.frc_label, "warning" if warning else "info")
+        set_level(self.frc_label, "warning" if warning else "info")
         self.files.frc_checked(warning)
 
     # -------------------------------------------------------------- results
     def show_correction(self, correction: Correction) -> None:
         """Put a finished correction into the viewer: its layers (updated in place, stale diagnostics removed),
         the trace, the used option values, the status with every warning, the before/after view."""
-        from napari.utils.notifications import show_warning
-
         self.correction = correction
         owner = correction.name
         keep = set(correction.layer_names)
@@ -363,43 +347,19 @@ class DriftCorrectionWidget(ScrollContainer):
         for note in correction.notes:
             if note.startswith("Auto chose"):
                 self.auto_reason.value = note
-        for message in correction.warnings:
-            show_warning(in_widget_terms(message))
+        self.notices.notify(self._run, [in_widget_terms(m) for m in correction.warnings])
         self.files.result_ready(correction)
         self.show_frc(None, None)
         self.view.enabled = True
         self._show_view()
-        self._run_summary = self._summary(correction)
-        self.set_status(self._run_summary, level="warning" if self._warnings(correction) else "info")
+        warnings = run_warnings(correction, self.run_warnings)
+        self._run_summary = run_summary(correction, self.traces[0] if self.traces else None, warnings)
+        self.notices.shown(self._run, warnings)
+        self.set_status(self._run_summary, level="warning" if warnings else "info")
 
-    def _warnings(self, correction: Correction) -> list[str]:
-        return [in_widget_terms(w) for w in (*self.run_warnings, *correction.warnings)]
-
-    def _summary(self, correction: Correction) -> str:
-        result = correction.result
-        total = result.quality.total_seconds if result.quality is not None else None
-        with_error = f" ({total:.1f} s with the error estimate)" \
-            if total is not None and result.quality.rmse_estimate_nm is not None else ""
-        parts = [f"{method_label(correction.method)}: {result.seconds:.2f} s{with_error}" if correction.method != "file"
-                 else "drift from file applied"]
-        current = self.traces[0] if self.traces else None
-        if correction.truth is not None and current is not None and current.rmse_nm is not None:
-            z = f", z {current.rmse_z_nm:.2f} nm" if current.rmse_z_nm is not None else ""
-            parts.append(f"RMSE vs truth {current.rmse_nm:.2f} nm{z}")
-        if result.quality is not None:
-            trust = result.quality.trust_text()
-            parts.append(f"{trust} (tick 'Estimate the error' for one)" if trust == NO_ERROR_ESTIMATE else trust)
-        parts.extend(n for n in correction.notes if not n.startswith("Auto chose"))  # that one is under Method
-        warnings = self._warnings(correction)
-        if warnings:
-            parts.append(f"{len(warnings)} warning{'s' if len(warnings) > 1 else ''}: " + " | ".join(warnings))
-        return "; ".join(p for p in parts if p)
-
-    def set_status(self, text: str, *, level: str = "info") -> None:
+    def set_status(self, text: str, level: str = "info") -> None:
         self.status_level = level
-        self.status.value = text
-        _set_level(self.status, level)
-        self.status.tooltip = html.escape(text)
+        show_status(self.status, text, level)
 
     def _show_view(self, *_: Any) -> None:
         if self.correction is None:
