@@ -64,3 +64,21 @@ def test_frc_reports_each_step_and_can_be_cancelled_in_between():
 
         with pytest.raises(Stop):
             frc_curve(locs, rng=0, checkpoint=stop)
+
+
+#: Largest difference per ring between the single- and double-precision FRC (measured 4e-8 on the bundled
+#: beads and the thesis and dna-paint presets).
+FRC_SINGLE_PRECISION_TOL = 1e-6
+
+
+def test_single_precision_frc_is_the_double_precision_curve():
+    rng = np.random.default_rng(5)
+    sites = rng.uniform(0, 6000, (600, 2))
+    idx = rng.integers(0, len(sites), 30000)
+    xy = sites[idx] + rng.normal(0, 8.0, (len(idx), 2))
+    t = LocalizationTable.from_arrays(frame=np.zeros(len(idx), int), x_nm=xy[:, 0], y_nm=xy[:, 1])
+    single = frc_curve(t, pixel_nm=2.0, rng=1)  # the default
+    double = frc_curve(t, pixel_nm=2.0, rng=1, dtype=np.float64)
+    np.testing.assert_array_equal(single.frequency_per_nm, double.frequency_per_nm)
+    np.testing.assert_allclose(single.frc, double.frc, rtol=0, atol=FRC_SINGLE_PRECISION_TOL)
+    assert single.resolution_nm == pytest.approx(double.resolution_nm, rel=1e-6)  # interpolated between rings

@@ -118,6 +118,7 @@ def frc_curve(
     rng: np.random.Generator | int | None = None,
     max_pixels: int = 4096,
     checkpoint: Callable[[int, int], None] | None = None,
+    dtype: npt.DTypeLike = np.float32,
 ) -> FRCCurve:
     """Fourier ring correlation resolution of a localization table.
 
@@ -141,6 +142,10 @@ def frc_curve(
     checkpoint : callable(done, total), optional
         Called after the extent and split, each render, part of a transform and block of ring sums
         (``FRC_STEPS`` in all; raise from it to cancel).
+    dtype : float32 or float64
+        Precision of the transforms.  Single precision takes about half the time and memory (a 4096 px side:
+        ~1.6 s per curve in double precision on 2 cores); the curve differs by less than 1e-4 per ring
+        (``tests/test_metrics.py``), far below the noise of a random split.
     """
 
     done = 0
@@ -171,16 +176,17 @@ def frc_curve(
     b = render_histogram(xy[~half], pixel_nm=pixel_nm, region_nm=region).image
     step()
     size = max(a.shape)
-    window = np.outer(np.hanning(a.shape[0]), np.hanning(a.shape[1]))
+    dtype = np.dtype(dtype)
+    window = np.outer(np.hanning(a.shape[0]), np.hanning(a.shape[1])).astype(dtype)
     # real images: the half spectrum (rfft2) holds every ring sum, the columns 0 < kx < size/2 standing for
     # themselves and their conjugates (weight 2); several times faster than the full complex spectrum
     from scipy import fft as sfft
 
     def spectrum(image: np.ndarray) -> np.ndarray:
         # rfft2 as its two passes (rows, in FRC_BLOCKS blocks, then columns), a checkpoint after each part
-        rows = np.empty((image.shape[0], size // 2 + 1), dtype=complex)
+        rows = np.empty((image.shape[0], size // 2 + 1), dtype=np.result_type(dtype, np.complex64))
         for part in np.array_split(np.arange(image.shape[0]), FRC_BLOCKS):
-            rows[part] = sfft.rfft(image[part] * window[part], n=size, axis=1, workers=-1)
+            rows[part] = sfft.rfft(image[part].astype(dtype) * window[part], n=size, axis=1, workers=-1)
             step()
         out = sfft.fft(rows, n=size, axis=0, workers=-1, overwrite_x=True)
         step()

@@ -80,13 +80,22 @@ def test_no_combination_without_both_error_estimates_far_apart_errors_or_other_f
 MAX_OVER_BEST = 1.05
 
 
-def test_auto_with_quality_returns_the_combination_of_its_candidates():
+def test_auto_with_quality_returns_the_combination_of_its_candidates(monkeypatch):
+    from smlm_drift.estimators.quality import report
+
     sim = simulate(structure="clusters", n_clusters=80, sites_per_cluster=10, cluster_radius_nm=40.0,
                    field_nm=6000.0, n_frames=1500, locs_per_frame=15, on_time_frames=4.0, sigma_nm=8.0,
                    drift="smooth", drift_max_nm=150.0, rng=21)
+    measured = []
+    frc_nm = report.frc_nm
+    monkeypatch.setattr(report, "frc_nm", lambda locs, **kw: measured.append(locs) or frc_nm(locs, **kw))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         auto = estimate_drift(sim.locs, method="auto", quality=True)
+    # the FRC before, of the data the candidates share, once; after: each candidate's and the combination's
+    assert len(measured) == 4 and sum(locs is sim.locs for locs in measured) == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
         singles = {m: estimate_drift(sim.locs, method=m, quality=True) for m in ("smss-bayes", "plss-tracks")}
     assert auto.method == COMBINED and auto.parameters["auto"] == COMBINED
     assert sum(auto.parameters["weights"].values()) == pytest.approx(1.0)

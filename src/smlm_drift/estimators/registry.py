@@ -242,11 +242,12 @@ def _estimate_drift(locs: LocalizationTable, *, method: MethodName, progress: Pr
     if name == "auto" and quality and not options:
         candidates = auto_candidates(locs)
         if len(candidates) > 1:
-            results, raised = {}, {}
+            results, raised, frc_before = {}, {}, {}
             for c in candidates:  # only the chosen one's warnings are passed on (the reason names the others')
                 with warnings.catch_warnings(record=True) as raised[c]:
                     warnings.simplefilter("always")
-                    results[c] = _estimate_one(locs, c, options={}, progress=progress, quality=True, reason=None)
+                    results[c] = _estimate_one(locs, c, options={}, progress=progress, quality=True, reason=None,
+                                               frc_before=frc_before)
             name, reason = pick_by_split_half(
                 {c: r.quality.rmse_estimate_nm for c, r in results.items()},
                 lower_bounds=[c for c, r in results.items() if r.quality.rmse_estimate_is_lower_bound],
@@ -286,8 +287,9 @@ def _no_drift(result: DriftResult) -> bool:
 
 
 def _estimate_one(locs: LocalizationTable, name: str, *, options: dict[str, Any], progress: Progress,
-                  quality: bool, reason: str | None) -> DriftResult:
-    """One method, its options checked (old names accepted with a warning), with its quality report."""
+                  quality: bool, reason: str | None, frc_before: dict | None = None) -> DriftResult:
+    """One method, its options checked (old names accepted with a warning), with its quality report
+    (`frc_before`: :func:`~smlm_drift.estimators.quality.report.attach_quality`'s, shared by auto's candidates)."""
     allowed = {o.name for o in method_options(name)}
     options = dict(options)
     for old, new in renamed_options_of(name).items():
@@ -314,7 +316,8 @@ def _estimate_one(locs: LocalizationTable, name: str, *, options: dict[str, Any]
         return METHODS[name](half, progress=inner, **half_options)
 
     return attach_quality(locs, result, method=name, auto_reason=reason,
-                          estimate_half=estimate_half if quality else None, notes=notes, progress=progress)
+                          estimate_half=estimate_half if quality else None, notes=notes, progress=progress,
+                          frc_before=frc_before)
 
 
 #: Settings a method derives from the data that the halves of its split-half error take from the full

@@ -312,6 +312,7 @@ def attach_quality(
     estimate_half: Callable[[LocalizationTable], DriftResult] | None,
     notes: list[str],
     progress: Progress = None,
+    frc_before: dict[str, float | None] | None = None,
 ) -> DriftResult:
     """`result` with its :class:`DriftQuality` (and, with a split half, its calibrated std).
 
@@ -329,6 +330,10 @@ def attach_quality(
         Warnings already raised (data checks, the method's own); the result checks are added and warned.
     progress : callable(done, total, phase), optional
         Called before each FRC render (raise from it to cancel); the halves report through `estimate_half`.
+    frc_before : dict, optional
+        The FRC of `locs` before the correction, shared by several estimates of the same data (``auto``'s
+        candidates): read from its key ``"nm"`` when there, else measured and stored there (it depends on
+        the data only; on the bundled beads each FRC takes ~1.6 s of a 12 s run).
     """
     n_frames = int(result.n_frames)
     lower_bound = False
@@ -369,7 +374,12 @@ def attach_quality(
             return lambda done, total: report(progress, offset + done, 2 * total, phase)
 
         report(progress, 0, 2 * FRC_STEPS, "error estimate: FRC before")
-        before = frc_nm(locs, checkpoint=frc_checkpoint(0, "error estimate: FRC before"))
+        if frc_before is not None and "nm" in frc_before:
+            before = frc_before["nm"]
+        else:
+            before = frc_nm(locs, checkpoint=frc_checkpoint(0, "error estimate: FRC before"))
+            if frc_before is not None:
+                frc_before["nm"] = before
         report(progress, FRC_STEPS, 2 * FRC_STEPS, "error estimate: FRC after")
         after = frc_nm(apply_drift(locs, result, extrapolate="hold"),
                         checkpoint=frc_checkpoint(FRC_STEPS, "error estimate: FRC after"))
