@@ -46,10 +46,11 @@ def test_sparse_tails_and_tiny_fields_are_not_outliers():
     assert not far_outliers(tiny, widths=1.0, min_width=MIN_CORE_WIDTH_NM).any()
 
 
-@pytest.mark.parametrize("n", [6, 7, 8, 999, 1000, 1001, 3001, 12_345])
-def test_the_core_is_numpys_quantiles_read_from_one_partial_sort(n):
-    """far_outliers reads both core ends from one np.partition: they must be np.quantile's 'higher' value
-    at q and its 'lower' value at 1 - q, so the mask is the definition's (checked with wild rows and NaN)."""
+@pytest.mark.parametrize("n", [6, 7, 8, 999, 1000, 1001, 3001, 12_345, 60_001, 400_000])
+def test_the_core_is_numpys_quantiles(n):
+    """far_outliers reads both core ends as order statistics (from a sample's bounds beyond 50,000
+    values): they must be np.quantile's 'higher' value at q and its 'lower' value at 1 - q, so the mask is
+    the definition's (checked with wild rows and NaN)."""
     from smlm_drift.extent import CORE_QUANTILE
 
     rng = np.random.default_rng(n)
@@ -66,6 +67,31 @@ def test_the_core_is_numpys_quantiles_read_from_one_partial_sort(n):
     got = far_outliers(values, widths=1.0, min_width=50.0)
     np.testing.assert_array_equal(got, expected)
     assert not got[~np.isfinite(values)].any()
+
+
+def _order_statistics_cases():
+    rng = np.random.default_rng(5)
+    n = 200_003
+    sampled_lowest = rng.uniform(0, 1, n)
+    sampled_lowest[::64][:100] = -1e9 - np.arange(100)  # the sample's bounds miss the ends: all sorted
+    yield "uniform", rng.uniform(0, 2e4, n)
+    yield "sorted frames", np.sort(rng.integers(0, 30_000, n)).astype(float)
+    yield "reversed", np.sort(rng.normal(0, 1, n))[::-1].copy()
+    yield "few distinct values", rng.integers(0, 4, n).astype(float)
+    yield "all equal", np.full(n, 7.0)
+    yield "wild rows", np.concatenate([rng.normal(0, 100, n), rng.normal(0, 1, 500) * 1e9])
+    yield "sample misses the ends", sampled_lowest
+
+
+@pytest.mark.parametrize(("case", "values"), list(_order_statistics_cases()))
+@pytest.mark.parametrize("fraction", [0.001, 0.05, 3e-5])
+def test_order_statistics_are_numpys_partition(case, values, fraction):
+    from smlm_drift.extent import _order_statistics
+
+    n = values.size
+    low_at, high_at = int(np.ceil((n - 1) * fraction)), int(np.floor((n - 1) * (1.0 - fraction)))
+    core = np.partition(values, [low_at, high_at])
+    assert _order_statistics(values, low_at, high_at) == (float(core[low_at]), float(core[high_at]))
 
 
 def test_few_points_have_no_outliers():

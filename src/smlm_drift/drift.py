@@ -11,15 +11,17 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from types import MappingProxyType
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import numpy.typing as npt
-import pandas as pd
 
 from smlm_drift.errors import DriftCoverageError
 from smlm_drift.quality import DriftQuality
 from smlm_drift.table import LocalizationTable
+
+if TYPE_CHECKING:  # pandas loads when a data frame is made
+    import pandas as pd
 
 __all__ = ["DriftResult", "Diagnostics", "apply_drift", "read_drift_csv"]
 
@@ -179,6 +181,8 @@ class DriftResult:
     def to_dataframe(self, *, frame_origin: int | None = None) -> pd.DataFrame:
         """Table with ``frame`` (in the file's numbering), ``x_nm``, ``y_nm``[, ``z_nm``]
         and, when available, ``x_std_nm``, ``y_std_nm``[, ``z_std_nm``]."""
+        import pandas as pd
+
         origin = self.frame_origin if frame_origin is None else frame_origin
         data: dict[str, np.ndarray] = {"frame": self.frames + origin}
         for j, name in enumerate(self.axes):

@@ -49,6 +49,13 @@ MIN_CORE_SPAN_FRAMES = 10_000
 MAX_FRAME_SPAN = 10_000_000
 #: Fewer values than this have no meaningful core: nothing is an outlier.
 MIN_VALUES = 5
+#: More values than this: the core's ends are looked for only among the values beyond bounds read from
+#: every ``_SAMPLE_STRIDE``-th value (the same ends; a partial sort of all 0.9 M positions took 8-16 ms, three
+#: times for every table read).
+_SAMPLE_ABOVE = 50_000
+_SAMPLE_STRIDE = 64
+#: Ranks of slack in the sample, so that its bounds hold the ends sought.
+_SAMPLE_SLACK = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,9 +89,9 @@ def far_outliers(values: npt.ArrayLike, *, widths: float, min_width: float) -> n
     """Mask of the values more than `widths` core widths outside the core ``[q, 1 - q]``.
 
     The core's ends are actual values (no interpolation towards an outlier): those of
-    ``np.quantile(..., method="higher")`` at ``q`` and ``method="lower"`` at ``1 - q``, read from one
-    partial sort; its width is at least `min_width`.  Non-finite values are never flagged (the readers
-    handle those).
+    ``np.quantile(..., method="higher")`` at ``q`` and ``method="lower"`` at ``1 - q``, read as order
+    statistics (:func:`_order_statistics`); its width is at least `min_width`.  Non-finite values are
+    never flagged (the readers handle those).
     """
     values = np.asarray(values, dtype=float)
     finite = np.isfinite(values)
@@ -95,12 +102,35 @@ def far_outliers(values: npt.ArrayLike, *, widths: float, min_width: float) -> n
     q = max(CORE_QUANTILE, min(0.05, 3.0 / n))
     # numpy's indices for the two methods (numpy/lib/_function_base_impl.py, `_QuantileMethods`)
     low_at, high_at = int(np.ceil((n - 1) * q)), int(np.floor((n - 1) * (1.0 - q)))
-    core = np.partition(values if all_finite else values[finite], [low_at, high_at])
-    lo, hi = float(core[low_at]), float(core[high_at])
-    del core
+    lo, hi = _order_statistics(values if all_finite else values[finite], low_at, high_at)
     reach = widths * max(hi - lo, min_width)
     out = (values < lo - reach) | (values > hi + reach)
     return out if all_finite else out & finite
+
+
+def _order_statistics(values: np.ndarray, low_at: int, high_at: int) -> tuple[float, float]:
+    """The `low_at`-th and `high_at`-th smallest of the 1-D `values` (0-based; ``np.partition``'s).
+
+    Ranks near the ends of many values (the core of :func:`far_outliers`) are read from the few values
+    at or beyond bounds taken from a regular sample: all that lie below the `low_at`-th smallest are
+    below its bound, so it is the `low_at`-th smallest of those (and likewise at the top).  When a bound
+    does not hold enough values, all of them are partially sorted.
+    """
+    n = values.size
+    if n > _SAMPLE_ABOVE and low_at < n // 4 and high_at > n - n // 4:
+        sample = values[::_SAMPLE_STRIDE]
+        m = sample.size
+        low_rank = min(low_at // _SAMPLE_STRIDE + _SAMPLE_SLACK, m - 1)
+        high_rank = max(m - 1 - (n - 1 - high_at) // _SAMPLE_STRIDE - _SAMPLE_SLACK, 0)
+        bounds = np.partition(sample, [low_rank, high_rank])
+        below = values[values <= bounds[low_rank]]  # every value up to the low_at-th smallest, if enough
+        above = values[values >= bounds[high_rank]]
+        high_in_above = high_at - (n - above.size)  # its rank among `above`, if they hold it
+        if below.size > low_at and high_in_above >= 0:
+            return (float(np.partition(below, low_at)[low_at]),
+                    float(np.partition(above, high_in_above)[high_in_above]))
+    core = np.partition(values, [low_at, high_at])
+    return float(core[low_at]), float(core[high_at])
 
 
 def robust_extent_nm(positions_nm: npt.ArrayLike) -> RobustExtent:
@@ -119,16 +149,21 @@ def robust_extent_nm(positions_nm: npt.ArrayLike) -> RobustExtent:
     xy = np.asarray(positions_nm, dtype=float)
     if xy.ndim != 2:
         raise ValueError(f"positions_nm must have shape (n_locs, n_axes), got {xy.shape}")
-    inside = np.ones(len(xy), dtype=bool)
-    for j in range(xy.shape[1]):
-        inside &= ~far_outliers(xy[:, j], widths=FAR_POSITION_WIDTHS, min_width=MIN_CORE_WIDTH_NM)
+    return _extent_of_axes([xy[:, j] for j in range(xy.shape[1])], len(xy))
+
+
+def _extent_of_axes(axes: list[np.ndarray], n: int) -> RobustExtent:
+    """:func:`robust_extent_nm` of the positions given one axis (float array of length `n`) at a time."""
+    inside = np.ones(n, dtype=bool)
+    for values in axes:
+        inside &= ~far_outliers(values, widths=FAR_POSITION_WIDTHS, min_width=MIN_CORE_WIDTH_NM)
     if not inside.any():
-        zeros = np.zeros(xy.shape[1])
+        zeros = np.zeros(len(axes))
         return RobustExtent(lo_nm=zeros, hi_nm=zeros.copy(), inside=inside)
     # per axis, and without a copy when nothing is left out (a row-major copy of the kept rows made the
     # reductions ~10x slower on 9 M localizations)
     every = bool(inside.all())
-    columns = [xy[:, j] if every else xy[:, j][inside] for j in range(xy.shape[1])]
+    columns = [values if every else values[inside] for values in axes]
     return RobustExtent(lo_nm=np.array([c.min() for c in columns]), hi_nm=np.array([c.max() for c in columns]),
                         inside=inside)
 
@@ -138,10 +173,11 @@ _TABLE_EXTENTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def table_extent_nm(locs: LocalizationTable) -> RobustExtent:
-    """:func:`robust_extent_nm` of a table's (x, y) positions, computed once per table."""
+    """:func:`robust_extent_nm` of a table's (x, y) positions, computed once per table (from its x and y
+    arrays, without stacking them)."""
     extent = _TABLE_EXTENTS.get(locs)
     if extent is None:
-        extent = _TABLE_EXTENTS[locs] = robust_extent_nm(locs.positions_nm(("x", "y")))
+        extent = _TABLE_EXTENTS[locs] = _extent_of_axes([locs.x_nm, locs.y_nm], len(locs))
     return extent
 
 

@@ -12,11 +12,13 @@ import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
-import pandas as pd
+
+if TYPE_CHECKING:  # pandas loads when a table becomes a data frame, not with every table
+    import pandas as pd
 
 __all__ = ["LocalizationTable", "ROLES"]
 
@@ -29,6 +31,20 @@ MAX_FRAME_NUMBER = 2.0**53
 def _frozen(array: npt.ArrayLike, dtype: Any = None) -> np.ndarray:
     out = np.array(array, dtype=dtype, copy=True)
     out.setflags(write=False)
+    return out
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """`array`, made here and referenced nowhere else, frozen without a copy."""
+    array.setflags(write=False)
+    return array
+
+
+def _in_nm(values: np.ndarray, scale: float) -> np.ndarray:
+    """``values.astype(float) * scale`` as a new array, in one copy (a factor of 1 changes no float)."""
+    out = values.astype(float)
+    if scale != 1.0:
+        out *= scale
     return out
 
 
@@ -172,13 +188,14 @@ class LocalizationTable:
     def _derive(self) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {}
         frame = self.columns[self.roles["frame"]]
-        out["frame"] = _frozen(_as_frames(frame, self.roles["frame"]) - int(self.frame_origin), np.int64)
+        # each array made here is new: frozen without a copy
+        out["frame"] = _read_only(_as_frames(frame, self.roles["frame"]) - int(self.frame_origin))  # int64
         for role in ("x", "y", "z"):
             if role in self.roles:
-                out[role] = _frozen(self.columns[self.roles[role]].astype(float) * self.scale_to_nm.get(role, 1.0))
+                out[role] = _read_only(_in_nm(self.columns[self.roles[role]], self.scale_to_nm.get(role, 1.0)))
         if "uncertainty" in self.roles:
-            raw = self.columns[self.roles["uncertainty"]].astype(float)
-            out["uncertainty"] = _frozen(raw * self.scale_to_nm.get("uncertainty", 1.0))
+            raw = self.columns[self.roles["uncertainty"]]
+            out["uncertainty"] = _read_only(_in_nm(raw, self.scale_to_nm.get("uncertainty", 1.0)))
         elif self.uncertainty_from:
             parts = [self.columns[c].astype(float) for c in self.uncertainty_from]
             rms = np.sqrt(np.mean(np.square(parts), axis=0))
@@ -290,6 +307,8 @@ class LocalizationTable:
     def to_dataframe(self) -> pd.DataFrame:
         """Canonical columns (``frame`` 0-based, ``x_nm``, ``y_nm``[, ``z_nm``,
         ``uncertainty_nm``]) followed by every other file column."""
+        import pandas as pd
+
         data: dict[str, np.ndarray] = {"frame": self.frame, "x_nm": self.x_nm, "y_nm": self.y_nm}
         if self.has_z:
             data["z_nm"] = self.z_nm

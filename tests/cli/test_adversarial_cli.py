@@ -212,6 +212,22 @@ def test_the_entry_point_loads_no_numerical_stack_before_main():
     assert proc.stdout.strip() == "[]"
 
 
+def test_the_parser_and_the_help_load_no_pandas_scipy_or_estimator():
+    # building the parser imported pandas (with the readers, 0.2-0.3 s) and the estimators (to list their
+    # options, 0.3 s) on every start-up; they now load when a command runs, and only what it runs
+    code = ("import sys, contextlib, io; from smlm_drift.cli.main import build_parser, main\n"
+            "build_parser().parse_known_args(['estimate', 'x.csv', '-o', 'd.csv', '--method', 'rcc'])\n"
+            "with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
+            "    main(['--help'])\n"
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'pandas', 'scipy', 'numba', 'h5py', 'yaml', "
+            "'pyarrow'}), sorted(m for m in sys.modules if m.startswith(('smlm_drift.estimators.xcorr', "
+            "'smlm_drift.estimators.smss', 'smlm_drift.estimators.plss', 'smlm_drift.estimators.auto', "
+            "'smlm_drift.io._common', 'smlm_drift.io.thunderstorm', 'smlm_drift.io.picasso', "
+            "'smlm_drift.io.text_tables'))))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert proc.stdout.strip() == "[] []", proc.stderr
+
+
 class _Terminal(io.StringIO):
     def isatty(self):
         return True

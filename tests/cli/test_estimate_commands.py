@@ -132,13 +132,15 @@ def test_a_stage_bump_is_named_in_the_file_numbering(tmp_path, capsys):
 
 def test_rcc_from_the_command_line_loads_only_what_it_runs(sim_files, tmp_path):
     # the start-up of `estimate --method rcc` imported every estimator and numba (0.5 s of the 0.9 M
-    # DNA-PAINT run's ~4 s); the state-space families and compiled code now load only when they run
+    # DNA-PAINT run's ~4 s); the state-space families and compiled code now load only when they run, and so
+    # do the HDF5 and YAML libraries of other formats
     _, paths = sim_files
     code = ("import sys; from smlm_drift.cli.main import main; "
             f"rc = main(['estimate', {str(paths['locs'])!r}, '-o', {str(tmp_path / 'd.csv')!r}, '--method', 'rcc', "
             "'--quiet']); "
             "print(rc, sorted(m for m in ('numba', 'smlm_drift.estimators.plss', 'smlm_drift.estimators.smss', "
-            "'smlm_drift.estimators.auto') if m in sys.modules))")
+            "'smlm_drift.estimators.auto', 'h5py', 'yaml') "
+            "if m in sys.modules))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert proc.stdout.strip() == "0 []", proc.stderr
 

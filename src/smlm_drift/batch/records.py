@@ -8,11 +8,12 @@ import json
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
-
-import pandas as pd
+from typing import TYPE_CHECKING, Any, Literal
 
 from smlm_drift.batch.inputs import OutputPlan
+
+if TYPE_CHECKING:  # pandas loads when a data frame is made
+    import pandas as pd
 
 __all__ = [
     "BatchRecord",
@@ -79,6 +80,8 @@ class BatchRecord:
 
 def records_to_dataframe(records: Iterable[BatchRecord]) -> pd.DataFrame:
     """The records as a table with the columns of ``batch_report.csv`` (``REPORT_COLUMNS``)."""
+    import pandas as pd
+
     rows = [dataclasses.asdict(r) for r in records]
     frame = pd.DataFrame(rows, columns=list(REPORT_COLUMNS))
     return frame.astype({"n_localizations": "Int64", "seconds": "float64", "rmse_estimate_nm": "float64"})

@@ -2,32 +2,21 @@
 
 ``read_localizations`` detects the format from the extension and the header;
 ``write_localizations`` picks the writer from the output extension.
+
+The readers and writers (and pandas, h5py and yaml with them) are imported when a
+file is read or written, so that the format names (``READ_FORMATS``, ``WRITE_FORMATS``)
+are at hand for a command line's options without them.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 from collections.abc import Mapping
-from typing import Literal
+from typing import Any, Literal
 
 from smlm_drift.errors import LocalizationFileError, OverwriteError
-from smlm_drift.io._common import check_readable, check_scale_nm, read_first_line
 from smlm_drift.io._outputs import check_not_source
-from smlm_drift.io.decode import read_decode
-from smlm_drift.io.picasso import read_picasso, write_picasso
-from smlm_drift.io.smap import read_smap
-from smlm_drift.io.smlm_zip import read_smlm_zip
-from smlm_drift.io.text_tables import (
-    LAYOUTS,
-    detect_layout,
-    read_rapidstorm,
-    read_text_table,
-)
-from smlm_drift.io.thunderstorm import (
-    looks_like_thunderstorm,
-    read_thunderstorm,
-    write_thunderstorm,
-)
 from smlm_drift.table import LocalizationTable
 
 __all__ = [
@@ -58,6 +47,32 @@ WRITE_FORMATS: dict[str, tuple[str, ...]] = {
     "thunderstorm": (".csv",),
     "picasso": (".hdf5", ".h5"),
 }
+
+#: name -> module of the helpers and readers importable from here, imported on first use
+_LAZY = {
+    "check_readable": "_common",
+    "check_scale_nm": "_common",
+    "read_first_line": "_common",
+    "read_decode": "decode",
+    "read_picasso": "picasso",
+    "write_picasso": "picasso",
+    "read_smap": "smap",
+    "read_smlm_zip": "smlm_zip",
+    "LAYOUTS": "text_tables",
+    "detect_layout": "text_tables",
+    "read_rapidstorm": "text_tables",
+    "read_text_table": "text_tables",
+    "looks_like_thunderstorm": "thunderstorm",
+    "read_thunderstorm": "thunderstorm",
+    "write_thunderstorm": "thunderstorm",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 FormatName = Literal["auto", "thunderstorm", "picasso", "smap", "decode", "epfl", "nanoimager", "elyra", "rapidstorm",
                      "napari-points", "smlm", "csv"]
@@ -91,6 +106,10 @@ def detect_format(path: str | os.PathLike) -> str:
     LocalizationFileError
         When the file matches no supported format (the message lists them).
     """
+    from smlm_drift.io._common import check_readable, read_first_line
+    from smlm_drift.io.text_tables import detect_layout
+    from smlm_drift.io.thunderstorm import looks_like_thunderstorm
+
     path = check_readable(path)
     ext = os.path.splitext(path)[1].lower()
     if os.path.getsize(path) == 0:
@@ -179,22 +198,36 @@ def read_localizations(
     LocalizationFileError
         Unknown format, missing columns, non-numeric cells, invalid values.
     """
+    from smlm_drift.io._common import check_readable, check_scale_nm
+
     path = check_readable(path)
     if pixel_size_nm is not None:
         check_scale_nm(pixel_size_nm, name="pixel_size_nm (--pixel-size-nm)")
     kind = detect_format(path) if format == "auto" else format
     if kind == "thunderstorm":
+        from smlm_drift.io.thunderstorm import read_thunderstorm
+
         return read_thunderstorm(
             path, pixel_size_nm=pixel_size_nm, drop_invalid=drop_invalid, missing_frames=missing_frames
         )
     if kind == "picasso":
+        from smlm_drift.io.picasso import read_picasso
+
         return read_picasso(path, pixel_size_nm=pixel_size_nm, drop_invalid=drop_invalid)
     if kind == "smap":
+        from smlm_drift.io.smap import read_smap
+
         return read_smap(path, drop_invalid=drop_invalid)
     if kind == "decode":
+        from smlm_drift.io.decode import read_decode
+
         return read_decode(path, pixel_size_nm=pixel_size_nm, drop_invalid=drop_invalid)
     if kind == "smlm":
+        from smlm_drift.io.smlm_zip import read_smlm_zip
+
         return read_smlm_zip(path, drop_invalid=drop_invalid)
+    from smlm_drift.io.text_tables import LAYOUTS, read_rapidstorm, read_text_table
+
     if kind == "rapidstorm":
         return read_rapidstorm(path, pixel_size_nm=pixel_size_nm, drop_invalid=drop_invalid)
     if kind in LAYOUTS:
@@ -254,7 +287,8 @@ def write_localizations(
     kind = output_format(path) if format == "auto" else format
     if kind not in WRITE_FORMATS:
         raise ValueError(f"format must be 'auto' or one of {list(WRITE_FORMATS)}, got {format!r}")
-    from smlm_drift.io.picasso import yaml_path_for
+    from smlm_drift.io.picasso import write_picasso, yaml_path_for
+    from smlm_drift.io.thunderstorm import write_thunderstorm
 
     sources = [locs.source_path] if locs.source_path else []
     if locs.source_format == "picasso" and locs.source_path:

@@ -44,6 +44,16 @@ _BINARY_FORMATS = ("picasso", "smap", "decode", "smlm")
 _TEXT_HEADER_LINES = 1
 
 
+def _finite_in_nm(values: np.ndarray, scale: float) -> np.ndarray:
+    """``np.isfinite(values.astype(float) * scale)``, without the copies where they change nothing: whole
+    numbers are finite floats, and a factor of 1 keeps every float as it is."""
+    if scale == 1.0 and values.dtype.kind in "iub":
+        return np.ones(values.shape, dtype=bool)
+    if scale == 1.0 and values.dtype.kind == "f":
+        return np.isfinite(values)
+    return np.isfinite(values.astype(float) * scale)
+
+
 def _drop(columns: dict[str, np.ndarray], bad: np.ndarray) -> dict[str, np.ndarray]:
     return {k: v[~bad] for k, v in columns.items()}
 
@@ -93,14 +103,17 @@ def _frame_checks(
     renumber_hint: str | None, drop_invalid: bool,
 ) -> dict[str, np.ndarray]:
     frame = columns[frame_name].astype(float)
-    rounded = np.rint(frame)
-    fractional = rounded != frame
-    if fractional.any():
-        row = int(np.flatnonzero(fractional)[0])
-        raise LocalizationFileError(
-            f"{path!r}: frame column {frame_name!r} must hold whole numbers, got {float(frame[row])!r} at data row "
-            f"{row + 1}; is {frame_name!r} the frame number?"
-        )
+    if columns[frame_name].dtype.kind in "iub":  # whole numbers: as floats they round to themselves
+        rounded = frame
+    else:
+        rounded = np.rint(frame)
+        fractional = rounded != frame
+        if fractional.any():
+            row = int(np.flatnonzero(fractional)[0])
+            raise LocalizationFileError(
+                f"{path!r}: frame column {frame_name!r} must hold whole numbers, got {float(frame[row])!r} at data "
+                f"row {row + 1}; is {frame_name!r} the frame number?"
+            )
     fix = renumber_hint or "fix or remove those rows"
     below = rounded < frame_origin
     if below.any():
@@ -173,9 +186,13 @@ def finish_table(
     _check_scales(scale_to_nm, roles, path)
     pos_roles = [r for r in ("x", "y", "z") if r in roles]
     frame_name = roles["frame"]
+    # one column at a time: a row-major stack of the positions, reduced along its rows, took 20-80 ms of
+    # 0.9 M rows, this 2-3 ms
     with np.errstate(over="ignore", invalid="ignore"):
-        pos_nm = np.column_stack([columns[roles[r]].astype(float) * scale_to_nm.get(r, 1.0) for r in pos_roles])
-    bad = ~np.all(np.isfinite(pos_nm), axis=1) | ~np.isfinite(columns[frame_name].astype(float))
+        finite = [_finite_in_nm(columns[roles[r]], scale_to_nm.get(r, 1.0)) for r in pos_roles]
+    bad = ~_finite_in_nm(columns[frame_name], 1.0)
+    for column_finite in finite:
+        bad |= ~column_finite
     columns = _invalid_rows(
         columns, bad, path=path, source_format=source_format, drop_invalid=drop_invalid,
         what="have missing, NaN or infinite positions or frames (also once converted to nm)", fix=_DROP_HINT,
@@ -228,10 +245,9 @@ def warn_implausible_units(locs: LocalizationTable, *, path: str) -> None:
     """
     if len(locs) < 3:
         return
-    xy = locs.positions_nm(("x", "y"))
     extent = table_extent_nm(locs)  # computed once per table: the estimators read it again
     if extent.n_outside:
-        rows = describe_outliers(~extent.inside, xy, names=("x", "y"), unit="nm")
+        rows = describe_outliers(~extent.inside, locs.positions_nm(("x", "y")), names=("x", "y"), unit="nm")
         warnings.warn(
             f"{path!r}: {extent.n_outside:,} localizations lie far outside the field of the others "
             f"(x {extent.lo_nm[0]:.4g}..{extent.hi_nm[0]:.4g}, y {extent.lo_nm[1]:.4g}..{extent.hi_nm[1]:.4g} nm): "
@@ -239,7 +255,8 @@ def warn_implausible_units(locs: LocalizationTable, *, path: str) -> None:
             stacklevel=4,
         )
     field = float(np.max(extent.size_nm))
-    sample = np.sort(locs.x_nm[extent.inside][:10_000])
+    inside_x = locs.x_nm if not extent.n_outside else locs.x_nm[extent.inside]
+    sample = np.sort(inside_x[:10_000])
     reasons = []
     if len(sample) > 2 and float(np.median(np.diff(sample))) < _FINE_SPACING_NM:
         reasons.append("neighbouring positions under 0.01 nm apart")

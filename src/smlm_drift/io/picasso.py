@@ -6,14 +6,11 @@ import math
 import os
 from typing import Any
 
-import h5py
 import numpy as np
-import yaml
 
 from smlm_drift.errors import LocalizationFileError
 from smlm_drift.io._atomic import atomic_pair
 from smlm_drift.io._common import check_scale_nm
-from smlm_drift.io._hdf5 import read_datasets
 from smlm_drift.io._validate import finish_table
 from smlm_drift.table import LocalizationTable
 
@@ -31,6 +28,8 @@ def yaml_path_for(path: str | os.PathLike) -> str:
 
 def read_picasso_yaml(path: str) -> list[dict[str, Any]]:
     """All documents of a Picasso YAML file (a list of dicts), read with the safe loader."""
+    import yaml
+
     size = os.path.getsize(path)
     if size > MAX_YAML_BYTES:
         raise LocalizationFileError(
@@ -76,6 +75,10 @@ def read_picasso(
     drop_invalid : bool
         Drop rows with NaN/inf positions instead of raising.
     """
+    import h5py
+
+    from smlm_drift.io._hdf5 import read_datasets
+
     path = os.fspath(path)
     try:
         with h5py.File(path, "r") as fh:
@@ -182,6 +185,9 @@ def write_picasso(
     written to temporaries and renamed together, the YAML last; if that fails
     the old ``.hdf5`` is restored (see :func:`smlm_drift.io._atomic.atomic_pair`).
     """
+    import h5py
+    import yaml
+
     path = os.fspath(path)
     pixel_size_nm = pixel_size_nm or locs.pixel_size_nm
     if pixel_size_nm is None:

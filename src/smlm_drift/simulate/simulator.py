@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import numpy.typing as npt
-import pandas as pd
 
 from smlm_drift.drift import DriftResult
 from smlm_drift.estimators.common.z_precision import Z_UNCERTAINTY_COLUMN
@@ -23,6 +22,9 @@ from smlm_drift.simulate.blinking import blink
 from smlm_drift.simulate.presets import preset_parameters
 from smlm_drift.simulate.truth import SimulationTruth
 from smlm_drift.table import LocalizationTable
+
+if TYPE_CHECKING:  # pandas loads when a data frame is made
+    import pandas as pd
 
 __all__ = ["Simulation", "simulate", "simulate_preset", "simulation_paths"]
 
@@ -60,6 +62,8 @@ class Simulation:
 
         Returns the paths written, by kind.
         """
+        import pandas as pd
+
         from smlm_drift.io import write_localizations
         from smlm_drift.io._atomic import atomic_path
 

@@ -9,6 +9,7 @@ nothing is written.  Checkpoints cost a function call; they sit in every loop th
 from __future__ import annotations
 
 import inspect
+import weakref
 from collections.abc import Callable
 from typing import Any
 
@@ -18,7 +19,25 @@ __all__ = ["Progress", "report", "prefixed"]
 Progress = Callable[..., Any] | None
 
 
+#: Whether each callback takes the phase, read from its signature once per callback (``inspect.signature``,
+#: 15-30 us, ran at each of the hundreds of checkpoints of an estimate).
+_TAKES_PHASE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def _takes_phase(callback: Callable[..., Any]) -> bool:
+    try:
+        return _TAKES_PHASE[callback]
+    except (KeyError, TypeError):  # not seen yet, or not weakly referable / not hashable
+        pass
+    takes = _signature_takes_phase(callback)
+    try:
+        _TAKES_PHASE[callback] = takes
+    except TypeError:  # read again at the next checkpoint
+        pass
+    return takes
+
+
+def _signature_takes_phase(callback: Callable[..., Any]) -> bool:
     try:
         parameters = list(inspect.signature(callback).parameters.values())
     except (TypeError, ValueError):
