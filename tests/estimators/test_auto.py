@@ -1,6 +1,7 @@
 """``auto`` picks the method the benchmarks favour for the kind of data."""
 
 import numpy as np
+import pytest
 
 from smlm_drift import LocalizationTable
 from smlm_drift.estimators.auto import SPLIT_HALF_WEIGHT, estimated_on_time_frames, resolve_auto
@@ -71,6 +72,28 @@ def test_smss_bayes_must_beat_plss_tracks_clearly():
     assert name == "smss-bayes" and "plss-tracks returned no drift" in reason
     assert pick_by_split_half({"plss-tracks": 0.0, "smss-bayes": 0.0}, no_drift=["plss-tracks", "smss-bayes"])[0] \
         == "plss-tracks"  # none measured: the first, the on-time rule's choice
+
+
+#: The on-time measured on a sample of frame pairs against all of them (relative; measured 0.9 % on the
+#: dna-paint preset, 0.03 % on storm).
+ON_TIME_SAMPLE_TOL = 0.05
+
+
+@pytest.mark.parametrize("on_time", [1.5, 5.0])
+def test_a_large_tables_on_time_is_measured_on_a_sample_of_frame_pairs(monkeypatch, on_time):
+    import smlm_drift.estimators.auto as auto
+
+    sim = simulate(n_frames=3000, locs_per_frame=10, on_time_frames=on_time, drift="none", rng=6)
+    full = estimated_on_time_frames(sim.locs)
+    calls = []
+    link_frames = auto.link_frames
+    monkeypatch.setattr(auto, "link_frames", lambda xy, frames, **kw: calls.append(len(frames)) or
+                        link_frames(xy, frames, **kw))
+    monkeypatch.setattr(auto, "ON_TIME_SAMPLE_LOCS", len(sim.locs) // 5)
+    sampled = estimated_on_time_frames(sim.locs)
+    assert calls and calls[0] < 0.3 * len(sim.locs)  # every 10th frame and the one after it
+    assert sampled == pytest.approx(full, rel=ON_TIME_SAMPLE_TOL)
+    assert abs(sampled - on_time) < 0.35 * on_time
 
 
 def test_explain_auto_gives_the_measured_on_time():

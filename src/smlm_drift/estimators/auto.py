@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Collection
 
+import numpy as np
+
 from smlm_drift.estimators.common.defaults import median_uncertainty_nm
 from smlm_drift.estimators.common.linking import default_link_radius_nm, link_frames
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["resolve_auto", "explain_auto", "auto_candidates", "pick_by_split_half", "estimated_on_time_frames",
-           "AUTO_TRACKS_ON_TIME_FRAMES", "AUTO_SMSS_BAYES_MAX_LOCS", "SPLIT_HALF_WEIGHT",
+           "AUTO_TRACKS_ON_TIME_FRAMES", "AUTO_SMSS_BAYES_MAX_LOCS", "SPLIT_HALF_WEIGHT", "ON_TIME_SAMPLE_LOCS",
            "weighed_error"]
 
 #: Mean on-time (frames) from which tracks carry the most information (DNA-PAINT, beads): plss-tracks.
@@ -29,15 +31,33 @@ ON_TIME_STEP_NM = 5.0
 SPLIT_HALF_WEIGHT = {"smss-bayes": 1.0 / 0.9}
 
 
+#: Tables larger than this measure the on-time on a sample of frame pairs of about this many localizations.
+ON_TIME_SAMPLE_LOCS = 200_000
+
+
 def estimated_on_time_frames(locs: LocalizationTable) -> float:
     """Mean on-time (frames) from the fraction ``f`` of localizations linked to the next frame: for
-    geometric on-times, ``1 / (1 - f)``."""
+    geometric on-times, ``1 / (1 - f)``.
+
+    Above ``ON_TIME_SAMPLE_LOCS`` localizations ``f`` is measured on every ``m``-th frame and the frame after
+    it (``m >= 3``, so that the pairs do not chain; about ``ON_TIME_SAMPLE_LOCS`` localizations): the links
+    from frames ``k`` to ``k + 1`` per localization in frames ``k``, the same fraction in expectation.  On the
+    dna-paint preset (0.9 M localizations) linking all of them took ~0.3-0.5 s of auto's ~2 s.
+    """
     if len(locs) < 2:
         return 1.0
     radius = default_link_radius_nm(sigma_nm=median_uncertainty_nm(locs), step_nm=ON_TIME_STEP_NM)
-    links = link_frames(locs.positions_nm(("x", "y")), locs.frame, link_radius_nm=radius)
-    linked = min(len(links) / len(locs), 0.999)
-    return 1.0 / (1.0 - linked)
+    frame, positions = locs.frame, locs.positions_nm(("x", "y"))
+    stride = int(np.ceil(2 * len(locs) / ON_TIME_SAMPLE_LOCS))
+    if stride < 3:
+        links = link_frames(positions, frame, link_radius_nm=radius)
+        linked = len(links) / len(locs)
+    else:
+        start = frame % stride == 0
+        sample = np.flatnonzero(start | (frame % stride == 1))
+        links = link_frames(positions[sample], frame[sample], link_radius_nm=radius)
+        linked = len(links) / max(int(np.count_nonzero(start)), 1)
+    return 1.0 / (1.0 - min(linked, 0.999))
 
 
 def explain_auto(locs: LocalizationTable) -> tuple[str, str]:
