@@ -56,7 +56,9 @@ def test_points_hidden_by_default_are_not_shown_by_a_view_unless_the_user_showed
 def test_frc_text_words():
     assert frc_text(None, None) == "FRC resolution: before …, after …"
     assert frc_text(FrcResolution(math.nan, 10.0), FrcResolution(41.26, 10.0)) == (
-        "FRC resolution: before not defined (above the 1/7 threshold down to 10 nm), after 41.3 nm")
+        "FRC resolution: before not measurable, after 41.3 nm\n"
+        "Not measurable: the FRC curve never drops below 1/7 down to 10 nm (too few or too sparse localizations, "
+        "such as beads or fiducials, or finer than the FRC renders resolve).")
 
 
 def _frc(nm, finest_nm=10.0):
@@ -82,3 +84,17 @@ def test_no_warning_when_the_frc_did_not_get_worse(before, after):
 
 def test_sharper_than_resolved_before_and_a_resolution_after_is_worse():
     assert "worse" in frc_warning(_frc(math.nan), _frc(60.0))
+
+
+def test_side_by_side_text_of_an_unmeasurable_frc_is_plain_and_fits():
+    """The bead sample's FRC (the curve never below 1/7): said in plain words, in lines short enough for the
+    canvas (one line of both was cut off at its right edge)."""
+    from smlm_drift._napari.before_after import OVERLAY_COLUMNS
+
+    viewer, before, after, _ = _viewer()
+    beads = FrcResolution(math.nan, 30.0)
+    BeforeAfter(viewer).show("side by side", before=before, after=after, text=frc_text(beads, beads))
+    text = viewer.canvas.overlays.text.text
+    assert "not defined" not in text and "before not measurable, after not measurable" in text
+    assert "too few or too sparse localizations" in " ".join(text.split())
+    assert max(len(line) for line in text.splitlines()) <= OVERLAY_COLUMNS

@@ -71,5 +71,8 @@ def test_frc_resolution_is_the_metrics_curve_with_a_fixed_split(sim):
 
 
 def test_frc_text_when_the_curve_never_falls_below_the_threshold():
-    assert FrcResolution(nm=float("nan"), finest_nm=10.0).text == "not defined (above the 1/7 threshold down to 10 nm)"
+    undefined = FrcResolution(nm=float("nan"), finest_nm=10.0)
+    assert undefined.text == "not measurable"  # in plain words, with why
+    assert undefined.why.startswith("the FRC curve never drops below 1/7 down to 10 nm (too few or too sparse")
+    assert FrcResolution(nm=41.0, finest_nm=10.0).why == ""
     assert FrcResolution(nm=float("nan"), finest_nm=float("nan")).text.startswith("not computed (fewer than")

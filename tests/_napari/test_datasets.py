@@ -63,8 +63,12 @@ def test_2d_view_covers_every_z():
     viewer = ViewerModel()
     _add(viewer, table_layer_data(locs, name="3d"))
     assert project_all_z(viewer, locs)
-    point = viewer.dims.point[0]
-    assert point - viewer.dims.margin_left[0] <= -300 and point + viewer.dims.margin_right[0] >= 450
+    points = viewer.layers["3d"]
+    for z in (-300.0, 0.0, 450.0):  # wherever the z slider is dragged to, the slice covers every z
+        viewer.dims.set_point(0, z)
+        point = viewer.dims.point[0]
+        assert point - viewer.dims.margin_left[0] <= -300 and point + viewer.dims.margin_right[0] >= 450
+        assert len(points._view_data) == len(locs)
     assert not project_all_z(viewer, locs)  # already covered
 
 

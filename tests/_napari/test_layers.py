@@ -138,3 +138,23 @@ def test_points_of_a_large_table_open_hidden_behind_the_render():
     assert big["visible"] is False and big["metadata"][HIDDEN_POINTS_KEY]
     _, small, _ = points_layer_data(table(1000))
     assert small.get("visible", True) and HIDDEN_POINTS_KEY not in small["metadata"]
+
+
+def test_render_of_sparse_data_is_not_black():
+    """Beads in a large field (the bundled sample's case): every spot shows bright and whole, not its peak
+    alone; a dense render keeps the 99.5th percentile of its non-zero pixels."""
+    from smlm_drift import LocalizationTable
+
+    rng = np.random.default_rng(3)
+    beads = rng.uniform(0, 20_000, (20, 2))
+    xy = np.repeat(beads, 200, axis=0) + rng.normal(0, 5, (4000, 2))
+    locs = LocalizationTable.from_arrays(frame=np.tile(np.arange(200), 20), x_nm=xy[:, 0], y_nm=xy[:, 1],
+                                         uncertainty_nm=np.full(4000, 5.0))
+    image, kwargs, _ = render_layer_data(locs)
+    high = kwargs["contrast_limits"][1]
+    spots = image[image > 0.01 * image.max()]
+    assert np.mean(spots >= high / 2) >= 0.5  # most of each spot at half the colormap or brighter
+    dense = LocalizationTable.from_arrays(frame=np.arange(4000), x_nm=rng.uniform(0, 2000, 4000),
+                                          y_nm=rng.uniform(0, 2000, 4000), uncertainty_nm=np.full(4000, 10.0))
+    image, kwargs, _ = render_layer_data(dense)
+    assert kwargs["contrast_limits"][1] == pytest.approx(np.percentile(image[image > 0], 99.5))

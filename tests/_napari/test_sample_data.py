@@ -6,6 +6,7 @@ import sys
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from smlm_drift._napari.sample_data import BEADS_SAMPLE, beads_sample, sample_file
@@ -36,6 +37,9 @@ def test_samples_open_in_a_viewer(make_napari_viewer):
     viewer = make_napari_viewer()
     viewer.open_sample("napari-smlm-drift", "beads")
     assert [layer.name for layer in viewer.layers] == ["beads render", "beads"]
+    render = viewer.layers["beads render"]
+    spots = render.data[render.data > 0.01 * render.data.max()]
+    assert np.mean(spots >= render.contrast_limits[1] / 2) >= 0.5  # sparse beads not nearly black
     viewer.open_sample("napari-smlm-drift", "thesis")
     assert TRUTH_KEY in viewer.layers["thesis sim"].metadata
 

@@ -6,7 +6,7 @@ from widget_harness import open_file, press
 
 from smlm_drift import drift_rmse_nm
 from smlm_drift._widgets.compare_widget import COLUMNS, CompareMethodsWidget
-from smlm_drift.estimators import estimate_drift
+from smlm_drift.estimators import METHODS, estimate_drift
 
 
 @pytest.fixture
@@ -84,3 +84,69 @@ def test_cancel_compare_keeps_the_finished_rows(compare, qtbot, monkeypatch):
         release.set()
     qtbot.waitUntil(lambda: not widget.runner.alive, timeout=60_000)
     assert len(widget.rows) == 1 and widget.runner.cancels[-1].checkpoints_after_cancel == 1
+
+
+def _fake_estimates(monkeypatch, truth, *, wide="plss"):
+    """estimate_drift returning the truth plus a small error of its own per method at once, the method `wide`
+    with a ±223 nm std (PLSS on the thesis sample)."""
+    import numpy as np
+
+    import smlm_drift.estimators as estimators
+    from smlm_drift.drift import DriftResult
+
+    def fake(locs, *, method, progress, **options):
+        n = sorted(METHODS).index(method)
+        rng = np.random.default_rng(n)
+        drift = truth.drift_nm + rng.normal(0, 2 + n, truth.drift_nm.shape).cumsum(0) * 0.1
+        std = np.full_like(drift, 223.0 if method == wide else 3.0)
+        return DriftResult(frames=truth.frames, drift_nm=drift, axes=truth.axes, std_nm=std, method=method)
+
+    monkeypatch.setattr(estimators, "estimate_drift", fake)
+
+
+def test_compared_methods_are_drawn_alike_distinct_and_legible(compare, qtbot, monkeypatch, small_sim):
+    """Every method of the list drawn alike (no "current" one with its band and truth), each in a style of its
+    own; the y-range follows the traces and the truth, not a wide band; the RMSEs in a legend outside the
+    axes; no text cut at the plot's edge."""
+    import numpy as np
+    from matplotlib.text import Text
+
+    viewer, widget = compare
+    _fake_estimates(monkeypatch, small_sim.truth.drift)
+    methods = list(widget.checks)
+    assert len(methods) == 8
+    widget.set_checked(methods)
+    widget.with_frc.value = False
+    widget.native.resize(420, 1000)
+    widget.native.show()
+    qtbot.waitExposed(widget.native)
+    press(widget.compare_button)
+    qtbot.waitUntil(lambda: not widget.runner.alive, timeout=90_000)
+    assert len(widget.rows) == len(methods)
+    plot = widget.plot
+    plot.canvas.draw()
+    renderer = plot.canvas.get_renderer()
+    axes = plot.figure.axes
+    for ax in axes:
+        lines = ax.get_lines()
+        traces = [line for line in lines if line.get_linestyle() != "--"]
+        assert len(traces) == len(methods)  # one line per method on each axes, the truth once
+        assert len({(line.get_linewidth(), line.get_alpha()) for line in traces}) == 1  # drawn alike
+        assert len({(line.get_color(), str(line.get_linestyle())) for line in traces}) == len(methods)
+        values = np.concatenate([np.asarray(line.get_ydata(), float) for line in lines])
+        span = np.ptp(values)
+        low, high = ax.get_ylim()
+        # the range of the lines (traces and truth), not of PLSS's ±223 nm band
+        assert values.min() - 0.1 * span <= low <= values.min() and values.max() <= high <= values.max() + 0.1 * span
+    legend = plot.figure.legends[0] if plot.figure.legends else axes[0].get_legend()
+    box = legend.get_window_extent(renderer)
+    for ax in axes:  # the legend covers no axes
+        assert not box.overlaps(ax.get_window_extent(renderer))
+    texts = [t.get_text() for t in legend.get_texts()]
+    for row in widget.rows:  # each method's RMSE in its legend label
+        assert any(t.startswith(row[0]) and row[2] in t for t in texts), (row, texts)
+    figure_box = plot.figure.bbox
+    for text in plot.figure.findobj(Text):
+        if text.get_visible() and text.get_text().strip():
+            extent = text.get_window_extent(renderer)
+            assert extent.x0 >= figure_box.x0 - 1 and extent.x1 <= figure_box.x1 + 1, text.get_text()

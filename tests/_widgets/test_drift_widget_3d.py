@@ -35,8 +35,12 @@ def test_2d_view_projects_every_z_once_the_widget_looks_at_it(make_napari_viewer
     open_file(viewer, sim3d_file["locs"])
     drift_widget(viewer, qtbot)
     z = sim3d.locs.z_nm
-    point = viewer.dims.point[0]
-    assert point - viewer.dims.margin_left[0] <= z.min() and point + viewer.dims.margin_right[0] >= z.max()
+    points = viewer.layers[-1]
+    for where in (z.min(), z.max(), np.median(z)):  # dragging the z slider cuts nothing off
+        viewer.dims.set_point(0, where)
+        point = viewer.dims.point[0]
+        assert point - viewer.dims.margin_left[0] <= z.min() and point + viewer.dims.margin_right[0] >= z.max()
+        assert len(points._view_data) == len(z)
 
 
 def test_correct_z_control_drives_the_axial_estimate(make_napari_viewer, qtbot, sim3d_file, sim3d):

@@ -13,7 +13,8 @@ from typing import Any
 
 from smlm_drift._napari.layers import HIDDEN_POINTS_KEY
 
-__all__ = ["VIEWS", "BeforeAfter", "frc_text", "frc_warning", "FRC_WORSE_FRACTION"]
+__all__ = ["VIEWS", "BeforeAfter", "frc_text", "frc_warning", "FRC_WORSE_FRACTION", "OVERLAY_COLUMNS",
+           "overlay_lines"]
 
 #: View name -> words for the picker.
 VIEWS: dict[str, str] = {
@@ -25,11 +26,27 @@ VIEWS: dict[str, str] = {
 
 def frc_text(before: Any, after: Any) -> str:
     """``"FRC resolution: before 52.7 nm, after 41.3 nm"`` from two
-    :class:`~smlm_drift._napari.correction.FrcResolution` (``"…"`` for one still being computed)."""
+    :class:`~smlm_drift._napari.correction.FrcResolution` (``"…"`` for one still being computed); when either
+    is not measurable, a second line says why (once)."""
     def word(value: Any) -> str:
         return "…" if value is None else value.text
 
-    return f"FRC resolution: before {word(before)}, after {word(after)}"
+    text = f"FRC resolution: before {word(before)}, after {word(after)}"
+    why = next((value.why for value in (before, after) if value is not None and value.why), "")
+    return f"{text}\nNot measurable: {why}." if why else text
+
+
+#: Longest line (characters) of the canvas's text overlay: about 600 px at napari's default overlay font, so
+#: it fits the canvas of a 1600 px wide window with the docks open (820 px; one line of the FRC text of both
+#: views was cut off at its right edge).
+OVERLAY_COLUMNS = 60
+
+
+def overlay_lines(text: str, width: int = OVERLAY_COLUMNS) -> str:
+    """`text` wrapped to lines of at most `width` characters (its own line breaks kept)."""
+    import textwrap
+
+    return "\n".join(wrapped for line in text.splitlines() for wrapped in (textwrap.wrap(line, width) or [""]))
 
 
 #: An FRC resolution after the correction coarser than before by more than this fraction is a warning; smaller
@@ -100,7 +117,7 @@ class BeforeAfter:
             grid.stride = 1  # the original (lower in the layer list) on the left
             grid.enabled = True
             # two short lines from the top left: one centred line of both was cut off at both edges
-            overlay.text = f"before (left) | after (right)\n{text}".rstrip()
+            overlay.text = overlay_lines(f"before (left) | after (right)\n{text}".rstrip())
             overlay.position = "top_left"
             overlay.visible = True
             self.viewer.reset_view()
@@ -111,7 +128,7 @@ class BeforeAfter:
                     # but shown again only if the user had shown them
                     hidden_by_default = layer.metadata.get(HIDDEN_POINTS_KEY, False)
                     layer.visible = shown and (layer.visible or not hidden_by_default)
-            overlay.text = text
+            overlay.text = overlay_lines(text)
             overlay.visible = bool(text)
         self.view = view
 

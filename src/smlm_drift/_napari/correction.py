@@ -188,11 +188,20 @@ class FrcResolution:
 
     @property
     def text(self) -> str:
+        """``"41.3 nm"``, ``"not measurable"`` (:attr:`why` says why) or ``"not computed (…)"``."""
         if math.isfinite(self.nm):
             return f"{self.nm:.1f} nm"
         if not math.isfinite(self.finest_nm):
             return f"not computed (fewer than {MIN_FRC_LOCALIZATIONS:,} localizations)"
-        return f"not defined (above the 1/7 threshold down to {self.finest_nm:.0f} nm)"
+        return "not measurable"
+
+    @property
+    def why(self) -> str:
+        """Why the resolution is not measurable, in plain words (``""`` when it is, or was not computed)."""
+        if math.isfinite(self.nm) or not math.isfinite(self.finest_nm):
+            return ""
+        return (f"the FRC curve never drops below 1/7 down to {self.finest_nm:.0f} nm (too few or too sparse "
+                "localizations, such as beads or fiducials, or finer than the FRC renders resolve)")
 
 
 def frc_resolution(locs: LocalizationTable, *, progress: Progress = None,

@@ -178,18 +178,22 @@ def remove_owned(viewer: Any, owner: str, *, keep: Iterable[str] = ()) -> list[s
 
 def project_all_z(viewer: Any, locs: LocalizationTable) -> bool:
     """In napari's 2D view, show the localizations of every z (a projection, as a render is) rather than a
-    thin slice: widen the slice of the z axis to the table's z range.  Returns whether it changed anything."""
+    thin slice: widen the slice of the z axis to the table's z range on both sides of the slider, so it covers
+    every z from wherever the z slider is dragged to (margins fitted around the slider's position at the time
+    cut off part of the data once it moved).  Returns whether it changed anything."""
     import numpy as np
 
     if not locs.has_z or len(locs) == 0 or viewer.dims.ndim < 3:
         return False
     axis = viewer.dims.ndim - 3
-    point = float(viewer.dims.point[axis])
     low, high = float(np.min(locs.z_nm)), float(np.max(locs.z_nm))
+    # the slider stays within the layers' z range, which holds this table's: from either end of it, the
+    # whole range on each side reaches the other end (1 nm more, for rounding)
+    lowest, highest = (float(v) for v in viewer.dims.range[axis][:2])
+    want = max(high, highest) - min(low, lowest) + 1.0
     left, right = list(viewer.dims.margin_left), list(viewer.dims.margin_right)
-    want_left, want_right = max(point - low, 0.0) + 1.0, max(high - point, 0.0) + 1.0
-    if left[axis] >= want_left and right[axis] >= want_right:
+    if left[axis] >= want and right[axis] >= want:
         return False
-    left[axis], right[axis] = max(left[axis], want_left), max(right[axis], want_right)
+    left[axis], right[axis] = max(left[axis], want), max(right[axis], want)
     viewer.dims.margin_left, viewer.dims.margin_right = tuple(left), tuple(right)
     return True

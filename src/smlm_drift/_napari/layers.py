@@ -33,6 +33,8 @@ __all__ = [
     "default_render_pixel_nm",
     "AXIS_LABELS_2D",
     "AXIS_LABELS_3D",
+    "render_contrast_limits",
+    "SPARSE_SIGNAL_FRACTION",
 ]
 
 #: Layer metadata key under which the full LocalizationTable travels with a layer.
@@ -64,6 +66,30 @@ def default_render_pixel_nm(locs: LocalizationTable, *, max_side: int = DISPLAY_
     """Display render pixel (nm): about the median precision (10 nm without one), 2 to 50 nm, capped so
     the image stays <= `max_side` px (:func:`smlm_drift.estimators.common.defaults.default_render_pixel_nm`)."""
     return default_pixel(locs, sigmas=1.0, max_side_px=max_side, min_nm=2.0, max_nm=50.0)
+
+
+#: A render whose signal (pixels above 1% of its peak) covers less than this fraction of its pixels is sparse:
+#: beads or fiducials in a large field (the bundled bead sample: 0.01%; the thesis and DNA-PAINT presets and
+#: the tests' small simulations: 9 to 37%).
+SPARSE_SIGNAL_FRACTION = 0.01
+
+
+def render_contrast_limits(image: np.ndarray) -> tuple[float, float]:
+    """Contrast limits of a histogram render: 0 to the 99.5th percentile of its non-zero pixels, or for a sparse
+    render (``SPARSE_SIGNAL_FRACTION``) to the median of its signal pixels.
+
+    A sparse render's spots are a few pixels of a field thousands wide: zoomed out, napari samples one pixel
+    of each spot at best, most often one off its peak, so limits set by the peaks showed the bead sample nearly
+    black; up to the median, every spot shows bright and whole (its peak saturated)."""
+    positive = image[image > 0]
+    if positive.size == 0:
+        return (0.0, 1.0)
+    signal = positive[positive > 0.01 * float(positive.max())]
+    if signal.size < SPARSE_SIGNAL_FRACTION * image.size:
+        high = float(np.median(signal))
+    else:
+        high = float(np.percentile(positive, 99.5))
+    return (0.0, max(high, 1e-6))
 
 
 #: Labels of the layers' axes, napari's order (the dims slider of a 3D table's z shows "z").
@@ -137,8 +163,7 @@ def render_layer_data(
     else:
         render = render_histogram(locs, pixel_nm=pixel_nm, blur_nm=blur_nm)
         image, origin = render.image.astype(np.float32), render.origin_nm
-        high = float(np.percentile(image[image > 0], 99.5)) if np.any(image > 0) else 1.0
-        kwargs.update(colormap=colormap, contrast_limits=(0.0, max(high, 1e-6)))
+        kwargs.update(colormap=colormap, contrast_limits=render_contrast_limits(image))
     kwargs["translate"] = origin
     return (image, kwargs, "image")
 

@@ -1,5 +1,6 @@
 """The Compare methods widget: run the checked methods on one data set (each with its options as typed
-controls); a table of seconds, RMSE against the truth (when known) and FRC resolution, and their traces."""
+controls); a table of seconds, RMSE against the truth (when known) and FRC resolution, and their traces
+(:class:`~smlm_drift._widgets.compare_plot.ComparePlot`: every method drawn alike)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from smlm_drift._napari.methods import method_choices, method_label, method_shor
 from smlm_drift._napari.results import TRUTH_KEY, drift_series
 from smlm_drift._widgets._worker import JobRunner
 from smlm_drift._widgets.dataset_picker import DatasetPicker
-from smlm_drift._widgets.drift_plot import DriftPlot
+from smlm_drift._widgets.compare_plot import ComparePlot
 from smlm_drift._widgets.option_controls import OptionsPanel
 from smlm_drift.estimators import METHODS
 
@@ -64,7 +65,7 @@ class CompareMethodsWidget(Container):
         buttons = Container(widgets=[self.compare_button, self.cancel_button], layout="horizontal", labels=False)
         super().__init__(widgets=[self.dataset, methods, self.tune, self.options_box, self.with_frc, buttons,
                                   self.phase, self.progress_bar, self.table, self.status])
-        self.plot = DriftPlot(theme=str(getattr(napari_viewer, "theme", "dark")))
+        self.plot = ComparePlot(theme=str(getattr(napari_viewer, "theme", "dark")))
         self.native.layout().addWidget(self.plot)
         napari_viewer.events.theme.connect(lambda *_: self.plot.set_theme(str(napari_viewer.theme)))
         self.runner = JobRunner(on_progress=self._on_progress)
@@ -153,8 +154,9 @@ class CompareMethodsWidget(Container):
         self.results.append(result)
         self.rows.append([method_short(method), f"{seconds:.2f}", _number(rmse), frc.text if frc else "-"])
         self._show_rows()
+        # in run order, each method in a colour of its own: none is drawn as "the current" one
         self.plot.show_series([drift_series(r, truth=self._truth, label=method_short(r.method))
-                               for r in reversed(self.results)], others="")
+                               for r in self.results])
 
     def _show_rows(self) -> None:
         from qtpy.QtWidgets import QHeaderView
