@@ -108,11 +108,11 @@ def test_the_legend_reads_x_y_z_each_estimate_before_its_band_and_the_truth(make
     assert xy.get_title(loc="left").startswith(name) and f"| earlier: {name}" in xy.get_title(loc="left")
 
 
-def test_several_earlier_traces_are_numbered_and_stage_bumps_have_their_own_row(qtbot):
+def _bump_result_and_plot(qtbot):
+    """A plss-tracks result with a 40 nm stage bump at frame 60, and an empty drift plot."""
     import numpy as np
 
     from smlm_drift import DriftResult
-    from smlm_drift._napari.results import drift_series
     from smlm_drift._widgets.drift_plot import DriftPlot
 
     frames = np.arange(100)
@@ -121,6 +121,13 @@ def test_several_earlier_traces_are_numbered_and_stage_bumps_have_their_own_row(
                       parameters={"stage_bumps": [{"frame": 60, "size_nm": 56.6}]})
     plot = DriftPlot()
     qtbot.addWidget(plot)
+    return est, plot
+
+
+def test_several_earlier_traces_are_numbered_and_stage_bumps_have_their_own_row(qtbot):
+    from smlm_drift._napari.results import drift_series
+
+    est, plot = _bump_result_and_plot(qtbot)
     plot.show_series([drift_series(est, label="PLSS tracks")] * 4)  # a fourth line style too
     assert _legend_rows(plot.figure.axes[0]) == [
         [f"{who}PLSS tracks {a}" for who in ("", "earlier 1: ", "earlier 2: ", "earlier 3: ")] for a in "xy"
@@ -128,18 +135,9 @@ def test_several_earlier_traces_are_numbered_and_stage_bumps_have_their_own_row(
 
 
 def test_the_stage_bumps_are_drawn_where_the_trace_jumps(qtbot):
-    import numpy as np
-
-    from smlm_drift import DriftResult
     from smlm_drift._napari.results import drift_series
-    from smlm_drift._widgets.drift_plot import DriftPlot
 
-    frames = np.arange(100)
-    jump = np.where(frames >= 60, 40.0, 0.0)
-    est = DriftResult(frames=frames, drift_nm=np.column_stack([jump, -jump]), method="plss-tracks",
-                      parameters={"stage_bumps": [{"frame": 60, "size_nm": 56.6}]})
-    plot = DriftPlot()
-    qtbot.addWidget(plot)
+    est, plot = _bump_result_and_plot(qtbot)
     plot.show_series([drift_series(est)])
     marks = [line for line in plot.figure.axes[0].lines if line.get_label() == "stage bump"]
     assert len(marks) == 1 and list(marks[0].get_xdata()) == [60, 60]

@@ -10,12 +10,10 @@ tint the whole plot); a method whose spread exceeds its own error estimate says 
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
-from matplotlib.figure import Figure
-from qtpy.QtWidgets import QVBoxLayout, QWidget
+from qtpy.QtWidgets import QWidget
 
 from smlm_drift._napari.results import DriftSeries
-from smlm_drift._widgets.drift_plot import plot_colours
+from smlm_drift._widgets.drift_plot import FigureWidget, plot_colours
 
 __all__ = ["ComparePlot", "METHOD_COLOURS", "METHOD_STYLES", "method_style", "legend_label"]
 
@@ -42,20 +40,12 @@ def legend_label(s: DriftSeries) -> str:
     return f"{s.label} {s.rmse_nm:.2f}{z}"
 
 
-class ComparePlot(QWidget):
+class ComparePlot(FigureWidget):
     """The traces of compared methods, drawn by :meth:`show_series` (one series per method, in run order)."""
 
     def __init__(self, parent: QWidget | None = None, *, theme: str = "dark") -> None:
-        super().__init__(parent)
-        self.figure = Figure(figsize=(6, 3.4), layout="constrained")
-        self.canvas = FigureCanvasQTAgg(self.figure)
-        layout = QVBoxLayout(self)
-        layout.setContentsMargins(0, 0, 0, 0)
-        layout.addWidget(self.canvas)
-        self.series: list[DriftSeries] = []
-        self.colours = plot_colours(theme)
+        super().__init__(parent, theme=theme, figsize=(6, 3.4), min_height=250)
         self.legend = None
-        self.setMinimumHeight(250)
         self.show_series([])
 
     def set_theme(self, theme: str) -> None:

@@ -14,7 +14,7 @@ from qtpy.QtWidgets import QVBoxLayout, QWidget
 
 from smlm_drift._napari.results import DriftSeries
 
-__all__ = ["DriftPlot", "AXIS_COLOURS", "plot_colours"]
+__all__ = ["DriftPlot", "FigureWidget", "AXIS_COLOURS", "plot_colours"]
 
 #: One colour per axis, legible on dark and light backgrounds; the truth uses the same colour, dashed.
 AXIS_COLOURS = {"x": "#4e9be8", "y": "#f28e2b", "z": "#59c26b"}
@@ -36,22 +36,29 @@ def plot_colours(theme_name: str) -> dict[str, str]:
             "grid": theme.foreground.as_hex(), "warning": theme.warning.as_hex()}
 
 
-class DriftPlot(QWidget):
-    """The traces drawn by :meth:`show_series`: the first series is the current run, the others are earlier runs."""
+class FigureWidget(QWidget):
+    """A matplotlib figure filling a Qt widget, coloured from napari's theme, for plots of drift series."""
 
-    def __init__(self, parent: QWidget | None = None, *, theme: str = "dark") -> None:
+    def __init__(self, parent: QWidget | None, *, theme: str, figsize: tuple[float, float], min_height: int) -> None:
         super().__init__(parent)
-        self.figure = Figure(figsize=(6, 2.8), layout="constrained")
+        self.figure = Figure(figsize=figsize, layout="constrained")
         self.canvas = FigureCanvasQTAgg(self.figure)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.canvas)
         self.series: list[DriftSeries] = []
         self.colours = plot_colours(theme)
+        self.setMinimumHeight(min_height)
+
+
+class DriftPlot(FigureWidget):
+    """The traces drawn by :meth:`show_series`: the first series is the current run, the others are earlier runs."""
+
+    def __init__(self, parent: QWidget | None = None, *, theme: str = "dark") -> None:
+        super().__init__(parent, theme=theme, figsize=(6, 2.8), min_height=220)
         self.title = ""
         self._others = "earlier"
         self._legend_rows: dict = {}  # axes -> {axis or "bump": [(handle, label), ...]}, in drawing order
-        self.setMinimumHeight(220)
         self.show_series([])
 
     def set_theme(self, theme: str) -> None:
