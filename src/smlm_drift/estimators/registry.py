@@ -218,22 +218,7 @@ def estimate_drift(
     DataSufficiencyWarning
         Data that support the estimate weakly, a trace not larger than its own error, a drift beyond what
         the field allows; every warning raised during the estimate is also in ``quality.warnings``.
-
-    Notes
-    -----
-    BLAS (OpenBLAS, MKL) runs single-threaded during the call
-    (:func:`~smlm_drift.estimators.common.threads.single_threaded_blas`): the estimators' BLAS work is small
-    (L-BFGS steps, conjugate-gradient dot products) and its threads only compete with their own.
     """
-    from smlm_drift.estimators.common.threads import single_threaded_blas
-
-    with single_threaded_blas():
-        return _estimate_drift(locs, method=method, progress=progress, quality=quality, **options)
-
-
-def _estimate_drift(locs: LocalizationTable, *, method: MethodName, progress: Progress, quality: bool,
-                    **options: Any) -> DriftResult:
-    """:func:`estimate_drift` itself."""
     began = time.perf_counter()
     name = _check_method(method)
     if name == "auto":  # auto's data measures link frames (compiled code): loaded when auto runs
