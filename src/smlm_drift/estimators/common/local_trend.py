@@ -26,6 +26,7 @@ def local_trend_fits(y: np.ndarray, variance: np.ndarray) -> dict[str, tuple[flo
     from scipy.optimize import minimize
 
     from smlm_drift.estimators.common.kalman import local_trend_likelihood_function
+    from smlm_drift.estimators.common.threads import single_threaded_blas
 
     ok = np.isfinite(y) & np.isfinite(variance)
     log_likelihood = local_trend_likelihood_function(y, np.where(ok, variance, np.inf))
@@ -47,7 +48,8 @@ def local_trend_fits(y: np.ndarray, variance: np.ndarray) -> dict[str, tuple[flo
         for start in starts:
             x0 = np.clip([np.log(max(start[n], 1e-300)) for n in names], [bounds[n][0] for n in names],
                          [bounds[n][1] for n in names])
-            res = minimize(cost, x0, method="L-BFGS-B", bounds=[bounds[n] for n in names])
+            with single_threaded_blas():
+                res = minimize(cost, x0, method="L-BFGS-B", bounds=[bounds[n] for n in names])
             if best is None or res.fun < best.fun:
                 best = res
         v = unpack(best.x)

@@ -71,6 +71,8 @@ def identify_pem(y: np.ndarray) -> tuple[float, float, float]:
     """
     from scipy.optimize import minimize
 
+    from smlm_drift.estimators.common.threads import single_threaded_blas
+
     ok = np.isfinite(y[:-1]) & np.isfinite(y[1:])
     a0 = float(np.dot(y[:-1][ok], y[1:][ok]) / max(np.dot(y[:-1][ok], y[:-1][ok]), 1e-12)) if ok.any() else 0.0
     a0 = float(np.clip(a0, -0.99, 0.99))
@@ -80,7 +82,9 @@ def identify_pem(y: np.ndarray) -> tuple[float, float, float]:
     grid = [(a, k) for a in (a0, 0.0, 0.9, 0.99, 0.999) for k in np.logspace(-4, 0, 9)]
     costs = [_pem_cost(np.array(g), y, runs) for g in grid]
     start = grid[int(np.argmin(costs))]
-    best = minimize(_pem_cost, x0=start, args=(y, runs), method="L-BFGS-B", bounds=[(-0.999, 0.999), (0.0, 1.0)])
+    with single_threaded_blas():
+        best = minimize(_pem_cost, x0=start, args=(y, runs), method="L-BFGS-B",
+                        bounds=[(-0.999, 0.999), (0.0, 1.0)])
     a, gain = (float(v) for v in best.x)
     return a, gain, float(_pem_cost(np.array([a, gain]), y, runs))
 

@@ -235,6 +235,8 @@ def whittle_fit(y: np.ndarray, noise_variance: float, *, orders: tuple[int, ...]
     """
     from scipy.optimize import minimize
 
+    from smlm_drift.estimators.common.threads import single_threaded_blas
+
     y = np.asarray(y, dtype=float)
     ok = np.isfinite(y)
     r0 = max(float(noise_variance), 1e-12)
@@ -260,7 +262,8 @@ def whittle_fit(y: np.ndarray, noise_variance: float, *, orders: tuple[int, ...]
                 spectrum = fixed + np.exp(log_r[0]) * shape
                 return float(np.sum(np.log(spectrum) + periodogram / spectrum))
 
-            best = minimize(cost_r, [noise_bounds[0]], method="L-BFGS-B", bounds=[noise_bounds])
+            with single_threaded_blas():
+                best = minimize(cost_r, [noise_bounds[0]], method="L-BFGS-B", bounds=[noise_bounds])
             return int(prior[0]), float(prior[1]), float(np.exp(best.x[0]))
 
         def cost(log_qr: np.ndarray, signal=signal) -> float:
@@ -269,7 +272,8 @@ def whittle_fit(y: np.ndarray, noise_variance: float, *, orders: tuple[int, ...]
 
         bounds = [(np.log(1e-14), np.log(1e4)), noise_bounds]
         start = np.clip([np.log(max(q0, 1e-14)), np.log(r0)], [b[0] for b in bounds], [b[1] for b in bounds])
-        best = minimize(cost, start, method="L-BFGS-B", bounds=bounds)
+        with single_threaded_blas():
+            best = minimize(cost, start, method="L-BFGS-B", bounds=bounds)
         fits.append((float(best.fun), order, float(np.exp(best.x[0])), float(np.exp(best.x[1]))))
     _, order, q, r = min(fits)
     return order, (max(q, 1e-14) if order == 2 else max(q, MIN_STEP_VARIANCE_NM2)), r
