@@ -75,6 +75,8 @@ def test_chunked_passes_give_the_same_result_and_report_every_chunk(monkeypatch,
     np.testing.assert_array_equal(chunked[0], whole[0])
     np.testing.assert_array_equal(chunked[1], whole[1])
     assert chunked[2] == whole[2]
+    # while the forward pass waits for the backward one it repeats its last report (a loaded machine)
+    calls = [c for n, c in enumerate(calls) if n == 0 or c != calls[n - 1]]
     assert len(calls) == n_calls  # ceil(40 / 3) chunks per pass
     assert calls[-1] == (120, 120)
     assert [done for done, _ in calls] == sorted(done for done, _ in calls)
@@ -114,6 +116,38 @@ def test_a_cancel_inside_the_passes_stops_them(monkeypatch, threads, where):
     with pytest.raises(Cancelled):
         kernels.forward_backward(log_e, *args, checkpoint=cancel)
     assert not [t for t in threading.enumerate() if t.name == "smss-backward"]  # the second thread has ended
+
+
+def test_a_cancel_while_the_forward_pass_waits_for_the_backward_one_is_honoured(monkeypatch):
+    """The backward pass (second thread) still running when the forward one ends: the checkpoints go on
+    meanwhile, and a cancel there stops both."""
+    import time
+
+    log_e, args = _problem(40, 3, 3)
+    monkeypatch.setenv("SMLM_DRIFT_THREADS", "2")
+    monkeypatch.setattr(kernels, "CHUNK_FLOPS", 8 * 7**3 * 3)
+    backward = kernels._backward
+
+    def slow_backward(*a):
+        time.sleep(0.05)
+        return backward(*a)
+
+    monkeypatch.setattr(kernels, "_backward", slow_backward)  # 14 chunks: ~0.7 s, the forward pass ~0
+
+    class Cancelled(Exception):
+        pass
+
+    waiting = []
+
+    def cancel(done, total):
+        if done == 40 and any(t.name == "smss-backward" for t in threading.enumerate()):
+            waiting.append(done)
+            if len(waiting) == 2:  # a checkpoint while waiting, not only the forward pass's last one
+                raise Cancelled
+
+    with pytest.raises(Cancelled):
+        kernels.forward_backward(log_e, *args, checkpoint=cancel)
+    assert not [t for t in threading.enumerate() if t.name == "smss-backward"]
 
 
 def test_a_single_bin_is_its_normalised_emission():

@@ -280,6 +280,9 @@ def _posterior(alpha, beta):  # pragma: no cover
 #: Multiply-adds per chunk of the forward or backward pass (about 0.05 s of work on one core), so a cancel is
 #: honoured within that.
 CHUNK_FLOPS = 100_000_000
+#: Seconds between checkpoints while the forward pass waits for the backward one (cancelled there, auto with
+#: the error estimate waited 0.59 s for it on a loaded machine).
+JOIN_POLL_S = 0.05
 
 
 def forward_backward(log_e, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y, *, checkpoint=None,
@@ -297,7 +300,8 @@ def forward_backward(log_e, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y, 
     while this one runs the forward pass; the expected squared steps (the pairwise marginals) then run in
     parallel over the bin pairs.  Both passes run in chunks of bins of about ``CHUNK_FLOPS`` each
     (compiled); `checkpoint(done, total)` is called, in the calling thread, after each chunk of the forward
-    pass and of the squared steps (raise from it to cancel; the second thread stops at its next chunk).
+    pass and of the squared steps, and while the forward pass waits for the backward one (raise from it to
+    cancel; the second thread stops at its next chunk).
     The result depends neither on the chunking nor on the threads (the same operations in the same order).
     Without `step_moments` the expected squared steps (a quarter to a third of the work) are not computed
     and are returned as NaN: only EM's step update reads them.
@@ -342,6 +346,11 @@ def forward_backward(log_e, shift_x, shift_y, mean_x, mean_y, sigma_x, sigma_y, 
         for k0, k1 in zip(edges[:-1], edges[1:]):
             loglik += _forward(e, ty, tx, alpha, k0, k1)
             reported(k1)
+        # the backward pass can still be running (a loaded machine): a checkpoint every JOIN_POLL_S meanwhile
+        while helper is not None and helper.is_alive():
+            helper.join(timeout=JOIN_POLL_S)
+            if helper.is_alive():
+                reported(n_bins)
     except BaseException:
         stop.set()  # a cancel: the backward thread stops after its current chunk
         raise
