@@ -40,15 +40,20 @@ def test_compare_table_traces_and_rmse_against_the_truth(compare, qtbot, small_s
     assert len(widget.plot.series) == 2 and "Compared 2" in widget.status.value
 
 
-def test_header_is_not_cut(compare, qtbot):
-    viewer, widget = compare
-    widget.set_checked(["rcc"])
-    widget.with_frc.value = False
-    widget.native.resize(420, 900)
+def _compare_shown(widget, qtbot, *, height: int) -> None:
+    """Compare the checked methods in the widget shown 420 px wide and `height` px high; wait for the end."""
+    widget.native.resize(420, height)
     widget.native.show()
     qtbot.waitExposed(widget.native)
     press(widget.compare_button)
     qtbot.waitUntil(lambda: not widget.runner.alive, timeout=90_000)
+
+
+def test_header_is_not_cut(compare, qtbot):
+    viewer, widget = compare
+    widget.set_checked(["rcc"])
+    widget.with_frc.value = False
+    _compare_shown(widget, qtbot, height=900)
     header = widget.table.native.horizontalHeader()
     metrics = header.fontMetrics()
     for column, text in enumerate(COLUMNS):
@@ -117,11 +122,7 @@ def test_compared_methods_are_drawn_alike_distinct_and_legible(compare, qtbot, m
     assert len(methods) == 8
     widget.set_checked(methods)
     widget.with_frc.value = False
-    widget.native.resize(420, 1000)
-    widget.native.show()
-    qtbot.waitExposed(widget.native)
-    press(widget.compare_button)
-    qtbot.waitUntil(lambda: not widget.runner.alive, timeout=90_000)
+    _compare_shown(widget, qtbot, height=1000)
     assert len(widget.rows) == len(methods)
     plot = widget.plot
     plot.canvas.draw()

@@ -44,7 +44,7 @@ class ComparePlot(FigureWidget):
     """The traces of compared methods, drawn by :meth:`show_series` (one series per method, in run order)."""
 
     def __init__(self, parent: QWidget | None = None, *, theme: str = "dark") -> None:
-        super().__init__(parent, theme=theme, figsize=(6, 3.4), min_height=250)
+        super().__init__(parent, theme=theme, figsize=(6, 3.4), min_height=250, tick_size=7)
         self.legend = None
         self.show_series([])
 
@@ -94,14 +94,6 @@ class ComparePlot(FigureWidget):
         for axis, ax in panels.items():
             self._fit_y(ax, axis)
         self.canvas.draw_idle()
-
-    def _style(self, ax) -> None:
-        c = self.colours
-        ax.set_facecolor(c["background"])
-        ax.tick_params(colors=c["text"], labelsize=7)
-        for spine in ax.spines.values():
-            spine.set_color(c["grid"])
-        ax.grid(True, color=c["grid"], lw=0.5, alpha=0.8)
 
     def _draw(self, s: DriftSeries, panels: dict, *, colour: str, style) -> object:
         """The traces of one method; its first line, for the legend."""

@@ -39,8 +39,10 @@ def plot_colours(theme_name: str) -> dict[str, str]:
 class FigureWidget(QWidget):
     """A matplotlib figure filling a Qt widget, coloured from napari's theme, for plots of drift series."""
 
-    def __init__(self, parent: QWidget | None, *, theme: str, figsize: tuple[float, float], min_height: int) -> None:
+    def __init__(self, parent: QWidget | None, *, theme: str, figsize: tuple[float, float], min_height: int,
+                 tick_size: float = 8) -> None:
         super().__init__(parent)
+        self.tick_size = tick_size
         self.figure = Figure(figsize=figsize, layout="constrained")
         self.canvas = FigureCanvasQTAgg(self.figure)
         layout = QVBoxLayout(self)
@@ -49,6 +51,15 @@ class FigureWidget(QWidget):
         self.series: list[DriftSeries] = []
         self.colours = plot_colours(theme)
         self.setMinimumHeight(min_height)
+
+    def _style(self, ax) -> None:
+        """Axes in the theme's colours: background, ticks, spines and grid."""
+        c = self.colours
+        ax.set_facecolor(c["background"])
+        ax.tick_params(colors=c["text"], labelsize=self.tick_size)
+        for spine in ax.spines.values():
+            spine.set_color(c["grid"])
+        ax.grid(True, color=c["grid"], lw=0.5, alpha=0.8)
 
 
 class DriftPlot(FigureWidget):
@@ -98,14 +109,6 @@ class DriftPlot(FigureWidget):
             axes_xy.text(0.5, 0.5, "Estimate a drift to see its trace here", ha="center", va="center",
                          transform=axes_xy.transAxes, color=c["text"])
         self.canvas.draw_idle()
-
-    def _style(self, ax) -> None:
-        c = self.colours
-        ax.set_facecolor(c["background"])
-        ax.tick_params(colors=c["text"], labelsize=8)
-        for spine in ax.spines.values():
-            spine.set_color(c["grid"])
-        ax.grid(True, color=c["grid"], lw=0.5, alpha=0.8)
 
     def _name(self, n: int) -> str:
         """How the `n`-th series is named in the legend and the title: its label, an earlier one's after
