@@ -8,6 +8,7 @@ from smlm_drift._napari.datasets import (
     OWNER_KEY,
     dataset_of_layer,
     find_datasets,
+    project_added_tables,
     project_all_z,
     remove_owned,
     update_or_add,
@@ -70,6 +71,24 @@ def test_2d_view_covers_every_z():
         assert point - viewer.dims.margin_left[0] <= -300 and point + viewer.dims.margin_right[0] >= 450
         assert len(points._view_data) == len(locs)
     assert not project_all_z(viewer, locs)  # already covered
+
+
+def test_tables_added_later_cover_every_z(small_table):
+    """What File > Open arranges (the reader has no viewer of its own): each 3D table added from then on is
+    projected as its layers are inserted, a deeper one added later too; a 2D table leaves the slice alone."""
+    from smlm_drift import LocalizationTable
+
+    viewer = ViewerModel()
+    assert project_added_tables(viewer) and not project_added_tables(viewer)  # connected once
+    _add(viewer, table_layer_data(small_table, name="flat"))
+    assert viewer.dims.margin_left == viewer.dims.margin_right == (0.0, 0.0)
+    for name, z_nm in (("3d", [-300.0, 0, 450]), ("deeper", [-900.0, 0, 20])):
+        locs = LocalizationTable.from_arrays(frame=[0, 1, 2], x_nm=[0.0, 10, 20], y_nm=[0.0, 5, 9], z_nm=z_nm)
+        _add(viewer, table_layer_data(locs, name=name))
+        points = viewer.layers[name]
+        for z in z_nm:
+            viewer.dims.set_point(0, z)
+            assert len(points._view_data) == len(locs), (name, z)
 
 
 @pytest.mark.parametrize("n", [1, 3])

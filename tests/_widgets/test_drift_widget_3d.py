@@ -1,10 +1,10 @@
 """Item 5: 3D data as (z, y, x) Points coloured by z, a z-coloured render, a "Correct z" control, z in the
-trace; napari's 3D view shows them in depth and the 2D view shows every z."""
+trace; napari's 3D view shows them in depth and the 2D view shows every z, with the widget or File > Open alone."""
 
 import numpy as np
 from widget_harness import drift_widget, open_file, run_estimate, shown
 
-from smlm_drift import drift_rmse_nm
+from smlm_drift import drift_rmse_nm, read_localizations
 
 #: The widget's RCC z trace against the injected axial drift (50 nm range, 13.3 nm RMS; 7.3 nm measured): the
 #: compute tier's 3D tests hold the estimators to their own tolerances, this checks the widget passes z through
@@ -41,6 +41,22 @@ def test_2d_view_projects_every_z_once_the_widget_looks_at_it(make_napari_viewer
         point = viewer.dims.point[0]
         assert point - viewer.dims.margin_left[0] <= z.min() and point + viewer.dims.margin_right[0] >= z.max()
         assert len(points._view_data) == len(z)
+
+
+def test_file_open_alone_shows_every_z_and_keeps_it(make_napari_viewer, sim3d_file, tmp_path):
+    """napari's reader without the dock (UX review: 9 of 3,672 localizations shown, those within 0.5 nm of the
+    z slider): every localization in the 2D view wherever the slider is; z stays in the data and is saved."""
+    viewer = make_napari_viewer()
+    render, points = open_file(viewer, sim3d_file["locs"])
+    z = points.features["z_nm"].to_numpy()
+    np.testing.assert_array_equal(points.data[:, 0], z)  # z kept in the data, not projected away
+    assert viewer.dims.ndisplay == 2
+    for where in (z.min(), z.max(), np.median(z)):
+        viewer.dims.set_point(0, where)
+        assert len(points._view_data) == len(z), where
+    path = tmp_path / "saved.csv"
+    points.save(str(path), plugin="napari-smlm-drift")  # the writer gets z back
+    np.testing.assert_allclose(read_localizations(path).z_nm, z, atol=1e-3)
 
 
 def test_correct_z_control_drives_the_axial_estimate(make_napari_viewer, qtbot, sim3d_file, sim3d):

@@ -24,6 +24,8 @@ __all__ = [
     "owned_layers",
     "remove_owned",
     "project_all_z",
+    "project_added_tables",
+    "PROJECT_ADDED_REF",
 ]
 
 #: Metadata of layers a widget made from a data set: the data set's name (they are updated in place, and
@@ -196,4 +198,34 @@ def project_all_z(viewer: Any, locs: LocalizationTable) -> bool:
         return False
     left[axis], right[axis] = max(left[axis], want), max(right[axis], want)
     viewer.dims.margin_left, viewer.dims.margin_right = tuple(left), tuple(right)
+    return True
+
+
+#: The reference under which :func:`project_added_tables` connects its handler to a viewer's layer insertions.
+PROJECT_ADDED_REF = "smlm_drift_project_added_tables"
+
+
+def project_added_tables(viewer: Any) -> bool:
+    """From now on, show every z of each 3D table added to `viewer` in its 2D view (:func:`project_all_z` as
+    its layer is inserted), as the widgets do for the tables they look at.  Returns whether it connected (False:
+    `viewer` already does so).
+
+    Notes
+    -----
+    The handler runs after napari's own (napari calls its core callbacks first), so the viewer's dims already
+    include the inserted layer.  It holds `viewer` weakly: the viewer's layer list holds the handler.
+    """
+    import weakref
+
+    inserted = viewer.layers.events.inserted
+    if PROJECT_ADDED_REF in inserted.callback_refs:
+        return False
+    viewer_ref = weakref.ref(viewer)
+
+    def project(event: Any) -> None:
+        table, target = event.value.metadata.get(TABLE_KEY), viewer_ref()
+        if target is not None and isinstance(table, LocalizationTable) and table.has_z:
+            project_all_z(target, table)
+
+    inserted.connect(project, ref=PROJECT_ADDED_REF)
     return True

@@ -1,4 +1,6 @@
-"""npe2 reader: a localization file opens as a render (Image) and, when not huge, a Points layer.
+"""npe2 reader: a localization file opens as a render (Image) and, when not huge, a Points layer; the viewer
+it opens into shows every z of a 3D table in its 2D view, as the widgets make it do (napari shows the Points
+of a thin z slice only).
 
 A file with rows that cannot be localizations (a blank or NaN position) is refused with the fix in the viewer's
 words: the Drift correction dock's *Open file…* reads it through :func:`read_layers` too, and offers to drop
@@ -10,13 +12,15 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 
-from smlm_drift._napari.layers import LayerDataTuple, table_layer_data
+from smlm_drift._napari.datasets import project_added_tables
+from smlm_drift._napari.layers import TABLE_KEY, LayerDataTuple, table_layer_data
 from smlm_drift._napari.results import TRUTH_KEY
 from smlm_drift.drift import read_drift_csv
 from smlm_drift.errors import InvalidRowsError
 from smlm_drift.io import LocalizationFileError, detect_format, read_localizations
 
-__all__ = ["get_reader", "read_layers", "invalid_rows_message", "drop_invalid_question", "OPEN_FILE_BUTTON"]
+__all__ = ["get_reader", "read_files", "read_layers", "invalid_rows_message", "drop_invalid_question",
+           "OPEN_FILE_BUTTON"]
 
 #: Extensions only localization files have here: a broken file of these is reported, not refused.
 BROKEN_IS_OURS = (".hdf5", ".h5", ".smlm", ".mat")
@@ -42,7 +46,28 @@ def get_reader(path: str | list[str]) -> Callable[[str | list[str]], list[LayerD
                 return None
         except OSError:
             return None
-    return read_layers
+    return read_files
+
+
+def read_files(path: str | list[str]) -> list[LayerDataTuple]:
+    """What File > Open reads: :func:`read_layers`; with a 3D table, napari's current viewer (the one File >
+    Open and ``napari FILE`` read into, and a script's only viewer) shows every z of it in its 2D view once its
+    layers are added (:func:`~smlm_drift._napari.datasets.project_added_tables`).
+
+    Notes
+    -----
+    A reader returns layer data, not the viewer, and napari draws Points only within the dims' slice of z (a
+    thin one unless widened: a few of thousands of localizations), so the viewer is napari's current one.
+    Reading into a viewer that is not current (a ``ViewerModel``, or a second window) leaves its slice as it is.
+    """
+    layers = read_layers(path)
+    if any(kwargs["metadata"][TABLE_KEY].has_z for _, kwargs, _ in layers):
+        from napari import current_viewer
+
+        viewer = current_viewer()
+        if viewer is not None:
+            project_added_tables(viewer)
+    return layers
 
 
 def read_layers(path: str | list[str], *, drop_invalid: bool = False) -> list[LayerDataTuple]:

@@ -1,6 +1,8 @@
 """The Compare methods widget: run the checked methods on one data set (each with its options as typed
 controls); a table of seconds, RMSE against the truth (when known) and FRC resolution, and their traces
-(:class:`~smlm_drift._widgets.compare_plot.ComparePlot`: every method drawn alike)."""
+(:class:`~smlm_drift._widgets.compare_plot.ComparePlot`: every method drawn alike).  The rows scroll: the
+methods, options, table and plot need more height than a 1080 px screen gives a dock
+(:class:`~smlm_drift._widgets.scroll_container.ScrollContainer`)."""
 
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from smlm_drift._widgets._worker import JobRunner
 from smlm_drift._widgets.dataset_picker import DatasetPicker
 from smlm_drift._widgets.compare_plot import ComparePlot
 from smlm_drift._widgets.option_controls import OptionsPanel
+from smlm_drift._widgets.scroll_container import ScrollContainer
 from smlm_drift.estimators import METHODS
 
 if TYPE_CHECKING:
@@ -35,7 +38,7 @@ def _number(value: float | None, digits: int = 2) -> str:
     return "not defined" if not math.isfinite(value) else f"{value:.{digits}f}"
 
 
-class CompareMethodsWidget(Container):
+class CompareMethodsWidget(ScrollContainer):
     """Compare drift methods on one data set."""
 
     def __init__(self, napari_viewer: napari.Viewer) -> None:
@@ -66,7 +69,8 @@ class CompareMethodsWidget(Container):
         super().__init__(widgets=[self.dataset, methods, self.tune, self.options_box, self.with_frc, buttons,
                                   self.phase, self.progress_bar, self.table, self.status])
         self.plot = ComparePlot(theme=str(getattr(napari_viewer, "theme", "dark")))
-        self.native.layout().addWidget(self.plot)
+        rows = self.content.layout()
+        rows.insertWidget(rows.count() - 1, self.plot)  # before the stretch that keeps the rows at the top
         napari_viewer.events.theme.connect(lambda *_: self.plot.set_theme(str(napari_viewer.theme)))
         self.runner = JobRunner(on_progress=self._on_progress)
         self.tune.changed.connect(self._show_panel)
