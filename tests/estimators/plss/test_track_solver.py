@@ -13,6 +13,8 @@ from smlm_drift.estimators.plss.track_solver import (
 TOL_STILL_NM = 0.3
 #: A 40 nm jump seen by 5 localizations of 5 nm error per frame, its step freed: RMS error (nm).
 TOL_FREED_JUMP_NM = 1.0
+#: The conjugate-gradient solve against the dense normal equations, relative to the first frame (nm).
+TOL_FIRST_FRAME_NM = 0.01
 
 
 def test_prior_precision_is_the_sum_of_squared_differences():
@@ -143,12 +145,34 @@ def test_the_preconditioner_factored_once_solves_like_solveh_banded(rows):
 TOL_STIFF_NM = 0.05
 
 
-def test_a_stiff_smooth_prior_solves_like_the_dense_equations_and_keeps_the_first_frame():
-    """Order 2 with a velocity-change variance of 4e-7 nm^2 (what Whittle learns on smooth drift): the
-    constant shared by the drift and every group's position is pinned at the first frame, where a ridge of
-    ~1e-17 of the prior's scale let the iterations wander off by 1e4-1e5 nm (a half of the storm preset)."""
+def _dense_solution(values, weights, frame, group, *, n_frames, q, order, velocity=None):
+    """The track model's normal equations solved densely, the constant fixed by D(0) = 0 (nm)."""
     from scipy.sparse import csr_matrix
 
+    n_groups = int(group.max()) + 1
+    data = csr_matrix((weights, (frame, group)), shape=(n_frames, n_groups)).toarray()
+    w_d, w_p = data.sum(axis=1), data.sum(axis=0)
+    a = np.diag(w_d) - data @ np.diag(1 / w_p) @ data.T + prior_precision(n_frames, step_variance_nm2=q,
+                                                                          order=order).toarray()
+    u = np.zeros(n_frames)
+    u[[0, -1]] = -1, 1
+    if order == 2:
+        a += np.outer(u, u) / (velocity**2 * (n_frames - 1) ** 2)
+    else:  # the mean velocity left free: steps N(v, q), v maximised out
+        a -= np.outer(u, u) / (q * (n_frames - 1))
+    b_d = np.bincount(frame, weights=weights * values, minlength=n_frames)
+    b_p = np.bincount(group, weights=weights * values, minlength=n_groups)
+    rhs = b_d - data @ (b_p / w_p)
+    a[0, :] = 0
+    a[0, 0] = 1.0
+    rhs[0] = 0.0
+    return np.linalg.solve(a, rhs)
+
+
+def test_a_stiff_smooth_prior_solves_like_the_dense_equations_and_holds_the_mean():
+    """Order 2 with a velocity-change variance of 4e-7 nm^2 (what Whittle learns on smooth drift): the
+    constant shared by the drift and every group's position is held at a zero mean, where a ridge of
+    ~1e-17 of the prior's scale let the iterations wander off by 1e4-1e5 nm (a half of the storm preset)."""
     rng = np.random.default_rng(3)
     n_frames, n_groups = 2000, 400
     truth = 60 * np.sin(np.arange(n_frames) / 400.0)
@@ -161,20 +185,29 @@ def test_a_stiff_smooth_prior_solves_like_the_dense_equations_and_keeps_the_firs
     q, velocity = 4e-7, 0.05
     est = solve_track_drift(values, weights, frame, group, n_frames=n_frames, step_variance_nm2=q, order=2,
                             velocity_std_nm=velocity, initial_nm=truth + 5.0)
-    # the same normal equations, dense: data (drift and group positions) + prior + the velocity term
-    data = csr_matrix((weights, (frame, group)), shape=(n_frames, n_groups)).toarray()
-    w_d, w_p = data.sum(axis=1), data.sum(axis=0)
-    a = np.diag(w_d) - data @ np.diag(1 / w_p) @ data.T + prior_precision(n_frames, step_variance_nm2=q,
-                                                                          order=2).toarray()
-    u = np.zeros(n_frames)
-    u[[0, -1]] = -1, 1
-    a += np.outer(u, u) / (velocity**2 * (n_frames - 1) ** 2)
-    b_d = np.bincount(frame, weights=weights * values, minlength=n_frames)
-    b_p = np.bincount(group, weights=weights * values, minlength=n_groups)
-    rhs = b_d - data @ (b_p / w_p)
-    a[0, :] = 0
-    a[0, 0] = 1.0  # the constant fixed by D(0) = 0
-    rhs[0] = 0.0
-    dense = np.linalg.solve(a, rhs)
-    assert abs(est[0]) < TOL_STIFF_NM
+    dense = _dense_solution(values, weights, frame, group, n_frames=n_frames, q=q, order=2, velocity=velocity)
+    assert abs(est.mean()) < TOL_STIFF_NM
     assert np.max(np.abs((est - est[0]) - dense)) < TOL_STIFF_NM
+
+
+def test_the_first_frame_is_solved_with_the_rest_from_a_start_that_is_off_there():
+    """A start whose first frame is off by 3 nm from the rest (a previous round's estimate): with D(0) pinned
+    that offset is a slow mode of the iterations (everything but frame 0 moving together against one prior
+    term), which the relative tolerance stopped short of where the right-hand side is large (a 3 um drift
+    here: 2.9 nm left; 0.55 nm in plss-tracks' first solve on 9 M localizations).  With the mean held instead, the first frame is solved like the others: within
+    TOL_FIRST_FRAME_NM of the dense solution."""
+    rng = np.random.default_rng(5)
+    n_frames, n_groups, per_frame = 2000, 200, 40
+    truth = 3000 * np.sin(np.arange(n_frames) / 300.0)
+    frame = np.repeat(np.arange(n_frames), per_frame)
+    group = rng.integers(0, n_groups, len(frame))
+    sites = rng.uniform(0, 20000, n_groups)
+    values = sites[group] + truth[frame] + rng.normal(0, 5.0, len(frame))
+    weights = np.full(len(frame), 1 / 25)
+    q, velocity = 1.0, 0.05
+    start = truth + rng.normal(0, 2.0, n_frames)
+    start[1:] += 3.0
+    est = solve_track_drift(values, weights, frame, group, n_frames=n_frames, step_variance_nm2=q, order=2,
+                            velocity_std_nm=velocity, initial_nm=start)
+    dense = _dense_solution(values, weights, frame, group, n_frames=n_frames, q=q, order=2, velocity=velocity)
+    assert np.max(np.abs((est - est[0]) - dense)) < TOL_FIRST_FRAME_NM

@@ -137,15 +137,16 @@ def solve_track_drift(
     banded[order] += np.maximum(schur_diag, 0) + ridge + 1e-12
     # a constant added to the drift and taken from every group's position fits alike: the system is singular
     # in that direction but for the ridge, ~1e-17 of a stiff prior's scale (order 2, q = 4e-7 nm^2 on a half
-    # of the storm preset), where the iterations lost it and went to 1e5 nm and beyond.  D(0) is pinned at 0
-    # with the band's mean weight instead: it fixes that constant only (the rest is invariant to it), and the
-    # drift is reported relative to its first frame anyway.
-    pin = float(banded[order].mean())
-    banded[order, 0] += pin
+    # of the storm preset), where the iterations lost it and went to 1e5 nm and beyond.  The drift's mean is
+    # held at 0 by the rank-one term ``g 1 1^T / n`` with g the band's mean weight: the constant then has the
+    # preconditioned eigenvalue ~1 and converges at once.  (Pinning D(0) instead left a slow mode - everything
+    # but frame 0 moving together, a boundary layer of hundreds of frames - that the tolerance stopped short of:
+    # ~1 nm between D(0) and the rest on 9 M localizations.)  The drift is reported relative to its first frame.
+    gauge = float(banded[order].mean())
 
     def matvec(v: np.ndarray) -> np.ndarray:
         out = (w_d + ridge) * v - coupling @ (inv_wp * (coupling.T @ v)) + penalty @ v
-        out[0] += pin * v[0]
+        out += gauge * v.mean()
         if weighted_velocity is not None:
             a, g = weighted_velocity
             out -= g * float(a @ v) * a
