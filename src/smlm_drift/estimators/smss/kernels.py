@@ -136,42 +136,101 @@ def oriented_emission_surfaces(theta_pad, width, height, kernel_pad, cos_k, sin_
     radius : the offsets evaluated per bin, as in :func:`emission_surfaces`.
 
     A member's left-out contribution at a cell is its kernel evaluated in closed form with the cell's
-    kernel index — the same Gaussian the density was smoothed with there.
+    kernel index — the same Gaussian the density was smoothed with there.  The contributions of an event
+    do not depend on which of its localizations reads them: they are computed once per event and cell
+    (:func:`_oriented_left_out_images`), not once per member reading the cell (on the thesis preset,
+    blinking events of a few frames, this was most of the cost).
     """
     n = 2 * w + 1
     n_bins = len(bin_start) - 1
     out = np.zeros((n_bins, n, n))
+    slot, images, image_at, image_y0, image_x0, image_w = _oriented_left_out_images(
+        width, height, kernel_pad, cos_k, sin_k, inv_along, inv_across, scale, bin_start, loc_order, cell_y,
+        cell_x, loc_bin, radius, event, event_start, event_members)
     for k in prange(n_bins):
         r = radius[k]
         for t in range(bin_start[k], bin_start[k + 1] if r >= 0 else bin_start[k]):
             a = loc_order[t]
-            e = event[a]
-            first = event_start[e]
-            count = event_start[e + 1] - first
+            s = slot[event[a]]
+            at, ey0, ex0, ew = image_at[s], image_y0[s], image_x0[s], image_w[s]
             for i in range(w - r, w + r + 1):
                 yy = min(max(cell_y[a] - (i - w), 0), height - 1)
                 row = yy * width
+                image_row = at + (yy - ey0) * ew - ex0
                 for j in range(w - r, w + r + 1):
                     xx = min(max(cell_x[a] - (j - w), 0), width - 1)
-                    kk = kernel_pad[row + xx]
-                    c = cos_k[kk]
-                    sn = sin_k[kk]
-                    sub = 0.0
-                    for p in range(count):
-                        o = event_members[first + p]
-                        ob = loc_bin[o]
-                        dy = yy - cell_y[o]
-                        dx = xx - cell_x[o]
-                        u = dx * c + dy * sn
-                        q = -dx * sn + dy * c
-                        d2 = u * u * inv_along[ob, kk] + q * q * inv_across[ob, kk]
-                        if d2 < KERNEL_CUTOFF_D2:
-                            sub += np.exp(-0.5 * d2) * scale[ob, kk]
-                    lin = theta_pad[row + xx] - sub
+                    lin = theta_pad[row + xx] - images[image_row + xx]
                     if lin < floor_lin:
                         lin = floor_lin
                     out[k, i, j] += np.log(lin)
     return out
+
+
+@njit_cached(parallel=True)
+def _oriented_left_out_images(width, height, kernel_pad, cos_k, sin_k, inv_along, inv_across, scale, bin_start,
+                              loc_order, cell_y, cell_x, loc_bin, radius, event, event_start,
+                              event_members):  # pragma: no cover
+    """The left-out contributions of every event read by the localizations of the bins (radius >= 0): per
+    event the sum of its members' kernels (in member order) over the padded cells its readers reach, the
+    box ``image_y0 ..``, ``image_x0 .. + image_w`` (clamped to the grid), raveled at ``images[image_at[s]:]``
+    for the event's slot ``s = slot[e]`` (-1: not read)."""
+    n_bins = len(bin_start) - 1
+    slot = np.full(len(event_start) - 1, -1, dtype=np.int64)
+    n_slots = 0
+    for k in range(n_bins):
+        if radius[k] >= 0:
+            for t in range(bin_start[k], bin_start[k + 1]):
+                e = event[loc_order[t]]
+                if slot[e] < 0:
+                    slot[e] = n_slots
+                    n_slots += 1
+    y0 = np.full(n_slots, height, dtype=np.int64)
+    y1 = np.full(n_slots, -1, dtype=np.int64)
+    x0 = np.full(n_slots, width, dtype=np.int64)
+    x1 = np.full(n_slots, -1, dtype=np.int64)
+    for k in range(n_bins):
+        r = radius[k]
+        if r >= 0:
+            for t in range(bin_start[k], bin_start[k + 1]):
+                a = loc_order[t]
+                s = slot[event[a]]
+                y0[s] = min(y0[s], max(cell_y[a] - r, 0))
+                y1[s] = max(y1[s], min(cell_y[a] + r, height - 1))
+                x0[s] = min(x0[s], max(cell_x[a] - r, 0))
+                x1[s] = max(x1[s], min(cell_x[a] + r, width - 1))
+    image_w = x1 - x0 + 1
+    image_at = np.zeros(n_slots + 1, dtype=np.int64)
+    for s in range(n_slots):
+        image_at[s + 1] = image_at[s] + (y1[s] - y0[s] + 1) * image_w[s]
+    images = np.empty(image_at[n_slots])
+    events = np.empty(n_slots, dtype=np.int64)
+    for e in range(len(slot)):
+        if slot[e] >= 0:
+            events[slot[e]] = e
+    for s in prange(n_slots):
+        e = events[s]
+        first = event_start[e]
+        count = event_start[e + 1] - first
+        for yy in range(y0[s], y1[s] + 1):
+            row = yy * width
+            base = image_at[s] + (yy - y0[s]) * image_w[s] - x0[s]
+            for xx in range(x0[s], x1[s] + 1):
+                kk = kernel_pad[row + xx]
+                c = cos_k[kk]
+                sn = sin_k[kk]
+                sub = 0.0
+                for p in range(count):
+                    o = event_members[first + p]
+                    ob = loc_bin[o]
+                    dy = yy - cell_y[o]
+                    dx = xx - cell_x[o]
+                    u = dx * c + dy * sn
+                    q = -dx * sn + dy * c
+                    d2 = u * u * inv_along[ob, kk] + q * q * inv_across[ob, kk]
+                    if d2 < KERNEL_CUTOFF_D2:
+                        sub += np.exp(-0.5 * d2) * scale[ob, kk]
+                images[base + xx] = sub
+    return slot, images, image_at[:n_slots], y0, x0, image_w
 
 
 @njit_cached()
