@@ -36,3 +36,24 @@ def test_make_grid_covers_the_data_plus_padding():
     assert fast.nx >= grid.nx and fast.ny >= grid.ny
     iy, ix = fast.cells(xy)
     assert np.all(histogram_grid(xy, fast)[iy, ix] == 1)
+
+
+@pytest.mark.parametrize("outside", ["clip", "drop"])
+def test_cells_and_histogram_equal_the_plain_expressions(outside):
+    rng = np.random.default_rng(3)
+    grid = Grid(x0=-12.3, y0=7.9, pixel_nm=3.7, ny=40, nx=55)
+    xy = np.column_stack([rng.uniform(-40, 230, 5000), rng.uniform(-20, 170, 5000)])  # some outside the grid
+    weights = rng.uniform(0.5, 2.0, len(xy))
+    ix = np.floor((xy[:, 0] - grid.x0) / grid.pixel_nm).astype(np.int64)
+    iy = np.floor((xy[:, 1] - grid.y0) / grid.pixel_nm).astype(np.int64)
+    got_iy, got_ix = grid.cells(np.asfortranarray(xy))
+    np.testing.assert_array_equal(got_iy, iy)
+    np.testing.assert_array_equal(got_ix, ix)
+    if outside == "clip":
+        keep = np.ones(len(xy), bool)
+        ix, iy = np.clip(ix, 0, grid.nx - 1), np.clip(iy, 0, grid.ny - 1)
+    else:
+        keep = (ix >= 0) & (ix < grid.nx) & (iy >= 0) & (iy < grid.ny)
+    expected = np.bincount(iy[keep] * grid.nx + ix[keep], weights=weights[keep], minlength=grid.ny * grid.nx)
+    np.testing.assert_array_equal(histogram_grid(xy, grid, weights=weights, outside=outside),
+                                  expected.reshape(grid.ny, grid.nx))

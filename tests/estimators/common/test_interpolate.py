@@ -29,3 +29,14 @@ def test_localization_frames_looked_up_per_frame_equal_the_pointwise_values(kind
     pointwise = segments_to_frames(centres, values, frames.astype(float), kind=kind)
     np.testing.assert_array_equal(looked_up, pointwise)
     assert looked_up.shape == (len(frames), 2)
+
+
+@pytest.mark.parametrize("first", [0, 17])
+def test_the_per_frame_table_is_looked_up_like_a_row_gather(first):
+    rng = np.random.default_rng(4)
+    centres = np.array([first + 5.0, first + 40.0, first + 90.0])
+    values = rng.normal(size=(3, 2))
+    frames = np.sort(rng.integers(first, first + 100, 50 * 100))
+    table = segments_to_frames(centres, values, np.arange(first, first + 100, dtype=float), kind="linear")
+    out = segments_to_frames(centres, values, frames, kind="linear")
+    np.testing.assert_array_equal(out, table[frames - frames.min()])

@@ -198,3 +198,37 @@ def test_bump_entries_may_carry_their_vector():
     assert bump_vectors_nm(entries, first_frame=5) == {1995: (12.0, -3.5)}
     with pytest.raises(ValueError, match="stage_bump_frames"):
         bump_frame_indices([{"frame": 10, "vector_nm": [1.0]}], first_frame=0)
+
+
+def _displaced_by_bincounts(positions_nm, frame_index, links, *, n_frames, sigma_nm):
+    """displaced_link_frames written with gathers and bincounts, the straightforward way."""
+    from scipy.ndimage import median_filter
+
+    k = frame_index[links[:, 0]]
+    m = np.bincount(k, minlength=n_frames)[: n_frames - 1].astype(float)
+    seen = m > 0
+    size = 51
+    error = np.sqrt(2.0 / np.maximum(m, 1)) * sigma_nm
+    squared = np.zeros(n_frames - 1)
+    for axis in range(2):
+        d = positions_nm[links[:, 1], axis] - positions_nm[links[:, 0], axis]
+        y = np.bincount(k, weights=d, minlength=n_frames)[: n_frames - 1] / np.maximum(m, 1)
+        filled = np.interp(np.arange(len(y)), np.flatnonzero(seen), y[seen])
+        centre = median_filter(filled, size=size, mode="nearest")
+        spread = 1.4826 * median_filter(np.abs(filled - centre), size=size, mode="nearest")
+        squared += ((y - centre) / np.maximum(error, spread)) ** 2
+    return np.flatnonzero(seen & (squared > 25.0)) + 1
+
+
+@pytest.mark.parametrize("with_z", [False, True])
+def test_displaced_links_equal_the_bincount_computation(with_z):
+    pos, frame, links = _sites(n_frames=300, jump_frame=140, jump=(12.0, -9.0), sigma=3.0, seed=5, n_sites=6)
+    rng = np.random.default_rng(5)
+    links = links[rng.random(len(links)) > 0.3]  # fewer links per pair, some pairs without any
+    links = links[(frame[links[:, 0]] < 60) | (frame[links[:, 0]] > 70)]
+    if with_z:
+        pos = np.column_stack([pos, rng.normal(0, 50, len(pos))])
+    pos = np.asfortranarray(pos)  # as a table's positions come
+    expected = _displaced_by_bincounts(pos, frame, links, n_frames=300, sigma_nm=3.0)
+    assert 140 in expected
+    np.testing.assert_array_equal(displaced_link_frames(pos, frame, links, n_frames=300, sigma_nm=3.0), expected)

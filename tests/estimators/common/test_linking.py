@@ -7,6 +7,7 @@ from smlm_drift.estimators.common.linking import (
     FrameOrder,
     default_link_radius_nm,
     link_frames,
+    mean_link_displacement,
     tracks_from_links,
 )
 from smlm_drift.simulate import score_links
@@ -134,3 +135,19 @@ def test_links_are_the_mutual_nearest_pairs_and_one_sort_serves_every_radius():
             assert len(links) > 10  # the case has links to find
         both = link_frames(pos, frames, link_radius_nm=radius, gap_frames=(1, 3))
         np.testing.assert_array_equal(order.links(link_radius_nm=radius, gap_frames=(1, 3)), both)
+
+
+@pytest.mark.parametrize("layout", ["C", "F"])  # F: a table's positions, passed without a row-major copy
+def test_mean_link_displacement_is_the_bincount_mean(layout):
+    rng = np.random.default_rng(8)
+    frames = np.sort(rng.integers(3, 60, 2000))
+    pos = np.asarray(rng.normal(0, 100, (2000, 3)), order=layout)
+    links = link_frames(pos[:, :2], frames, link_radius_nm=40.0)
+    y, m = mean_link_displacement(pos, frames, links, first_frame=3, n_pairs=56)
+    k = frames[links[:, 0]] - 3
+    counts = np.bincount(k, minlength=56)
+    np.testing.assert_array_equal(m, counts)
+    for axis in range(3):
+        sums = np.bincount(k, weights=pos[links[:, 1], axis] - pos[links[:, 0], axis], minlength=56)
+        np.testing.assert_array_equal(y[counts > 0, axis], sums[counts > 0] / counts[counts > 0])
+    assert np.isnan(y[counts == 0]).all() and (counts > 0).sum() > 40

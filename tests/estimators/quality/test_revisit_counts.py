@@ -9,7 +9,8 @@ from smlm_drift.estimators.quality.revisit_counts import gap_neighbour_counts
 
 @pytest.mark.parametrize("chunk_pairs", [revisit_counts.CHUNK_PAIRS, 7])  # 7: many chunks, some one range long
 @pytest.mark.parametrize("radius_nm", [0.5, 7.0, 40.0])
-def test_counts_equal_brute_force(radius_nm, chunk_pairs, monkeypatch):
+@pytest.mark.parametrize("layout", ["C", "F"])  # F: a table's positions
+def test_counts_equal_brute_force(radius_nm, chunk_pairs, layout, monkeypatch):
     monkeypatch.setattr(revisit_counts, "CHUNK_PAIRS", chunk_pairs)
     rng = np.random.default_rng(5)
     n = 3000
@@ -19,7 +20,7 @@ def test_counts_equal_brute_force(radius_nm, chunk_pairs, monkeypatch):
     xy[50:60] = xy[60:70]
     frames = rng.integers(0, 200, n)
     sample = rng.choice(n, 400, replace=False)
-    got = gap_neighbour_counts(xy, frames, sample, radius_nm=radius_nm, min_gap_frames=10)
+    got = gap_neighbour_counts(np.asarray(xy, order=layout), frames, sample, radius_nm=radius_nm, min_gap_frames=10)
     d2 = ((xy[sample, None, :] - xy[None, :, :]) ** 2).sum(axis=-1)
     far = np.abs(frames[sample, None] - frames[None, :]) >= 10
     expected = np.count_nonzero((d2 <= radius_nm**2) & far, axis=1)

@@ -57,3 +57,14 @@ def test_bins_of_an_unresolved_link_step_follow_the_segments_motion():
     assert default_bayes_bin_frames(locs, grid_nm=6.0, min_bin_frames=1, step_variance_nm2=0.8, pre=pre) == 7
     assert default_bayes_bin_frames(locs, grid_nm=6.0, min_bin_frames=1, step_variance_nm2=0.8, pre=pre,
                                     step_resolved=False) == smooth
+
+
+def test_blinking_event_members_are_the_stably_sorted_rows():
+    rng = np.random.default_rng(1)
+    n = 4000
+    a = rng.choice(n - 1, 1500, replace=False)
+    links = np.column_stack([a, a + 1])  # chains of linked rows, and unlinked ones between them
+    event, start, members = blinking_events(n, links)
+    np.testing.assert_array_equal(members, np.argsort(event, kind="stable"))
+    np.testing.assert_array_equal(start, np.concatenate([[0], np.cumsum(np.bincount(event))]))
+    assert event.dtype == members.dtype == start.dtype == np.int64

@@ -77,3 +77,12 @@ def test_a_poor_pre_estimate_is_refined_on_the_coarse_grid_first():
     assert short.parameters["coarse_iterations"] == 1
     assert short.diagnostics.grid.pixel_nm == pytest.approx(result.diagnostics.grid.pixel_nm)
     assert drift_rmse_nm(short, walk.truth.drift) < TOL_RANDOM_WALK_NM
+
+
+def test_grid_coordinates_are_the_column_stack_of_the_two_expressions():
+    from smlm_drift.estimators.smss.bayes_steps import grid_coordinates
+
+    xy = np.asfortranarray(np.random.default_rng(0).uniform(-50, 900, (1000, 2)))
+    grid = Grid(x0=-61.3, y0=-55.2, pixel_nm=6.7, ny=150, nx=150)
+    expected = np.column_stack([(xy[:, 1] - grid.y0) / grid.pixel_nm, (xy[:, 0] - grid.x0) / grid.pixel_nm])
+    np.testing.assert_array_equal(grid_coordinates(xy, grid), expected)

@@ -101,3 +101,21 @@ def test_the_smoother_with_per_bin_radii_agrees_with_every_state_evaluated(monke
     assert any(np.mean(r < w) > 0.5 for r, w in radii)
     assert limited.diagnostics.window_widenings >= 1 and whole.diagnostics.window_widenings == limited.diagnostics.window_widenings
     assert drift_rmse_nm(limited, sim.truth.drift) < 6.0
+
+
+@pytest.mark.parametrize("offset", [0, 1])
+def test_grid_cells_equal_the_plain_expression(offset):
+    from smlm_drift.estimators.smss.emissions import grid_cells
+
+    rng = np.random.default_rng(2)
+    coords = np.asfortranarray(rng.uniform(-3, 53, (2000, 2)))  # some beyond the grid
+    shift = rng.normal(0, 2, (9, 2))  # x, y per bin
+    index = rng.integers(0, 9, len(coords))
+    shape = (40, 50)
+    iy, ix = grid_cells(coords, shift, index, shape, offset=offset)
+    per_loc = shift[index]
+    np.testing.assert_array_equal(iy, np.clip(np.floor(coords[:, 0] - per_loc[:, 1]).astype(np.int64) + offset,
+                                              0, shape[0] - 1))
+    np.testing.assert_array_equal(ix, np.clip(np.floor(coords[:, 1] - per_loc[:, 0]).astype(np.int64) + offset,
+                                              0, shape[1] - 1))
+    assert (iy == 0).any() and (ix == shape[1] - 1).any()

@@ -30,9 +30,17 @@ class Grid:
         """Row and column ``(iy, ix)`` (int64, unbounded) of the pixel holding each position of `xy_nm`
         (shape (n, 2), x then y)."""
         xy = np.asarray(xy_nm, dtype=float)
-        ix = np.floor((xy[:, 0] - self.x0) / self.pixel_nm).astype(np.int64)
-        iy = np.floor((xy[:, 1] - self.y0) / self.pixel_nm).astype(np.int64)
-        return iy, ix
+        return _floor_cells(xy[:, 1], self.y0, self.pixel_nm), _floor_cells(xy[:, 0], self.x0, self.pixel_nm)
+
+
+def _floor_cells(values_nm: np.ndarray, origin_nm: float, pixel_nm: float) -> np.ndarray:
+    """``floor((values_nm - origin_nm) / pixel_nm)`` as int64 (n,), computed in one buffer: the same values
+    as the expression with its three temporaries (with the in-place clip and index below, the smoother's
+    9 M-row histogram took 0.64 instead of 0.80 s)."""
+    out = np.subtract(values_nm, origin_nm)
+    out /= pixel_nm
+    np.floor(out, out=out)
+    return out.astype(np.int64)
 
 
 def make_grid(xy_nm: np.ndarray, *, pixel_nm: float, pad_nm: float, fft_sizes: bool = False) -> Grid:
@@ -60,15 +68,17 @@ def histogram_grid(xy_nm: np.ndarray, grid: Grid, *, weights: np.ndarray | None 
     Positions outside the grid fall in the border pixels (``outside="clip"``) or are left out
     (``"drop"``).
     """
-    iy, ix = grid.cells(xy_nm)
+    iy, ix = grid.cells(xy_nm)  # fresh arrays: clipped and combined in place
     if outside == "clip":
-        ix = np.clip(ix, 0, grid.nx - 1)
-        iy = np.clip(iy, 0, grid.ny - 1)
+        np.clip(ix, 0, grid.nx - 1, out=ix)
+        np.clip(iy, 0, grid.ny - 1, out=iy)
     elif outside == "drop":
         keep = (ix >= 0) & (ix < grid.nx) & (iy >= 0) & (iy < grid.ny)
         ix, iy = ix[keep], iy[keep]
         weights = None if weights is None else np.asarray(weights, dtype=float)[keep]
     else:
         raise ValueError(f"outside must be 'clip' or 'drop', got {outside!r}")
-    counts = np.bincount(iy * grid.nx + ix, weights=weights, minlength=grid.ny * grid.nx)
+    iy *= grid.nx
+    iy += ix
+    counts = np.bincount(iy, weights=weights, minlength=grid.ny * grid.nx)
     return counts.astype(float, copy=False).reshape(grid.ny, grid.nx)

@@ -44,7 +44,7 @@ def segments_to_frames(centres: np.ndarray, values: np.ndarray, frames: np.ndarr
             # a localization's frame, many per frame: each frame evaluated once (the same values: the
             # interpolation is pointwise), then looked up
             table = segments_to_frames(centres, values, np.arange(lo, hi + 1, dtype=float), kind=kind)
-            return table[whole - lo]
+            return _looked_up(table, whole - lo if lo else whole)
     frames = np.asarray(frames, dtype=float)
     if len(centres) == 1:
         return np.repeat(values[:1], len(frames), axis=0)
@@ -58,4 +58,14 @@ def segments_to_frames(centres: np.ndarray, values: np.ndarray, frames: np.ndarr
     before, after = frames < centres[0], frames > centres[-1]
     out[before] = values[0] + (frames[before] - centres[0])[:, None] * slope_lo
     out[after] = values[-1] + (frames[after] - centres[-1])[:, None] * slope_hi
+    return out
+
+
+def _looked_up(table: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``table[index]`` (len(index), n_axes) gathered axis by axis into a column-major array: on 9 M
+    localizations 3x faster than the row gather, and the subtraction from a table's (column-major) positions
+    that usually follows 2x."""
+    out = np.empty((len(index), table.shape[1]), order="F")
+    for j in range(table.shape[1]):
+        np.take(table[:, j], index, out=out[:, j], mode="clip")  # valid indices; "raise" buffers `out`
     return out

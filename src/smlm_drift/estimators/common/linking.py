@@ -283,7 +283,8 @@ def mean_link_displacement(
     (y, m)
         ``y`` of shape (n_pairs, n_axes), NaN where a frame pair has no link, and the link counts ``m``.
     """
-    sums, m = _link_sums(np.ascontiguousarray(positions_nm, dtype=float), np.asarray(frames, dtype=np.int64),
+    # the positions as they come (a table's are column-major): a row-major copy cost 0.04 s per call on 9 M
+    sums, m = _link_sums(np.asarray(positions_nm, dtype=float), np.asarray(frames, dtype=np.int64),
                          np.ascontiguousarray(links, dtype=np.int64), int(first_frame), int(n_pairs))
     y = np.full((n_pairs, positions_nm.shape[1]), np.nan)
     seen = m > 0

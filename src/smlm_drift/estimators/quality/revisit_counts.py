@@ -14,6 +14,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from smlm_drift.estimators.common.labels import sort_keys
+
 __all__ = ["gap_neighbour_counts"]
 
 #: Candidate pairs held at once (each costs ~50 bytes over the temporaries).
@@ -55,10 +57,18 @@ def gap_neighbour_counts(xy_nm: np.ndarray, frames: np.ndarray, sample: np.ndarr
     out = np.zeros(sample.size, dtype=np.int64)
     if sample.size == 0:
         return out
-    cells = np.floor((xy - xy.min(axis=0)) / radius_nm).astype(np.int64)
+    # the cells and their keys computed in place (the same values; 9 M localizations: 0.27 instead of 0.30 s)
+    cells = xy - xy.min(axis=0)
+    cells /= radius_nm
+    np.floor(cells, out=cells)
+    cells = cells.astype(np.int64)
     n_rows = int(cells[:, 1].max()) + 3  # a free row each side: the neighbour keys below never wrap
-    keys = (cells[:, 0] + 1) * n_rows + (cells[:, 1] + 1)
-    order, sorted_keys = _sort_keys(keys)
+    keys = cells[:, 0] + 1
+    keys *= n_rows
+    keys += cells[:, 1]
+    keys += 1  # (cells_x + 1) * n_rows + (cells_y + 1)
+    del cells
+    order, sorted_keys = sort_keys(keys)
     # the three columns of cells around each sampled row: ranges [lo, lo + length) of the sorted table
     column = keys[sample][:, None] + np.array([-n_rows, 0, n_rows])
     lo = np.searchsorted(sorted_keys, column - 1, side="left").ravel()
@@ -87,18 +97,3 @@ def gap_neighbour_counts(xy_nm: np.ndarray, frames: np.ndarray, sample: np.ndarr
             checkpoint(int(ends[stop - 1]), int(ends[-1]))
         start = stop
     return out
-
-
-def _sort_keys(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(order, keys[order])`` for non-negative int64 `keys`: each key and its row packed into one int64
-    and sorted by value, which numpy does several times faster than ``argsort`` (9 M keys: 0.2 s against
-    1.0-1.7 s); ``argsort`` when the two do not fit in 63 bits.  Equal keys come in row order."""
-    bits = max(int(len(keys) - 1).bit_length(), 1)
-    if len(keys) == 0 or int(keys.max()) >= 2 ** (62 - bits):
-        order = np.argsort(keys, kind="stable")
-        return order, keys[order]
-    packed = (keys << bits) | np.arange(len(keys), dtype=np.int64)
-    packed.sort()
-    order = packed & ((1 << bits) - 1)
-    packed >>= bits
-    return order, packed

@@ -78,6 +78,7 @@ from smlm_drift.estimators.smss.bayes_steps import (
     SmootherProblem,
     SmootherState,
     coarser_problem,
+    grid_coordinates,
     link_measurements,
     reference_density,
     smooth_states,
@@ -223,8 +224,8 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
                       stacklevel=5)
     d0 = pre.at(bins.centres) if pre is not None else np.zeros((bins.n, 2))
     grid = make_grid(xy, pixel_nm=grid_nm, pad_nm=float(np.max(np.abs(d0))) + 3 * window_half_width_nm + 3 * smooth_nm)
-    coords = np.column_stack([(xy[:, 1] - grid.y0) / grid_nm, (xy[:, 0] - grid.x0) / grid_nm])
-    problem = SmootherProblem(xy_nm=xy, frame=locs.frame, first_frame=locs.first_frame, grid=grid, coords=coords,
+    problem = SmootherProblem(xy_nm=xy, frame=locs.frame, first_frame=locs.first_frame, grid=grid,
+                              coords=grid_coordinates(xy, grid),
                               bins=bins, events=events, links=links, sigma_nm=sigma, smooth_sigma_nm=smooth_nm,
                               density=density, use_links=bool(use_links and bin_frames == 1))
     state = SmootherState(d0_nm=d0.copy(), w=max(int(np.ceil(window_half_width_nm / grid_nm)), 1),

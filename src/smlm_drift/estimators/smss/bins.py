@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from smlm_drift.estimators.common.labels import sort_keys
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["Bins", "bin_localizations"]
@@ -39,12 +40,30 @@ class Bins:
 def bin_localizations(locs: LocalizationTable, bin_frames: int, *, within: np.ndarray | None = None) -> Bins:
     """Group the localizations of `locs` into bins of `bin_frames` frames from its first frame; within a
     bin they are ordered by the key `within` (e.g. their blinking event), else stably."""
-    b = (locs.frame - locs.first_frame) // bin_frames
+    first_frame = locs.first_frame
+    b = np.subtract(locs.frame, first_frame)
+    b //= bin_frames
     n_bins = int(b.max()) + 1
     counts = np.bincount(b, minlength=n_bins)
     centres = np.bincount(b, weights=locs.frame.astype(float), minlength=n_bins) / np.maximum(counts, 1)
     empty = counts == 0
-    centres[empty] = locs.first_frame + (np.flatnonzero(empty) + 0.5) * bin_frames
-    order = np.argsort(b, kind="stable") if within is None else np.lexsort((within, b))
-    starts = np.searchsorted(b[order], np.arange(n_bins + 1))
+    centres[empty] = first_frame + (np.flatnonzero(empty) + 0.5) * bin_frames
+    order = _bin_order(b, n_bins, within)
+    starts = np.concatenate([[0], np.cumsum(counts)])  # each bin's first row in `order`
     return Bins(index=b, centres=centres, order=order, starts=starts)
+
+
+def _bin_order(b: np.ndarray, n_bins: int, within: np.ndarray | None) -> np.ndarray:
+    """The rows sorted by bin `b` (n,), within a bin by the non-negative integer key `within` (n,), stably:
+    ``np.lexsort((within, b))``, or ``np.argsort(b, kind="stable")`` without `within`.  One sort of the
+    combined key ``b * (max(within) + 1) + within`` (:func:`~smlm_drift.estimators.common.labels.sort_keys`):
+    on 9 M localizations 0.08 s instead of lexsort's 0.27-0.35 s."""
+    if within is None:
+        return sort_keys(b)[0]
+    within = np.asarray(within, dtype=np.int64)
+    span = int(within.max()) + 1 if len(within) else 1
+    if n_bins * span >= 2**62 or (len(within) and int(within.min()) < 0):  # the key would not fit
+        return np.lexsort((within, b))
+    key = np.multiply(b, span, dtype=np.int64)
+    key += within
+    return sort_keys(key)[0]

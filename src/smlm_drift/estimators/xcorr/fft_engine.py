@@ -65,8 +65,13 @@ def render_spectra(
     gauss = np.exp(-2 * np.pi**2 * sigma_px**2 * (fx**2 + fy**2)).astype(np.float32)
     order = np.argsort(segment, kind="stable")
     starts = np.searchsorted(segment[order], np.arange(n_segments + 1))
+    # x, y sorted by segment once, axis by axis (a row gather per segment from column-major positions: the
+    # two renders of smss-bayes' pre-estimate on 9 M localizations took 0.19 instead of 0.31 s)
+    by_segment = np.empty((len(order), 2), order="F")
+    for j in range(2):
+        np.take(positions_nm[:, j], order, out=by_segment[:, j], mode="clip")  # "raise" would buffer `out`
     for s in range(n_segments):
-        image = histogram_grid(positions_nm[order[starts[s] : starts[s + 1]]], grid).astype(np.float32)
+        image = histogram_grid(by_segment[starts[s] : starts[s + 1]], grid).astype(np.float32)
         spectra[s] = fft.rfft2(image, workers=worker_threads()) * gauss
         if checkpoint is not None:
             checkpoint(s + 1, n_segments)
