@@ -13,7 +13,7 @@ from smlm_drift._napari.datasets import (
     remove_owned,
     update_or_add,
 )
-from smlm_drift._napari.layers import points_layer_data, table_layer_data
+from smlm_drift._napari.layers import level_zero, points_layer_data, render_layer_data, table_layer_data
 
 
 def _add(viewer, layer_data):
@@ -48,6 +48,23 @@ def test_update_in_place_and_remove_stale(small_table):
     viewer.add_points(np.zeros((1, 2)), name="cell links", metadata={OWNER_KEY: "cell"})
     assert remove_owned(viewer, "cell", keep={"cell corrected"}) == ["cell links"]
     assert [layer.name for layer in viewer.layers] == ["cell corrected"]
+
+
+def test_a_render_updated_in_place_keeps_no_level_of_the_one_before(small_table):
+    """A corrected render that grows past the pyramid threshold is a new (multiscale) layer; one that changes
+    size as a pyramid is updated in place with every level its own."""
+    viewer = ViewerModel()
+    small = update_or_add(viewer, render_layer_data(small_table, name="cell corrected render", pixel_nm=50.0),
+                          owner="cell")
+    assert not small.multiscale
+    fine = render_layer_data(small_table, name="cell corrected render", pixel_nm=2.0)  # > 1024 px a side
+    large = update_or_add(viewer, fine, owner="cell")
+    assert large.multiscale and [layer.name for layer in viewer.layers] == ["cell corrected render"]
+    finer = render_layer_data(small_table, name="cell corrected render", pixel_nm=1.5)
+    again = update_or_add(viewer, finer, owner="cell")
+    assert again is large and again.scale[-1] == 1.5
+    assert [tuple(level.shape) for level in again.data] == [level.shape for level in finer[0]]
+    np.testing.assert_array_equal(level_zero(again.data), finer[0][0])
 
 
 def test_a_user_layer_of_the_same_name_is_not_overwritten(small_table):

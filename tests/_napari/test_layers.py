@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from smlm_drift._napari.layers import TABLE_KEY, points_layer_data, render_layer_data, table_from_layer
+from smlm_drift._napari.layers import TABLE_KEY, level_zero, points_layer_data, render_layer_data, table_from_layer
 from smlm_drift import read_localizations
 from smlm_drift._napari.reader import get_reader
 from smlm_drift._napari.writer import write_picasso_points, write_thunderstorm_points
@@ -150,7 +150,8 @@ def test_render_of_sparse_data_is_not_black():
     xy = np.repeat(beads, 200, axis=0) + rng.normal(0, 5, (4000, 2))
     locs = LocalizationTable.from_arrays(frame=np.tile(np.arange(200), 20), x_nm=xy[:, 0], y_nm=xy[:, 1],
                                          uncertainty_nm=np.full(4000, 5.0))
-    image, kwargs, _ = render_layer_data(locs)
+    data, kwargs, _ = render_layer_data(locs)
+    image = level_zero(data)  # 4000 px: a pyramid
     high = kwargs["contrast_limits"][1]
     spots = image[image > 0.01 * image.max()]
     assert np.mean(spots >= high / 2) >= 0.5  # most of each spot at half the colormap or brighter

@@ -32,13 +32,16 @@ def test_missing_sample_file_names_the_file_and_the_fix():
 
 
 def test_samples_open_in_a_viewer(make_napari_viewer):
+    from smlm_drift._napari.layers import level_zero
     from smlm_drift._napari.results import TRUTH_KEY
 
     viewer = make_napari_viewer()
     viewer.open_sample("napari-smlm-drift", "beads")
     assert [layer.name for layer in viewer.layers] == ["beads render", "beads"]
     render = viewer.layers["beads render"]
-    spots = render.data[render.data > 0.01 * render.data.max()]
+    image = level_zero(render.data)
+    assert render.multiscale  # 4097 x 3952 px
+    spots = image[image > 0.01 * image.max()]
     assert np.mean(spots >= render.contrast_limits[1] / 2) >= 0.5  # sparse beads not nearly black
     viewer.open_sample("napari-smlm-drift", "thesis")
     assert TRUTH_KEY in viewer.layers["thesis sim"].metadata

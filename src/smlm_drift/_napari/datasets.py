@@ -157,7 +157,8 @@ def update_or_add(viewer: Any, layer_data: LayerDataTuple, *, owner: str) -> Any
 
 
 def _same_kind(layer: Any, kind: str, data: Any, kwargs: dict[str, Any]) -> bool:
-    """Whether `layer` can take the new data in place (same layer type, dimensionality and RGB-ness)."""
+    """Whether `layer` can take the new data in place (same layer type, dimensionality, RGB-ness and
+    multiscale-ness; a multiscale layer takes a pyramid of another number of levels, all replaced)."""
     import napari.layers
 
     cls = {"points": napari.layers.Points, "image": napari.layers.Image, "vectors": napari.layers.Vectors}.get(kind)
@@ -165,6 +166,8 @@ def _same_kind(layer: Any, kind: str, data: Any, kwargs: dict[str, Any]) -> bool
         return False
     if kind == "image" and bool(layer.rgb) != bool(kwargs.get("rgb", False)):
         return False
+    if kind == "image" and bool(layer.multiscale) != bool(kwargs.get("multiscale", False)):
+        return False  # napari cannot turn a layer multiscale or back (a render that grew or shrank past it)
     return kind != "points" or layer.ndim == data.shape[1]
 
 

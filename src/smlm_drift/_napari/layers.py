@@ -8,11 +8,13 @@ labelled ``z``, ``y``, ``x`` (napari's slider of a 3D table's z then says it is 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from smlm_drift._napari.pyramid import PYRAMID_ABOVE_SIDE_PX, sum_pyramid
 from smlm_drift._napari.zcolour import Z_COLORMAP, z_colour_render, z_limits_nm
 from smlm_drift.estimators.common.defaults import (
     default_render_pixel_nm as default_pixel,
@@ -34,6 +36,8 @@ __all__ = [
     "AXIS_LABELS_2D",
     "AXIS_LABELS_3D",
     "render_contrast_limits",
+    "render_levels",
+    "level_zero",
     "SPARSE_SIGNAL_FRACTION",
 ]
 
@@ -74,22 +78,85 @@ def default_render_pixel_nm(locs: LocalizationTable, *, max_side: int = DISPLAY_
 SPARSE_SIGNAL_FRACTION = 0.01
 
 
+def _is_sparse(image: np.ndarray) -> bool:
+    """Whether a render's signal (pixels above 1% of its peak) covers less than ``SPARSE_SIGNAL_FRACTION``."""
+    peak = float(image.max()) if image.size else 0.0
+    return peak > 0 and np.count_nonzero(image > 0.01 * peak) < SPARSE_SIGNAL_FRACTION * image.size
+
+
 def render_contrast_limits(image: np.ndarray) -> tuple[float, float]:
     """Contrast limits of a histogram render: 0 to the 99.5th percentile of its non-zero pixels, or for a sparse
     render (``SPARSE_SIGNAL_FRACTION``) to the median of its signal pixels.
 
-    A sparse render's spots are a few pixels of a field thousands wide: zoomed out, napari samples one pixel
-    of each spot at best, most often one off its peak, so limits set by the peaks showed the bead sample nearly
-    black; up to the median, every spot shows bright and whole (its peak saturated)."""
+    A sparse render's spots are a few pixels of a field thousands wide: at full resolution most of a spot's
+    pixels are in its tail, so limits set by the peaks showed the bead sample nearly black; up to the median,
+    every spot shows bright and whole (its peak saturated)."""
     positive = image[image > 0]
     if positive.size == 0:
         return (0.0, 1.0)
-    signal = positive[positive > 0.01 * float(positive.max())]
-    if signal.size < SPARSE_SIGNAL_FRACTION * image.size:
-        high = float(np.median(signal))
+    if _is_sparse(image):
+        high = float(np.median(positive[positive > 0.01 * float(positive.max())]))
     else:
         high = float(np.percentile(positive, 99.5))
     return (0.0, max(high, 1e-6))
+
+
+def render_levels(image: np.ndarray, *, rgb: bool) -> np.ndarray | list[np.ndarray]:
+    """What a render's Image layer holds: `image` itself when no side exceeds ``PYRAMID_ABOVE_SIDE_PX``,
+    else a pyramid of it (open it with ``multiscale=True``) that one pair of contrast limits suits at every
+    level: block sums (:func:`~smlm_drift._napari.pyramid.sum_pyramid`) for a sparse render (each spread
+    over 3 x 3 texels), block means for a dense one.
+
+    Parameters
+    ----------
+    image : ndarray of float32, shape (n_y, n_x), or (n_y, n_x, 3) when `rgb`
+        Level 0: a histogram render (counts per pixel), or an RGB render (values 0..1).
+    rgb : bool
+        Whether `image` is RGB (its sparseness is that of its brightest channel per pixel).
+
+    Returns
+    -------
+    ndarray, or list of ndarray of float32
+        `image`, or its levels, level 0 `image` itself (the counts: what anything reading the layer's data
+        back reads, :func:`level_zero`), level k ``2^k`` times smaller a side.
+
+    Notes
+    -----
+    napari shows every level with the layer's one pair of contrast limits (:func:`render_contrast_limits` of
+    level 0).  Block means keep the units of level 0 (counts per level-0 pixel, as GPU mipmaps average):
+    what a dense render (DNA-PAINT, microtubules) needs; its block sums are 4^k times brighter at level k
+    (its limits 14 times, at level 2 of the DNA-PAINT sample), a saturated overview.  A spot smaller than a
+    block (a bead, a single molecule in a sparse render) keeps its whole count in one to four texels of a
+    block sum, never less than its peak at level 0, but is spread over the block by a mean: by means, only
+    55 of 100 isolated molecules of a 6144 px render showed bright at fit to view, by sums 95.  napari picks
+    the coarsest level with at least one texel per screen pixel, so it still shows a level shrunk up to 2
+    times, by one texel in up to 2 x 2 (nearest): a sparse level's texels take the largest of the 3 x 3
+    around them (a spot one texel wide drawn three wide, also at the image's edge), or 12 of 100 molecules of
+    one pixel each went missing at the overview.  An RGB level is scaled down where a channel of a block sum
+    exceeds 1 (hue kept).
+    """
+    if max(image.shape[:2]) <= PYRAMID_ABOVE_SIDE_PX:
+        return image
+    levels = sum_pyramid(image)
+    if not _is_sparse(image.max(axis=-1) if rgb else image):
+        return [image] + [level / np.float32(4**k) for k, level in enumerate(levels) if k]
+    from scipy import ndimage
+
+    shown = [image]
+    for level in levels[1:]:
+        if rgb:
+            level = level / np.maximum(level.max(axis=-1, keepdims=True), np.float32(1.0))
+        shown.append(ndimage.maximum_filter(level, size=(3, 3) + (1,) * (level.ndim - 2), mode="constant"))
+    return shown
+
+
+def level_zero(data: Any) -> np.ndarray:
+    """The full-resolution image of an Image layer's data (or of :func:`render_layer_data`'s): level 0 of a
+    multiscale one (a sequence of levels: ``np.asarray`` of napari's gives the coarsest), the array itself
+    otherwise."""
+    if isinstance(data, Sequence):
+        return np.asarray(data[0])
+    return np.asarray(data)
 
 
 #: Labels of the layers' axes, napari's order (the dims slider of a 3D table's z shows "z").
@@ -144,7 +211,8 @@ def render_layer_data(
     colormap: str = "magma",
 ) -> LayerDataTuple:
     """Image layer placed in nm with ``scale``/``translate``: a 2D histogram render (`colormap`), or for a
-    table with z an RGB render coloured by z (:mod:`smlm_drift._napari.zcolour`)."""
+    table with z an RGB render coloured by z (:mod:`smlm_drift._napari.zcolour`); multiscale when it is
+    large (:func:`render_levels`: napari then shows every localization at every zoom)."""
     pixel_nm = default_render_pixel_nm(locs) if pixel_nm is None else pixel_nm
     blur_nm = pixel_nm if blur_nm is None else blur_nm
     metadata: dict[str, Any] = {TABLE_KEY: locs, "pixel_nm": pixel_nm}
@@ -165,7 +233,9 @@ def render_layer_data(
         image, origin = render.image.astype(np.float32), render.origin_nm
         kwargs.update(colormap=colormap, contrast_limits=render_contrast_limits(image))
     kwargs["translate"] = origin
-    return (image, kwargs, "image")
+    data = render_levels(image, rgb=locs.has_z)
+    kwargs["multiscale"] = isinstance(data, list)
+    return (data, kwargs, "image")
 
 
 def table_layer_data(
