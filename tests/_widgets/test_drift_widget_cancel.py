@@ -115,3 +115,39 @@ def test_phase_text_names_the_method_for_phases_without_it(make_napari_viewer, q
     finally:
         gate.release.set()
     wait_idle(qtbot, widget)
+
+
+def test_cancel_while_the_frc_is_computed_says_it_was_not(make_napari_viewer, qtbot, sim_file, monkeypatch):
+    """Cancel after the correction was shown, during the FRC: the correction stays (it finished), and the FRC line
+    and side by side's overlay say the FRC was not computed (before: "before …, after …", being computed, for
+    ever)."""
+    gate = Gate("FRC resolution, after")
+    real = drift_widget_module.frc_resolution
+
+    def held_frc(locs, *, progress=None, phase="FRC resolution"):
+        return gate.wrap(lambda locs, *, progress, **kwargs: real(locs, progress=progress, **kwargs))(
+            locs, progress=progress, phase=phase)
+
+    monkeypatch.setattr(drift_widget_module, "frc_resolution", held_frc)
+    viewer = make_napari_viewer()
+    open_file(viewer, sim_file["locs"])
+    widget = drift_widget(viewer, qtbot)
+    widget.method.value = "rcc"
+    press(widget.estimate_button)
+    try:
+        qtbot.waitUntil(gate.reached.is_set, timeout=60_000)
+        qtbot.waitUntil(lambda: widget.correction is not None, timeout=10_000)
+        assert "…" in widget.frc_label.value
+        press(widget.cancel_button)
+    finally:
+        gate.release.set()
+    wait_idle(qtbot, widget)
+    assert widget.frc_label.value == drift_widget_module.FRC_CANCELLED
+    assert widget.correction is not None and "sim_locs corrected" in viewer.layers
+    widget.view.value = "side by side"
+    text = viewer.canvas.overlays.text.text
+    assert "…" not in text and "not computed (cancelled)" in text
+    press(widget.estimate_button)  # a new run computes it again
+    wait_idle(qtbot, widget)
+    assert widget.frc["after"] is not None and "…" not in widget.frc_label.value
+    assert "not computed" not in viewer.canvas.overlays.text.text

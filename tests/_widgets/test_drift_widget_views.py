@@ -3,9 +3,10 @@ the FRC resolution of each; diagnostic layers removed when they no longer apply.
 
 import numpy as np
 import pytest
-from widget_harness import drift_widget, open_file, run_estimate
+from widget_harness import add_table, drift_widget, open_file, run_estimate
 
 from smlm_drift._napari.correction import FRC_MAX_PIXELS, FRC_PIXEL_NM
+from smlm_drift._widgets.drift_widget import NO_BIN
 from smlm_drift.metrics import frc_curve
 
 
@@ -52,19 +53,40 @@ def test_side_by_side_puts_other_layers_back(make_napari_viewer, qtbot, sim_file
     assert other.visible and viewer.layers["sim_locs links"].visible
 
 
+def test_view_fits_data_far_from_the_origin_after_an_smss_run(make_napari_viewer, qtbot, small_sim):
+    """The likelihood surface (shifts around zero) is not a layer after a run: napari fits its view to hidden
+    layers too, so the real 3D ThunderSTORM file (x, y 30 to 40 um) showed in a corner of the canvas."""
+    viewer = make_napari_viewer()
+    far = small_sim.locs.with_positions(x_nm=small_sim.locs.x_nm + 40_000, y_nm=small_sim.locs.y_nm + 30_000)
+    add_table(viewer, far, "far")
+    widget = drift_widget(viewer, qtbot)
+    run_estimate(qtbot, widget, "smss2d", max_iter=2)
+    viewer.reset_view()  # napari's home button
+    (low_y, low_x), (high_y, high_x) = viewer.layers.extent.world[:, -2:]
+    assert low_x > 39_000 and low_y > 29_000, viewer.layers.extent.world
+    center_y, center_x = viewer.scene.camera.center[-2:]
+    assert center_x == pytest.approx(40_000 + 2_500, abs=500) and center_y == pytest.approx(30_000 + 2_500, abs=500)
+
+
 def test_stale_diagnostic_layers_go_when_the_method_changes(make_napari_viewer, qtbot, sim_file):
     viewer = make_napari_viewer()
     open_file(viewer, sim_file["locs"])
     widget = drift_widget(viewer, qtbot)
     run_estimate(qtbot, widget, "smss2d", max_iter=2)
-    assert "sim_locs likelihood (bin)" in viewer.layers and not widget.bin_spin.native.isHidden()
-    likelihood = viewer.layers["sim_locs likelihood (bin)"]
-    # a diagnostic in shift coordinates: hidden and not selected until the user chooses a bin
-    assert not likelihood.visible and likelihood not in viewer.layers.selection
+    # a diagnostic in shift coordinates: not in the viewer until the user chooses a bin
+    assert "sim_locs likelihood (bin)" not in viewer.layers and not widget.bin_spin.native.isHidden()
     surfaces = widget.correction.result.diagnostics.likelihood_surfaces
     widget.bin_spin.value = 3
+    likelihood = viewer.layers["sim_locs likelihood (bin)"]
     np.testing.assert_allclose(likelihood.data, surfaces[3] - surfaces[3].max())
     assert likelihood.visible
+    viewer.layers.selection = {viewer.layers["sim_locs corrected"]}
+    run_estimate(qtbot, widget, "smss2d", max_iter=3)  # a bin chosen: its surface follows the new run, in place
+    assert viewer.layers["sim_locs likelihood (bin)"] is likelihood and likelihood.metadata["bin"] == 3
+    assert likelihood not in viewer.layers.selection  # the run did not select it
+    widget.bin_spin.value = NO_BIN
+    assert "sim_locs likelihood (bin)" not in viewer.layers
+    widget.bin_spin.value = 3
     run_estimate(qtbot, widget, "plss")
     assert "sim_locs likelihood (bin)" not in viewer.layers and widget.bin_spin.native.isHidden()
     links = viewer.layers["sim_locs links"]

@@ -73,3 +73,42 @@ def test_generic_columns_option(tmp_path, capsys):
     assert "localizations: 2" in capsys.readouterr().out
     assert main(["info", str(path), "--format", "csv", "--columns", "frame"]) == 1
     assert "is not role=column" in capsys.readouterr().err
+
+
+def test_python_dash_m_runs_the_command(tmp_path):
+    """``python -m smlm_drift.cli`` is the command (before: "'smlm_drift.cli' is a package and cannot be directly
+    executed"), with its one-line errors."""
+    proc = subprocess.run([sys.executable, "-m", "smlm_drift.cli", "--help"], capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stdout.startswith("usage: smlm-drift")
+    proc = subprocess.run([sys.executable, "-m", "smlm_drift.cli", "info", str(tmp_path / "none.csv")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 1
+    assert proc.stderr.strip() == f"smlm-drift: error: localization file {str(tmp_path / 'none.csv')!r} does not exist"
+
+
+@pytest.mark.parametrize("command", ["info", "estimate"])
+@pytest.mark.parametrize(
+    "options, named",
+    [
+        (["--columns", "frame=frame,x=xx,y=y [nm]"], "--columns"),
+        (["--units", "um"], "--units"),
+        (["--columns", "frame=frame,x=x,y=y", "--delimiter", ";"], "--columns and --delimiter"),
+    ],
+)
+def test_generic_csv_options_on_another_format_are_refused(shared_data, tmp_path, capsys, command, options, named):
+    """Before: ignored (the ThunderSTORM reader took its own columns), so the drift was of other columns than
+    asked for, without a word."""
+    path = str(shared_data / "beads-cage-drift-tang2024/bead_locs_3.csv")
+    output = ["-o", str(tmp_path / "d.csv")] if command == "estimate" else []
+    assert main([command, path, *output, *options]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"smlm-drift: error: {named}: only read with --format csv, but {path!r} is read as "
+                          "thunderstorm")
+    assert "add --format csv" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "d.csv").exists()
+
+
+def test_generic_csv_options_with_format_csv_are_read(shared_data, capsys):
+    path = str(shared_data / "beads-cage-drift-tang2024/bead_locs_3.csv")
+    assert main(["info", path, "--format", "csv", "--columns", "frame=frame,x=x [nm],y=y [nm]", "--units", "um"]) == 0
+    assert "format:        csv" in capsys.readouterr().out

@@ -37,7 +37,8 @@ from smlm_drift.estimators import METHODS
 if TYPE_CHECKING:
     import napari
 
-__all__ = ["DriftCorrectionWidget", "PREVIEW_DEBOUNCE_MS", "PREVIEW_MAX_SECONDS", "MAX_TRACES"]
+__all__ = ["DriftCorrectionWidget", "PREVIEW_DEBOUNCE_MS", "PREVIEW_MAX_SECONDS", "MAX_TRACES", "NO_BIN",
+           "FRC_CANCELLED"]
 
 #: Quiet time (ms) after the last option change before the live preview re-estimates.
 PREVIEW_DEBOUNCE_MS = 600
@@ -46,6 +47,10 @@ PREVIEW_DEBOUNCE_MS = 600
 PREVIEW_MAX_SECONDS = 3.0
 #: Traces in the plot when earlier ones are kept: the current one and this many minus one before it.
 MAX_TRACES = 3
+#: The FRC line (and side by side's overlay) when Cancel stopped the run while it computed the FRC resolutions.
+FRC_CANCELLED = "FRC resolution: not computed (cancelled); press Estimate to compute it"
+#: The likelihood-of-a-bin spin box's value when no bin is chosen: no likelihood layer in the viewer.
+NO_BIN = -1
 
 
 class DriftCorrectionWidget(ScrollContainer):
@@ -58,6 +63,7 @@ class DriftCorrectionWidget(ScrollContainer):
         self.run_warnings: list[str] = []
         self.status_level = "info"
         self.frc: dict[str, FrcResolution | None] = {"before": None, "after": None}
+        self._frc_cancelled = False  # the last correction's FRC was being computed when Cancel stopped the run
         self._frc_before: dict[int, tuple[Any, FrcResolution]] = {}
         self._last_run: tuple[str, str, float] | None = None  # data set, method, seconds
         self._run: tuple[str, str] = ("", "")  # data set and method of the current (or last) run
@@ -91,10 +97,11 @@ class DriftCorrectionWidget(ScrollContainer):
         self.view = ComboBox(label="Before / after", choices=[(w, k) for k, w in VIEWS.items()], value="after",
                              enabled=False, tooltip="Compare the corrected data with the original")
         self.frc_label = Label(value="")
-        self.bin_spin = SpinBox(label="Likelihood of bin", min=0, max=10**7, visible=False,
+        self.bin_spin = SpinBox(label=f"Likelihood of bin ({NO_BIN}: none)", min=NO_BIN, max=10**7, value=NO_BIN,
+                                visible=False,
                                 tooltip="SMSS methods: the log-likelihood over candidate shifts of this bin, "
                                         "shown as the layer '... likelihood (bin)' (its axes are the shifts in "
-                                        "nm, not sample positions)")
+                                        f"nm, not sample positions); {NO_BIN} removes it")
         self.trace_button = PushButton(text="Show drift trace")
         self.files = DriftFileActions(self)
         for label in (self.auto_reason, self.status, self.phase, self.frc_label):
@@ -257,6 +264,11 @@ class DriftCorrectionWidget(ScrollContainer):
         self._set_running(False)
         self.notices.forget()
         self.set_status("Cancelled; the layers show the last finished estimate.")
+        if self.correction is not None and self.frc["after"] is None:  # not "…" (being computed) for ever
+            self._frc_cancelled = True
+            self.frc_label.value = FRC_CANCELLED
+            set_level(self.frc_label, "info")
+            self._show_view()
 
     def _set_running(self, running: bool) -> None:
         self.estimate_button.enabled = not running
@@ -310,6 +322,7 @@ class DriftCorrectionWidget(ScrollContainer):
         """Show the FRC resolution before and after the correction (None: still being computed); a worse one
         after is a warning, and *Save corrected…* says so."""
         self.frc = {"before": before, "after": after}
+        self._frc_cancelled = False
         warning = frc_warning(before, after)
         self.frc_label.value = frc_text(before, after) + (f"\n{warning}" if warning else "")
         set_level(self.frc_label, "warning" if warning else "info")
@@ -323,7 +336,7 @@ class DriftCorrectionWidget(ScrollContainer):
         owner = correction.name
         keep = set(correction.layer_names)
         surfaces = getattr(correction.result.diagnostics, "likelihood_surfaces", None)
-        if surfaces is not None and len(surfaces):
+        if surfaces is not None and len(surfaces) and self.bin_spin.value != NO_BIN:
             keep.add(self._likelihood_name())
         remove_owned(self.viewer, owner, keep=keep)
         for layer_data in correction.layers:
@@ -370,31 +383,36 @@ class DriftCorrectionWidget(ScrollContainer):
         except ValueError:
             before = []
         after = [layer for layer in self.viewer.layers if layer.name in self.correction.layer_names[:2]]
-        text = frc_text(self.frc["before"], self.frc["after"]) if self.view.value == "side by side" else ""
+        frc = FRC_CANCELLED if self._frc_cancelled else frc_text(self.frc["before"], self.frc["after"])
+        text = frc if self.view.value == "side by side" else ""
         self.before_after.show(self.view.value, before=before, after=after, text=text)
 
     def _likelihood_name(self) -> str:
         return f"{self.correction.name} likelihood (bin)"
 
     def _show_likelihood(self, *chosen: Any) -> None:
-        """SMSS results: the log-likelihood surface over candidate shifts of the chosen bin, as an Image.
-        A diagnostic: made hidden and not selected after a run (its axes are shifts in nm, not the sample's
-        positions, so it would sit far from the data), shown when the user chooses a bin (`chosen`: the
-        spin box's new value)."""
+        """SMSS results: the log-likelihood surface over candidate shifts of the chosen bin, as an Image, in the
+        viewer only while a bin is chosen (``NO_BIN`` in the spin box removes it).  A diagnostic whose axes are
+        shifts in nm around zero, not the sample's positions: napari fits its view (home, and after a run) to
+        every layer, hidden ones too, so a surface added with each run pulled the view of data far from the
+        origin into a corner.  Shown when the user chooses a bin (`chosen`: the spin box's new value); updated
+        after a run without changing its visibility or the selection."""
         if self.correction is None:
             return
         diagnostics = self.correction.result.diagnostics
         surfaces, grid = getattr(diagnostics, "likelihood_surfaces", None), getattr(diagnostics, "grid", None)
         if surfaces is None or grid is None or len(surfaces) == 0:
             return
+        if self.bin_spin.value == NO_BIN:
+            remove_owned(self.viewer, self.correction.name,
+                         keep=[layer.name for layer in self.viewer.layers if layer.name != self._likelihood_name()])
+            return
         k = min(int(self.bin_spin.value), len(surfaces) - 1)
         layer = likelihood_layer_data(surfaces[k], step_nm=grid.pixel_nm, name=self._likelihood_name())
         layer[1]["metadata"] = {"bin": k}
         selected = set(self.viewer.layers.selection)
-        added = self._likelihood_name() not in self.viewer.layers
         shown = update_or_add(self.viewer, layer, owner=self.correction.name)
         if chosen:
             shown.visible = True
-        elif added:
-            shown.visible = False
+        else:
             self.viewer.layers.selection = selected & set(self.viewer.layers)
