@@ -8,7 +8,7 @@ from collections.abc import Callable
 import numpy as np
 
 from smlm_drift.estimators.smss.bins import Bins
-from smlm_drift.estimators.smss.kernels import (
+from smlm_drift.estimators.smss.emission_kernels import (
     emission_surfaces,
     oriented_emission_surfaces,
 )

@@ -13,7 +13,7 @@ whose neighbourhood is not line-like keep the isotropic kernel.
 Each pixel uses one of ``ORIENTATIONS`` directions (nearest; at most 5.6 degrees off), so the density
 is ``ORIENTATIONS + 1`` FFT convolutions of the histogram, each read where its direction applies.  The
 kernels are sampled Gaussians (:func:`sampled_kernel`), the very values the left-out contributions in
-:func:`smlm_drift.estimators._smss_kernels.oriented_emission_surfaces` subtract in closed form: where a
+:func:`smlm_drift.estimators.smss.emission_kernels.oriented_emission_surfaces` subtract in closed form: where a
 localization's own event is most of the density, a kernel that differed by 1e-3 (a transfer function
 cut at the Nyquist frequency) left a remainder as large as the density floor and cost a nat.
 
@@ -37,7 +37,7 @@ import numpy as np
 from scipy import fft, ndimage
 
 from smlm_drift.estimators.common.threads import worker_threads
-from smlm_drift.estimators.smss.kernels import KERNEL_CUTOFF_D2
+from smlm_drift.estimators.smss.emission_kernels import KERNEL_CUTOFF_D2
 
 __all__ = ["OrientedKernels", "line_coherence", "oriented_kernels", "oriented_density", "sampled_kernel",
            "structure_tensor_field"]
