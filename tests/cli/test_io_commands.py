@@ -112,3 +112,25 @@ def test_generic_csv_options_with_format_csv_are_read(shared_data, capsys):
     path = str(shared_data / "beads-cage-drift-tang2024/bead_locs_3.csv")
     assert main(["info", path, "--format", "csv", "--columns", "frame=frame,x=x [nm],y=y [nm]", "--units", "um"]) == 0
     assert "format:        csv" in capsys.readouterr().out
+
+
+def test_a_table_of_unknown_columns_is_told_the_command_line_options(tmp_path, capsys):
+    """The reader's advice names the command line's options, not only the Python API's ``columns={...}``."""
+    path = tmp_path / "unknown.csv"
+    path.write_text("t,a,b\n3,2,3\n")
+    for args in ([], ["--format", "csv"]):  # detected, and read as generic CSV without --columns
+        assert main(["info", str(path), *args]) == 1
+        err = capsys.readouterr().err
+        assert "--format csv --columns frame=..,x=..,y=.." in err and "unknown.csv" in err, args
+
+
+def test_a_reader_that_stops_reading_is_no_error(shared_data):
+    """``smlm-drift info FILE | head``: the pipe closed before the output was written ends the command quietly
+    (before: "smlm-drift: error: [Errno 32] Broken pipe")."""
+    path = shared_data / "beads-cage-drift-tang2024/bead_locs_3.csv"
+    proc = subprocess.Popen([sys.executable, "-m", "smlm_drift.cli", "info", str(path)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()  # long before the child has imported and read the file
+    err = proc.stderr.read()
+    assert proc.wait() == 1
+    assert err == ""

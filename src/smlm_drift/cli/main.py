@@ -105,6 +105,11 @@ def _run(argv: list[str] | None) -> int:
         if getattr(args, "accepts_extra", False):
             return int(args.func(args, extra) or 0)
         return int(args.func(args) or 0)
+    except BrokenPipeError:
+        # the reader of our output went away (``smlm-drift info FILE | head``): no error to report; the
+        # interpreter's flush of stdout at exit must not fail again (Python's documented recipe)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_USER_ERROR
     except USER_ERRORS as exc:
         message = str(exc).strip() or type(exc).__name__
         print(f"smlm-drift: error: {message}", file=sys.stderr)

@@ -40,7 +40,8 @@ def parse_option_value(text: str, spec: OptionSpec) -> object:
         number = _number(text, whole=spec.kind == "int")
         if number is not None:
             if not within_limits(number, Option(spec.label, minimum=spec.minimum, maximum=spec.maximum)):
-                raise ValueError(f"{flag}: {text!r} is outside {_limits(spec)}")
+                raise ValueError(f"{flag} must be {_limits(spec)}, got {text!r}; give a value in that range (or "
+                                 f"leave {flag} out for the default)")
             return number
     raise ValueError(f"{flag}: cannot use {text!r}; expected {_expected(spec)}")
 
@@ -59,7 +60,7 @@ def _number(text: str, *, whole: bool) -> float | int | None:
 def _limits(spec: OptionSpec) -> str:
     unit = f" {spec.unit}" if spec.unit else ""
     if spec.minimum is not None and spec.maximum is not None:
-        return f"{spec.minimum:g}..{spec.maximum:g}{unit}"
+        return f"between {spec.minimum:g} and {spec.maximum:g}{unit}"
     if spec.minimum is not None:
         return f">= {spec.minimum:g}{unit}"
     return f"<= {spec.maximum:g}{unit}"

@@ -125,7 +125,8 @@ def read_text_table(
     if not columns:
         raise LocalizationFileError(
             f"{path!r} is not a format recognised from its header {header}; read it as a generic table with "
-            "format='csv', columns={'frame': ..., 'x': ..., 'y': ...} (and units='nm'|'um'|'px')"
+            "format='csv', columns={'frame': ..., 'x': ..., 'y': ...} (and units='nm'|'um'|'px'); on the command "
+            "line --format csv --columns frame=..,x=..,y=.. (and --units nm|um|px)"
         )
     columns = {role: name for role, name in columns.items()
                if not (layout and name not in header and role in OPTIONAL_LAYOUT_ROLES)}
