@@ -181,3 +181,12 @@ def test_bad_settings_are_refused_before_any_work(copy_sims, tmp_path):
     with pytest.raises(ValueError, match="min_localizations must be a whole number >= 1"):
         correct_files(paths, out, min_localizations=0)
     assert not out.exists()
+
+
+def test_generic_table_read_options_for_another_format_fail_that_file(copy_sims, tmp_path):
+    """The batch reads through read_localizations: its columns given for ThunderSTORM files are refused per file
+    (before: ignored, every file corrected on its own x [nm] without a word)."""
+    (first,) = copy_sims("in", ["cell_0_locs.csv"])
+    (record,) = correct_files([first], tmp_path / "out", method="rcc", workers=1,
+                              read_options={"columns": {"frame": "frame", "x": "x2", "y": "y2"}})
+    assert record.status == "error" and "only read for a generic table" in record.message, record

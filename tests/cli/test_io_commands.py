@@ -102,9 +102,9 @@ def test_generic_csv_options_on_another_format_are_refused(shared_data, tmp_path
     output = ["-o", str(tmp_path / "d.csv")] if command == "estimate" else []
     assert main([command, path, *output, *options]) == 1
     err = capsys.readouterr().err
-    assert err.startswith(f"smlm-drift: error: {named}: only read with --format csv, but {path!r} is read as "
-                          "thunderstorm")
-    assert "add --format csv" in err and len(err.strip().splitlines()) == 1
+    assert f"({named}): only read for a generic table (format='csv', --format csv), but {path!r} is read as " \
+           "thunderstorm" in err
+    assert "pass format='csv' (--format csv)" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "d.csv").exists()
 
 

@@ -217,3 +217,19 @@ def test_a_table_whose_every_frame_is_too_large_is_refused_clearly(tmp_path):
     path = _write(tmp_path, HEADER + "9007199254740994,10,20,5\n")
     with pytest.raises(LocalizationFileError, match="beyond 9,007,199,254,740,992, the largest frame number"):
         read_localizations(path)
+
+
+@pytest.mark.parametrize("options, named", [({"columns": {"frame": "frame", "x": "xx", "y": "y [nm]"}}, "columns="),
+                                            ({"units": "um"}, "units="),
+                                            ({"delimiter": ";", "units": "um"}, "units=, delimiter=")])
+def test_generic_table_options_for_another_format_are_refused(tmp_path, options, named):
+    """columns, units and delimiter are read for generic tables only; given for a ThunderSTORM file they were
+    silently ignored (the drift then of other columns than asked for).  Refused naming them, the format the file
+    is read as and the fix; the default units are no option given."""
+    path = _write(tmp_path, HEADER + "1,10,20,5\n2,11,21,5\n")
+    with pytest.raises(LocalizationFileError, match=rf"^{named} \(.*\): only read for a generic table .* is read as "
+                                                    r"thunderstorm .*pass format='csv'"):
+        read_localizations(path, **options)
+    assert len(read_localizations(path, units="nm")) == 2
+    assert len(read_localizations(path, format="csv", columns={"frame": "frame", "x": "x [nm]", "y": "y [nm]"},
+                                  units=options.get("units", "nm"))) == 2  # the fix the message gives

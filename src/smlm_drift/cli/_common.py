@@ -47,35 +47,7 @@ def parse_columns(text: str | None) -> dict[str, str] | None:
     return out
 
 
-#: Read options only the generic CSV reader (``--format csv``) reads, with their defaults.
-GENERIC_CSV_OPTIONS = {"columns": None, "units": "nm", "delimiter": None}
-
-
-def check_generic_csv_options(args: argparse.Namespace) -> None:
-    """Refuse ``--columns``, ``--units`` and ``--delimiter`` for an input not read as generic CSV: the other
-    readers take the columns from the file's own header, so these were silently ignored (``--columns x=X`` on a
-    ThunderSTORM file ran on its ``x [nm]``)."""
-    from smlm_drift.io import LocalizationFileError, detect_format
-
-    given = [f"--{name}" for name, default in GENERIC_CSV_OPTIONS.items() if getattr(args, name) != default]
-    if not given or args.format == "csv":
-        return
-    try:
-        kind = detect_format(args.input) if args.format == "auto" else args.format
-    except (LocalizationFileError, OSError):
-        return  # the read says what is wrong with the file
-    if kind == "csv":
-        return
-    options = " and ".join(given)
-    raise ValueError(
-        f"{options}: only read with --format csv, but {args.input!r} is read as {kind} (columns, units and "
-        f"separator from the file itself), so {options} would be ignored; add --format csv to read the file with {options}, or leave "
-        f"{'it' if len(given) == 1 else 'them'} out"
-    )
-
-
 def read_input(args: argparse.Namespace) -> LocalizationTable:
-    check_generic_csv_options(args)
     return read_localizations(
         args.input,
         format=args.format,

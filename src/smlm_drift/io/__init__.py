@@ -204,6 +204,7 @@ def read_localizations(
     if pixel_size_nm is not None:
         check_scale_nm(pixel_size_nm, name="pixel_size_nm (--pixel-size-nm)")
     kind = detect_format(path) if format == "auto" else format
+    _check_generic_options(path, kind, columns=columns, units=units, delimiter=delimiter)
     if kind == "thunderstorm":
         from smlm_drift.io.thunderstorm import read_thunderstorm
 
@@ -245,6 +246,26 @@ def read_localizations(
             drop_invalid=drop_invalid,
         )
     raise ValueError(f"format must be 'auto' or one of {list(READ_FORMATS)}, got {format!r}")
+
+
+#: Options only the generic table reader (``format="csv"``) reads, with their defaults.
+GENERIC_OPTIONS = {"columns": None, "units": "nm", "delimiter": None}
+
+
+def _check_generic_options(path: str, kind: str, **given: Any) -> None:
+    """Refuse `columns`, `units` and `delimiter` (their non-default values) for a file not read as a generic
+    table: every other reader takes them from the file itself, so they were silently ignored (``columns`` naming
+    other columns of a ThunderSTORM file read its ``x [nm]``)."""
+    named = [name for name, default in GENERIC_OPTIONS.items() if given[name] != default]
+    if not named or kind == "csv":
+        return
+    api = ", ".join(f"{name}=" for name in named)
+    cli = " and ".join(f"--{name}" for name in named)
+    raise LocalizationFileError(
+        f"{api} ({cli}): only read for a generic table (format='csv', --format csv), but {path!r} is read as "
+        f"{kind} (columns, units and separator from the file itself), so they would be ignored; pass "
+        f"format='csv' (--format csv) to read the file with them, or leave them out"
+    )
 
 
 def output_format(path: str | os.PathLike, default: str | None = None) -> str:
