@@ -66,4 +66,3 @@ def sum_pyramid(image: np.ndarray, *, top_side_px: int = PYRAMID_TOP_SIDE_PX) ->
         blocks = level.reshape(level.shape[0] // 2, 2, level.shape[1] // 2, 2, *level.shape[2:])
         levels.append(blocks.sum(axis=(1, 3), dtype=level.dtype))
     return levels
-

@@ -57,3 +57,17 @@ def test_cells_and_histogram_equal_the_plain_expressions(outside):
     expected = np.bincount(iy[keep] * grid.nx + ix[keep], weights=weights[keep], minlength=grid.ny * grid.nx)
     np.testing.assert_array_equal(histogram_grid(xy, grid, weights=weights, outside=outside),
                                   expected.reshape(grid.ny, grid.nx))
+
+
+def test_coordinates_equal_the_plain_expressions():
+    rng = np.random.default_rng(4)
+    grid = Grid(x0=-12.3, y0=7.9, pixel_nm=3.7, ny=40, nx=55)
+    values, drift = rng.uniform(-40, 230, 3000), rng.normal(0, 20, 3000)
+    before = values.copy()
+    np.testing.assert_array_equal(grid.coordinate(values, axis=0), (values - grid.x0) / grid.pixel_nm)
+    np.testing.assert_array_equal(grid.coordinate(values, axis=1, minus_nm=drift),
+                                  ((values - drift) - grid.y0) / grid.pixel_nm)
+    out = np.empty((len(values), 2), order="F")
+    grid.coordinate(values, axis=1, out=out[:, 1])  # written into the given column
+    np.testing.assert_array_equal(out[:, 1], (values - grid.y0) / grid.pixel_nm)
+    np.testing.assert_array_equal(values, before)  # the input is not modified

@@ -30,17 +30,25 @@ class Grid:
         """Row and column ``(iy, ix)`` (int64, unbounded) of the pixel holding each position of `xy_nm`
         (shape (n, 2), x then y)."""
         xy = np.asarray(xy_nm, dtype=float)
-        return _floor_cells(xy[:, 1], self.y0, self.pixel_nm), _floor_cells(xy[:, 0], self.x0, self.pixel_nm)
+        iy, ix = self.coordinate(xy[:, 1], axis=1), self.coordinate(xy[:, 0], axis=0)
+        np.floor(iy, out=iy)
+        np.floor(ix, out=ix)
+        return iy.astype(np.int64), ix.astype(np.int64)
 
-
-def _floor_cells(values_nm: np.ndarray, origin_nm: float, pixel_nm: float) -> np.ndarray:
-    """``floor((values_nm - origin_nm) / pixel_nm)`` as int64 (n,), computed in one buffer: the same values
-    as the expression with its three temporaries (with the in-place clip and index below, the smoother's
-    9 M-row histogram took 0.64 instead of 0.80 s)."""
-    out = np.subtract(values_nm, origin_nm)
-    out /= pixel_nm
-    np.floor(out, out=out)
-    return out.astype(np.int64)
+    def coordinate(self, values_nm: np.ndarray, *, axis: int, minus_nm: np.ndarray | None = None,
+                   out: np.ndarray | None = None) -> np.ndarray:
+        """Continuous pixel coordinate ``((values_nm - minus_nm) - origin) / pixel_nm`` (n,) along `axis`
+        (0: x, origin ``x0``; 1: y, origin ``y0``), computed in one buffer (`out`, if given): the same values
+        as the expression without its temporaries (on 9 M localizations the smoother's coordinates took 0.02
+        instead of 0.41 s, its histogram 0.64 instead of 0.80 s)."""
+        origin = self.x0 if axis == 0 else self.y0
+        if minus_nm is None:
+            out = np.subtract(values_nm, origin, out=out)
+        else:
+            out = np.subtract(values_nm, minus_nm, out=out)
+            out -= origin
+        out /= self.pixel_nm
+        return out
 
 
 def make_grid(xy_nm: np.ndarray, *, pixel_nm: float, pad_nm: float, fft_sizes: bool = False) -> Grid:

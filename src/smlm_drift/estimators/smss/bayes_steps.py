@@ -328,15 +328,12 @@ def coarser_problem(problem: SmootherProblem, factor: float) -> SmootherProblem:
 
 
 def grid_coordinates(xy_nm: np.ndarray, grid: Grid) -> np.ndarray:
-    """Continuous grid coordinates (y, x) of the positions `xy_nm` (n, 2; x, y nm) on `grid`:
-    ``((y - y0) / pixel_nm, (x - x0) / pixel_nm)``, pixels, shape (n, 2), column-major (read per axis).
-
-    Written into one array: on 9 M localizations 0.02 s instead of 0.41 s for ``np.column_stack`` of the
-    two expressions (four temporaries and a row-major copy)."""
+    """Continuous grid coordinates (y, x) of the positions `xy_nm` (n, 2; x, y nm) on `grid`
+    (:meth:`~smlm_drift.estimators.common.grid.Grid.coordinate`), pixels, shape (n, 2), column-major (read per
+    axis): one array instead of ``np.column_stack`` of the two (four temporaries and a row-major copy)."""
     out = np.empty((len(xy_nm), 2), order="F")
-    for column, axis, origin in ((0, 1, grid.y0), (1, 0, grid.x0)):
-        np.subtract(xy_nm[:, axis], origin, out=out[:, column])
-        out[:, column] /= grid.pixel_nm
+    for column, axis in ((0, 1), (1, 0)):
+        grid.coordinate(xy_nm[:, axis], axis=axis, out=out[:, column])
     return out
 
 

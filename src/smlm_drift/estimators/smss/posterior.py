@@ -55,15 +55,7 @@ def posterior_histogram(xy_nm: np.ndarray, per_loc_nm: np.ndarray, grid: Grid, p
     steps = np.arange(-w, w + 1)
     mean_y = np.einsum("kij,i->k", post, steps)
     mean_x = np.einsum("kij,j->k", post, steps)
-    return scatter_posterior(_grid_coordinate(xy_nm[:, 1], per_loc_nm[:, 1], grid.y0, grid.pixel_nm),
-                             _grid_coordinate(xy_nm[:, 0], per_loc_nm[:, 0], grid.x0, grid.pixel_nm),
+    return scatter_posterior(grid.coordinate(xy_nm[:, 1], axis=1, minus_nm=per_loc_nm[:, 1]),
+                             grid.coordinate(xy_nm[:, 0], axis=0, minus_nm=per_loc_nm[:, 0]),
                              bin_index, post, mean_y, mean_x, RECONSTRUCTION_CUTOFF, grid.ny, grid.nx)
 
-
-def _grid_coordinate(values_nm: np.ndarray, drift_nm: np.ndarray, origin_nm: float, pixel_nm: float) -> np.ndarray:
-    """``((values_nm - drift_nm) - origin_nm) / pixel_nm`` (n,) in one buffer: the same values as the
-    expression, three temporaries fewer per axis (9 M localizations: 0.22 instead of 0.28 s per histogram)."""
-    out = np.subtract(values_nm, drift_nm)
-    out -= origin_nm
-    out /= pixel_nm
-    return out
