@@ -63,7 +63,7 @@ def test_smss_bayes_must_beat_plss_tracks_clearly():
     close = {"plss-tracks": 1.0, "smss-bayes": 0.5 * (1.0 + margin)}  # smaller, but within the margin
     name, reason = pick_by_split_half(close)
     assert name == "plss-tracks"
-    assert "plss-tracks 1 nm" in reason and "smss-bayes's x" in reason
+    assert "plss-tracks 1.00 nm" in reason and "smss-bayes's error x 1.11" in reason  # 3 digits kept
     assert pick_by_split_half({"plss-tracks": 1.0, "smss-bayes": 0.9 * margin})[0] == "smss-bayes"
     assert pick_by_split_half({"plss-tracks": None, "smss-bayes": 5.0})[0] == "smss-bayes"
     assert pick_by_split_half({"rcc": 2.0, "plss-tracks": 1.0})[0] == "plss-tracks"  # no weight: as measured
@@ -124,7 +124,7 @@ def test_an_error_estimate_known_to_be_too_small_loses():
 
     name, reason = pick_by_split_half({"plss-tracks": 5.6, "smss-bayes": 0.46}, lower_bounds=["smss-bayes"])
     assert name == "plss-tracks"
-    assert "smss-bayes's 0.46 nm is only a lower bound" in reason and "split-half error of the candidates" in reason
+    assert "smss-bayes's 0.460 nm is only a lower bound" in reason and "split-half error of the candidates" in reason
     # when every candidate's is a lower bound, the numbers decide as before
     assert pick_by_split_half({"plss-tracks": 5.6, "smss-bayes": 0.46},
                               lower_bounds=["smss-bayes", "plss-tracks"])[0] == "smss-bayes"

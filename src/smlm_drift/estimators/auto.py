@@ -121,10 +121,12 @@ def pick_by_split_half(errors_nm: dict[str, float | None], *, lower_bounds: Coll
     weighed = {m: weighed_error(m, e) for m, e in known.items()}
     bounded = {m for m in known if m in lower_bounds}
     name = min(weighed, key=lambda m: (m in bounded and len(bounded) < len(known), weighed[m]))
-    parts = [", ".join(f"{m} {known[m]:.3g} nm" for m in sorted(known, key=weighed.get) if m not in bounded)]
-    parts += [f"{m}'s {known[m]:.3g} nm is only a lower bound: its prior is stiffer than the links' steps"
+    # '#': 3 significant digits kept (1.00 nm, not 1 nm)
+    parts = [", ".join(f"{m} {known[m]:#.3g} nm" for m in sorted(known, key=weighed.get) if m not in bounded)]
+    parts += [f"{m}'s {known[m]:#.3g} nm is only a lower bound: its prior is stiffer than the links' steps"
               for m in sorted(bounded)]
-    weights = ", ".join(f"{m}'s x {w:.2f}" for m, w in SPLIT_HALF_WEIGHT.items() if m in known and len(known) > 1)
+    weights = ", ".join(f"{m}'s error x {w:.2f}" for m, w in SPLIT_HALF_WEIGHT.items()
+                        if m in known and len(known) > 1)
     if weights:
         parts.append(f"compared with {weights}")
     parts += [f"{m} returned no drift (a trace of zeros: it could not measure one)" for m in errors_nm if m in no_drift]

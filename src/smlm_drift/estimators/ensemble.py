@@ -118,8 +118,8 @@ def combine_candidates(locs: LocalizationTable, results: Mapping[str, DriftResul
     warnings_seen: list[str] = []
     for r in results.values():
         warnings_seen += [w for w in r.quality.warnings if w not in warnings_seen]
-    errors = ", ".join(f"{n} {r.quality.rmse_estimate_nm:.3g} nm" for n, r in results.items())
-    factors = ", ".join(f"{n}'s x {weigh(n, 1.0):.2f}" for n in results if weigh(n, 1.0) != 1.0)
+    errors = ", ".join(f"{n} {r.quality.rmse_estimate_nm:#.3g} nm" for n, r in results.items())
+    factors = ", ".join(f"{n}'s error x {weigh(n, 1.0):.2f}" for n in results if weigh(n, 1.0) != 1.0)
     share = ", ".join(f"{n} {w:.2f}" for n, w in lateral.items())
     quality = dataclasses.replace(
         first.quality, method=COMBINED, seconds=seconds,
