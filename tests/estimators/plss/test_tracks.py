@@ -114,3 +114,29 @@ def test_blinking_filaments_merge_consistent_groups_and_dna_paint_does_not():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         assert estimate_drift(paint.locs, method="plss-tracks").parameters["merged_consistent_groups"] is False
+
+
+#: Dense nanoclusters (10 binding sites within 27 nm, precision 8 nm; seed 22): plss-tracks erred 0.913 nm
+#: with every event in one group, 0.803 nm with the events shared (the oracle, sites known: 0.476 nm).
+SOFT_SITES_GAIN = 0.95
+
+
+def test_soft_sites_lower_the_error_on_dense_binding_sites():
+    from smlm_drift.simulate import simulate
+
+    sim = simulate(structure="clusters", n_clusters=100, sites_per_cluster=10, cluster_radius_nm=27.0,
+                   field_nm=12000.0, n_frames=2000, locs_per_frame=20.0, on_time_frames=4.0, sigma_nm=8.0,
+                   drift="smooth", drift_max_nm=150.0, rng=22)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        hard = estimate_drift(sim.locs, method="plss-tracks")
+        soft = estimate_drift(sim.locs, method="plss-tracks", soft_sites=True)
+    assert hard.parameters["soft_sites"] is False and soft.parameters["soft_sites"] is True
+    assert drift_rmse_nm(soft, sim.truth.drift) < SOFT_SITES_GAIN * drift_rmse_nm(hard, sim.truth.drift)
+    # blinking data merge consistent groups instead: the option does not apply there
+    from smlm_drift.simulate import simulate_preset
+
+    blinking = simulate_preset("thesis", rng=11, n_frames=1000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert estimate_drift(blinking.locs, method="plss-tracks", soft_sites=True).parameters["soft_sites"] is False

@@ -14,6 +14,7 @@ from smlm_drift.estimators.common.kalman import random_walk_smoother
 from smlm_drift.estimators.common.labels import count_distinct, dense_labels
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
 from smlm_drift.estimators.common.progress import Progress, report
+from smlm_drift.estimators.plss.soft_sites import soft_site_rows
 from smlm_drift.estimators.plss.track_groups import group_tracks, partition_change
 from smlm_drift.estimators.plss.track_solver import (
     frame_measurements,
@@ -32,6 +33,9 @@ REGROUPING_TOLERANCE = 0.01
 MIN_COVERED_FRACTION = 0.05
 #: Rounds stop when the drift changed by less than this fraction of the site radius (or link radius).
 REGROUP_FRACTION = 0.05
+#: With the soft site assignment, the events are shared out and the drift solved this many times per round
+#: (measured on the dense nanoclusters of benchmarks/robustness.py: 3 or 4 no better than 2).
+SOFT_SOLVES_PER_ROUND = 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,17 +100,31 @@ def solve_axes(data: TrackData, group: np.ndarray, drift: np.ndarray, q: np.ndar
             checkpoint(2 * j + 2, 2 * data.pos.shape[1])
 
 
+def soft_data(data: TrackData, group: np.ndarray, drift: np.ndarray) -> tuple[TrackData, np.ndarray]:
+    """The rows of the soft site assignment at the current drift
+    (:func:`~smlm_drift.estimators.plss.soft_sites.soft_site_rows`) as track data and their group labels: each
+    grouped localization once per group it is shared with, its weights times its share."""
+    soft = soft_site_rows(corrected_positions(data, drift), data.weights[0], group, data.frame)
+    scaled: dict[int, np.ndarray] = {}  # axes with the same weights keep sharing one array
+    for w in data.weights:
+        scaled.setdefault(id(w), w[soft.rows] * soft.share)
+    rows = TrackData(pos=data.pos[soft.rows], frame=data.frame[soft.rows], frame_index=data.frame_index[soft.rows],
+                     n_frames=data.n_frames, weights=[scaled[id(w)] for w in data.weights])
+    return rows, soft.group
+
+
 def regroup_rounds(data: TrackData, drift: np.ndarray, q: np.ndarray, order: np.ndarray, orders: tuple[int, ...],
                    velocity_std: np.ndarray, *, radius: float, site_radius: float, sigma: float, max_gap_frames: int,
                    max_iter: int, jumps: list[list[int]],
                    tol_nm: float, learn_prior: bool, progress: Progress, first_links: np.ndarray | None = None,
-                   merge_consistent: bool = False) -> tuple[np.ndarray | None, int, list[float]]:
+                   merge_consistent: bool = False, soft: bool = False) -> tuple[np.ndarray | None, int, list[float]]:
     """Group on the corrected positions, solve, repeat (in place in `drift`, `q`, `order`) until the
     grouping or the drift stops changing (the prior's steps into the frames `jumps` free).  Returns the
     last grouping, the rounds run and the drift change of each round.  `first_links`: the links of the
     first round's positions (:func:`~smlm_drift.estimators.plss.track_groups.candidate_links`), if made;
     `merge_consistent`: groups consistent with one position are merged
-    (:func:`~smlm_drift.estimators.plss.track_groups.merge_consistent_groups`)."""
+    (:func:`~smlm_drift.estimators.plss.track_groups.merge_consistent_groups`); `soft`: every round's
+    events are shared among the groups near them (:func:`soft_data`), ``SOFT_SOLVES_PER_ROUND`` times."""
     group = None
     rounds = 0
     changes: list[float] = []
@@ -132,9 +150,12 @@ def regroup_rounds(data: TrackData, drift: np.ndarray, q: np.ndarray, order: np.
             )
             break
         previous = drift.copy()
-        solve_axes(data, group, drift, q, order, orders, velocity_std, learn_prior=learn_prior, jumps=jumps,
-                    checkpoint=lambda done, total, r=rounds: report(progress, done, total,
-                                                                    f"{METHOD}: round {r} of {max_iter}: solving"))
+        for _ in range(SOFT_SOLVES_PER_ROUND if soft else 1):
+            rows, labels = soft_data(data, group, drift) if soft else (data, group)
+            solve_axes(rows, labels, drift, q, order, orders, velocity_std, learn_prior=learn_prior, jumps=jumps,
+                       checkpoint=lambda done, total, r=rounds: report(progress, done, total,
+                                                                       f"{METHOD}: round {r} of {max_iter}: solving"))
+            del rows, labels
         report(progress, rounds, max_iter, f"{METHOD}: round {rounds} of {max_iter}")
         change = float(np.sqrt(np.mean(((drift - drift[0]) - (previous - previous[0])) ** 2)))
         changes.append(change)

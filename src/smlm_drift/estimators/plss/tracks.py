@@ -175,6 +175,7 @@ def estimate_drift_plss_tracks(
     max_iter: Annotated[int, Option("Rounds (at most)", minimum=1, maximum=1000)] = 10,
     tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.05)] = 0.05,
     estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
+    soft_sites: Annotated[bool, Option("Share events among nearby sites")] = False,
     stage_bump_frames: Sequence[int] | None = None,
     lateral_prior: Sequence[tuple[float, int]] | None = None,
     progress: Progress = None,
@@ -219,6 +220,15 @@ def estimate_drift_plss_tracks(
         Also estimate z (default: when the table has z): after the lateral drift and without changing it,
         by the z smoother of the SMSS estimators (:mod:`~smlm_drift.estimators.smss.z_states`), with the
         data's axial precision.
+    soft_sites : bool
+        Share every blinking event among the sites near it by how well its mean fits each, instead of
+        giving it to one (:mod:`~smlm_drift.estimators.plss.soft_sites`; the result's
+        ``parameters["soft_sites"]``); only where sites are grouped and not merged (DNA-PAINT-like data).
+        For binding sites closer than about three localization precisions, where one event's mean often
+        lies nearer a neighbour's group: on the dense nanoclusters of benchmarks/robustness.py 1.26-1.81x
+        the oracle -> 0.90-1.49x, its other DNA-PAINT-like sets 3-13 % lower RMSE, the DNA-PAINT-like
+        preset 0.094 -> 0.084 nm; those small sets took about the same time, but the preset (0.9 M
+        localizations) and 9 M localizations 2.3x the CPU seconds, hence off by default.
     stage_bump_frames : sequence of int or of dict, optional
         Frames (the data's numbering) into which the stage jumped: the jumps are measured there instead of
         searched for (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`); empty: no bumps.  Entries may
@@ -306,6 +316,7 @@ def estimate_drift_plss_tracks(
     # mean on-time from the consecutive-frame links (geometric on-times), the measure of auto's rule; no site
     # radius: tracks alone, nothing merged
     merge = site_radius > 0 and 1.0 / (1.0 - min(len(links) / max(len(locs), 1), 0.999)) < MERGE_ON_TIME_FRAMES
+    soft = bool(soft_sites) and site_radius > 0 and not merge
     order = np.ones(len(lateral), dtype=np.int64) if fixed is None else fixed[1].copy()
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: gaps worth bridging")
     # one linking for the gaps' count and the first round's tracks (the same positions)
@@ -322,7 +333,7 @@ def estimate_drift_plss_tracks(
         data, drift, q, order, orders, velocity_std, radius=radius, site_radius=site_radius, sigma=sigma,
         max_gap_frames=gap, max_iter=int(max_iter), jumps=jumps, tol_nm=tol_nm,
         learn_prior=step_std_nm is None and fixed is None, progress=progress, first_links=candidates,
-        merge_consistent=merge)
+        merge_consistent=merge, soft=soft)
     std = track_uncertainty(data, group, drift, q, order)
     z_parameters: dict = {}
     if "z" in axes:
@@ -336,6 +347,7 @@ def estimate_drift_plss_tracks(
         frames=frames, drift_nm=drift, axes=axes, std_nm=std, method=METHOD,
         parameters={"link_radius_nm": float(radius), "max_gap_frames": int(max_gap_frames), "bridged_gap_frames": gap,
                     "site_radius_nm": site_radius, "merged_consistent_groups": bool(merge),
+                    "soft_sites": soft,
                     "step_std_nm": [float(np.sqrt(v)) for v in q],
                     "prior_order": [int(o) for o in order],
                     "stage_bumps": stage_bumps_parameters(found, frames),
