@@ -45,6 +45,14 @@ contributions:
       layer_types: ["points"]
       filename_extensions: [".hdf5"]
       display_name: Picasso HDF5
+    - command: napari-smlm-drift.write_thunderstorm
+      layer_types: ["image"]
+      filename_extensions: [".csv"]
+      display_name: ThunderSTORM CSV (the localizations of a render)
+    - command: napari-smlm-drift.write_picasso
+      layer_types: ["image"]
+      filename_extensions: [".hdf5"]
+      display_name: Picasso HDF5 (the localizations of a render)
   sample_data:
     - key: thesis
       display_name: Thesis benchmark simulation (with truth)

@@ -85,3 +85,30 @@ def test_fewer_than_two_layers_is_an_error(make_napari_viewer, qtbot, two_movies
     widget.set_checked(["movie0"])
     widget.run()
     assert "check at least two layers" in widget.status.text() and widget.result is None
+
+
+def test_files_opened_as_a_render_only_are_listed_and_corrected(make_napari_viewer, qtbot, two_movies,
+                                                                monkeypatch):
+    """Files of more localizations than the Points limit open as a render only (the reader's layers): they are
+    parts of an acquisition too (the list was empty, and Run said to check two layers)."""
+    from smlm_drift._napari import layers as layers_module
+    from smlm_drift._napari.layers import table_layer_data
+
+    tables, sites = two_movies
+    monkeypatch.setattr(layers_module, "POINTS_LIMIT", 1000)  # these parts then open as the big files do
+    viewer = make_napari_viewer()
+    for i, table in enumerate(tables):
+        for data, kwargs, kind in table_layer_data(table, name=f"movie{i}"):
+            getattr(viewer, f"add_{kind}")(data, **kwargs)
+    assert [layer.name for layer in viewer.layers] == ["movie0 render", "movie1 render"]
+    widget = AcquisitionWidget(viewer)
+    qtbot.addWidget(widget)
+    assert [widget.layer_list.item(i).text() for i in range(widget.layer_list.count())] == ["movie0", "movie1"]
+    widget.set_checked(["movie0", "movie1"])
+    widget.mode_combo.setCurrentText("registered")
+    widget.method_combo.setCurrentText("rcc")
+    widget.run()
+    qtbot.waitUntil(lambda: widget.run_button.isEnabled() and not widget.runner.busy, timeout=WAIT_MS)
+    assert widget.result is not None, widget.status.text()
+    assert _offset_between_nm(widget.corrected, sites) < TOL_COMMON_FRAME_NM
+    assert "movie1 corrected render" in viewer.layers

@@ -151,3 +151,35 @@ def test_compared_methods_are_drawn_alike_distinct_and_legible(compare, qtbot, m
         if text.get_visible() and text.get_text().strip():
             extent = text.get_window_extent(renderer)
             assert extent.x0 >= figure_box.x0 - 1 and extent.x1 <= figure_box.x1 + 1, text.get_text()
+
+
+def test_the_status_says_whose_table_it_is_when_another_data_set_is_chosen(compare, qtbot, small_sim):
+    """Compared on one data set, then another opened (the picker follows it): the status says the table is of
+    the first, and Compare compares on the second."""
+    from widget_harness import add_table
+
+    viewer, widget = compare
+    widget.set_checked(["rcc"])
+    press(widget.compare_button)
+    qtbot.waitUntil(lambda: not widget.runner.alive, timeout=90_000)
+    first = widget.dataset.value
+    assert first in widget.status.value
+    add_table(viewer, small_sim.locs.take(range(2000)), "second")
+    assert widget.dataset.value == "second" and widget.rows  # the table is kept
+    assert f"are of {first}" in widget.status.value and "on second" in widget.status.value
+    widget.dataset.value = first
+    assert widget.status.value == f"Compared 1 method(s) on {first}"
+
+
+def test_hundreds_of_warnings_of_one_kind_are_one_entry_of_the_status(compare, qtbot):
+    """DCC with 2-frame segments warns once per merged segment: the status gives that warning once, with how many
+    more there were (it listed every one)."""
+    viewer, widget = compare
+    widget.set_checked(["dcc"])
+    widget.panel("dcc").set_option("segment_frames", 2)
+    press(widget.compare_button)
+    qtbot.waitUntil(lambda: not widget.runner.alive, timeout=90_000)
+    merged = [w for w in widget._warnings if "merged with its neighbour" in w]
+    assert len(merged) > 50
+    assert widget.status.value.count("merged with its neighbour") == 1
+    assert f"(and {len(merged) - 1:,} more like it)" in widget.status.value

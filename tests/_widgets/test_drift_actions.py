@@ -182,3 +182,21 @@ def test_the_bundled_sample_is_not_written_into_the_package(make_napari_viewer, 
     dialogs = Dialogs(monkeypatch)  # the user cancels the dialog
     press(widget.files.save_button)
     assert Path(dialogs.asked["save"][1]) == tmp_path / "bead_locs_3_undrift.csv"  # a ThunderSTORM CSV
+
+
+def test_apply_drift_from_file_computes_the_frc_like_an_estimate(make_napari_viewer, qtbot, small_sim, tmp_path,
+                                                                 monkeypatch):
+    """The FRC line after a drift applied from a file is a resolution, not "…" (being computed) for ever; the
+    status names the file applied."""
+    viewer = make_napari_viewer()
+    add_table(viewer, small_sim.locs, "cell")
+    widget = drift_widget(viewer, qtbot)
+    trace = tmp_path / "cell_drift.csv"
+    small_sim.truth.drift.to_csv(trace)
+    Dialogs(monkeypatch, open_=str(trace))
+    press(widget.files.apply_button)
+    wait_idle(qtbot, widget)
+    assert widget.correction.method == "file"
+    assert widget.status.value.startswith("drift from cell_drift.csv applied")  # which file: not just "file"
+    assert widget.frc["before"] is not None and widget.frc["after"] is not None
+    assert "…" not in widget.frc_label.value and " nm" in widget.frc_label.value

@@ -104,3 +104,16 @@ def test_no_data_set_is_an_error_status_not_a_crash(make_napari_viewer, qtbot):
     widget.estimate_button.native.click()
     assert widget.status_level == "error" and "open a localization file" in widget.status.value
     assert widget.estimate_button.enabled and not widget.runner.alive
+
+
+def test_every_control_of_the_dock_says_what_it_does(make_napari_viewer, qtbot):
+    """Each button, check box and picker reached by Tab has a tooltip (Estimate, Cancel, Live preview, ... had
+    none)."""
+    from qtpy.QtWidgets import QAbstractButton, QComboBox
+
+    widget = drift_widget(make_napari_viewer(), qtbot)
+    controls = widget.native.findChildren(QAbstractButton) + widget.native.findChildren(QComboBox)
+    controls = [c for c in controls if c.isVisibleTo(widget.native)]
+    assert len(controls) >= 10
+    untold = [c.text() if isinstance(c, QAbstractButton) else c.currentText() for c in controls if not c.toolTip()]
+    assert untold == []

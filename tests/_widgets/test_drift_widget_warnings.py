@@ -181,3 +181,21 @@ def test_a_warning_the_status_shows_is_not_notified_again_by_the_next_run(make_n
     assert [m for m in notified if "localizations per segment" in m]  # its count changed: a new warning
     notified, shown = again(lambda: run_estimate(qtbot, widget, "dcc"))  # another method: all notified
     assert notified == shown and "the estimator is not sure" in notified
+
+
+def test_hundreds_of_warnings_of_one_kind_are_one_notification_and_one_status_entry(make_napari_viewer, qtbot,
+                                                                                     small_sim, notifications):
+    """DCC with 2-frame segments merges hundreds of segments, each with a warning of its own frames: one
+    notification of that kind (there was one per segment, hundreds stacked on the canvas) and one entry in
+    the status saying how many more there were."""
+    viewer = make_napari_viewer()
+    add_table(viewer, small_sim.locs, "cell")
+    widget = drift_widget(viewer, qtbot)
+    run_estimate(qtbot, widget, "dcc", segment_frames=2)
+    merged = [w for w in widget.run_warnings if "merged with its neighbour" in w]
+    assert len(merged) > 50  # the estimator's own warnings, one per segment
+    notified = [m for m in _warnings(notifications) if "merged with its neighbour" in m]
+    assert len(notified) == 1
+    status = widget.status.value
+    assert status.count("merged with its neighbour") == 1
+    assert f"(and {len(merged) - 1:,} more like it)" in status

@@ -164,3 +164,23 @@ def test_the_canvas_is_refitted_when_the_dock_opens(make_napari_viewer, qtbot, s
     assert height_px < before[0]  # the dock took its height from the canvas
     assert height_px / viewer.camera.zoom >= 0.99 * span[0]
     assert width_px / viewer.camera.zoom >= 0.99 * span[1]
+
+
+def test_a_view_the_user_zoomed_into_stays_when_the_dock_opens(make_napari_viewer, qtbot, sim_file):
+    """The first Estimate opens the dock: a region the user zoomed into stays in view (it jumped back to the
+    whole field)."""
+    import numpy as np
+
+    viewer = make_napari_viewer(show=True)
+    open_file(viewer, sim_file["locs"])
+    viewer.reset_view()
+    camera = viewer.camera
+    camera.center = (1200.0, 1300.0)
+    camera.zoom = camera.zoom * 6
+    zoomed = (tuple(camera.center), camera.zoom)
+    widget = drift_widget(viewer, qtbot)
+    run_estimate(qtbot, widget, "rcc")
+    qtbot.wait(200)  # the dock laid out, any queued re-fit done
+    assert widget.trace.is_docked
+    np.testing.assert_allclose(camera.center[-2:], zoomed[0][-2:])
+    assert camera.zoom == zoomed[1]

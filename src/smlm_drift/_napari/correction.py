@@ -52,6 +52,12 @@ class Correction:
         What the widget's own checks found (:func:`~smlm_drift._napari.checks.sufficiency_warnings`).
     notes : tuple of str
         Information for the status line (why auto chose a method, z not corrected, ...).
+    truth : DriftResult, optional
+        The true drift of a simulation.
+    method : str
+        The method that estimated the drift, ``"file"`` for a drift read from a file.
+    source : str
+        The name of that file (``""`` when the drift was estimated).
     """
 
     name: str
@@ -63,6 +69,7 @@ class Correction:
     notes: tuple[str, ...] = ()
     truth: DriftResult | None = None
     method: str = ""
+    source: str = ""
 
     @property
     def layer_names(self) -> tuple[str, ...]:
@@ -139,9 +146,9 @@ def correct_dataset(
 
 
 def correction_from_drift(locs: LocalizationTable, drift: DriftResult, *, name: str,
-                          truth: DriftResult | None = None, progress: Progress = None) -> Correction:
-    """Subtract a drift read from a file (estimated on another channel): the frames it does not cover take
-    the drift of its nearest end, which is said in a warning."""
+                          truth: DriftResult | None = None, progress: Progress = None, source: str = "") -> Correction:
+    """Subtract a drift read from a file (estimated on another channel; `source`: its name, for the status):
+    the frames it does not cover take the drift of its nearest end, which is said in a warning."""
     warnings = []
     first, last = int(drift.frames[0]), int(drift.frames[-1])
     outside = int(np.count_nonzero((locs.frame < first) | (locs.frame > last)))
@@ -153,7 +160,7 @@ def correction_from_drift(locs: LocalizationTable, drift: DriftResult, *, name: 
         warnings.append("the drift file has no z column: z is left as it is")
     out = _finish(locs, drift, name=name, truth=truth, notes=[], method="file", progress=progress, check=False,
                   extrapolate="hold" if outside else None)
-    return replace(out, warnings=tuple(warnings) + out.warnings)
+    return replace(out, warnings=tuple(warnings) + out.warnings, source=source)
 
 
 def _finish(locs: LocalizationTable, result: DriftResult, *, name: str, truth: DriftResult | None,

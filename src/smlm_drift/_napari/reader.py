@@ -20,7 +20,7 @@ from smlm_drift.errors import InvalidRowsError
 from smlm_drift.io import LocalizationFileError, detect_format, read_localizations
 
 __all__ = ["get_reader", "read_files", "read_layers", "invalid_rows_message", "drop_invalid_question",
-           "OPEN_FILE_BUTTON"]
+           "OPEN_FILE_BUTTON", "needs_pixel_size"]
 
 #: Extensions only localization files have here: a broken file of these is reported, not refused.
 BROKEN_IS_OURS = (".hdf5", ".h5", ".smlm", ".mat")
@@ -70,18 +70,50 @@ def read_files(path: str | list[str]) -> list[LayerDataTuple]:
     return layers
 
 
-def read_layers(path: str | list[str], *, drop_invalid: bool = False) -> list[LayerDataTuple]:
+def needs_pixel_size(path: str | os.PathLike) -> bool:
+    """Whether `path` is a Picasso HDF5 file (camera pixels) whose companion YAML, which holds the pixel size, is
+    missing or has no ``Pixelsize``: it is read only with a pixel size given."""
+    from smlm_drift.io.picasso import read_picasso_yaml, yaml_path_for
+
+    try:
+        if detect_format(os.fspath(path)) != "picasso":
+            return False
+        yaml_path = yaml_path_for(os.fspath(path))
+        if not os.path.isfile(yaml_path):
+            return True
+        docs = read_picasso_yaml(yaml_path)
+    except (LocalizationFileError, OSError):
+        return False  # the read itself says what is wrong
+    return not any(isinstance(doc, dict) and doc.get("Pixelsize") is not None for doc in docs)
+
+
+def _no_pixel_size_message(path: str) -> str:
+    name = os.path.basename(path)
+    return (f"{name} stores positions in camera pixels, and its companion {os.path.splitext(name)[0]}.yaml, which "
+            f"holds the pixel size, is missing or has none: open it with '{OPEN_FILE_BUTTON}' in the Drift "
+            "correction dock, which asks for the camera pixel size, or put the YAML file back beside it")
+
+
+def read_layers(path: str | list[str], *, drop_invalid: bool = False,
+                pixel_size_nm: float | None = None) -> list[LayerDataTuple]:
     """Read each file into layer-data tuples, with the true drift of a simulation beside it.
 
     Raises our clear error for a broken file; rows without a valid position or frame raise
     :class:`~smlm_drift.errors.InvalidRowsError` with the fix in the viewer's words
-    (:func:`invalid_rows_message`), or are dropped (with a warning) when `drop_invalid`.
+    (:func:`invalid_rows_message`), or are dropped (with a warning) when `drop_invalid`.  A Picasso file
+    without its pixel size (:func:`needs_pixel_size`) is read with `pixel_size_nm`, and refused in the viewer's
+    words without one.
     """
     paths = [path] if isinstance(path, (str, os.PathLike)) else list(path)
     layers: list[LayerDataTuple] = []
     for p in paths:
+        given = None
+        if needs_pixel_size(p):
+            if pixel_size_nm is None:
+                raise LocalizationFileError(_no_pixel_size_message(os.fspath(p)))
+            given = pixel_size_nm
         try:
-            locs = read_localizations(p, drop_invalid=drop_invalid)
+            locs = read_localizations(p, drop_invalid=drop_invalid, pixel_size_nm=given)
         except InvalidRowsError as exc:
             raise exc.with_message(invalid_rows_message(exc)) from exc
         stem = os.path.splitext(os.path.basename(p))[0]

@@ -18,6 +18,7 @@ ends there and whatever it would still have yielded is dropped.  Each cancel is 
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 from collections.abc import Callable, Generator
@@ -28,11 +29,17 @@ from qtpy.QtCore import QObject, Signal
 
 from smlm_drift._napari.methods import in_widget_terms
 
-__all__ = ["Cancelled", "CancelRecord", "JobRunner", "PROGRESS_INTERVAL_S"]
+__all__ = ["Cancelled", "CancelRecord", "JobRunner", "PROGRESS_INTERVAL_S", "warning_kind"]
 
 #: Progress reaches the GUI at most this often (s) within a phase; a new phase is always sent at once.
 #: Checkpoints in compiled loops can come every microsecond; each would otherwise be a queued Qt event.
 PROGRESS_INTERVAL_S = 0.05
+
+
+def warning_kind(message: str) -> str:
+    """What `message` says without its numbers: warnings of one kind (the same check on another segment or
+    frame range, "segment of frames 20..21 had only 2 localizations") are notified once per run."""
+    return re.sub(r"\d+(?:[.,]\d+)*", "#", message)
 
 
 class Cancelled(Exception):
@@ -158,6 +165,7 @@ class JobRunner(QObject):
                 on_yield(value)
 
         shown: set[str] = set()
+        kinds: set[str] = set()
 
         def warned(args: tuple) -> None:
             from napari.utils.notifications import show_warning
@@ -166,7 +174,9 @@ class JobRunner(QObject):
             if current() and message not in shown:
                 shown.add(message)
                 words = in_widget_terms(message)  # the controls' labels, as the dock shows it
-                if notify is None or notify(words):
+                new_kind = warning_kind(message) not in kinds  # one notification per kind, not hundreds
+                kinds.add(warning_kind(message))
+                if new_kind and (notify is None or notify(words)):
                     show_warning(words)
                 on_warning(message)
 

@@ -20,7 +20,7 @@ from qtpy.QtWidgets import (
     QWidget,
 )
 
-from smlm_drift._napari.datasets import find_datasets, is_points, layer_table, update_or_add
+from smlm_drift._napari.datasets import find_datasets, update_or_add
 from smlm_drift._napari.layers import table_layer_data
 from smlm_drift._napari.results import DRIFT_KEY
 from smlm_drift._widgets._worker import JobRunner
@@ -50,7 +50,8 @@ class AcquisitionWidget(QWidget):
         self.corrected: list[LocalizationTable] = []
         self.source_names: list[str] = []
         self.layer_list = QListWidget()
-        self.layer_list.setToolTip("check the layers of the acquisition; drag to put them in acquisition order")
+        self.layer_list.setToolTip("check the data sets (files) of the acquisition; drag to put them in "
+                                   "acquisition order")
         self.layer_list.setDragDropMode(QListWidget.InternalMove)
         self.mode_combo = QComboBox()
         self.mode_combo.addItems(["continuous", "registered"])
@@ -89,7 +90,9 @@ class AcquisitionWidget(QWidget):
     def _refresh(self, *_: Any) -> None:
         checked = set(self.checked_names())
         order = [self.layer_list.item(i).text() for i in range(self.layer_list.count())]
-        names = [d.layers[0].name for d in find_datasets(self.viewer.layers) if is_points(d.layers[0])]
+        # every data set, by the name the Drift correction dock lists it under: a file of more localizations
+        # than the Points limit opens as a render only, and is a part of an acquisition all the same
+        names = [d.name for d in find_datasets(self.viewer.layers)]
         names = [n for n in order if n in names] + [n for n in names if n not in order]
         self.layer_list.clear()
         for name in names:
@@ -122,8 +125,12 @@ class AcquisitionWidget(QWidget):
         try:
             if len(names) < 2:
                 raise ValueError(f"check at least two layers of the acquisition, {len(names)} checked")
-            tables = [layer_table(self.viewer.layers[n]) for n in names]
-        except (ValueError, KeyError) as exc:
+            datasets = {d.name: d for d in find_datasets(self.viewer.layers)}
+            missing = [n for n in names if n not in datasets]
+            if missing:
+                raise ValueError(f"{', '.join(missing)} is no longer in the viewer: check other layers")
+            tables = [datasets[n].table() for n in names]
+        except ValueError as exc:
             show_error(str(exc))
             self.status.setText(f"error: {exc}")
             return

@@ -17,6 +17,7 @@ from smlm_drift._napari.methods import method_choices, method_label, method_shor
 from smlm_drift._napari.results import TRUTH_KEY, drift_series
 from smlm_drift._widgets._worker import JobRunner
 from smlm_drift._widgets.dataset_picker import DatasetPicker
+from smlm_drift._widgets.drift_status import grouped_warnings
 from smlm_drift._widgets.compare_plot import ComparePlot
 from smlm_drift._widgets.option_controls import OptionsPanel
 from smlm_drift._widgets.scroll_container import ScrollContainer
@@ -44,6 +45,7 @@ class CompareMethodsWidget(ScrollContainer):
     def __init__(self, napari_viewer: napari.Viewer) -> None:
         self.viewer = napari_viewer
         self.results: list = []
+        self.compared = ""  # the data set the table and traces are of
         self.rows: list[list[str]] = []
         self.panels: dict[str, OptionsPanel] = {}
         self.dataset = DatasetPicker(napari_viewer)
@@ -76,6 +78,7 @@ class CompareMethodsWidget(ScrollContainer):
         self.tune.changed.connect(self._show_panel)
         self.compare_button.changed.connect(self.compare)
         self.cancel_button.changed.connect(self.cancel)
+        self.dataset.changed.connect(self._dataset_changed)
         self._show_panel()
         self._show_rows()
 
@@ -127,12 +130,13 @@ class CompareMethodsWidget(ScrollContainer):
                 yield method, result, seconds, rmse, frc
 
         self.results, self.rows = [], []
+        self.compared = dataset.name
         self._truth = truth
         self._show_rows()
         self.plot.show_series([])
         self._warnings: list[str] = []
         self._running(True)
-        self._status(f"Comparing {', '.join(method_label(m) for m in methods)}…")
+        self._status(f"Comparing {', '.join(method_label(m) for m in methods)} on {dataset.name}…")
         self.runner.start(job, on_yield=self._on_result, on_warning=self._on_warning, on_error=self._on_error,
                           on_done=self._on_done)
 
@@ -181,11 +185,20 @@ class CompareMethodsWidget(ScrollContainer):
     def _on_done(self) -> None:
         self._running(False)
         self.progress_bar.value = self.progress_bar.max
-        text = f"Compared {len(self.results)} method(s)"
+        text = f"Compared {len(self.results)} method(s) on {self.compared}"
         if self._warnings:
-            self._status(f"{text}; {len(self._warnings)} warning(s): " + " | ".join(self._warnings), warning=True)
+            kinds = grouped_warnings(self._warnings)  # hundreds of one kind (one per segment) given once
+            self._status(f"{text}; {len(kinds)} warning(s): " + " | ".join(kinds), warning=True)
         else:
             self._status(text)
+
+    def _dataset_changed(self, *_: Any) -> None:
+        """Another data set chosen: the table and traces stay, and the status says whose they are."""
+        if self.rows and not self.runner.busy and self.dataset.value != self.compared:
+            self._status(f"The table and traces are of {self.compared}; press Compare to compare the methods on "
+                         f"{self.dataset.value}.")
+        elif self.rows and not self.runner.busy:
+            self._status(f"Compared {len(self.results)} method(s) on {self.compared}")
 
     def _status(self, text: str, *, warning: bool = False, error: bool = False) -> None:
         self.status.value = text

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 from magicgui.widgets import Container, PushButton
 
 from smlm_drift._napari.correction import Correction, correction_from_drift
-from smlm_drift._napari.reader import OPEN_FILE_BUTTON, drop_invalid_question, read_layers
+from smlm_drift._napari.reader import OPEN_FILE_BUTTON, drop_invalid_question, needs_pixel_size, read_layers
 from smlm_drift._napari.results import TRUTH_KEY, unmeasured_axes
 from smlm_drift._widgets.file_dialogs import (
     DRIFT_FILTERS,
@@ -67,13 +67,13 @@ def overwrite_refusal(path: str, source: str | None) -> str:
             "localizations were read with; choose another name.")
 
 
-def _read_dropping(path: str, asked: InvalidRowsError) -> list:
+def _read_dropping(path: str, asked: InvalidRowsError, pixel_size_nm: float | None = None) -> list:
     """The layers of `path` without its invalid rows, once the user agreed to drop the rows `asked` about:
     the reader's "dropped N of M" warning of those rows is not passed on (the status says it, once); any
     other warning of the read is."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        layers = read_layers(path, drop_invalid=True)
+        layers = read_layers(path, drop_invalid=True, pixel_size_nm=pixel_size_nm)
     agreed = f"dropped {asked.count:,} of {asked.total:,} localizations"
     for w in caught:
         if agreed not in str(w.message):
@@ -109,10 +109,11 @@ class DriftFileActions:
         measured = self.correction is not None and not set(unmeasured_axes(self.correction.result)) & {"x", "y"}
         self.save_button.enabled = self.save_trace_button.enabled = measured and not running
 
-    def result_ready(self, correction: Correction) -> None:
-        """A new correction: saving is offered only when its lateral drift was measured."""
-        lost = sorted(set(unmeasured_axes(correction.result)) & {"x", "y"})
-        self.save_button.enabled = self.save_trace_button.enabled = not lost
+    def result_ready(self, correction: Correction | None) -> None:
+        """A new correction (None: none, for the data set chosen): saving is offered only when its lateral
+        drift was measured."""
+        lost = sorted(set(unmeasured_axes(correction.result)) & {"x", "y"}) if correction is not None else []
+        self.save_button.enabled = self.save_trace_button.enabled = correction is not None and not lost
         why = f"Not offered: the {' and '.join(lost)} drift was not measured. " if lost else ""
         self._save_notes = {"unmeasured": why, "frc": ""}
         self.save_button.tooltip = why + SAVE_TIP
@@ -129,17 +130,23 @@ class DriftFileActions:
         Points, a simulation's truth); when rows have no valid position or frame, ask whether to open the
         others (the file itself is never changed).  Returns the layers added, None when the user said No.
 
-        Read in the GUI thread, like File > Open: the question comes between two reads.
+        Read in the GUI thread, like File > Open: the question comes between two reads.  A Picasso file whose
+        YAML (with the camera pixel size) is missing is opened with the pixel size asked for.
         """
         widget, name = self.widget, os.path.basename(os.fspath(path))
-        dropped = None
+        dropped = pixel = None
+        if needs_pixel_size(path):
+            pixel = ask_pixel_size(widget.native, target=os.fspath(path))
+            if pixel is None:
+                widget.set_status(f"{name} was not opened.")
+                return None
         try:
-            layers = read_layers(os.fspath(path))
+            layers = read_layers(os.fspath(path), pixel_size_nm=pixel)
         except InvalidRowsError as exc:
             if not ask_yes_no(widget.native, "Rows without a valid position", drop_invalid_question(exc)):
                 widget.set_status(f"{name} was not opened.")
                 return None
-            layers = _read_dropping(os.fspath(path), exc)
+            layers = _read_dropping(os.fspath(path), exc, pixel)
             dropped = exc
         added = [getattr(widget.viewer, f"add_{kind}")(data, **kwargs) for data, kwargs, kind in layers]
         if dropped is not None:
@@ -234,10 +241,9 @@ class DriftFileActions:
         drift = read_drift_csv(path, frame_origin=locs.frame_origin)
         truth = dataset.metadata.get(TRUTH_KEY)
         name = dataset.name
-
-        def job(progress):
-            yield correction_from_drift(locs, drift, name=name, truth=truth, progress=progress)
-
+        source = os.path.basename(os.fspath(path))
+        job = widget.job_with_frc(locs, lambda progress: correction_from_drift(locs, drift, name=name, truth=truth,
+                                                                              progress=progress, source=source))
         widget.start_job(job, f"Applying the drift in {os.path.basename(os.fspath(path))}…", (name, "file"))
 
     def apply_drift_dialog(self, *_: Any) -> None:

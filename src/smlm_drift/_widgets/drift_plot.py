@@ -68,6 +68,7 @@ class DriftPlot(FigureWidget):
     def __init__(self, parent: QWidget | None = None, *, theme: str = "dark") -> None:
         super().__init__(parent, theme=theme, figsize=(6, 2.8), min_height=220)
         self.title = ""
+        self.subject = ""  # the data set the traces are of, at the end of the title
         self._others = "earlier"
         self._legend_rows: dict = {}  # axes -> {axis or "bump": [(handle, label), ...]}, in drawing order
         self.show_series([])
@@ -181,4 +182,4 @@ class DriftPlot(FigureWidget):
                 z = f"; z {s.rmse_z_nm:.2f} nm" if s.rmse_z_nm is not None else ""
                 text += f" (RMSE vs truth {s.rmse_nm:.2f} nm{z})"
             parts.append(text)
-        return " | ".join(parts)
+        return " | ".join(parts) + (f" · {self.subject}" if parts and self.subject else "")

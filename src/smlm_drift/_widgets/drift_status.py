@@ -7,6 +7,7 @@ each option change) does not notify them again (:class:`Notices`).
 from __future__ import annotations
 
 import html
+import re
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -15,11 +16,12 @@ from magicgui.widgets import Label
 from smlm_drift._napari.correction import Correction
 from smlm_drift._napari.methods import in_widget_terms, method_label, method_short
 from smlm_drift._napari.reader import OPEN_FILE_BUTTON
+from smlm_drift._widgets._worker import warning_kind
 from smlm_drift.estimators import METHODS
 from smlm_drift.quality import NO_ERROR_ESTIMATE
 
-__all__ = ["OPEN_A_FILE", "STATUS_COLOURS", "Notices", "hint_text", "phase_in_words", "run_summary", "run_warnings",
-           "set_level", "show_status"]
+__all__ = ["OPEN_A_FILE", "STATUS_COLOURS", "Notices", "grouped_warnings", "hint_text", "phase_in_words",
+           "run_summary", "run_warnings", "set_level", "show_status"]
 
 #: The status before any data set is open.
 OPEN_A_FILE = f"Open a localization file ({OPEN_FILE_BUTTON} or File > Open) or a sample, then press Estimate."
@@ -59,10 +61,26 @@ def hint_text(hint: str, level: str, summary: str) -> tuple[str, str]:
     return hint, "info"
 
 
+#: What :func:`grouped_warnings` adds to the first warning of a kind.
+MORE_LIKE_IT = " (and {:,} more like it)"
+
+
+def grouped_warnings(messages: Iterable[str]) -> list[str]:
+    """`messages` with those of one kind (:func:`~smlm_drift._widgets._worker.warning_kind`: the same but for
+    their numbers) given once, the first of them, with how many more there were."""
+    first: dict[str, str] = {}
+    count: dict[str, int] = {}
+    for message in messages:
+        kind = warning_kind(message)
+        first.setdefault(kind, message)
+        count[kind] = count.get(kind, 0) + 1
+    return [m if count[k] == 1 else f"{m}{MORE_LIKE_IT.format(count[k] - 1)}" for k, m in first.items()]
+
+
 def run_warnings(correction: Correction, during: Iterable[str] = ()) -> list[str]:
-    """Every warning of a run in the widget's words: those reported `during` it (the estimator's), then the
-    correction's own (the widget's checks)."""
-    return [in_widget_terms(w) for w in (*during, *correction.warnings)]
+    """Every kind of warning of a run in the widget's words (:func:`grouped_warnings`): those reported `during`
+    it (the estimator's), then the correction's own (the widget's checks)."""
+    return grouped_warnings(in_widget_terms(w) for w in (*during, *correction.warnings))
 
 
 def run_summary(correction: Correction, current: Any, warnings: Sequence[str]) -> str:
@@ -74,7 +92,7 @@ def run_summary(correction: Correction, current: Any, warnings: Sequence[str]) -
     with_error = f" ({total:.1f} s with the error estimate)" \
         if total is not None and result.quality.rmse_estimate_nm is not None else ""
     parts = [f"{method_label(correction.method)}: {result.seconds:.2f} s{with_error}" if correction.method != "file"
-             else "drift from file applied"]
+             else f"drift from {correction.source or 'file'} applied"]
     if correction.truth is not None and current is not None and current.rmse_nm is not None:
         z = f", z {current.rmse_z_nm:.2f} nm" if current.rmse_z_nm is not None else ""
         parts.append(f"RMSE vs truth {current.rmse_nm:.2f} nm{z}")
@@ -100,8 +118,10 @@ class Notices:
         self.messages: frozenset[str] = frozenset()
 
     def shown(self, run: tuple[str, str], messages: Iterable[str]) -> None:
-        """The status now shows `messages` (in the widget's words) of `run`."""
-        self.run, self.messages = run, frozenset(messages)
+        """The status now shows `messages` (in the widget's words; the first of a kind, :func:`grouped_warnings`)
+        of `run`."""
+        more = re.compile(re.escape(MORE_LIKE_IT).replace(re.escape("{:,}"), r"[\d,]+") + "$")
+        self.run, self.messages = run, frozenset(more.sub("", m) for m in messages)
 
     def forget(self) -> None:
         """The status no longer shows them (a cancelled run)."""

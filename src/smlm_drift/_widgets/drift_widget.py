@@ -5,7 +5,8 @@ A thin shell: the work (estimate, correct, render, checks, FRC) runs in a worker
 (:mod:`smlm_drift._napari.correction`); :meth:`DriftCorrectionWidget.show_correction` hands finished layer data
 to napari.  File actions (open a file / save corrected / save trace / apply a drift file) are in
 :mod:`smlm_drift._widgets.drift_actions`, the status line's texts and which warnings it already shows in
-:mod:`smlm_drift._widgets.drift_status`.  The controls scroll: with the drift-trace dock open below, the
+:mod:`smlm_drift._widgets.drift_status`, the result of each data set (the one chosen is the one shown) in
+:mod:`smlm_drift._widgets.drift_results`.  The controls scroll: with the drift-trace dock open below, the
 window's height is shared, and a squeezed dock would cut its rows and the status's last lines
 (:class:`~smlm_drift._widgets.scroll_container.ScrollContainer`).
 """
@@ -27,6 +28,7 @@ from smlm_drift._napari.results import TRUTH_KEY, drift_series, likelihood_layer
 from smlm_drift._widgets._worker import JobRunner
 from smlm_drift._widgets.dataset_picker import DatasetPicker
 from smlm_drift._widgets.drift_actions import DriftFileActions
+from smlm_drift._widgets.drift_results import ShownResult, belongs_to, display_result
 from smlm_drift._widgets.drift_status import (OPEN_A_FILE, STATUS_COLOURS, Notices, hint_text,  # noqa: F401
                                               phase_in_words, run_summary, run_warnings, set_level, show_status)
 from smlm_drift._widgets.option_controls import OptionsPanel
@@ -72,7 +74,9 @@ class DriftCorrectionWidget(ScrollContainer):
         self.panels: dict[str, OptionsPanel] = {}
         self._showing_used = False
         self._run_summary = ""  # the status the last finished run set
+        self._summary_level = "info"  # and its level
         self.notices = Notices()  # the warnings (or error) the status shows: not notified again
+        self._results: dict[str, ShownResult] = {}  # the last result of each data set, shown when it is chosen
 
         self.dataset = DatasetPicker(napari_viewer)
         self.method = ComboBox(label="Method", choices=method_choices(["auto", *METHODS]), value="auto",
@@ -81,16 +85,23 @@ class DriftCorrectionWidget(ScrollContainer):
         self.options_box = Container(labels=False)
         self.correct_z = CheckBox(value=True, text="Correct z",
                                   tooltip="3D data: estimate and subtract the axial drift too")
-        self.live_preview = CheckBox(value=True, text=f"Live preview (runs under {PREVIEW_MAX_SECONDS:g} s)")
-        self.keep_previous = CheckBox(value=False, text="Keep the previous trace for comparison")
+        self.live_preview = CheckBox(value=True, text=f"Live preview (runs under {PREVIEW_MAX_SECONDS:g} s)",
+                                     tooltip=f"Estimate again {PREVIEW_DEBOUNCE_MS / 1000:g} s after an option is "
+                                             "changed, when the last run of this method on this data set took "
+                                             f"under {PREVIEW_MAX_SECONDS:g} s")
+        self.keep_previous = CheckBox(value=False, text="Keep the previous trace for comparison",
+                                      tooltip=f"The drift trace plot keeps up to {MAX_TRACES - 1} earlier traces of "
+                                              "this data set, dotted, beside the new one")
         self.estimate_error = CheckBox(value=False, text="Estimate the error (split halves, 3x the time or more)",
                                        tooltip="Estimate again on two random halves of the blinking events: the "
                                                "drift's own error without ground truth, and a calibrated std "
                                                "(three runs and two FRC renders; with Automatic both candidate "
                                                "methods run so, and are combined by their errors). Estimate only, "
                                                "not the live preview")
-        self.estimate_button = PushButton(text="Estimate")
-        self.cancel_button = PushButton(text="Cancel", enabled=False)
+        self.estimate_button = PushButton(text="Estimate", tooltip="Estimate the drift of the chosen data set with "
+                                                                    "the chosen method and options, and correct it")
+        self.cancel_button = PushButton(text="Cancel", enabled=False,
+                                        tooltip="Stop the running estimate; the layers keep the last finished one")
         self.phase = Label(value="")
         self.progress_bar = ProgressBar(min=0, max=1, value=0, label="")
         self.status = Label(value=OPEN_A_FILE)
@@ -102,7 +113,8 @@ class DriftCorrectionWidget(ScrollContainer):
                                 tooltip="SMSS methods: the log-likelihood over candidate shifts of this bin, "
                                         "shown as the layer '... likelihood (bin)' (its axes are the shifts in "
                                         f"nm, not sample positions); {NO_BIN} removes it")
-        self.trace_button = PushButton(text="Show drift trace")
+        self.trace_button = PushButton(text="Show drift trace",
+                                       tooltip="Show the dock with the drift per frame (nm) again, after it was closed")
         self.files = DriftFileActions(self)
         for label in (self.auto_reason, self.status, self.phase, self.frc_label):
             label.native.setWordWrap(True)
@@ -179,9 +191,28 @@ class DriftCorrectionWidget(ScrollContainer):
             if self.correction is None and not self.runner.busy:
                 self.set_status(OPEN_A_FILE)
             return
+        shown = self.correction.name if self.correction is not None else None
+        if shown != dataset.name and (shown is not None or dataset.name in self._results):
+            self._switch_result(dataset)
         if self.correction is None and not self.runner.busy:
             self.set_status(f"{len(dataset.table()):,} localizations: choose a method and press Estimate.")
         project_all_z(self.viewer, dataset.table())
+
+    def _remember(self) -> None:
+        """Keep what the widget shows of the current result, to show it again when its data set is chosen."""
+        if self.correction is not None:
+            self._results[self.correction.name] = ShownResult(
+                self.correction, traces=list(self.traces), summary=self._run_summary, level=self._summary_level,
+                frc=dict(self.frc), frc_cancelled=self._frc_cancelled, bin=int(self.bin_spin.value))
+
+    def _switch_result(self, dataset: Any) -> None:
+        """Another data set is chosen: show its last result (none when it has not been estimated), not the
+        previous data set's, which is kept for when that one is chosen again."""
+        self._remember()
+        result = self._results.get(dataset.name)
+        if not belongs_to(result, dataset):
+            result = None
+        self._display(result)
 
     def _update_z_control(self) -> None:
         try:
@@ -227,18 +258,25 @@ class DriftCorrectionWidget(ScrollContainer):
         method, options, correct_z = self.method.value, self.panel.values(), bool(self.correct_z.value)
         quality = bool(self.estimate_error.value) and not preview
         truth = dataset.metadata.get(TRUTH_KEY)
-        cached = self._frc_before.get(id(locs))
         name = dataset.name
+        job = self.job_with_frc(locs, lambda progress: correct_dataset(
+            locs, name=name, method=method, options=options, correct_z=correct_z, truth=truth, progress=progress,
+            quality=quality))
+        self.start_job(job, f"Estimating with {method_label(method)}…", (name, method))
+
+    def job_with_frc(self, locs: Any, correct: Any) -> Any:
+        """A job for :meth:`start_job`: yields the correction of `locs` that ``correct(progress)`` makes, then the
+        FRC resolution before (computed once per table) and after it."""
+        cached = self._frc_before.get(id(locs))
 
         def job(progress):
-            correction = correct_dataset(locs, name=name, method=method, options=options, correct_z=correct_z,
-                                         truth=truth, progress=progress, quality=quality)
+            correction = correct(progress)
             yield correction
             before = cached[1] if cached else frc_resolution(locs, progress=progress, phase="FRC resolution, before")
             yield ("frc", locs, before, frc_resolution(correction.corrected, progress=progress,
                                                        phase="FRC resolution, after"))
 
-        self.start_job(job, f"Estimating with {method_label(method)}…", (name, method))
+        return job
 
     def start_job(self, job: Any, text: str, run: tuple[str, str]) -> None:
         from napari.utils import progress as napari_progress
@@ -315,8 +353,11 @@ class DriftCorrectionWidget(ScrollContainer):
         elif isinstance(value, tuple) and value and value[0] == "frc":
             _, locs, before, after = value
             self._frc_before[id(locs)] = (locs, before)
-            self.show_frc(before, after)
-            self._show_view()
+            if self.correction is not None and self.correction.locs is locs:
+                self.show_frc(before, after)
+                self._show_view()
+            elif (kept := self._results.get(self._run[0])) is not None and kept.correction.locs is locs:
+                kept.frc, kept.frc_cancelled = {"before": before, "after": after}, False  # another data set is shown
 
     def show_frc(self, before: FrcResolution | None, after: FrcResolution | None) -> None:
         """Show the FRC resolution before and after the correction (None: still being computed); a worse one
@@ -331,9 +372,12 @@ class DriftCorrectionWidget(ScrollContainer):
     # -------------------------------------------------------------- results
     def show_correction(self, correction: Correction) -> None:
         """Put a finished correction into the viewer: its layers (updated in place, stale diagnostics removed),
-        the trace, the used option values, the status with every warning, the before/after view."""
-        self.correction = correction
+        the trace, the used option values, the status with every warning, the before/after view.  The data set
+        it corrected is chosen again in *Localizations* when another one was chosen while it ran."""
         owner = correction.name
+        if self.dataset.value != owner and owner in self.dataset.choices:
+            self.dataset.value = owner  # the result is shown with its own data set, not the one chosen meanwhile
+        self.correction = correction
         keep = set(correction.layer_names)
         surfaces = getattr(correction.result.diagnostics, "likelihood_surfaces", None)
         if surfaces is not None and len(surfaces) and self.bin_spin.value != NO_BIN:
@@ -344,31 +388,17 @@ class DriftCorrectionWidget(ScrollContainer):
         project_all_z(self.viewer, correction.corrected)
         series = drift_series(correction.result, truth=correction.truth,
                               label=method_short(correction.method) if correction.method != "file" else "from file")
-        self.traces = ([series] + self.traces[: MAX_TRACES - 1]) if self.keep_previous.value else [series]
-        self.trace.plot_series(self.traces)
-        if correction.method in METHODS:
-            self._showing_used = True  # the controls change to show the used values: not a user's change
-            try:
-                self._panel_of(correction.method).show_used(dict(correction.result.parameters))
-            finally:
-                self._showing_used = False
-        has_surfaces = surfaces is not None and len(surfaces) > 0
-        self.bin_spin.visible = has_surfaces
-        if has_surfaces:
-            self.bin_spin.max = len(surfaces) - 1
-            self._show_likelihood()
-        for note in correction.notes:
-            if note.startswith("Auto chose"):
-                self.auto_reason.value = note
+        traces = ([series] + self.traces[: MAX_TRACES - 1]) if self.keep_previous.value else [series]
         self.notices.notify(self._run, [in_widget_terms(m) for m in correction.warnings])
-        self.files.result_ready(correction)
-        self.show_frc(None, None)
-        self.view.enabled = True
-        self._show_view()
         warnings = run_warnings(correction, self.run_warnings)
-        self._run_summary = run_summary(correction, self.traces[0] if self.traces else None, warnings)
+        summary = run_summary(correction, traces[0], warnings)
         self.notices.shown(self._run, warnings)
-        self.set_status(self._run_summary, level="warning" if warnings else "info")
+        self._display(ShownResult(correction, traces=traces, summary=summary,
+                                  level="warning" if warnings else "info", bin=int(self.bin_spin.value)))
+
+    def _display(self, result: ShownResult | None) -> None:
+        """Show `result`, or no result (:func:`~smlm_drift._widgets.drift_results.display_result`)."""
+        display_result(self, result)
 
     def set_status(self, text: str, level: str = "info") -> None:
         self.status_level = level

@@ -14,6 +14,27 @@ __all__ = ["TraceDock", "WINDOW_MENU_TEXT"]
 WINDOW_MENU_TEXT = "Drift trace (SMLM drift correction)"
 
 
+def _camera(viewer: Any) -> Any:
+    scene = getattr(viewer, "scene", None)  # napari >= 0.9 (viewer.camera is deprecated there)
+    return scene.camera if scene is not None and hasattr(scene, "camera") else viewer.camera
+
+
+#: A view zoomed in by more than this factor over napari's home view (all the layers fitted) is the user's.
+ZOOMED_IN_FACTOR = 1.1
+
+
+def _shows_home(viewer: Any) -> bool:
+    """Whether `viewer`'s camera shows about its home view (what napari's *reset view* fits: all the layers), not
+    a region the user zoomed into (by more than ``ZOOMED_IN_FACTOR``: a run's corrected layers widen the home
+    view a little); the camera is left as it was."""
+    camera = _camera(viewer)
+    center, zoom = tuple(camera.center), float(camera.zoom)
+    viewer.reset_view()
+    home_zoom = float(camera.zoom)
+    camera.center, camera.zoom = center, zoom
+    return zoom <= ZOOMED_IN_FACTOR * home_zoom
+
+
 class TraceDock:
     """Owns the traces and a :class:`DriftPlot` shown in a bottom dock of `viewer`'s window."""
 
@@ -21,6 +42,7 @@ class TraceDock:
         self.viewer = viewer
         self.title = title
         self.series: list = []
+        self.subject = ""
         self.plot: DriftPlot | None = None
         self.dock: Any = None
         self.menu_action: Any = None
@@ -35,9 +57,10 @@ class TraceDock:
         """Whether the plot sits in a dock of the window (napari takes it out when the dock is closed)."""
         return self.plot is not None and self.plot.parent() is not None
 
-    def plot_series(self, series: list) -> None:
-        """Draw `series` (current run first) and show the dock."""
+    def plot_series(self, series: list, *, subject: str = "") -> None:
+        """Draw `series` (current run first), of the data set `subject` (named in the title), and show the dock."""
         self.series = list(series)
+        self.subject = subject
         self.show()
 
     def show(self, *_: Any) -> DriftPlot:
@@ -46,15 +69,19 @@ class TraceDock:
             self.plot = DriftPlot(theme=str(self.viewer.theme))
         window = getattr(self.viewer, "window", None)
         if window is not None and not self.is_docked:
+            fitted = _shows_home(self.viewer)
             self.dock = window.add_dock_widget(self.plot, name=self.title, area="bottom")
             # the dock takes its height from the canvas: fit the data to the smaller canvas once Qt has laid
-            # it out (measured on the tests' 5 um field: 4,396 of its 5,006 nm were left in view)
-            from qtpy.QtCore import QTimer
+            # it out (measured on the tests' 5 um field: 4,396 of its 5,006 nm were left in view); a region the
+            # user zoomed into is theirs, and stays (it jumped back to the whole field at the first run)
+            if fitted:
+                from qtpy.QtCore import QTimer
 
-            QTimer.singleShot(0, self.viewer.reset_view)
+                QTimer.singleShot(0, self.viewer.reset_view)
         if self.dock is not None:
             self.dock.show()
             self.dock.raise_()
+        self.plot.subject = self.subject
         self.plot.show_series(self.series)
         return self.plot
 
