@@ -190,3 +190,33 @@ def test_generic_table_read_options_for_another_format_fail_that_file(copy_sims,
     (record,) = correct_files([first], tmp_path / "out", method="rcc", workers=1,
                               read_options={"columns": {"frame": "frame", "x": "x2", "y": "y2"}})
     assert record.status == "error" and "only read for a generic table" in record.message, record
+
+
+def test_an_output_folder_that_is_a_file_is_named(copy_sims, tmp_path):
+    """``-o`` naming a file (or a folder below one) failed with the system's '[Errno 17] File exists: ...'."""
+    from smlm_drift.errors import OutputPathError
+
+    paths = copy_sims("in", ["cell_0_locs.csv"])
+    existing = tmp_path / "results.csv"
+    existing.write_text("keep me\n")
+    with pytest.raises(OutputPathError, match=r"folder '.*results\.csv' \(out_dir, -o\) is a file, not a folder"):
+        correct_files(paths, existing, method="rcc", workers=1)
+    with pytest.raises(OutputPathError, match=r"cannot create the output folder '.*results\.csv/sub' \(out_dir, -o\)"):
+        correct_files(paths, existing / "sub", method="rcc", workers=1)
+    assert existing.read_text() == "keep me\n"
+
+
+@pytest.mark.parametrize("text, message", [
+    ("{not json", r"scheduler file '.*sched\.json' \(--scheduler\) is not JSON"),
+    ('{"id": "Scheduler-1"}', r"scheduler file '.*sched\.json' \(--scheduler\) names no scheduler address \(its "
+                              r"'address' is None\)"),
+])
+def test_a_scheduler_file_without_an_address_is_named(tmp_path, text, message):
+    """dask.distributed failed on such a file with a bare AssertionError (the command line: 'internal error')."""
+    pytest.importorskip("distributed")
+    from smlm_drift.batch import connect
+
+    path = tmp_path / "sched.json"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        connect(str(path))

@@ -81,3 +81,42 @@ def test_output_that_would_replace_an_input_is_refused(tmp_path):
     with pytest.raises(OverwriteError, match=r"cell_undrift\.csv.*would replace the input"):
         check_no_input_replaced(plans, tmp_path)
     check_no_input_replaced(plan_outputs([str(cell), str(previous)], tmp_path / "out"), tmp_path / "out")
+
+
+def test_a_folder_of_generic_tables_is_read_with_the_read_options(tmp_path):
+    """With format='csv' and columns (--format csv --columns ...), every table of a folder was ignored as
+    'not a localization table' (no known layout), with advice to give the read options just given."""
+    a = _touch(tmp_path / "plate" / "a.csv", "Frame;X;Y\n0;1;2\n")
+    b = _touch(tmp_path / "plate" / "well2" / "b.txt", "Frame;X;Y;note\n0;1;2;x\n")
+    other = _touch(tmp_path / "plate" / "notes.txt", "a lab note\n")
+    binary = _touch(tmp_path / "plate" / "z.hdf5", "not text")  # a generic table is text
+    read = {"format": "csv", "columns": {"frame": "Frame", "x": "X", "y": "Y"}}
+    found = discover_inputs(tmp_path / "plate", read_options=read)
+    assert found.paths == (str(a), str(b))
+    assert [p for p, _ in found.ignored] == [str(other), str(binary)]
+    assert "the header lacks the columns ['Frame', 'X', 'Y'] named by columns=" in found.ignored[0][1]
+    assert "is a .hdf5 file, and format='csv' (--format csv) reads text tables" in found.ignored[1][1]
+    # without the read options the folder's tables still need a known layout
+    assert discover_inputs(tmp_path / "plate").paths == (str(binary),)
+
+
+def test_a_folder_without_localization_files_is_named(tmp_path):
+    """A folder holding no localization file was refused as 'no input given', though one was."""
+    _touch(tmp_path / "plate" / "movie.tif", "pixels")
+    _touch(tmp_path / "plate" / "a_undrift.csv")  # a batch's own output is no input
+    with pytest.raises(FileNotFoundError, match=r"no localization file in '.*plate' \(searched recursively for "
+                                                r"\.csv, .*\); check the folder"):
+        discover_inputs([tmp_path / "plate"])
+    with pytest.raises(ValueError, match="no input given"):
+        discover_inputs([])
+
+
+def test_an_hdf5_of_a_format_without_a_writer_becomes_csv(tmp_path, shared_data):
+    """A DECODE ``.h5`` has no writer: its corrected table was written as a Picasso HDF5 (with a YAML) under
+    DECODE's extension, not as the ThunderSTORM CSV that formats without a writer become."""
+    decode = shared_data / "locan-format-examples" / "decode_dstorm_data.h5"
+    picasso = shared_data / "picasso-testdata" / "testdata_locs.hdf5"
+    plans = plan_outputs([str(decode), str(picasso)], tmp_path / "out")
+    assert os.path.basename(plans[0].locs) == "decode_dstorm_data_undrift.csv" and plans[0].sidecars == ()
+    assert os.path.basename(plans[1].locs) == "testdata_locs_undrift.hdf5"
+    assert plans[1].sidecars == (str(tmp_path / "out" / "testdata_locs_undrift.yaml"),)

@@ -63,3 +63,20 @@ def test_several_files_need_a_mode(two_movies, tmp_path, capsys):
     assert main(["correct", *map(str, paths), "--acquisition", "continuous", "-o", str(tmp_path / "o"),
                  "--save-drift", "d.csv"]) == 1
     assert "--save-drift apply to one file" in capsys.readouterr().err
+
+
+def test_an_output_folder_that_is_a_file_is_refused_before_the_estimate(two_movies, tmp_path, capsys, monkeypatch):
+    """``-o`` naming a file failed after the estimate, with the system's '[Errno 17] File exists: ...'."""
+    import smlm_drift.acquisitions
+
+    def no_estimate(*args, **kwargs):
+        raise AssertionError("the estimate ran although its outputs cannot be written")
+
+    monkeypatch.setattr(smlm_drift.acquisitions, "estimate_acquisition_drift", no_estimate)
+    _, paths = two_movies
+    existing = tmp_path / "results.csv"
+    existing.write_text("keep me\n")
+    argv = ["correct", *map(str, paths), "--acquisition", "continuous", "-o", str(existing), "--method", "rcc"]
+    assert main(argv) == 1
+    assert "results.csv' (out_dir, -o) is a file, not a folder" in capsys.readouterr().err
+    assert existing.read_text() == "keep me\n"

@@ -6,6 +6,7 @@ exit code 3 is kept for bugs.
 
 import io
 import os
+import re
 import signal
 import stat
 import subprocess
@@ -87,6 +88,19 @@ def test_no_command_replaces_a_file_it_reads_or_writes(files, capsys, args, mess
 def test_overwrite_lets_correct_replace_its_input_only_with_the_corrected_table(files, capsys):
     assert main(["correct", files["in"], "-o", files["in"], "--drift", files["drift"], "--overwrite", "--quiet"]) == 0
     assert len(read_localizations(files["in"])) > 0
+
+
+def test_overwrite_does_not_let_save_drift_replace_a_table(files, capsys):
+    """``correct --overwrite`` may replace the input with the corrected table, nothing else: it let --save-drift
+    put a drift CSV over another localization table."""
+    other = files["dir"] / "other_locs.csv"
+    other.write_bytes(open(files["in"], "rb").read())
+    before = _snapshot(files["dir"])
+    rc = main(["correct", files["in"], "-o", files["in"], "--drift", files["drift"], "--save-drift", str(other),
+               "--overwrite", "--quiet"])
+    line = _one_line_error(capsys, rc)
+    assert re.search(r"refusing to replace '.*other_locs\.csv' \(--save-drift\) with a drift CSV", line), line
+    assert _snapshot(files["dir"]) == before  # refused before any work: the input not replaced either
 
 
 # ------------------------------------------------------------------ item 2: devices and pipes
@@ -286,3 +300,25 @@ def test_missing_frames_flag_exists_where_the_advice_is_given(tmp_path, capsys):
     rc = main(["estimate", str(path), "-o", str(tmp_path / "d.csv"), "--method", "rcc", "--missing-frames", "row",
                "--quiet", "--segment-frames", "50"])
     assert rc == 0, capsys.readouterr().err
+
+
+def test_dev_stdout_on_a_pipe_or_a_redirected_file_gets_the_output(files, tmp_path):
+    """``-o /dev/stdout`` (documented as written in place) failed on a pipe with "[Errno 2] No such file or
+    directory: '/proc/PID/fd/.smlm-drift-...'" (its resolved name, pipe:[N], is no file), and an estimate
+    redirected to a new file refused the empty file as 'holding something else'."""
+    import smlm_drift
+
+    env = {**os.environ, "PYTHONPATH": os.path.dirname(os.path.dirname(smlm_drift.__file__))}
+    command = [sys.executable, "-m", "smlm_drift.cli"]
+    corrected = subprocess.run([*command, "correct", files["in"], "-o", "/dev/stdout", "--drift", files["drift"],
+                                "--quiet"], capture_output=True, text=True, env=env, timeout=300)
+    assert corrected.returncode == 0, corrected.stderr
+    lines = corrected.stdout.splitlines()
+    assert lines[0].startswith('"frame","x [nm]","y [nm]"')
+    assert len(lines) == len(read_localizations(files["in"])) + 1
+    redirected = tmp_path / "drift_from_stdout.csv"
+    with open(redirected, "w") as fh:
+        estimated = subprocess.run([*command, "estimate", files["in"], "-o", "/dev/stdout", "--method", "rcc",
+                                    "--quiet"], stdout=fh, stderr=subprocess.PIPE, text=True, env=env, timeout=300)
+    assert estimated.returncode == 0, estimated.stderr
+    assert redirected.read_text().splitlines()[:2] == ["# smlm-drift drift; frame_origin=1", "frame,x_nm,y_nm"]

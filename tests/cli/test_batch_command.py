@@ -159,3 +159,30 @@ def test_killed_batch_leaves_no_partial_output(slow_dir, tmp_path):
     report = pd.read_csv(out / "batch_report.csv")
     assert set(report["status"]) <= {"done", "skipped"} and len(report) == N_INTERRUPT_FILES
     _assert_outputs_complete(sim_dir, out, report)
+
+
+def test_missing_frames_reaches_every_file(sim_dir, tmp_path, capsys):
+    """``--missing-frames`` is a read option of batch too: it was left out of the options passed to the
+    readers, so a file without a frame column failed with advice to pass the very option given."""
+    table = pd.read_csv(sim_dir / "fov0_locs.csv")
+    no_frames = tmp_path / "no_frames.csv"
+    table.drop(columns=["frame"]).to_csv(no_frames, index=False)
+    out = tmp_path / "out"
+    argv = ["batch", str(no_frames), "-o", str(out), "--method", "rcc", "--segment-frames", "5000",
+            "--missing-frames", "row", "--workers", "1", "--quiet"]
+    assert main(argv) == 0, capsys.readouterr().err
+    report = pd.read_csv(out / "batch_report.csv")
+    assert list(report["status"]) == ["done"]
+    corrected = read_localizations(out / "no_frames_undrift.csv")
+    assert len(corrected) == len(table)
+
+
+def test_no_progress_bar_in_a_log_file(sim_dir, tmp_path, capsys):
+    """stderr that is not a terminal (a log file, a pipe: capsys here) gets the status lines and no bar: the bar
+    wrote 'batch: 0file [00:00, ?file/s]' and a redrawn line per file into logs, unlike estimate's progress."""
+    argv = ["batch", *_inputs(sim_dir, 1), "-o", str(tmp_path / "out"), "--method", "rcc", "--segment-frames",
+            "100", "--workers", "1", "--verbose"]
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "done " in err and "fov0_locs.csv" in err  # the status line of the file
+    assert "batch:" not in err and "file/s" not in err, err

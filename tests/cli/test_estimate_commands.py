@@ -156,3 +156,21 @@ def test_estimate_help_lists_every_methods_options(capsys):
         assert f"{method}:--" in text
         for option in text_options(method):
             assert f"--{option.name.replace('_', '-')}" in text
+
+
+def test_picasso_output_without_a_pixel_size_is_refused_before_the_estimate(sim_files, tmp_path, capsys,
+                                                                          monkeypatch):
+    """A table in nm written as Picasso (.hdf5) needs a pixel size: that was found out only when writing, after
+    an estimate that may take minutes."""
+    from smlm_drift.cli import estimate_commands
+
+    def no_estimate(*args, **kwargs):
+        raise AssertionError("the estimate ran although its output cannot be written")
+
+    monkeypatch.setattr(estimate_commands, "_estimate", no_estimate)
+    sim, paths = sim_files
+    out = tmp_path / "c_locs.hdf5"
+    assert main(["correct", paths["locs"], "-o", str(out), "--method", "rcc", "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "Picasso files store camera pixels" in err and "--pixel-size-nm N" in err and "c_locs.hdf5" in err
+    assert not out.exists()

@@ -330,3 +330,35 @@ def test_missing_frame_column_advice_names_the_command_line_flag(tmp_path):
     path.write_text('"x [nm]","y [nm]"\n1,2\n3,4\n')
     with pytest.raises(LocalizationFileError, match=r"missing_frames='row' \(--missing-frames row\)"):
         read_localizations(path)
+
+
+def test_quoted_names_after_a_space_are_names(tmp_path):
+    """A header written with a space after each comma (`"frame", "x [nm]", "y [nm]"`) kept the quotes of every
+    name but the first, so the file matched no layout and a generic read found no column 'X'."""
+    path = tmp_path / "spaced.csv"
+    path.write_text('"frame", "x [nm]", "y [nm]"\n1, 100, 200\n2, 110, 210\n')
+    locs = read_localizations(path)
+    assert locs.source_format == "thunderstorm" and list(locs.columns) == ["frame", "x [nm]", "y [nm]"]
+    np.testing.assert_array_equal(locs.x_nm, [100.0, 110.0])
+    generic = tmp_path / "spaced_generic.csv"
+    generic.write_text('"Frame"; "X"; "Y"\n0; 100; 200\n1; 110; 210\n')
+    locs = read_localizations(generic, format="csv", columns={"frame": "Frame", "x": "X", "y": "Y"})
+    np.testing.assert_array_equal(locs.y_nm, [200.0, 210.0])
+
+
+def test_frame_origin_for_a_format_that_numbers_its_frames_is_refused(tmp_path, shared_data):
+    """frame_origin (--frame-origin) was silently ignored by the readers whose format fixes the numbering: a
+    ThunderSTORM file counted from 0 stayed counted from 1, a Picasso file from 0."""
+    ts = tmp_path / "ts.csv"
+    ts.write_text(HEADER + "1,10,20,5\n2,1,1,5\n")
+    with pytest.raises(LocalizationFileError, match=r"frame_origin=0 \(--frame-origin\): '.*ts\.csv' is read as "
+                       r"thunderstorm, whose frame numbering is fixed by the format.*--format csv"):
+        read_localizations(ts, frame_origin=0)
+    with pytest.raises(LocalizationFileError, match=r"frame_origin=1 .* is read as picasso"):
+        read_localizations(shared_data / "picasso-testdata/testdata_locs.hdf5", frame_origin=1)
+    # the known text layouts and the generic table take it
+    epfl = tmp_path / "epfl.csv"
+    epfl.write_text("frame,xnano,ynano\n0,1,2\n1,2,3\n")
+    assert list(read_localizations(epfl, frame_origin=0).frame) == [0, 1]
+    assert read_localizations(ts, frame_origin=0, format="csv",
+                              columns={"frame": "frame", "x": "x [nm]", "y": "y [nm]"}).first_frame == 1

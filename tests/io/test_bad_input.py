@@ -233,3 +233,62 @@ def test_generic_table_options_for_another_format_are_refused(tmp_path, options,
     assert len(read_localizations(path, units="nm")) == 2
     assert len(read_localizations(path, format="csv", columns={"frame": "frame", "x": "x [nm]", "y": "y [nm]"},
                                   units=options.get("units", "nm"))) == 2  # the fix the message gives
+
+
+@pytest.mark.parametrize(
+    "text, read, message",
+    [
+        # a generic table: pandas' own "Duplicate names are not allowed." named neither the file nor the column
+        ("Frame;X;Y;X\n0;1;2;3\n1;2;3;4\n", {"format": "csv", "columns": {"frame": "Frame", "x": "X", "y": "Y"}},
+         r"'.*dup\.csv': duplicate column names \['X'\]; rename them"),
+        # a ThunderSTORM table whose every line ends with a delimiter (two unnamed columns)
+        ('"frame","x [nm]","y [nm]",,\n1,2,3,,\n2,3,4,,\n', {},
+         r"duplicate column names \[''\] \(empty names: does every line end with a delimiter\?\); rename them"),
+    ],
+)
+def test_duplicate_column_names_name_the_file_and_the_column(tmp_path, text, read, message):
+    path = _write(tmp_path, text, name="dup.csv")
+    with pytest.raises(LocalizationFileError, match=message):
+        read_localizations(path, **read)
+
+
+def test_a_comment_above_the_header_is_named(tmp_path):
+    """A comment line above the header was reported as a header '# ...' that matches no layout, with advice
+    (--format csv --columns) that then failed with "columns not found; the file has ['# exported ...']"."""
+    path = _write(tmp_path, '# exported by the lab script\n"frame","x [nm]","y [nm]"\n1,2,3\n2,3,4\n')
+    message = r"the first line '# exported by the lab script' is a comment.*delete the comment lines above the header"
+    with pytest.raises(LocalizationFileError, match=message):
+        read_localizations(path)
+    with pytest.raises(LocalizationFileError, match=message):
+        read_localizations(path, format="csv", columns={"frame": "frame", "x": "x [nm]", "y": "y [nm]"})
+
+
+@pytest.mark.parametrize("fmt", ["thunderstorm", "csv"])
+def test_a_text_format_forced_on_an_hdf5_file_says_what_the_file_is(shared_data, fmt):
+    """--format thunderstorm (or csv) on a Picasso file reported "no x or y position column; found columns
+    ['\\x89HDF']": the HDF5 signature's first line read as a header."""
+    read = {"columns": {"frame": "frame", "x": "x", "y": "y"}} if fmt == "csv" else {}
+    with pytest.raises(LocalizationFileError, match=r"testdata_locs\.hdf5' is an HDF5 file .*, not a text table; "
+                                                    r"leave out format= \(--format\)"):
+        read_localizations(shared_data / "picasso-testdata/testdata_locs.hdf5", format=fmt, **read)
+
+
+def test_an_unknown_role_in_columns_names_the_option(tmp_path):
+    """A mapping naming a role that does not exist (roles in capitals, a typo) failed with the table's own
+    "unknown role 'X'; known roles are (...)", naming neither the file nor columns= / --columns - or, when the
+    mapped column held text, with "'a' is not a number"."""
+    path = _write(tmp_path, "Frame;X;Y;name\n0;1;2;a\n1;2;3;b\n", name="g.csv")
+    with pytest.raises(LocalizationFileError, match=r"columns= \(--columns\) for '.*g\.csv': 'Frame', 'X', 'Y' are "
+                                                    r"not roles; the roles are frame, x, y, z, uncertainty"):
+        read_localizations(path, format="csv", columns={"Frame": "Frame", "X": "X", "Y": "Y"})
+    with pytest.raises(LocalizationFileError, match=r"'label' is not a role"):
+        read_localizations(path, format="csv", columns={"frame": "Frame", "x": "X", "y": "Y", "label": "name"})
+
+
+def test_a_repeated_header_says_so(tmp_path):
+    """Two exports joined with `cat` repeat the header inside the table: "'frame' is not a number" did not say
+    that the line is a header."""
+    path = _write(tmp_path, HEADER + "1,10,20,5\n" + HEADER + "2,11,21,5\n")
+    with pytest.raises(LocalizationFileError, match=r"line 3, column 'frame': 'frame' is not a number \(the header "
+                                                    r"again: tables joined into one file\?\); fix or remove that row"):
+        read_localizations(path)

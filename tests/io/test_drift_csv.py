@@ -70,3 +70,34 @@ def test_written_drift_reads_back_exactly(tmp_path, monkeypatch, arrow):
     np.testing.assert_array_equal(back.frames, drift.frames)
     np.testing.assert_array_equal(back.drift_nm, values)  # bit for bit
     np.testing.assert_array_equal(back.std_nm, std)
+
+
+def test_a_byte_order_mark_keeps_the_stated_numbering(tmp_path):
+    """A drift CSV saved by a spreadsheet program starts with a byte order mark and may end its lines with CRLF:
+    its first line still states the numbering (it was ignored, and the frames shifted by one), and it is still
+    recognised as a drift CSV that a new estimate may replace."""
+    path = tmp_path / "edited.csv"
+    path.write_bytes(b"\xef\xbb\xbf# smlm-drift drift; frame_origin=0\r\nframe,x_nm,y_nm\r\n5,0,0\r\n6,1,1\r\n")
+    back = read_drift_csv(path, frame_origin=1)
+    np.testing.assert_array_equal(back.frames, [5, 6])
+    assert back.parameters["frame_origin_stated"]
+    assert looks_like_drift_csv(path)
+
+
+def test_a_folder_given_as_drift_file_is_called_a_folder(tmp_path):
+    """A folder given as the drift file was reported as a drift file that 'does not exist'."""
+    with pytest.raises(DriftFileError, match=r"drift file '.*' is a folder; give the path of the drift CSV"):
+        read_drift_csv(tmp_path)
+
+
+def test_a_drift_csv_saved_with_semicolons_says_so(tmp_path):
+    """A drift CSV re-saved by a spreadsheet program with ';' between columns was reported as lacking its
+    columns ("found ['frame;x_nm;y_nm']") without saying why."""
+    path = tmp_path / "excel.csv"
+    path.write_text("# smlm-drift drift; frame_origin=1\nframe;x_nm;y_nm\n1;0;0\n2;1,5;1\n")
+    message = r"separated by ';'.*save it with ',' between columns and '\.' as the decimal point"
+    with pytest.raises(DriftFileError, match=message):  # a decimal comma: pandas sees more fields in a row
+        read_drift_csv(path)
+    path.write_text("frame;x_nm;y_nm\n1;0;0\n2;1;1\n")
+    with pytest.raises(DriftFileError, match=r"found \['frame;x_nm;y_nm'\] \(its columns are " + message):
+        read_drift_csv(path)

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from smlm_drift import DriftResult, apply_drift, read_localizations, write_localizations
-from smlm_drift.io import OverwriteError
+from smlm_drift.io import LocalizationFileError, OverwriteError
 
 
 def _same_columns(a, b):
@@ -175,3 +175,66 @@ def test_csv_reading_is_exact_and_warns_nothing(tmp_path):
     np.testing.assert_array_equal(back.x_nm, locs.x_nm)
     np.testing.assert_array_equal(back.y_nm, locs.y_nm)
     np.testing.assert_array_equal(drift_back.drift_nm, drift.drift_nm)
+
+
+# a ThunderSTORM table with columns of text that play no role: a label, cells pandas would read as NaN, a comma
+_TEXT_TABLE = ('"frame","x [nm]","y [nm]","label","note"\n'
+               '1,100.5,200.5,a,NA\n2,110,210,,\u00b5-tag\n3,120,220,"c,d",null\n')
+
+
+def test_text_columns_survive_reading_correcting_and_both_writers(tmp_path):
+    """A column of text was refused ("'a' is not a number") though it plays no role; it is kept as written,
+    through a correction and both writers, and the input is left as it was."""
+    path = tmp_path / "labels.csv"
+    path.write_text(_TEXT_TABLE, encoding="utf-8")
+    before = path.read_bytes()
+    locs = read_localizations(path)
+    assert list(locs.columns) == ["frame", "x [nm]", "y [nm]", "label", "note"]
+    assert list(locs.columns["label"]) == ["a", locs.columns["label"][1], "c,d"]
+    assert np.isnan(locs.columns["label"][1])  # an empty cell stays empty
+    assert list(locs.columns["note"]) == ["NA", "\u00b5-tag", "null"]
+    drift = DriftResult(frames=np.arange(3), drift_nm=np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]))
+    corrected = apply_drift(locs, drift)
+    write_localizations(corrected, tmp_path / "out.csv")
+    back = read_localizations(tmp_path / "out.csv")
+    assert list(back.columns) == list(locs.columns)
+    assert list(back.columns["note"]) == ["NA", "\u00b5-tag", "null"]
+    assert back.columns["label"][2] == "c,d" and np.isnan(back.columns["label"][1])
+    np.testing.assert_allclose(back.x_nm, [100.5, 109.0, 118.0])
+    write_localizations(corrected, tmp_path / "out.hdf5", pixel_size_nm=100.0)  # text as UTF-8 bytes
+    via_hdf5 = read_localizations(tmp_path / "out.hdf5")
+    write_localizations(via_hdf5, tmp_path / "again.csv")
+    again = read_localizations(tmp_path / "again.csv")
+    assert list(again.columns["note"]) == ["NA", "\u00b5-tag", "null"]
+    assert again.columns["label"][2] == "c,d"
+    assert path.read_bytes() == before
+
+
+def test_a_text_cell_in_a_position_column_is_still_an_error(tmp_path):
+    path = tmp_path / "bad.csv"
+    path.write_text('"frame","x [nm]","y [nm]","label"\n1,1,2,a\n2,abc,3,b\n')
+    with pytest.raises(LocalizationFileError, match=r"line 3, column 'x \[nm\]': 'abc' is not a number"):
+        read_localizations(path)
+    generic = tmp_path / "generic.csv"
+    generic.write_text("Frame;X;Y;name\n0;1;2;a\nzero;2;3;b\n")
+    with pytest.raises(LocalizationFileError, match=r"line 3, column 'Frame': 'zero' is not a number"):
+        read_localizations(generic, format="csv", columns={"frame": "Frame", "x": "X", "y": "Y"})
+    axial = tmp_path / "axial.csv"  # the axial precision the 3D estimators read is a number too
+    axial.write_text('"frame","x [nm]","y [nm]","z [nm]","uncertainty_z [nm]"\n1,1,2,3,20\n2,2,3,4,abc\n')
+    with pytest.raises(LocalizationFileError, match=r"line 3, column 'uncertainty_z \[nm\]': 'abc' is not a number"):
+        read_localizations(axial)
+    generic.write_text("Frame;X;Y;name\n0;1;2;a\n1;2;3;b\n")  # a generic table keeps its text columns too
+    locs = read_localizations(generic, format="csv", columns={"frame": "Frame", "x": "X", "y": "Y"})
+    assert list(locs.columns["name"]) == ["a", "b"]
+
+
+def test_frames_beyond_picasso_uint32_are_refused_not_wrapped(tmp_path):
+    """Picasso stores frames as uint32: frame 4,294,967,297 was written as 1 without a word."""
+    path = tmp_path / "late.csv"
+    path.write_text('"frame","x [nm]","y [nm]"\n4294967297,100,200\n4294967298,110,210\n4294967299,120,230\n')
+    locs = read_localizations(path)
+    out = tmp_path / "late.hdf5"
+    with pytest.raises(ValueError, match=r"frame 4,294,967,299 of the table \(first frame = 1\) does not fit "
+                                         r"Picasso's frame numbers, 0 to 4,294,967,295"):
+        write_localizations(locs, out, pixel_size_nm=100.0)
+    assert not out.exists() and not (tmp_path / "late.yaml").exists()

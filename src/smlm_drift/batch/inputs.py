@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import glob
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 __all__ = [
     "DiscoveredInputs",
@@ -21,6 +22,7 @@ __all__ = [
     "discover_inputs",
     "plan_outputs",
     "check_no_input_replaced",
+    "make_output_folder",
 ]
 
 #: Extensions a folder is searched for (the readers' formats, see ``smlm_drift.READ_FORMATS``).
@@ -90,18 +92,37 @@ def _is_own_output(name: str) -> bool:
     return name == REPORT_NAME or stem.endswith(OUTPUT_SUFFIX) or OUTPUT_SUFFIX + "_" in stem
 
 
-def _recognised(path: str) -> str | None:
-    """None when `path` is a localization table of a known layout, else the reason it is not."""
+def _generic_header_lacks(path: str, read_options: Mapping[str, Any]) -> str | None:
+    """For a generic table (``format="csv"``): None when the header names every column of the mapping (or no
+    mapping is given: the reader then says what it needs), else the reason."""
+    from smlm_drift.io._common import read_first_line, split_header
+
+    columns = read_options.get("columns") or {}
+    first = read_first_line(path)
+    delimiter = read_options.get("delimiter") or max((",", "\t", ";"), key=first.count)
+    missing = sorted(set(columns.values()) - set(split_header(first, delimiter)))
+    return f"{path!r}: the header lacks the columns {missing} named by columns= (--columns)" if missing else None
+
+
+def _recognised(path: str, read_options: Mapping[str, Any]) -> str | None:
+    """None when `path` is a localization table of a known layout (or, read as a generic table, has the columns
+    the read options name), else the reason it is not."""
     from smlm_drift.io import detect_format
 
     try:
+        if read_options.get("format") == "csv":
+            ext = os.path.splitext(path)[1].lower()
+            if ext not in _TEXT_EXTENSIONS:
+                return f"{path!r} is a {ext} file, and format='csv' (--format csv) reads text tables"
+            return _generic_header_lacks(path, read_options)
         detect_format(path)
     except (ValueError, OSError) as exc:
         return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
     return None
 
 
-def _scan_folder(folder: str, skip: str | None) -> tuple[list[str], list[tuple[str, str]]]:
+def _scan_folder(folder: str, skip: str | None, read_options: Mapping[str, Any]
+                 ) -> tuple[list[str], list[tuple[str, str]]]:
     found: list[str] = []
     ignored: list[tuple[str, str]] = []
     for root, dirs, files in os.walk(folder):
@@ -111,7 +132,8 @@ def _scan_folder(folder: str, skip: str | None) -> tuple[list[str], list[tuple[s
             if name.startswith(".") or ext not in LOCALIZATION_EXTENSIONS or _is_own_output(name):
                 continue
             path = os.path.join(root, name)
-            reason = _recognised(path) if ext in _TEXT_EXTENSIONS else None
+            text = ext in _TEXT_EXTENSIONS or read_options.get("format") == "csv"
+            reason = _recognised(path, read_options) if text else None
             if reason is None:
                 found.append(path)
             else:
@@ -120,7 +142,8 @@ def _scan_folder(folder: str, skip: str | None) -> tuple[list[str], list[tuple[s
     return found, ignored
 
 
-def discover_inputs(inputs: str | os.PathLike | Iterable[str | os.PathLike], *, out_dir: str | os.PathLike | None = None
+def discover_inputs(inputs: str | os.PathLike | Iterable[str | os.PathLike], *,
+                    out_dir: str | os.PathLike | None = None, read_options: Mapping[str, Any] | None = None
                     ) -> DiscoveredInputs:
     """Expand files, folders and glob patterns into the list of files to correct.
 
@@ -133,11 +156,16 @@ def discover_inputs(inputs: str | os.PathLike | Iterable[str | os.PathLike], *, 
         batch's own outputs are left out).
     out_dir : path-like, optional
         The output folder, never searched.
+    read_options : mapping, optional
+        How the files will be read (keywords of :func:`smlm_drift.read_localizations`): with
+        ``format="csv"`` a text file in a folder is an input when its header names the columns of
+        ``columns`` (no known layout needed).
 
     Raises
     ------
     FileNotFoundError
-        An input that is neither a file, a folder nor a pattern matching something.
+        An input that is neither a file, a folder nor a pattern matching something; folders alone
+        that hold no localization file.
     ValueError
         No input at all.
     """
@@ -146,12 +174,14 @@ def discover_inputs(inputs: str | os.PathLike | Iterable[str | os.PathLike], *, 
     skip = os.path.abspath(out_dir) if out_dir is not None else None
     paths: list[str] = []
     ignored: list[tuple[str, str]] = []
+    folders: list[str] = []
     for item in inputs:
         text = os.fspath(item)
         if os.path.isdir(text):
-            found, skipped = _scan_folder(os.path.abspath(text), skip)
+            found, skipped = _scan_folder(os.path.abspath(text), skip, read_options or {})
             paths += found
             ignored += skipped
+            folders.append(text)
         elif os.path.isfile(text):
             paths.append(os.path.abspath(text))
         elif _has_glob(text):
@@ -162,6 +192,12 @@ def discover_inputs(inputs: str | os.PathLike | Iterable[str | os.PathLike], *, 
             paths += [os.path.abspath(m) for m in files]
         else:
             raise FileNotFoundError(f"input {text!r} is not a file, a folder or a pattern matching a file")
+    if not paths and not ignored and folders:
+        raise FileNotFoundError(
+            f"no localization file in {', '.join(map(repr, folders))} (searched recursively for "
+            f"{', '.join(LOCALIZATION_EXTENSIONS)}; hidden files and a batch's own outputs left out); check the "
+            "folder, or name the files or a glob pattern"
+        )
     if not paths and not ignored:
         raise ValueError("no input given: name localization files, folders or glob patterns")
     seen: set[str] = set()
@@ -175,7 +211,18 @@ def discover_inputs(inputs: str | os.PathLike | Iterable[str | os.PathLike], *, 
 
 
 def _output_extension(path: str) -> str:
+    """The corrected file's extension: the input's for ThunderSTORM CSV and Picasso HDF5, else ``.csv``.  An
+    ``.h5``/``.hdf5`` of another format (DECODE, SMAP) has no writer: it was written as a Picasso file that kept
+    DECODE's name."""
     ext = os.path.splitext(path)[1].lower()
+    if ext in (".hdf5", ".h5") and os.path.isfile(path):
+        from smlm_drift.io import detect_format
+
+        try:
+            if detect_format(path) != "picasso":
+                return ".csv"
+        except (ValueError, OSError):  # unreadable: fails when it is read, with its reason
+            pass
     return ext if ext in _KEPT_EXTENSIONS else ".csv"
 
 
@@ -219,8 +266,8 @@ def _collisions(names: list[str], exts: list[str]) -> list[list[int]]:
 def plan_outputs(paths: Sequence[str], out_dir: str | os.PathLike) -> list[OutputPlan]:
     """Output paths of every input in `out_dir` (see :class:`OutputPlan`), no two alike.
 
-    ``cell.csv`` → ``cell_undrift.csv``; ``.hdf5``/``.h5`` stay Picasso HDF5 (with their YAML);
-    every other format is written as ThunderSTORM CSV.  Inputs ``a/cell.csv`` and ``b/cell.csv``
+    ``cell.csv`` → ``cell_undrift.csv``; Picasso ``.hdf5``/``.h5`` stay Picasso HDF5 (with their YAML);
+    every other format (DECODE's ``.h5`` too) is written as ThunderSTORM CSV.  Inputs ``a/cell.csv`` and ``b/cell.csv``
     become ``a__cell_undrift.csv`` and ``b__cell_undrift.csv``.
     """
     out_dir = os.path.abspath(os.fspath(out_dir))
@@ -266,3 +313,27 @@ def check_no_input_replaced(plans: Sequence[OutputPlan], out_dir: str | os.PathL
                 f"refusing to run: the output {out!r} (of {owner!r}) would replace the input {hit!r}; "
                 "choose another output folder (-o) or rename the input"
             )
+
+
+def make_output_folder(out_dir: str) -> None:
+    """Create the output folder (and its parents) before any work; refuse, naming it, a path that is a file,
+    cannot be made or cannot be written.
+
+    Raises
+    ------
+    smlm_drift.errors.OutputPathError
+        With the folder, the option (``out_dir``, ``-o``) and the fix.
+    """
+    from smlm_drift.errors import OutputPathError
+
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise OutputPathError(f"output folder {out_dir!r} (out_dir, -o) is a file, not a folder; give the path of a "
+                              "folder (it is created when missing)")
+    try:
+        os.makedirs(out_dir, exist_ok=True)
+    except OSError as exc:
+        raise OutputPathError(f"cannot create the output folder {out_dir!r} (out_dir, -o): {exc.strerror or exc}; "
+                              "give a folder that can be created or written") from None
+    if not os.access(out_dir, os.W_OK):
+        raise OutputPathError(f"output folder {out_dir!r} (out_dir, -o) is not writable; give a folder you may "
+                              "write to")

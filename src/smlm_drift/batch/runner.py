@@ -19,6 +19,7 @@ from smlm_drift.batch.inputs import (
     REPORT_NAME,
     check_no_input_replaced,
     discover_inputs,
+    make_output_folder,
     plan_outputs,
 )
 from smlm_drift.batch.job import (
@@ -60,6 +61,7 @@ def connect(scheduler: str) -> Any:
             f"running on a Dask cluster needs dask.distributed, which is not installed: {DISTRIBUTED_EXTRA}"
         ) from None
     if os.path.isfile(scheduler):
+        _check_scheduler_file(scheduler)
         return Client(scheduler_file=scheduler)
     if "://" not in scheduler and ":" not in scheduler:
         raise ValueError(
@@ -67,6 +69,24 @@ def connect(scheduler: str) -> Any:
             "or the path of the JSON file `dask scheduler --scheduler-file` wrote"
         )
     return Client(scheduler)
+
+
+def _check_scheduler_file(path: str) -> None:
+    """Refuse a scheduler file that is not the JSON ``dask scheduler --scheduler-file`` writes (with its
+    ``address``): dask.distributed failed on it with a bare ``AssertionError``."""
+    import json
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            content = json.load(fh)
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ValueError(f"scheduler file {path!r} (--scheduler) is not JSON ({exc}); give the file "
+                         "`dask scheduler --scheduler-file FILE` wrote, or the address tcp://HOST:PORT") from None
+    address = content.get("address") if isinstance(content, dict) else None
+    if not isinstance(address, str) or not address:
+        raise ValueError(f"scheduler file {path!r} (--scheduler) names no scheduler address (its 'address' is "
+                         f"{address!r}); give the file `dask scheduler --scheduler-file FILE` wrote, or the "
+                         "address tcp://HOST:PORT")
 
 
 def _check_settings(method: str, options: Mapping[str, Any], read_options: Mapping[str, Any],
@@ -167,10 +187,10 @@ def correct_files(
     if isinstance(min_localizations, bool) or not isinstance(min_localizations, int) or min_localizations < 1:
         raise ValueError(f"min_localizations must be a whole number >= 1, got {min_localizations!r}")
     out_dir = os.path.abspath(os.fspath(out_dir))
-    found = discover_inputs(paths, out_dir=out_dir)
+    found = discover_inputs(paths, out_dir=out_dir, read_options=read_options)
     plans = plan_outputs(found.paths, out_dir)
     check_no_input_replaced(plans, out_dir)
-    os.makedirs(out_dir, exist_ok=True)
+    make_output_folder(out_dir)
 
     report = ReportFile(os.path.join(out_dir, REPORT_NAME), order=[*found.paths, *(p for p, _ in found.ignored)])
     total = len(plans) + len(found.ignored)

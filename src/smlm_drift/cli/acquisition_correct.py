@@ -17,7 +17,7 @@ def run_correct_acquisition(args: argparse.Namespace, extra: list[str]) -> int:
         apply_acquisition_drift,
         estimate_acquisition_drift,
     )
-    from smlm_drift.batch.inputs import check_no_input_replaced, plan_outputs
+    from smlm_drift.batch.inputs import check_no_input_replaced, make_output_folder, plan_outputs
     from smlm_drift.batch.records import write_file_report
     from smlm_drift.cli.estimate_commands import parse_method_options
     from smlm_drift.io import write_localizations
@@ -40,6 +40,7 @@ def run_correct_acquisition(args: argparse.Namespace, extra: list[str]) -> int:
     out_dir = os.path.abspath(args.output)
     plans = plan_outputs([os.path.abspath(p) for p in inputs], out_dir)
     check_no_input_replaced(plans, out_dir)
+    make_output_folder(out_dir)
     tables = [read_input(argparse.Namespace(**{**vars(args), "input": path})) for path in inputs]
     bar = ProgressBar(f"{args.acquisition} acquisition", enabled=not args.quiet)
     try:
@@ -47,7 +48,6 @@ def run_correct_acquisition(args: argparse.Namespace, extra: list[str]) -> int:
                                             **options)
     finally:
         bar.close()
-    os.makedirs(out_dir, exist_ok=True)
     corrected = apply_acquisition_drift(tables, result)
     for table, fixed, drift, plan in zip(tables, corrected, result.drifts, plans):
         write_localizations(fixed, plan.locs, pixel_size_nm=args.pixel_size_nm)

@@ -17,6 +17,7 @@ _READ_KEYWORDS = {
     "frame_origin": "frame_origin",
     "delimiter": "delimiter",
     "drop_invalid": "drop_invalid",
+    "missing_frames": "missing_frames",
 }
 
 
@@ -60,7 +61,9 @@ def run_batch(args: argparse.Namespace, extra: list[str]) -> int:
             print(f"smlm-drift: error: {exc}", file=sys.stderr)
             return 1
     report = os.path.join(args.output, REPORT_NAME)
-    bar = tqdm(total=None, unit="file", desc="batch", disable=args.quiet, file=sys.stderr, dynamic_ncols=True)
+    # disable=None: tqdm draws only on a terminal (a log file or pipe gets the status lines, not a bar per file)
+    bar = tqdm(total=None, unit="file", desc="batch", disable=True if args.quiet else None, file=sys.stderr,
+               dynamic_ncols=True)
 
     def progress(done: int, total: int) -> None:
         bar.total = total

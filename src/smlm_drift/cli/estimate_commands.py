@@ -132,7 +132,8 @@ def _correct_outputs(args: argparse.Namespace) -> str:
         overwrite=args.overwrite,
         binary=table if kind == "picasso" else (),
     )
-    _check_drift_target("--save-drift", args.save_drift, overwrite=args.overwrite)
+    # --overwrite lets the corrected table replace the input, nothing else: never a file that is not a drift CSV
+    _check_drift_target("--save-drift", args.save_drift, overwrite=False)
     return kind
 
 
@@ -148,6 +149,11 @@ def run_correct(args: argparse.Namespace, extra: list[str]) -> int:
                          "a file); estimate with --method instead, or leave out --report")
     kind = _correct_outputs(args)
     locs = read_input(args)
+    if kind == "picasso" and not (args.pixel_size_nm or locs.pixel_size_nm):  # known now: refused before the work
+        raise ValueError(
+            f"-o {os.fspath(args.output)!r}: Picasso files store camera pixels, and {os.fspath(args.input)!r} states "
+            "no pixel size; pass --pixel-size-nm N (the camera pixel size in nm), or write a .csv"
+        )
     if args.drift:
         drift = read_drift_csv(args.drift, frame_origin=locs.frame_origin)
     else:
@@ -155,7 +161,7 @@ def run_correct(args: argparse.Namespace, extra: list[str]) -> int:
     corrected = apply_drift(locs, drift, extrapolate=args.extrapolate)
     write_localizations(corrected, args.output, format=kind, pixel_size_nm=args.pixel_size_nm, overwrite=args.overwrite)
     if args.save_drift:
-        drift.to_csv(args.save_drift, frame_origin=locs.frame_origin, overwrite=args.overwrite)
+        drift.to_csv(args.save_drift, frame_origin=locs.frame_origin)
     if not args.quiet:
         print(f"corrected {len(corrected):,} localizations with {drift.method} -> {os.fspath(args.output)} ({kind})")
     _report(args, drift)

@@ -106,7 +106,7 @@ def detect_format(path: str | os.PathLike) -> str:
     LocalizationFileError
         When the file matches no supported format (the message lists them).
     """
-    from smlm_drift.io._common import check_readable, read_first_line
+    from smlm_drift.io._common import check_not_comment, check_readable, read_first_line
     from smlm_drift.io.text_tables import detect_layout
     from smlm_drift.io.thunderstorm import looks_like_thunderstorm
 
@@ -141,6 +141,7 @@ def detect_format(path: str | os.PathLike) -> str:
         layout = detect_layout(first)
         if layout is not None:
             return layout.name
+        check_not_comment(path, first)
         raise LocalizationFileError(
             f"{path!r}: header {first[:120]!r} matches no known layout; read it with format='csv' and "
             "columns={'frame': ..., 'x': ..., 'y': ...} (command line: --format csv --columns frame=..,x=..,y=..)"
@@ -189,14 +190,16 @@ def read_localizations(
     Returns
     -------
     LocalizationTable
-        Frames 0-based, positions in nm, every file column kept.
+        Frames 0-based, positions in nm, every file column kept (a text table's columns that play no role
+        may hold text: labels, file names; they are kept as written).
 
     Raises
     ------
     FileNotFoundError
         The path does not exist.
     LocalizationFileError
-        Unknown format, missing columns, non-numeric cells, invalid values.
+        Unknown format, missing or duplicate columns, non-numeric cells in the frame, position and
+        precision columns, invalid values, options the format does not read.
     """
     from smlm_drift.io._common import check_readable, check_scale_nm
 
@@ -205,6 +208,7 @@ def read_localizations(
         check_scale_nm(pixel_size_nm, name="pixel_size_nm (--pixel-size-nm)")
     kind = detect_format(path) if format == "auto" else format
     _check_generic_options(path, kind, columns=columns, units=units, delimiter=delimiter)
+    _check_frame_origin(path, kind, frame_origin)
     if kind == "thunderstorm":
         from smlm_drift.io.thunderstorm import read_thunderstorm
 
@@ -265,6 +269,23 @@ def _check_generic_options(path: str, kind: str, **given: Any) -> None:
         f"{api} ({cli}): only read for a generic table (format='csv', --format csv), but {path!r} is read as "
         f"{kind} (columns, units and separator from the file itself), so they would be ignored; pass "
         f"format='csv' (--format csv) to read the file with them, or leave them out"
+    )
+
+
+def _check_frame_origin(path: str, kind: str, frame_origin: int | None) -> None:
+    """Refuse `frame_origin` for a format whose reader numbers the frames itself (ThunderSTORM from 1, Picasso
+    from 0, ...): it was silently ignored.  The generic table and the known text layouts read it."""
+    if frame_origin is None or kind == "csv" or kind not in READ_FORMATS:  # an unknown format: its own error
+        return
+    from smlm_drift.io.text_tables import LAYOUTS
+
+    if kind in LAYOUTS:
+        return
+    raise LocalizationFileError(
+        f"frame_origin={frame_origin!r} (--frame-origin): {path!r} is read as {kind}, whose frame numbering is "
+        "fixed by the format, so it would be ignored; to number the frames yourself read the file as a generic "
+        "table (format='csv', columns={'frame': ..., 'x': ..., 'y': ...}; --format csv --columns frame=..,x=..,y=.. "
+        "--frame-origin N), or leave it out"
     )
 
 

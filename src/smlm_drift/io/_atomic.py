@@ -58,11 +58,15 @@ def resolve_target(path: str | os.PathLike) -> str:
     return target
 
 
-def is_special(target: str) -> bool:
-    """True when `target` exists and is not a regular file (device, FIFO, socket)."""
+def is_special(target: str | os.PathLike) -> bool:
+    """True when `target` exists and is not a regular file (device, FIFO, socket).
+
+    Give the path as the user named it as well as its resolved form: ``/dev/stdout`` on a pipe resolves to
+    ``/proc/PID/fd/pipe:[N]``, a name no file has, while the stat of ``/dev/stdout`` itself follows the link.
+    """
     try:
         return not stat.S_ISREG(os.stat(target).st_mode)
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):
         return False
 
 
@@ -127,13 +131,13 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None, stream: b
     """
     display = os.fspath(path)
     target = resolve_target(path)
-    if is_special(target):
+    if is_special(display) or is_special(target):
         if not stream:
             raise OutputPathError(
                 f"cannot write {display!r}: it is not a regular file (a device or pipe) and this format needs one; "
                 "give the path of a regular file"
             )
-        yield target  # written in place: never rename over a device
+        yield display  # written in place, by the name given (/dev/stdout on a pipe): never rename over a device
         return
     tmp = _new_temporary(target, os.path.splitext(target)[1] if suffix is None else suffix)
     try:
@@ -179,7 +183,7 @@ def atomic_pair(first: str | os.PathLike, second: str | os.PathLike) -> Iterator
     """
     targets = [resolve_target(first), resolve_target(second)]
     for shown, target in zip((first, second), targets):
-        if is_special(target):
+        if is_special(shown) or is_special(target):
             raise OutputPathError(f"cannot write {os.fspath(shown)!r}: it is not a regular file; give a regular file path")
     temps: list[str] = []
     try:

@@ -6,6 +6,8 @@ import io
 import os
 import re
 import warnings
+from collections import Counter
+from collections.abc import Collection
 
 import numpy as np
 import pandas as pd
@@ -77,35 +79,30 @@ def parse_numeric_table(
     skiprows: int,
     delimiter: str | None,
     nrows: int | None = None,
+    numeric: Collection[str] | None = None,
 ) -> pd.DataFrame:
     """Read the data rows of a delimited text file as numbers.
 
-    Empty cells become NaN.  A cell that is not a number raises an error that
-    names the file, the line and the column.
+    Empty cells become NaN.  A cell that is not a number in a column of
+    `numeric` (every column when None) raises an error that names the file, the
+    line and the column.  Any other column with a cell that is not a number (a
+    label, a file name, a date) is kept as the text read, so that the writers
+    give it back unchanged; its empty cells are NaN.
     """
+    check_unique_names(path, header)
     sep = r"\s+" if delimiter is None else delimiter
     encoding = sniff_encoding(path)
     if ARROW_FOR_EXACT_FLOATS and delimiter is not None and nrows is None:
         df = read_plain_numbers_with_arrow(path, header, skiprows=skiprows, delimiter=delimiter, encoding=encoding)
         if df is not None:
             return df
+    layout = dict(sep=sep, skiprows=skiprows, header=None, names=header, index_col=False,
+                  engine="c" if delimiter is not None else "python", skip_blank_lines=True, nrows=nrows,
+                  encoding=encoding, on_bad_lines="error")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", pd.errors.ParserWarning)
-            df = pd.read_csv(
-                path,
-                sep=sep,
-                skiprows=skiprows,
-                header=None,
-                names=header,
-                index_col=False,
-                engine="c" if delimiter is not None else "python",
-                **(EXACT_FLOATS if delimiter is not None else {}),
-                skip_blank_lines=True,
-                nrows=nrows,
-                encoding=encoding,
-                on_bad_lines="error",
-            )
+            df = pd.read_csv(path, **layout, **(EXACT_FLOATS if delimiter is not None else {}))
     except pd.errors.EmptyDataError:
         return pd.DataFrame({name: np.empty(0) for name in header})
     except pd.errors.ParserWarning:
@@ -122,6 +119,7 @@ def parse_numeric_table(
                 "fix that row (a value with a stray delimiter?) - nothing is dropped silently"
             ) from None
         raise LocalizationFileError(f"{path!r} is not a readable table: {str(exc).strip()}") from None
+    text_columns = []
     for name in header:
         col = df[name]
         if pd.api.types.is_numeric_dtype(col) and not pd.api.types.is_bool_dtype(col):
@@ -129,15 +127,33 @@ def parse_numeric_table(
         numbers = pd.to_numeric(col, errors="coerce")
         text = col.astype("string").str.strip()
         bad = numbers.isna() & text.notna() & (text != "")
+        if bad.any() and numeric is not None and name not in numeric:
+            text_columns.append(name)  # a column of text that plays no role: kept as written
+            continue
         if bad.any():
             row = int(np.flatnonzero(bad.to_numpy())[0])
             line = _line_number(path, skiprows, row)
+            repeated = " (the header again: tables joined into one file?)" if text.iloc[row] == name else ""
             raise LocalizationFileError(
-                f"{path!r}, line {line}, column {name!r}: {text.iloc[row]!r} is not a number; "
+                f"{path!r}, line {line}, column {name!r}: {text.iloc[row]!r} is not a number{repeated}; "
                 "fix or remove that row"
             )
         df[name] = numbers.astype(float)
+    if text_columns:  # read again as plain text: pandas' parser turns cells such as 'NA' or 'null' into NaN
+        text = pd.read_csv(path, **{**layout, "usecols": text_columns}, dtype=str, keep_default_na=False,
+                           na_values=[""])
+        for name in text_columns:
+            df[name] = text[name].to_numpy(dtype=object)
     return df
+
+
+def check_unique_names(path: str, header: list[str]) -> None:
+    """Refuse a header that names a column twice: the columns could not be told apart (which is the x?)."""
+    counts = Counter(header)
+    dup = sorted(name for name, count in counts.items() if count > 1)
+    if dup:
+        empty = " (empty names: does every line end with a delimiter?)" if "" in dup else ""
+        raise LocalizationFileError(f"{path!r}: duplicate column names {dup[:10]}{empty}; rename them")
 
 
 def _first_long_row(path: str, skiprows: int, n_columns: int, delimiter: str | None) -> int | str:
@@ -190,10 +206,19 @@ MAX_HEADER_BYTES = 1 << 20
 MAX_COLUMNS = 10_000
 
 
+#: Starts of binary containers a text reader may be given (a forced format), and what they are.
+_CONTAINERS = {b"\x89HDF\r\n": "an HDF5 file (Picasso, DECODE, SMAP)", b"PK\x03\x04": "a zip file (.smlm)"}
+
+
 def read_first_line(path: str) -> str:
     """The header line of a text table, decoded; refused when binary, longer than 1 MiB, or with over 10,000 columns."""
     with open(path, "rb") as fh:
         raw = fh.readline(MAX_HEADER_BYTES + 1)
+    container = next((kind for magic, kind in _CONTAINERS.items() if raw.startswith(magic)), None)
+    if container is not None:  # a format forced on a binary file: its first "line" holds no NUL to tell
+        raise LocalizationFileError(
+            f"{path!r} is {container}, not a text table; leave out format= (--format) to read it in its own format"
+        )
     if b"\x00" in raw:
         raise LocalizationFileError(f"{path!r} is not a text table (binary data in the first line)")
     if len(raw) > MAX_HEADER_BYTES and not raw.endswith(b"\n"):
@@ -209,6 +234,15 @@ def read_first_line(path: str) -> str:
             "can have; check that the first line is the header"
         )
     return text
+
+
+def check_not_comment(path: str, first_line: str) -> None:
+    """Refuse a table whose first line is a comment (``# ...``): the first line must name the columns."""
+    if first_line.lstrip().startswith("#"):
+        raise LocalizationFileError(
+            f"{path!r}: the first line {first_line[:80]!r} is a comment, but a table's first line must name its "
+            "columns; delete the comment lines above the header (a copy of the file, the original kept)"
+        )
 
 
 def count_rows_before_footer(path: str, skiprows: int) -> int:
@@ -234,4 +268,5 @@ def split_header(line: str, delimiter: str) -> list[str]:
         inner = next(csv.reader(io.StringIO(text)))
         if len(inner) == 1:
             text = inner[0]
-    return [name.strip() for name in next(csv.reader(io.StringIO(text), delimiter=delimiter))]
+    # skipinitialspace: a quoted name after a delimiter and a space (`"frame", "x [nm]"`) loses its quotes too
+    return [name.strip() for name in next(csv.reader(io.StringIO(text), delimiter=delimiter, skipinitialspace=True))]

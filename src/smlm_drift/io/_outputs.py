@@ -71,9 +71,12 @@ def check_output_paths(
     read = {label: os.fspath(p) for label, p in inputs.items() if p is not None and os.path.exists(p)}
     for label, path in chosen.items():
         target = resolve_target(path)
-        if not os.access(os.path.dirname(target), os.W_OK):
+        special = is_special(path) or is_special(target)  # a device or pipe is written in place, not in its folder
+        if special and not os.access(path, os.W_OK):
+            raise OutputPathError(f"cannot write {path!r} ({label}): it is not writable")
+        if not special and not os.access(os.path.dirname(target), os.W_OK):
             raise OutputPathError(f"cannot write {path!r} ({label}): folder {os.path.dirname(target)!r} is not writable")
-        if label in binary and is_special(target):
+        if label in binary and special:
             raise OutputPathError(
                 f"cannot write {path!r} ({label}): it is not a regular file (a device or pipe) and this format "
                 "needs one; give the path of a regular file"

@@ -38,9 +38,10 @@ _MAX_FRAME_NUMBER = 2.0**53
 
 
 def _first_lines(path: str, count: int = 2) -> list[str]:
+    """The first `count` lines, without the byte order mark a spreadsheet program writes before the first."""
     with open(path, "rb") as fh:
         head = fh.read(_SNIFF_BYTES)
-    return head.decode("utf-8", errors="replace").splitlines()[:count]
+    return head.decode("utf-8", errors="replace").removeprefix("\ufeff").splitlines()[:count]
 
 
 def looks_like_drift_csv(path: str | os.PathLike) -> bool:
@@ -53,9 +54,11 @@ def looks_like_drift_csv(path: str | os.PathLike) -> bool:
 
 
 def check_drift_target(path: str | os.PathLike, *, overwrite: bool, label: str | None = None) -> None:
-    """Refuse to replace an existing regular file that is not a drift CSV, unless `overwrite`."""
+    """Refuse to replace an existing regular file that is not a drift CSV (and not empty), unless `overwrite`."""
     target = os.fspath(path)
     if overwrite or not os.path.isfile(target) or is_special(target) or looks_like_drift_csv(target):
+        return
+    if os.path.getsize(target) == 0:  # nothing to lose (e.g. the file a shell made for `-o /dev/stdout > file`)
         return
     first = (_first_lines(target, 1) or [""])[0]
     shown = f"{target!r}" + (f" ({label})" if label else "")
@@ -113,6 +116,16 @@ def _stated_origin(path: str) -> int | None:
     return value
 
 
+def _separator_hint(path: str) -> str:
+    """Why a drift CSV saved by a spreadsheet program in some languages does not read (';' between columns)."""
+    header = next((line for line in _first_lines(path, 8) if not line.startswith("#")), "")
+    separator = next((sep for sep in (";", "\t") if sep in header and "," not in header), None)
+    if separator is None:
+        return ""
+    return (f" (its columns are separated by {separator!r}, as a spreadsheet program saves in some languages: save "
+            "it with ',' between columns and '.' as the decimal point)")
+
+
 def _numeric_column(df: pd.DataFrame, name: str, path: str) -> np.ndarray:
     values = pd.to_numeric(df[name], errors="coerce").to_numpy(dtype=float)
     bad = np.flatnonzero(~np.isfinite(values))
@@ -143,12 +156,14 @@ def read_drift_csv(path: str | os.PathLike, *, frame_origin: int | None = None) 
     FileNotFoundError
         No such file.
     DriftFileError
-        Missing columns, non-numeric or non-finite values, fractional, repeated
+        A folder, missing columns, non-numeric or non-finite values, fractional, repeated
         or unsorted frame numbers; the message names the file and the row.
     """
     from smlm_drift.drift import DriftResult
 
     path = os.fspath(path)
+    if os.path.isdir(path):
+        raise DriftFileError(f"drift file {path!r} is a folder; give the path of the drift CSV in it")
     if not os.path.isfile(path):
         raise FileNotFoundError(f"drift file {path!r} does not exist")
     stated = _stated_origin(path)
@@ -156,12 +171,14 @@ def read_drift_csv(path: str | os.PathLike, *, frame_origin: int | None = None) 
     try:
         df = pd.read_csv(path, comment="#", skipinitialspace=True, **EXACT_FLOATS)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, ValueError) as exc:
-        raise DriftFileError(f"drift file {path!r} is not a readable CSV: {str(exc).strip()}") from None
+        raise DriftFileError(
+            f"drift file {path!r} is not a readable CSV: {str(exc).strip()}{_separator_hint(path)}"
+        ) from None
     df.columns = [str(c).strip() for c in df.columns]
     needed = {"frame", "x_nm", "y_nm"}
     if not needed <= set(df.columns):
         raise DriftFileError(
-            f"drift file {path!r} needs columns {sorted(needed)}, found {list(df.columns)}; "
+            f"drift file {path!r} needs columns {sorted(needed)}, found {list(df.columns)}{_separator_hint(path)}; "
             "write it with `smlm-drift estimate` or DriftResult.to_csv"
         )
     if len(df) == 0:

@@ -143,13 +143,38 @@ def read_picasso(
     )
 
 
-def _picasso_record(locs: LocalizationTable, pixel_size_nm: float) -> np.ndarray:
+def _hdf5_values(values: np.ndarray) -> np.ndarray:
+    """A column as HDF5 stores it: text (a CSV's labels) as UTF-8 bytes, a missing cell as empty bytes."""
+    if values.dtype.kind not in "OUT":
+        return values
+    return np.array([b"" if v is None or (isinstance(v, float) and math.isnan(v)) else str(v).encode("utf-8")
+                     for v in values.tolist()], dtype="S")
+
+
+#: Picasso stores frames as uint32.
+_MAX_FRAME = int(np.iinfo(np.uint32).max)
+
+
+def _picasso_frames(locs: LocalizationTable, path: str) -> np.ndarray:
+    """The 0-based frames as Picasso's uint32; refused when one does not fit (it would wrap round silently)."""
+    frames = locs.frame + FRAME_ORIGIN
+    if len(frames) and (frames.min() < 0 or frames.max() > _MAX_FRAME):
+        bad = int(frames.min()) if frames.min() < 0 else int(frames.max())
+        raise ValueError(
+            f"cannot write {path!r}: frame {bad + locs.frame_origin:,} of the table (first frame = "
+            f"{locs.frame_origin}) does not fit Picasso's frame numbers, 0 to {_MAX_FRAME:,} (uint32); write a "
+            "ThunderSTORM .csv instead, or renumber the frames"
+        )
+    return frames.astype(np.uint32)
+
+
+def _picasso_record(locs: LocalizationTable, pixel_size_nm: float, path: str) -> np.ndarray:
     if locs.source_format == "picasso":
         names = list(locs.columns)
         arrays = [np.asarray(locs.columns[n]) for n in names]
     else:
         cols: dict[str, np.ndarray] = {
-            "frame": (locs.frame + FRAME_ORIGIN).astype(np.uint32),
+            "frame": _picasso_frames(locs, path),
             "x": (locs.x_nm / pixel_size_nm).astype(np.float32),
             "y": (locs.y_nm / pixel_size_nm).astype(np.float32),
         }
@@ -161,10 +186,7 @@ def _picasso_record(locs: LocalizationTable, pixel_size_nm: float) -> np.ndarray
             key = name
             while key in cols:
                 key = f"{key}_"
-            values = np.asarray(locs.columns[name])
-            if values.dtype.kind in "OUT":
-                values = values.astype(str).astype("S")
-            cols[key] = values
+            cols[key] = _hdf5_values(np.asarray(locs.columns[name]))
         names, arrays = list(cols), list(cols.values())
     out = np.empty(len(locs), dtype=[(n, a.dtype) for n, a in zip(names, arrays)])
     for n, a in zip(names, arrays):
@@ -196,7 +218,7 @@ def write_picasso(
             f"{path!r}, the table has no pixel size"
         )
     pixel_size_nm = check_scale_nm(pixel_size_nm, name="pixel_size_nm (--pixel-size-nm)")
-    record = _picasso_record(locs, pixel_size_nm)
+    record = _picasso_record(locs, pixel_size_nm, path)
     docs = [dict(d) for d in locs.metadata.get("picasso_info", [])]
     if not docs:
         width = int(math.ceil(float(np.max(locs.x_nm)) / pixel_size_nm)) + 1 if len(locs) else 0

@@ -8,8 +8,10 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from smlm_drift.estimators.common.z_precision import Z_UNCERTAINTY_COLUMNS
 from smlm_drift.io._common import (
     LocalizationFileError,
+    check_not_comment,
     count_rows_before_footer,
     parse_numeric_table,
     read_first_line,
@@ -17,7 +19,7 @@ from smlm_drift.io._common import (
 )
 from smlm_drift.io._validate import finish_table
 from smlm_drift.io.thunderstorm import unit_scale_nm
-from smlm_drift.table import LocalizationTable
+from smlm_drift.table import ROLES, LocalizationTable
 
 __all__ = ["Layout", "LAYOUTS", "detect_layout", "read_text_table", "read_rapidstorm"]
 
@@ -128,9 +130,18 @@ def read_text_table(
             "format='csv', columns={'frame': ..., 'x': ..., 'y': ...} (and units='nm'|'um'|'px'); on the command "
             "line --format csv --columns frame=..,x=..,y=.. (and --units nm|um|px)"
         )
+    unknown = [role for role in columns if role not in ROLES]
+    if unknown:  # refused before the file is parsed, naming the option (the table's own check names neither)
+        raise LocalizationFileError(
+            f"columns= (--columns) for {path!r}: {', '.join(map(repr, unknown))} "
+            f"{'is not a role' if len(unknown) == 1 else 'are not roles'}; the roles are "
+            f"{', '.join(ROLES)} (role=column, e.g. --columns 'frame=Frame,x=X (nm),y=Y (nm)'); the file has {header}"
+        )
     columns = {role: name for role, name in columns.items()
                if not (layout and name not in header and role in OPTIONAL_LAYOUT_ROLES)}
     missing = {role: name for role, name in columns.items() if name not in header}
+    if missing:
+        check_not_comment(path, first)
     if missing or not {"frame", "x", "y"} <= set(columns):
         need = sorted({"frame", "x", "y"} - set(columns))
         raise LocalizationFileError(
@@ -138,7 +149,9 @@ def read_text_table(
             "give the right names in columns={'frame': ..., 'x': ..., 'y': ...}"
         )
     nrows = count_rows_before_footer(path, 1) if layout is not None and layout.footer else None
-    df = parse_numeric_table(path, header, skiprows=1, delimiter=delimiter, nrows=nrows)
+    # the roles' columns (and an axial precision's) must be numbers; any other may be text (a label, a file name)
+    numeric = {*columns.values(), *(n for n in Z_UNCERTAINTY_COLUMNS if n in header)}
+    df = parse_numeric_table(path, header, skiprows=1, delimiter=delimiter, nrows=nrows, numeric=numeric)
     scale = {
         role: unit_scale_nm(units, column=name, path=path, pixel_size_nm=pixel_size_nm)
         for role, name in columns.items()

@@ -6,15 +6,16 @@ import csv
 import os
 import re
 import warnings
-from collections import Counter
 
 import numpy as np
 import pandas as pd
 
+from smlm_drift.estimators.common.z_precision import Z_UNCERTAINTY_COLUMNS
 from smlm_drift.io._atomic import atomic_path
 from smlm_drift.io._csv_rows import append_numeric_rows
 from smlm_drift.io._common import (
     LocalizationFileError,
+    check_unique_names,
     parse_numeric_table,
     read_first_line,
     split_header,
@@ -88,11 +89,7 @@ def read_thunderstorm(
     """
     path = os.fspath(path)
     header = split_header(read_first_line(path), ",")
-    counts = Counter(header)
-    dup = sorted(name for name, count in counts.items() if count > 1)
-    if dup:
-        raise LocalizationFileError(f"{path!r}: duplicate column names {dup[:10]}; rename them")
-    df = parse_numeric_table(path, header, skiprows=1, delimiter=",")
+    check_unique_names(path, header)
     roles: dict[str, str] = {}
     scale: dict[str, float] = {}
     for name in header:
@@ -123,6 +120,9 @@ def read_thunderstorm(
             f"{path!r}: no {' or '.join(missing)} position column; found columns {header}, "
             "need 'x [nm]' and 'y [nm]' (or [um]/[px]) and 'frame'"
         )
+    # the roles' columns (and an axial precision's) must be numbers; any other may be text (a label, a file name)
+    numeric = {*roles.values(), *(n for n in Z_UNCERTAINTY_COLUMNS if n in header)}
+    df = parse_numeric_table(path, header, skiprows=1, delimiter=",", numeric=numeric)
     columns = {name: df[name].to_numpy() for name in header}
     metadata = {}
     if "frame" not in roles:
@@ -178,7 +178,9 @@ def thunderstorm_columns(locs: LocalizationTable) -> pd.DataFrame:
         key = name
         while key in data:
             key = f"{key}_"
-        data[key] = np.asarray(locs.columns[name])
+        values = np.asarray(locs.columns[name])
+        # text an HDF5 file stores as bytes: written as text, not as Python's b'...'
+        data[key] = np.char.decode(values, "utf-8", "replace") if values.dtype.kind == "S" else values
     return pd.DataFrame(data)
 
 
