@@ -17,6 +17,8 @@ on-time rule's choice; it is computed from the same runs (the split is seeded, s
 auto would make).  ``rule`` is auto's choice without evidence (``quality=False``).  RMSE: docs/algorithms.md, Accuracy;
 oracle: :func:`~smlm_drift.simulate.oracle.oracle_drift` (sites known, random-walk prior, step by maximum
 likelihood); calibration: rms(error / std) after the mean-offset removal, 1 = the std means what it says.
+``plss-tracks soft_sites``: plss-tracks with its option ``soft_sites=True`` (off by default), beside the
+methods; neither auto nor 'best' uses it.
 """
 
 from __future__ import annotations
@@ -40,6 +42,9 @@ from smlm_drift.simulate.oracle import oracle_drift
 
 HERE = Path(__file__).resolve().parent
 METHODS = ("rcc", "smss-bayes", "plss-tracks")
+#: Options that are not defaults, run beside the methods (not in auto's choice nor in 'best').
+VARIANTS = {"plss-tracks soft_sites": ("plss-tracks", {"soft_sites": True})}
+COLUMNS = METHODS + tuple(VARIANTS)
 FAMILIES = ("paint-bg-bump", "dense-clusters", "paint-beads", "filaments-bg")
 
 
@@ -83,20 +88,22 @@ def run_config(config: dict) -> dict:
     oracle = drift_rmse_nm(oracle_drift(sim), sim.truth.drift)
     row = {"config": config, "n_localizations": len(sim.locs), "oracle_nm": oracle, "methods": {}}
     results = {}
-    for method in METHODS:
+    for column in COLUMNS:
+        method, options = VARIANTS.get(column, (column, {}))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             start = time.perf_counter()
-            result = estimate_drift(sim.locs, method=method, quality=True)
+            result = estimate_drift(sim.locs, method=method, quality=True, **options)
             seconds = time.perf_counter() - start
-        results[method] = result
+        if column in METHODS:
+            results[method] = result
         rmse = drift_rmse_nm(result, sim.truth.drift)
         calibration = None
         if result.std_nm is not None:
             errors = drift_errors_nm(result, sim.truth.drift)
             calibration = float(np.sqrt(np.mean((errors / result.std_nm[:, :2]) ** 2)))
         estimate = result.quality.rmse_estimate_nm
-        row["methods"][method] = {"rmse_nm": rmse, "over_oracle": rmse / oracle, "calibration": calibration,
+        row["methods"][column] = {"rmse_nm": rmse, "over_oracle": rmse / oracle, "calibration": calibration,
                                   "split_half_ratio": None if estimate is None else estimate / rmse,
                                   "seconds": seconds}
     candidates = auto_candidates(sim.locs)
@@ -133,12 +140,12 @@ def markdown(rows: list[dict]) -> str:
             "auto with `quality=True` returns the combination of its two candidates weighed by their split-half "
             "errors (smlm_drift.estimators.ensemble, method `smss-bayes + plss-tracks`); the one those errors pick "
             "alone and the on-time rule's choice (auto without `quality`) are listed beside it.", "",
-            "| seed | family | locs | oracle (nm) | " + " | ".join(METHODS) + " | auto (calibration; split-half) "
+            "| seed | family | locs | oracle (nm) | " + " | ".join(COLUMNS) + " | auto (calibration; split-half) "
             "| auto / best | pick / best | rule / best |",
-            "|---|---|---|---|" + "---|" * len(METHODS) + "---|---|---|---|"]
+            "|---|---|---|---|" + "---|" * len(COLUMNS) + "---|---|---|---|"]
     for r in rows:
         cells = []
-        for m in METHODS:
+        for m in COLUMNS:
             v = r["methods"][m]
             cells.append(f"{v['over_oracle']:.2f} ({_fmt(v['calibration'])}; {_fmt(v['split_half_ratio'])})")
         a = r["auto"]
@@ -148,7 +155,7 @@ def markdown(rows: list[dict]) -> str:
                     f"({_fmt(a.get('calibration'))}; {_fmt(a.get('split_half_ratio'))}) | {a['over_best']:.2f} | "
                     f"{pick} {a.get('pick_over_best', a['over_best']):.2f} | {a['rule']} {a['rule_over_best']:.2f} |")
     head += ["", "## Summary", ""]
-    for m in METHODS:
+    for m in COLUMNS:
         cal = [r["methods"][m]["calibration"] for r in rows if r["methods"][m]["calibration"] is not None]
         ratio = [r["methods"][m]["split_half_ratio"] for r in rows if r["methods"][m]["split_half_ratio"]]
         over = [r["methods"][m]["over_oracle"] for r in rows]
@@ -177,7 +184,7 @@ def markdown(rows: list[dict]) -> str:
     for family in FAMILIES:
         fam = [r for r in rows if r["config"]["family"] == family]
         if fam:
-            parts = ", ".join(f"{m} max {max(r['methods'][m]['over_oracle'] for r in fam):.2f}x" for m in METHODS)
+            parts = ", ".join(f"{m} max {max(r['methods'][m]['over_oracle'] for r in fam):.2f}x" for m in COLUMNS)
             auto = max(r["auto"]["over_oracle"] for r in fam)
             head.append(f"- {family} ({len(fam)} configurations): RMSE/oracle {parts}; auto max {auto:.2f}x")
     return "\n".join(head) + "\n"
