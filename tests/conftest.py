@@ -23,6 +23,20 @@ def shared_data() -> Path:
 
 
 @pytest.fixture
+def picasso_without_yaml(tmp_path) -> tuple[Path, LocalizationTable]:
+    """A Picasso file (camera pixels of 130 nm) whose YAML, with the pixel size, was lost; and its table."""
+    from smlm_drift import write_localizations
+
+    rng = np.random.default_rng(4)
+    table = LocalizationTable.from_arrays(frame=np.arange(50), x_nm=rng.uniform(0, 5000, 50),
+                                          y_nm=rng.uniform(0, 5000, 50))
+    path = tmp_path / "cell.hdf5"
+    write_localizations(table, path, pixel_size_nm=130.0)
+    path.with_suffix(".yaml").unlink()
+    return path, table
+
+
+@pytest.fixture
 def small_table() -> LocalizationTable:
     rng = np.random.default_rng(1)
     n = 500

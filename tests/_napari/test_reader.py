@@ -80,23 +80,10 @@ def test_a_binary_file_names_the_row(tmp_path):
         assert read_localizations(path, drop_invalid=True).frame.tolist() == [1, 2, 3, 5]
 
 
-def _picasso_without_yaml(tmp_path):
-    """A Picasso file (camera pixels of 130 nm) whose YAML, with the pixel size, was lost."""
-    from smlm_drift import LocalizationTable, write_localizations
-
-    rng = np.random.default_rng(4)
-    table = LocalizationTable.from_arrays(frame=np.arange(50), x_nm=rng.uniform(0, 5000, 50),
-                                          y_nm=rng.uniform(0, 5000, 50))
-    path = tmp_path / "cell.hdf5"
-    write_localizations(table, path, pixel_size_nm=130.0)
-    path.with_suffix(".yaml").unlink()
-    return path, table
-
-
-def test_a_picasso_file_without_its_yaml_is_refused_with_the_viewers_fix(tmp_path):
+def test_a_picasso_file_without_its_yaml_is_refused_with_the_viewers_fix(picasso_without_yaml):
     """File > Open cannot ask for the pixel size: the error says where it can be given (it said
     ``pixel_size_nm=...`` and ``--pixel-size-nm``, neither of which the viewer has)."""
-    path, _ = _picasso_without_yaml(tmp_path)
+    path, _ = picasso_without_yaml
     reader = get_reader(str(path))
     assert reader is not None
     with pytest.raises(LocalizationFileError, match=r"^cell\.hdf5 stores positions in camera pixels.*'Open file…' "
@@ -104,8 +91,8 @@ def test_a_picasso_file_without_its_yaml_is_refused_with_the_viewers_fix(tmp_pat
         reader(str(path))
 
 
-def test_a_picasso_file_without_its_yaml_reads_with_a_pixel_size_given(tmp_path):
-    path, table = _picasso_without_yaml(tmp_path)
+def test_a_picasso_file_without_its_yaml_reads_with_a_pixel_size_given(picasso_without_yaml):
+    path, table = picasso_without_yaml
     layers = read_layers(str(path), pixel_size_nm=130.0)
     locs = layers[-1][1]["metadata"]["smlm_drift_table"]
     assert locs.pixel_size_nm == 130.0

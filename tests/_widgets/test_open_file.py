@@ -139,23 +139,11 @@ def test_the_open_filter_names_the_readers_file_patterns():
     assert only == f"Localization files ({' '.join(patterns)})"
 
 
-def _picasso_without_yaml(tmp_path):
-    from smlm_drift import LocalizationTable, write_localizations
-
-    rng = np.random.default_rng(4)
-    table = LocalizationTable.from_arrays(frame=np.arange(50), x_nm=rng.uniform(0, 5000, 50),
-                                          y_nm=rng.uniform(0, 5000, 50))
-    path = tmp_path / "cell.hdf5"
-    write_localizations(table, path, pixel_size_nm=130.0)
-    path.with_suffix(".yaml").unlink()
-    return path, table
-
-
-def test_a_picasso_file_without_its_yaml_opens_with_the_pixel_size_asked_for(make_napari_viewer, qtbot, tmp_path,
-                                                                             monkeypatch):
+def test_a_picasso_file_without_its_yaml_opens_with_the_pixel_size_asked_for(make_napari_viewer, qtbot,
+                                                                             picasso_without_yaml, monkeypatch):
     """Its YAML (the camera pixel size) lost: Open file… asks for the pixel size and opens it (it failed with
     advice for the Python API and the command line)."""
-    path, table = _picasso_without_yaml(tmp_path)
+    path, table = picasso_without_yaml
     viewer = make_napari_viewer()
     widget = drift_widget(viewer, qtbot)
     dialogs = Dialogs(monkeypatch, open_=str(path), pixel=130.0)
@@ -168,8 +156,8 @@ def test_a_picasso_file_without_its_yaml_opens_with_the_pixel_size_asked_for(mak
     assert not path.with_suffix(".yaml").exists()  # the file is left as it is
 
 
-def test_cancelling_the_pixel_size_opens_nothing(make_napari_viewer, qtbot, tmp_path, monkeypatch):
-    path, _ = _picasso_without_yaml(tmp_path)
+def test_cancelling_the_pixel_size_opens_nothing(make_napari_viewer, qtbot, picasso_without_yaml, monkeypatch):
+    path, _ = picasso_without_yaml
     viewer = make_napari_viewer()
     widget = drift_widget(viewer, qtbot)
     Dialogs(monkeypatch, open_=str(path), pixel=None)
