@@ -86,6 +86,10 @@ def test_cross_format_keeps_every_column(shared_data, tmp_path):
     assert set(locs.extra_columns) <= set(back.columns)
     np.testing.assert_allclose(back.x_nm, locs.x_nm)
     np.testing.assert_array_equal(back.frame, locs.frame)
+    # the precision (Picasso's lpx/lpy in camera pixels) comes back in nm, as ThunderSTORM's column
+    assert locs.uncertainty_from == ("lpx", "lpy") and locs.uncertainty_nm is not None
+    assert back.roles.get("uncertainty") == "uncertainty [nm]"
+    np.testing.assert_allclose(back.uncertainty_nm, locs.uncertainty_nm, rtol=1e-12)
 
 
 def test_picasso_writer_needs_pixel_size(tmp_path):

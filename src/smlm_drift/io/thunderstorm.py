@@ -172,7 +172,9 @@ def thunderstorm_columns(locs: LocalizationTable) -> pd.DataFrame:
     data: dict[str, np.ndarray] = {"frame": locs.frame + FRAME_ORIGIN, "x [nm]": locs.x_nm, "y [nm]": locs.y_nm}
     if locs.has_z:
         data["z [nm]"] = locs.z_nm
-    if locs.uncertainty_nm is not None and "uncertainty" in locs.roles:
+    # the precision in nm, also where it came from other columns (Picasso's lpx/lpy, camera pixels): those stay
+    # as they were among the other columns, and this one says it in ThunderSTORM's words
+    if locs.uncertainty_nm is not None and ("uncertainty" in locs.roles or locs.uncertainty_from):
         data["uncertainty [nm]"] = locs.uncertainty_nm
     for name in locs.extra_columns:
         key = name
