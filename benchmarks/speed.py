@@ -36,6 +36,9 @@ from smlm_drift import METHODS, drift_rmse_nm, estimate_drift, write_localizatio
 from smlm_drift.simulate import simulate_preset  # noqa: E402
 
 SEED = 1
+#: The whole CLI process the targets allow, as a multiple of the peer's seconds (AIM for auto; Picasso RCC's
+#: fastest segmentation for rcc: 1/3; smss-bayes's target, 2 x AIM, is on the in-memory call).
+CLI_BUDGET = {"thesis": 20.0, "dna-paint": 4.0}
 AIM_SEGMENTS = (50, 100, 200)
 RCC_SEGMENTS = (250, 500, 1000)
 #: Frames of the DNA-PAINT preset in the `--large` rows: 9 M localizations.
@@ -89,6 +92,32 @@ def cli_seconds(sim, method: str, folder: Path) -> dict:
                         "--quiet", "--overwrite"], check=True, capture_output=True)
         best = min(best, time.perf_counter() - start)
     return {"seconds": best}
+
+
+#: Heavy modules a CLI run may load; the floor process imports those the run did.
+HEAVY_MODULES = ("numba", "scipy.fft", "scipy.sparse", "scipy.sparse.linalg", "scipy.ndimage", "scipy.optimize",
+                 "scipy.spatial", "scipy.signal", "scipy.interpolate", "scipy.stats")
+_PROBE = ("import sys; from smlm_drift.cli.main import main; code = main(sys.argv[1:]); "
+          "print(' '.join(m for m in {modules!r} if m in sys.modules)); sys.exit(code)")
+
+
+def cli_floor_seconds(csv: Path, method: str, folder: Path) -> dict:
+    """A lower bound of the ``smlm-drift estimate`` process (best of 2): a fresh process of the CLI's Python
+    that imports the heavy modules the real run loads (numpy, pandas, scipy's parts, numba: the dependencies
+    the package requires) and reads the CSV with :func:`smlm_drift.read_localizations`; no estimate, no
+    output, no numba kernel loaded; and (``read``) the process that only reads."""
+    probe = subprocess.run([CLI_PYTHON[0], "-c", _PROBE.format(modules=HEAVY_MODULES), "estimate", str(csv), "-o",
+                            str(folder / "drift_probe.csv"), "--method", method, "--quiet", "--overwrite"],
+                           check=True, capture_output=True, text=True)
+    modules = probe.stdout.split()
+    read = f"from smlm_drift import read_localizations; read_localizations({str(csv)!r})"
+    best = {"read": np.inf, "seconds": np.inf}
+    for _ in range(2):
+        for key, code in (("read", read), ("seconds", "".join(f"import {m}; " for m in modules) + read)):
+            start = time.perf_counter()
+            subprocess.run([CLI_PYTHON[0], "-c", code], check=True, capture_output=True)
+            best[key] = min(best[key], time.perf_counter() - start)
+    return {**best, "modules": modules}
 
 
 def picasso(sim, kind: str) -> dict:
@@ -289,8 +318,11 @@ def targets(*, large: bool) -> list[str]:
             aim = picasso(sim, "aim") if peers.available() else None
             auto = ours(sim, "auto")
             cli = cli_seconds(sim, "auto", folder)
+            floor = cli_floor_seconds(folder / f"locs_{len(sim.locs)}.csv", "auto", folder)
             row = {"data": preset, "what": f"auto ({auto['method']})", "seconds": auto["seconds"],
-                   "cli": cli["seconds"], "rmse": auto["rmse"]}
+                   "cli": cli["seconds"], "floor": floor["seconds"], "read": floor["read"], "floor_modules": floor["modules"],
+                   "rmse": auto["rmse"],
+                   "budget": CLI_BUDGET[preset]}
             if aim:
                 row.update(peer=f"AIM seg {aim['best']['segmentation']}", peer_s=aim["best"]["seconds"],
                            peer_rmse=aim["best"]["rmse"])
@@ -298,13 +330,16 @@ def targets(*, large: bool) -> list[str]:
             if preset == "dna-paint":
                 bayes = ours(sim, "smss-bayes")
                 rows.append({"data": preset, "what": "smss-bayes", "seconds": bayes["seconds"], "cli": float("nan"),
-                             "rmse": bayes["rmse"], **({} if not aim else {
+                             "rmse": bayes["rmse"], "budget": 2.0, **({} if not aim else {
                                  "peer": f"AIM seg {aim['best']['segmentation']}", "peer_s": aim["best"]["seconds"],
                                  "peer_rmse": aim["best"]["rmse"]})})
                 rcc = ours(sim, "rcc")
                 rcc_cli = cli_seconds(sim, "rcc", folder)
+                rcc_floor = cli_floor_seconds(folder / f"locs_{len(sim.locs)}.csv", "rcc", folder)
                 prcc = picasso(sim, "rcc") if peers.available() else None
                 rows.append({"data": preset, "what": "rcc", "seconds": rcc["seconds"], "cli": rcc_cli["seconds"],
+                             "floor": rcc_floor["seconds"], "read": rcc_floor["read"], "floor_modules": rcc_floor["modules"],
+                             "budget": 1 / 3,
                              "rmse": rcc["rmse"], **({} if not prcc else {
                                  "peer": f"Picasso RCC seg {prcc['fastest']['segmentation']} (fastest)",
                                  "peer_s": prcc["fastest"]["seconds"], "peer_rmse": prcc["fastest"]["rmse"]})})
@@ -313,10 +348,24 @@ def targets(*, large: bool) -> list[str]:
         r.setdefault("peer_s", float("nan"))
         r.setdefault("peer_rmse", float("nan"))
         r["ratio"] = r["cli"] / r["peer_s"] if np.isfinite(r["cli"]) else r["seconds"] / r["peer_s"]
+        r.setdefault("floor", float("nan"))
+        r.setdefault("read", float("nan"))
+        # the seconds the target allows (its factor times the peer's; the CLI process where the target is on it)
+        r["budget_s"] = r["budget"] * r["peer_s"] if "budget" in r else float("nan")
+        r["floor_ratio"] = r["floor"] / r["peer_s"]
     text.append("\n## Targets\n\n" + table(rows, [
         ("data", "data", ""), ("what", "ours", ""), ("seconds", "estimate (s)", ".2f"), ("cli", "CLI process (s)", ".2f"),
         ("rmse", "RMSE (nm)", ".3f"), ("peer", "peer", ""), ("peer_s", "peer (s)", ".2f"),
-        ("peer_rmse", "peer RMSE (nm)", ".3f"), ("ratio", "ours / peer (CLI where given)", ".1f")]))
+        ("peer_rmse", "peer RMSE (nm)", ".3f"), ("ratio", "ours / peer (CLI where given)", ".1f"),
+        ("budget_s", "target (s)", ".2f"), ("read", "reading only (s)", ".2f"), ("floor", "CLI floor (s)", ".2f"),
+        ("floor_ratio", "floor / peer", ".1f")]))
+    text.append("\n'CLI floor': a fresh process of the CLI's Python that only imports the heavy modules the real run "
+                "loaded (the package's required dependencies: " + ", ".join(sorted(set(
+                    m for r in rows for m in r.get("floor_modules", ())))) + ") and reads the CSV with "
+                "`read_localizations`: no estimate, no output, no compiled kernel loaded, so a lower bound of any "
+                "CLI run on that file; 'reading only': the process that only reads the CSV; 'target': the seconds "
+                "the target allows (the whole CLI process where the target is on it). A CLI target below the "
+                "floor cannot be met by a faster estimate.\n")
     text.append("\nTargets: thesis auto ≤ 2 s estimate and CLI ≤ 20 × AIM, RMSE ≤ 3.10 nm; DNA-PAINT auto CLI ≤ 4 × "
                 "AIM, RMSE ≤ 0.12 nm; smss-bayes on DNA-PAINT ≤ 2 × AIM; rcc CLI ≥ 3 × faster than Picasso RCC's "
                 "fastest segmentation.\n")
