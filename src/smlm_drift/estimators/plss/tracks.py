@@ -227,7 +227,7 @@ def estimate_drift_plss_tracks(
         For binding sites closer than about three localization precisions, where one event's mean often
         lies nearer a neighbour's group: on the dense nanoclusters of benchmarks/robustness.py 1.26-1.81x
         the oracle -> 0.90-1.49x, its other DNA-PAINT-like sets 3-13 % lower RMSE, the DNA-PAINT-like
-        preset 0.094 -> 0.084 nm; those small sets took about the same time, but the preset (0.9 M
+        preset 0.094 -> 0.084 nm; those small sets took 0.6-1.4x the CPU time, but the preset (0.9 M
         localizations) and 9 M localizations 2.3x the CPU seconds, hence off by default.
     stage_bump_frames : sequence of int or of dict, optional
         Frames (the data's numbering) into which the stage jumped: the jumps are measured there instead of
