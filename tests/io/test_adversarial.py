@@ -362,3 +362,20 @@ def test_frame_origin_for_a_format_that_numbers_its_frames_is_refused(tmp_path, 
     assert list(read_localizations(epfl, frame_origin=0).frame) == [0, 1]
     assert read_localizations(ts, frame_origin=0, format="csv",
                               columns={"frame": "frame", "x": "x [nm]", "y": "y [nm]"}).first_frame == 1
+
+
+def test_napari_csv_of_a_thunderstorm_layer_is_read_as_napari_points(tmp_path):
+    """napari's own Points CSV of a layer opened from ThunderSTORM keeps ThunderSTORM's extra columns with their
+    units ('sigma1 [nm]') beside the table's x_nm, y_nm: it was taken for ThunderSTORM and refused ("no x or y
+    position column"), where its frames are 0-based and its positions in x_nm, y_nm."""
+    path = tmp_path / "saved.csv"
+    path.write_text("index,axis-0,axis-1,frame,x_nm,y_nm,uncertainty_nm,sigma1 [nm],intensity [photon]\n"
+                    "0.0,200.5,100.25,0.0,100.25,200.5,5.0,141.5,4086.0\n"
+                    "1.0,210.5,110.25,3.0,110.25,210.5,6.0,121.8,7893.0\n")
+    locs = read_localizations(path)
+    assert locs.source_format == "napari-points"
+    assert locs.frame.tolist() == [0, 3]  # 0-based, as the table wrote them
+    np.testing.assert_array_equal(locs.x_nm, [100.25, 110.25])
+    np.testing.assert_array_equal(locs.y_nm, [200.5, 210.5])
+    np.testing.assert_array_equal(locs.uncertainty_nm, [5.0, 6.0])
+    assert {"sigma1 [nm]", "intensity [photon]"} <= set(locs.extra_columns)

@@ -136,11 +136,14 @@ def detect_format(path: str | os.PathLike) -> str:
         first = read_first_line(path)
         if first.lstrip().startswith("# <localizations"):
             return "rapidstorm"
-        if looks_like_thunderstorm(first):
-            return "thunderstorm"
+        # the known layouts first: they name their columns exactly, where ThunderSTORM's test is loose (a
+        # frame column and any column with a unit), so napari's own CSV of a ThunderSTORM-sourced layer (its
+        # features keep 'sigma1 [nm]' beside x_nm, y_nm) is read as what it is, not as ThunderSTORM without x
         layout = detect_layout(first)
         if layout is not None:
             return layout.name
+        if looks_like_thunderstorm(first):
+            return "thunderstorm"
         check_not_comment(path, first)
         raise LocalizationFileError(
             f"{path!r}: header {first[:120]!r} matches no known layout; read it with format='csv' and "
