@@ -46,6 +46,7 @@ class CompareMethodsWidget(ScrollContainer):
         self.viewer = napari_viewer
         self.results: list = []
         self.compared = ""  # the data set the table and traces are of
+        self._done: tuple[str, dict] = ("", {})  # the status (and its level) the last comparison ended with
         self.rows: list[list[str]] = []
         self.panels: dict[str, OptionsPanel] = {}
         self.dataset = DatasetPicker(napari_viewer)
@@ -180,7 +181,8 @@ class CompareMethodsWidget(ScrollContainer):
 
     def _on_error(self, exc: BaseException) -> None:
         self._running(False)
-        self._status(f"Compare failed: {exc}", error=True)
+        self._done = (f"Compare failed: {exc}", {"error": True})
+        self._status(self._done[0], **self._done[1])
 
     def _on_done(self) -> None:
         self._running(False)
@@ -188,9 +190,10 @@ class CompareMethodsWidget(ScrollContainer):
         text = f"Compared {len(self.results)} method(s) on {self.compared}"
         if self._warnings:
             kinds = grouped_warnings(self._warnings)  # hundreds of one kind (one per segment) given once
-            self._status(f"{text}; {len(kinds)} warning(s): " + " | ".join(kinds), warning=True)
+            self._done = (f"{text}; {len(kinds)} warning(s): " + " | ".join(kinds), {"warning": True})
         else:
-            self._status(text)
+            self._done = (text, {})
+        self._status(self._done[0], **self._done[1])
 
     def _dataset_changed(self, *_: Any) -> None:
         """Another data set chosen: the table and traces stay, and the status says whose they are."""
@@ -198,7 +201,7 @@ class CompareMethodsWidget(ScrollContainer):
             self._status(f"The table and traces are of {self.compared}; press Compare to compare the methods on "
                          f"{self.dataset.value}.")
         elif self.rows and not self.runner.busy:
-            self._status(f"Compared {len(self.results)} method(s) on {self.compared}")
+            self._status(self._done[0], **self._done[1])  # its own data set again: the status it had
 
     def _status(self, text: str, *, warning: bool = False, error: bool = False) -> None:
         self.status.value = text

@@ -244,7 +244,7 @@ class DriftFileActions:
         source = os.path.basename(os.fspath(path))
         job = widget.job_with_frc(locs, lambda progress: correction_from_drift(locs, drift, name=name, truth=truth,
                                                                               progress=progress, source=source))
-        widget.start_job(job, f"Applying the drift in {os.path.basename(os.fspath(path))}…", (name, "file"))
+        widget.start_job(job, f"Applying the drift in {source}…", (name, "file"))
 
     def apply_drift_dialog(self, *_: Any) -> None:
         from napari.utils.notifications import show_error

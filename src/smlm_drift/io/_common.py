@@ -84,12 +84,17 @@ def parse_numeric_table(
     """Read the data rows of a delimited text file as numbers.
 
     Empty cells become NaN.  A cell that is not a number in a column of
-    `numeric` (every column when None) raises an error that names the file, the
-    line and the column.  Any other column with a cell that is not a number (a
-    label, a file name, a date) is kept as the text read, so that the writers
-    give it back unchanged; its empty cells are NaN.
+    `numeric` (the columns that play a role; every column when None) or in an
+    axial-precision column raises an error that names the file, the line and the
+    column.  Any other column with a cell that is not a number (a label, a file
+    name, a date) is kept as the text read, so that the writers give it back
+    unchanged; its empty cells are NaN.
     """
     check_unique_names(path, header)
+    if numeric is not None:
+        from smlm_drift.estimators.common.z_precision import Z_UNCERTAINTY_COLUMNS
+
+        numeric = {*numeric, *(n for n in Z_UNCERTAINTY_COLUMNS if n in header)}
     sep = r"\s+" if delimiter is None else delimiter
     encoding = sniff_encoding(path)
     if ARROW_FOR_EXACT_FLOATS and delimiter is not None and nrows is None:
@@ -256,6 +261,11 @@ def count_rows_before_footer(path: str, skiprows: int) -> int:
                 break
             count += 1
     return count
+
+
+def guess_delimiter(first_line: str) -> str:
+    """The delimiter of a header line not stated: the most frequent of comma, tab and semicolon."""
+    return max((",", "\t", ";"), key=first_line.count)
 
 
 def split_header(line: str, delimiter: str) -> list[str]:

@@ -8,11 +8,11 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from smlm_drift.estimators.common.z_precision import Z_UNCERTAINTY_COLUMNS
 from smlm_drift.io._common import (
     LocalizationFileError,
     check_not_comment,
     count_rows_before_footer,
+    guess_delimiter,
     parse_numeric_table,
     read_first_line,
     split_header,
@@ -122,7 +122,7 @@ def read_text_table(
         delimiter = layout.delimiter if delimiter is None else delimiter
         source_format = layout.name
     if delimiter is None:
-        delimiter = max((",", "\t", ";"), key=first.count)
+        delimiter = guess_delimiter(first)
     header = split_header(first, delimiter)
     if not columns:
         raise LocalizationFileError(
@@ -149,9 +149,8 @@ def read_text_table(
             "give the right names in columns={'frame': ..., 'x': ..., 'y': ...}"
         )
     nrows = count_rows_before_footer(path, 1) if layout is not None and layout.footer else None
-    # the roles' columns (and an axial precision's) must be numbers; any other may be text (a label, a file name)
-    numeric = {*columns.values(), *(n for n in Z_UNCERTAINTY_COLUMNS if n in header)}
-    df = parse_numeric_table(path, header, skiprows=1, delimiter=delimiter, nrows=nrows, numeric=numeric)
+    # the roles' columns must be numbers; any other may be text (a label, a file name)
+    df = parse_numeric_table(path, header, skiprows=1, delimiter=delimiter, nrows=nrows, numeric=columns.values())
     scale = {
         role: unit_scale_nm(units, column=name, path=path, pixel_size_nm=pixel_size_nm)
         for role, name in columns.items()

@@ -10,7 +10,6 @@ import warnings
 import numpy as np
 import pandas as pd
 
-from smlm_drift.estimators.common.z_precision import Z_UNCERTAINTY_COLUMNS
 from smlm_drift.io._atomic import atomic_path
 from smlm_drift.io._csv_rows import append_numeric_rows
 from smlm_drift.io._common import (
@@ -120,9 +119,8 @@ def read_thunderstorm(
             f"{path!r}: no {' or '.join(missing)} position column; found columns {header}, "
             "need 'x [nm]' and 'y [nm]' (or [um]/[px]) and 'frame'"
         )
-    # the roles' columns (and an axial precision's) must be numbers; any other may be text (a label, a file name)
-    numeric = {*roles.values(), *(n for n in Z_UNCERTAINTY_COLUMNS if n in header)}
-    df = parse_numeric_table(path, header, skiprows=1, delimiter=",", numeric=numeric)
+    # the roles' columns must be numbers; any other may be text (a label, a file name)
+    df = parse_numeric_table(path, header, skiprows=1, delimiter=",", numeric=roles.values())
     columns = {name: df[name].to_numpy() for name in header}
     metadata = {}
     if "frame" not in roles:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SoftRows", "soft_site_rows", "SOFT_NEIGHBOURS", "SOFT_MIN_RESPONSIBILITY"]
+__all__ = ["SoftRows", "event_labels", "soft_site_rows", "SOFT_NEIGHBOURS", "SOFT_MIN_RESPONSIBILITY"]
 
 #: Candidate groups of an event: the nearest group centres (its own among them when near; on the dense
 #: nanoclusters of benchmarks/robustness.py, sets 1 / 9 / 5: 6 erred 1.49x / 1.48x / 1.43x the oracle, 4 1.51x /
