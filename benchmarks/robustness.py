@@ -1,14 +1,15 @@
-"""Robustness sweep: ~20 seeded random configurations of the harder simulation families, every method and
+"""Robustness sweep: 24 seeded random configurations of the harder simulation families, every method and
 ``auto`` against the oracle bound, the calibration of the std and the split-half error against the truth.
 
-    .venv/bin/python benchmarks/robustness.py                 # 20 configurations -> results/robustness.md
+    .venv/bin/python benchmarks/robustness.py                 # 24 configurations -> results/robustness.md
     .venv/bin/python benchmarks/robustness.py --configs 4     # a smoke test
 
 Families (drawn per configuration, seeded): DNA-PAINT-like clusters with background (false localizations,
 0-15 % of the true ones), stage bumps (0-2 steps of 20-60 nm) and precision varying per localization
 (log-normal spread 0-35 %, the uncertainty column says so); dense nanoclusters (10 sites within 25-30 nm,
-closer than 3 sigma); beads mixed into a DNA-PAINT field; blinking filaments.  Each configuration is kept
-small (<= ~70 k localizations) so the sweep runs in minutes on 2 cores.
+closer than 3 sigma); beads mixed into a DNA-PAINT field; blinking filaments.  Configurations 0-19 drift
+smoothly; 20-23 (one per family) follow a random walk (the thesis's drift model, 0.3-2 nm per frame).  Each
+configuration is kept small (<= ~70 k localizations) so the sweep runs in minutes on 2 cores.
 
 Every method runs with ``quality=True`` (split-half error, calibrated std).  ``auto`` is what
 ``estimate_drift(method="auto", quality=True)`` does: where plss-tracks and smss-bayes contend
@@ -17,8 +18,8 @@ on-time rule's choice; it is computed from the same runs (the split is seeded, s
 auto would make).  ``rule`` is auto's choice without evidence (``quality=False``).  RMSE: docs/algorithms.md, Accuracy;
 oracle: :func:`~smlm_drift.simulate.oracle.oracle_drift` (sites known, random-walk prior, step by maximum
 likelihood); calibration: rms(error / std) after the mean-offset removal, 1 = the std means what it says.
-``plss-tracks soft_sites``: plss-tracks with its option ``soft_sites=True`` (off by default), beside the
-methods; neither auto nor 'best' uses it.
+``plss-tracks hard sites``: plss-tracks with its option ``soft_sites=False`` (each event given to one group;
+the default shares it), beside the methods; neither auto nor 'best' uses it.
 """
 
 from __future__ import annotations
@@ -43,7 +44,9 @@ from smlm_drift.simulate.oracle import oracle_drift
 HERE = Path(__file__).resolve().parent
 METHODS = ("rcc", "smss-bayes", "plss-tracks")
 #: Options that are not defaults, run beside the methods (not in auto's choice nor in 'best').
-VARIANTS = {"plss-tracks soft_sites": ("plss-tracks", {"soft_sites": True})}
+VARIANTS = {"plss-tracks hard sites": ("plss-tracks", {"soft_sites": False})}
+#: Configurations from this seed on drift as a random walk instead of smoothly.
+RANDOM_WALK_FROM = 20
 COLUMNS = METHODS + tuple(VARIANTS)
 FAMILIES = ("paint-bg-bump", "dense-clusters", "paint-beads", "filaments-bg")
 
@@ -79,6 +82,9 @@ def draw_config(seed: int) -> dict:
                     sigma_nm=float(rng.uniform(8, 12)))
         extra.update(background_fraction=float(rng.uniform(0.0, 0.15)), n_bumps=int(rng.integers(0, 2)),
                      bump_nm=float(rng.uniform(20, 60)))
+    if seed >= RANDOM_WALK_FROM:  # drawn last: the smooth configurations' draws stay as they were
+        del base["drift_max_nm"]
+        base.update(drift="random_walk", drift_step_nm=float(rng.uniform(0.3, 2.0)))
     return {"seed": seed, "family": family, "simulate": base, "confounders": extra}
 
 
@@ -134,6 +140,15 @@ def _fmt(value: float | None, spec: str = ".2f") -> str:
     return "–" if value is None else format(value, spec)
 
 
+def _walks(config: dict) -> bool:
+    return config["simulate"]["drift"] == "random_walk"
+
+
+def _label(config: dict) -> str:
+    """The family, and the drift when it is a random walk."""
+    return config["family"] + (", random walk" if _walks(config) else "")
+
+
 def markdown(rows: list[dict]) -> str:
     head = ["# Robustness sweep: harder simulation families", "", __doc__.split("\n\n", 2)[2].strip(), "",
             "Per configuration: RMSE / oracle (calibration rms(error/std); split-half error / true RMSE).", "",
@@ -150,7 +165,7 @@ def markdown(rows: list[dict]) -> str:
             cells.append(f"{v['over_oracle']:.2f} ({_fmt(v['calibration'])}; {_fmt(v['split_half_ratio'])})")
         a = r["auto"]
         pick = a.get("pick", a["method"])
-        head.append(f"| {r['config']['seed']} | {r['config']['family']} | {r['n_localizations']:,} | "
+        head.append(f"| {r['config']['seed']} | {_label(r['config'])} | {r['n_localizations']:,} | "
                     f"{r['oracle_nm']:.3f} | " + " | ".join(cells) + f" | {a['method']} "
                     f"({_fmt(a.get('calibration'))}; {_fmt(a.get('split_half_ratio'))}) | {a['over_best']:.2f} | "
                     f"{pick} {a.get('pick_over_best', a['over_best']):.2f} | {a['rule']} {a['rule_over_best']:.2f} |")
@@ -181,8 +196,8 @@ def markdown(rows: list[dict]) -> str:
         head.append(f"- auto's combination: calibration in [0.7, 1.4] on {sum(0.7 <= c <= 1.4 for c in cal)} of "
                     f"{len(cal)} (range {min(cal):.2f}-{max(cal):.2f}); split-half ratio in [0.5, 2] on "
                     f"{sum(0.5 <= x <= 2.0 for x in ratio)} of {len(ratio)} (range {min(ratio):.2f}-{max(ratio):.2f})")
-    for family in FAMILIES:
-        fam = [r for r in rows if r["config"]["family"] == family]
+    for family in FAMILIES + ("random walk",):
+        fam = [r for r in rows if _label(r["config"]) == family or (family == "random walk" and _walks(r["config"]))]
         if fam:
             parts = ", ".join(f"{m} max {max(r['methods'][m]['over_oracle'] for r in fam):.2f}x" for m in COLUMNS)
             auto = max(r["auto"]["over_oracle"] for r in fam)
@@ -192,7 +207,8 @@ def markdown(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--configs", type=int, default=20, help="number of configurations (default 20)")
+    parser.add_argument("--configs", type=int, default=24, help="number of configurations (default 24: 20 smooth, "
+                        "4 random-walk drift)")
     parser.add_argument("--output", default=str(HERE / "results" / "robustness.md"))
     args = parser.parse_args(argv)
     rows = []

@@ -55,8 +55,10 @@ def test_an_event_alone_in_its_group_stays_there():
     assert all(shares[i] == {2: 1.0} for i in range(50, 54))
 
 
-def _by_definition(pos, w, group, frame):
-    """The posterior of every event over its candidate groups, event by event from the localizations."""
+def _by_definition(pos, w, group, frame, previous=None):
+    """The posterior of every event over its candidate groups, event by event from the localizations; with
+    `previous` ({localization: {group: share}}), each group's centre the mean of every event weighted by its
+    previous share of the group (the candidates still the groups nearest the own group by their own events)."""
     used = np.flatnonzero(group >= 0)
     events = []  # (group, indices) of runs of consecutive frames within a group
     for g in np.unique(group[used]):
@@ -64,21 +66,33 @@ def _by_definition(pos, w, group, frame):
         idx = idx[np.argsort(frame[idx], kind="stable")]
         runs = np.split(idx, np.flatnonzero(np.diff(frame[idx]) > 1) + 1)
         events += [(int(g), r) for r in runs]
+    if previous is None:
+        previous = {int(i): {g: 1.0} for g, r in events for i in r}
+
+    def stats(idx):
+        info = w[idx].sum()
+        return info, (w[idx, None] * pos[idx]).sum(axis=0) / info
+
+    def part(idx, g):  # the event's information and weighted sum in group g's centre
+        info, mean = stats(idx)
+        s = previous[int(idx[0])].get(g, 0.0)
+        return s * info, s * info * mean
+
     groups = sorted({g for g, _ in events})
+    own_centre = {g: stats(np.concatenate([r for h, r in events if h == g]))[1] for g in groups}
+    total = {g: tuple(sum(x) for x in zip(*[part(r, g) for _, r in events])) for g in groups}
     out = {}
     for g_own, idx in events:
-        info = w[idx].sum()
-        mean = (w[idx, None] * pos[idx]).sum(axis=0) / info
-        full = {g: np.concatenate([r for h, r in events if h == g]) for g in groups}
-        centre = {g: (w[i, None] * pos[i]).sum(axis=0) / w[i].sum() for g, i in full.items()}
-        nearest = sorted(groups, key=lambda g: np.sum((centre[g] - mean) ** 2))[:SOFT_NEIGHBOURS]
+        info, mean = stats(idx)
+        # the candidates: the groups nearest the event's own group (centres of the groups' own events)
+        nearest = sorted(groups, key=lambda g: np.sum((own_centre[g] - own_centre[g_own]) ** 2))[:SOFT_NEIGHBOURS]
         scores = {}
         for g in nearest:
-            members = np.setdiff1d(full[g], idx) if g == g_own else full[g]
-            if len(members) == 0:
+            own_info, own_sum = part(idx, g)
+            c_info = total[g][0] - own_info
+            if not c_info > 1e-12 * info:
                 continue
-            c_info = w[members].sum()
-            c = (w[members, None] * pos[members]).sum(axis=0) / c_info
+            c = (total[g][1] - own_sum) / c_info
             v = 1 / info + 1 / c_info
             scores[g] = np.log(c_info) - np.sum((mean - c) ** 2) / (2 * v) - np.log(v)
         if g_own not in scores:
@@ -86,10 +100,10 @@ def _by_definition(pos, w, group, frame):
         else:
             top = max(scores.values())
             post = {g: np.exp(s - top) for g, s in scores.items()}
-            total = sum(post.values())
-            post = {g: p / total for g, p in post.items() if p / total >= SOFT_MIN_RESPONSIBILITY}
-            total = sum(post.values())
-            post = {g: p / total for g, p in post.items()}
+            norm = sum(post.values())
+            post = {g: p / norm for g, p in post.items() if p / norm >= SOFT_MIN_RESPONSIBILITY}
+            norm = sum(post.values())
+            post = {g: p / norm for g, p in post.items()}
         for i in idx:
             out[int(i)] = post
     return out
@@ -117,3 +131,10 @@ def test_shares_equal_the_mixture_posterior_by_definition():
         assert got[i].keys() == post.keys()
         np.testing.assert_allclose([got[i][g] for g in post], list(post.values()), rtol=1e-9, atol=1e-12)
     assert any(len(p) > 1 for p in want.values())  # the case shares events
+    # the next assignment: centres weighted by these shares (an EM step)
+    again = _shares(soft_site_rows(pos, w, group, frames, steps=2), len(pos))
+    want_again = _by_definition(pos, w, group, frames, previous=got)
+    for i, post in want_again.items():
+        assert again[i].keys() == post.keys()
+        np.testing.assert_allclose([again[i][g] for g in post], list(post.values()), rtol=1e-9, atol=1e-12)
+    assert want_again != want  # the centres moved

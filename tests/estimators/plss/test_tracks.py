@@ -116,27 +116,44 @@ def test_blinking_filaments_merge_consistent_groups_and_dna_paint_does_not():
         assert estimate_drift(paint.locs, method="plss-tracks").parameters["merged_consistent_groups"] is False
 
 
-#: Dense nanoclusters (10 binding sites within 27 nm, precision 8 nm; seed 22): plss-tracks erred 0.913 nm
-#: with every event in one group, 0.803 nm with the events shared (the oracle, sites known: 0.476 nm).
-SOFT_SITES_GAIN = 0.95
+#: Dense nanoclusters (10 binding sites within 27 nm, precision 8 nm): plss-tracks within this factor of the
+#: oracle bound (sites known; the #18 target).  Measured: seed 22, smooth drift 0.99x shared, 1.31x with every
+#: event in one group (1.92x with only the random-walk prior the links-against-segments test allowed); seed
+#: 23, a random walk of 1 nm per frame, 1.36x shared, 1.59x in one group.
+TOL_DENSE_OVER_ORACLE = 1.5
 
 
-def test_soft_sites_lower_the_error_on_dense_binding_sites():
-    from smlm_drift.simulate import simulate
+def _dense_nanoclusters(seed: int, **drift):
+    return simulate(structure="clusters", n_clusters=100, sites_per_cluster=10, cluster_radius_nm=27.0,
+                    field_nm=12000.0, n_frames=2000, locs_per_frame=20.0, on_time_frames=4.0, sigma_nm=8.0,
+                    rng=seed, **drift)
 
-    sim = simulate(structure="clusters", n_clusters=100, sites_per_cluster=10, cluster_radius_nm=27.0,
-                   field_nm=12000.0, n_frames=2000, locs_per_frame=20.0, on_time_frames=4.0, sigma_nm=8.0,
-                   drift="smooth", drift_max_nm=150.0, rng=22)
+
+@pytest.mark.parametrize(("seed", "drift", "prior_order"), [
+    (22, {"drift": "smooth", "drift_max_nm": 150.0}, [2, 2]),
+    (23, {"drift": "random_walk", "drift_step_nm": 1.0}, [1, 1]),
+])
+def test_dense_binding_sites_come_within_the_oracle_target(seed, drift, prior_order):
+    from smlm_drift.simulate.oracle import oracle_drift
+
+    sim = _dense_nanoclusters(seed, **drift)
+    oracle = drift_rmse_nm(oracle_drift(sim), sim.truth.drift)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        hard = estimate_drift(sim.locs, method="plss-tracks")
-        soft = estimate_drift(sim.locs, method="plss-tracks", soft_sites=True)
-    assert hard.parameters["soft_sites"] is False and soft.parameters["soft_sites"] is True
-    assert drift_rmse_nm(soft, sim.truth.drift) < SOFT_SITES_GAIN * drift_rmse_nm(hard, sim.truth.drift)
-    # blinking data merge consistent groups instead: the option does not apply there
+        shared = estimate_drift(sim.locs, method="plss-tracks")
+        hard = estimate_drift(sim.locs, method="plss-tracks", soft_sites=False)
+    assert shared.parameters["soft_sites"] is True and hard.parameters["soft_sites"] is False
+    # the smooth prior where the drift is smooth, the random walk where it walks: Whittle's likelihood chooses
+    assert shared.parameters["prior_order"] == prior_order
+    assert drift_rmse_nm(shared, sim.truth.drift) <= TOL_DENSE_OVER_ORACLE * oracle
+    assert drift_rmse_nm(shared, sim.truth.drift) < drift_rmse_nm(hard, sim.truth.drift)
+
+
+def test_soft_sites_do_not_apply_to_blinking_filaments():
+    # blinking data merge consistent groups instead: the sharing does not apply there
     from smlm_drift.simulate import simulate_preset
 
     blinking = simulate_preset("thesis", rng=11, n_frames=1000)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        assert estimate_drift(blinking.locs, method="plss-tracks", soft_sites=True).parameters["soft_sites"] is False
+        assert estimate_drift(blinking.locs, method="plss-tracks").parameters["soft_sites"] is False

@@ -19,18 +19,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from smlm_drift._jit import njit_cached
+from smlm_drift.estimators.common.labels import sort_keys
+
 __all__ = ["SoftRows", "event_labels", "soft_site_rows", "SOFT_NEIGHBOURS", "SOFT_MIN_RESPONSIBILITY"]
 
-#: Candidate groups of an event: the nearest group centres (its own among them when near; on the dense
-#: nanoclusters of benchmarks/robustness.py, sets 1 / 9 / 5: 6 erred 1.49x / 1.48x / 1.43x the oracle, 4 1.51x /
-#: 1.53x / 1.41x).
-SOFT_NEIGHBOURS = 6
+#: Candidate groups of an event: its own group and the groups nearest to that group's centre, 7 in all (on the
+#: 14 dense nanocluster sets of docs/algorithms.md, Soft sites, they erred as the 6 nearest to each event's
+#: mean did: 0.73-1.41x the oracle against 0.73-1.42x).
+SOFT_NEIGHBOURS = 7
 #: Responsibilities below this are dropped (the rest renormalised): they change the solve by less than the
 #: rows they would add cost.
 SOFT_MIN_RESPONSIBILITY = 0.02
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SoftRows:
     """The rows of the soft assignment: localization index (into the grouped table), group label and weight
     factor (the event's responsibility of that group, in (0, 1]; a localization's factors sum to 1)."""
@@ -44,18 +47,23 @@ def event_labels(group: np.ndarray, frame: np.ndarray) -> tuple[np.ndarray, np.n
     """The grouped localizations (indices, sorted by group then frame) and the event of each: a run of
     consecutive frames within one group (a gap of more than one frame starts a new event)."""
     used = np.flatnonzero(group >= 0)
-    order = np.lexsort((frame[used], group[used]))
+    if len(used) == 0:
+        return used, np.zeros(0, dtype=np.int64)
+    f = np.asarray(frame[used], dtype=np.int64)
+    f = f - f.min()
+    order, key = sort_keys(np.asarray(group[used], dtype=np.int64) * (int(f.max()) + 1) + f)
     index = used[order]
-    g = group[index]
-    f = frame[index]
     start = np.ones(len(index), dtype=bool)
-    start[1:] = (g[1:] != g[:-1]) | (np.diff(f) > 1)
+    step = np.diff(key)
+    start[1:] = step > 1  # the key steps by the frame within a group and by more across groups
+    g = group[index]
+    start[1:] |= g[1:] != g[:-1]
     return index, np.cumsum(start) - 1
 
 
 def soft_site_rows(corrected_nm: np.ndarray, weights: np.ndarray, group: np.ndarray, frame: np.ndarray, *,
-                   neighbours: int = SOFT_NEIGHBOURS,
-                   min_responsibility: float = SOFT_MIN_RESPONSIBILITY) -> SoftRows:
+                   neighbours: int = SOFT_NEIGHBOURS, min_responsibility: float = SOFT_MIN_RESPONSIBILITY,
+                   steps: int = 1, events: tuple[np.ndarray, np.ndarray] | None = None) -> SoftRows:
     """Share every event's localizations among the groups whose centres its mean fits.
 
     Parameters
@@ -69,61 +77,174 @@ def soft_site_rows(corrected_nm: np.ndarray, weights: np.ndarray, group: np.ndar
     frame : (n,) ndarray of int
         Frame of every localization.
     neighbours : int
-        Candidate groups per event (the nearest centres).
+        Candidate groups per event: its group and the groups nearest to its group's centre (centres of the
+        groups' own events).
     min_responsibility : float
         Responsibilities below this are dropped.
+    steps : int
+        Times the shares are computed: the first from the groups' own events, each next with the group
+        centres weighted by the previous shares (EM steps of the mixture at these positions).
+    events : tuple of ndarray, optional
+        :func:`event_labels` of `group` and `frame`, when made already.
 
     Returns
     -------
     SoftRows
-        Every grouped localization once per group it is shared with.
+        Every grouped localization once per group it is shared with (sorted by event).
 
     Notes
     -----
     An event ``e`` (mean ``m_e``, information ``W_e`` = the sum of its weights) and a candidate group ``g``
-    (centre ``c_g`` and information ``W_g`` without the event when it is the event's own group) score
+    (centre ``c_g`` and information ``W_g`` without the event's own part) score
     ``log W_g - |m_e - c_g|^2 / (2 v) - log v`` with ``v = 1/W_e + 1/W_g`` (the per-axis variance of the
-    difference; ``W_g`` the prior weight of the group, a mixture's share).  An event alone in its group (no
-    other member) stays there with weight 1: nothing says it belongs elsewhere.
+    difference; ``W_g`` the prior weight of the group, a mixture's share).  In the first step ``c_g`` and
+    ``W_g`` are those of the group's own events; in each next one they sum every event's information times
+    its previous share of ``g``.  An event alone in its group (no other part in its centre) stays there with
+    weight 1: nothing says it belongs elsewhere.
     """
-    index, event = event_labels(group, frame)
+    if int(steps) < 1:
+        raise ValueError(f"steps must be at least 1, got {steps}")
+    index, event = event_labels(group, frame) if events is None else events
     if len(index) == 0:
         return SoftRows(rows=index, group=group[index], share=np.ones(0))
     from scipy.spatial import cKDTree
 
-    w = weights[index]
+    index = np.asarray(index, dtype=np.int64)
+    event = np.asarray(event, dtype=np.int64)
     n_events = int(event[-1]) + 1
-    info = np.bincount(event, weights=w, minlength=n_events)
-    mean = np.column_stack([np.bincount(event, weights=w * corrected_nm[index, j], minlength=n_events)
-                            for j in range(2)]) / info[:, None]
-    first = np.ones(len(index), dtype=bool)
-    first[1:] = event[1:] != event[:-1]
-    own = group[index[first]]
-    n_groups = int(group.max()) + 1
-    g_info = np.bincount(own, weights=info, minlength=n_groups)
-    g_sum = np.column_stack([np.bincount(own, weights=info * mean[:, j], minlength=n_groups) for j in range(2)])
+    info, mean, own = _event_means(index, event, np.ascontiguousarray(weights, dtype=float),
+                                   np.ascontiguousarray(corrected_nm[:, 0], dtype=float),
+                                   np.ascontiguousarray(corrected_nm[:, 1], dtype=float),
+                                   np.asarray(group, dtype=np.int64), n_events)
+    n_groups = int(own.max()) + 1
+    members, member_share = own[:, None], np.ones((n_events, 1))  # the groups' own events
+    g_info, g_sum = _group_sums(members, member_share, info, mean, n_groups)
     present = np.flatnonzero(g_info > 0)
     k = int(min(neighbours, len(present)))
-    _, near = cKDTree(g_sum[present] / g_info[present, None]).query(mean, k=k)
-    candidate = present[np.asarray(near, dtype=np.int64).reshape(n_events, k)]
-    is_own = candidate == own[:, None]
-    # the own group's centre and information without the event
-    c_info = g_info[candidate] - np.where(is_own, info[:, None], 0.0)
-    c_sum = g_sum[candidate] - np.where(is_own[..., None], (info[:, None] * mean)[:, None, :], 0.0)
-    valid = c_info > 1e-12 * info[:, None]
-    safe = np.where(valid, c_info, 1.0)
-    d2 = np.sum((mean[:, None, :] - c_sum / safe[..., None]) ** 2, axis=2)
-    v = 1.0 / info[:, None] + 1.0 / safe
-    score = np.where(valid, np.log(safe) - 0.5 * d2 / v - np.log(v), -np.inf)
-    alone = ~(is_own & valid).any(axis=1)
-    score[alone] = -np.inf
-    score[alone, 0] = 0.0
-    candidate[alone, 0] = own[alone]
-    score -= score.max(axis=1, keepdims=True)
-    share = np.exp(score)
-    share /= share.sum(axis=1, keepdims=True)
-    share[share < min_responsibility] = 0.0
-    share /= share.sum(axis=1, keepdims=True)
-    per_loc = share[event]
-    keep = per_loc > 0
-    return SoftRows(rows=np.repeat(index, keep.sum(axis=1)), group=candidate[event][keep], share=per_loc[keep])
+    centres = g_sum[present] / g_info[present, None]
+    # an event's candidates are its group's: the groups nearest its centre (itself first); per event from the
+    # event's mean instead, 2 M events of 9 M localizations took ~1 s per round in the tree and erred alike
+    _, near = cKDTree(centres).query(centres, k=k, workers=-1)
+    by_group = np.zeros((n_groups, k), dtype=np.int64)
+    by_group[present] = present[np.asarray(near, dtype=np.int64).reshape(len(present), k)]
+    nearest = by_group[own]
+    for step in range(int(steps)):
+        if step:
+            g_info, g_sum = _group_sums(members, member_share, info, mean, n_groups)
+        candidate = nearest.copy()
+        share = _event_shares(mean, info, own, candidate, members, member_share, g_info, g_sum,
+                              float(min_responsibility))
+        members, member_share = candidate, share
+    rows, labels, factor = _share_rows(index, event, share, candidate)
+    return SoftRows(rows=rows, group=labels, share=factor)
+
+
+@njit_cached()
+def _event_means(index, event, weights, x, y, group, n_events):  # pragma: no cover - numba
+    """Per event its information (the sum of its weights), weighted mean position (n_events, 2) and group."""
+    info = np.zeros(n_events)
+    mean = np.zeros((n_events, 2))
+    own = np.empty(n_events, dtype=np.int64)
+    for p in range(len(index)):
+        i = index[p]
+        e = event[p]
+        info[e] += weights[i]
+        mean[e, 0] += weights[i] * x[i]
+        mean[e, 1] += weights[i] * y[i]
+        own[e] = group[i]
+    for e in range(n_events):
+        mean[e, 0] /= info[e]
+        mean[e, 1] /= info[e]
+    return info, mean, own
+
+
+@njit_cached()
+def _group_sums(members, member_share, info, mean, n_groups):  # pragma: no cover - numba
+    """Per group the information and information-weighted position sum (n_groups, 2) of the events, each
+    event's part in group ``members[e, m]`` its information times ``member_share[e, m]``."""
+    g_info = np.zeros(n_groups)
+    g_sum = np.zeros((n_groups, 2))
+    for e in range(members.shape[0]):
+        for m in range(members.shape[1]):
+            part = member_share[e, m] * info[e]
+            if part > 0.0:
+                g = members[e, m]
+                g_info[g] += part
+                g_sum[g, 0] += part * mean[e, 0]
+                g_sum[g, 1] += part * mean[e, 1]
+    return g_info, g_sum
+
+
+@njit_cached()
+def _event_shares(mean, info, own, candidate, members, member_share, g_info, g_sum,
+                  min_responsibility):  # pragma: no cover - numba
+    """Responsibilities (n_events, k) of every event's candidate groups, each group's centre without the
+    event's own part of it (`members`, `member_share`: the groups and shares the centres were summed with).
+    An event alone in its group gets its own group first (in place in `candidate`), share 1."""
+    n_events, k = candidate.shape
+    share = np.zeros((n_events, k))
+    score = np.empty(k)
+    for e in range(n_events):
+        best = -np.inf
+        alone = True
+        for j in range(k):
+            c = candidate[e, j]
+            part = 0.0  # the event's own share of this group's centre
+            for m in range(members.shape[1]):
+                if members[e, m] == c:
+                    part += member_share[e, m]
+            c_info = g_info[c] - part * info[e]
+            if not c_info > 1e-12 * info[e]:
+                score[j] = -np.inf
+                continue
+            if c == own[e]:
+                alone = False
+            dx = mean[e, 0] - (g_sum[c, 0] - part * info[e] * mean[e, 0]) / c_info
+            dy = mean[e, 1] - (g_sum[c, 1] - part * info[e] * mean[e, 1]) / c_info
+            v = 1.0 / info[e] + 1.0 / c_info
+            score[j] = np.log(c_info) - 0.5 * (dx * dx + dy * dy) / v - np.log(v)
+            best = max(best, score[j])
+        if alone:
+            candidate[e, 0] = own[e]
+            share[e, 0] = 1.0
+            continue
+        total = 0.0
+        for j in range(k):
+            share[e, j] = np.exp(score[j] - best)
+            total += share[e, j]
+        kept = 0.0
+        for j in range(k):
+            share[e, j] /= total
+            if share[e, j] < min_responsibility:
+                share[e, j] = 0.0
+            kept += share[e, j]
+        for j in range(k):
+            share[e, j] /= kept
+    return share
+
+
+@njit_cached()
+def _share_rows(index, event, share, candidate):  # pragma: no cover - numba
+    """Every localization ``index[i]`` once per candidate group of its event with a non-zero share."""
+    n_events, k = share.shape
+    count = np.zeros(n_events, dtype=np.int64)
+    for e in range(n_events):
+        for j in range(k):
+            if share[e, j] > 0.0:
+                count[e] += 1
+    total = 0
+    for i in range(len(index)):
+        total += count[event[i]]
+    rows = np.empty(total, dtype=np.int64)
+    labels = np.empty(total, dtype=np.int64)
+    factor = np.empty(total)
+    r = 0
+    for i in range(len(index)):
+        e = event[i]
+        for j in range(k):
+            if share[e, j] > 0.0:
+                rows[r] = index[i]
+                labels[r] = candidate[e, j]
+                factor[r] = share[e, j]
+                r += 1
+    return rows, labels, factor

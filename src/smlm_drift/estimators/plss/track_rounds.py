@@ -33,9 +33,13 @@ REGROUPING_TOLERANCE = 0.01
 MIN_COVERED_FRACTION = 0.05
 #: Rounds stop when the drift changed by less than this fraction of the site radius (or link radius).
 REGROUP_FRACTION = 0.05
-#: With the soft site assignment, the events are shared out and the drift solved this many times per round
-#: (measured on the dense nanoclusters of benchmarks/robustness.py: 3 or 4 no better than 2).
-SOFT_SOLVES_PER_ROUND = 2
+#: With the soft site assignment, the events are shared out this many times before each round's solve, the
+#: group centres of each time but the first weighted by the previous shares (EM steps at the round's drift).
+#: Measured on the dense nanoclusters of benchmarks/robustness.py and 9 fresh ones (smooth and random-walk
+#: drift, 14 sets): 3 steps and one solve erred 0.72-1.43x the oracle, one step and two solves (each from the
+#: groups' own events) 0.75-1.46x, one step and one solve 0.75-1.48x; on the dna-paint preset 0.0858 /
+#: 0.0838 / 0.0840 nm, the two solves at about twice the CPU time (scratch measurements, docs/algorithms.md).
+SOFT_CENTRE_STEPS = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,6 +72,8 @@ def solve_axes(data: TrackData, group: np.ndarray, drift: np.ndarray, q: np.ndar
     steps into the frames `jumps` (per axis, frame indices; stage bumps,
     :mod:`~smlm_drift.estimators.common.jumps`) are free."""
     used = group >= 0
+    if used.all():  # the soft rows: no copies
+        used = slice(None)
     g = dense_labels(group[used])
     frame_index = data.frame_index[used]
     systems: dict[int, object] = {}  # axes with the same weights share the normal equations' structure
@@ -102,13 +108,18 @@ def solve_axes(data: TrackData, group: np.ndarray, drift: np.ndarray, q: np.ndar
 
 def soft_data(data: TrackData, group: np.ndarray, drift: np.ndarray) -> tuple[TrackData, np.ndarray]:
     """The rows of the soft site assignment at the current drift
-    (:func:`~smlm_drift.estimators.plss.soft_sites.soft_site_rows`) as track data and their group labels: each
-    grouped localization once per group it is shared with, its weights times its share."""
-    soft = soft_site_rows(corrected_positions(data, drift), data.weights[0], group, data.frame)
+    (:func:`~smlm_drift.estimators.plss.soft_sites.soft_site_rows`, ``SOFT_CENTRE_STEPS`` times, the centres
+    weighted by the previous shares after the first) as track data and their group labels: each grouped
+    localization once per group it is shared with, its weights times its share."""
+    soft = soft_site_rows(corrected_positions(data, drift), data.weights[0], group, data.frame,
+                          steps=SOFT_CENTRE_STEPS)
     scaled: dict[int, np.ndarray] = {}  # axes with the same weights keep sharing one array
     for w in data.weights:
         scaled.setdefault(id(w), w[soft.rows] * soft.share)
-    rows = TrackData(pos=data.pos[soft.rows], frame=data.frame[soft.rows], frame_index=data.frame_index[soft.rows],
+    pos = np.empty((len(soft.rows), data.pos.shape[1]), order="F")
+    for j in range(data.pos.shape[1]):  # column by column: several times faster than data.pos[soft.rows]
+        np.take(data.pos[:, j], soft.rows, out=pos[:, j])
+    rows = TrackData(pos=pos, frame=data.frame[soft.rows], frame_index=data.frame_index[soft.rows],
                      n_frames=data.n_frames, weights=[scaled[id(w)] for w in data.weights])
     return rows, soft.group
 
@@ -124,7 +135,7 @@ def regroup_rounds(data: TrackData, drift: np.ndarray, q: np.ndarray, order: np.
     first round's positions (:func:`~smlm_drift.estimators.plss.track_groups.candidate_links`), if made;
     `merge_consistent`: groups consistent with one position are merged
     (:func:`~smlm_drift.estimators.plss.track_groups.merge_consistent_groups`); `soft`: every round's
-    events are shared among the groups near them (:func:`soft_data`), ``SOFT_SOLVES_PER_ROUND`` times."""
+    events are shared among the groups near them (:func:`soft_data`) before its solve."""
     group = None
     rounds = 0
     changes: list[float] = []
@@ -150,12 +161,11 @@ def regroup_rounds(data: TrackData, drift: np.ndarray, q: np.ndarray, order: np.
             )
             break
         previous = drift.copy()
-        for _ in range(SOFT_SOLVES_PER_ROUND if soft else 1):
-            rows, labels = soft_data(data, group, drift) if soft else (data, group)
-            solve_axes(rows, labels, drift, q, order, orders, velocity_std, learn_prior=learn_prior, jumps=jumps,
-                       checkpoint=lambda done, total, r=rounds: report(progress, done, total,
-                                                                       f"{METHOD}: round {r} of {max_iter}: solving"))
-            del rows, labels
+        rows, labels = soft_data(data, group, drift) if soft else (data, group)
+        solve_axes(rows, labels, drift, q, order, orders, velocity_std, learn_prior=learn_prior, jumps=jumps,
+                   checkpoint=lambda done, total, r=rounds: report(progress, done, total,
+                                                                   f"{METHOD}: round {r} of {max_iter}: solving"))
+        del rows, labels
         report(progress, rounds, max_iter, f"{METHOD}: round {rounds} of {max_iter}")
         change = float(np.sqrt(np.mean(((drift - drift[0]) - (previous - previous[0])) ** 2)))
         changes.append(change)

@@ -53,9 +53,14 @@ def track_system(weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray
     n_groups = int(group.max()) + 1
     w_d = np.bincount(frame_index, weights=weights, minlength=n_frames)
     inv_wp = 1.0 / np.bincount(group, weights=weights, minlength=n_groups)
-    coupling = csr_matrix((weights, (frame_index, group)), shape=(n_frames, n_groups))  # duplicates are summed
-    schur_diag = w_d - np.asarray(coupling.multiply(coupling).dot(inv_wp)).ravel()
-    return TrackSystem(w_d=w_d, inv_wp=inv_wp, coupling=coupling, schur_diag=schur_diag)
+    # the frame-group coupling with duplicates summed, as csr_matrix((weights, (frame_index, group))) builds it
+    # (the same entries; within a frame in order of first appearance instead of sorted): on plss-tracks' 15 M
+    # soft rows of 9 M localizations 0.3 s instead of 1.2 s with the Schur diagonal below
+    indptr, indices, data, coupled = _coupling_rows(np.asarray(frame_index, dtype=np.int64),
+                                                    np.asarray(group, dtype=np.int64),
+                                                    np.ascontiguousarray(weights, dtype=float), inv_wp, int(n_frames))
+    coupling = csr_matrix((data, indices, indptr), shape=(n_frames, n_groups))
+    return TrackSystem(w_d=w_d, inv_wp=inv_wp, coupling=coupling, schur_diag=w_d - coupled)
 
 
 def solve_track_drift(
@@ -318,3 +323,44 @@ def _frame_sums(values, weights, frame_index, group, drift, n_groups, n_frames):
             info[frame_index[i]] += w_eff
             y[frame_index[i]] += w_eff * (values[i] - p_other)
     return info, y
+
+
+@njit_cached()
+def _coupling_rows(frame_index, group, weights, inv_wp, n_frames):  # pragma: no cover - numba
+    """CSR arrays of the frame-group coupling (rows: frames; duplicates summed) and per frame
+    ``sum_g coupling[k, g]^2 inv_wp[g]``: rows counted into frames, then each frame's groups merged with a
+    marker per group (where its entry of the current frame is)."""
+    n = len(frame_index)
+    start = np.zeros(n_frames + 1, dtype=np.int64)
+    for i in range(n):
+        start[frame_index[i] + 1] += 1
+    for k in range(n_frames):
+        start[k + 1] += start[k]
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        k = frame_index[i]
+        order[fill[k]] = i
+        fill[k] += 1
+    marker = np.full(len(inv_wp), -1, dtype=np.int64)
+    indptr = np.zeros(n_frames + 1, dtype=np.int64)
+    indices = np.empty(n, dtype=np.int64)
+    data = np.empty(n)
+    coupled = np.zeros(n_frames)
+    nnz = 0
+    for k in range(n_frames):
+        first = nnz
+        for p in range(start[k], start[k + 1]):
+            i = order[p]
+            g = group[i]
+            if marker[g] >= first:
+                data[marker[g]] += weights[i]
+            else:
+                marker[g] = nnz
+                indices[nnz] = g
+                data[nnz] = weights[i]
+                nnz += 1
+        for p in range(first, nnz):
+            coupled[k] += data[p] * data[p] * inv_wp[indices[p]]
+        indptr[k + 1] = nnz
+    return indptr, indices[:nnz].copy(), data[:nnz].copy(), coupled

@@ -44,7 +44,7 @@ from smlm_drift.estimators.common.linking import (
     default_link_radius_nm,
     link_step_variance_nm2,
 )
-from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, checked_prior_pairs, drift_is_smooth
+from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, checked_prior_pairs
 from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
@@ -135,7 +135,7 @@ def _fixed_prior(lateral_prior: Sequence[tuple[float, int]] | None, step_std_nm:
     return np.array([step**2 for step, _ in pairs]), np.array([order for _, order in pairs], dtype=np.int64)
 
 
-def _prior(data: TrackData, drift: np.ndarray, first: DriftResult | None, *, radius: float, sigma: float,
+def _prior(data: TrackData, drift: np.ndarray, *, radius: float, sigma: float,
            step_std_nm: float | None, fixed: tuple[np.ndarray, np.ndarray] | None = None,
            corrected: np.ndarray | None = None, frame_order: FrameOrder | None = None,
            ) -> tuple[np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
@@ -143,10 +143,14 @@ def _prior(data: TrackData, drift: np.ndarray, first: DriftResult | None, *, rad
     the consecutive-frame links (on the first-pass corrected positions) they were measured from (the
     step variance of `fixed`, the checked ``lateral_prior``, when given).
 
-    A random walk when links and first-pass segments agree on one, else also the smooth prior (chosen by
-    likelihood); the per-frame measurements alone cannot tell, they follow the current estimate.  The
-    mean drift velocity may carry the drift by up to ``VELOCITY_PRIOR_NM`` over the acquisition, or 3x
-    what the first pass saw, whichever is larger.  `corrected` (:func:`corrected_positions`) and `frame_order` (the
+    Both priors are candidates (Whittle's likelihood chooses each round) unless `step_std_nm` fixes a random
+    walk.  A test of the links against the first pass's segments (:func:`~smlm_drift.estimators.common.motion.drift_is_smooth`)
+    used to allow only the random walk where they agreed; on DNA-PAINT-like data, whose links resolve almost
+    no step per frame, it said "random walk" for smooth drift: 16 of the 20 sets of benchmarks/robustness.py
+    (all smooth drift) got the random walk and erred up to 2.3x more (see ``PRIOR_NOTE`` in docs/algorithms.md,
+    Prior).  Given both, the likelihood kept the random walk on every random-walk set measured.  The mean drift
+    velocity may carry the drift by up to ``VELOCITY_PRIOR_NM`` over the acquisition, or 3x what the first
+    pass saw, whichever is larger.  `corrected` (:func:`corrected_positions`) and `frame_order` (the
     :class:`~smlm_drift.estimators.common.linking.FrameOrder` of `corrected`): when made already.
     """
     corrected = corrected_positions(data, drift) if corrected is None else corrected
@@ -156,8 +160,7 @@ def _prior(data: TrackData, drift: np.ndarray, first: DriftResult | None, *, rad
     q = np.full(data.pos.shape[1], float(step_std_nm) ** 2) if step_std_nm is not None else link_q.copy()
     if fixed is not None:
         q = fixed[0].copy()
-    smooth = drift_is_smooth(link_step_variance_nm2=float(np.mean(link_q[:2])), pre=first)
-    orders = (1,) if (smooth is False or step_std_nm is not None) else (1, 2)
+    orders = (1,) if step_std_nm is not None else (1, 2)
     span = max(data.n_frames - 1, 1)
     velocity_std = np.maximum(VELOCITY_PRIOR_NM, 3 * np.abs(drift[-1] - drift[0])) / span
     return q, orders, velocity_std, links
@@ -175,7 +178,7 @@ def estimate_drift_plss_tracks(
     max_iter: Annotated[int, Option("Rounds (at most)", minimum=1, maximum=1000)] = 10,
     tol_nm: Annotated[float, Option("Convergence tolerance", unit="nm", minimum=0.001, step=0.05)] = 0.05,
     estimate_z: Annotated[bool | None, Option("Estimate z")] = None,
-    soft_sites: Annotated[bool, Option("Share events among nearby sites")] = False,
+    soft_sites: Annotated[bool, Option("Share events among nearby sites")] = True,
     stage_bump_frames: Sequence[int] | None = None,
     lateral_prior: Sequence[tuple[float, int]] | None = None,
     progress: Progress = None,
@@ -298,7 +301,7 @@ def estimate_drift_plss_tracks(
     # the prior's links and the first round's candidates link the same corrected positions: sorted once
     corrected = corrected_positions(data, drift)
     frame_order = FrameOrder(corrected, data.frame)
-    q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm,
+    q, orders, velocity_std, links = _prior(data, drift, radius=radius, sigma=sigma, step_std_nm=step_std_nm,
                                             fixed=fixed, corrected=corrected, frame_order=frame_order)
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: stage bumps")
     # measured on the uncorrected positions: the first pass spread each jump over its segment, so the
@@ -309,7 +312,7 @@ def estimate_drift_plss_tracks(
         drift, first = _with_jumps(locs, first_pass, drift, first, frames, found, progress)
         corrected = corrected_positions(data, drift)
         frame_order = FrameOrder(corrected, data.frame)
-        q, orders, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma,
+        q, orders, velocity_std, links = _prior(data, drift, radius=radius, sigma=sigma,
                                                 step_std_nm=step_std_nm, fixed=fixed, corrected=corrected,
                                                 frame_order=frame_order)
     jumps = [[j.frame for j in found] for _ in lateral]
