@@ -210,6 +210,8 @@ STAGES = (
     ("cho_solve_banded", "CG preconditioner (banded solves)"),
     ("dpttrs", "CG preconditioner (banded solves)"),
     ("_mean_shift_modes", "mean shift (compiled)"),
+    ("soft_sites.py:", "soft sites (event shares)"),
+    ("_coupling_rows", "sparse matrices"),
     ("scatter_posterior", "posterior reconstruction (compiled)"),
     ("random_walk", "random-walk smoother"),
     ("connected_components", "track components"),

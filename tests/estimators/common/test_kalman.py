@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from smlm_drift.estimators.common.kalman import kalman_smoother, local_trend_log_likelihood, random_walk_smoother
+from smlm_drift.estimators.common.kalman import (
+    DIFFUSE_FACTOR,
+    integrated_walk_variance,
+    kalman_smoother,
+    local_trend_log_likelihood,
+    random_walk_smoother,
+)
 
 
 def test_constant_state_is_the_weighted_mean():
@@ -39,6 +45,31 @@ def test_scalar_smoother_matches_general_one():
     np.testing.assert_allclose(mean, res.mean[:, 0], atol=1e-9)
     np.testing.assert_allclose(v, res.cov[:, 0, 0], atol=1e-9)
     assert ll == pytest.approx(res.log_likelihood)
+
+
+@pytest.mark.parametrize(("n", "q"), [(300, 1e-2), (3000, 1e-5)])
+def test_integrated_walk_variance_matches_the_general_smoother(n, q):
+    # plss-tracks' std under its smooth prior: the compiled 2x2 pass against the general Kalman/RTS smoother of
+    # (drift, velocity), with unmeasured frames at the start, the end and scattered, measurement noise varying
+    rng = np.random.default_rng(1)
+    var = rng.uniform(0.5, 5.0, n)
+    var[rng.random(n) < 0.3] = np.inf
+    var[:5] = var[-7:] = np.inf
+    seen = np.isfinite(var)
+    prior = DIFFUSE_FACTOR * var[seen].max()
+    general = kalman_smoother(np.where(seen, 0.0, np.nan)[:, None], A=[[1.0, 1.0], [0.0, 1.0]], C=[[1.0, 0.0]],
+                              Q=[[0.0, 0.0], [0.0, q]], R=np.where(seen, var, 1.0)[:, None, None], x0=[0.0, 0.0],
+                              P0=np.eye(2) * prior)
+    np.testing.assert_allclose(integrated_walk_variance(var, step_variance=q), general.variance[:, 0], rtol=1e-8)
+
+
+def test_integrated_walk_variance_of_a_straight_line_fit():
+    # no velocity change (q -> 0): the drift is a line through the measurements, so a frame's variance is the
+    # least-squares line's prediction variance, sigma^2 (1/n + (k - mean)^2 / sum (k - mean)^2)
+    n, sigma2 = 50, 4.0
+    k = np.arange(n)
+    line = sigma2 * (1 / n + (k - k.mean()) ** 2 / np.sum((k - k.mean()) ** 2))
+    np.testing.assert_allclose(integrated_walk_variance(np.full(n, sigma2), step_variance=1e-14), line, rtol=1e-3)
 
 
 def test_shape_errors():

@@ -24,8 +24,12 @@ import numpy.typing as npt
 
 from smlm_drift._jit import njit_cached
 
-__all__ = ["SmootherResult", "kalman_smoother", "random_walk_smoother", "ar1_smoother", "local_trend_log_likelihood",
-           "local_trend_likelihood_function"]
+__all__ = ["SmootherResult", "kalman_smoother", "random_walk_smoother", "integrated_walk_variance", "ar1_smoother",
+           "local_trend_log_likelihood", "local_trend_likelihood_function"]
+
+
+#: Prior variance of :func:`integrated_walk_variance`'s start, in units of the largest measurement variance.
+DIFFUSE_FACTOR = 100.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -205,6 +209,68 @@ def _random_walk_pass(y, r, q, obs, prior_variance):  # pragma: no cover
             xs[k, j] = xf[k, j] + g * (xs[k + 1, j] - xf[k, j])
             ps[k, j] = pf[k, j] + g**2 * (ps[k + 1, j] - pp[k + 1, j])
     return xs, ps, loglik
+
+
+def integrated_walk_variance(variance: npt.ArrayLike, *, step_variance: float) -> np.ndarray:
+    """Posterior variance (n,) of the drift under an integrated random walk, measured with `variance` (n,)
+    per frame (infinite: not measured): the state (drift, velocity) with ``x(k+1) = x(k) + v(k)``,
+    ``v(k+1) = v(k) + w``, ``w ~ N(0, step_variance)``; the drift and the velocity start with a wide prior
+    (``DIFFUSE_FACTOR`` x the largest measurement variance each).  The same as :func:`kalman_smoother`'s ``variance[:, 0]`` of that model, compiled (a loop over
+    frames in 2x2 algebra: 300,000 frames in milliseconds, where the general smoother takes seconds)."""
+    r = np.ascontiguousarray(variance, dtype=float)
+    observed = np.isfinite(r) & (r > 0)
+    q = max(float(step_variance), 1e-300)
+    # wide against every measurement (drift, and velocity per frame), not so wide that the 2x2 inverses of
+    # the smoother lose digits to it (1e6 x that lost them in the frames before the first measurement)
+    diffuse = DIFFUSE_FACTOR * (float(np.max(r[observed])) if observed.any() else 1.0)
+    return _integrated_walk_pass(np.where(observed, r, 1.0), observed, q, diffuse)
+
+
+@njit_cached()
+def _integrated_walk_pass(r, obs, q, prior_variance):  # pragma: no cover
+    """Covariance filter and RTS pass of :func:`integrated_walk_variance` ((drift, velocity) covariances
+    as their three entries a = var d, b = cov(d, v), c = var v)."""
+    n = len(r)
+    fa = np.empty(n)
+    fb = np.empty(n)
+    fc = np.empty(n)
+    pa = np.empty(n)
+    pb = np.empty(n)
+    pc = np.empty(n)
+    a, b, c = prior_variance, 0.0, prior_variance
+    for k in range(n):
+        if k > 0:  # predict: A P A^T + Q with A = [[1, 1], [0, 1]]
+            a, b, c = a + 2.0 * b + c, b + c, c + q
+        pa[k], pb[k], pc[k] = a, b, c
+        if obs[k]:  # update with the drift measured: H = [1, 0]
+            s = a + r[k]
+            a, b, c = a - a * a / s, b - a * b / s, c - b * b / s
+        fa[k], fb[k], fc[k] = a, b, c
+    out = np.empty(n)
+    sa, sb, sc = fa[n - 1], fb[n - 1], fc[n - 1]
+    out[n - 1] = sa
+    for k in range(n - 2, -1, -1):
+        # G = Pf A^T Pp(k+1)^-1; Ps = Pf + G (Ps(k+1) - Pp(k+1)) G^T
+        ma, mb, mc = fa[k] + fb[k], fb[k], fb[k] + fc[k]  # Pf A^T = [[a + b, b], [b + c, c]]
+        mc2 = fc[k]
+        qa, qb, qc = pa[k + 1], pb[k + 1], pc[k + 1]
+        det = qa * qc - qb * qb
+        ia, ib, ic = qc / det, -qb / det, qa / det
+        g11 = ma * ia + mb * ib
+        g12 = ma * ib + mb * ic
+        g21 = mc * ia + mc2 * ib
+        g22 = mc * ib + mc2 * ic
+        da, db, dc = sa - qa, sb - qb, sc - qc
+        # G D G^T
+        t11 = g11 * da + g12 * db
+        t12 = g11 * db + g12 * dc
+        t21 = g21 * da + g22 * db
+        t22 = g21 * db + g22 * dc
+        sa = fa[k] + t11 * g11 + t12 * g12
+        sb = fb[k] + t11 * g21 + t12 * g22
+        sc = fc[k] + t21 * g21 + t22 * g22
+        out[k] = sa
+    return out
 
 
 def local_trend_log_likelihood(y: npt.ArrayLike, variance: npt.ArrayLike, *, level_variance: float,

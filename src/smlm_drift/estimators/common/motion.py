@@ -5,6 +5,10 @@ random-walk drift, but biased upwards by the noise correction when the steps are
 estimate's segments give the mean squared change ``M^2`` over their spacing ``Delta``.  If the links
 agree with the segments (``q Delta <= LINKS_AGREE x M^2``) the drift is a random walk down to single
 frames; otherwise the links saw noise and the drift is smooth on the segment scale.
+
+smss-bayes sizes its bins by it.  The test is one-sided: a smooth drift whose links resolve almost no step
+per frame (DNA-PAINT-like precision) also gives ``q Delta`` far below ``M^2`` and reads as a random walk,
+which is why plss-tracks no longer restricts its prior by it (docs/algorithms.md, Tracks and sites, Prior).
 """
 
 from __future__ import annotations

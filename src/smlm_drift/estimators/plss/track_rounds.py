@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from smlm_drift.estimators.common.kalman import random_walk_smoother
+from smlm_drift.estimators.common.kalman import integrated_walk_variance, random_walk_smoother
 from smlm_drift.estimators.common.labels import count_distinct, dense_labels
 from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2
 from smlm_drift.estimators.common.progress import Progress, report
@@ -177,14 +177,20 @@ def regroup_rounds(data: TrackData, drift: np.ndarray, q: np.ndarray, order: np.
 
 def track_uncertainty(data: TrackData, group: np.ndarray | None, drift: np.ndarray, q: np.ndarray,
                       order: np.ndarray) -> np.ndarray:
-    """Per-frame std from the information of the grouped localizations, under a random walk; for the
-    smooth (order 2) prior, one with the estimate's own mean squared step."""
+    """Per-frame std from the information of the grouped localizations under the axis's prior: a random walk
+    of step variance ``q`` (order 1), or the integrated random walk the solve used (order 2,
+    :func:`~smlm_drift.estimators.common.kalman.integrated_walk_variance`)."""
     n_frames = data.n_frames
     used = group >= 0 if group is not None else np.zeros(len(data.frame), bool)
     info = np.column_stack([np.bincount(data.frame_index[used], weights=w[used], minlength=n_frames)
                             for w in data.weights])
     variance = np.where(info > 0, 1.0 / np.maximum(info, 1e-300), np.inf)
-    q_std = np.where(order == 1, q, np.maximum(np.mean(np.diff(drift, axis=0) ** 2, axis=0) if n_frames > 1 else q,
-                                               MIN_STEP_VARIANCE_NM2))
-    smoothed = random_walk_smoother(np.where(info > 0, 0.0, np.nan), variance, step_variance=q_std)
-    return np.sqrt(smoothed.variance)
+    std = np.empty((n_frames, len(data.weights)))
+    for j in range(len(data.weights)):
+        if int(order[j]) == 2 and n_frames > 2 and np.isfinite(variance[:, j]).any():
+            std[:, j] = np.sqrt(integrated_walk_variance(variance[:, j], step_variance=float(q[j])))
+        else:
+            walk = random_walk_smoother(np.where(info[:, j] > 0, 0.0, np.nan), variance[:, j],
+                                        step_variance=max(float(q[j]), MIN_STEP_VARIANCE_NM2))
+            std[:, j] = np.sqrt(walk.variance)
+    return std

@@ -144,11 +144,10 @@ def _prior(data: TrackData, drift: np.ndarray, *, radius: float, sigma: float,
     step variance of `fixed`, the checked ``lateral_prior``, when given).
 
     Both priors are candidates (Whittle's likelihood chooses each round) unless `step_std_nm` fixes a random
-    walk.  A test of the links against the first pass's segments (:func:`~smlm_drift.estimators.common.motion.drift_is_smooth`)
-    used to allow only the random walk where they agreed; on DNA-PAINT-like data, whose links resolve almost
-    no step per frame, it said "random walk" for smooth drift: 16 of the 20 sets of benchmarks/robustness.py
-    (all smooth drift) got the random walk and erred up to 2.3x more (see ``PRIOR_NOTE`` in docs/algorithms.md,
-    Prior).  Given both, the likelihood kept the random walk on every random-walk set measured.  The mean drift
+    walk.  The links-against-segments test (:func:`~smlm_drift.estimators.common.motion.drift_is_smooth`)
+    used to allow only the random walk where it said so; on DNA-PAINT-like data, whose links resolve almost
+    no step per frame, it said so for smooth drift: 16 of the 20 smooth-drift sets of benchmarks/robustness.py
+    got the random walk and erred up to 2.6x more (docs/algorithms.md, Tracks and sites, Prior).  The mean drift
     velocity may carry the drift by up to ``VELOCITY_PRIOR_NM`` over the acquisition, or 3x what the first
     pass saw, whichever is larger.  `corrected` (:func:`corrected_positions`) and `frame_order` (the
     :class:`~smlm_drift.estimators.common.linking.FrameOrder` of `corrected`): when made already.
@@ -228,10 +227,9 @@ def estimate_drift_plss_tracks(
         giving it to one (:mod:`~smlm_drift.estimators.plss.soft_sites`; the result's
         ``parameters["soft_sites"]``); only where sites are grouped and not merged (DNA-PAINT-like data).
         For binding sites closer than about three localization precisions, where one event's mean often
-        lies nearer a neighbour's group: on the dense nanoclusters of benchmarks/robustness.py 1.26-1.81x
-        the oracle -> 0.90-1.49x, its other DNA-PAINT-like sets 3-13 % lower RMSE, the DNA-PAINT-like
-        preset 0.094 -> 0.084 nm; those small sets took 0.6-1.4x the CPU time, but the preset (0.9 M
-        localizations) and 9 M localizations 2.3x the CPU seconds, hence off by default.
+        lies nearer a neighbour's group: on 14 dense nanocluster sets 0.85-1.66x the oracle -> 0.73-1.41x;
+        the DNA-PAINT-like preset 0.094 -> 0.083 nm at about 1.3x the time (docs/algorithms.md, Soft sites).
+        False: every event in one group.
     stage_bump_frames : sequence of int or of dict, optional
         Frames (the data's numbering) into which the stage jumped: the jumps are measured there instead of
         searched for (:func:`~smlm_drift.estimators.common.jumps.stage_jumps`); empty: no bumps.  Entries may
