@@ -157,3 +157,15 @@ def test_soft_sites_do_not_apply_to_blinking_filaments():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         assert estimate_drift(blinking.locs, method="plss-tracks").parameters["soft_sites"] is False
+
+
+def test_the_links_against_segments_test_restricts_the_prior_only_on_blinking_data():
+    from smlm_drift.estimators.plss.tracks import _prior_orders
+
+    # revisited sites: the test cannot tell smooth drift from a random walk there, Whittle's likelihood decides
+    assert _prior_orders(step_std_nm=None, merged=False, walk_agreed=True) == (1, 2)
+    # blinking filaments: links and segments agreeing on a random walk keep it the only prior
+    assert _prior_orders(step_std_nm=None, merged=True, walk_agreed=True) == (1,)
+    assert _prior_orders(step_std_nm=None, merged=True, walk_agreed=False) == (1, 2)
+    # a given step is a random walk's
+    assert _prior_orders(step_std_nm=0.5, merged=False, walk_agreed=False) == (1,)

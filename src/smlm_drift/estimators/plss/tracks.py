@@ -44,7 +44,7 @@ from smlm_drift.estimators.common.linking import (
     default_link_radius_nm,
     link_step_variance_nm2,
 )
-from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, checked_prior_pairs
+from smlm_drift.estimators.common.motion import MIN_STEP_VARIANCE_NM2, checked_prior_pairs, drift_is_smooth
 from smlm_drift.estimators.common.option import Option
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
@@ -135,21 +135,34 @@ def _fixed_prior(lateral_prior: Sequence[tuple[float, int]] | None, step_std_nm:
     return np.array([step**2 for step, _ in pairs]), np.array([order for _, order in pairs], dtype=np.int64)
 
 
-def _prior(data: TrackData, drift: np.ndarray, *, radius: float, sigma: float,
+def _prior_orders(*, step_std_nm: float | None, merged: bool, walk_agreed: bool) -> tuple[int, ...]:
+    """The prior orders Whittle's likelihood chooses from: the random walk alone when `step_std_nm` fixes it,
+    or on blinking data (groups `merged`) where links and segments agreed on one; else both.
+
+    The links-against-segments test is one-sided: on revisited DNA-PAINT-like sites the links resolve almost
+    no step per frame, so a smooth drift's ``q Delta`` lies far below the segments' ``M^2`` and reads as a
+    random walk.  Trusting it there gave 13 of the 15 DNA-PAINT-like (smooth-drift) sets of benchmarks/robustness.py
+    the random walk, erring up to 2.6x more (docs/algorithms.md, Tracks and sites, Prior).  On blinking filaments, whose
+    links' ``q`` the noise biases upwards, it works as designed: allowing both there moved plss-tracks' std
+    calibration on the thesis preset from 1.36 to 1.45 (outside [0.7, 1.4]).
+    """
+    if step_std_nm is not None or (merged and walk_agreed):
+        return (1,)
+    return (1, 2)
+
+
+def _prior(data: TrackData, drift: np.ndarray, first: DriftResult | None, *, radius: float, sigma: float,
            step_std_nm: float | None, fixed: tuple[np.ndarray, np.ndarray] | None = None,
            corrected: np.ndarray | None = None, frame_order: FrameOrder | None = None,
            ) -> tuple[np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
-    """Starting step variance per axis, the prior orders to choose between, the velocity prior's std, and
-    the consecutive-frame links (on the first-pass corrected positions) they were measured from (the
-    step variance of `fixed`, the checked ``lateral_prior``, when given).
+    """Starting step variance per axis, whether links and first-pass segments agree on a random walk, the
+    velocity prior's std, and the consecutive-frame links (on the first-pass corrected positions) they were
+    measured from (the step variance of `fixed`, the checked ``lateral_prior``, when given).
 
-    Both priors are candidates (Whittle's likelihood chooses each round) unless `step_std_nm` fixes a random
-    walk.  The links-against-segments test (:func:`~smlm_drift.estimators.common.motion.drift_is_smooth`)
-    used to allow only the random walk where it said so; on DNA-PAINT-like data, whose links resolve almost
-    no step per frame, it said so for smooth drift: 16 of the 20 smooth-drift sets of benchmarks/robustness.py
-    got the random walk and erred up to 2.6x more (docs/algorithms.md, Tracks and sites, Prior).  The mean drift
-    velocity may carry the drift by up to ``VELOCITY_PRIOR_NM`` over the acquisition, or 3x what the first
-    pass saw, whichever is larger.  `corrected` (:func:`corrected_positions`) and `frame_order` (the
+    The agreement (:func:`~smlm_drift.estimators.common.motion.drift_is_smooth` False) makes the random walk
+    the only prior on blinking data (groups merged, :func:`_prior_orders`).  The mean drift velocity may carry
+    the drift by up to ``VELOCITY_PRIOR_NM`` over the acquisition, or 3x what the first pass saw, whichever
+    is larger.  `corrected` (:func:`corrected_positions`) and `frame_order` (the
     :class:`~smlm_drift.estimators.common.linking.FrameOrder` of `corrected`): when made already.
     """
     corrected = corrected_positions(data, drift) if corrected is None else corrected
@@ -159,10 +172,10 @@ def _prior(data: TrackData, drift: np.ndarray, *, radius: float, sigma: float,
     q = np.full(data.pos.shape[1], float(step_std_nm) ** 2) if step_std_nm is not None else link_q.copy()
     if fixed is not None:
         q = fixed[0].copy()
-    orders = (1,) if step_std_nm is not None else (1, 2)
+    walk_agreed = drift_is_smooth(link_step_variance_nm2=float(np.mean(link_q[:2])), pre=first) is False
     span = max(data.n_frames - 1, 1)
     velocity_std = np.maximum(VELOCITY_PRIOR_NM, 3 * np.abs(drift[-1] - drift[0])) / span
-    return q, orders, velocity_std, links
+    return q, walk_agreed, velocity_std, links
 
 
 @options_contract(step_nm="step_std_nm")
@@ -299,7 +312,7 @@ def estimate_drift_plss_tracks(
     # the prior's links and the first round's candidates link the same corrected positions: sorted once
     corrected = corrected_positions(data, drift)
     frame_order = FrameOrder(corrected, data.frame)
-    q, orders, velocity_std, links = _prior(data, drift, radius=radius, sigma=sigma, step_std_nm=step_std_nm,
+    q, walk_agreed, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma, step_std_nm=step_std_nm,
                                             fixed=fixed, corrected=corrected, frame_order=frame_order)
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: stage bumps")
     # measured on the uncorrected positions: the first pass spread each jump over its segment, so the
@@ -310,7 +323,7 @@ def estimate_drift_plss_tracks(
         drift, first = _with_jumps(locs, first_pass, drift, first, frames, found, progress)
         corrected = corrected_positions(data, drift)
         frame_order = FrameOrder(corrected, data.frame)
-        q, orders, velocity_std, links = _prior(data, drift, radius=radius, sigma=sigma,
+        q, walk_agreed, velocity_std, links = _prior(data, drift, first, radius=radius, sigma=sigma,
                                                 step_std_nm=step_std_nm, fixed=fixed, corrected=corrected,
                                                 frame_order=frame_order)
     jumps = [[j.frame for j in found] for _ in lateral]
@@ -318,6 +331,7 @@ def estimate_drift_plss_tracks(
     # radius: tracks alone, nothing merged
     merge = site_radius > 0 and 1.0 / (1.0 - min(len(links) / max(len(locs), 1), 0.999)) < MERGE_ON_TIME_FRAMES
     soft = bool(soft_sites) and site_radius > 0 and not merge
+    orders = _prior_orders(step_std_nm=step_std_nm, merged=merge, walk_agreed=walk_agreed)
     order = np.ones(len(lateral), dtype=np.int64) if fixed is None else fixed[1].copy()
     report(progress, 0, max(int(max_iter), 1), f"{METHOD}: gaps worth bridging")
     # one linking for the gaps' count and the first round's tracks (the same positions)
