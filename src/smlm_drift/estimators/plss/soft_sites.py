@@ -63,7 +63,7 @@ def event_labels(group: np.ndarray, frame: np.ndarray) -> tuple[np.ndarray, np.n
 
 def soft_site_rows(corrected_nm: np.ndarray, weights: np.ndarray, group: np.ndarray, frame: np.ndarray, *,
                    neighbours: int = SOFT_NEIGHBOURS, min_responsibility: float = SOFT_MIN_RESPONSIBILITY,
-                   steps: int = 1, events: tuple[np.ndarray, np.ndarray] | None = None) -> SoftRows:
+                   steps: int = 1) -> SoftRows:
     """Share every event's localizations among the groups whose centres its mean fits.
 
     Parameters
@@ -84,8 +84,6 @@ def soft_site_rows(corrected_nm: np.ndarray, weights: np.ndarray, group: np.ndar
     steps : int
         Times the shares are computed: the first from the groups' own events, each next with the group
         centres weighted by the previous shares (EM steps of the mixture at these positions).
-    events : tuple of ndarray, optional
-        :func:`event_labels` of `group` and `frame`, when made already.
 
     Returns
     -------
@@ -104,7 +102,7 @@ def soft_site_rows(corrected_nm: np.ndarray, weights: np.ndarray, group: np.ndar
     """
     if int(steps) < 1:
         raise ValueError(f"steps must be at least 1, got {steps}")
-    index, event = event_labels(group, frame) if events is None else events
+    index, event = event_labels(group, frame)
     if len(index) == 0:
         return SoftRows(rows=index, group=group[index], share=np.ones(0))
     from scipy.spatial import cKDTree

@@ -35,10 +35,10 @@ MIN_COVERED_FRACTION = 0.05
 REGROUP_FRACTION = 0.05
 #: With the soft site assignment, the events are shared out this many times before each round's solve, the
 #: group centres of each time but the first weighted by the previous shares (EM steps at the round's drift).
-#: Measured on the dense nanoclusters of benchmarks/robustness.py and 9 fresh ones (smooth and random-walk
-#: drift, 14 sets): 3 steps and one solve erred 0.72-1.43x the oracle, one step and two solves (each from the
-#: groups' own events) 0.75-1.46x, one step and one solve 0.75-1.48x; on the dna-paint preset 0.0858 /
-#: 0.0838 / 0.0840 nm, the two solves at about twice the CPU time (scratch measurements, docs/algorithms.md).
+#: Measured on 14 dense nanocluster sets (docs/algorithms.md, Soft sites): 3 steps and one solve erred
+#: 0.73-1.41x the oracle (dna-paint preset 0.0826 nm); one step and two solves, the second's centres
+#: weighted by the first's shares, 0.75-1.39x (0.0824 nm) at about twice the CPU time of a hard round; one
+#: step and one solve 0.75-1.48x.
 SOFT_CENTRE_STEPS = 3
 
 
@@ -175,8 +175,7 @@ def regroup_rounds(data: TrackData, drift: np.ndarray, q: np.ndarray, order: np.
     return group, rounds, changes
 
 
-def track_uncertainty(data: TrackData, group: np.ndarray | None, drift: np.ndarray, q: np.ndarray,
-                      order: np.ndarray) -> np.ndarray:
+def track_uncertainty(data: TrackData, group: np.ndarray | None, q: np.ndarray, order: np.ndarray) -> np.ndarray:
     """Per-frame std from the information of the grouped localizations under the axis's prior: a random walk
     of step variance ``q`` (order 1), or the integrated random walk the solve used (order 2,
     :func:`~smlm_drift.estimators.common.kalman.integrated_walk_variance`)."""

@@ -349,7 +349,7 @@ def estimate_drift_plss_tracks(
         max_gap_frames=gap, max_iter=int(max_iter), jumps=jumps, tol_nm=tol_nm,
         learn_prior=step_std_nm is None and fixed is None, progress=progress, first_links=candidates,
         merge_consistent=merge, soft=soft)
-    std = track_uncertainty(data, group, drift, q, order)
+    std = track_uncertainty(data, group, q, order)
     z_parameters: dict = {}
     if "z" in axes:
         report(progress, int(max_iter), int(max_iter), f"{METHOD}: z drift")
