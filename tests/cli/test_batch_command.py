@@ -45,6 +45,21 @@ def _inputs(folder, n):
     return [str(folder / f"fov{i}_locs.csv") for i in range(n)]
 
 
+def test_exit_code_one_when_every_file_was_ignored(tmp_path, capsys):
+    # a folder of other files: each is ignored with its reason, and the batch says that nothing was corrected
+    # (before: exit 0 and "2 inputs: 2 ignored")
+    folder = tmp_path / "plate"
+    folder.mkdir()
+    (folder / "notes.csv").write_text("a lab note, not a table\n")
+    (folder / "settings.csv").write_text("exposure,gain\n100,2\n")
+    assert main(["batch", str(folder), "-o", str(tmp_path / "out"), "--method", "rcc"]) == 1
+    captured = capsys.readouterr()
+    assert "2 inputs: 2 ignored" in captured.out
+    assert "none of the 2 files is a localization table" in captured.err and "batch_report.csv" in captured.err
+    report = pd.read_csv(tmp_path / "out" / "batch_report.csv")
+    assert sorted(report["status"]) == ["ignored", "ignored"]
+
+
 def test_exit_code_one_when_a_file_failed(sim_dir, tmp_path, capsys):
     broken = tmp_path / "broken.csv"
     broken.write_text('"frame","x [nm]","y [nm]"\n1,2,abc\n')

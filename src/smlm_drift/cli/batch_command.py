@@ -95,6 +95,11 @@ def run_batch(args: argparse.Namespace, extra: list[str]) -> int:
     if not args.quiet:
         summary = ", ".join(f"{n} {status}" for status, n in counts.items())
         print(f"{len(records)} inputs: {summary}; report {report}")
+    if records and counts.get("ignored") == len(records):  # a folder of other files: nothing was corrected
+        print(f"smlm-drift: error: none of the {len(records)} files is a localization table this batch can read "
+              f"(why, per file: {report}); name the tables, or give their format and columns with --format and "
+              "--columns", file=sys.stderr)
+        return 1
     return 1 if counts.get("error") else 0
 
 
