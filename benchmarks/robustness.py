@@ -197,7 +197,7 @@ def markdown(rows: list[dict]) -> str:
                     f"{len(cal)} (range {min(cal):.2f}-{max(cal):.2f}); split-half ratio in [0.5, 2] on "
                     f"{sum(0.5 <= x <= 2.0 for x in ratio)} of {len(ratio)} (range {min(ratio):.2f}-{max(ratio):.2f})")
     for family in FAMILIES + ("random walk",):
-        fam = [r for r in rows if _label(r["config"]) == family or (family == "random walk" and _walks(r["config"]))]
+        fam = [r for r in rows if (_walks(r["config"]) if family == "random walk" else _label(r["config"]) == family)]
         if fam:
             parts = ", ".join(f"{m} max {max(r['methods'][m]['over_oracle'] for r in fam):.2f}x" for m in COLUMNS)
             auto = max(r["auto"]["over_oracle"] for r in fam)

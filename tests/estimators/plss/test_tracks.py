@@ -117,7 +117,7 @@ def test_blinking_filaments_merge_consistent_groups_and_dna_paint_does_not():
 
 
 #: Dense nanoclusters (10 binding sites within 27 nm, precision 8 nm): plss-tracks within this factor of the
-#: oracle bound (sites known; the #18 target).  Measured: seed 22, smooth drift 0.99x shared, 1.31x with every
+#: oracle bound (sites known; the #18 target).  Measured: seed 22, smooth drift 1.00x shared, 1.31x with every
 #: event in one group (1.92x with only the random-walk prior the links-against-segments test allowed); seed
 #: 23, a random walk of 1 nm per frame, 1.36x shared, 1.59x in one group.
 TOL_DENSE_OVER_ORACLE = 1.5

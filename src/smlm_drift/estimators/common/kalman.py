@@ -215,8 +215,9 @@ def integrated_walk_variance(variance: npt.ArrayLike, *, step_variance: float) -
     """Posterior variance (n,) of the drift under an integrated random walk, measured with `variance` (n,)
     per frame (infinite: not measured): the state (drift, velocity) with ``x(k+1) = x(k) + v(k)``,
     ``v(k+1) = v(k) + w``, ``w ~ N(0, step_variance)``; the drift and the velocity start with a wide prior
-    (``DIFFUSE_FACTOR`` x the largest measurement variance each).  The same as :func:`kalman_smoother`'s ``variance[:, 0]`` of that model, compiled (a loop over
-    frames in 2x2 algebra: 300,000 frames in milliseconds, where the general smoother takes seconds)."""
+    (``DIFFUSE_FACTOR`` x the largest measurement variance each).  The same as :func:`kalman_smoother`'s
+    ``variance[:, 0]`` of that model, compiled (a loop over frames in 2x2 algebra: 300,000 frames in 0.02 s;
+    the general smoother took 0.74 s for 20,000)."""
     r = np.ascontiguousarray(variance, dtype=float)
     observed = np.isfinite(r) & (r > 0)
     q = max(float(step_variance), 1e-300)

@@ -8,7 +8,8 @@ frames; otherwise the links saw noise and the drift is smooth on the segment sca
 
 smss-bayes sizes its bins by it.  The test is one-sided: a smooth drift whose links resolve almost no step
 per frame (DNA-PAINT-like precision) also gives ``q Delta`` far below ``M^2`` and reads as a random walk,
-which is why plss-tracks no longer restricts its prior by it (docs/algorithms.md, Tracks and sites, Prior).
+which is why plss-tracks restricts its prior by it on blinking data only (docs/algorithms.md, Tracks and
+sites, Prior).
 """
 
 from __future__ import annotations

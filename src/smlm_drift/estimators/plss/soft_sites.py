@@ -55,9 +55,9 @@ def event_labels(group: np.ndarray, frame: np.ndarray) -> tuple[np.ndarray, np.n
     index = used[order]
     start = np.ones(len(index), dtype=bool)
     step = np.diff(key)
-    start[1:] = step > 1  # the key steps by the frame within a group and by more across groups
+    start[1:] = step > 1  # within a group the key steps by the frame: a gap starts an event
     g = group[index]
-    start[1:] |= g[1:] != g[:-1]
+    start[1:] |= g[1:] != g[:-1]  # so does a new group (its key may step by 1 from the last one's)
     return index, np.cumsum(start) - 1
 
 

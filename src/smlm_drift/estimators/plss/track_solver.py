@@ -54,8 +54,8 @@ def track_system(weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray
     w_d = np.bincount(frame_index, weights=weights, minlength=n_frames)
     inv_wp = 1.0 / np.bincount(group, weights=weights, minlength=n_groups)
     # the frame-group coupling with duplicates summed, as csr_matrix((weights, (frame_index, group))) builds it
-    # (the same entries; within a frame in order of first appearance instead of sorted): on plss-tracks' 15 M
-    # soft rows of 9 M localizations 0.3 s instead of 1.2 s with the Schur diagonal below
+    # (the same entries; within a frame in order of first appearance instead of sorted) with the Schur diagonal
+    # below: on plss-tracks' ~15 M soft rows of 9 M localizations 0.9 s per build instead of 1.2 s (cProfile)
     indptr, indices, data, coupled = _coupling_rows(np.asarray(frame_index, dtype=np.int64),
                                                     np.asarray(group, dtype=np.int64),
                                                     np.ascontiguousarray(weights, dtype=float), inv_wp, int(n_frames))

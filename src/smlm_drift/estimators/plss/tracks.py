@@ -154,7 +154,7 @@ def _prior_orders(*, step_std_nm: float | None, merged: bool, walk_agreed: bool)
 def _prior(data: TrackData, drift: np.ndarray, first: DriftResult | None, *, radius: float, sigma: float,
            step_std_nm: float | None, fixed: tuple[np.ndarray, np.ndarray] | None = None,
            corrected: np.ndarray | None = None, frame_order: FrameOrder | None = None,
-           ) -> tuple[np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
+           ) -> tuple[np.ndarray, bool, np.ndarray, np.ndarray]:
     """Starting step variance per axis, whether links and first-pass segments agree on a random walk, the
     velocity prior's std, and the consecutive-frame links (on the first-pass corrected positions) they were
     measured from (the step variance of `fixed`, the checked ``lateral_prior``, when given).
