@@ -48,3 +48,14 @@ def small_table() -> LocalizationTable:
         extra={"photons": rng.uniform(100, 1000, n), "id": np.arange(n)},
         pixel_size_nm=100.0,
     )
+
+
+@pytest.fixture(scope="session")
+def dense_clusters_walk():
+    """Configuration 21 of benchmarks/robustness.py: a 1.28 nm-per-frame random walk on dense nanoclusters (10
+    sites within 26 nm, closer than 3 sigma), 29,000 localizations, whose links resolve almost no step."""
+    from smlm_drift.simulate import simulate
+
+    return simulate(structure="clusters", n_clusters=109, sites_per_cluster=10, cluster_radius_nm=25.6,
+                    field_nm=12_000.0, n_frames=1672, locs_per_frame=17.6, on_time_frames=5.9, sigma_nm=8.8,
+                    sigma_spread=0.35, drift="random_walk", drift_step_nm=1.28, rng=21)

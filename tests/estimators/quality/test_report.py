@@ -11,6 +11,7 @@ from smlm_drift import DriftResult, drift_rmse_nm, estimate_drift
 from smlm_drift.estimators.plss.diagnostics import PlssDiagnostics
 from smlm_drift.estimators.quality.report import (
     link_step_variance_nm2,
+    segment_walk_variance_nm2,
     short_group_fraction,
     stiff_prior_warning,
     unresolved_drift_nm,
@@ -331,3 +332,48 @@ def test_the_z_error_estimate_counts_the_jitter_the_halves_share(prior, expected
                          parameters=parameters)
     assert z_error_estimate_nm(result, 0.4) == pytest.approx(expected)
     assert z_error_estimate_nm(result, None) is None
+
+
+#: The walk of a segment trace (segment means of a walk, 40 segments of 50 frames, 1 nm noise) comes out within
+#: this fraction of the true per-frame step variance (1.5 nm^2; measured 1.17).
+TOL_SEGMENT_WALK_FRACTION = 0.5
+
+
+def _segment_result(segment_drift_nm: np.ndarray, *, segment_frames: int) -> DriftResult:
+    from smlm_drift.estimators.xcorr import XcorrDiagnostics
+
+    n = len(segment_drift_nm)
+    centres = (np.arange(n) + 0.5) * segment_frames
+    frames = np.arange(n * segment_frames)
+    drift = np.column_stack([np.interp(frames, centres, segment_drift_nm[:, a]) for a in range(2)])
+    return DriftResult(frames=frames, drift_nm=drift, method="rcc", parameters={"segment_frames": segment_frames},
+                       diagnostics=XcorrDiagnostics(segment_centres=centres, segment_counts=np.full(n, 100),
+                                                    segment_drift_nm=segment_drift_nm,
+                                                    residuals_nm=np.full(3 * n, np.sqrt(2.0))))
+
+
+def test_a_segment_trace_that_walks_gives_its_walk_and_a_smooth_one_none():
+    rng = np.random.default_rng(5)
+    q, length, n = 1.5, 50, 40
+    walk = np.cumsum(rng.normal(0, np.sqrt(q), (n * length, 2)), axis=0)
+    means = walk.reshape(n, length, 2).mean(axis=1) + rng.normal(0, 1.0, (n, 2))
+    estimated = segment_walk_variance_nm2(_segment_result(means, segment_frames=length))
+    assert estimated == pytest.approx(q, rel=TOL_SEGMENT_WALK_FRACTION)
+    # a smooth drift of 200 nm (one and a half periods) sampled alike: an integrated random walk explains it
+    t = (np.arange(n) + 0.5) / n
+    smooth = 200 * np.column_stack([np.sin(3 * np.pi * t), np.cos(2 * np.pi * t)]) + rng.normal(0, 1.0, (n, 2))
+    assert segment_walk_variance_nm2(_segment_result(smooth, segment_frames=length)) == 0.0
+    # too few segments to tell: nothing
+    assert segment_walk_variance_nm2(_segment_result(means[:5], segment_frames=length)) == 0.0
+
+
+def test_rccs_error_estimate_counts_the_walk_its_links_cannot_see(dense_clusters_walk):
+    # the links resolve no step here (the sweep's split-half error 0.30x the true RMSE before the segments' own
+    # walk was counted; this realisation 0.86x with it, the walk 0.72 nm^2 per frame)
+    sim = dense_clusters_walk
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(sim.locs, method="rcc", quality=True)
+    assert segment_walk_variance_nm2(result) > 0
+    ratio = result.quality.rmse_estimate_nm / drift_rmse_nm(result, sim.truth.drift)
+    assert SPLIT_RATIO_BOUNDS[0] <= ratio <= SPLIT_RATIO_BOUNDS[1]

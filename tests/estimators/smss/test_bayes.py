@@ -121,3 +121,31 @@ def test_too_few_localizations_per_bin_are_warned_about():
         estimate_drift_smss_bayes(sim.locs, max_iter=1)
     # (the posterior also presses against its window: that warning is expected too)
     assert any("per bin; the smoother wants 5): the drift trace follows noise" in str(w.message) for w in caught)
+
+
+#: A random walk on dense nanoclusters (robustness sweep configuration 21): the rms of error / std after the
+#: mean-offset removal lies in this range (measured 1.27; 3.6 before the second pass and the within-bin
+#: variance were added) ...
+CALIBRATION_RANGE = (0.7, 1.4)
+#: ... and the second pass's shorter bins are at least this fraction more accurate than the first pass's
+#: (measured 2.53 nm with 25-frame bins -> 2.15 nm with 2-frame bins on this set).
+MIN_REBIN_GAIN = 0.1
+
+
+def test_a_walk_on_revisited_sites_gets_a_second_pass_with_shorter_bins(dense_clusters_walk):
+    from smlm_drift.metrics import drift_errors_nm
+
+    sim = dense_clusters_walk
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(sim.locs, method="smss-bayes")
+        first = result.parameters["first_pass_bin_frames"]
+        # the links resolve no step on revisited sites: the first bins follow the segments, too long for a walk
+        assert first is not None and result.parameters["bin_frames"] <= first / 2
+        assert 1 in result.parameters["smoothing_prior_order"]
+        kept = estimate_drift(sim.locs, method="smss-bayes", bin_frames=first)
+    assert kept.parameters["first_pass_bin_frames"] is None  # bins given by the user stand
+    rmse, rmse_first = drift_rmse_nm(result, sim.truth.drift), drift_rmse_nm(kept, sim.truth.drift)
+    assert rmse < (1 - MIN_REBIN_GAIN) * rmse_first
+    calibration = float(np.sqrt(np.mean((drift_errors_nm(result, sim.truth.drift) / result.std_nm) ** 2)))
+    assert CALIBRATION_RANGE[0] <= calibration <= CALIBRATION_RANGE[1]

@@ -68,3 +68,22 @@ def test_blinking_event_members_are_the_stably_sorted_rows():
     np.testing.assert_array_equal(members, np.argsort(event, kind="stable"))
     np.testing.assert_array_equal(start, np.concatenate([[0], np.cumsum(np.bincount(event))]))
     assert event.dtype == members.dtype == start.dtype == np.int64
+
+
+def test_a_walk_found_by_the_smoothing_asks_for_shorter_bins():
+    from smlm_drift.estimators.smss.bayes_defaults import BIN_MOVE_FRACTION, walk_bin_frames
+
+    q, bins, grid = 1.5, 25, 6.0
+    step = np.sqrt(q * (2 * bins ** 2 + 1) / (3 * bins))  # the step per bin of the means of a walk of q per frame
+    wanted = int(np.ceil((BIN_MOVE_FRACTION * grid) ** 2 * (2 * bins ** 2 + 1) / (3 * bins) / step ** 2))
+    walked = {"bin_frames": bins, "smoothing_prior_order": [2, 1], "smoothing_step_std_nm": [0.1, step]}
+    # 1.5 q-per-frame estimate of the large-B formula: within a frame of the exact one
+    assert abs(walk_bin_frames(walked, grid_nm=grid, min_bin_frames=1) - wanted) <= 1
+    assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=1) <= 3
+    # never below the bins the data allow, and nothing when those are not shorter by half
+    assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=8) == 8
+    assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=13) is None
+    # smooth drift on both axes, or no smoothing: the bins stand
+    assert walk_bin_frames({**walked, "smoothing_prior_order": [2, 2]}, grid_nm=grid, min_bin_frames=1) is None
+    assert walk_bin_frames({"bin_frames": bins, "smoothing_prior_order": None, "smoothing_step_std_nm": None},
+                           grid_nm=grid, min_bin_frames=1) is None

@@ -23,7 +23,8 @@ from smlm_drift.quality import DriftQuality
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["attach_quality", "frc_nm", "unresolved_drift_nm", "segment_jump_error_nm", "short_group_fraction",
-           "link_step_variance_nm2", "walk_step_variance_nm2", "stiff_prior_warning", "FRC_PIXEL_NM"]
+           "link_step_variance_nm2", "walk_step_variance_nm2", "segment_walk_variance_nm2", "stiff_prior_warning",
+           "FRC_PIXEL_NM"]
 
 #: Render pixel of the FRC (nm): well below the resolution of SMLM data.
 FRC_PIXEL_NM = 5.0
@@ -31,6 +32,13 @@ FRC_PIXEL_NM = 5.0
 _SEGMENT_METHODS = ("dcc", "mcc", "rcc")
 
 
+#: A segment method's own trace walks (:func:`segment_walk_variance_nm2`) when a random walk with a steady
+#: velocity explains its segments better than an integrated random walk by more than this log-likelihood,
+#: summed over the lateral axes (the two models have as many parameters).  Measured on the 24 sets of
+#: benchmarks/robustness.py (rcc): the four random walks 3.4-15.9, the twenty smooth drifts -0.7 to -84.
+SEGMENT_WALK_EVIDENCE = 2.0
+#: ... and has at least this many segments with a drift.
+MIN_WALK_SEGMENTS = 8
 #: Drift step (nm per frame) assumed in the link radius of the report's link measurements.
 LINK_STEP_NM = 5.0
 
@@ -100,6 +108,45 @@ def walk_step_variance_nm2(locs: LocalizationTable, *, step_variance_nm2: float)
     return float(np.clip(slope, 0.0, step_variance_nm2))
 
 
+def segment_walk_variance_nm2(result: DriftResult) -> float:
+    """The random-walk step variance (nm^2 per frame and axis) of a segment method's own trace, 0 where the
+    trace does not walk.
+
+    On revisited sites (DNA-PAINT) the links resolve almost no step, so the links' walk
+    (:func:`walk_step_variance_nm2`) misses a walking drift, and with it the error of interpolating between
+    the knots, which both halves of a split share (benchmarks/robustness.py, rcc on the dense nanoclusters
+    with a random walk: split-half error 1.04 nm against 3.41 nm true).  The segments' drift is then fitted
+    by the local linear trend models (:func:`~smlm_drift.estimators.common.local_trend.local_trend_fits`;
+    noise the RCC pair residuals' variance times a fitted scale): where the random walk with a steady
+    velocity beats the integrated random walk by ``SEGMENT_WALK_EVIDENCE`` over the lateral axes, its
+    step variance ``s^2`` per segment of ``L`` frames (mean over the axes) is a walk of
+    ``q = 3 L s^2 / (2 L^2 + 1)`` per frame (consecutive segment means of a walk differ by
+    ``q (2 L^2 + 1) / (3 L)`` in variance).  Measured on the four random walks there: 0.65 / 0.93 / 1.66 /
+    3.86 nm^2 against 1.64 / 0.89 / 0.96 / 2.63 true."""
+    from smlm_drift.estimators.common.local_trend import local_trend_fits
+
+    diagnostics = result.diagnostics
+    drift = getattr(diagnostics, "segment_drift_nm", None)
+    segment = result.parameters.get("segment_frames")
+    if drift is None or segment is None or len(drift) < MIN_WALK_SEGMENTS:
+        return 0.0
+    residuals = getattr(diagnostics, "residuals_nm", None)
+    finite = None if residuals is None else np.asarray(residuals, float)[np.isfinite(residuals)]
+    variance = float(np.mean(finite ** 2)) / 2 if finite is not None and len(finite) and np.any(finite) else 1.0
+    evidence, steps = 0.0, []
+    for axis in range(2):
+        y = np.asarray(drift[:, axis], float)
+        if np.sum(np.isfinite(y)) < MIN_WALK_SEGMENTS:
+            return 0.0
+        fits = local_trend_fits(y, np.full(len(y), variance))
+        evidence += fits["level"][0] - fits["slope"][0]
+        steps.append(fits["level"][2])
+    if not evidence > SEGMENT_WALK_EVIDENCE:
+        return 0.0
+    length = float(segment)
+    return float(np.mean(steps)) * 3 * length / (2 * length ** 2 + 1)
+
+
 def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult, *, step_variance_nm2: float,
                         walk_variance_nm2: float | None = None) -> float:
     """RMS drift (nm per axis) that the method cannot resolve and both halves of a split share (so the
@@ -110,7 +157,8 @@ def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult, *, step_va
     and a jitter of variance ``j^2 = (step - q) / 2`` per frame about a fixed mean.
 
     - Segment methods: a random walk interpolated between knots ``L`` frames apart errs by ``q L / 6``
-      (variance); the jitter, averaged within each segment, is missed whole (``j^2``); a stage bump is
+      (variance; ``q`` at least the walk of the method's own segments, :func:`segment_walk_variance_nm2`);
+      the jitter, averaged within each segment, is missed whole (``j^2``); a stage bump is
       spread over its segment and the interpolation (:func:`segment_jump_error_nm`).
     - plss-tracks: it corrects its RCC first pass with groups of localizations (sites) revisited over time;
       a group seen only within one first-pass segment (``L`` frames) has its position estimated from the
@@ -124,6 +172,7 @@ def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult, *, step_va
     """
     walk = step_variance_nm2 if walk_variance_nm2 is None else min(walk_variance_nm2, step_variance_nm2)
     if result.method in _SEGMENT_METHODS:
+        walk = max(walk, segment_walk_variance_nm2(result))
         segment = result.parameters.get("segment_frames")
         jitter = max(step_variance_nm2 - walk, 0.0) / 2
         missed = 0.0 if segment is None else float(np.sqrt(walk * float(segment) / 6.0 + jitter))

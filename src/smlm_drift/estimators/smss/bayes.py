@@ -30,6 +30,7 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Annotated, Literal
 
 import numpy as np
@@ -71,6 +72,7 @@ from smlm_drift.estimators.smss.bayes_defaults import (
     consecutive_links,
     default_bayes_bin_frames,
     default_window_nm,
+    walk_bin_frames,
 )
 from smlm_drift.estimators.smss.bayes_steps import (
     EDGE_MASS,
@@ -92,6 +94,7 @@ from smlm_drift.estimators.smss.lateral_smoothing import (
     checked_lateral_prior,
     smooth_lateral_bins,
     smoothing_parameters,
+    within_bin_variance_nm2,
 )
 from smlm_drift.estimators.smss.link_steps import linked_fraction
 from smlm_drift.estimators.smss.z_axis import lateral_view, z_drift_after_lateral
@@ -175,14 +178,17 @@ def _without_stage_bumps(locs: LocalizationTable, progress: Progress = None, *, 
 
 def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_nm, window_half_width_nm,
             step_std_nm, exclude_events, use_links, density, tol_nm, max_iter, estimate_z: bool, progress: Progress,
-            links: np.ndarray | None = None) -> tuple[SmootherProblem, SmootherState, dict, DriftResult | None]:
-    """Pre-estimate, data-derived defaults, validation, grid, bins, events and links (`links`: the
-    consecutive-frame links of `locs` when already made): the problem, the first state, the options as
-    resolved, and the pre-estimate (with z when `estimate_z`)."""
-    # lateral only: z starts from the z smoother's own coarse pass, cheaper than RCC's z profiles (storm-3d:
-    # 1.7 s instead of 3.8-6.4 s + 0.7 s, the same z to 0.01 nm), and the lateral result stays the 2D one
-    pre_3d = first_pass(locs, caller=METHOD, estimate_z=False, max_pair_separation_segments=PRE_PAIR_SEPARATION,
-                        progress=progress)
+            links: np.ndarray | None = None, pre_3d: DriftResult | None = None,
+            ) -> tuple[SmootherProblem, SmootherState, dict, DriftResult | None, int]:
+    """Pre-estimate (`pre_3d` when already made), data-derived defaults, validation, grid, bins, events and
+    links (`links`: the consecutive-frame links of `locs` when already made): the problem, the first state,
+    the options as resolved, the pre-estimate (with z when `estimate_z`) and the fewest frames per bin the
+    data allow (``BAYES_LOCS_PER_BIN``)."""
+    if pre_3d is None:
+        # lateral only: z starts from the z smoother's own coarse pass, cheaper than RCC's z profiles (storm-3d:
+        # 1.7 s instead of 3.8-6.4 s + 0.7 s, the same z to 0.01 nm), and the lateral result stays the 2D one
+        pre_3d = first_pass(locs, caller=METHOD, estimate_z=False, max_pair_separation_segments=PRE_PAIR_SEPARATION,
+                            progress=progress)
     pre = lateral_view(pre_3d)
     phase = f"{METHOD}: links, bins and blinking events"
     report(progress, 0, SET_UP_STEPS, phase)
@@ -240,7 +246,90 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
     options = {"bin_frames": bin_frames, "grid_pixel_nm": grid_nm, "smooth_sigma_nm": smooth_nm,
                "exclude_events": bool(exclude_events), "use_links": problem.use_links, "density": density,
                "tol_nm": tol_nm, "max_iter": int(max_iter), "estimate_z": bool(estimate_z)}
-    return problem, state, options, pre_3d
+    return problem, state, options, pre_3d, d.bin_frames
+
+
+@dataclass
+class _Pass:
+    """One smoother pass over fixed bins (:func:`_smoother_pass`): the lateral trace per frame and what the
+    caller needs of its set-up."""
+    frames: np.ndarray
+    drift: np.ndarray
+    std: np.ndarray
+    parameters: dict
+    diagnostics: SmssDiagnostics
+    problem: SmootherProblem
+    pre_3d: DriftResult | None
+    min_bin_frames: int
+
+
+def _smoother_pass(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_nm, window_half_width_nm,
+                   step_std_nm, exclude_events, use_links, density, tol_nm, max_iter, axes: tuple[str, ...],
+                   given_prior, links: np.ndarray | None, pre_3d: DriftResult | None, progress: Progress,
+                   phase: str = "") -> _Pass:
+    """Set-up, EM iterations and final smoothing of the lateral drift of `locs` (background and stage bumps
+    already taken out; `links` their consecutive-frame links when made, `pre_3d` the pre-estimate when
+    made); `phase` is added to the progress phases."""
+    problem, state, parameters, pre_3d, min_bins = _set_up(
+        locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
+        window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,
+        use_links=use_links, density=density, tol_nm=tol_nm, max_iter=max_iter, estimate_z="z" in axes,
+        progress=progress, links=links, pre_3d=pre_3d)
+    drift_bins = state.d0_nm.copy()
+    history: list[float] = []
+    used: list[str] = []
+    theta = std_bins = None
+    fine = problem
+    coarse_iterations = 0
+    if state.w > COARSE_START_STEPS and int(max_iter) > 1:
+        # a wide first window (a poor pre-estimate) is searched on a coarser grid first: COARSE_FACTOR^4 fewer
+        # state evaluations, and the fine iterations start close
+        coarse_iterations = min(COARSE_ITERATIONS, int(max_iter) - 1)
+        problem = coarser_problem(fine, COARSE_FACTOR)
+        state = state_on_grid(state, fine.grid, problem.grid)
+    for iteration in range(1, int(max_iter) + 1):
+        if problem is not fine and iteration > coarse_iterations:
+            problem, state = fine, state_on_grid(state, problem.grid, fine.grid)
+        step = f"{METHOD}: EM iteration {iteration} of {int(max_iter)}{phase}"
+        report(progress, iteration - 1, int(max_iter), f"{step}: reference density")
+        theta, kernels = reference_density(problem, state, drift_bins, progress=progress,
+                                           phase=f"{step}: reference density")
+        used.append("oriented" if kernels is not None else "isotropic")
+        sq = smooth_states(problem, state, theta, kernels, link_measurements(problem, state, kernels),
+                           progress=progress, phase=step)
+        window_used, window_centres_nm = state.w, state.d0_nm.copy()
+        new, std_bins = update_states(problem, state, sq)
+        change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))
+        history.append(change)
+        drift_bins = new
+        report(progress, iteration, int(max_iter), step)
+        if change < tol_nm and problem is fine:
+            break
+    if state.widenings >= MAX_WIDENINGS and state.edge_mass > EDGE_MASS:
+        warnings.warn(f"the drift posterior still presses against the ±{state.w * problem.grid.pixel_nm:.0f} nm "
+                      f"window after {state.widenings} widenings; pass a larger window_half_width_nm", stacklevel=4)
+    smoothing = smooth_lateral_bins(window_centres_nm, state.log_e, state.post, problem.grid.pixel_nm,
+                                    trace_nm=drift_bins, std_nm=std_bins, priors=given_prior) \
+        if SMOOTH_LATERAL and parameters["bin_frames"] > 1 and state.log_e is not None else None
+    if smoothing is not None:
+        drift_bins, std_bins = smoothing.drift_nm, smoothing.std_nm
+    parameters.update(smoothing_parameters(smoothing, problem.bins.centres))
+    frames = np.arange(locs.first_frame, locs.last_frame + 1)
+    centres = problem.bins.centres
+    drift = segments_to_frames(centres, drift_bins, frames, kind="linear")
+    std = np.clip(segments_to_frames(centres, std_bins, frames, kind="linear"), std_bins.min(axis=0), None)
+    std = np.sqrt(std ** 2 + within_bin_variance_nm2(smoothing, frames, first_frame=locs.first_frame,
+                                                     bin_frames=parameters["bin_frames"], n_bins=len(centres)))
+    grid_nm = problem.grid.pixel_nm
+    parameters["coarse_iterations"] = coarse_iterations
+    parameters.update({"window_half_width_nm": window_used * grid_nm,
+                       "step_std_nm": [float(v * grid_nm) for v in state.sigma_px], "step_source": state.step_source})
+    diagnostics = SmssDiagnostics(bin_centres=centres, bin_drift_nm=drift_bins, drift_change_nm=history,
+                                  iterations=len(history), likelihood_surfaces=state.log_e, grid=problem.grid,
+                                  posterior=state.post, log_density=np.log(theta), density_used=used,
+                                  window_widenings=state.widenings)
+    return _Pass(frames=frames, drift=drift, std=std, parameters=parameters, diagnostics=diagnostics,
+                 problem=problem, pre_3d=pre_3d, min_bin_frames=min_bins)
 
 
 @options_contract(**RENAMED)
@@ -271,7 +360,10 @@ def estimate_drift_smss_bayes(
     bin_frames : int, optional
         Frames per bin.  Default (:func:`~smlm_drift.estimators.smss.bayes_defaults.default_bayes_bin_frames`):
         bins in which the drift moves a fraction of a grid pixel, from the links and the RCC segments (fast
-        random-walk drift: single frames, slow drift: long bins), at least 5 localizations per bin.
+        random-walk drift: single frames, slow drift: long bins), at least 5 localizations per bin.  When the
+        final smoothing finds the drift to walk faster than those bins follow, the estimate is run again with
+        the shorter bins it asks for (:func:`~smlm_drift.estimators.smss.bayes_defaults.walk_bin_frames`;
+        ``parameters["first_pass_bin_frames"]`` the first pass's, None with one pass).
     grid_pixel_nm : float, optional
         Pixel of the density grid and of the states (default 0.67 × the localization precision).
     smooth_sigma_nm : float, optional
@@ -328,7 +420,8 @@ def estimate_drift_smss_bayes(
     -------
     DriftResult
         Posterior centre of every frame (linear between bin centres), ``d(first) = 0``, and the posterior
-        standard deviation.  Diagnostics (:class:`~smlm_drift.estimators.smss.SmssDiagnostics`):
+        standard deviation (on an axis smoothed as a random walk with the walk about the trace of bin means
+        added: :func:`~smlm_drift.estimators.smss.lateral_smoothing.within_bin_variance_nm2`).  Diagnostics (:class:`~smlm_drift.estimators.smss.SmssDiagnostics`):
         per-iteration drift change, the posterior and log-likelihood surface of every bin, the density
         used per iteration and its final log, the window widenings (all of these without the stage bumps);
         the parameters hold the learned step and its source, and ``stage_bumps``: the stage bumps found,
@@ -377,75 +470,34 @@ def estimate_drift_smss_bayes(
     report(progress, 0, int(max_iter), f"{METHOD}: stage bumps")
     locs, jumps, links = _without_stage_bumps(locs, progress, at_frames=stage_bump_frames, frame_order=frame_order)
     del frame_order
-    problem, state, parameters, pre_3d = _set_up(
-        locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
-        window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,
-        use_links=use_links, density=density, tol_nm=tol_nm, max_iter=max_iter, estimate_z="z" in axes,
-        progress=progress, links=links)
-    drift_bins = state.d0_nm.copy()
-    history: list[float] = []
-    used: list[str] = []
-    theta = std_bins = None
-    fine = problem
-    coarse_iterations = 0
-    if state.w > COARSE_START_STEPS and int(max_iter) > 1:
-        # a wide first window (a poor pre-estimate) is searched on a coarser grid first: COARSE_FACTOR^4 fewer
-        # state evaluations, and the fine iterations start close
-        coarse_iterations = min(COARSE_ITERATIONS, int(max_iter) - 1)
-        problem = coarser_problem(fine, COARSE_FACTOR)
-        state = state_on_grid(state, fine.grid, problem.grid)
-    for iteration in range(1, int(max_iter) + 1):
-        if problem is not fine and iteration > coarse_iterations:
-            problem, state = fine, state_on_grid(state, problem.grid, fine.grid)
-        step = f"{METHOD}: EM iteration {iteration} of {int(max_iter)}"
-        report(progress, iteration - 1, int(max_iter), f"{step}: reference density")
-        theta, kernels = reference_density(problem, state, drift_bins, progress=progress,
-                                           phase=f"{step}: reference density")
-        used.append("oriented" if kernels is not None else "isotropic")
-        sq = smooth_states(problem, state, theta, kernels, link_measurements(problem, state, kernels),
-                           progress=progress, phase=step)
-        window_used, window_centres_nm = state.w, state.d0_nm.copy()
-        new, std_bins = update_states(problem, state, sq)
-        change = float(np.sqrt(np.mean((new - drift_bins) ** 2)))
-        history.append(change)
-        drift_bins = new
-        report(progress, iteration, int(max_iter), step)
-        if change < tol_nm and problem is fine:
-            break
-    if state.widenings >= MAX_WIDENINGS and state.edge_mass > EDGE_MASS:
-        warnings.warn(f"the drift posterior still presses against the ±{state.w * problem.grid.pixel_nm:.0f} nm "
-                      f"window after {state.widenings} widenings; pass a larger window_half_width_nm", stacklevel=3)
-    smoothing = smooth_lateral_bins(window_centres_nm, state.log_e, state.post, problem.grid.pixel_nm,
-                                    trace_nm=drift_bins, std_nm=std_bins, priors=given_prior) \
-        if SMOOTH_LATERAL and parameters["bin_frames"] > 1 and state.log_e is not None else None
-    if smoothing is not None:
-        drift_bins, std_bins = smoothing.drift_nm, smoothing.std_nm
-    parameters.update(smoothing_parameters(smoothing, problem.bins.centres))
-    frames = np.arange(locs.first_frame, locs.last_frame + 1)
-    centres = problem.bins.centres
-    drift = segments_to_frames(centres, drift_bins, frames, kind="linear")
-    std = np.clip(segments_to_frames(centres, std_bins, frames, kind="linear"), std_bins.min(axis=0), None)
+    common = {"grid_pixel_nm": grid_pixel_nm, "smooth_sigma_nm": smooth_sigma_nm,
+              "window_half_width_nm": window_half_width_nm, "step_std_nm": step_std_nm,
+              "exclude_events": exclude_events, "use_links": use_links, "density": density, "tol_nm": tol_nm,
+              "max_iter": max_iter, "axes": axes, "given_prior": given_prior, "links": links, "progress": progress}
+    run = _smoother_pass(locs, bin_frames=bin_frames, pre_3d=None, **common)
+    first_bins = None
+    if bin_frames is None:
+        shorter = walk_bin_frames(run.parameters, grid_nm=run.problem.grid.pixel_nm,
+                                  min_bin_frames=run.min_bin_frames)
+        if shorter is not None:  # the drift walks within the first pass's bins: again with the bins it asks for
+            first_bins = run.parameters["bin_frames"]
+            common["links"] = run.problem.links
+            run = _smoother_pass(locs, bin_frames=shorter, pre_3d=run.pre_3d, phase=" (shorter bins)", **common)
+    frames, drift, std, parameters, problem = run.frames, run.drift, run.std, run.parameters, run.problem
+    parameters["first_pass_bin_frames"] = first_bins
     if "z" in axes:
         report(progress, int(max_iter), int(max_iter), f"{METHOD}: z drift")
         z = z_drift_after_lateral(locs, lateral_nm=drift, frames=frames, events=problem.events, links=problem.links,
-                                  pre=pre_3d, tol_nm=tol_nm, progress=progress, phase=f"{METHOD}: z drift")
+                                  pre=run.pre_3d, tol_nm=tol_nm, progress=progress, phase=f"{METHOD}: z drift")
         drift = np.column_stack([drift, z.drift_nm])
         std = np.column_stack([std, z.std_nm])
         parameters.update(z.parameters)
     drift[:, :2] += jump_steps_nm(jumps, len(frames))
     drift -= drift[0]
-    grid_nm = problem.grid.pixel_nm
     parameters.update({"background_singles_ratio": singles_ratio, "background_left_out": len(full) - len(locs)
                        if singles_ratio > BACKGROUND_SINGLES_EXCESS else 0})
     parameters["stage_bumps"] = stage_bumps_parameters(jumps, frames)
-    parameters["coarse_iterations"] = coarse_iterations
-    parameters.update({"window_half_width_nm": window_used * grid_nm,
-                       "step_std_nm": [float(v * grid_nm) for v in state.sigma_px], "step_source": state.step_source})
-    diagnostics = SmssDiagnostics(bin_centres=centres, bin_drift_nm=drift_bins, drift_change_nm=history,
-                                  iterations=len(history), likelihood_surfaces=state.log_e, grid=problem.grid,
-                                  posterior=state.post, log_density=np.log(theta), density_used=used,
-                                  window_widenings=state.widenings)
     result = DriftResult(frames=frames, drift_nm=drift, axes=axes, std_nm=std, method=METHOD,
-                         parameters=parameters, diagnostics=diagnostics, seconds=time.perf_counter() - start,
+                         parameters=parameters, diagnostics=run.diagnostics, seconds=time.perf_counter() - start,
                          frame_origin=locs.frame_origin)
     return covering_frames(result, full)

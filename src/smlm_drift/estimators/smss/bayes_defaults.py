@@ -23,7 +23,7 @@ from smlm_drift.estimators.common.linking import (
 from smlm_drift.estimators.common.motion import drift_is_smooth, segment_motion
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["blinking_events", "consecutive_links", "default_bayes_bin_frames", "default_window_nm"]
+__all__ = ["blinking_events", "consecutive_links", "default_bayes_bin_frames", "default_window_nm", "walk_bin_frames"]
 
 #: Localizations per bin at least (the prior links bins, so bins can be short and fast drift is followed).
 #: Not 10: the thesis preset has 10 per frame on average, and a realisation with 9.99 got bins of 2 frames,
@@ -33,6 +33,9 @@ BAYES_LOCS_PER_BIN = 5
 BIN_MOVE_FRACTION = 0.3
 #: ... for drift that is smooth on the bin scale (moves linearly within a segment of the pre-estimate).
 HALF_STEP_FRACTION = 0.5
+#: A second pass with shorter bins (:func:`walk_bin_frames`) when the bins its random walk asks for are at most
+#: this fraction of the first pass's.
+REBIN_FRACTION = 0.5
 #: The first window spans this many expected errors of the pre-estimate (:func:`default_window_nm`) ...
 PRE_WINDOW_STDS = 4.0
 #: ... and at least this many grid steps (a window that proves too small is widened).
@@ -82,6 +85,31 @@ def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin
         q = step_variance_nm2 if not np.isfinite(m2) else min(step_variance_nm2, m2 / spacing)
         wanted = (BIN_MOVE_FRACTION * grid_nm) ** 2 / max(q, 1e-9)
     return int(np.clip(np.ceil(wanted), min_bin_frames, max(span // 50, min_bin_frames)))
+
+
+def walk_bin_frames(parameters: dict, *, grid_nm: float, min_bin_frames: int) -> int | None:
+    """Bins for a second pass when the first pass's final smoothing found the drift to walk faster than its
+    bins allow (None: the bins stand).
+
+    The bins are chosen before the drift is known, from the links' per-frame step variance ``q`` and the RCC
+    segments (:func:`default_bayes_bin_frames`).  On revisited sites the links resolve almost no step, and a
+    random walk's segments move by ``sqrt(q Delta)`` only, so its bins come out too long: the drift wanders
+    within a bin, and the bin's one state averages it away.  The final smoothing
+    (:mod:`~smlm_drift.estimators.smss.lateral_smoothing`) then picks the random walk with step ``s`` per bin
+    of ``B`` frames: the means of consecutive bins of a walk differ by ``2 q B / 3`` in variance, so
+    ``q = 1.5 s^2 / B`` (the faster axis), and the bins it wants are ``(BIN_MOVE_FRACTION grid)^2 / q``
+    frames (at least `min_bin_frames`).  They replace ``B`` when at most ``REBIN_FRACTION`` of it.
+
+    Measured on the random-walk sets of benchmarks/robustness.py (20-23; no smooth-drift set changes): bins
+    of 5 / 25 / 9 / 14 frames; the three that change get 3 / 4 / 2 frames.
+    """
+    orders, steps = parameters.get("smoothing_prior_order"), parameters.get("smoothing_step_std_nm")
+    bins = int(parameters["bin_frames"])
+    if not orders or not steps or 1 not in orders:
+        return None
+    q = max(1.5 * s ** 2 / bins for order, s in zip(orders, steps, strict=True) if order == 1)
+    wanted = max(int(np.ceil((BIN_MOVE_FRACTION * grid_nm) ** 2 / max(q, 1e-9))), int(min_bin_frames), 1)
+    return wanted if wanted <= REBIN_FRACTION * bins else None
 
 
 def default_window_nm(pre: DriftResult | None, *, sigma_nm: float, grid_nm: float, step_variance_nm2: float) -> float:

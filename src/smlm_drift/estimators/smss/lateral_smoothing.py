@@ -28,7 +28,7 @@ from smlm_drift.estimators.common.motion import checked_prior_pairs
 from smlm_drift.estimators.smss.bin_smoothing import smooth_bins
 
 __all__ = ["LateralSmoothing", "smooth_lateral_bins", "smoothing_parameters", "trace_jumps", "checked_lateral_prior",
-           "JUMP_MADS", "JUMP_MIN_STDS"]
+           "within_bin_variance_nm2", "JUMP_MADS", "JUMP_MIN_STDS"]
 
 #: A step of the grid trace between two bins is a jump when it is this many robust deviations (1.4826 x the
 #: median absolute deviation of the steps about their median, per axis) from the median step ...
@@ -149,3 +149,53 @@ def smoothing_parameters(smoothing: LateralSmoothing | None, centres: np.ndarray
             "smoothing_step_std_nm": [float(np.sqrt(q)) for _, q in pairs] if known else None,
             "smoothing_prior_order": [int(order) for order, _ in pairs] if known else None,
             "lateral_jump_frames": [int((centres[k - 1] + centres[k]) // 2) for k in smoothing.jump_bins]}
+
+
+def _walk_profiles(bin_frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """Variance, per unit step variance of a random walk, of the walk minus a trace of bin means at
+    position ``j`` of two consecutive bins of `bin_frames` frames: between the bins' centres the trace is
+    linear between the two means (``pair[j]``, ``j < 2 B``), before the first or after the last centre it is
+    held at one bin's mean (``edge[j]``, ``j < B``).  Exact: the error is ``sum_i w_i D_i`` with weights
+    summing to 0, and a walk's ``sum_i w_i D_i`` has the variance ``sum_n W_n^2`` of the tail sums
+    ``W_n = sum_{i >= n} w_i``."""
+    b = int(bin_frames)
+    n = np.arange(1, 2 * b, dtype=float)
+    low = (b - 1) / 2
+    pair = np.empty(2 * b)
+    for j in range(2 * b):
+        t = np.clip((j - low) / b, 0.0, 1.0)  # weight of the later bin's mean
+        tails = np.where(n < b, (1 - t) * (b - n) / b + t, t * (2 * b - n) / b)
+        pair[j] = np.sum(((n <= j) - tails) ** 2)
+    m = n[: b - 1]
+    edge = np.array([np.sum(((m <= j) - (b - m) / b) ** 2) for j in range(b)])
+    return pair, edge
+
+
+def within_bin_variance_nm2(smoothing: LateralSmoothing | None, frames: np.ndarray, *, first_frame: int,
+                            bin_frames: int, n_bins: int) -> np.ndarray:
+    """Variance (nm^2, shape ``(len(frames), 2)``) the trace of the bins misses on an axis that walks.
+
+    A bin's state is the mean drift over its `bin_frames` frames (bin ``k`` from ``first_frame + k B``),
+    and the trace is linear between the bins' centres.  Where the smoothing chose a random walk for an axis,
+    the drift wanders about that trace (:func:`_walk_profiles`, exact for full bins: e.g. 5-frame bins,
+    ``0.4 q`` at a centre and ``0.78 q`` midway between two).  ``q`` per frame comes from the smoothing's step
+    variance ``s^2`` per bin: the means of consecutive bins of a walk differ by ``q (2 B^2 + 1) / (3 B)`` in
+    variance.  The bins' posterior std does not hold this error, nor do the split halves, which share the
+    drift; it is added to it.  Zero on axes smoothed as smooth drift (linear within a bin), with one-frame
+    bins and without smoothing.
+    """
+    out = np.zeros((len(frames), 2))
+    b = int(bin_frames)
+    if smoothing is None or b < 2 or n_bins < 2:
+        return out
+    pair, edge = _walk_profiles(b)
+    r = np.asarray(frames, np.int64) - int(first_frame)
+    k, j = np.clip(r // b, 0, n_bins - 1), r % b
+    later = j >= (b - 1) / 2  # interpolated towards the next bin, else from the previous one
+    held = np.where(later, k == n_bins - 1, k == 0)
+    unit = np.where(held, edge[j], pair[np.where(later, j, j + b)])
+    for axis, pair_q in enumerate(smoothing.orders_and_variances):
+        if pair_q is None or pair_q[0] != 1:
+            continue
+        out[:, axis] = pair_q[1] * 3 * b / (2 * b * b + 1) * unit
+    return out
