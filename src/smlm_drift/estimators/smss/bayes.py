@@ -227,7 +227,7 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
         warnings.warn(f"only {len(locs)} localizations in {bins.n} bins of {bin_frames} frames "
                       f"({len(locs) / bins.n:.1f} per bin; the smoother wants {BAYES_LOCS_PER_BIN}): the drift trace "
                       "follows noise; pass a larger bin_frames, or use data with more localizations per frame",
-                      stacklevel=5)
+                      stacklevel=6)
     d0 = pre.at(bins.centres) if pre is not None else np.zeros((bins.n, 2))
     grid = make_grid(xy, pixel_nm=grid_nm, pad_nm=float(np.max(np.abs(d0))) + 3 * window_half_width_nm + 3 * smooth_nm)
     problem = SmootherProblem(xy_nm=xy, frame=locs.frame, first_frame=locs.first_frame, grid=grid,
