@@ -149,3 +149,23 @@ def test_a_walk_on_revisited_sites_gets_a_second_pass_with_shorter_bins(dense_cl
     assert rmse < (1 - MIN_REBIN_GAIN) * rmse_first
     calibration = float(np.sqrt(np.mean((drift_errors_nm(result, sim.truth.drift) / result.std_nm) ** 2)))
     assert CALIBRATION_RANGE[0] <= calibration <= CALIBRATION_RANGE[1]
+
+
+#: Smooth drift on sparse filaments (6 localizations per frame), recovered to this (nm).
+TOL_SPARSE_SMOOTH_NM = 5.0
+
+
+def test_a_smooth_drift_read_as_a_walk_keeps_its_first_bins():
+    # sparse filaments (6 localizations per frame), smooth drift: the 16-frame bins' x peaks read as a walk of
+    # 12.9 nm^2 per frame, which the 2-frame bins of a second pass cut to 5.5 (a smooth drift's bin-to-bin
+    # change, not a walk): the first pass stands (its 4.0 nm; the 1-frame bins asked for before this check:
+    # 11.5 nm)
+    sim = simulate(n_frames=800, locs_per_frame=6, drift="smooth", drift_max_nm=120, n_filaments=6, field_nm=5000,
+                   rng=31)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = estimate_drift(sim.locs, method="smss-bayes")
+    assert result.parameters["first_pass_bin_frames"] is None
+    assert result.parameters["rejected_bin_frames"] is not None
+    assert result.parameters["bin_frames"] > result.parameters["rejected_bin_frames"]
+    assert drift_rmse_nm(result, sim.truth.drift) < TOL_SPARSE_SMOOTH_NM

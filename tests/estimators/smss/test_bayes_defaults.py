@@ -80,10 +80,27 @@ def test_a_walk_found_by_the_smoothing_asks_for_shorter_bins():
     # 1.5 q-per-frame estimate of the large-B formula: within a frame of the exact one
     assert abs(walk_bin_frames(walked, grid_nm=grid, min_bin_frames=1) - wanted) <= 1
     assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=1) <= 3
-    # never below the bins the data allow, and nothing when those are not shorter by half
+    # never below the bins the data allow (nor 2 frames), and nothing when those are not shorter by half
     assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=8) == 8
     assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=13) is None
     # smooth drift on both axes, or no smoothing: the bins stand
     assert walk_bin_frames({**walked, "smoothing_prior_order": [2, 2]}, grid_nm=grid, min_bin_frames=1) is None
     assert walk_bin_frames({"bin_frames": bins, "smoothing_prior_order": None, "smoothing_step_std_nm": None},
                            grid_nm=grid, min_bin_frames=1) is None
+
+
+def test_a_walk_is_confirmed_when_it_does_not_shrink_with_the_bins():
+    from smlm_drift.estimators.smss.bayes_defaults import WALK_CONFIRM_RATIO, walk_confirmed, walk_step_variance_nm2
+
+    def smoothed(bins, q, orders=(1, 1)):  # the parameters of a smoothing that found a walk of q per frame
+        step = np.sqrt(q * (2 * bins ** 2 + 1) / (3 * bins))
+        return {"bin_frames": bins, "smoothing_prior_order": list(orders), "smoothing_step_std_nm": [step, step]}
+
+    assert walk_step_variance_nm2(smoothed(16, 2.0)) == pytest.approx(2.0)
+    assert walk_step_variance_nm2(smoothed(16, 2.0, orders=(2, 2))) is None
+    assert walk_confirmed(smoothed(16, 2.0), smoothed(3, 2.0))
+    assert walk_confirmed(smoothed(16, 2.0), smoothed(3, 1.01 * WALK_CONFIRM_RATIO * 2.0))
+    assert not walk_confirmed(smoothed(16, 2.0), smoothed(3, 0.99 * WALK_CONFIRM_RATIO * 2.0))
+    assert not walk_confirmed(smoothed(16, 2.0), smoothed(3, 2.0, orders=(2, 2)))  # the second pass smooths
+    assert not walk_confirmed(smoothed(16, 2.0), {"bin_frames": 1, "smoothing_prior_order": None,
+                                                  "smoothing_step_std_nm": None})

@@ -73,6 +73,7 @@ from smlm_drift.estimators.smss.bayes_defaults import (
     default_bayes_bin_frames,
     default_window_nm,
     walk_bin_frames,
+    walk_confirmed,
 )
 from smlm_drift.estimators.smss.bayes_steps import (
     EDGE_MASS,
@@ -362,8 +363,11 @@ def estimate_drift_smss_bayes(
         bins in which the drift moves a fraction of a grid pixel, from the links and the RCC segments (fast
         random-walk drift: single frames, slow drift: long bins), at least 5 localizations per bin.  When the
         final smoothing finds the drift to walk faster than those bins follow, the estimate is run again with
-        the shorter bins it asks for (:func:`~smlm_drift.estimators.smss.bayes_defaults.walk_bin_frames`;
-        ``parameters["first_pass_bin_frames"]`` the first pass's, None with one pass).
+        the shorter bins it asks for (:func:`~smlm_drift.estimators.smss.bayes_defaults.walk_bin_frames`),
+        kept when its own smoothing confirms the walk
+        (:func:`~smlm_drift.estimators.smss.bayes_defaults.walk_confirmed`):
+        ``parameters["first_pass_bin_frames"]`` the first pass's bins where the second was kept,
+        ``parameters["rejected_bin_frames"]`` the second pass's where it was not (None: no second pass).
     grid_pixel_nm : float, optional
         Pixel of the density grid and of the states (default 0.67 × the localization precision).
     smooth_sigma_nm : float, optional
@@ -475,16 +479,19 @@ def estimate_drift_smss_bayes(
               "exclude_events": exclude_events, "use_links": use_links, "density": density, "tol_nm": tol_nm,
               "max_iter": max_iter, "axes": axes, "given_prior": given_prior, "links": links, "progress": progress}
     run = _smoother_pass(locs, bin_frames=bin_frames, pre_3d=None, **common)
-    first_bins = None
+    first_bins = rejected_bins = None
     if bin_frames is None:
         shorter = walk_bin_frames(run.parameters, grid_nm=run.problem.grid.pixel_nm,
                                   min_bin_frames=run.min_bin_frames)
         if shorter is not None:  # the drift walks within the first pass's bins: again with the bins it asks for
-            first_bins = run.parameters["bin_frames"]
             common["links"] = run.problem.links
-            run = _smoother_pass(locs, bin_frames=shorter, pre_3d=run.pre_3d, phase=" (shorter bins)", **common)
+            second = _smoother_pass(locs, bin_frames=shorter, pre_3d=run.pre_3d, phase=" (shorter bins)", **common)
+            if walk_confirmed(run.parameters, second.parameters):
+                first_bins, run = run.parameters["bin_frames"], second
+            else:  # the walk was the bin-to-bin change of a smooth drift: it shrinks with the bins
+                rejected_bins = shorter
     frames, drift, std, parameters, problem = run.frames, run.drift, run.std, run.parameters, run.problem
-    parameters["first_pass_bin_frames"] = first_bins
+    parameters.update({"first_pass_bin_frames": first_bins, "rejected_bin_frames": rejected_bins})
     if "z" in axes:
         report(progress, int(max_iter), int(max_iter), f"{METHOD}: z drift")
         z = z_drift_after_lateral(locs, lateral_nm=drift, frames=frames, events=problem.events, links=problem.links,

@@ -23,7 +23,8 @@ from smlm_drift.estimators.common.linking import (
 from smlm_drift.estimators.common.motion import drift_is_smooth, segment_motion
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["blinking_events", "consecutive_links", "default_bayes_bin_frames", "default_window_nm", "walk_bin_frames"]
+__all__ = ["blinking_events", "consecutive_links", "default_bayes_bin_frames", "default_window_nm", "walk_bin_frames",
+           "walk_confirmed", "walk_step_variance_nm2"]
 
 #: Localizations per bin at least (the prior links bins, so bins can be short and fast drift is followed).
 #: Not 10: the thesis preset has 10 per frame on average, and a realisation with 9.99 got bins of 2 frames,
@@ -34,8 +35,17 @@ BIN_MOVE_FRACTION = 0.3
 #: ... for drift that is smooth on the bin scale (moves linearly within a segment of the pre-estimate).
 HALF_STEP_FRACTION = 0.5
 #: A second pass with shorter bins (:func:`walk_bin_frames`) when the bins its random walk asks for are at most
-#: this fraction of the first pass's.
+#: this fraction of the first pass's ...
 REBIN_FRACTION = 0.5
+#: ... and at least this many frames (the final smoothing, which the second pass is judged by, needs bins of
+#: several frames).
+MIN_REBIN_FRAMES = 2
+#: The second pass is kept when its own smoothing finds a walk at least this fraction of the first pass's
+#: (:func:`walk_confirmed`).  A walk's step variance per frame does not shrink with shorter bins (the sweep's
+#: random-walk sets: 1.4-1.5x the first pass's, whose long bins average part of it away); the bin-to-bin
+#: changes of a smooth drift read as a walk do (a sparse smooth-drift filament set, 6 localizations per frame:
+#: 12.9 nm^2 per frame at 16-frame bins, 5.5 at 2-frame bins).
+WALK_CONFIRM_RATIO = 0.75
 #: The first window spans this many expected errors of the pre-estimate (:func:`default_window_nm`) ...
 PRE_WINDOW_STDS = 4.0
 #: ... and at least this many grid steps (a window that proves too small is widened).
@@ -87,6 +97,18 @@ def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin
     return int(np.clip(np.ceil(wanted), min_bin_frames, max(span // 50, min_bin_frames)))
 
 
+def walk_step_variance_nm2(parameters: dict) -> float | None:
+    """The random walk per frame (nm^2, the faster axis) that smss-bayes's final smoothing found on bins of
+    ``B = parameters["bin_frames"]`` frames with step ``s`` per bin, ``3 B s^2 / (2 B^2 + 1)`` (the means of
+    consecutive bins of a walk of ``q`` per frame differ by ``q (2 B^2 + 1) / (3 B)`` in variance); None
+    where no axis was smoothed as a random walk."""
+    orders, steps = parameters.get("smoothing_prior_order"), parameters.get("smoothing_step_std_nm")
+    if not orders or not steps or 1 not in orders:
+        return None
+    b = float(parameters["bin_frames"])
+    return max(3 * b * s ** 2 / (2 * b * b + 1) for order, s in zip(orders, steps, strict=True) if order == 1)
+
+
 def walk_bin_frames(parameters: dict, *, grid_nm: float, min_bin_frames: int) -> int | None:
     """Bins for a second pass when the first pass's final smoothing found the drift to walk faster than its
     bins allow (None: the bins stand).
@@ -95,21 +117,27 @@ def walk_bin_frames(parameters: dict, *, grid_nm: float, min_bin_frames: int) ->
     segments (:func:`default_bayes_bin_frames`).  On revisited sites the links resolve almost no step, and a
     random walk's segments move by ``sqrt(q Delta)`` only, so its bins come out too long: the drift wanders
     within a bin, and the bin's one state averages it away.  The final smoothing
-    (:mod:`~smlm_drift.estimators.smss.lateral_smoothing`) then picks the random walk with step ``s`` per bin
-    of ``B`` frames: the means of consecutive bins of a walk differ by ``2 q B / 3`` in variance, so
-    ``q = 1.5 s^2 / B`` (the faster axis), and the bins it wants are ``(BIN_MOVE_FRACTION grid)^2 / q``
-    frames (at least `min_bin_frames`).  They replace ``B`` when at most ``REBIN_FRACTION`` of it.
+    (:mod:`~smlm_drift.estimators.smss.lateral_smoothing`) then picks the random walk
+    (:func:`walk_step_variance_nm2`), and the bins it wants are ``(BIN_MOVE_FRACTION grid)^2 / q`` frames (at
+    least `min_bin_frames` and ``MIN_REBIN_FRAMES``).  They replace the first pass's ``B`` when at most
+    ``REBIN_FRACTION`` of it, and only if the second pass confirms the walk (:func:`walk_confirmed`).
 
-    Measured on the random-walk sets of benchmarks/robustness.py (20-23; no smooth-drift set changes): bins
-    of 5 / 25 / 9 / 14 frames; the three that change get 3 / 4 / 2 frames.
+    Measured on the random-walk sets of benchmarks/robustness.py (20-23; no smooth-drift set there changes):
+    bins of 5 / 25 / 9 / 14 frames; the three that change get 3 / 4 / 2 frames.
     """
-    orders, steps = parameters.get("smoothing_prior_order"), parameters.get("smoothing_step_std_nm")
-    bins = int(parameters["bin_frames"])
-    if not orders or not steps or 1 not in orders:
+    q = walk_step_variance_nm2(parameters)
+    if q is None:
         return None
-    q = max(1.5 * s ** 2 / bins for order, s in zip(orders, steps, strict=True) if order == 1)
-    wanted = max(int(np.ceil((BIN_MOVE_FRACTION * grid_nm) ** 2 / max(q, 1e-9))), int(min_bin_frames), 1)
-    return wanted if wanted <= REBIN_FRACTION * bins else None
+    wanted = max(int(np.ceil((BIN_MOVE_FRACTION * grid_nm) ** 2 / max(q, 1e-9))), int(min_bin_frames),
+                 MIN_REBIN_FRAMES)
+    return wanted if wanted <= REBIN_FRACTION * int(parameters["bin_frames"]) else None
+
+
+def walk_confirmed(first: dict, second: dict) -> bool:
+    """Whether the second pass's smoothing (`second`, its result parameters) finds the walk the first pass's
+    (`first`) did: a random walk per frame at least ``WALK_CONFIRM_RATIO`` of the first's."""
+    q_first, q_second = walk_step_variance_nm2(first), walk_step_variance_nm2(second)
+    return q_first is not None and q_second is not None and q_second >= WALK_CONFIRM_RATIO * q_first
 
 
 def default_window_nm(pre: DriftResult | None, *, sigma_nm: float, grid_nm: float, step_variance_nm2: float) -> float:
