@@ -52,8 +52,9 @@ def small_table() -> LocalizationTable:
 
 @pytest.fixture(scope="session")
 def dense_clusters_walk():
-    """Configuration 21 of benchmarks/robustness.py: a 1.28 nm-per-frame random walk on dense nanoclusters (10
-    sites within 26 nm, closer than 3 sigma), 29,000 localizations, whose links resolve almost no step."""
+    """Configuration 21 of benchmarks/robustness.py with its parameters rounded (so not the same realisation): a
+    1.28 nm-per-frame random walk on dense nanoclusters (10 sites within 26 nm, closer than 3 sigma), 29,000
+    localizations, whose links resolve almost no step."""
     from smlm_drift.simulate import simulate
 
     return simulate(structure="clusters", n_clusters=109, sites_per_cluster=10, cluster_radius_nm=25.6,

@@ -120,7 +120,9 @@ def test_too_few_localizations_per_bin_are_warned_about():
         warnings.simplefilter("always")
         estimate_drift_smss_bayes(sim.locs, max_iter=1)
     # (the posterior also presses against its window: that warning is expected too)
-    assert any("per bin; the smoother wants 5): the drift trace follows noise" in str(w.message) for w in caught)
+    sparse = [w for w in caught if "per bin; the smoother wants 5): the drift trace follows noise" in str(w.message)]
+    assert len(sparse) == 1
+    assert sparse[0].filename == __file__  # it points at the caller's line
 
 
 #: A random walk on dense nanoclusters (robustness sweep configuration 21): the rms of error / std after the
@@ -169,3 +171,10 @@ def test_a_smooth_drift_read_as_a_walk_keeps_its_first_bins():
     assert result.parameters["rejected_bin_frames"] is not None
     assert result.parameters["bin_frames"] > result.parameters["rejected_bin_frames"]
     assert drift_rmse_nm(result, sim.truth.drift) < TOL_SPARSE_SMOOTH_NM
+    # a prior given per bin (here the one learned) means another drift at other bins: no second pass at all
+    learned = list(zip(result.parameters["smoothing_step_std_nm"], result.parameters["smoothing_prior_order"]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        given = estimate_drift(sim.locs, method="smss-bayes", lateral_prior=learned)
+    assert given.parameters["rejected_bin_frames"] is None and given.parameters["first_pass_bin_frames"] is None
+    assert given.parameters["bin_frames"] == result.parameters["bin_frames"]

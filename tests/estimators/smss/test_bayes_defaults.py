@@ -71,18 +71,18 @@ def test_blinking_event_members_are_the_stably_sorted_rows():
 
 
 def test_a_walk_found_by_the_smoothing_asks_for_shorter_bins():
-    from smlm_drift.estimators.smss.bayes_defaults import BIN_MOVE_FRACTION, walk_bin_frames
+    from smlm_drift.estimators.smss.bayes_defaults import walk_bin_frames
 
     q, bins, grid = 1.5, 25, 6.0
     step = np.sqrt(q * (2 * bins ** 2 + 1) / (3 * bins))  # the step per bin of the means of a walk of q per frame
-    wanted = int(np.ceil((BIN_MOVE_FRACTION * grid) ** 2 * (2 * bins ** 2 + 1) / (3 * bins) / step ** 2))
     walked = {"bin_frames": bins, "smoothing_prior_order": [2, 1], "smoothing_step_std_nm": [0.1, step]}
-    # 1.5 q-per-frame estimate of the large-B formula: within a frame of the exact one
-    assert abs(walk_bin_frames(walked, grid_nm=grid, min_bin_frames=1) - wanted) <= 1
-    assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=1) <= 3
+    # (0.3 x 6 nm)^2 / 1.5 nm^2 = 2.16 frames: 3
+    assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=1) == 3
     # never below the bins the data allow (nor 2 frames), and nothing when those are not shorter by half
     assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=8) == 8
     assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=13) is None
+    fast = {**walked, "smoothing_step_std_nm": [0.1, 10 * step]}  # 100 x the walk: 0.02 frames asked for
+    assert walk_bin_frames(fast, grid_nm=grid, min_bin_frames=1) == 2
     # smooth drift on both axes, or no smoothing: the bins stand
     assert walk_bin_frames({**walked, "smoothing_prior_order": [2, 2]}, grid_nm=grid, min_bin_frames=1) is None
     assert walk_bin_frames({"bin_frames": bins, "smoothing_prior_order": None, "smoothing_step_std_nm": None},
@@ -90,14 +90,18 @@ def test_a_walk_found_by_the_smoothing_asks_for_shorter_bins():
 
 
 def test_a_walk_is_confirmed_when_it_does_not_shrink_with_the_bins():
-    from smlm_drift.estimators.smss.bayes_defaults import WALK_CONFIRM_RATIO, walk_confirmed, walk_step_variance_nm2
+    from smlm_drift.estimators.smss.bayes_defaults import (
+        WALK_CONFIRM_RATIO,
+        smoothing_walk_variance_nm2,
+        walk_confirmed,
+    )
 
     def smoothed(bins, q, orders=(1, 1)):  # the parameters of a smoothing that found a walk of q per frame
         step = np.sqrt(q * (2 * bins ** 2 + 1) / (3 * bins))
         return {"bin_frames": bins, "smoothing_prior_order": list(orders), "smoothing_step_std_nm": [step, step]}
 
-    assert walk_step_variance_nm2(smoothed(16, 2.0)) == pytest.approx(2.0)
-    assert walk_step_variance_nm2(smoothed(16, 2.0, orders=(2, 2))) is None
+    assert smoothing_walk_variance_nm2(smoothed(16, 2.0)) == pytest.approx(2.0)
+    assert smoothing_walk_variance_nm2(smoothed(16, 2.0, orders=(2, 2))) is None
     assert walk_confirmed(smoothed(16, 2.0), smoothed(3, 2.0))
     assert walk_confirmed(smoothed(16, 2.0), smoothed(3, 1.01 * WALK_CONFIRM_RATIO * 2.0))
     assert not walk_confirmed(smoothed(16, 2.0), smoothed(3, 0.99 * WALK_CONFIRM_RATIO * 2.0))

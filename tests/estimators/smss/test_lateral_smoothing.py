@@ -110,28 +110,33 @@ WALKS = 4000
 TOL_VARIANCE_FRACTION = 0.06
 
 
-@pytest.mark.parametrize("bins", [2, 5])
+@pytest.mark.parametrize("bins", [2, 4, 5])
 def test_within_bin_variance_is_what_the_trace_of_bin_means_misses_on_a_walk(bins):
     from smlm_drift.estimators.smss.lateral_smoothing import LateralSmoothing, within_bin_variance_nm2
 
+    from smlm_drift.estimators.common.interpolate import segments_to_frames
+
     rng = np.random.default_rng(3)
-    q, n_bins = 1.7, 8
-    frames = np.arange(bins * n_bins)
+    q, n_bins, first = 1.7, 8, 7
+    frames = first + np.arange(bins * n_bins)
     walks = np.cumsum(rng.normal(0, np.sqrt(q), (WALKS, len(frames))), axis=1)
     means = walks.reshape(WALKS, n_bins, bins).mean(axis=2)
     centres = frames.reshape(n_bins, bins).mean(axis=1)
-    # the trace: linear between the bins' exact means at their centres, held beyond the outer centres
-    trace = np.stack([np.interp(frames, centres, m) for m in means])
+    # the trace as smss-bayes makes it: linear between the bins' exact means at their centres, and beyond
+    trace = segments_to_frames(centres, means.T, frames, kind="linear").T
     measured = np.mean((walks - trace) ** 2, axis=0)
+    inner = (frames >= centres[0]) & (frames <= centres[-1])
     # the smoothing's step variance per bin, as it would learn it from the bins' means
     step_variance = float(np.mean(np.diff(means, axis=1) ** 2))
     assert step_variance == pytest.approx(q * (2 * bins ** 2 + 1) / (3 * bins), rel=TOL_VARIANCE_FRACTION)
     walked = LateralSmoothing(drift_nm=np.zeros((n_bins, 2)), std_nm=np.zeros((n_bins, 2)),
                               priors=("random walk", "smooth"), orders_and_variances=((1, step_variance), (2, 0.1)),
                               jump_bins=())
-    predicted = within_bin_variance_nm2(walked, frames, first_frame=0, bin_frames=bins, n_bins=n_bins)
-    np.testing.assert_allclose(predicted[:, 0], measured, rtol=TOL_VARIANCE_FRACTION)
+    predicted = within_bin_variance_nm2(walked, frames, first_frame=first, bin_frames=bins, n_bins=n_bins)
+    np.testing.assert_allclose(predicted[inner, 0], measured[inner], rtol=TOL_VARIANCE_FRACTION)
+    # beyond the outer centres, where the trace continues linearly, it over-states (never under-states) it
+    assert np.all(predicted[~inner, 0] >= (1 - TOL_VARIANCE_FRACTION) * measured[~inner])
     # an axis smoothed as smooth drift (linear within a bin) and a trace without smoothing miss nothing
     np.testing.assert_array_equal(predicted[:, 1], 0.0)
-    np.testing.assert_array_equal(within_bin_variance_nm2(None, frames, first_frame=0, bin_frames=bins,
+    np.testing.assert_array_equal(within_bin_variance_nm2(None, frames, first_frame=first, bin_frames=bins,
                                                           n_bins=n_bins), 0.0)

@@ -39,6 +39,9 @@ _SEGMENT_METHODS = ("dcc", "mcc", "rcc")
 SEGMENT_WALK_EVIDENCE = 2.0
 #: ... and has at least this many segments with a drift.
 MIN_WALK_SEGMENTS = 8
+#: The segment methods whose own trace is tested for a walk: measured on rcc only (dcc's trace is a sum of
+#: consecutive shifts, whose own error walks and which the halves already see).
+_WALK_SEGMENT_METHODS = ("rcc",)
 #: Drift step (nm per frame) assumed in the link radius of the report's link measurements.
 LINK_STEP_NM = 5.0
 
@@ -121,10 +124,13 @@ def segment_walk_variance_nm2(result: DriftResult) -> float:
     velocity beats the integrated random walk by ``SEGMENT_WALK_EVIDENCE`` over the lateral axes, its
     step variance ``s^2`` per segment of ``L`` frames (mean over the axes) is a walk of
     ``q = 3 L s^2 / (2 L^2 + 1)`` per frame (consecutive segment means of a walk differ by
-    ``q (2 L^2 + 1) / (3 L)`` in variance).  Measured on the four random walks there: 0.65 / 0.93 / 1.66 /
-    3.86 nm^2 against 1.64 / 0.89 / 0.96 / 2.63 true."""
+    ``q (2 L^2 + 1) / (3 L)`` in variance).  Measured on the sweep's random walks, sets 20 / 21 / 22 / 23:
+    1.66 / 0.65 / 0.93 / 3.86 nm^2 against 0.96 / 1.64 / 0.89 / 2.63 true.  Tested on rcc's trace only
+    (``_WALK_SEGMENT_METHODS``); 0 for the other methods."""
     from smlm_drift.estimators.common.local_trend import local_trend_fits
 
+    if result.method not in _WALK_SEGMENT_METHODS:
+        return 0.0
     diagnostics = result.diagnostics
     drift = getattr(diagnostics, "segment_drift_nm", None)
     segment = result.parameters.get("segment_frames")
@@ -403,7 +409,10 @@ def attach_quality(
             walk = (walk_step_variance_nm2(locs, step_variance_nm2=q)
                     if result.method in (*_SEGMENT_METHODS, "plss-tracks") else None)  # the others: not used
             unresolved = unresolved_drift_nm(locs, result, step_variance_nm2=q, walk_variance_nm2=walk)
-            rmse = float(np.hypot(split.rmse_estimate_nm, unresolved))
+            # smss-bayes's walk within its bins: shared by the halves, in its std already (not added there)
+            within = float(result.parameters.get("within_bin_rms_nm") or 0.0) if result.method == "smss-bayes" \
+                else 0.0
+            rmse = float(np.sqrt(split.rmse_estimate_nm ** 2 + unresolved ** 2 + within ** 2))
             stiff = stiff_prior_warning(result, step_variance_nm2=q)
             lower_bound = stiff is not None
             if stiff is not None:

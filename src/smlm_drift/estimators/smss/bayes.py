@@ -179,19 +179,19 @@ def _without_stage_bumps(locs: LocalizationTable, progress: Progress = None, *, 
 
 def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_nm, window_half_width_nm,
             step_std_nm, exclude_events, use_links, density, tol_nm, max_iter, estimate_z: bool, progress: Progress,
-            links: np.ndarray | None = None, pre_3d: DriftResult | None = None,
+            links: np.ndarray | None = None, pre_3d: DriftResult | None = None, phase_suffix: str = "",
             ) -> tuple[SmootherProblem, SmootherState, dict, DriftResult | None, int]:
     """Pre-estimate (`pre_3d` when already made), data-derived defaults, validation, grid, bins, events and
     links (`links`: the consecutive-frame links of `locs` when already made): the problem, the first state,
     the options as resolved, the pre-estimate (with z when `estimate_z`) and the fewest frames per bin the
-    data allow (``BAYES_LOCS_PER_BIN``)."""
+    data allow (``BAYES_LOCS_PER_BIN``); `phase_suffix` is added to the progress phase."""
     if pre_3d is None:
         # lateral only: z starts from the z smoother's own coarse pass, cheaper than RCC's z profiles (storm-3d:
         # 1.7 s instead of 3.8-6.4 s + 0.7 s, the same z to 0.01 nm), and the lateral result stays the 2D one
         pre_3d = first_pass(locs, caller=METHOD, estimate_z=False, max_pair_separation_segments=PRE_PAIR_SEPARATION,
                             progress=progress)
     pre = lateral_view(pre_3d)
-    phase = f"{METHOD}: links, bins and blinking events"
+    phase = f"{METHOD}: links, bins and blinking events{phase_suffix}"
     report(progress, 0, SET_UP_STEPS, phase)
     d = smss_defaults(locs, locs_per_bin=BAYES_LOCS_PER_BIN, pre=pre)
     grid_nm = d.grid_pixel_nm if grid_pixel_nm is None else float(grid_pixel_nm)
@@ -228,7 +228,7 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
         warnings.warn(f"only {len(locs)} localizations in {bins.n} bins of {bin_frames} frames "
                       f"({len(locs) / bins.n:.1f} per bin; the smoother wants {BAYES_LOCS_PER_BIN}): the drift trace "
                       "follows noise; pass a larger bin_frames, or use data with more localizations per frame",
-                      stacklevel=6)
+                      stacklevel=5)
     d0 = pre.at(bins.centres) if pre is not None else np.zeros((bins.n, 2))
     grid = make_grid(xy, pixel_nm=grid_nm, pad_nm=float(np.max(np.abs(d0))) + 3 * window_half_width_nm + 3 * smooth_nm)
     problem = SmootherProblem(xy_nm=xy, frame=locs.frame, first_frame=locs.first_frame, grid=grid,
@@ -250,7 +250,16 @@ def _set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_
     return problem, state, options, pre_3d, d.bin_frames
 
 
-@dataclass
+def _recorded(call):
+    """``call()`` and the warnings it raised (recorded, not shown: the caller passes on those of the pass it
+    keeps)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        value = call()
+    return value, list(caught)
+
+
+@dataclass(frozen=True, eq=False)
 class _Pass:
     """One smoother pass over fixed bins (:func:`_smoother_pass`): the lateral trace per frame and what the
     caller needs of its set-up."""
@@ -275,7 +284,7 @@ def _smoother_pass(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth
         locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
         window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,
         use_links=use_links, density=density, tol_nm=tol_nm, max_iter=max_iter, estimate_z="z" in axes,
-        progress=progress, links=links, pre_3d=pre_3d)
+        progress=progress, links=links, pre_3d=pre_3d, phase_suffix=phase)
     drift_bins = state.d0_nm.copy()
     history: list[float] = []
     used: list[str] = []
@@ -319,8 +328,11 @@ def _smoother_pass(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth
     centres = problem.bins.centres
     drift = segments_to_frames(centres, drift_bins, frames, kind="linear")
     std = np.clip(segments_to_frames(centres, std_bins, frames, kind="linear"), std_bins.min(axis=0), None)
-    std = np.sqrt(std ** 2 + within_bin_variance_nm2(smoothing, frames, first_frame=locs.first_frame,
-                                                     bin_frames=parameters["bin_frames"], n_bins=len(centres)))
+    within = within_bin_variance_nm2(smoothing, frames, first_frame=locs.first_frame,
+                                     bin_frames=parameters["bin_frames"], n_bins=len(centres))
+    std = np.sqrt(std ** 2 + within)
+    # the split halves share it (they smooth the same drift): the quality report adds it to their error
+    parameters["within_bin_rms_nm"] = float(np.sqrt(np.mean(within)))
     grid_nm = problem.grid.pixel_nm
     parameters["coarse_iterations"] = coarse_iterations
     parameters.update({"window_half_width_nm": window_used * grid_nm,
@@ -367,7 +379,9 @@ def estimate_drift_smss_bayes(
         kept when its own smoothing confirms the walk
         (:func:`~smlm_drift.estimators.smss.bayes_defaults.walk_confirmed`):
         ``parameters["first_pass_bin_frames"]`` the first pass's bins where the second was kept,
-        ``parameters["rejected_bin_frames"]`` the second pass's where it was not (None: no second pass).
+        ``parameters["rejected_bin_frames"]`` the second pass's where it was not (None: no second pass;
+        never with `bin_frames`, `step_std_nm` or `lateral_prior` given, all of them per bin).  The warnings
+        are those of the pass kept.
     grid_pixel_nm : float, optional
         Pixel of the density grid and of the states (default 0.67 × the localization precision).
     smooth_sigma_nm : float, optional
@@ -425,7 +439,8 @@ def estimate_drift_smss_bayes(
     DriftResult
         Posterior centre of every frame (linear between bin centres), ``d(first) = 0``, and the posterior
         standard deviation (on an axis smoothed as a random walk with the walk about the trace of bin means
-        added: :func:`~smlm_drift.estimators.smss.lateral_smoothing.within_bin_variance_nm2`).  Diagnostics (:class:`~smlm_drift.estimators.smss.SmssDiagnostics`):
+        added: :func:`~smlm_drift.estimators.smss.lateral_smoothing.within_bin_variance_nm2`; its RMS in
+        ``parameters["within_bin_rms_nm"]``).  Diagnostics (:class:`~smlm_drift.estimators.smss.SmssDiagnostics`):
         per-iteration drift change, the posterior and log-likelihood surface of every bin, the density
         used per iteration and its final log, the window widenings (all of these without the stage bumps);
         the parameters hold the learned step and its source, and ``stage_bumps``: the stage bumps found,
@@ -478,18 +493,22 @@ def estimate_drift_smss_bayes(
               "window_half_width_nm": window_half_width_nm, "step_std_nm": step_std_nm,
               "exclude_events": exclude_events, "use_links": use_links, "density": density, "tol_nm": tol_nm,
               "max_iter": max_iter, "axes": axes, "given_prior": given_prior, "links": links, "progress": progress}
-    run = _smoother_pass(locs, bin_frames=bin_frames, pre_3d=None, **common)
+    run, caught = _recorded(lambda: _smoother_pass(locs, bin_frames=bin_frames, pre_3d=None, **common))
     first_bins = rejected_bins = None
-    if bin_frames is None:
+    # a given prior or step is per bin: at other bins it would mean another drift, so the bins stand
+    if bin_frames is None and lateral_prior is None and step_std_nm is None:
         shorter = walk_bin_frames(run.parameters, grid_nm=run.problem.grid.pixel_nm,
                                   min_bin_frames=run.min_bin_frames)
         if shorter is not None:  # the drift walks within the first pass's bins: again with the bins it asks for
             common["links"] = run.problem.links
-            second = _smoother_pass(locs, bin_frames=shorter, pre_3d=run.pre_3d, phase=" (shorter bins)", **common)
+            second, second_caught = _recorded(lambda: _smoother_pass(
+                locs, bin_frames=shorter, pre_3d=run.pre_3d, phase=" (shorter bins)", **common))
             if walk_confirmed(run.parameters, second.parameters):
-                first_bins, run = run.parameters["bin_frames"], second
+                first_bins, run, caught = run.parameters["bin_frames"], second, second_caught
             else:  # the walk was the bin-to-bin change of a smooth drift: it shrinks with the bins
                 rejected_bins = shorter
+    for message in caught:  # the kept pass's warnings, once, at the caller
+        warnings.warn(message.message, message.category, stacklevel=3)
     frames, drift, std, parameters, problem = run.frames, run.drift, run.std, run.parameters, run.problem
     parameters.update({"first_pass_bin_frames": first_bins, "rejected_bin_frames": rejected_bins})
     if "z" in axes:

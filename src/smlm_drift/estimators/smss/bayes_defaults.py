@@ -24,7 +24,7 @@ from smlm_drift.estimators.common.motion import drift_is_smooth, segment_motion
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["blinking_events", "consecutive_links", "default_bayes_bin_frames", "default_window_nm", "walk_bin_frames",
-           "walk_confirmed", "walk_step_variance_nm2"]
+           "walk_confirmed", "smoothing_walk_variance_nm2"]
 
 #: Localizations per bin at least (the prior links bins, so bins can be short and fast drift is followed).
 #: Not 10: the thesis preset has 10 per frame on average, and a realisation with 9.99 got bins of 2 frames,
@@ -97,7 +97,7 @@ def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin
     return int(np.clip(np.ceil(wanted), min_bin_frames, max(span // 50, min_bin_frames)))
 
 
-def walk_step_variance_nm2(parameters: dict) -> float | None:
+def smoothing_walk_variance_nm2(parameters: dict) -> float | None:
     """The random walk per frame (nm^2, the faster axis) that smss-bayes's final smoothing found on bins of
     ``B = parameters["bin_frames"]`` frames with step ``s`` per bin, ``3 B s^2 / (2 B^2 + 1)`` (the means of
     consecutive bins of a walk of ``q`` per frame differ by ``q (2 B^2 + 1) / (3 B)`` in variance); None
@@ -118,14 +118,14 @@ def walk_bin_frames(parameters: dict, *, grid_nm: float, min_bin_frames: int) ->
     random walk's segments move by ``sqrt(q Delta)`` only, so its bins come out too long: the drift wanders
     within a bin, and the bin's one state averages it away.  The final smoothing
     (:mod:`~smlm_drift.estimators.smss.lateral_smoothing`) then picks the random walk
-    (:func:`walk_step_variance_nm2`), and the bins it wants are ``(BIN_MOVE_FRACTION grid)^2 / q`` frames (at
+    (:func:`smoothing_walk_variance_nm2`), and the bins it wants are ``(BIN_MOVE_FRACTION grid)^2 / q`` frames (at
     least `min_bin_frames` and ``MIN_REBIN_FRAMES``).  They replace the first pass's ``B`` when at most
     ``REBIN_FRACTION`` of it, and only if the second pass confirms the walk (:func:`walk_confirmed`).
 
     Measured on the random-walk sets of benchmarks/robustness.py (20-23; no smooth-drift set there changes):
     bins of 5 / 25 / 9 / 14 frames; the three that change get 3 / 4 / 2 frames.
     """
-    q = walk_step_variance_nm2(parameters)
+    q = smoothing_walk_variance_nm2(parameters)
     if q is None:
         return None
     wanted = max(int(np.ceil((BIN_MOVE_FRACTION * grid_nm) ** 2 / max(q, 1e-9))), int(min_bin_frames),
@@ -136,7 +136,7 @@ def walk_bin_frames(parameters: dict, *, grid_nm: float, min_bin_frames: int) ->
 def walk_confirmed(first: dict, second: dict) -> bool:
     """Whether the second pass's smoothing (`second`, its result parameters) finds the walk the first pass's
     (`first`) did: a random walk per frame at least ``WALK_CONFIRM_RATIO`` of the first's."""
-    q_first, q_second = walk_step_variance_nm2(first), walk_step_variance_nm2(second)
+    q_first, q_second = smoothing_walk_variance_nm2(first), smoothing_walk_variance_nm2(second)
     return q_first is not None and q_second is not None and q_second >= WALK_CONFIRM_RATIO * q_first
 
 

@@ -155,7 +155,7 @@ def _walk_profiles(bin_frames: int) -> tuple[np.ndarray, np.ndarray]:
     """Variance, per unit step variance of a random walk, of the walk minus a trace of bin means at
     position ``j`` of two consecutive bins of `bin_frames` frames: between the bins' centres the trace is
     linear between the two means (``pair[j]``, ``j < 2 B``), before the first or after the last centre it is
-    held at one bin's mean (``edge[j]``, ``j < B``).  Exact: the error is ``sum_i w_i D_i`` with weights
+    taken as held at one bin's mean (``edge[j]``, ``j < B``).  The error is ``sum_i w_i D_i`` with weights
     summing to 0, and a walk's ``sum_i w_i D_i`` has the variance ``sum_n W_n^2`` of the tail sums
     ``W_n = sum_{i >= n} w_i``."""
     b = int(bin_frames)
@@ -177,8 +177,11 @@ def within_bin_variance_nm2(smoothing: LateralSmoothing | None, frames: np.ndarr
 
     A bin's state is the mean drift over its `bin_frames` frames (bin ``k`` from ``first_frame + k B``),
     and the trace is linear between the bins' centres.  Where the smoothing chose a random walk for an axis,
-    the drift wanders about that trace (:func:`_walk_profiles`, exact for full bins: e.g. 5-frame bins,
-    ``0.4 q`` at a centre and ``0.78 q`` midway between two).  ``q`` per frame comes from the smoothing's step
+    the drift wanders about that trace (:func:`_walk_profiles`; e.g. 5-frame bins, ``0.4 q`` at a centre and
+    ``0.78 q`` midway between two).  Exact between the centres of whole bins centred at their middles (the
+    bins' centres are their localizations' mean frames, close to that); before the first and after the last
+    centre the trace continues linearly where this takes it as held, and a partial last bin is taken as
+    whole: both over-state the variance there (e.g. 1.2 against 1.1 q at the first frame of 5-frame bins).  ``q`` per frame comes from the smoothing's step
     variance ``s^2`` per bin: the means of consecutive bins of a walk differ by ``q (2 B^2 + 1) / (3 B)`` in
     variance.  The bins' posterior std does not hold this error, nor do the split halves, which share the
     drift; it is added to it.  Zero on axes smoothed as smooth drift (linear within a bin), with one-frame
