@@ -6,7 +6,7 @@ import pytest
 from smlm_drift import drift_rmse_nm
 from smlm_drift.estimators import estimate_drift
 from smlm_drift.estimators.common.grid import Grid
-from smlm_drift.estimators.smss.bayes import COARSE_ITERATIONS
+from smlm_drift.estimators.smss.bayes_pass import COARSE_ITERATIONS
 from smlm_drift.estimators.smss.bayes_steps import SmootherState, kernels_on_finer_grid, state_on_grid
 from smlm_drift.estimators.smss.oriented_density import ORIENTATIONS, oriented_kernels
 from smlm_drift.simulate import simulate

@@ -89,7 +89,7 @@ MIN_GAIN = 1.15
 
 
 def test_smss_bayes_smooths_its_bins_on_a_smooth_drift(monkeypatch):
-    import smlm_drift.estimators.smss.bayes as bayes
+    import smlm_drift.estimators.smss.bayes_pass as bayes_pass
 
     sim = simulate(structure="clusters", n_clusters=100, sites_per_cluster=10, cluster_radius_nm=40.0,
                    field_nm=8000.0, n_frames=2000, locs_per_frame=15, on_time_frames=4.0, sigma_nm=8.0,
@@ -97,7 +97,7 @@ def test_smss_bayes_smooths_its_bins_on_a_smooth_drift(monkeypatch):
     smoothed = estimate_drift(sim.locs, method="smss-bayes")
     assert smoothed.parameters["bin_frames"] > 1
     assert smoothed.parameters["lateral_smoothing"] == ["smooth", "smooth"]
-    monkeypatch.setattr(bayes, "SMOOTH_LATERAL", False)
+    monkeypatch.setattr(bayes_pass, "SMOOTH_LATERAL", False)
     grid = estimate_drift(sim.locs, method="smss-bayes")
     assert grid.parameters["lateral_smoothing"] == "random walk (grid)"
     error, grid_error = drift_rmse_nm(smoothed, sim.truth.drift), drift_rmse_nm(grid, sim.truth.drift)
