@@ -9,12 +9,8 @@ import numpy as np
 import pytest
 
 from smlm_drift import DriftResult, drift_rmse_nm, estimate_drift
-from smlm_drift.estimators.quality.report import (
-    link_step_variance_nm2,
-    segment_walk_variance_nm2,
-    stiff_prior_warning,
-    z_error_estimate_nm,
-)
+from smlm_drift.estimators.quality.report import stiff_prior_warning, z_error_estimate_nm
+from smlm_drift.estimators.quality.shared_error import link_step_variance_nm2, segment_walk_variance_nm2
 from smlm_drift.metrics import drift_errors_nm
 from smlm_drift.simulate import simulate_preset
 

@@ -20,9 +20,6 @@ from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.quality.shared_error import (
     SEGMENT_METHODS,
     link_step_variance_nm2,
-    segment_jump_error_nm,
-    segment_walk_variance_nm2,
-    short_group_fraction,
     unresolved_drift_nm,
     walk_step_variance_nm2,
 )
@@ -31,9 +28,7 @@ from smlm_drift.estimators.quality.sufficiency import check_result
 from smlm_drift.quality import DriftQuality
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["attach_quality", "frc_nm", "unresolved_drift_nm", "segment_jump_error_nm", "short_group_fraction",
-           "link_step_variance_nm2", "walk_step_variance_nm2", "segment_walk_variance_nm2", "stiff_prior_warning",
-           "FRC_PIXEL_NM"]
+__all__ = ["attach_quality", "frc_nm", "stiff_prior_warning", "z_error_estimate_nm", "FRC_PIXEL_NM"]
 
 #: Render pixel of the FRC (nm): well below the resolution of SMLM data.
 FRC_PIXEL_NM = 5.0
