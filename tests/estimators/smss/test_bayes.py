@@ -126,11 +126,11 @@ def test_too_few_localizations_per_bin_are_warned_about():
 
 
 #: A random walk on dense nanoclusters (robustness sweep configuration 21): the rms of error / std after the
-#: mean-offset removal lies in this range (measured 1.27; 3.6 before the second pass and the within-bin
+#: mean-offset removal lies in this range (measured 1.12; 3.6 before the second pass and the within-bin
 #: variance were added) ...
 CALIBRATION_RANGE = (0.7, 1.4)
 #: ... and the second pass's shorter bins are at least this fraction more accurate than the first pass's
-#: (measured 2.53 nm with 25-frame bins -> 2.15 nm with 2-frame bins on this set).
+#: (measured 2.53 nm with 25-frame bins -> 2.09 nm with 7-frame bins on this set).
 MIN_REBIN_GAIN = 0.1
 
 
@@ -159,17 +159,16 @@ TOL_SPARSE_SMOOTH_NM = 5.0
 
 def test_a_smooth_drift_read_as_a_walk_keeps_its_first_bins():
     # sparse filaments (6 localizations per frame), smooth drift: the 16-frame bins' x peaks read as a walk of
-    # 12.9 nm^2 per frame, which the 2-frame bins of a second pass cut to 5.5 (a smooth drift's bin-to-bin
-    # change, not a walk): the first pass stands (its 4.0 nm; the 1-frame bins asked for before this check:
-    # 11.5 nm)
+    # 12.9 nm^2 per frame, which asked for 1-frame bins (11.5 nm instead of the first pass's 4.0 nm).  Bins of
+    # 100 localizations (17 frames) are not shorter by half: the first pass stands.  (At 2-frame bins that walk
+    # would shrink to 5.5 nm^2, the bin-to-bin change of a smooth drift: walk_confirmed would refuse it too.)
     sim = simulate(n_frames=800, locs_per_frame=6, drift="smooth", drift_max_nm=120, n_filaments=6, field_nm=5000,
                    rng=31)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = estimate_drift(sim.locs, method="smss-bayes")
     assert result.parameters["first_pass_bin_frames"] is None
-    assert result.parameters["rejected_bin_frames"] is not None
-    assert result.parameters["bin_frames"] > result.parameters["rejected_bin_frames"]
+    assert 1 in result.parameters["smoothing_prior_order"]  # the walk the first pass read
     assert drift_rmse_nm(result, sim.truth.drift) < TOL_SPARSE_SMOOTH_NM
     # a prior given per bin (here the one learned) means another drift at other bins: no second pass at all
     learned = list(zip(result.parameters["smoothing_step_std_nm"], result.parameters["smoothing_prior_order"]))

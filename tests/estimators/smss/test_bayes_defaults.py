@@ -83,6 +83,11 @@ def test_a_walk_found_by_the_smoothing_asks_for_shorter_bins():
     assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=13) is None
     fast = {**walked, "smoothing_step_std_nm": [0.1, 10 * step]}  # 100 x the walk: 0.02 frames asked for
     assert walk_bin_frames(fast, grid_nm=grid, min_bin_frames=1) == 2
+    # bins holding 100 localizations at least: 10 per frame, 10 frames
+    assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=1, locs_per_frame=10.0) == 10
+    # first bins at the cap of 1/50 of the acquisition (25 of 1250 frames): set by it, no second pass
+    assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=1, span_frames=1250) is None
+    assert walk_bin_frames(walked, grid_nm=grid, min_bin_frames=1, span_frames=1300) == 3
     # smooth drift on both axes, or no smoothing: the bins stand
     assert walk_bin_frames({**walked, "smoothing_prior_order": [2, 2]}, grid_nm=grid, min_bin_frames=1) is None
     assert walk_bin_frames({"bin_frames": bins, "smoothing_prior_order": None, "smoothing_step_std_nm": None},

@@ -54,7 +54,7 @@ from smlm_drift.estimators.common.outliers import (
 )
 from smlm_drift.estimators.common.progress import Progress, report
 from smlm_drift.estimators.smss.bayes_defaults import consecutive_links, walk_bin_frames, walk_confirmed
-from smlm_drift.estimators.smss.bayes_pass import METHOD, recorded, smoother_pass
+from smlm_drift.estimators.smss.bayes_pass import METHOD, pre_estimate, recorded, smoother_pass
 from smlm_drift.estimators.smss.diagnostics import SmssDiagnostics
 from smlm_drift.estimators.smss.lateral_smoothing import checked_lateral_prior
 from smlm_drift.estimators.smss.z_axis import z_drift_after_lateral
@@ -254,16 +254,19 @@ def estimate_drift_smss_bayes(
               "window_half_width_nm": window_half_width_nm, "step_std_nm": step_std_nm,
               "exclude_events": exclude_events, "use_links": use_links, "density": density, "tol_nm": tol_nm,
               "max_iter": max_iter, "axes": axes, "given_prior": given_prior, "links": links, "progress": progress}
-    run, caught = recorded(lambda: smoother_pass(locs, bin_frames=bin_frames, pre_3d=None, **common))
+    pre_3d = pre_estimate(locs, progress=progress)  # shared by the passes: its warnings go out as they come
+    run, caught = recorded(lambda: smoother_pass(locs, bin_frames=bin_frames, pre_3d=pre_3d, **common))
     first_bins = rejected_bins = None
     # a given prior or step is per bin: at other bins it would mean another drift, so the bins stand
     if bin_frames is None and lateral_prior is None and step_std_nm is None:
         shorter = walk_bin_frames(run.parameters, grid_nm=run.problem.grid.pixel_nm,
-                                  min_bin_frames=run.min_bin_frames)
+                                  min_bin_frames=run.min_bin_frames,
+                                  locs_per_frame=len(locs) / (locs.last_frame - locs.first_frame + 1),
+                                  span_frames=locs.last_frame - locs.first_frame + 1)
         if shorter is not None:  # the drift walks within the first pass's bins: again with the bins it asks for
             common["links"] = run.problem.links
             second, second_caught = recorded(lambda: smoother_pass(
-                locs, bin_frames=shorter, pre_3d=run.pre_3d, phase=" (shorter bins)", **common))
+                locs, bin_frames=shorter, pre_3d=pre_3d, phase=" (shorter bins)", **common))
             if walk_confirmed(run.parameters, second.parameters):
                 first_bins, run, caught = run.parameters["bin_frames"], second, second_caught
             else:  # the walk was the bin-to-bin change of a smooth drift: it shrinks with the bins

@@ -38,8 +38,18 @@ HALF_STEP_FRACTION = 0.5
 #: this fraction of the first pass's ...
 REBIN_FRACTION = 0.5
 #: ... and at least this many frames (the final smoothing, which the second pass is judged by, needs bins of
-#: several frames).
+#: several frames) ...
 MIN_REBIN_FRAMES = 2
+#: ... holding this many localizations on average: in shorter bins the noise of each bin reads as a faster
+#: walk and confirms itself.  The sweep's random walks get 4-7-frame bins; the real 3D example of
+#: tests/estimators/test_real_3d.py (ThunderSTORM, 11 k localizations over 25 k frames) was sent from 500- to
+#: 12-frame bins of 5 localizations and its trace's range grew from 27-30 to 102-108 nm.
+MIN_REBIN_LOCS = 100
+#: The default bins are at most this fraction of the acquisition (:func:`default_bayes_bin_frames`).  First
+#: bins at that cap were set by it, not by the drift's motion: the data are sparse and the pre-estimate saw a
+#: drift slower still, and no second pass is run (the real 3D example above, at 224-frame bins: split-half
+#: error 5.38 against 4.04 nm at its 500, FRC 57.9 against 54.5 nm).
+MAX_BIN_FRACTION = 1 / 50
 #: The second pass is kept when its own smoothing finds a walk at least this fraction of the first pass's
 #: (:func:`walk_confirmed`).  A walk's step variance per frame does not shrink with shorter bins (the sweep's
 #: random-walk sets: 1.4-1.5x the first pass's, whose long bins average part of it away); the bin-to-bin
@@ -94,7 +104,7 @@ def default_bayes_bin_frames(locs: LocalizationTable, *, grid_nm: float, min_bin
     else:
         q = step_variance_nm2 if not np.isfinite(m2) else min(step_variance_nm2, m2 / spacing)
         wanted = (BIN_MOVE_FRACTION * grid_nm) ** 2 / max(q, 1e-9)
-    return int(np.clip(np.ceil(wanted), min_bin_frames, max(span // 50, min_bin_frames)))
+    return int(np.clip(np.ceil(wanted), min_bin_frames, max(int(span * MAX_BIN_FRACTION), min_bin_frames)))
 
 
 def smoothing_walk_variance_nm2(parameters: dict) -> float | None:
@@ -109,7 +119,8 @@ def smoothing_walk_variance_nm2(parameters: dict) -> float | None:
     return max(3 * b * s ** 2 / (2 * b * b + 1) for order, s in zip(orders, steps, strict=True) if order == 1)
 
 
-def walk_bin_frames(parameters: dict, *, grid_nm: float, min_bin_frames: int) -> int | None:
+def walk_bin_frames(parameters: dict, *, grid_nm: float, min_bin_frames: int,
+                    locs_per_frame: float = np.inf, span_frames: int | None = None) -> int | None:
     """Bins for a second pass when the first pass's final smoothing found the drift to walk faster than its
     bins allow (None: the bins stand).
 
@@ -119,17 +130,20 @@ def walk_bin_frames(parameters: dict, *, grid_nm: float, min_bin_frames: int) ->
     within a bin, and the bin's one state averages it away.  The final smoothing
     (:mod:`~smlm_drift.estimators.smss.lateral_smoothing`) then picks the random walk
     (:func:`smoothing_walk_variance_nm2`), and the bins it wants are ``(BIN_MOVE_FRACTION grid)^2 / q`` frames (at
-    least `min_bin_frames` and ``MIN_REBIN_FRAMES``).  They replace the first pass's ``B`` when at most
+    least `min_bin_frames`, ``MIN_REBIN_FRAMES`` and ``MIN_REBIN_LOCS`` localizations at `locs_per_frame`);
+    none when the first bins are at the cap of ``MAX_BIN_FRACTION`` of the `span_frames`.  They replace the first pass's ``B`` when at most
     ``REBIN_FRACTION`` of it, and only if the second pass confirms the walk (:func:`walk_confirmed`).
 
     Measured on the random-walk sets of benchmarks/robustness.py (20-23; no smooth-drift set there changes):
-    bins of 5 / 25 / 9 / 14 frames; the three that change get 3 / 4 / 2 frames.
+    bins of 5 / 25 / 9 / 14 frames; the three that change get 7 / 4 / 5 frames.
     """
     q = smoothing_walk_variance_nm2(parameters)
     if q is None:
         return None
+    if span_frames is not None and int(parameters["bin_frames"]) >= int(span_frames * MAX_BIN_FRACTION):
+        return None  # bins at the cap: sparse data, a slow pre-estimate (MAX_BIN_FRACTION)
     wanted = max(int(np.ceil((BIN_MOVE_FRACTION * grid_nm) ** 2 / max(q, 1e-9))), int(min_bin_frames),
-                 MIN_REBIN_FRAMES)
+                 MIN_REBIN_FRAMES, int(np.ceil(MIN_REBIN_LOCS / max(locs_per_frame, 1e-9))))
     return wanted if wanted <= REBIN_FRACTION * int(parameters["bin_frames"]) else None
 
 

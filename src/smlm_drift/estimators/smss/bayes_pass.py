@@ -51,7 +51,7 @@ from smlm_drift.estimators.smss.z_axis import lateral_view
 from smlm_drift.estimators.xcorr import first_pass
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["SmootherPass", "recorded", "smoother_pass", "METHOD", "COARSE_ITERATIONS"]
+__all__ = ["SmootherPass", "pre_estimate", "recorded", "smoother_pass", "METHOD", "COARSE_ITERATIONS"]
 
 METHOD = "smss-bayes"
 
@@ -83,6 +83,14 @@ SMOOTH_LATERAL = True
 SET_UP_STEPS = 7
 
 
+def pre_estimate(locs: LocalizationTable, *, progress: Progress) -> DriftResult | None:
+    """The RCC pre-estimate both passes start from (its warnings are the data's, whichever pass is kept)."""
+    # lateral only: z starts from the z smoother's own coarse pass, cheaper than RCC's z profiles (storm-3d:
+    # 1.7 s instead of 3.8-6.4 s + 0.7 s, the same z to 0.01 nm), and the lateral result stays the 2D one
+    return first_pass(locs, caller=METHOD, estimate_z=False, max_pair_separation_segments=PRE_PAIR_SEPARATION,
+                      progress=progress)
+
+
 def set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_nm, window_half_width_nm,
             step_std_nm, exclude_events, use_links, density, tol_nm, max_iter, estimate_z: bool, progress: Progress,
             links: np.ndarray | None = None, pre_3d: DriftResult | None = None, phase_suffix: str = "",
@@ -92,10 +100,7 @@ def set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_n
     the options as resolved, the pre-estimate (with z when `estimate_z`) and the fewest frames per bin the
     data allow (``BAYES_LOCS_PER_BIN``); `phase_suffix` is added to the progress phase."""
     if pre_3d is None:
-        # lateral only: z starts from the z smoother's own coarse pass, cheaper than RCC's z profiles (storm-3d:
-        # 1.7 s instead of 3.8-6.4 s + 0.7 s, the same z to 0.01 nm), and the lateral result stays the 2D one
-        pre_3d = first_pass(locs, caller=METHOD, estimate_z=False, max_pair_separation_segments=PRE_PAIR_SEPARATION,
-                            progress=progress)
+        pre_3d = pre_estimate(locs, progress=progress)
     pre = lateral_view(pre_3d)
     phase = f"{METHOD}: links, bins and blinking events{phase_suffix}"
     report(progress, 0, SET_UP_STEPS, phase)
