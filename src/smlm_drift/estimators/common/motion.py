@@ -18,12 +18,21 @@ import numpy as np
 
 from smlm_drift.drift import DriftResult
 
-__all__ = ["segment_motion", "drift_is_smooth", "checked_prior_pairs", "LINKS_AGREE", "MIN_STEP_VARIANCE_NM2"]
+__all__ = ["segment_motion", "drift_is_smooth", "checked_prior_pairs", "walk_of_window_means_nm2", "LINKS_AGREE",
+           "MIN_STEP_VARIANCE_NM2"]
 
 #: Links and segments agree on a random walk when ``q Delta`` is at most this many times ``M^2``.
 LINKS_AGREE = 2.0
 #: Floor of a random-walk step variance (nm^2 per frame or bin): keeps the systems definite for still samples.
 MIN_STEP_VARIANCE_NM2 = 1e-6
+
+
+def walk_of_window_means_nm2(step_variance_nm2: float, *, window_frames: float) -> float:
+    """The random walk per frame (nm^2) whose means over consecutive windows of `window_frames` frames (bins,
+    segments) step by `step_variance_nm2`: those means differ by ``q (2 W^2 + 1) / (3 W)`` in variance, so
+    ``q = 3 W s^2 / (2 W^2 + 1)``."""
+    w = float(window_frames)
+    return float(step_variance_nm2) * 3 * w / (2 * w * w + 1)
 
 
 def segment_motion(pre: DriftResult | None) -> tuple[float, float]:

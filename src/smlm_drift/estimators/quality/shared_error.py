@@ -115,6 +115,7 @@ def segment_walk_variance_nm2(result: DriftResult) -> float:
     1.66 / 0.65 / 0.93 / 3.86 nm^2 against 0.96 / 1.64 / 0.89 / 2.63 true.  Tested on rcc's trace only
     (``_WALK_SEGMENT_METHODS``); 0 for the other methods."""
     from smlm_drift.estimators.common.local_trend import local_trend_fits
+    from smlm_drift.estimators.common.motion import walk_of_window_means_nm2
 
     if result.method not in _WALK_SEGMENT_METHODS:
         return 0.0
@@ -136,8 +137,7 @@ def segment_walk_variance_nm2(result: DriftResult) -> float:
         steps.append(fits["level"][2])
     if not evidence > SEGMENT_WALK_EVIDENCE:
         return 0.0
-    length = float(segment)
-    return float(np.mean(steps)) * 3 * length / (2 * length ** 2 + 1)
+    return walk_of_window_means_nm2(float(np.mean(steps)), window_frames=float(segment))
 
 
 def unresolved_drift_nm(locs: LocalizationTable, result: DriftResult, *, step_variance_nm2: float,

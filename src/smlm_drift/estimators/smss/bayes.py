@@ -259,10 +259,10 @@ def estimate_drift_smss_bayes(
     first_bins = rejected_bins = None
     # a given prior or step is per bin: at other bins it would mean another drift, so the bins stand
     if bin_frames is None and lateral_prior is None and step_std_nm is None:
+        span = locs.last_frame - locs.first_frame + 1
         shorter = walk_bin_frames(run.parameters, grid_nm=run.problem.grid.pixel_nm,
-                                  min_bin_frames=run.min_bin_frames,
-                                  locs_per_frame=len(locs) / (locs.last_frame - locs.first_frame + 1),
-                                  span_frames=locs.last_frame - locs.first_frame + 1)
+                                  min_bin_frames=run.min_bin_frames, locs_per_frame=len(locs) / span,
+                                  span_frames=span)
         if shorter is not None:  # the drift walks within the first pass's bins: again with the bins it asks for
             common["links"] = run.problem.links
             second, second_caught = recorded(lambda: smoother_pass(
@@ -278,7 +278,7 @@ def estimate_drift_smss_bayes(
     if "z" in axes:
         report(progress, int(max_iter), int(max_iter), f"{METHOD}: z drift")
         z = z_drift_after_lateral(locs, lateral_nm=drift, frames=frames, events=problem.events, links=problem.links,
-                                  pre=run.pre_3d, tol_nm=tol_nm, progress=progress, phase=f"{METHOD}: z drift")
+                                  pre=pre_3d, tol_nm=tol_nm, progress=progress, phase=f"{METHOD}: z drift")
         drift = np.column_stack([drift, z.drift_nm])
         std = np.column_stack([std, z.std_nm])
         parameters.update(z.parameters)

@@ -20,7 +20,7 @@ from smlm_drift.estimators.common.linking import (
     link_frames,
     tracks_from_links,
 )
-from smlm_drift.estimators.common.motion import drift_is_smooth, segment_motion
+from smlm_drift.estimators.common.motion import drift_is_smooth, segment_motion, walk_of_window_means_nm2
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["blinking_events", "consecutive_links", "default_bayes_bin_frames", "default_window_nm", "walk_bin_frames",
@@ -115,8 +115,9 @@ def smoothing_walk_variance_nm2(parameters: dict) -> float | None:
     orders, steps = parameters.get("smoothing_prior_order"), parameters.get("smoothing_step_std_nm")
     if not orders or not steps or 1 not in orders:
         return None
-    b = float(parameters["bin_frames"])
-    return max(3 * b * s ** 2 / (2 * b * b + 1) for order, s in zip(orders, steps, strict=True) if order == 1)
+    bins = parameters["bin_frames"]
+    return max(walk_of_window_means_nm2(s ** 2, window_frames=bins)
+               for order, s in zip(orders, steps, strict=True) if order == 1)
 
 
 def walk_bin_frames(parameters: dict, *, grid_nm: float, min_bin_frames: int,

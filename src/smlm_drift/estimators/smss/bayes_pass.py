@@ -93,14 +93,12 @@ def pre_estimate(locs: LocalizationTable, *, progress: Progress) -> DriftResult 
 
 def set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_nm, window_half_width_nm,
             step_std_nm, exclude_events, use_links, density, tol_nm, max_iter, estimate_z: bool, progress: Progress,
-            links: np.ndarray | None = None, pre_3d: DriftResult | None = None, phase_suffix: str = "",
-            ) -> tuple[SmootherProblem, SmootherState, dict, DriftResult | None, int]:
-    """Pre-estimate (`pre_3d` when already made), data-derived defaults, validation, grid, bins, events and
-    links (`links`: the consecutive-frame links of `locs` when already made): the problem, the first state,
-    the options as resolved, the pre-estimate (with z when `estimate_z`) and the fewest frames per bin the
-    data allow (``BAYES_LOCS_PER_BIN``); `phase_suffix` is added to the progress phase."""
-    if pre_3d is None:
-        pre_3d = pre_estimate(locs, progress=progress)
+            pre_3d: DriftResult | None, links: np.ndarray | None = None, phase_suffix: str = "",
+            ) -> tuple[SmootherProblem, SmootherState, dict, int]:
+    """Data-derived defaults (from the pre-estimate `pre_3d`, :func:`pre_estimate`), validation, grid, bins,
+    events and links (`links`: the consecutive-frame links of `locs` when already made): the problem, the first
+    state, the options as resolved and the fewest frames per bin the data allow (``BAYES_LOCS_PER_BIN``);
+    `phase_suffix` is added to the progress phase."""
     pre = lateral_view(pre_3d)
     phase = f"{METHOD}: links, bins and blinking events{phase_suffix}"
     report(progress, 0, SET_UP_STEPS, phase)
@@ -158,7 +156,7 @@ def set_up(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_sigma_n
     options = {"bin_frames": bin_frames, "grid_pixel_nm": grid_nm, "smooth_sigma_nm": smooth_nm,
                "exclude_events": bool(exclude_events), "use_links": problem.use_links, "density": density,
                "tol_nm": tol_nm, "max_iter": int(max_iter), "estimate_z": bool(estimate_z)}
-    return problem, state, options, pre_3d, d.bin_frames
+    return problem, state, options, d.bin_frames
 
 
 def recorded(call):
@@ -180,7 +178,6 @@ class SmootherPass:
     parameters: dict
     diagnostics: SmssDiagnostics
     problem: SmootherProblem
-    pre_3d: DriftResult | None
     min_bin_frames: int
 
 
@@ -189,9 +186,9 @@ def smoother_pass(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_
                    given_prior, links: np.ndarray | None, pre_3d: DriftResult | None, progress: Progress,
                    phase: str = "") -> SmootherPass:
     """Set-up, EM iterations and final smoothing of the lateral drift of `locs` (background and stage bumps
-    already taken out; `links` their consecutive-frame links when made, `pre_3d` the pre-estimate when
-    made); `phase` is added to the progress phases."""
-    problem, state, parameters, pre_3d, min_bins = set_up(
+    already taken out; `links` their consecutive-frame links when made, `pre_3d` the pre-estimate,
+    :func:`pre_estimate`); `phase` is added to the progress phases."""
+    problem, state, parameters, min_bins = set_up(
         locs, bin_frames=bin_frames, grid_pixel_nm=grid_pixel_nm, smooth_sigma_nm=smooth_sigma_nm,
         window_half_width_nm=window_half_width_nm, step_std_nm=step_std_nm, exclude_events=exclude_events,
         use_links=use_links, density=density, tol_nm=tol_nm, max_iter=max_iter, estimate_z="z" in axes,
@@ -253,4 +250,4 @@ def smoother_pass(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_
                                   posterior=state.post, log_density=np.log(theta), density_used=used,
                                   window_widenings=state.widenings)
     return SmootherPass(frames=frames, drift=drift, std=std, parameters=parameters, diagnostics=diagnostics,
-                 problem=problem, pre_3d=pre_3d, min_bin_frames=min_bins)
+                 problem=problem, min_bin_frames=min_bins)

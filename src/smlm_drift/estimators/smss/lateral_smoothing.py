@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from smlm_drift.estimators.common.motion import checked_prior_pairs
+from smlm_drift.estimators.common.motion import checked_prior_pairs, walk_of_window_means_nm2
 from smlm_drift.estimators.smss.bin_smoothing import smooth_bins
 
 __all__ = ["LateralSmoothing", "smooth_lateral_bins", "smoothing_parameters", "trace_jumps", "checked_lateral_prior",
@@ -200,5 +200,5 @@ def within_bin_variance_nm2(smoothing: LateralSmoothing | None, frames: np.ndarr
     for axis, pair_q in enumerate(smoothing.orders_and_variances):
         if pair_q is None or pair_q[0] != 1:
             continue
-        out[:, axis] = pair_q[1] * 3 * b / (2 * b * b + 1) * unit
+        out[:, axis] = walk_of_window_means_nm2(pair_q[1], window_frames=b) * unit
     return out
