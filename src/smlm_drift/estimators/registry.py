@@ -218,45 +218,54 @@ def estimate_drift(
     DataSufficiencyWarning
         Data that support the estimate weakly, a trace not larger than its own error, a drift beyond what
         the field allows; every warning raised during the estimate is also in ``quality.warnings``.
+
+    Notes
+    -----
+    While it runs, large temporaries reuse the memory freed by earlier ones instead of fresh pages, and the
+    freed memory goes back to the system at the end (glibc Linux; ``SMLM_DRIFT_REUSE_HEAP=0`` switches it
+    off; :mod:`smlm_drift._heap`).
     """
-    began = time.perf_counter()
-    name = _check_method(method)
-    if name == "auto":  # auto's data measures link frames (compiled code): loaded when auto runs
-        from smlm_drift.estimators.auto import auto_candidates, explain_auto, pick_by_split_half
-        from smlm_drift.estimators.ensemble import combine_auto_candidates
-    if name == "auto" and quality and not options:
-        candidates = auto_candidates(locs)
-        if len(candidates) > 1:
-            results, raised, frc_before = {}, {}, {}
-            for c in candidates:  # only the chosen one's warnings are passed on (the reason names the others')
-                with warnings.catch_warnings(record=True) as raised[c]:
-                    warnings.simplefilter("always")
-                    results[c] = _estimate_one(locs, c, options={}, progress=progress, quality=True, reason=None,
-                                               frc_before=frc_before)
-            name, reason = pick_by_split_half(
-                {c: r.quality.rmse_estimate_nm for c, r in results.items()},
-                lower_bounds=[c for c, r in results.items() if r.quality.rmse_estimate_is_lower_bound],
-                no_drift=[c for c, r in results.items() if _no_drift(r)])
-            combined = combine_auto_candidates(locs, results, began=began) \
-                if COMBINE_CANDIDATES and not any(_no_drift(r) for r in results.values()) else None
-            seen = set()  # a combination passes on both candidates' warnings, each once
-            for w in (w for c in (candidates if combined is not None else (name,)) for w in raised[c]):
-                if str(w.message) not in seen:
-                    seen.add(str(w.message))
-                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
-            if combined is not None:
-                return combined
-            best = results[name]
-            return best.replace(parameters={**best.parameters, "auto": name},
-                                quality=dataclasses.replace(best.quality, auto_reason=reason,
-                                                            total_seconds=time.perf_counter() - began))
-    reason = None
-    if name == "auto":
-        name, reason = explain_auto(locs)
-    result = _estimate_one(locs, name, options=options, progress=progress, quality=quality, reason=reason)
-    if method == "auto":
-        result = result.replace(parameters={**result.parameters, "auto": name})
-    return result.replace(quality=dataclasses.replace(result.quality, total_seconds=time.perf_counter() - began))
+    from smlm_drift._heap import reused_heap  # the allocator's setting for the run (glibc Linux)
+
+    with reused_heap():
+        began = time.perf_counter()
+        name = _check_method(method)
+        if name == "auto":  # auto's data measures link frames (compiled code): loaded when auto runs
+            from smlm_drift.estimators.auto import auto_candidates, explain_auto, pick_by_split_half
+            from smlm_drift.estimators.ensemble import combine_auto_candidates
+        if name == "auto" and quality and not options:
+            candidates = auto_candidates(locs)
+            if len(candidates) > 1:
+                results, raised, frc_before = {}, {}, {}
+                for c in candidates:  # only the chosen one's warnings are passed on (the reason names the others')
+                    with warnings.catch_warnings(record=True) as raised[c]:
+                        warnings.simplefilter("always")
+                        results[c] = _estimate_one(locs, c, options={}, progress=progress, quality=True, reason=None,
+                                                   frc_before=frc_before)
+                name, reason = pick_by_split_half(
+                    {c: r.quality.rmse_estimate_nm for c, r in results.items()},
+                    lower_bounds=[c for c, r in results.items() if r.quality.rmse_estimate_is_lower_bound],
+                    no_drift=[c for c, r in results.items() if _no_drift(r)])
+                combined = combine_auto_candidates(locs, results, began=began) \
+                    if COMBINE_CANDIDATES and not any(_no_drift(r) for r in results.values()) else None
+                seen = set()  # a combination passes on both candidates' warnings, each once
+                for w in (w for c in (candidates if combined is not None else (name,)) for w in raised[c]):
+                    if str(w.message) not in seen:
+                        seen.add(str(w.message))
+                        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+                if combined is not None:
+                    return combined
+                best = results[name]
+                return best.replace(parameters={**best.parameters, "auto": name},
+                                    quality=dataclasses.replace(best.quality, auto_reason=reason,
+                                                                total_seconds=time.perf_counter() - began))
+        reason = None
+        if name == "auto":
+            name, reason = explain_auto(locs)
+        result = _estimate_one(locs, name, options=options, progress=progress, quality=quality, reason=reason)
+        if method == "auto":
+            result = result.replace(parameters={**result.parameters, "auto": name})
+        return result.replace(quality=dataclasses.replace(result.quality, total_seconds=time.perf_counter() - began))
 
 
 #: ``auto`` with ``quality=True`` returns the combination of its two candidates where both have a split-half

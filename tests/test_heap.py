@@ -1,0 +1,114 @@
+"""The heap reuse during an estimate (smlm_drift._heap): where large arrays live within and after it, nesting
+and threads, the switches that leave the allocator alone, and estimates that do not depend on it."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from smlm_drift import estimate_drift
+from smlm_drift._heap import ENVIRONMENT_SWITCH, heap_reuse_available, reused_heap
+from smlm_drift.simulate import simulate_preset
+
+#: Larger than glibc's largest mmap threshold (32 MB): outside the block such an array is always a mapping.
+LARGE_BYTES = 80 * 2**20
+
+needs_glibc = pytest.mark.skipif(not heap_reuse_available(), reason="glibc Linux only")
+
+
+def _heap_range() -> tuple[int, int] | None:
+    with open("/proc/self/maps") as f:
+        for line in f:
+            if line.rstrip().endswith("[heap]"):
+                lo, hi = line.split()[0].split("-")
+                return int(lo, 16), int(hi, 16)
+    return None
+
+
+def _on_heap(array: np.ndarray) -> bool:
+    heap = _heap_range()
+    address = array.__array_interface__["data"][0]
+    return heap is not None and heap[0] <= address < heap[1]
+
+
+def _large_on_heap() -> bool:
+    return _on_heap(np.empty(LARGE_BYTES, dtype=np.uint8))
+
+
+def _hugepage() -> bool:
+    """numpy's huge-page request for large arrays, as it is now."""
+    from numpy._core import multiarray
+
+    return bool(multiarray._get_madvise_hugepage())
+
+
+@needs_glibc
+def test_large_arrays_come_from_the_heap_within_and_from_mappings_outside():
+    before = _hugepage()
+    assert not _large_on_heap()
+    with reused_heap():
+        assert _large_on_heap()
+        assert not _hugepage()  # numpy's huge-page request is off within
+    assert not _large_on_heap()
+    assert _hugepage() == before  # and as it was after
+
+
+@needs_glibc
+def test_nested_and_threaded_entries_restore_at_the_last_exit():
+    with reused_heap():
+        with reused_heap():
+            assert _large_on_heap()
+        assert _large_on_heap()  # the inner exit did not restore
+        done = threading.Event()
+
+        def other():
+            with reused_heap():
+                pass
+            done.set()
+
+        threading.Thread(target=other).start()
+        assert done.wait(10)
+        assert _large_on_heap()  # nor did another thread's
+    assert not _large_on_heap()
+
+
+@needs_glibc
+@pytest.mark.parametrize("variable, value", [(ENVIRONMENT_SWITCH, "0"), ("MALLOC_MMAP_MAX_", "65536"),
+                                             ("MALLOC_TRIM_THRESHOLD_", "131072"),
+                                             ("GLIBC_TUNABLES", "glibc.malloc.mmap_max=65536")])
+def test_switched_off_or_user_settings_leave_the_allocator_alone(monkeypatch, variable, value):
+    monkeypatch.setenv(variable, value)
+    assert not heap_reuse_available()
+    with reused_heap():
+        assert not _large_on_heap()
+
+
+@needs_glibc
+def test_numpy_hugepage_chosen_by_the_user_is_kept(monkeypatch):
+    monkeypatch.setenv("NUMPY_MADVISE_HUGEPAGE", "1")
+    before = _hugepage()
+    with reused_heap():
+        assert _large_on_heap()  # the allocator still reuses the heap
+        assert _hugepage() == before  # numpy's request as the user left it
+
+
+@needs_glibc
+def test_an_estimate_runs_within_it_and_gives_the_same_drift(monkeypatch):
+    locs = simulate_preset("dna-paint", rng=3, n_frames=1500).locs
+    seen = []
+
+    def progress(done, total, phase=""):
+        if not seen:
+            seen.append(_large_on_heap())
+
+    on = estimate_drift(locs, method="smss-bayes", progress=progress)
+    assert seen == [True]
+    assert not _large_on_heap()
+    monkeypatch.setenv(ENVIRONMENT_SWITCH, "0")
+    seen.clear()
+    off = estimate_drift(locs, method="smss-bayes", progress=progress)
+    assert seen == [False]
+    np.testing.assert_array_equal(on.drift_nm, off.drift_nm)
+    np.testing.assert_array_equal(on.std_nm, off.std_nm)
