@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from numba import prange
+
 from smlm_drift._jit import njit_cached
 from smlm_drift.estimators.common.labels import sort_keys
 
@@ -173,52 +175,67 @@ def _group_sums(members, member_share, info, mean, n_groups):  # pragma: no cove
     return g_info, g_sum
 
 
-@njit_cached()
+#: Events per parallel chunk of :func:`_event_shares` (each chunk one scratch row).
+_SHARE_CHUNK = 4096
+
+
+@njit_cached(parallel=True)
 def _event_shares(mean, info, own, candidate, members, member_share, g_info, g_sum,
                   min_responsibility):  # pragma: no cover - numba
     """Responsibilities (n_events, k) of every event's candidate groups, each group's centre without the
     event's own part of it (`members`, `member_share`: the groups and shares the centres were summed with).
-    An event alone in its group gets its own group first (in place in `candidate`), share 1."""
+    An event alone in its group gets its own group first (in place in `candidate`), share 1.  Every event
+    on its own: chunks of events run in parallel (the same numbers as in sequence)."""
     n_events, k = candidate.shape
     share = np.zeros((n_events, k))
-    score = np.empty(k)
-    for e in range(n_events):
-        best = -np.inf
-        alone = True
-        for j in range(k):
-            c = candidate[e, j]
-            part = 0.0  # the event's own share of this group's centre
-            for m in range(members.shape[1]):
-                if members[e, m] == c:
-                    part += member_share[e, m]
-            c_info = g_info[c] - part * info[e]
-            if not c_info > 1e-12 * info[e]:
-                score[j] = -np.inf
-                continue
-            if c == own[e]:
-                alone = False
-            dx = mean[e, 0] - (g_sum[c, 0] - part * info[e] * mean[e, 0]) / c_info
-            dy = mean[e, 1] - (g_sum[c, 1] - part * info[e] * mean[e, 1]) / c_info
-            v = 1.0 / info[e] + 1.0 / c_info
-            score[j] = np.log(c_info) - 0.5 * (dx * dx + dy * dy) / v - np.log(v)
-            best = max(best, score[j])
-        if alone:
-            candidate[e, 0] = own[e]
-            share[e, 0] = 1.0
-            continue
-        total = 0.0
-        for j in range(k):
-            share[e, j] = np.exp(score[j] - best)
-            total += share[e, j]
-        kept = 0.0
-        for j in range(k):
-            share[e, j] /= total
-            if share[e, j] < min_responsibility:
-                share[e, j] = 0.0
-            kept += share[e, j]
-        for j in range(k):
-            share[e, j] /= kept
+    for chunk in prange((n_events + _SHARE_CHUNK - 1) // _SHARE_CHUNK):
+        score = np.empty(k)
+        for e in range(chunk * _SHARE_CHUNK, min((chunk + 1) * _SHARE_CHUNK, n_events)):
+            _event_share(e, mean, info, own, candidate, members, member_share, g_info, g_sum, min_responsibility,
+                         score, share)
     return share
+
+
+@njit_cached(inline="always")
+def _event_share(e, mean, info, own, candidate, members, member_share, g_info, g_sum, min_responsibility, score,
+                 share):  # pragma: no cover - numba
+    """Event `e`'s row of :func:`_event_shares` (`score`: scratch of length k)."""
+    k = candidate.shape[1]
+    best = -np.inf
+    alone = True
+    for j in range(k):
+        c = candidate[e, j]
+        part = 0.0  # the event's own share of this group's centre
+        for m in range(members.shape[1]):
+            if members[e, m] == c:
+                part += member_share[e, m]
+        c_info = g_info[c] - part * info[e]
+        if not c_info > 1e-12 * info[e]:
+            score[j] = -np.inf
+            continue
+        if c == own[e]:
+            alone = False
+        dx = mean[e, 0] - (g_sum[c, 0] - part * info[e] * mean[e, 0]) / c_info
+        dy = mean[e, 1] - (g_sum[c, 1] - part * info[e] * mean[e, 1]) / c_info
+        v = 1.0 / info[e] + 1.0 / c_info
+        score[j] = np.log(c_info) - 0.5 * (dx * dx + dy * dy) / v - np.log(v)
+        best = max(best, score[j])
+    if alone:
+        candidate[e, 0] = own[e]
+        share[e, 0] = 1.0
+        return
+    total = 0.0
+    for j in range(k):
+        share[e, j] = np.exp(score[j] - best)
+        total += share[e, j]
+    kept = 0.0
+    for j in range(k):
+        share[e, j] /= total
+        if share[e, j] < min_responsibility:
+            share[e, j] = 0.0
+        kept += share[e, j]
+    for j in range(k):
+        share[e, j] /= kept
 
 
 @njit_cached()
