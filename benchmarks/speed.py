@@ -416,11 +416,15 @@ def profiles(*, before: str | None, large: bool = False) -> list[str]:
         cases += [("dna-paint", method, {"n_frames": LARGE_FRAMES}) for method in ("smss-bayes", "plss-tracks")]
     for preset, method, extra in cases:
         code = PROFILE_CODE.format(preset=preset, method=method, extra=extra)
+        # each profiled twice, the second kept: the first fills numba's on-disk cache of every kernel the
+        # data reach (a warm-up on 20,000 rows does not reach them all, and an older src has no cache)
+        profile_table(code)
         after = profile_table(code)
         cols = [("stage", "stage", ""), ("after", "now (s)", ".2f")]
         data = {stage: {"stage": stage, "after": s, "before": float("nan")} for stage, s in after}
         if before:
             env = {**os.environ, "PYTHONPATH": before}
+            profile_table(code, env=env)
             for stage, s in profile_table(code, env=env):
                 data.setdefault(stage, {"stage": stage, "after": float("nan")})["before"] = s
             cols.insert(1, ("before", "before (s)", ".2f"))
