@@ -56,22 +56,44 @@ def test_large_arrays_come_from_the_heap_within_and_from_mappings_outside():
 
 
 @needs_glibc
-def test_nested_and_threaded_entries_restore_at_the_last_exit():
+def test_nested_entries_restore_at_the_last_exit_and_other_threads_change_nothing():
     with reused_heap():
         with reused_heap():
             assert _large_on_heap()
         assert _large_on_heap()  # the inner exit did not restore
-        done = threading.Event()
-
-        def other():
-            with reused_heap():
-                pass
-            done.set()
-
-        threading.Thread(target=other).start()
-        assert done.wait(10)
-        assert _large_on_heap()  # nor did another thread's
+        _in_thread(_enter_and_leave)
+        assert _large_on_heap()  # nor did another thread's entry and exit
     assert not _large_on_heap()
+    seen = []
+
+    def enter():
+        with reused_heap():
+            seen.append(_hugepage())
+
+    before = _hugepage()
+    _in_thread(enter)
+    assert seen == [before]  # a worker thread's entry leaves numpy's request alone
+    assert not _large_on_heap()
+
+
+def _enter_and_leave() -> None:
+    with reused_heap():
+        pass
+
+
+def _in_thread(work) -> None:
+    failed = []
+
+    def run():
+        try:
+            work()
+        except BaseException as exc:  # pragma: no cover - reported below
+            failed.append(exc)
+
+    thread = threading.Thread(target=run)
+    thread.start()
+    thread.join(30)
+    assert not thread.is_alive() and not failed
 
 
 @needs_glibc

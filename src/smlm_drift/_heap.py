@@ -15,10 +15,14 @@ It changes nothing where it cannot be undone exactly or was not asked for:
   ``MALLOC_MMAP_THRESHOLD_``, ``MALLOC_TRIM_THRESHOLD_``, ``MALLOC_TOP_PAD_`` or ``glibc.malloc`` tunables in
   ``GLIBC_TUNABLES``): the user's settings stand; numpy's huge-page request stays as set when
   ``NUMPY_MADVISE_HUGEPAGE`` is;
-- not when ``SMLM_DRIFT_REUSE_HEAP=0``.
+- not when ``SMLM_DRIFT_REUSE_HEAP=0``;
+- not in a thread other than the main one (napari's workers, Dask's): a thread allocates from its own arena
+  of 64 MB heaps, and there the same settings cost more than they save (plss-tracks on 9 M localizations in a
+  thread, two runs each: 36.3 and 37.2 s instead of 33.1 and 28.4 s, 16.7-17.1 instead of 10.5-13.8 s of system time); the command line, scripts and the
+  local batch's worker processes run their estimates in the main thread.
 
-The settings are process-wide: nested and concurrent estimates (threads) share one entry, counted, and the
-last one out restores them.  Results do not depend on it (the same arithmetic on other addresses).  After it,
+The settings are process-wide: nested estimates share one entry, counted, and the last one out restores
+them.  Results do not depend on it (the same arithmetic on other addresses).  After it,
 glibc's mmap threshold no longer adapts itself to the sizes freed (what any ``mallopt`` call does); the
 threshold and trim settings are glibc's documented static defaults.
 """
@@ -87,10 +91,11 @@ def _numpy_hugepage(enabled: bool) -> bool | None:
 
 @contextlib.contextmanager
 def reused_heap() -> Iterator[None]:
-    """Within the block, large allocations reuse freed heap memory (see the module's description)."""
+    """Within the block, large allocations reuse freed heap memory (see the module's description); a no-op
+    outside the main thread."""
     global _depth, _restore_hugepage
     libc = _libc()
-    if libc is None:
+    if libc is None or threading.current_thread() is not threading.main_thread():
         yield
         return
     with _lock:
