@@ -77,7 +77,8 @@ def main() -> None:
             for reuse in (False, True):
                 r = run_once(method, args.frames, reuse)
                 if reuse and not r["reuse"]:
-                    sys.exit("the heap reuse is not available here (glibc Linux, no MALLOC_ tunables): nothing to measure")
+                    sys.exit("the heap reuse is not available here (glibc Linux, no MALLOC_ tunables): "
+                             "nothing to measure")
                 rows.append({"method": method, "repeat": repeat + 1, **r, "reuse": reuse})
                 print(rows[-1], flush=True)
     load = os.getloadavg()[0]

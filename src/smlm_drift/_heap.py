@@ -17,9 +17,9 @@ It changes nothing where it cannot be undone exactly or was not asked for:
   ``NUMPY_MADVISE_HUGEPAGE`` is;
 - not when ``SMLM_DRIFT_REUSE_HEAP=0``;
 - not in a thread other than the main one (napari's workers, Dask's): a thread allocates from its own arena
-  of 64 MB heaps, and there the same settings cost more than they save (plss-tracks on 9 M localizations in a
-  thread, two runs each: 36.3 and 37.2 s instead of 33.1 and 28.4 s, 16.7-17.1 instead of 10.5-13.8 s of system time); the command line, scripts and the
-  local batch's worker processes run their estimates in the main thread.
+  of 64 MB heaps, and there the same settings cost more than they save (plss-tracks on 9 M localizations in
+  a thread, two runs each: 36.3 and 37.2 s instead of 33.1 and 28.4 s, 16.7-17.1 instead of 10.5-13.8 s of
+  system time); the command line, scripts and the local batch's worker processes estimate in the main thread.
 
 The settings are process-wide: nested estimates share one entry, counted, and the last one out restores
 them.  Results do not depend on it (the same arithmetic on other addresses).  After it,
