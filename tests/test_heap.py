@@ -134,3 +134,17 @@ def test_an_estimate_runs_within_it_and_gives_the_same_drift(monkeypatch):
     assert seen == [False]
     np.testing.assert_array_equal(on.drift_nm, off.drift_nm)
     np.testing.assert_array_equal(on.std_nm, off.std_nm)
+
+
+@needs_glibc
+def test_a_cancelled_estimate_restores_the_allocator():
+    locs = simulate_preset("dna-paint", rng=3, n_frames=1500).locs
+    before = _hugepage()
+
+    def cancel(done, total, phase=""):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        estimate_drift(locs, method="smss-bayes", progress=cancel)
+    assert not _large_on_heap()
+    assert _hugepage() == before
