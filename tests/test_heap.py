@@ -12,29 +12,28 @@ from smlm_drift import estimate_drift
 from smlm_drift._heap import ENVIRONMENT_SWITCH, heap_reuse_available, reused_heap
 from smlm_drift.simulate import simulate_preset
 
-#: Larger than glibc's largest mmap threshold (32 MB): outside the block such an array is always a mapping.
+#: Larger than glibc's largest mmap threshold (32 MB): outside the block such an array is a mapping of its own.
 LARGE_BYTES = 80 * 2**20
 
 needs_glibc = pytest.mark.skipif(not heap_reuse_available(), reason="glibc Linux only")
 
 
-def _heap_range() -> tuple[int, int] | None:
-    with open("/proc/self/maps") as f:
+def _rss_mib() -> float:
+    with open("/proc/self/status") as f:
         for line in f:
-            if line.rstrip().endswith("[heap]"):
-                lo, hi = line.split()[0].split("-")
-                return int(lo, 16), int(hi, 16)
-    return None
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    raise AssertionError("no VmRSS in /proc/self/status")
 
 
-def _on_heap(array: np.ndarray) -> bool:
-    heap = _heap_range()
-    address = array.__array_interface__["data"][0]
-    return heap is not None and heap[0] <= address < heap[1]
-
-
-def _large_on_heap() -> bool:
-    return _on_heap(np.empty(LARGE_BYTES, dtype=np.uint8))
+def _freed_memory_kept() -> bool:
+    """Whether 80 MB written and then freed stay with the process (to be reused) instead of going back to
+    the system at once, as a mapping of their own does.  (Where they live does not say it: when the heap
+    cannot grow in place, glibc maps its next part elsewhere.)"""
+    a = np.ones(LARGE_BYTES, dtype=np.uint8)  # written: resident
+    written = _rss_mib()
+    del a
+    return written - _rss_mib() < 0.5 * LARGE_BYTES / 2**20
 
 
 def _hugepage() -> bool:
@@ -45,13 +44,13 @@ def _hugepage() -> bool:
 
 
 @needs_glibc
-def test_large_arrays_come_from_the_heap_within_and_from_mappings_outside():
+def test_freed_memory_is_kept_within_and_given_back_outside():
     before = _hugepage()
-    assert not _large_on_heap()
+    assert not _freed_memory_kept()
     with reused_heap():
-        assert _large_on_heap()
+        assert _freed_memory_kept()
         assert not _hugepage()  # numpy's huge-page request is off within
-    assert not _large_on_heap()
+    assert not _freed_memory_kept()
     assert _hugepage() == before  # and as it was after
 
 
@@ -59,11 +58,11 @@ def test_large_arrays_come_from_the_heap_within_and_from_mappings_outside():
 def test_nested_entries_restore_at_the_last_exit_and_other_threads_change_nothing():
     with reused_heap():
         with reused_heap():
-            assert _large_on_heap()
-        assert _large_on_heap()  # the inner exit did not restore
+            assert _freed_memory_kept()
+        assert _freed_memory_kept()  # the inner exit did not restore
         _in_thread(_enter_and_leave)
-        assert _large_on_heap()  # nor did another thread's entry and exit
-    assert not _large_on_heap()
+        assert _freed_memory_kept()  # nor did another thread's entry and exit
+    assert not _freed_memory_kept()
     seen = []
 
     def enter():
@@ -73,7 +72,7 @@ def test_nested_entries_restore_at_the_last_exit_and_other_threads_change_nothin
     before = _hugepage()
     _in_thread(enter)
     assert seen == [before]  # a worker thread's entry leaves numpy's request alone
-    assert not _large_on_heap()
+    assert not _freed_memory_kept()
 
 
 def _enter_and_leave() -> None:
@@ -104,7 +103,7 @@ def test_switched_off_or_user_settings_leave_the_allocator_alone(monkeypatch, va
     monkeypatch.setenv(variable, value)
     assert not heap_reuse_available()
     with reused_heap():
-        assert not _large_on_heap()
+        assert not _freed_memory_kept()
 
 
 @needs_glibc
@@ -112,7 +111,7 @@ def test_numpy_hugepage_chosen_by_the_user_is_kept(monkeypatch):
     monkeypatch.setenv("NUMPY_MADVISE_HUGEPAGE", "1")
     before = _hugepage()
     with reused_heap():
-        assert _large_on_heap()  # the allocator still reuses the heap
+        assert _freed_memory_kept()  # the allocator still keeps freed memory
         assert _hugepage() == before  # numpy's request as the user left it
 
 
@@ -123,11 +122,11 @@ def test_an_estimate_runs_within_it_and_gives_the_same_drift(monkeypatch):
 
     def progress(done, total, phase=""):
         if not seen:
-            seen.append(_large_on_heap())
+            seen.append(_freed_memory_kept())
 
     on = estimate_drift(locs, method="smss-bayes", progress=progress)
     assert seen == [True]
-    assert not _large_on_heap()
+    assert not _freed_memory_kept()
     monkeypatch.setenv(ENVIRONMENT_SWITCH, "0")
     seen.clear()
     off = estimate_drift(locs, method="smss-bayes", progress=progress)
@@ -146,5 +145,5 @@ def test_a_cancelled_estimate_restores_the_allocator():
 
     with pytest.raises(KeyboardInterrupt):
         estimate_drift(locs, method="smss-bayes", progress=cancel)
-    assert not _large_on_heap()
+    assert not _freed_memory_kept()
     assert _hugepage() == before
