@@ -22,9 +22,10 @@ It changes nothing where it cannot be undone exactly or was not asked for:
   system time); the command line, scripts and the local batch's worker processes estimate in the main thread.
 
 The settings are process-wide: nested estimates share one entry, counted, and the last one out restores
-them.  Results do not depend on it (the same arithmetic on other addresses).  After it,
-glibc's mmap threshold no longer adapts itself to the sizes freed (what any ``mallopt`` call does); the
-threshold and trim settings are glibc's documented static defaults.
+them.  Where the heap cannot grow in place (another mapping right after it), glibc maps its next part
+elsewhere, and that part is kept and reused all the same.  Results do not depend on any of this (the same
+arithmetic on other addresses).  After it, glibc's mmap threshold no longer adapts itself to the sizes freed
+(what any ``mallopt`` call does); the threshold and trim settings are glibc's documented static defaults.
 """
 
 from __future__ import annotations
