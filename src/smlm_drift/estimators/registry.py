@@ -221,9 +221,9 @@ def estimate_drift(
 
     Notes
     -----
-    While it runs, large temporaries reuse the memory freed by earlier ones instead of fresh pages, and the
-    freed memory goes back to the system at the end (glibc Linux; ``SMLM_DRIFT_REUSE_HEAP=0`` switches it
-    off; :mod:`smlm_drift._heap`).
+    Run in the main thread, large temporaries reuse the memory freed by earlier ones instead of fresh
+    pages, and the freed memory goes back to the system at the end (glibc Linux; ``SMLM_DRIFT_REUSE_HEAP=0``
+    switches it off; :mod:`smlm_drift._heap`).
     """
     from smlm_drift._heap import reused_heap  # the allocator's setting for the run (glibc Linux)
 
