@@ -1,14 +1,23 @@
-"""The heap reuse during an estimate (smlm_drift._heap): where large arrays live within and after it, nesting
-and threads, the switches that leave the allocator alone, and estimates that do not depend on it."""
+"""The heap reuse during an estimate (smlm_drift._heap): freed memory kept within it and given back outside,
+nesting and threads, the switches that leave the allocator alone, and estimates that run within it and do not
+depend on it.
+
+What the allocator does with an 80 MB array depends on the process's history (free chunks left in the heap
+by earlier work serve it wherever they are), so those checks run in a fresh interpreter each
+(:func:`_in_fresh_process`); the checks of the estimate's own entry and exit run here."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from smlm_drift import estimate_drift
+from smlm_drift import _heap, estimate_drift
 from smlm_drift._heap import ENVIRONMENT_SWITCH, heap_reuse_available, reused_heap
 from smlm_drift.simulate import simulate_preset
 
@@ -43,8 +52,15 @@ def _hugepage() -> bool:
     return bool(multiarray._get_madvise_hugepage())
 
 
-@needs_glibc
-def test_freed_memory_is_kept_within_and_given_back_outside():
+def _in_fresh_process(check: str, **environment: str) -> None:
+    """Run this module's function `check` in a new interpreter (with `environment` added); it must pass."""
+    code = f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); import test_heap; test_heap.{check}()"
+    done = subprocess.run([sys.executable, "-c", code], env={**os.environ, **environment}, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+
+
+def _check_kept_within_and_given_back_outside() -> None:
     before = _hugepage()
     assert not _freed_memory_kept()
     with reused_heap():
@@ -54,8 +70,7 @@ def test_freed_memory_is_kept_within_and_given_back_outside():
     assert _hugepage() == before  # and as it was after
 
 
-@needs_glibc
-def test_nested_entries_restore_at_the_last_exit_and_other_threads_change_nothing():
+def _check_nested_and_other_threads() -> None:
     with reused_heap():
         with reused_heap():
             assert _freed_memory_kept()
@@ -73,6 +88,19 @@ def test_nested_entries_restore_at_the_last_exit_and_other_threads_change_nothin
     _in_thread(enter)
     assert seen == [before]  # a worker thread's entry leaves numpy's request alone
     assert not _freed_memory_kept()
+
+
+def _check_left_alone() -> None:
+    assert not heap_reuse_available()
+    with reused_heap():
+        assert not _freed_memory_kept()
+
+
+def _check_user_hugepage_kept() -> None:
+    before = _hugepage()
+    with reused_heap():
+        assert _freed_memory_kept()  # the allocator still keeps freed memory
+        assert _hugepage() == before  # numpy's request as the user left it
 
 
 def _enter_and_leave() -> None:
@@ -96,41 +124,45 @@ def _in_thread(work) -> None:
 
 
 @needs_glibc
-@pytest.mark.parametrize("variable, value", [(ENVIRONMENT_SWITCH, "0"), ("MALLOC_MMAP_MAX_", "65536"),
-                                             ("MALLOC_TRIM_THRESHOLD_", "131072"),
-                                             ("GLIBC_TUNABLES", "glibc.malloc.mmap_max=65536")])
-def test_switched_off_or_user_settings_leave_the_allocator_alone(monkeypatch, variable, value):
-    monkeypatch.setenv(variable, value)
-    assert not heap_reuse_available()
-    with reused_heap():
-        assert not _freed_memory_kept()
+def test_freed_memory_is_kept_within_and_given_back_outside():
+    _in_fresh_process("_check_kept_within_and_given_back_outside")
 
 
 @needs_glibc
-def test_numpy_hugepage_chosen_by_the_user_is_kept(monkeypatch):
-    monkeypatch.setenv("NUMPY_MADVISE_HUGEPAGE", "1")
-    before = _hugepage()
-    with reused_heap():
-        assert _freed_memory_kept()  # the allocator still keeps freed memory
-        assert _hugepage() == before  # numpy's request as the user left it
+def test_nested_entries_restore_at_the_last_exit_and_other_threads_change_nothing():
+    _in_fresh_process("_check_nested_and_other_threads")
+
+
+@needs_glibc
+@pytest.mark.parametrize("variable, value", [(ENVIRONMENT_SWITCH, "0"), ("MALLOC_MMAP_MAX_", "65536"),
+                                             ("MALLOC_TRIM_THRESHOLD_", "131072"),
+                                             ("GLIBC_TUNABLES", "glibc.malloc.mmap_max=65536")])
+def test_switched_off_or_user_settings_leave_the_allocator_alone(variable, value):
+    _in_fresh_process("_check_left_alone", **{variable: value})
+
+
+@needs_glibc
+def test_numpy_hugepage_chosen_by_the_user_is_kept():
+    _in_fresh_process("_check_user_hugepage_kept", NUMPY_MADVISE_HUGEPAGE="1")
 
 
 @needs_glibc
 def test_an_estimate_runs_within_it_and_gives_the_same_drift(monkeypatch):
     locs = simulate_preset("dna-paint", rng=3, n_frames=1500).locs
+    before = _hugepage()
     seen = []
 
     def progress(done, total, phase=""):
         if not seen:
-            seen.append(_freed_memory_kept())
+            seen.append((_heap._depth, _hugepage()))
 
     on = estimate_drift(locs, method="smss-bayes", progress=progress)
-    assert seen == [True]
-    assert not _freed_memory_kept()
+    assert seen == [(1, False)]
+    assert (_heap._depth, _hugepage()) == (0, before)
     monkeypatch.setenv(ENVIRONMENT_SWITCH, "0")
     seen.clear()
     off = estimate_drift(locs, method="smss-bayes", progress=progress)
-    assert seen == [False]
+    assert seen == [(0, before)]
     np.testing.assert_array_equal(on.drift_nm, off.drift_nm)
     np.testing.assert_array_equal(on.std_nm, off.std_nm)
 
@@ -139,11 +171,13 @@ def test_an_estimate_runs_within_it_and_gives_the_same_drift(monkeypatch):
 def test_a_cancelled_estimate_restores_the_allocator():
     locs = simulate_preset("dna-paint", rng=3, n_frames=1500).locs
     before = _hugepage()
+    seen = []
 
     def cancel(done, total, phase=""):
+        seen.append(_heap._depth)
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
         estimate_drift(locs, method="smss-bayes", progress=cancel)
-    assert not _freed_memory_kept()
-    assert _hugepage() == before
+    assert seen == [1]
+    assert (_heap._depth, _hugepage()) == (0, before)
