@@ -52,12 +52,27 @@ def _hugepage() -> bool:
     return bool(multiarray._get_madvise_hugepage())
 
 
+#: The environment variables that switch the heap reuse off or leave parts of it alone.
+SWITCHES = (ENVIRONMENT_SWITCH, "MALLOC_MMAP_MAX_", "MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_",
+            "MALLOC_TOP_PAD_", "GLIBC_TUNABLES", "NUMPY_MADVISE_HUGEPAGE")
+
+
 def _in_fresh_process(check: str, **environment: str) -> None:
-    """Run this module's function `check` in a new interpreter (with `environment` added); it must pass."""
+    """Run this module's function `check` in a new interpreter, with none of the ``SWITCHES`` set but those in
+    `environment`; it must pass."""
     code = f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); import test_heap; test_heap.{check}()"
-    done = subprocess.run([sys.executable, "-c", code], env={**os.environ, **environment}, capture_output=True,
+    env = {k: v for k, v in os.environ.items() if k not in SWITCHES}
+    done = subprocess.run([sys.executable, "-c", code], env={**env, **environment}, capture_output=True,
                           text=True, timeout=120)
     assert done.returncode == 0, done.stderr
+
+
+def _applies_here(monkeypatch) -> int:
+    """None of the ``SWITCHES`` set (for this test); 1 where the block changes the allocator in this thread,
+    else 0 (the depth an estimate's progress callback sees)."""
+    for key in SWITCHES:
+        monkeypatch.delenv(key, raising=False)
+    return int(heap_reuse_available() and threading.current_thread() is threading.main_thread())
 
 
 def _check_kept_within_and_given_back_outside() -> None:
@@ -148,6 +163,7 @@ def test_numpy_hugepage_chosen_by_the_user_is_kept():
 
 @needs_glibc
 def test_an_estimate_runs_within_it_and_gives_the_same_drift(monkeypatch):
+    applies = _applies_here(monkeypatch)
     locs = simulate_preset("dna-paint", rng=3, n_frames=1500).locs
     before = _hugepage()
     seen = []
@@ -157,7 +173,7 @@ def test_an_estimate_runs_within_it_and_gives_the_same_drift(monkeypatch):
             seen.append((_heap._depth, _hugepage()))
 
     on = estimate_drift(locs, method="smss-bayes", progress=progress)
-    assert seen == [(1, False)]
+    assert seen == [(1, False)] if applies else [(0, before)]
     assert (_heap._depth, _hugepage()) == (0, before)
     monkeypatch.setenv(ENVIRONMENT_SWITCH, "0")
     seen.clear()
@@ -168,7 +184,8 @@ def test_an_estimate_runs_within_it_and_gives_the_same_drift(monkeypatch):
 
 
 @needs_glibc
-def test_a_cancelled_estimate_restores_the_allocator():
+def test_a_cancelled_estimate_restores_the_allocator(monkeypatch):
+    applies = _applies_here(monkeypatch)
     locs = simulate_preset("dna-paint", rng=3, n_frames=1500).locs
     before = _hugepage()
     seen = []
@@ -179,5 +196,5 @@ def test_a_cancelled_estimate_restores_the_allocator():
 
     with pytest.raises(KeyboardInterrupt):
         estimate_drift(locs, method="smss-bayes", progress=cancel)
-    assert seen == [1]
+    assert seen == [applies]
     assert (_heap._depth, _hugepage()) == (0, before)
