@@ -13,8 +13,9 @@ It changes nothing where it cannot be undone exactly or was not asked for:
 - only on Linux with glibc (elsewhere a no-op);
 - not when the environment sets the same glibc malloc parameters itself (``MALLOC_MMAP_MAX_``,
   ``MALLOC_MMAP_THRESHOLD_``, ``MALLOC_TRIM_THRESHOLD_``, ``MALLOC_TOP_PAD_`` or ``glibc.malloc`` tunables in
-  ``GLIBC_TUNABLES``): the user's settings stand; numpy's huge-page request stays as set when
-  ``NUMPY_MADVISE_HUGEPAGE`` is;
+  ``GLIBC_TUNABLES``): the user's settings stand (so also in Dask's worker processes, and in a process that
+  started a Dask cluster with nannies: Dask's nanny sets ``MALLOC_TRIM_THRESHOLD_`` there); numpy's
+  huge-page request stays as set when ``NUMPY_MADVISE_HUGEPAGE`` is;
 - not when ``SMLM_DRIFT_REUSE_HEAP=0``;
 - not in a thread other than the main one (napari's workers, Dask's): a thread allocates from its own arena
   of 64 MB heaps, and there the same settings cost more than they save (plss-tracks on 9 M localizations in
