@@ -161,10 +161,15 @@ def test_numpy_hugepage_chosen_by_the_user_is_kept():
     _in_fresh_process("_check_user_hugepage_kept", NUMPY_MADVISE_HUGEPAGE="1")
 
 
+@pytest.fixture(scope="module")
+def paint_locs():
+    return simulate_preset("dna-paint", rng=3, n_frames=1500).locs
+
+
 @needs_glibc
-def test_an_estimate_runs_within_it_and_gives_the_same_drift(monkeypatch):
+def test_an_estimate_runs_within_it_and_gives_the_same_drift(monkeypatch, paint_locs):
     applies = _applies_here(monkeypatch)
-    locs = simulate_preset("dna-paint", rng=3, n_frames=1500).locs
+    locs = paint_locs
     before = _hugepage()
     seen = []
 
@@ -173,7 +178,7 @@ def test_an_estimate_runs_within_it_and_gives_the_same_drift(monkeypatch):
             seen.append((_heap._depth, _hugepage()))
 
     on = estimate_drift(locs, method="smss-bayes", progress=progress)
-    assert seen == [(1, False)] if applies else [(0, before)]
+    assert seen == ([(1, False)] if applies else [(0, before)])
     assert (_heap._depth, _hugepage()) == (0, before)
     monkeypatch.setenv(ENVIRONMENT_SWITCH, "0")
     seen.clear()
@@ -184,9 +189,9 @@ def test_an_estimate_runs_within_it_and_gives_the_same_drift(monkeypatch):
 
 
 @needs_glibc
-def test_a_cancelled_estimate_restores_the_allocator(monkeypatch):
+def test_a_cancelled_estimate_restores_the_allocator(monkeypatch, paint_locs):
     applies = _applies_here(monkeypatch)
-    locs = simulate_preset("dna-paint", rng=3, n_frames=1500).locs
+    locs = paint_locs
     before = _hugepage()
     seen = []
 
