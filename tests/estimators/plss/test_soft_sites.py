@@ -138,3 +138,19 @@ def test_shares_equal_the_mixture_posterior_by_definition():
         assert again[i].keys() == post.keys()
         np.testing.assert_allclose([again[i][g] for g in post], list(post.values()), rtol=1e-9, atol=1e-12)
     assert want_again != want  # the centres moved
+
+
+def test_rows_come_in_the_order_of_the_localizations():
+    """The solve reads positions, frames and weights at the rows: in the localizations' own order (the table's,
+    by frame) rather than by event, so those reads run forward through memory.  Here two groups' events
+    interleave in frame order and an event between them is shared."""
+    pos, w, group, frame = _events([(0, -6, 0, 0, 5), (1, 6, 0, 2, 5), (0, 0, 0, 10, 5)])
+    order = np.argsort(frame, kind="stable")  # the table by frame: events of both groups interleave
+    pos, w, group, frame = pos[order], w[order], group[order], frame[order]
+    soft = soft_site_rows(pos, w, group, frame)
+    assert np.all(np.diff(soft.rows) >= 0)
+    assert set(soft.rows.tolist()) == set(range(len(pos)))
+    shared = [i for i in range(len(pos)) if np.count_nonzero(soft.rows == i) > 1]
+    assert shared  # the case shares the border event among both groups
+    for i in range(len(pos)):
+        np.testing.assert_allclose(soft.share[soft.rows == i].sum(), 1.0, rtol=1e-12)
