@@ -139,20 +139,22 @@ def soft_site_rows(corrected_nm: np.ndarray, weights: np.ndarray, group: np.ndar
     return SoftRows(rows=rows, group=labels, share=factor)
 
 
-@njit_cached()
+@njit_cached(parallel=True)
 def _event_means(index, event, weights, x, y, group, n_events):  # pragma: no cover - numba
-    """Per event its information (the sum of its weights), weighted mean position (n_events, 2) and group."""
+    """Per event its information (the sum of its weights), weighted mean position (n_events, 2) and group.
+    `event` is sorted (events numbered in order): the events run in parallel, each summing its members in
+    order (the same numbers as one pass in sequence)."""
+    first = np.searchsorted(event, np.arange(n_events + 1))
     info = np.zeros(n_events)
     mean = np.zeros((n_events, 2))
     own = np.empty(n_events, dtype=np.int64)
-    for p in range(len(index)):
-        i = index[p]
-        e = event[p]
-        info[e] += weights[i]
-        mean[e, 0] += weights[i] * x[i]
-        mean[e, 1] += weights[i] * y[i]
-        own[e] = group[i]
-    for e in range(n_events):
+    for e in prange(n_events):
+        for p in range(first[e], first[e + 1]):
+            i = index[p]
+            info[e] += weights[i]
+            mean[e, 0] += weights[i] * x[i]
+            mean[e, 1] += weights[i] * y[i]
+            own[e] = group[i]
         mean[e, 0] /= info[e]
         mean[e, 1] /= info[e]
     return info, mean, own
@@ -238,31 +240,36 @@ def _event_share(e, mean, info, own, candidate, members, member_share, g_info, g
         share[e, j] /= kept
 
 
-@njit_cached()
+@njit_cached(parallel=True)
 def _share_rows(index, event, share, candidate, n_locs):  # pragma: no cover - numba
     """Every localization ``index[p]`` (event ``event[p]``) once per candidate group of its event with a
     non-zero share, in increasing localization index: the rows then read the positions, frames and weights
     in their own order (on 9 M localizations, 13 M rows, the gathers of one round took 0.09 s instead of
-    0.56 s in event order, and the coupling of the solve was built in 0.21 s instead of 0.46 s)."""
+    0.56 s in event order, and the coupling of the solve was built in 0.21 s instead of 0.46 s).  Counted,
+    then filled, in parallel over the localizations."""
     n_events, k = share.shape
     count = np.zeros(n_events, dtype=np.int64)
-    for e in range(n_events):
+    for e in prange(n_events):
         for j in range(k):
             if share[e, j] > 0.0:
                 count[e] += 1
     event_of = np.full(n_locs, -1, dtype=np.int64)
-    total = 0
-    for p in range(len(index)):
+    for p in prange(len(index)):
         event_of[index[p]] = event[p]
-        total += count[event[p]]
-    rows = np.empty(total, dtype=np.int64)
-    labels = np.empty(total, dtype=np.int64)
-    factor = np.empty(total)
-    r = 0
+    start = np.zeros(n_locs + 1, dtype=np.int64)
+    for i in prange(n_locs):
+        if event_of[i] >= 0:
+            start[i + 1] = count[event_of[i]]
     for i in range(n_locs):
+        start[i + 1] += start[i]
+    rows = np.empty(start[n_locs], dtype=np.int64)
+    labels = np.empty(start[n_locs], dtype=np.int64)
+    factor = np.empty(start[n_locs])
+    for i in prange(n_locs):
         e = event_of[i]
         if e < 0:
             continue
+        r = start[i]
         for j in range(k):
             if share[e, j] > 0.0:
                 rows[r] = i
