@@ -47,6 +47,12 @@ LARGE_FRAMES = 300_000
 LATENCY_PRESETS = ("thesis", "dna-paint")
 
 
+#: Every in-memory call, ours and Picasso's, is timed this many times and the fastest kept (one run of the
+#: thesis preset's estimate once read 8.8 s against 3.2 s profiled in the same benchmark: the machine is
+#: shared); the CLI rows are best of 2 as well.
+TIMED_RUNS = 2
+
+
 def _quiet(func, *args, **kwargs):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -55,9 +61,12 @@ def _quiet(func, *args, **kwargs):
 
 def ours(sim, method: str, **options) -> dict:
     _quiet(estimate_drift, sim.locs.take(np.arange(min(len(sim.locs), 20_000))), method=method, **options)  # compiled
-    start = time.perf_counter()
-    result = _quiet(estimate_drift, sim.locs, method=method, **options)
-    return {"seconds": time.perf_counter() - start, "rmse": drift_rmse_nm(result, sim.truth.drift),
+    seconds = []
+    for _ in range(TIMED_RUNS):
+        start = time.perf_counter()
+        result = _quiet(estimate_drift, sim.locs, method=method, **options)
+        seconds.append(time.perf_counter() - start)
+    return {"seconds": min(seconds), "rmse": drift_rmse_nm(result, sim.truth.drift),
             "method": result.parameters.get("auto", result.method)}
 
 
@@ -131,8 +140,9 @@ def picasso(sim, kind: str) -> dict:
     _quiet(call, sim.locs.take(np.arange(min(len(sim.locs), 20_000))), segmentation=min(AIM_SEGMENTS),
            pixel_size_nm=px)
     for seg in (AIM_SEGMENTS if kind == "aim" else RCC_SEGMENTS):
-        r = _quiet(call, sim.locs, segmentation=seg, pixel_size_nm=px)
-        rows.append({"segmentation": seg, "seconds": r.seconds, "rmse": drift_rmse_nm(r, sim.truth.drift)})
+        runs = [_quiet(call, sim.locs, segmentation=seg, pixel_size_nm=px) for _ in range(TIMED_RUNS)]
+        rows.append({"segmentation": seg, "seconds": min(r.seconds for r in runs),
+                     "rmse": drift_rmse_nm(runs[-1], sim.truth.drift)})
     return {"best": min(rows, key=lambda r: r["rmse"]), "fastest": min(rows, key=lambda r: r["seconds"]),
             "rows": rows}
 
@@ -289,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
             "`smlm-drift estimate` process on a ThunderSTORM CSV of the data (start-up, reading, estimate, "
             "writing), best of 2; Picasso runs in memory, every segmentation listed, the one with its best "
             "RMSE compared; ours and Picasso's in-memory calls each after a warm-up call on 20,000 rows (both "
-            "compile with numba on first use).\n"]
+            f"compile with numba on first use), the fastest of {TIMED_RUNS} timed calls.\n"]
     if "targets" in args.only:
         text.append(f"\nCLI rows run by {cli_environment()}; the in-memory rows and the peers by "
                     f"`{_shown(sys.executable)}` (pandas {__import__('pandas').__version__}).\n")
