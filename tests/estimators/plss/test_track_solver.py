@@ -211,3 +211,21 @@ def test_the_first_frame_is_solved_with_the_rest_from_a_start_that_is_off_there(
                             velocity_std_nm=velocity, initial_nm=start)
     dense = _dense_solution(values, weights, frame, group, n_frames=n_frames, q=q, order=2, velocity=velocity)
     assert np.max(np.abs((est - est[0]) - dense)) < TOL_FIRST_FRAME_NM
+
+
+def test_the_frame_and_group_sums_add_like_bincount():
+    """The right-hand side and the information per frame and group come from one compiled pass: the same
+    additions in the same order as np.bincount, so the same numbers bit for bit (the rounds' regrouping depends
+    on them)."""
+    from smlm_drift.estimators.plss.track_solver import _frame_group_sums
+
+    rng = np.random.default_rng(11)
+    n, n_frames, n_groups = 50_000, 700, 90
+    weights, values = rng.uniform(0.01, 1.0, n), rng.normal(0.0, 300.0, n)
+    frame, group = rng.integers(0, n_frames, n), rng.integers(0, n_groups, n)
+    by_frame, by_group = _frame_group_sums(weights, values, frame, group, n_frames, n_groups)
+    np.testing.assert_array_equal(by_frame, np.bincount(frame, weights=weights * values, minlength=n_frames))
+    np.testing.assert_array_equal(by_group, np.bincount(group, weights=weights * values, minlength=n_groups))
+    by_frame, by_group = _frame_group_sums(weights, None, frame, group, n_frames, n_groups)
+    np.testing.assert_array_equal(by_frame, np.bincount(frame, weights=weights, minlength=n_frames))
+    np.testing.assert_array_equal(by_group, np.bincount(group, weights=weights, minlength=n_groups))

@@ -51,14 +51,15 @@ def track_system(weights: np.ndarray, frame_index: np.ndarray, group: np.ndarray
     """Build the :class:`TrackSystem` of observations with inverse variances `weights` in frames
     `frame_index` (``0 .. n_frames - 1``) and groups `group` (``0 .. n_groups - 1``)."""
     n_groups = int(group.max()) + 1
-    w_d = np.bincount(frame_index, weights=weights, minlength=n_frames)
-    inv_wp = 1.0 / np.bincount(group, weights=weights, minlength=n_groups)
+    frame_index = np.asarray(frame_index, dtype=np.int64)
+    group = np.asarray(group, dtype=np.int64)
+    weights = np.ascontiguousarray(weights, dtype=float)
+    w_d, w_p = _frame_group_sums(weights, None, frame_index, group, int(n_frames), n_groups)
+    inv_wp = 1.0 / w_p
     # the frame-group coupling with duplicates summed, as csr_matrix((weights, (frame_index, group))) builds it
     # (the same entries; within a frame in order of first appearance instead of sorted) with the Schur diagonal
     # below: on plss-tracks' ~15 M soft rows of 9 M localizations 0.9 s per build instead of 1.2 s (cProfile)
-    indptr, indices, data, coupled = _coupling_rows(np.asarray(frame_index, dtype=np.int64),
-                                                    np.asarray(group, dtype=np.int64),
-                                                    np.ascontiguousarray(weights, dtype=float), inv_wp, int(n_frames))
+    indptr, indices, data, coupled = _coupling_rows(frame_index, group, weights, inv_wp, int(n_frames))
     coupling = csr_matrix((data, indices, indptr), shape=(n_frames, n_groups))
     return TrackSystem(w_d=w_d, inv_wp=inv_wp, coupling=coupling, schur_diag=w_d - coupled)
 
@@ -112,8 +113,9 @@ def solve_track_drift(
     """
     system = track_system(weights, frame_index, group, n_frames=n_frames) if system is None else system
     w_d, inv_wp, coupling, schur_diag = system.w_d, system.inv_wp, system.coupling, system.schur_diag
-    b_d = np.bincount(frame_index, weights=weights * values_nm, minlength=n_frames)
-    b_p = np.bincount(group, weights=weights * values_nm, minlength=len(inv_wp))
+    b_d, b_p = _frame_group_sums(np.ascontiguousarray(weights, dtype=float), np.ascontiguousarray(values_nm, dtype=float),
+                                 np.asarray(frame_index, dtype=np.int64), np.asarray(group, dtype=np.int64),
+                                 int(n_frames), len(inv_wp))
     ridge = 1e-9 * max(float(w_d.mean()), 1e-12)
     penalty = prior_precision(n_frames, step_variance_nm2=step_variance_nm2, order=order, step_weights=step_weights)
     lam = 1.0 / step_variance_nm2
@@ -323,6 +325,20 @@ def _frame_sums(values, weights, frame_index, group, drift, n_groups, n_frames):
             info[frame_index[i]] += w_eff
             y[frame_index[i]] += w_eff * (values[i] - p_other)
     return info, y
+
+
+@njit_cached()
+def _frame_group_sums(weights, values, frame_index, group, n_frames, n_groups):  # pragma: no cover - numba
+    """Per frame and per group the sum of ``weights * values`` (of `weights` where `values` is None), added in
+    row order as ``np.bincount`` adds them (the same numbers): one pass for both, without the product's
+    temporary (13 M soft rows of 9 M localizations: 0.04 s instead of 0.09 s)."""
+    by_frame = np.zeros(n_frames)
+    by_group = np.zeros(n_groups)
+    for i in range(len(weights)):
+        x = weights[i] if values is None else weights[i] * values[i]
+        by_frame[frame_index[i]] += x
+        by_group[group[i]] += x
+    return by_frame, by_group
 
 
 @njit_cached()
