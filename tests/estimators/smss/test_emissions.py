@@ -119,3 +119,20 @@ def test_grid_cells_equal_the_plain_expression(offset):
     np.testing.assert_array_equal(ix, np.clip(np.floor(coords[:, 1] - per_loc[:, 0]).astype(np.int64) + offset,
                                               0, shape[1] - 1))
     assert (iy == 0).any() and (ix == shape[1] - 1).any()
+
+
+@pytest.mark.parametrize("oriented", [False, True])
+def test_the_emissions_do_not_depend_on_how_the_bins_are_chunked(problem, oriented, monkeypatch):
+    """Chunks only bound the work between two checkpoints (and share their bins among the threads): one bin
+    per chunk and all bins in one give the same numbers, the small chunks with a checkpoint after each."""
+    from smlm_drift.estimators.smss import emissions as emissions_module
+
+    monkeypatch.setattr(emissions_module, "CHUNK_EVALUATIONS_PER_THREAD", 10**12)
+    calls: list[int] = []
+    whole = _emissions(problem, oriented, checkpoint=lambda done, total: calls.append(done))
+    assert calls == [problem["bins"].n]
+    monkeypatch.setattr(emissions_module, "CHUNK_EVALUATIONS_PER_THREAD", 1)
+    calls.clear()
+    per_bin = _emissions(problem, oriented, checkpoint=lambda done, total: calls.append(done))
+    assert len(calls) == problem["bins"].n
+    np.testing.assert_array_equal(per_bin, whole)

@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from smlm_drift.estimators.common.threads import worker_threads
 from smlm_drift.estimators.smss.bins import Bins
 from smlm_drift.estimators.smss.emission_kernels import (
     emission_surfaces,
@@ -57,8 +58,8 @@ def emissions(theta: np.ndarray, coords: np.ndarray, bins: Bins, d0_px: np.ndarr
     Bins with ``radius[k] < 0`` are not evaluated: their values are those of `out` (the previous
     emissions, same shape), which is updated in place and returned.
 
-    The bins are evaluated in chunks of about ``CHUNK_EVALUATIONS`` (localization, state) pairs;
-    `checkpoint(done_bins, n_bins)` is called after each (raise from it to cancel).
+    The bins are evaluated in chunks of about ``CHUNK_EVALUATIONS_PER_THREAD`` (localization, state) pairs per
+    worker thread; `checkpoint(done_bins, n_bins)` is called after each (raise from it to cancel).
     """
     ny, nx = theta.shape
     # cells of the (y, x) grid coordinates with the pre-estimate removed, on the grid padded by one cell
@@ -118,15 +119,19 @@ def fill_outside(part: np.ndarray, radius: np.ndarray, w: int) -> None:
 
 
 
-#: (localization, state) evaluations per chunk of the emissions: about 0.1 s of work, so a cancel is
-#: honoured within that (and the compiled loops still run in parallel over the chunk's bins).
-CHUNK_EVALUATIONS = 2_000_000
+#: (localization, state) evaluations per chunk of the emissions and worker thread: about 0.05-0.1 s of work
+#: for the chunk, so a cancel is honoured within that, and a chunk holds several bins for the compiled loops
+#: to share among the threads (they run in parallel over the chunk's bins).  With 2 M per chunk a bin of the
+#: 9 M-localization DNA-PAINT set (1.6 M evaluations) was most chunks alone, on one thread: its emissions
+#: took 4.6 / 5.8 s against 3.8 / 4.1 s with 8 M (the same numbers).
+CHUNK_EVALUATIONS_PER_THREAD = 4_000_000
 
 
 def _chunks(starts: np.ndarray, states: int) -> list[tuple[int, int]]:
-    """Consecutive bin ranges ``[k0, k1)`` of about ``CHUNK_EVALUATIONS`` localization-state pairs each."""
+    """Consecutive bin ranges ``[k0, k1)`` of about ``CHUNK_EVALUATIONS_PER_THREAD`` localization-state pairs
+    per worker thread each."""
     n_bins = len(starts) - 1
-    per_chunk = max(CHUNK_EVALUATIONS // max(states, 1), 1)  # localizations per chunk
+    per_chunk = max(CHUNK_EVALUATIONS_PER_THREAD * worker_threads() // max(states, 1), 1)  # localizations per chunk
     edges = np.searchsorted(starts, np.arange(0, starts[-1], per_chunk), side="right") - 1
     edges = np.unique(np.concatenate([np.clip(edges, 0, n_bins), [n_bins]]))
     edges = edges[edges >= 0]
