@@ -113,9 +113,9 @@ def solve_track_drift(
     """
     system = track_system(weights, frame_index, group, n_frames=n_frames) if system is None else system
     w_d, inv_wp, coupling, schur_diag = system.w_d, system.inv_wp, system.coupling, system.schur_diag
-    b_d, b_p = _frame_group_sums(np.ascontiguousarray(weights, dtype=float), np.ascontiguousarray(values_nm, dtype=float),
-                                 np.asarray(frame_index, dtype=np.int64), np.asarray(group, dtype=np.int64),
-                                 int(n_frames), len(inv_wp))
+    b_d, b_p = _frame_group_sums(np.ascontiguousarray(weights, dtype=float),
+                                 np.ascontiguousarray(values_nm, dtype=float), np.asarray(frame_index, dtype=np.int64),
+                                 np.asarray(group, dtype=np.int64), int(n_frames), len(inv_wp))
     ridge = 1e-9 * max(float(w_d.mean()), 1e-12)
     penalty = prior_precision(n_frames, step_variance_nm2=step_variance_nm2, order=order, step_weights=step_weights)
     lam = 1.0 / step_variance_nm2
