@@ -7,8 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy import ndimage
-
+from smlm_drift.estimators.common.filters import gaussian_filter_2d
 from smlm_drift.estimators.common.grid import Grid, histogram_grid
 from smlm_drift.extent import outlier_warning, robust_extent_nm
 from smlm_drift.table import LocalizationTable
@@ -103,5 +102,5 @@ def render_histogram(
     image = histogram_grid(xy, grid, weights=None if weights is None else np.asarray(weights, dtype=float),
                            outside="drop")
     if blur_nm > 0:
-        image = ndimage.gaussian_filter(image, blur_nm / pixel_nm, mode="constant")
+        image = gaussian_filter_2d(image, blur_nm / pixel_nm)
     return Render(image=image, origin_nm=(float(y0), float(x0)), pixel_nm=float(pixel_nm))

@@ -97,6 +97,18 @@ def test_oriented_density_matches_a_direct_convolution():
         assert np.max(np.abs(direct[here] - theta[here])) < TOL_RELATIVE * theta.max()
 
 
+def test_transforms_and_pixel_groups_kept_between_calls_give_a_fresh_calls_density():
+    rng = np.random.default_rng(2)
+    first = _line_histogram(60.0) + (rng.random((200, 200)) < 0.01)
+    second = _line_histogram(150.0) + (rng.random((200, 200)) < 0.01)
+    kept: dict = {}
+    for hist in (first, second, first):  # other kernels in the same dict: their own grouping, not the last one's
+        kernels = oriented_kernels(hist, smooth_px=1.5)
+        assert np.array_equal(oriented_density(hist, kernels, transfers=kept), oriented_density(hist, kernels))
+        assert np.array_equal(oriented_density(hist * 2.0, kernels, transfers=kept),
+                              oriented_density(hist * 2.0, kernels))
+
+
 def test_oriented_leave_event_out_matches_a_density_without_the_event(leave_event_out_gap):
     def oriented(full_hist):
         kernels = oriented_kernels(full_hist, smooth_px=10.0 / 6.7)

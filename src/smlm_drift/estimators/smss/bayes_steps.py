@@ -7,8 +7,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import ndimage
-
+from smlm_drift.estimators.common.filters import gaussian_filter_2d
 from smlm_drift.estimators.common.grid import Grid, histogram_grid
 from smlm_drift.estimators.common.interpolate import segments_to_frames
 from smlm_drift.estimators.common.progress import Progress, report
@@ -182,7 +181,7 @@ def reference_density(problem: SmootherProblem, state: SmootherState, drift_bins
         state.consider_oriented = coherence >= LINE_COHERENCE
         report(progress, 2, 3, phase)
     theta = None if problem.density == "oriented" else \
-        normalised(ndimage.gaussian_filter(hist, problem.smooth_px, mode="constant"))
+        normalised(gaussian_filter_2d(hist, problem.smooth_px))
     report(progress, 3, 3, phase)
     if not state.consider_oriented:
         return theta, None

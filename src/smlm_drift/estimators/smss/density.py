@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
+from smlm_drift.estimators.common.filters import gaussian_filter_2d
 from smlm_drift.estimators.common.grid import Grid, histogram_grid
 
 __all__ = ["DENSITY_FLOOR", "normalised", "log_normalised", "log_density_from_histogram", "density_grid",
@@ -34,7 +35,7 @@ def log_normalised(theta: np.ndarray) -> np.ndarray:
 
 def log_density_from_histogram(hist: np.ndarray, grid: Grid, *, smooth_sigma_nm: float) -> np.ndarray:
     """log of a (ny, nx) histogram smoothed by a Gaussian of `smooth_sigma_nm`, plus a floor, normalised to sum 1."""
-    return log_normalised(ndimage.gaussian_filter(hist.astype(float), smooth_sigma_nm / grid.pixel_nm, mode="constant"))
+    return log_normalised(gaussian_filter_2d(hist.astype(float), smooth_sigma_nm / grid.pixel_nm))
 
 
 def density_grid(xy_nm: np.ndarray, grid: Grid, *, smooth_sigma_nm: float,

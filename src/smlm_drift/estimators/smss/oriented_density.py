@@ -157,9 +157,10 @@ def _transfer(kernels: OrientedKernels, k: int, reach: int, shape: tuple[int, in
             rows = (-np.arange(shape[0])) % shape[0]
             cache[key] = _transfer(kernels, mirror, reach, shape, cache)[rows]
         else:
-            patch = np.zeros(shape, dtype=np.float32)
-            patch[:2 * reach + 1, :2 * reach + 1] = sampled_kernel(kernels, k, reach)
-            centred = np.roll(patch, (-reach, -reach), axis=(0, 1))
+            # the kernel centred on the origin of the circular grid (offset m at index m mod the side)
+            offsets = np.arange(-reach, reach + 1)
+            centred = np.zeros(shape, dtype=np.float32)
+            centred[np.ix_(offsets % shape[0], offsets % shape[1])] = sampled_kernel(kernels, k, reach)
             cache[key] = fft.rfft2(centred, workers=worker_threads()).real.copy()
     return cache[key]
 
@@ -176,11 +177,27 @@ def sampled_kernel(kernels: OrientedKernels, k: int, reach: int) -> np.ndarray:
     return np.where(d2 < KERNEL_CUTOFF_D2, np.exp(-0.5 * d2) / (2 * np.pi * np.sqrt(va * vc)), 0.0)
 
 
+def _pixel_groups(kernels: OrientedKernels, shape: tuple[int, int], cache: dict
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pixels grouped by kernel (raveled indices, stable order), the groups' bounds and the pixels'
+    positions in the raveled transform grid of `shape`; kept in `cache` for the same `kernels` (the EM
+    iterations that keep the structure directions)."""
+    held = cache.get("pixel_groups")
+    if held is None or held[0] is not kernels or held[1] != shape:
+        nx = kernels.index.shape[1]
+        order = np.argsort(kernels.index, axis=None, kind="stable")
+        bounds = np.searchsorted(kernels.index.ravel()[order], np.arange(len(kernels.cos) + 1))
+        held = (kernels, shape, order, bounds, (order // nx) * shape[1] + order % nx)
+        cache["pixel_groups"] = held
+    return held[2], held[3], held[4]
+
+
 def oriented_density(hist: np.ndarray, kernels: OrientedKernels, *, transfers: dict | None = None,
                      checkpoint: Callable[[int, int], None] | None = None) -> np.ndarray:
     """`hist` (ny, nx) smoothed by every pixel's own kernel (:func:`sampled_kernel`; zero outside the grid);
     same shape.  `transfers`: a dict kept between calls with the same kernel variances and grid shape (the
-    EM iterations), to reuse the kernels' transforms (real, float32, about 2 bytes per pixel and kernel).
+    EM iterations), to reuse the kernels' transforms (real, float32, about 2 bytes per pixel and kernel) and,
+    while `kernels` is the same object, the pixels' grouping by kernel (16 bytes per pixel).
     `checkpoint(done, total)` is called after each direction's convolution (raise from it to cancel)."""
     ny, nx = hist.shape
     reach = int(np.ceil(np.sqrt(KERNEL_CUTOFF_D2 * kernels.var_along_px.max())))
@@ -188,18 +205,17 @@ def oriented_density(hist: np.ndarray, kernels: OrientedKernels, *, transfers: d
     # single precision: the density needs ~1e-6 relative accuracy (its floor is 1e-3 of the mean), and it halves
     # the cost of the transforms
     spectrum = fft.rfft2(hist.astype(np.float32), s=shape, workers=worker_threads())
-    # pixels grouped by kernel; their positions in the (larger) transform grid
-    order = np.argsort(kernels.index, axis=None, kind="stable")
-    bounds = np.searchsorted(kernels.index.ravel()[order], np.arange(len(kernels.cos) + 1))
-    padded_at = (order // nx) * shape[1] + order % nx
-    out = np.zeros(ny * nx)
     transfers = {} if transfers is None else transfers
+    order, bounds, padded_at = _pixel_groups(kernels, shape, transfers)
+    out = np.zeros(ny * nx)
+    product = np.empty_like(spectrum)
     for k in range(len(kernels.cos)):
         if bounds[k] == bounds[k + 1]:
             continue
         transfer = _transfer(kernels, k, reach, shape, transfers)
         # circular convolution: the padding of `reach` keeps the wrap-around outside the grid
-        smoothed = fft.irfft2(spectrum * transfer, s=shape, workers=worker_threads()).ravel()
+        np.multiply(spectrum, transfer, out=product)
+        smoothed = fft.irfft2(product, s=shape, workers=worker_threads(), overwrite_x=True).ravel()
         here = order[bounds[k]:bounds[k + 1]]
         out[here] = smoothed[padded_at[bounds[k]:bounds[k + 1]]]
         if checkpoint is not None:
