@@ -104,9 +104,11 @@ def test_exclusion_can_be_switched_off():
 
 def test_a_single_frame_gives_zero_drift_with_a_warning(small_table):
     one_frame = small_table.take(np.flatnonzero(small_table.frame == small_table.frame[0]))
-    with pytest.warns(UserWarning, match="in one frame: no drift can be measured"):
+    with pytest.warns(UserWarning, match="in one frame: no drift can be measured") as caught:
         result = estimate_drift(one_frame, method="smss-bayes")
     np.testing.assert_array_equal(result.drift_nm, np.zeros((1, 2)))
+    # and not also "varies by 0 nm ... not more than its error of 0 nm: mostly noise"
+    assert not [w for w in caught if "mostly noise" in str(w.message)]
 
 
 def test_too_few_localizations_per_bin_are_warned_about():

@@ -134,7 +134,9 @@ def check_result(locs: LocalizationTable, result: DriftResult, *, error_nm: floa
     out = []
     drift = result.drift_nm[:, :2] if result.drift_nm.shape[1] >= 2 else result.drift_nm
     signal = float(np.sqrt(np.mean((drift - drift.mean(axis=0)) ** 2)))
-    if error_nm is not None and np.isfinite(error_nm) and signal <= NOISE_TRACE_RATIO * error_nm:
+    # one frame has no trace to vary (its estimator says why there is no drift): nothing to compare
+    if len(drift) > 1 and error_nm is not None and np.isfinite(error_nm) \
+            and signal <= NOISE_TRACE_RATIO * error_nm:
         out.append(f"the drift trace varies by {signal:.3g} nm RMS about its mean, not more than its own estimated "
                    f"error of {error_nm:.3g} nm: it is mostly noise. If the sample drifted, use longer "
                    "segments/bins or another method; if it did not, no correction is needed")
