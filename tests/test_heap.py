@@ -1,5 +1,5 @@
 """The heap reuse during an estimate (smlm_drift._heap): freed memory kept within it and given back outside,
-nesting and threads, the switches that leave the allocator alone, and estimates that run within it and do not
+nesting and threads (worker threads by the table's size), the switches that leave the allocator alone, and estimates that run within it and do not
 depend on it.
 
 What the allocator does with an 80 MB array depends on the process's history (free chunks left in the heap
@@ -23,6 +23,8 @@ from smlm_drift.simulate import simulate_preset
 
 #: Larger than glibc's largest mmap threshold (32 MB): outside the block such an array is a mapping of its own.
 LARGE_BYTES = 80 * 2**20
+#: Also above that threshold, but within one of a worker thread's heaps (64 MB), which cannot hold LARGE_BYTES.
+THREAD_BYTES = 40 * 2**20
 
 needs_glibc = pytest.mark.skipif(not heap_reuse_available(), reason="glibc Linux only")
 
@@ -35,14 +37,14 @@ def _rss_mib() -> float:
     raise AssertionError("no VmRSS in /proc/self/status")
 
 
-def _freed_memory_kept() -> bool:
-    """Whether 80 MB written and then freed stay with the process (to be reused) instead of going back to
+def _freed_memory_kept(nbytes: int = LARGE_BYTES) -> bool:
+    """Whether `nbytes` written and then freed stay with the process (to be reused) instead of going back to
     the system at once, as a mapping of their own does.  (Where they live does not say it: when the heap
     cannot grow in place, glibc maps its next part elsewhere.)"""
-    a = np.ones(LARGE_BYTES, dtype=np.uint8)  # written: resident
+    a = np.ones(nbytes, dtype=np.uint8)  # written: resident
     written = _rss_mib()
     del a
-    return written - _rss_mib() < 0.5 * LARGE_BYTES / 2**20
+    return written - _rss_mib() < 0.5 * nbytes / 2**20
 
 
 def _hugepage() -> bool:
@@ -105,6 +107,21 @@ def _check_nested_and_other_threads() -> None:
     assert not _freed_memory_kept()
 
 
+def _check_worker_threads_by_table_size() -> None:
+    seen = []
+
+    def enter(localizations):
+        with reused_heap(localizations=localizations):
+            seen.append((localizations, _freed_memory_kept(THREAD_BYTES), _hugepage()))
+
+    before = _hugepage()
+    _in_thread(lambda: enter(100_000))  # napari's worker on the thesis preset: as in the main thread
+    _in_thread(lambda: enter(_heap.THREAD_MAX_LOCALIZATIONS + 1))  # tables whose arrays outgrow a thread's heap
+    _in_thread(lambda: enter(None))  # size not said
+    assert seen == [(100_000, True, False), (_heap.THREAD_MAX_LOCALIZATIONS + 1, False, before), (None, False, before)]
+    assert not _freed_memory_kept(THREAD_BYTES) and _hugepage() == before  # restored after the thread's block
+
+
 def _check_left_alone() -> None:
     assert not heap_reuse_available()
     with reused_heap():
@@ -146,6 +163,11 @@ def test_freed_memory_is_kept_within_and_given_back_outside():
 @needs_glibc
 def test_nested_entries_restore_at_the_last_exit_and_other_threads_change_nothing():
     _in_fresh_process("_check_nested_and_other_threads")
+
+
+@needs_glibc
+def test_worker_threads_reuse_the_heap_for_tables_that_fit_their_arena():
+    _in_fresh_process("_check_worker_threads_by_table_size")
 
 
 @needs_glibc

@@ -17,10 +17,14 @@ It changes nothing where it cannot be undone exactly or was not asked for:
   started a Dask cluster with nannies: Dask's nanny sets ``MALLOC_TRIM_THRESHOLD_`` there); numpy's
   huge-page request stays as set when ``NUMPY_MADVISE_HUGEPAGE`` is;
 - not when ``SMLM_DRIFT_REUSE_HEAP=0``;
-- not in a thread other than the main one (napari's workers, Dask's): a thread allocates from its own arena
-  of 64 MB heaps, and there the same settings cost more than they save (plss-tracks on 9 M localizations in
-  a thread, two runs each: 36.3 and 37.2 s instead of 33.1 and 28.4 s, 16.7-17.1 instead of 10.5-13.8 s of
-  system time); the command line, scripts and the local batch's worker processes estimate in the main thread.
+- in a thread other than the main one (napari's workers, Dask's), only for tables of at most
+  ``THREAD_MAX_LOCALIZATIONS`` (the caller says how many, `localizations`).  Such a thread allocates from its
+  own arena of heaps of at most 64 MB.  Where the per-localization arrays fit in one, the settings save there
+  what they save in the main thread: on the thesis preset (100,000 localizations) in a worker thread glibc's
+  own settings cost 2.2-3.5 s of system time per estimate, these 0.5-0.6 s (the main thread's: 0.3 s).  Where
+  they do not fit, the settings cost more than they save (plss-tracks on 9 M localizations in a thread, two
+  runs each: 36.3 and 37.2 s instead of 33.1 and 28.4 s, 16.7-17.1 instead of 10.5-13.8 s of system time).
+  The command line, scripts and the local batch's worker processes estimate in the main thread.
 
 The settings are process-wide: nested estimates share one entry, counted, and the last one out restores
 them.  Where the heap cannot grow in place (another mapping right after it), glibc maps its next part
@@ -38,10 +42,13 @@ import sys
 import threading
 from collections.abc import Iterator
 
-__all__ = ["reused_heap", "heap_reuse_available", "ENVIRONMENT_SWITCH"]
+__all__ = ["reused_heap", "heap_reuse_available", "ENVIRONMENT_SWITCH", "THREAD_MAX_LOCALIZATIONS"]
 
 #: Environment variable: ``0`` leaves the allocator alone.
 ENVIRONMENT_SWITCH = "SMLM_DRIFT_REUSE_HEAP"
+#: Outside the main thread the heap is reused only for tables of at most this many localizations: an (n, 2)
+#: float64 array of them (32 MB) then fits half of a thread's 64 MB heap.
+THREAD_MAX_LOCALIZATIONS = 2_000_000
 
 # glibc's mallopt parameters (malloc.h) and their documented defaults
 _M_TRIM_THRESHOLD = -1
@@ -92,12 +99,19 @@ def _numpy_hugepage(enabled: bool) -> bool | None:
 
 
 @contextlib.contextmanager
-def reused_heap() -> Iterator[None]:
-    """Within the block, large allocations reuse freed heap memory (see the module's description); a no-op
-    outside the main thread."""
+def reused_heap(*, localizations: int | None = None) -> Iterator[None]:
+    """Within the block, large allocations reuse freed heap memory (see the module's description).
+
+    Parameters
+    ----------
+    localizations : int, optional
+        Size of the table the block estimates on.  Outside the main thread the block changes the allocator only
+        when it is given and at most ``THREAD_MAX_LOCALIZATIONS``; elsewhere it is a no-op there.
+    """
     global _depth, _restore_hugepage
     libc = _libc()
-    if libc is None or threading.current_thread() is not threading.main_thread():
+    in_main = threading.current_thread() is threading.main_thread()
+    if libc is None or not (in_main or (localizations is not None and localizations <= THREAD_MAX_LOCALIZATIONS)):
         yield
         return
     with _lock:

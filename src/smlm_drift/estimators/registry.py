@@ -221,13 +221,13 @@ def estimate_drift(
 
     Notes
     -----
-    Run in the main thread, large temporaries reuse the memory freed by earlier ones instead of fresh
-    pages, and the freed memory goes back to the system at the end (glibc Linux; ``SMLM_DRIFT_REUSE_HEAP=0``
-    switches it off; :mod:`smlm_drift._heap`).
+    Run in the main thread, or in another one on at most 2 M localizations (napari's workers), large
+    temporaries reuse the memory freed by earlier ones instead of fresh pages, and the freed memory goes back
+    to the system at the end (glibc Linux; ``SMLM_DRIFT_REUSE_HEAP=0`` switches it off; :mod:`smlm_drift._heap`).
     """
     from smlm_drift._heap import reused_heap  # the allocator's setting for the run (glibc Linux)
 
-    with reused_heap():
+    with reused_heap(localizations=len(locs)):
         began = time.perf_counter()
         name = _check_method(method)
         if name == "auto":  # auto's data measures link frames (compiled code): loaded when auto runs
