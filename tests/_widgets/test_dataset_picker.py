@@ -32,6 +32,22 @@ def test_the_picker_follows_the_selected_layer(make_napari_viewer, qtbot, sim_fi
     assert widget.dataset.value == "cell3d_locs" and compare.dataset.value == "cell3d_locs"
 
 
+def test_a_widget_added_from_the_plugins_menu_starts_on_the_selected_data_set(make_napari_viewer, sim_file,
+                                                                              sim3d_file):
+    """napari hands a plugin's widget a proxy of the viewer whose layers are new proxy objects at every access:
+    the picker must still find the selected layer's data set (it showed the first one instead)."""
+    viewer = make_napari_viewer()
+    open_file(viewer, sim_file["locs"])
+    open_file(viewer, sim3d_file["locs"])  # the second file's layers are selected
+    _, widget = viewer.window.add_plugin_dock_widget("napari-smlm-drift", "Drift correction")
+    assert type(widget.viewer).__name__ == "PublicOnlyProxy"  # the path a user's click takes
+    assert widget.dataset.value == "cell3d_locs"
+    viewer.layers.selection.active = viewer.layers["sim_locs"]
+    assert widget.dataset.value == "sim_locs"
+    _, compare = viewer.window.add_plugin_dock_widget("napari-smlm-drift", "Compare drift methods")
+    assert compare.dataset.value == "sim_locs"
+
+
 def test_outputs_are_named_after_the_stem_and_are_no_data_sets(make_napari_viewer, qtbot, sim_file):
     viewer = make_napari_viewer()
     open_file(viewer, sim_file["locs"])

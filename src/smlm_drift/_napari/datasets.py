@@ -84,7 +84,7 @@ def _dataset_key(layer: Any) -> Any | None:
         return ("table", id(table))
     features = getattr(layer, "features", None)
     if is_points(layer) and features is not None and "frame" in features.columns:
-        return ("layer", id(layer))
+        return ("layer", id(_unproxied(layer)))
     return None
 
 
@@ -118,10 +118,18 @@ def find_datasets(layers: Iterable[Any]) -> list[Dataset]:
     return out
 
 
+def _unproxied(layer: Any) -> Any:
+    """The layer itself where `layer` is napari's proxy of it (a plugin widget's viewer hands out a new proxy
+    object at every access, so proxies of one layer are not identical)."""
+    return getattr(layer, "__wrapped__", layer)
+
+
 def dataset_of_layer(layer: Any, datasets: Sequence[Dataset]) -> Dataset | None:
-    """The data set `layer` belongs to (None if it is none of them)."""
+    """The data set `layer` belongs to (None if it is none of them); napari's proxies of layers count as the
+    layers."""
+    layer = _unproxied(layer)
     for dataset in datasets:
-        if any(member is layer for member in dataset.layers):
+        if any(_unproxied(member) is layer for member in dataset.layers):
             return dataset
     return None
 
