@@ -55,6 +55,30 @@ def test_preview_waits_for_estimate_after_a_long_run(make_napari_viewer, qtbot, 
     assert widget.correction.result.parameters["segment_frames"] == 150
 
 
+def test_the_status_shows_the_time_the_preview_rule_goes_by(make_napari_viewer, qtbot, sim_file, monkeypatch):
+    """The rule counts the seconds from Estimate to the corrected view; where they are longer than the estimate's
+    own (here a slow correction step), the status says so, and the hint quotes the same number (the status had
+    said 2.77 s and the hint 'the last run took 3.3 s')."""
+    real = drift_widget_module.correct_dataset
+
+    def slow(*args, **kwargs):
+        done = real(*args, **kwargs)
+        threading.Event().wait(0.4)  # applying and rendering a large table
+        return done
+
+    monkeypatch.setattr(drift_widget_module, "correct_dataset", slow)
+    monkeypatch.setattr(drift_widget_module, "PREVIEW_MAX_SECONDS", 0.3)
+    viewer = make_napari_viewer()
+    open_file(viewer, sim_file["locs"])
+    widget = drift_widget(viewer, qtbot)
+    first = run_estimate(qtbot, widget, "rcc")
+    waited = re.search(r"(\d+\.\d) s to the corrected view", widget.status.value)
+    assert waited and float(waited.group(1)) >= first.result.seconds + 0.35, widget.status.value
+    widget.set_option("segment_frames", 150)
+    qtbot.wait(drift_widget_module.PREVIEW_DEBOUNCE_MS + 300)
+    assert f"the last run took {waited.group(1)} s to the corrected view" in widget.status.value
+
+
 def test_status_line_has_no_empty_fields(make_napari_viewer, qtbot, sim_file):
     viewer = make_napari_viewer()
     open_file(viewer, sim_file["locs"])

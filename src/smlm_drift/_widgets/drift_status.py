@@ -83,16 +83,25 @@ def run_warnings(correction: Correction, during: Iterable[str] = ()) -> list[str
     return grouped_warnings(in_widget_terms(w) for w in (*during, *correction.warnings))
 
 
-def run_summary(correction: Correction, current: Any, warnings: Sequence[str]) -> str:
-    """The status after a finished run: method and time (with the error estimate's), the RMSE of the `current`
-    trace (:class:`~smlm_drift._napari.results.DriftSeries`, or None) against the truth, the trust, the notes
-    and the `warnings`, separated by semicolons (no empty field)."""
+#: The time to the corrected view is shown next to the estimate's when it is longer by at least this (s).
+WAITED_SHOWN_S = 0.1
+
+
+def run_summary(correction: Correction, current: Any, warnings: Sequence[str], *,
+                waited_s: float | None = None) -> str:
+    """The status after a finished run: method and time (with the error estimate's; `waited_s`, the seconds from
+    Estimate to the corrected view, where longer: the live preview goes by it), the RMSE of the `current` trace
+    (:class:`~smlm_drift._napari.results.DriftSeries`, or None) against the truth, the trust, the notes and the
+    `warnings`, separated by semicolons (no empty field)."""
     result = correction.result
     total = result.quality.total_seconds if result.quality is not None else None
     with_error = f" ({total:.1f} s with the error estimate)" \
         if total is not None and result.quality.rmse_estimate_nm is not None else ""
-    parts = [f"{method_label(correction.method)}: {result.seconds:.2f} s{with_error}" if correction.method != "file"
-             else f"drift from {correction.source or 'file'} applied"]
+    shown = result.seconds if total is None or result.quality.rmse_estimate_nm is None else total
+    waited = f", {waited_s:.1f} s to the corrected view" \
+        if waited_s is not None and waited_s >= shown + WAITED_SHOWN_S else ""
+    parts = [f"{method_label(correction.method)}: {result.seconds:.2f} s{with_error}{waited}"
+             if correction.method != "file" else f"drift from {correction.source or 'file'} applied"]
     if correction.truth is not None and current is not None and current.rmse_nm is not None:
         z = f", z {current.rmse_z_nm:.2f} nm" if current.rmse_z_nm is not None else ""
         parts.append(f"RMSE vs truth {current.rmse_nm:.2f} nm{z}")

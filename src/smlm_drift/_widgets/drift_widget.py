@@ -234,8 +234,9 @@ class DriftCorrectionWidget(ScrollContainer):
         if self.runner.busy and self._run != last[:2]:
             return  # a run of another method or data set is going on: it is not replaced by a preview
         if last[2] > PREVIEW_MAX_SECONDS:
-            self.set_status(*hint_text(f"Live preview waits for Estimate: the last run took {last[2]:.1f} s (it "
-                                       f"re-runs by itself only under {PREVIEW_MAX_SECONDS:g} s).", self.status_level,
+            self.set_status(*hint_text(f"Live preview waits for Estimate: the last run took {last[2]:.1f} s to the "
+                                       f"corrected view (it re-runs by itself only under {PREVIEW_MAX_SECONDS:g} s).",
+                                       self.status_level,
                                        self._run_summary))
             return
         self.debounce.start()
@@ -348,8 +349,9 @@ class DriftCorrectionWidget(ScrollContainer):
 
     def _on_yield(self, value: Any) -> None:
         if isinstance(value, Correction):
-            self._last_run = (*self._run, time.perf_counter() - self._started)
-            self.show_correction(value)
+            waited = time.perf_counter() - self._started  # what the live preview's rule goes by
+            self._last_run = (*self._run, waited)
+            self.show_correction(value, waited_s=waited)
         elif isinstance(value, tuple) and value and value[0] == "frc":
             _, locs, before, after = value
             self._frc_before[id(locs)] = (locs, before)
@@ -370,10 +372,11 @@ class DriftCorrectionWidget(ScrollContainer):
         self.files.frc_checked(warning)
 
     # -------------------------------------------------------------- results
-    def show_correction(self, correction: Correction) -> None:
+    def show_correction(self, correction: Correction, *, waited_s: float | None = None) -> None:
         """Put a finished correction into the viewer: its layers (updated in place, stale diagnostics removed),
         the trace, the used option values, the status with every warning, the before/after view.  The data set
-        it corrected is chosen again in *Localizations* when another one was chosen while it ran."""
+        it corrected is chosen again in *Localizations* when another one was chosen while it ran.  `waited_s`:
+        seconds from Estimate to the corrected view, in the status where it is more than the estimate's own."""
         owner = correction.name
         if self.dataset.value != owner and owner in self.dataset.choices:
             self.dataset.value = owner  # the result is shown with its own data set, not the one chosen meanwhile
@@ -391,7 +394,7 @@ class DriftCorrectionWidget(ScrollContainer):
         traces = ([series] + self.traces[: MAX_TRACES - 1]) if self.keep_previous.value else [series]
         self.notices.notify(self._run, [in_widget_terms(m) for m in correction.warnings])
         warnings = run_warnings(correction, self.run_warnings)
-        summary = run_summary(correction, traces[0], warnings)
+        summary = run_summary(correction, traces[0], warnings, waited_s=waited_s)
         self.notices.shown(self._run, warnings)
         self._display(ShownResult(correction, traces=traces, summary=summary,
                                   level="warning" if warnings else "info", bin=int(self.bin_spin.value)))
