@@ -1,5 +1,6 @@
 """``smlm-drift estimate`` / ``correct``: the CSV contract, file numbering, no lost columns."""
 
+import re
 import subprocess
 import sys
 
@@ -65,6 +66,11 @@ def test_errors(sim_files, tmp_path, capsys):
     _, paths = sim_files
     assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--method", "rcc", "--bogus", "1"]) == 1
     assert "--bogus is not an option of method 'rcc'" in capsys.readouterr().err
+    # without --method, auto's choice: the error says which method auto chose, why, and where the option belongs
+    assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--rmax-nm", "20"]) == 1
+    err = capsys.readouterr().err
+    assert re.search(r"--method auto chose [a-z-]+ \(.+\), and --rmax-nm is not one of its options; it is an "
+                     r"option of rcc: pass --method rcc", err), err
     assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--method", "rcc", "--segment-frames",
                  "x"]) == 1
     assert "expected a whole number" in capsys.readouterr().err

@@ -25,8 +25,10 @@ from smlm_drift.io._outputs import check_output_paths
 from smlm_drift.table import LocalizationTable
 
 
-def parse_method_options(method: str, tokens: list[str]) -> dict[str, object]:
-    """``--segment-frames 500 --rmax-nm 20`` → ``{"segment_frames": 500, "rmax_nm": 20.0}`` for `method`."""
+def parse_method_options(method: str, tokens: list[str], *, auto_reason: str | None = None) -> dict[str, object]:
+    """``--segment-frames 500 --rmax-nm 20`` → ``{"segment_frames": 500, "rmax_nm": 20.0}`` for `method`
+    (`auto_reason`: `method` is the one ``auto`` chose, for this reason, which the error of an option of other
+    methods says)."""
     specs = {o.name: o for o in text_options(method)}
     renamed = renamed_options_of(method)
     out: dict[str, object] = {}
@@ -44,7 +46,14 @@ def parse_method_options(method: str, tokens: list[str]) -> dict[str, object]:
             name = renamed[name]
         if name not in specs:
             valid = ", ".join(f"--{n.replace('_', '-')}" for n in specs)
-            raise ValueError(f"{token.split('=')[0]} is not an option of method {method!r}; its options: {valid}")
+            flag = token.split("=")[0]
+            if auto_reason is None:
+                raise ValueError(f"{flag} is not an option of method {method!r}; its options: {valid}")
+            owners = [m for m in METHODS if m != "auto" and any(o.name == name for o in text_options(m))]
+            where = (f"it is an option of {', '.join(owners)}: pass --method {owners[0]} (or another of them) "
+                     "with it") if owners else "no method has it"
+            raise ValueError(f"--method auto chose {method} ({auto_reason}), and {flag} is not one of its options; "
+                             f"{where}; {method}'s options: {valid}")
         if not value:
             if i + 1 >= len(tokens):
                 raise ValueError(f"{token} needs a value")
@@ -68,7 +77,7 @@ def _estimate(args: argparse.Namespace, extra: list[str], locs: LocalizationTabl
         from smlm_drift.estimators.auto import explain_auto
 
         method, reason = explain_auto(locs)
-    options = parse_method_options(method, extra)
+    options = parse_method_options(method, extra, auto_reason=reason)
     bar = ProgressBar(f"{method}", enabled=not args.quiet)
     try:
         result = estimate_drift(locs, method=method, progress=bar, quality=quality, **options)
