@@ -77,6 +77,9 @@ def test_errors(sim_files, tmp_path, capsys):
     assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--method", "rcc", "--segment-frames",
                  "0"]) == 1
     assert "--segment-frames must be >= 1 frames, got '0'" in capsys.readouterr().err
+    assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--method", "rcc", "--max-drift-nm",
+                 "inf"]) == 1
+    assert "--max-drift-nm must be a finite number >= 1 nm, got 'inf'" in capsys.readouterr().err
     assert main(["correct", paths["locs"], "-o", paths["locs"], "--drift", paths["drift"]]) == 1
     assert "refusing to overwrite" in capsys.readouterr().err
     assert main(["correct", paths["locs"], "-o", str(tmp_path / "y.csv"), "--drift", paths["drift"], "--render-nm", "3"]) == 1

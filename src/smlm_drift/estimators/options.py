@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from smlm_drift.estimators.common.option import Option, within_limits
 from smlm_drift.estimators.registry import OptionSpec, method_options
 
@@ -40,8 +42,9 @@ def parse_option_value(text: str, spec: OptionSpec) -> object:
         number = _number(text, whole=spec.kind == "int")
         if number is not None:
             if not within_limits(number, Option(spec.label, minimum=spec.minimum, maximum=spec.maximum)):
-                raise ValueError(f"{flag} must be {_limits(spec)}, got {text!r}; give a value in that range (or "
-                                 f"leave {flag} out for the default)")
+                finite = "" if math.isfinite(number) else "a finite number "
+                raise ValueError(f"{flag} must be {finite}{_limits(spec)}, got {text!r}; give a value in that range "
+                                 f"(or leave {flag} out for the default)")
             return number
     raise ValueError(f"{flag}: cannot use {text!r}; expected {_expected(spec)}")
 

@@ -179,6 +179,9 @@ def test_single_segment_warns_and_returns_zero():
         ({"segment_frames": 0}, "segment_frames must be >= 1 frames, got 0"),
         ({"render_pixel_nm": -1.0}, "render_pixel_nm must be >= 0.1 nm, got -1.0"),
         ({"max_drift_nm": 10.0, "render_pixel_nm": 20.0}, "smaller than two render pixels"),
+        # the renders would be padded by it (1e12 nm: numpy's "array is too big", not naming the option)
+        ({"max_drift_nm": 1e12}, r"max_drift_nm=1e\+12 nm is larger than the field of the localizations "
+                                 r"\([\d,]+ nm across\).*pass at most [\d,]+ nm"),
         ({"interpolation": "quadratic"}, "interpolation must be 'cubic' or 'linear'"),
         ({"estimate_z": True}, "no z column"),
         ({"blur_sigma_nm": -2.0}, "blur_sigma_nm must be >= 0 nm, got -2.0"),

@@ -34,6 +34,7 @@ from smlm_drift.estimators.xcorr.segments import (
     split_segments,
 )
 from smlm_drift.estimators.xcorr.window import coarse_max_drift_nm, segment_pairs
+from smlm_drift.extent import table_extent_nm
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["XcorrOptions", "correlate_segments"]
@@ -81,6 +82,13 @@ def resolve_options(locs: LocalizationTable, mode: Mode, *, segment_frames: int 
             raise ValueError(
                 f"max_drift_nm={max_drift_nm} is smaller than two render pixels ({2 * render_pixel_nm} nm); "
                 "increase max_drift_nm or decrease render_pixel_nm"
+            )
+        field_nm = float(np.max(table_extent_nm(locs).size_nm[:2])) if len(locs) else 0.0
+        if max_drift_nm > max(field_nm, 2 * render_pixel_nm):  # the renders are padded by it: memory for nothing
+            raise ValueError(
+                f"max_drift_nm={max_drift_nm:g} nm is larger than the field of the localizations ({field_nm:,.0f} nm "
+                "across): a drift that large would carry the structure out of the field and cannot be measured; "
+                f"pass at most {field_nm:,.0f} nm, or leave max_drift_nm out for the window a coarse first pass finds"
             )
     if mode == "rcc":
         if rmax_nm is None or rmax_nm == "auto":
