@@ -62,6 +62,23 @@ def test_correct_with_drift_file_and_picasso_output(sim_files, tmp_path):
     np.testing.assert_allclose(corrected.x_nm, expected, atol=1e-2)  # float32 camera pixels
 
 
+def test_many_warnings_of_one_kind_are_printed_a_few_times_and_counted(sim_files, tmp_path, capsys):
+    """DCC on 1-frame segments merges most of them, each with a warning of its own frames: the first
+    WARNINGS_PER_KIND are printed, the rest counted on one line."""
+    from smlm_drift.cli.main import WARNINGS_PER_KIND
+
+    _, paths = sim_files
+    assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--method", "dcc", "--segment-frames",
+                 "1", "--quiet"]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    merged = [line for line in lines if line.startswith("smlm-drift: warning: segment of frames")]
+    assert len(merged) == WARNINGS_PER_KIND
+    counted = [line for line in lines if "more like that ('segment of frames #..# had only #" in line]
+    assert len(counted) == 1
+    more = int(re.search(r"\.\.\. and ([\d,]+) more", counted[0]).group(1).replace(",", ""))
+    assert more > 10
+
+
 def test_errors(sim_files, tmp_path, capsys):
     _, paths = sim_files
     assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--method", "rcc", "--bogus", "1"]) == 1

@@ -18,7 +18,6 @@ ends there and whatever it would still have yielded is dropped.  Each cancel is 
 
 from __future__ import annotations
 
-import re
 import threading
 import time
 from collections.abc import Callable, Generator
@@ -28,18 +27,13 @@ from typing import Any
 from qtpy.QtCore import QObject, Signal
 
 from smlm_drift._napari.methods import in_widget_terms
+from smlm_drift.estimators.common.messages import warning_kind
 
 __all__ = ["Cancelled", "CancelRecord", "JobRunner", "PROGRESS_INTERVAL_S", "warning_kind"]
 
 #: Progress reaches the GUI at most this often (s) within a phase; a new phase is always sent at once.
 #: Checkpoints in compiled loops can come every microsecond; each would otherwise be a queued Qt event.
 PROGRESS_INTERVAL_S = 0.05
-
-
-def warning_kind(message: str) -> str:
-    """What `message` says without its numbers: warnings of one kind (the same check on another segment or
-    frame range, "segment of frames 20..21 had only 2 localizations") are notified once per run."""
-    return re.sub(r"\d+(?:[.,]\d+)*", "#", message)
 
 
 class Cancelled(Exception):

@@ -63,8 +63,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
-    print(f"smlm-drift: warning: {message}", file=sys.stderr)
+#: Warnings of one kind (the same text but for its numbers: one check on many segments) printed per command; the
+#: others are counted in one line at the end (DCC with 1-frame segments printed 71 merge warnings).
+WARNINGS_PER_KIND = 3
+
+
+class _WarningPrinter:
+    """``warnings.showwarning`` of a command: each warning on one line, at most ``WARNINGS_PER_KIND`` of a kind."""
+
+    def __init__(self) -> None:
+        self.counts: dict[str, int] = {}
+
+    def __call__(self, message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
+        from smlm_drift.estimators.common.messages import warning_kind
+
+        kind = warning_kind(str(message))
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+        if self.counts[kind] <= WARNINGS_PER_KIND:
+            print(f"smlm-drift: warning: {message}", file=sys.stderr)
+
+    def print_counts(self) -> None:
+        """One line per kind of which more were raised than printed."""
+        for kind, count in self.counts.items():
+            if count > WARNINGS_PER_KIND:
+                shown = kind if len(kind) <= 80 else kind[:77] + "..."
+                print(f"smlm-drift: warning: ... and {count - WARNINGS_PER_KIND:,} more like that ({shown!r}, "
+                      "# standing for their numbers)", file=sys.stderr)
 
 
 def _terminate(signum, frame):  # noqa: ANN001
@@ -98,7 +122,8 @@ def _run(argv: list[str] | None) -> int:
         return 2
     if extra and not getattr(args, "accepts_extra", False):
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
-    warnings.showwarning = _show_warning
+    printer = _WarningPrinter()
+    warnings.showwarning = printer
     # our own deprecations (renamed options) are for the user of the command line
     warnings.filterwarnings("default", category=DeprecationWarning, module=r"smlm_drift\.")
     try:
@@ -130,6 +155,8 @@ def _run(argv: list[str] | None) -> int:
             file=sys.stderr,
         )
         return EXIT_BUG
+    finally:
+        printer.print_counts()
 
 
 if __name__ == "__main__":

@@ -1,5 +1,8 @@
 """DCC/MCC/RCC recover injected drift; sparse and no-peak cases are handled, never crash."""
 
+import dataclasses
+import re
+
 import numpy as np
 import pytest
 
@@ -98,6 +101,15 @@ def test_sparse_segments_are_merged_with_warning():
         result = estimate_drift(sparse, method="rcc", segment_frames=100)
     assert result.n_frames == sparse.last_frame - sparse.first_frame + 1
     assert drift_rmse_nm(result, sim.truth.drift) < 6.0
+    # the frames in the file's numbering: a file counting from 1 has the thinned segments at frames 601..
+    frame_column = sparse.roles["frame"]
+    one_based = dataclasses.replace(sparse, frame_origin=1,
+                                    columns={**sparse.columns, frame_column: sparse.columns[frame_column] + 1})
+    assert np.array_equal(one_based.frame, sparse.frame)
+    with pytest.warns(UserWarning, match=r"had only \d+ localizations") as caught:
+        estimate_drift(one_based, method="rcc", segment_frames=100)
+    merged = [str(w.message) for w in caught if "merged with its neighbour" in str(w.message)]
+    assert merged and all(re.search(r"segment of frames [6-8]01\.\.", m) for m in merged), merged
 
 
 def test_segment_without_structure_is_rejected_not_zero():

@@ -1,12 +1,20 @@
-"""Warnings of an inner estimation step passed on to the caller under the calling method's name."""
+"""Warnings of an inner estimation step passed on to the caller under the calling method's name, and the kind of a
+warning (its text without its numbers), by which the command line and the widgets group them."""
 
 from __future__ import annotations
 
+import re
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
-__all__ = ["relay_warnings"]
+__all__ = ["relay_warnings", "warning_kind"]
+
+
+def warning_kind(message: str) -> str:
+    """What `message` says without its numbers: warnings of one kind (the same check on another segment or
+    frame range, "segment of frames 20..21 had only 2 localizations") are shown once per run, counted."""
+    return re.sub(r"\d+(?:[.,]\d+)*", "#", message)
 
 
 @contextmanager

@@ -120,8 +120,9 @@ def split_segments(locs: LocalizationTable, *, segment_frames: int, min_locs: in
         else:
             target = k - 1 if group_counts[k - 1] <= group_counts[k + 1] else k + 1
         a, b = bounds[groups[k][0]][0], bounds[groups[k][-1]][1]
+        origin = int(getattr(locs, "frame_origin", 0))  # the frames as the file numbers them
         notes.append(
-            f"segment of frames {a}..{b} had only {group_counts[k]} localizations (< {threshold}); "
+            f"segment of frames {a + origin}..{b + origin} had only {group_counts[k]} localizations (< {threshold}); "
             f"merged with its neighbour"
         )
         lo_k, hi_k = sorted((k, target))
