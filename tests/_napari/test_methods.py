@@ -43,3 +43,6 @@ def test_engine_messages_read_in_the_widgets_words():
     assert text == ("PLSS tracks: first pass (rcc): use longer segments ('Segment length', segment_frames) or a "
                     "larger 'Search window (±)' (max_drift_nm)")
     assert in_widget_terms("nothing to translate here: window, radius") == "nothing to translate here: window, radius"
+    # the split-half error is the drift widget's checkbox there, not an argument or a flag
+    assert in_widget_terms("check it with its split-half error (quality=True / --report)") == \
+        "check it with its split-half error ('Estimate the error')"

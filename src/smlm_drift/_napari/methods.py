@@ -17,7 +17,7 @@ from smlm_drift.estimators.auto import (
 from smlm_drift.table import LocalizationTable
 
 __all__ = ["METHOD_LABELS", "method_label", "method_short", "method_choices", "auto_choice", "AUTO_RULE",
-           "in_widget_terms"]
+           "in_widget_terms", "ESTIMATE_ERROR_LABEL"]
 
 #: Method name -> label in words (the short name in brackets).
 METHOD_LABELS: dict[str, str] = {
@@ -32,6 +32,8 @@ METHOD_LABELS: dict[str, str] = {
     "plss": "Frame-to-frame links (PLSS)",
 }
 
+#: The drift widget's checkbox of the split-half error (``quality=True`` / ``--report`` elsewhere).
+ESTIMATE_ERROR_LABEL = "Estimate the error"
 #: What auto does, in words (before a run, when the data have not been looked at yet).
 AUTO_RULE = (
     f"Auto looks at the data: tracks (PLSS tracks) when molecules stay on for >= {AUTO_TRACKS_ON_TIME_FRAMES:g} "
@@ -70,6 +72,8 @@ def in_widget_terms(text: str) -> str:
         if method != "auto" and text.startswith(f"{method}: "):
             text = f"{method_short(method)}: {text[len(method) + 2:]}"
             break
+    # the split-half error is a checkbox here, not an argument or a flag
+    text = text.replace("quality=True / --report", f"'{ESTIMATE_ERROR_LABEL}'")
     labels = _option_labels()
     pattern = _option_pattern()
     if pattern is None:

@@ -14,7 +14,7 @@ from typing import Any
 from magicgui.widgets import Label
 
 from smlm_drift._napari.correction import Correction
-from smlm_drift._napari.methods import in_widget_terms, method_label, method_short
+from smlm_drift._napari.methods import ESTIMATE_ERROR_LABEL, in_widget_terms, method_label, method_short
 from smlm_drift._napari.reader import OPEN_FILE_BUTTON
 from smlm_drift._widgets._worker import warning_kind
 from smlm_drift.estimators import METHODS
@@ -107,7 +107,7 @@ def run_summary(correction: Correction, current: Any, warnings: Sequence[str], *
         parts.append(f"RMSE vs truth {current.rmse_nm:.2f} nm{z}")
     if result.quality is not None:
         trust = result.quality.trust_text()
-        parts.append(f"{trust} (tick 'Estimate the error' for one)" if trust == NO_ERROR_ESTIMATE else trust)
+        parts.append(f"{trust} (tick '{ESTIMATE_ERROR_LABEL}' for one)" if trust == NO_ERROR_ESTIMATE else trust)
     parts.extend(n for n in correction.notes if not n.startswith("Auto chose"))  # that one is under Method
     if warnings:
         parts.append(f"{len(warnings)} warning{'s' if len(warnings) > 1 else ''}: " + " | ".join(warnings))

@@ -23,7 +23,14 @@ from qtpy.QtWidgets import QSizePolicy
 from smlm_drift._napari.before_after import VIEWS, BeforeAfter, frc_text, frc_warning
 from smlm_drift._napari.correction import Correction, FrcResolution, can_estimate_z, correct_dataset, frc_resolution
 from smlm_drift._napari.datasets import project_all_z, remove_owned, update_or_add
-from smlm_drift._napari.methods import AUTO_RULE, in_widget_terms, method_choices, method_label, method_short
+from smlm_drift._napari.methods import (
+    AUTO_RULE,
+    ESTIMATE_ERROR_LABEL,
+    in_widget_terms,
+    method_choices,
+    method_label,
+    method_short,
+)
 from smlm_drift._napari.results import TRUTH_KEY, drift_series, likelihood_layer_data
 from smlm_drift._widgets._worker import JobRunner
 from smlm_drift._widgets.dataset_picker import DatasetPicker
@@ -92,7 +99,7 @@ class DriftCorrectionWidget(ScrollContainer):
         self.keep_previous = CheckBox(value=False, text="Keep the previous trace for comparison",
                                       tooltip=f"The drift trace plot keeps up to {MAX_TRACES - 1} earlier traces of "
                                               "this data set, dotted, beside the new one")
-        self.estimate_error = CheckBox(value=False, text="Estimate the error (split halves, 3x the time or more)",
+        self.estimate_error = CheckBox(value=False, text=f"{ESTIMATE_ERROR_LABEL} (split halves, 3x the time or more)",
                                        tooltip="Estimate again on two random halves of the blinking events: the "
                                                "drift's own error without ground truth, and a calibrated std "
                                                "(three runs and two FRC renders; with Automatic both candidate "

@@ -1,5 +1,6 @@
 """The Bayesian SMSS smoother: leave-event-out emissions, posterior centre, bins and steps chosen from the data."""
 
+import re
 import warnings
 
 import numpy as np
@@ -121,10 +122,14 @@ def test_too_few_localizations_per_bin_are_warned_about():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         estimate_drift_smss_bayes(sim.locs, max_iter=1)
-    # (the posterior also presses against its window: that warning is expected too)
     sparse = [w for w in caught if "per bin; the smoother wants 5): the drift trace follows noise" in str(w.message)]
     assert len(sparse) == 1
     assert sparse[0].filename == __file__  # it points at the caller's line
+    # the posterior also presses against its window: not only "a larger window" is offered, but that these data
+    # may not pin the drift down (on a real sparse file the trace walked micrometres of noise)
+    pressed = [str(w.message) for w in caught if "presses against the" in str(w.message)]
+    assert len(pressed) == 1 and "do not pin it down and the trace is noise" in pressed[0]
+    assert re.search(r"\([\d.]+ localizations per frame at \d+ nm precision\)", pressed[0]), pressed[0]
 
 
 #: A random walk on dense nanoclusters (robustness sweep configuration 21): the rms of error / std after the

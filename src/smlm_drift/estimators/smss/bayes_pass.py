@@ -224,8 +224,14 @@ def smoother_pass(locs: LocalizationTable, *, bin_frames, grid_pixel_nm, smooth_
         if change < tol_nm and problem is fine:
             break
     if state.widenings >= MAX_WIDENINGS and state.edge_mass > EDGE_MASS:
+        # either a drift beyond the window or data that do not pin it down (a real sparse dSTORM file: 4.9
+        # localizations per frame at 127 nm precision; the trace walked micrometres, its split-half error 655 nm)
+        span = locs.last_frame - locs.first_frame + 1
         warnings.warn(f"the drift posterior still presses against the ±{state.w * problem.grid.pixel_nm:.0f} nm "
-                      f"window after {state.widenings} widenings; pass a larger window_half_width_nm", stacklevel=4)
+                      f"window after {state.widenings} widenings: either the drift is larger (pass a larger "
+                      f"window_half_width_nm) or these data ({len(locs) / span:.3g} localizations per frame at "
+                      f"{problem.sigma_nm:.0f} nm precision) do not pin it down and the trace is noise; check it "
+                      "with its split-half error (quality=True / --report) before correcting with it", stacklevel=4)
     smoothing = smooth_lateral_bins(window_centres_nm, state.log_e, state.post, problem.grid.pixel_nm,
                                     trace_nm=drift_bins, std_nm=std_bins, priors=given_prior) \
         if SMOOTH_LATERAL and parameters["bin_frames"] > 1 and state.log_e is not None else None
