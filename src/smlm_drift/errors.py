@@ -11,6 +11,7 @@ from __future__ import annotations
 __all__ = [
     "LocalizationFileError",
     "InvalidRowsError",
+    "MissingFramesError",
     "DriftFileError",
     "DriftCoverageError",
     "OverwriteError",
@@ -22,6 +23,11 @@ __all__ = [
 
 class LocalizationFileError(ValueError):
     """A localization file that cannot be read as asked; the message says why and how to fix it."""
+
+
+class MissingFramesError(LocalizationFileError):
+    """A table with positions but no frame column; reading it again with ``missing_frames="row"`` (a frame per
+    row) or ``"zero"`` (all in one frame) opens it.  The widgets recognise it and ask."""
 
 
 class InvalidRowsError(LocalizationFileError):

@@ -163,3 +163,36 @@ def test_cancelling_the_pixel_size_opens_nothing(make_napari_viewer, qtbot, pica
     Dialogs(monkeypatch, open_=str(path), pixel=None)
     press(widget.files.open_button)
     assert len(viewer.layers) == 0 and widget.status.value == "cell.hdf5 was not opened."
+
+
+@pytest.mark.parametrize("answer", [True, False])
+def test_a_table_without_frames_opens_with_its_rows_as_frames_once_the_user_says_yes(make_napari_viewer, qtbot,
+                                                                                    tmp_path, monkeypatch, answer):
+    """A ThunderSTORM table of positions only (a bead trace export): File > Open says how to open it, in the
+    viewer's words; Open file… asks whether to number its rows as frames (the advice had been to pass
+    missing_frames='row', which napari offers no way to do)."""
+    from smlm_drift._napari.reader import read_layers
+
+    rng = np.random.default_rng(3)
+    path = tmp_path / "trace.csv"
+    xy = 1000 + np.cumsum(rng.normal(0, 2, (200, 2)), axis=0)
+    path.write_text("x [nm],y [nm]\n" + "".join(f"{x:.3f},{y:.3f}\n" for x, y in xy))
+    original = path.read_bytes()
+    with pytest.raises(ValueError, match=r"trace\.csv has no frame column: open it with 'Open file…' in the Drift "
+                                         r"correction dock.*smlm-drift convert trace\.csv trace_frames\.csv "
+                                         r"--missing-frames row"):
+        read_layers(str(path))
+    viewer = make_napari_viewer()
+    widget = drift_widget(viewer, qtbot)
+    dialogs = Dialogs(monkeypatch, open_=str(path), yes=answer)
+    added = widget.files.open_file_dialog()
+    title, question, _ = dialogs.asked["question"]
+    assert title == "No frame column" and question.startswith("trace.csv has no frame column.")
+    if answer:
+        table = widget.dataset.current().table()
+        np.testing.assert_array_equal(table.frame, np.arange(200))
+        np.testing.assert_allclose(table.x_nm, xy[:, 0], atol=1e-3)
+        assert added and widget.status.value.startswith("Opened trace.csv with its rows numbered as frames 1..200.")
+    else:
+        assert added is None and len(viewer.layers) == 0 and widget.status.value == "trace.csv was not opened."
+    assert path.read_bytes() == original

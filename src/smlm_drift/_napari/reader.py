@@ -16,11 +16,11 @@ from smlm_drift._napari.datasets import project_added_tables
 from smlm_drift._napari.layers import TABLE_KEY, LayerDataTuple, table_layer_data
 from smlm_drift._napari.results import TRUTH_KEY
 from smlm_drift.drift import read_drift_csv
-from smlm_drift.errors import InvalidRowsError
+from smlm_drift.errors import InvalidRowsError, MissingFramesError
 from smlm_drift.io import LocalizationFileError, detect_format, read_localizations
 
 __all__ = ["get_reader", "read_files", "read_layers", "invalid_rows_message", "drop_invalid_question",
-           "OPEN_FILE_BUTTON", "needs_pixel_size"]
+           "OPEN_FILE_BUTTON", "needs_pixel_size", "missing_frames_message", "missing_frames_question"]
 
 #: Extensions only localization files have here: a broken file of these is reported, not refused.
 BROKEN_IS_OURS = (".hdf5", ".h5", ".smlm", ".mat")
@@ -94,15 +94,17 @@ def _no_pixel_size_message(path: str) -> str:
             "correction dock, which asks for the camera pixel size, or put the YAML file back beside it")
 
 
-def read_layers(path: str | list[str], *, drop_invalid: bool = False,
-                pixel_size_nm: float | None = None) -> list[LayerDataTuple]:
+def read_layers(path: str | list[str], *, drop_invalid: bool = False, pixel_size_nm: float | None = None,
+                missing_frames: str = "error") -> list[LayerDataTuple]:
     """Read each file into layer-data tuples, with the true drift of a simulation beside it.
 
     Raises our clear error for a broken file; rows without a valid position or frame raise
     :class:`~smlm_drift.errors.InvalidRowsError` with the fix in the viewer's words
     (:func:`invalid_rows_message`), or are dropped (with a warning) when `drop_invalid`.  A Picasso file
     without its pixel size (:func:`needs_pixel_size`) is read with `pixel_size_nm`, and refused in the viewer's
-    words without one.
+    words without one.  A table without a frame column raises :class:`~smlm_drift.errors.MissingFramesError`
+    in the viewer's words (:func:`missing_frames_message`), or is read with `missing_frames` (``"row"``: a
+    frame per row).
     """
     paths = [path] if isinstance(path, (str, os.PathLike)) else list(path)
     layers: list[LayerDataTuple] = []
@@ -113,13 +115,31 @@ def read_layers(path: str | list[str], *, drop_invalid: bool = False,
                 raise LocalizationFileError(_no_pixel_size_message(os.fspath(p)))
             given = pixel_size_nm
         try:
-            locs = read_localizations(p, drop_invalid=drop_invalid, pixel_size_nm=given)
+            locs = read_localizations(p, drop_invalid=drop_invalid, pixel_size_nm=given, missing_frames=missing_frames)
         except InvalidRowsError as exc:
             raise exc.with_message(invalid_rows_message(exc)) from exc
+        except MissingFramesError as exc:
+            raise MissingFramesError(missing_frames_message(os.fspath(p))) from exc
         stem = os.path.splitext(os.path.basename(p))[0]
         truth = _companion_truth(p, locs.frame_origin)
         layers.extend(table_layer_data(locs, name=stem, metadata={TRUTH_KEY: truth} if truth is not None else None))
     return layers
+
+
+def missing_frames_message(path: str) -> str:
+    """What File > Open reports for a table without a frame column: the fix in the viewer, then the command
+    line's."""
+    name = os.path.basename(path)
+    stem, _ = os.path.splitext(name)
+    return (f"{name} has no frame column: open it with '{OPEN_FILE_BUTTON}' in the Drift correction dock, which "
+            f"offers to number its rows as consecutive frames, or convert it: smlm-drift convert {name} "
+            f"{stem}_frames.csv --missing-frames row")
+
+
+def missing_frames_question(path: str) -> str:
+    """The question *Open file…* asks before it numbers the rows of a table without a frame column."""
+    return (f"{os.path.basename(path)} has no frame column. Open it with its rows numbered as consecutive frames "
+            "(one row per frame, as a tracking or bead export has them)? The file itself is not changed.")
 
 
 def _first_bad(exc: InvalidRowsError) -> str:

@@ -13,7 +13,14 @@ from typing import TYPE_CHECKING, Any
 from magicgui.widgets import Container, PushButton
 
 from smlm_drift._napari.correction import Correction, correction_from_drift
-from smlm_drift._napari.reader import OPEN_FILE_BUTTON, drop_invalid_question, needs_pixel_size, read_layers
+from smlm_drift._napari.reader import (
+    OPEN_FILE_BUTTON,
+    drop_invalid_question,
+    missing_frames_question,
+    needs_pixel_size,
+    read_layers,
+)
+from smlm_drift._napari.layers import TABLE_KEY
 from smlm_drift._napari.results import TRUTH_KEY, unmeasured_axes
 from smlm_drift._widgets.file_dialogs import (
     DRIFT_FILTERS,
@@ -26,7 +33,7 @@ from smlm_drift._widgets.file_dialogs import (
     suggested_path,
 )
 from smlm_drift.drift import read_drift_csv
-from smlm_drift.errors import InvalidRowsError, LocalizationFileError, OverwriteError
+from smlm_drift.errors import InvalidRowsError, LocalizationFileError, MissingFramesError, OverwriteError
 from smlm_drift.io import WRITE_FORMATS, output_format, write_localizations
 from smlm_drift.table import LocalizationTable
 
@@ -140,8 +147,15 @@ class DriftFileActions:
             if pixel is None:
                 widget.set_status(f"{name} was not opened.")
                 return None
+        frames = "error"
         try:
             layers = read_layers(os.fspath(path), pixel_size_nm=pixel)
+        except MissingFramesError:
+            if not ask_yes_no(widget.native, "No frame column", missing_frames_question(os.fspath(path))):
+                widget.set_status(f"{name} was not opened.")
+                return None
+            frames = "row"
+            layers = read_layers(os.fspath(path), pixel_size_nm=pixel, missing_frames=frames)
         except InvalidRowsError as exc:
             if not ask_yes_no(widget.native, "Rows without a valid position", drop_invalid_question(exc)):
                 widget.set_status(f"{name} was not opened.")
@@ -149,6 +163,11 @@ class DriftFileActions:
             layers = _read_dropping(os.fspath(path), exc, pixel)
             dropped = exc
         added = [getattr(widget.viewer, f"add_{kind}")(data, **kwargs) for data, kwargs, kind in layers]
+        if frames == "row":
+            table = layers[0][1]["metadata"][TABLE_KEY]
+            first, last = table.first_frame + table.frame_origin, table.last_frame + table.frame_origin
+            widget.set_status(f"Opened {name} with its rows numbered as frames {first:,}..{last:,}. Choose a method "
+                              "and press Estimate.")
         if dropped is not None:
             widget.set_status(f"Opened {name} without its {dropped.count:,} rows that {dropped.problem}: "
                               f"{dropped.total - dropped.count:,} localizations. Choose a method and press Estimate.")

@@ -19,6 +19,7 @@ from smlm_drift.io._common import (
     read_first_line,
     split_header,
 )
+from smlm_drift.errors import MissingFramesError
 from smlm_drift.io._validate import finish_table
 from smlm_drift.table import LocalizationTable
 
@@ -125,7 +126,7 @@ def read_thunderstorm(
     metadata = {}
     if "frame" not in roles:
         if missing_frames == "error":
-            raise LocalizationFileError(
+            raise MissingFramesError(
                 f"{path!r} has no 'frame' column (found {header[:20]}); pass missing_frames='row' "
                 "(--missing-frames row) to number the rows as consecutive frames, or missing_frames='zero' "
                 "(--missing-frames zero) to treat all as one frame"
