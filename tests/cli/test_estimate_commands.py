@@ -97,6 +97,12 @@ def test_errors(sim_files, tmp_path, capsys):
     assert main(["estimate", paths["locs"], "-o", str(tmp_path / "x.csv"), "--method", "rcc", "--max-drift-nm",
                  "inf"]) == 1
     assert "--max-drift-nm must be a finite number >= 1 nm, got 'inf'" in capsys.readouterr().err
+    # --extrapolate extends a drift file: without one there is nothing to extend (it was ignored)
+    assert main(["correct", paths["locs"], "-o", str(tmp_path / "c.csv"), "--extrapolate", "hold", "--quiet"]) == 1
+    assert "--extrapolate hold extends a drift file that covers only part of the frames" in capsys.readouterr().err
+    assert not (tmp_path / "c.csv").exists()
+    assert main(["correct", paths["locs"], "-o", str(tmp_path / "c.csv"), "--drift", paths["drift"]]) == 0
+    assert f"localizations with the drift of {paths['drift']} -> " in capsys.readouterr().out  # not "with file"
     assert main(["correct", paths["locs"], "-o", paths["locs"], "--drift", paths["drift"]]) == 1
     assert "refusing to overwrite" in capsys.readouterr().err
     assert main(["correct", paths["locs"], "-o", str(tmp_path / "y.csv"), "--drift", paths["drift"], "--render-nm", "3"]) == 1

@@ -36,6 +36,9 @@ def test_files_without_the_statement_use_the_given_numbering(tmp_path):
         ("frame,x_nm,y_nm\n1,0,0\n1.5,1,1\n", r"frame 1\.5 at data row 2 is not a whole number"),  # issue: truncated
         ("frame,x_nm,y_nm\n1,0,0\n1,1,1\n", r"frame 1 at data row 2 does not follow 1; frames must increase"),
         ("frame,x_nm,y_nm\n1,0,0\n2,abc,1\n", r"column 'x_nm': 'abc' at data row 2 is not a finite number"),
+        # an empty cell or nan read as a float: said so, not as numpy's repr "np.float64(nan)"
+        ("frame,x_nm,y_nm\n1,0,0\n2,,1\n", r"column 'x_nm': an empty cell or 'nan' at data row 2 is not a finite"),
+        ("frame,x_nm,y_nm\n1,0,0\n2,inf,1\n", r"column 'x_nm': inf at data row 2 is not a finite number"),
         ("frame,x_nm,y_nm\n1,0,0\n1e19,1,1\n", r"frame 1e\+19 at data row 2 is not a frame number"),
         ("frame,x_nm,y_nm\n", r"has a header but no rows"),
         ("# smlm-drift drift; frame_origin=one\nframe,x_nm,y_nm\n1,0,0\n", r"frame_origin='one' in its first line"),

@@ -166,13 +166,18 @@ def run_correct(args: argparse.Namespace, extra: list[str]) -> int:
     if args.drift:
         drift = read_drift_csv(args.drift, frame_origin=locs.frame_origin)
     else:
+        if args.extrapolate is not None:  # an estimate covers every frame: there is nothing to extend
+            raise ValueError(f"--extrapolate {args.extrapolate} extends a drift file that covers only part of the "
+                             "frames (--drift FILE); an estimate covers every frame: leave --extrapolate out, or pass "
+                             "--drift with it")
         drift = _estimate(args, extra, locs)
     corrected = apply_drift(locs, drift, extrapolate=args.extrapolate)
     write_localizations(corrected, args.output, format=kind, pixel_size_nm=args.pixel_size_nm, overwrite=args.overwrite)
     if args.save_drift:
         drift.to_csv(args.save_drift, frame_origin=locs.frame_origin)
     if not args.quiet:
-        print(f"corrected {len(corrected):,} localizations with {drift.method} -> {os.fspath(args.output)} ({kind})")
+        used = f"the drift of {os.fspath(args.drift)}" if args.drift else drift.method
+        print(f"corrected {len(corrected):,} localizations with {used} -> {os.fspath(args.output)} ({kind})")
     _report(args, drift)
     return 0
 

@@ -126,14 +126,24 @@ def _separator_hint(path: str) -> str:
             "it with ',' between columns and '.' as the decimal point)")
 
 
+def _cell_text(value: object) -> str:
+    """A cell as the file shows it: an empty cell as such, a text quoted, a number as written (not numpy's
+    ``np.float64(nan)``)."""
+    if value is None or (isinstance(value, float) and np.isnan(value)):
+        return "an empty cell or 'nan'"
+    if isinstance(value, str):
+        return repr(value)
+    return str(value.item() if isinstance(value, np.generic) else value)
+
+
 def _numeric_column(df: pd.DataFrame, name: str, path: str) -> np.ndarray:
     values = pd.to_numeric(df[name], errors="coerce").to_numpy(dtype=float)
     bad = np.flatnonzero(~np.isfinite(values))
     if len(bad):
         row = int(bad[0])
         raise DriftFileError(
-            f"drift file {path!r}, column {name!r}: {df[name].iloc[row]!r} at data row {row + 1} is not a finite "
-            f"number ({len(bad)} such rows); fix or remove those rows"
+            f"drift file {path!r}, column {name!r}: {_cell_text(df[name].iloc[row])} at data row {row + 1} is not a "
+            f"finite number ({len(bad)} such rows); fix or remove those rows"
         )
     return values
 
