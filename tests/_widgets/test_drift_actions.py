@@ -36,12 +36,14 @@ def test_a_thunderstorm_source_is_saved_as_undrift_csv_next_to_it_without_a_pixe
     np.testing.assert_allclose(back.x_nm, widget.correction.corrected.x_nm)
 
 
-@pytest.mark.parametrize(("source_format", "suffix"), [
-    ("thunderstorm", "_undrift.csv"), ("picasso", "_undrift.hdf5"),  # the source's own, writable format
-    ("smap", "_undrift.hdf5"), ("napari-points", "_undrift.hdf5"), ("memory", "_undrift.hdf5"),  # no writer
+@pytest.mark.parametrize(("source_format", "pixel_nm", "suffix"), [
+    ("thunderstorm", None, "_undrift.csv"), ("picasso", 130.0, "_undrift.hdf5"),  # the source's own, writable
+    ("smap", 100.0, "_undrift.hdf5"), ("napari-points", 100.0, "_undrift.hdf5"),  # no writer: Picasso's pixels
+    ("smap", None, "_undrift.csv"), ("memory", None, "_undrift.csv"),  # no pixel size (a simulation): nm, CSV
 ])
-def test_the_suggested_format_is_the_sources_when_it_is_writable(source_format, suffix):
-    locs = LocalizationTable.from_arrays(frame=np.arange(3), x_nm=np.zeros(3), y_nm=np.zeros(3))
+def test_the_suggested_format_is_the_sources_when_it_is_writable(source_format, pixel_nm, suffix):
+    locs = LocalizationTable.from_arrays(frame=np.arange(3), x_nm=np.zeros(3), y_nm=np.zeros(3),
+                                         pixel_size_nm=pixel_nm)
     assert corrected_suffix(replace(locs, source_format=source_format)) == suffix
 
 

@@ -52,8 +52,11 @@ DEFAULT_SAVE_FORMAT = "picasso"
 
 def corrected_suffix(locs: LocalizationTable) -> str:
     """``_undrift`` and the extension of the source's own format when it is writable (ThunderSTORM CSV ->
-    ``.csv``, Picasso -> ``.hdf5``), else of Picasso HDF5 (the other readers' formats have no writer)."""
-    extensions = WRITE_FORMATS.get(locs.source_format, WRITE_FORMATS[DEFAULT_SAVE_FORMAT])
+    ``.csv``, Picasso -> ``.hdf5``), else of Picasso HDF5 (the other readers' formats have no writer) where the
+    table knows its camera pixel size (which Picasso's pixels need), else of ThunderSTORM CSV (nm: a simulation,
+    a table in nm, which Picasso would first ask a pixel size for)."""
+    fallback = DEFAULT_SAVE_FORMAT if locs.pixel_size_nm else "thunderstorm"
+    extensions = WRITE_FORMATS.get(locs.source_format, WRITE_FORMATS[fallback])
     return f"_undrift{extensions[0]}"
 
 
