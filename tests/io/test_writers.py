@@ -92,6 +92,28 @@ def test_cross_format_keeps_every_column(shared_data, tmp_path):
     np.testing.assert_allclose(back.uncertainty_nm, locs.uncertainty_nm, rtol=1e-12)
 
 
+def test_picasso_to_csv_and_back_keeps_picassos_own_fields(shared_data, tmp_path):
+    """Picasso -> ThunderSTORM CSV -> Picasso: the original lpx, lpy come back as lpx, lpy (they had been made
+    again from the CSV's "uncertainty [nm]" and the originals renamed lpx_, lpy_)."""
+    path = shared_data / "picasso-testdata/testdata_locs.hdf5"
+    locs = read_localizations(path)
+    write_localizations(locs, tmp_path / "as.csv")
+    write_localizations(read_localizations(tmp_path / "as.csv"), tmp_path / "back.hdf5",
+                        pixel_size_nm=locs.pixel_size_nm)
+    with h5py.File(path) as original, h5py.File(tmp_path / "back.hdf5") as back:
+        want, got = original["locs"][...], back["locs"][...]
+    assert list(got.dtype.names) == list(want.dtype.names)
+    for name in want.dtype.names:
+        np.testing.assert_allclose(got[name], want[name], rtol=1e-6, err_msg=name)
+    # at another pixel size the pixels' lpx, lpy do not hold that precision: made again from it, the others kept
+    write_localizations(read_localizations(tmp_path / "as.csv"), tmp_path / "other.hdf5",
+                        pixel_size_nm=2 * locs.pixel_size_nm)
+    with h5py.File(tmp_path / "other.hdf5") as other:
+        names = other["locs"].dtype.names
+        np.testing.assert_allclose(other["locs"]["lpx_"], want["lpx"], rtol=1e-6)
+    assert {"lpx", "lpy", "lpx_", "lpy_"} <= set(names)
+
+
 def test_picasso_writer_needs_pixel_size(tmp_path):
     from smlm_drift import LocalizationTable
 

@@ -168,6 +168,20 @@ def _picasso_frames(locs: LocalizationTable, path: str) -> np.ndarray:
     return frames.astype(np.uint32)
 
 
+def _carries_picasso_precisions(locs: LocalizationTable, pixel_size_nm: float) -> bool:
+    """Whether the table holds a Picasso file's own ``lpx`` and ``lpy`` (camera pixels) among its other columns,
+    with its precision their RMS in nm at `pixel_size_nm`: a Picasso table written to CSV, where they stay beside
+    the "uncertainty [nm]" made of them.  They are then written back as they are (not made again from that
+    column, with the originals renamed ``lpx_``, ``lpy_``)."""
+    if locs.uncertainty_nm is None or not {"lpx", "lpy"} <= set(locs.extra_columns):
+        return False
+    parts = [np.asarray(locs.columns[n]) for n in ("lpx", "lpy")]
+    if any(p.dtype.kind not in "fiu" for p in parts):
+        return False
+    rms_nm = np.sqrt(np.mean(np.square([p.astype(float) for p in parts]), axis=0)) * pixel_size_nm
+    return bool(np.allclose(rms_nm, locs.uncertainty_nm, rtol=1e-6, atol=0.0))  # float32 pixels, written as text
+
+
 def _picasso_record(locs: LocalizationTable, pixel_size_nm: float, path: str) -> np.ndarray:
     if locs.source_format == "picasso":
         names = list(locs.columns)
@@ -180,7 +194,7 @@ def _picasso_record(locs: LocalizationTable, pixel_size_nm: float, path: str) ->
         }
         if locs.has_z:
             cols["z"] = locs.z_nm.astype(np.float32)
-        if locs.uncertainty_nm is not None:
+        if locs.uncertainty_nm is not None and not _carries_picasso_precisions(locs, pixel_size_nm):
             cols["lpx"] = cols["lpy"] = (locs.uncertainty_nm / pixel_size_nm).astype(np.float32)
         for name in locs.extra_columns:
             key = name
