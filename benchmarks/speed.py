@@ -202,7 +202,9 @@ def import_ratio() -> tuple[float, float]:
     return best("numpy"), best("smlm_drift")
 
 
-#: cProfile function names -> stage, for the profile tables (the same for the old and the new code).
+#: cProfile function names -> stage, for the profile tables (the same for the old and the new code).  cProfile
+#: sees the calling thread only: work handed to other threads (a Gaussian filter's other strips, the backward
+#: pass) is not in the tables, and the calling thread's wait for it counts as 'other'.
 STAGES = (
     ("emission_surfaces", "emissions (compiled)"),
     ("forward_backward", "forward-backward (compiled)"),

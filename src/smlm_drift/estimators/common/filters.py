@@ -2,7 +2,7 @@
 
 ``gaussian_filter`` runs one 1D pass per axis, each line on its own, in one thread.  Here each pass is cut into
 strips across the lines it filters (columns for the pass along y, rows for the pass along x), one per worker
-thread (``scipy.ndimage`` releases the GIL): every line is filtered by the same code with the same kernel, so the
+thread, the calling one included (``scipy.ndimage`` releases the GIL): every line is filtered by the same code with the same kernel, so the
 result is bit-for-bit the same.  Measured on the thesis preset's fine SMSS grid (1797 x 1795 px, sigma 1.5 px,
 2 cores): 67 -> 33 ms (``benchmarks/speed.py`` profiles).
 """
@@ -61,7 +61,10 @@ def gaussian_filter_2d(image: np.ndarray, sigma_px: float, *, truncate: float = 
         ndimage.gaussian_filter1d(along_y[strip], sigma_px, axis=1, output=out[strip], mode="constant",
                                   truncate=truncate)
 
-    with ThreadPoolExecutor(threads) as pool:
-        list(pool.map(pass_y, range(threads)))  # list(): raises a strip's error here
-        list(pool.map(pass_x, range(threads)))
+    with ThreadPoolExecutor(threads - 1) as pool:
+        for one_pass in (pass_y, pass_x):  # the calling thread filters the first strip itself
+            others = [pool.submit(one_pass, i) for i in range(1, threads)]
+            one_pass(0)
+            for strip in others:
+                strip.result()  # raises a strip's error here
     return out
