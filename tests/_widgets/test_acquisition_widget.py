@@ -77,6 +77,12 @@ def test_result_handler_updates_layers_in_place(make_napari_viewer, qtbot, two_m
     assert len(viewer.layers) == n_layers  # updated, not added again
     np.testing.assert_allclose(viewer.layers["movie1 corrected"].data[:, 1], widget.corrected[1].x_nm)
     assert widget.save_button.isEnabled()
+    # the corrected layers are shown instead of the files' own (every structure appeared twice)
+    shown = {layer.name for layer in viewer.layers if layer.visible}
+    assert {name for name in shown if not name.endswith(("corrected", "corrected render"))} == set(), shown
+    assert {"movie0 corrected", "movie1 corrected"} <= shown
+    # a continuous acquisition's numbers are the drift carried to each part, not offsets between files
+    assert widget.status.text().startswith("continuous: drift at each part's first frame movie0: (+0.0, +0.0) nm")
 
 
 def test_fewer_than_two_layers_is_an_error(make_napari_viewer, qtbot, two_movies):

@@ -69,9 +69,9 @@ class AcquisitionWidget(QWidget):
         self.status = QLabel("")
         self.status.setWordWrap(True)
         form = QFormLayout()
-        form.addRow("files (layers)", self.layer_list)
-        form.addRow("acquisition", self.mode_combo)
-        form.addRow("method", self.method_combo)
+        form.addRow("Files (layers)", self.layer_list)
+        form.addRow("Acquisition", self.mode_combo)
+        form.addRow("Method", self.method_combo)
         layout = QVBoxLayout(self)
         layout.addLayout(form)
         for w in (self.run_button, self.cancel_button, self.progress, self.save_button, self.status):
@@ -176,14 +176,22 @@ class AcquisitionWidget(QWidget):
 
     # ---------------------------------------------------------------- results
     def show_result(self, names: list[str], tables: list[LocalizationTable], result: AcquisitionDrift) -> None:
-        """Corrected layers ``<name> corrected`` for every file (updated in place on a later run)."""
+        """Corrected layers ``<name> corrected`` for every file (updated in place on a later run), shown instead
+        of the files' own layers (hidden, as the Drift correction dock's corrected view does: every structure
+        appeared twice)."""
         self.result, self.tables, self.source_names = result, list(tables), list(names)
         self.corrected = apply_acquisition_drift(tables, result)
         for name, fixed, drift in zip(names, self.corrected, result.drifts):
             for layer_data in table_layer_data(fixed, name=f"{name} corrected", metadata={DRIFT_KEY: drift}):
-                update_or_add(self.viewer, layer_data, owner=name)
+                update_or_add(self.viewer, layer_data, owner=name).visible = True
+        for dataset in find_datasets(self.viewer.layers):
+            if dataset.name in names:
+                for layer in dataset.layers:
+                    layer.visible = False
         offsets = "; ".join(f"{n}: ({o[0]:+.1f}, {o[1]:+.1f}) nm" for n, o in zip(names, result.offsets_nm))
-        self._finish(f"{result.mode}: offsets {offsets}")
+        # continuous: the drift carried to each part's first frame; registered: the measured offset of each file
+        what = "drift at each part's first frame" if result.mode == "continuous" else "offsets"
+        self._finish(f"{result.mode}: {what} {offsets}")
         self.progress.setValue(1)
         self.save_button.setEnabled(True)
 
