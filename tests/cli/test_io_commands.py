@@ -15,6 +15,14 @@ def test_info_reports_counts(shared_data, capsys):
     assert "localizations: 564" in out
     assert "frames:        11..990" in out
     assert "pixel size:    130 nm" in out
+    assert "per frame:     0.576 localizations on average" in out  # 564 over frames 11..990
+
+
+def test_info_gives_a_sparse_files_localizations_per_frame_in_significant_digits(tmp_path, capsys):
+    path = tmp_path / "sparse.csv"
+    path.write_text("frame,x [nm],y [nm]\n" + "".join(f"{f},{f % 7}.5,{f % 5}.5\n" for f in range(1, 4378, 313)))
+    assert main(["info", str(path)]) == 0
+    assert "per frame:     0.00344 localizations on average" in capsys.readouterr().out  # 14 over 1..4070: was "0.00"
 
 
 def test_info_3d_file(shared_data, capsys):

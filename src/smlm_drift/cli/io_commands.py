@@ -34,7 +34,7 @@ def describe(locs: LocalizationTable) -> str:
     if locs.n_frames:
         lines.append(f"frames (file): {locs.n_frames:,}")
     span = max(locs.last_frame - locs.first_frame + 1, 1)
-    lines.append(f"per frame:     {n / span:.2f} localizations on average")
+    lines.append(f"per frame:     {n / span:.3g} localizations on average")
     for axis in locs.axes:
         values = getattr(locs, f"{axis}_nm")
         lines.append(f"{axis} (nm):        {values.min():.1f} .. {values.max():.1f}  (extent {np.ptp(values):.1f})")
