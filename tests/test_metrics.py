@@ -38,6 +38,23 @@ def test_frc_resolution_tracks_blur():
     assert 5 < res[0] < 40 and 20 < res[1] < 120
 
 
+def test_an_frc_without_a_crossing_says_why_in_words():
+    rng = np.random.default_rng(4)
+    beads = rng.uniform(0, 4000, (20, 2))  # a few bright beads, 1 nm precision: the halves agree everywhere
+    xy = beads[rng.integers(0, len(beads), 20000)] + rng.normal(0, 1.0, (20000, 2))
+    t = LocalizationTable.from_arrays(frame=np.zeros(len(xy), int), x_nm=xy[:, 0], y_nm=xy[:, 1])
+    curve = frc_curve(t, pixel_nm=20.0, rng=1)
+    assert np.isnan(curve.resolution_nm)
+    assert curve.finest_nm == pytest.approx(1 / curve.frequency_per_nm[-1])
+    assert curve.text.startswith(f"not measurable: the FRC never drops below the threshold down to "
+                                 f"{curve.finest_nm:.0f} nm")
+    sites = rng.uniform(0, 4000, (400, 2))
+    blurred = sites[rng.integers(0, 400, 40000)] + rng.normal(0, 20.0, (40000, 2))
+    measured = frc_curve(LocalizationTable.from_arrays(frame=np.zeros(40000, int), x_nm=blurred[:, 0],
+                                                       y_nm=blurred[:, 1]), pixel_nm=2.0, rng=1)
+    assert measured.text == f"{measured.resolution_nm:.1f} nm"
+
+
 def test_frc_needs_data():
     t = LocalizationTable.from_arrays(frame=[0], x_nm=[1.0], y_nm=[1.0])
     with pytest.raises(ValueError, match="at least 2"):

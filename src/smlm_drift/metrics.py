@@ -102,12 +102,29 @@ class FRCCurve:
     frc : ndarray, shape (n_rings,)
         Correlation per ring.
     resolution_nm : float
-        1 / (first frequency where the FRC drops below the threshold); NaN if it never does.
+        1 / (first frequency where the FRC drops below the threshold); NaN if it never does (:attr:`text`
+        says what that means).
     """
 
     frequency_per_nm: np.ndarray
     frc: np.ndarray
     resolution_nm: float
+
+    @property
+    def finest_nm(self) -> float:
+        """The finest resolution the renders can show, 1 / their highest ring frequency (nm); NaN without rings."""
+        return 1.0 / float(self.frequency_per_nm[-1]) if len(self.frequency_per_nm) else float("nan")
+
+    @property
+    def text(self) -> str:
+        """The resolution in words: ``"41.3 nm"``, or why there is none (the curve never drops below the
+        threshold down to :attr:`finest_nm`: too few or too sparse localizations, such as beads, or structure
+        finer than the renders resolve)."""
+        if np.isfinite(self.resolution_nm):
+            return f"{self.resolution_nm:.1f} nm"
+        return (f"not measurable: the FRC never drops below the threshold down to {self.finest_nm:.0f} nm (too few or "
+                "too sparse localizations, such as beads or fiducials, or finer than the renders resolve; a smaller "
+                "pixel_nm renders finer)")
 
 
 def frc_curve(
