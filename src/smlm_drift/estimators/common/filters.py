@@ -2,8 +2,8 @@
 
 ``gaussian_filter`` runs one 1D pass per axis, each line on its own, in one thread.  Here each pass is cut into
 strips across the lines it filters (columns for the pass along y, rows for the pass along x), one per worker
-thread, the calling one included (``scipy.ndimage`` releases the GIL): every line is filtered by the same code with the same kernel, so the
-result is bit-for-bit the same.  Measured on the thesis preset's fine SMSS grid (1797 x 1795 px, sigma 1.5 px,
+thread, the calling one included (``scipy.ndimage`` releases the GIL): every line is filtered by the same code
+with the same kernel, so the result is bit-for-bit the same.  Measured on the thesis preset's fine SMSS grid (1797 x 1795 px, sigma 1.5 px,
 2 cores, 30 calls alternating with scipy's): median 64 -> 42 ms, best 43 -> 35 ms (the passes are bound by memory
 bandwidth more than by arithmetic).
 """
