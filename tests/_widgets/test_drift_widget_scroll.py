@@ -26,8 +26,18 @@ def _dock(make_napari_viewer, qtbot, sim_file):
     widget.method.value = "smss-bayes"
     widget.trace.show()
     widget.set_status(LONG_WARNING, level="warning")
-    qtbot.wait(300)  # the queued layout passes
+    _wait_for_layout(qtbot, widget)
     return window, dock, widget
+
+
+def _wait_for_layout(qtbot, widget):
+    """Until the queued layout passes have given every row a height and the content a width (a fixed 300 ms
+    wait was too short on a loaded machine: a row still 0 px tall failed the height check in a CI rehearsal);
+    a row laid out but squeezed still fails the checks below."""
+    qtbot.wait(300)
+    qtbot.waitUntil(lambda: widget.content.width() > 0
+                    and all(control.row.native.height() > 0 for control in widget.panel.controls.values()),
+                    timeout=10_000)
 
 
 def test_rows_and_the_status_keep_their_height_with_the_trace_dock_open(make_napari_viewer, qtbot, sim_file):
@@ -55,6 +65,6 @@ def test_nothing_is_cut_at_the_side(make_napari_viewer, qtbot, sim_file):
     assert widget.content.width() <= scroll.viewport().width()
     assert widget.content.width() >= widget.content.minimumSizeHint().width()
     widget.method.value = "rcc"  # other rows, another width: the area follows
-    qtbot.wait(300)
+    _wait_for_layout(qtbot, widget)
     assert widget.content.width() <= scroll.viewport().width()
     assert widget.content.width() >= widget.content.minimumSizeHint().width()
