@@ -6,7 +6,7 @@ from widget_harness import drift_widget, open_file, press, run_estimate
 
 from smlm_drift import drift_rmse_nm
 from smlm_drift._widgets.drift_plot import AXIS_COLOURS, plot_colours
-from smlm_drift._widgets.trace_dock import WINDOW_MENU_TEXT
+from smlm_drift._widgets.trace_dock import WINDOW_MENU_TEXT, _camera
 
 
 def _menu_action(viewer):
@@ -162,8 +162,8 @@ def test_the_canvas_is_refitted_when_the_dock_opens(make_napari_viewer, qtbot, s
     extent = np.asarray(viewer.layers.extent.world)[:, -2:]  # (min, max) of y and x, nm
     span = extent[1] - extent[0]
     assert height_px < before[0]  # the dock took its height from the canvas
-    assert height_px / viewer.camera.zoom >= 0.99 * span[0]
-    assert width_px / viewer.camera.zoom >= 0.99 * span[1]
+    assert height_px / _camera(viewer).zoom >= 0.99 * span[0]
+    assert width_px / _camera(viewer).zoom >= 0.99 * span[1]
 
 
 def test_a_view_the_user_zoomed_into_stays_when_the_dock_opens(make_napari_viewer, qtbot, sim_file):
@@ -174,7 +174,7 @@ def test_a_view_the_user_zoomed_into_stays_when_the_dock_opens(make_napari_viewe
     viewer = make_napari_viewer(show=True)
     open_file(viewer, sim_file["locs"])
     viewer.reset_view()
-    camera = viewer.camera
+    camera = _camera(viewer)
     camera.center = (1200.0, 1300.0)
     camera.zoom = camera.zoom * 6
     zoomed = (tuple(camera.center), camera.zoom)
