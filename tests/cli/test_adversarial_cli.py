@@ -100,7 +100,36 @@ def test_overwrite_does_not_let_save_drift_replace_a_table(files, capsys):
                "--overwrite", "--quiet"])
     line = _one_line_error(capsys, rc)
     assert re.search(r"refusing to replace '.*other_locs\.csv' \(--save-drift\) with a drift CSV", line), line
+    # the advice is one that works: --overwrite, already given, does not apply to --save-drift
+    assert "new file name" in line and "--overwrite does not apply" in line, line
     assert _snapshot(files["dir"]) == before  # refused before any work: the input not replaced either
+
+
+@pytest.mark.parametrize("command", ["correct", "convert"])
+def test_a_picasso_output_does_not_replace_a_yaml_of_the_users_own(files, capsys, command):
+    """A Picasso output writes NAME.yaml beside NAME.hdf5: a YAML of the user's own there was replaced without
+    a word (QA finding); refused before any work, and written when --overwrite allows it."""
+    own = files["dir"] / "analysis.yaml"
+    own.write_text("my: important\nconfig: 1\n")
+    args = [command, files["in"], str(files["dir"] / "analysis.hdf5"), "--pixel-size-nm", "100"]
+    if command == "correct":
+        args = ["correct", files["in"], "-o", str(files["dir"] / "analysis.hdf5"), "--drift", files["drift"],
+                "--pixel-size-nm", "100"]
+    before = _snapshot(files["dir"])
+    line = _one_line_error(capsys, main([*args, "--quiet"]))
+    assert "analysis.yaml" in line and "not Picasso metadata" in line and "'my: important'" in line, line
+    assert _snapshot(files["dir"]) == before
+    assert main([*args, "--quiet", "--overwrite"]) == 0
+    assert len(read_localizations(files["dir"] / "analysis.hdf5")) == len(read_localizations(files["in"]))
+
+
+def test_a_picasso_output_replaces_its_own_pair(files, capsys):
+    """The YAML of an existing Picasso pair is Picasso metadata: writing the pair again needs no --overwrite."""
+    target = files["dir"] / "again_locs.hdf5"
+    args = ["convert", files["pic"], str(target), "--quiet"]
+    assert main(args) == 0
+    assert main(args) == 0
+    assert len(read_localizations(target)) == len(read_localizations(files["pic"]))
 
 
 # ------------------------------------------------------------------ item 2: devices and pipes

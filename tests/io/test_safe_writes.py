@@ -118,7 +118,9 @@ def test_new_files_follow_the_umask(small_table, tmp_path, umask_027):
 
 def test_replaced_files_keep_their_mode(small_table, tmp_path, umask_027):
     for name in ("t.csv", "t_locs.hdf5", "t_locs.yaml", "d.csv"):
-        (tmp_path / name).write_text("frame,x_nm,y_nm\n" if name == "d.csv" else "old")
+        # the YAML an earlier Picasso output left (one of the user's own is refused: test_adversarial_cli)
+        old = {"d.csv": "frame,x_nm,y_nm\n", "t_locs.yaml": "Pixelsize: 100.0\n"}.get(name, "old")
+        (tmp_path / name).write_text(old)
         os.chmod(tmp_path / name, 0o604)
     write_localizations(small_table, tmp_path / "t.csv")
     write_localizations(small_table, tmp_path / "t_locs.hdf5")

@@ -74,11 +74,13 @@ def input_files(args: argparse.Namespace) -> dict[str, str]:
     return files
 
 
-def table_outputs(label: str, path: str, kind: str) -> dict[str, str]:
-    """The files a table output writes: the table, and for Picasso its YAML."""
-    from smlm_drift.io.picasso import yaml_path_for
+def table_outputs(label: str, path: str, kind: str, *, overwrite: bool = False) -> dict[str, str]:
+    """The files a table output writes: the table, and for Picasso its YAML (refused, unless `overwrite`,
+    where a YAML that is not Picasso metadata already sits there)."""
+    from smlm_drift.io.picasso import check_yaml_target, yaml_path_for
 
     outputs = {label: path}
     if kind == "picasso":
         outputs[f"{label} YAML"] = yaml_path_for(path)
+        check_yaml_target(path, overwrite=overwrite)
     return outputs

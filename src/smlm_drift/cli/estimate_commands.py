@@ -105,12 +105,12 @@ def _report(args: argparse.Namespace, drift: DriftResult) -> None:
             print(bumps)
 
 
-def _check_drift_target(label: str, path: str | None, *, overwrite: bool) -> None:
+def _check_drift_target(label: str, path: str | None, *, overwrite: bool, fix: str | None = None) -> None:
     """Refuse, before any work, to put a drift CSV over an existing file that holds something else."""
     from smlm_drift.io.drift_csv import check_drift_target
 
     if path is not None:
-        check_drift_target(path, overwrite=overwrite, label=label)
+        check_drift_target(path, overwrite=overwrite, label=label, fix=fix)
 
 
 def run_estimate(args: argparse.Namespace, extra: list[str]) -> int:
@@ -133,7 +133,7 @@ def _correct_outputs(args: argparse.Namespace) -> str:
     inputs = input_files(args)
     source_format = detect_format(args.input) if args.format == "auto" else args.format
     kind = output_format(args.output, default=source_format)
-    table = table_outputs("-o", args.output, kind)
+    table = table_outputs("-o", args.output, kind, overwrite=args.overwrite)
     check_output_paths(
         {**table, "--save-drift": args.save_drift, "--report": args.report},
         inputs=inputs,
@@ -142,7 +142,8 @@ def _correct_outputs(args: argparse.Namespace) -> str:
         binary=table if kind == "picasso" else (),
     )
     # --overwrite lets the corrected table replace the input, nothing else: never a file that is not a drift CSV
-    _check_drift_target("--save-drift", args.save_drift, overwrite=False)
+    _check_drift_target("--save-drift", args.save_drift, overwrite=False,
+                        fix="give --save-drift a new file name (--overwrite does not apply to it)")
     return kind
 
 
@@ -237,7 +238,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="--drift covering only part of the frames: extend it by holding its end values or continuing its "
         "end trend (default: refuse)",
     )
-    cor.add_argument("--overwrite", action="store_true", help="allow replacing the input file with the corrected one")
+    cor.add_argument("--overwrite", action="store_true",
+                     help="allow replacing the input file with the corrected one (and, for a Picasso -o, a .yaml "
+                          "beside it that is not Picasso metadata); never lets --save-drift replace a file that is "
+                          "not a drift CSV")
     cor.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     cor.add_argument("--report", default=None, metavar="REPORT.json", help=REPORT_HELP)
     add_read_options(cor)

@@ -56,7 +56,7 @@ def run_info(args: argparse.Namespace) -> int:
 
 def run_convert(args: argparse.Namespace) -> int:
     kind = output_format(args.output)
-    table = table_outputs("OUTPUT", args.output, kind)
+    table = table_outputs("OUTPUT", args.output, kind, overwrite=args.overwrite)
     check_output_paths(table, inputs=input_files(args), replaceable=table, overwrite=args.overwrite,
                        binary=table if kind == "picasso" else ())
     locs = read_input(args)
@@ -79,7 +79,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     convert.add_argument("input", help="localization file")
     convert.add_argument("output", help="output file (.csv ThunderSTORM, .hdf5 Picasso)")
-    convert.add_argument("--overwrite", action="store_true", help="allow replacing the input file")
+    convert.add_argument("--overwrite", action="store_true",
+                         help="allow replacing the input file (and, for a Picasso OUTPUT, a .yaml beside it that is "
+                              "not Picasso metadata)")
     convert.add_argument("--quiet", action="store_true", help="print nothing on success")
     add_read_options(convert)
     convert.set_defaults(func=run_convert)

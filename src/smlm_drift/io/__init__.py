@@ -326,13 +326,14 @@ def write_localizations(
     pixel_size_nm : float, optional
         Picasso output of a table without a pixel size.
     overwrite : bool
-        Allow replacing the file the table was read from (refused by default).
-        The write is atomic either way: a failed write leaves no partial file.
+        Allow replacing the file the table was read from, and for Picasso output a companion ``.yaml``
+        that is not Picasso metadata (both refused by default).  The write is atomic either way: a failed
+        write leaves no partial file.
     """
     kind = output_format(path) if format == "auto" else format
     if kind not in WRITE_FORMATS:
         raise ValueError(f"format must be 'auto' or one of {list(WRITE_FORMATS)}, got {format!r}")
-    from smlm_drift.io.picasso import write_picasso, yaml_path_for
+    from smlm_drift.io.picasso import check_yaml_target, write_picasso, yaml_path_for
     from smlm_drift.io.thunderstorm import write_thunderstorm
 
     sources = [locs.source_path] if locs.source_path else []
@@ -340,6 +341,7 @@ def write_localizations(
         sources.append(yaml_path_for(locs.source_path))
     if kind == "picasso":
         check_not_source(yaml_path_for(path), sources, overwrite=overwrite)
+        check_yaml_target(path, overwrite=overwrite)
     check_not_source(path, sources, overwrite=overwrite)
     if kind == "thunderstorm":
         write_thunderstorm(locs, path)

@@ -53,8 +53,10 @@ def looks_like_drift_csv(path: str | os.PathLike) -> bool:
     return header.replace('"', "").replace(" ", "").startswith("frame,x_nm,y_nm")
 
 
-def check_drift_target(path: str | os.PathLike, *, overwrite: bool, label: str | None = None) -> None:
-    """Refuse to replace an existing regular file that is not a drift CSV (and not empty), unless `overwrite`."""
+def check_drift_target(path: str | os.PathLike, *, overwrite: bool, label: str | None = None,
+                       fix: str | None = None) -> None:
+    """Refuse to replace an existing regular file that is not a drift CSV (and not empty), unless `overwrite`;
+    `fix` replaces the message's advice (where the caller's overwrite flag does not apply)."""
     target = os.fspath(path)
     if overwrite or not os.path.isfile(target) or is_special(target) or looks_like_drift_csv(target):
         return
@@ -64,7 +66,7 @@ def check_drift_target(path: str | os.PathLike, *, overwrite: bool, label: str |
     shown = f"{target!r}" + (f" ({label})" if label else "")
     raise OverwriteError(
         f"refusing to replace {shown} with a drift CSV: it holds something else (first line {first[:80]!r}); "
-        "write the drift to a new file or pass overwrite=True (--overwrite on the command line)"
+        + (fix or "write the drift to a new file or pass overwrite=True (--overwrite on the command line)")
     )
 
 
