@@ -140,6 +140,7 @@ def pair_shifts(
     cols = np.arange(-w, w + 1) % nx
     n_pairs = len(pairs)
     windows = np.empty((n_pairs, 2 * w + 1, 2 * w + 1), dtype=np.float32)
+    significance = np.empty(n_pairs)
     batch = max(1, int(BATCH_BYTES // (ny * nx * 4 * 3)))
     order = np.lexsort((pairs[:, 1], pairs[:, 0]))
     jobs = []
@@ -155,6 +156,9 @@ def pair_shifts(
         # full inverse 2D FFT, since the second pass runs on 2w+1 rows instead of ny
         rows_only = fft.ifft(product, axis=1)[:, rows]
         windows[chunk] = fft.irfft(rows_only, n=nx, axis=2)[:, :, cols]
+        # per batch, in the workers: the medians of all windows at once took 0.15-0.3 s after the last
+        # checkpoint on the thesis preset (a cancel waited that long)
+        significance[chunk] = peak_significance(windows[chunk])
         return len(chunk)
 
     # numpy and pocketfft release the GIL on large arrays: one thread per core runs whole batches; a cancel
@@ -169,7 +173,6 @@ def pair_shifts(
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
     dy, dx, inside = refine_peaks(windows)
-    significance = peak_significance(windows)
     peak = windows.reshape(n_pairs, -1).max(axis=1)
     shifts = np.column_stack([dx, dy]) * spectra.pixel_nm
     valid = inside & (significance >= MIN_PEAK_SIGNIFICANCE) & (peak > 0)
