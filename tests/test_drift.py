@@ -133,3 +133,31 @@ def test_unstated_zero_based_drift_on_one_based_data_is_not_shifted_silently(tmp
     with pytest.raises(DriftCoverageError, match=r"the drift covers frames 0\.\.99 of the localizations' frames 1\.\.100 "
                        r".*1 of 100 localizations in 1 frames lie outside"):
         apply_drift(one_based, drift)
+
+
+def _table_3d(n=200):
+    rng = np.random.default_rng(2)
+    return LocalizationTable.from_arrays(frame=np.sort(rng.integers(10, 60, n)), x_nm=rng.uniform(0, 1e3, n),
+                                         y_nm=rng.uniform(0, 1e3, n), z_nm=rng.uniform(-300, 300, n))
+
+
+def test_a_drift_without_z_on_a_table_with_z_says_z_is_not_corrected():
+    """A drift file of x and y only left a 3D table's z drifting without a word (QA finding)."""
+    locs = _table_3d()
+    with pytest.warns(UserWarning, match=r"the drift has no z .*z of these 200 localizations is left as it is"):
+        out = apply_drift(locs, _drift())
+    np.testing.assert_array_equal(out.z_nm, locs.z_nm)
+    np.testing.assert_allclose(out.x_nm, locs.x_nm - _drift().at(locs.frame)[:, 0])
+
+
+def test_no_warning_where_z_was_left_out_on_purpose_or_corrected():
+    import warnings
+
+    locs = _table_3d()
+    on_purpose = DriftResult(frames=np.arange(10, 60), drift_nm=np.zeros((50, 2)), parameters={"estimate_z": False})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        np.testing.assert_array_equal(apply_drift(locs, on_purpose).z_nm, locs.z_nm)
+        with_z = apply_drift(locs, _drift(axes=("x", "y", "z")))
+    xyz = _drift(axes=("x", "y", "z"))
+    np.testing.assert_allclose(with_z.z_nm, locs.z_nm - xyz.at(locs.frame, axes=("x", "y", "z"))[:, 2])

@@ -230,7 +230,8 @@ def apply_drift(
     """Return a drift-corrected copy of `locs`: ``corrected = observed - d(frame)``.
 
     The input table is not modified.  Between the stored frames of `drift` the
-    drift is interpolated linearly.  A 2D drift leaves z unchanged.
+    drift is interpolated linearly.  A 2D drift leaves z unchanged, with a warning unless the drift says z
+    was left out on purpose (``parameters["estimate_z"]`` False: ``estimate_z=False``, ``--estimate-z false``).
 
     Parameters
     ----------
@@ -265,6 +266,12 @@ def apply_drift(
     if extrapolate == "linear" and outside.any():
         d[outside] = _linear_ends(drift, locs.frame[outside], axes=locs.axes)
     z = None if not locs.has_z else locs.z_nm - d[:, 2]
+    if locs.has_z and "z" not in drift.axes and drift.parameters.get("estimate_z", True) is not False:
+        # a drift file of x and y only (QA: a 3D table was "corrected" with z left drifting, without a word)
+        warnings.warn(f"the drift has no z (axes {', '.join(drift.axes)}): the z of these {len(locs):,} "
+                      "localizations is left as it is, not corrected; to correct z, estimate the drift from "
+                      "this table (z is estimated when the table has it) or use a drift file with a z_nm column",
+                      stacklevel=2)
     record = {
         "method": drift.method,
         "parameters": {k: _plain(v) for k, v in drift.parameters.items()},
