@@ -112,6 +112,21 @@ def test_sparse_segments_are_merged_with_warning():
     assert merged and all(re.search(r"segment of frames [6-8]01\.\.", m) for m in merged), merged
 
 
+def test_a_merged_last_segment_is_named_by_the_frames_it_holds():
+    """The last segment ends with the data: 'frames 201..300' was named where the data end at frame 206
+    (QA finding)."""
+    from smlm_drift.estimators.xcorr.segments import split_segments
+
+    sim = simulate(n_frames=207, locs_per_frame=20, drift="smooth", drift_max_nm=50, rng=4)
+    with pytest.warns(UserWarning, match=r"had only \d+ localizations") as caught:
+        segments = split_segments(sim.locs, segment_frames=100)
+    merged = [str(w.message) for w in caught if "merged with its neighbour" in str(w.message)]
+    last = int(np.sum(sim.locs.frame >= 200))
+    assert len(merged) == 1 and re.fullmatch(rf"segment of frames 200\.\.206 had only {last} localizations "
+                                             r"\(< \d+\); merged with its neighbour", merged[0]), merged
+    assert segments.bounds[-1, 1] == 206
+
+
 def test_segment_without_structure_is_rejected_not_zero():
     rng = np.random.default_rng(5)
     sites = _static_sites(rng, field=6000)

@@ -111,6 +111,7 @@ def split_segments(locs: LocalizationTable, *, segment_frames: int, min_locs: in
         max(int(SPARSE_FRACTION * np.median(group_counts)), MIN_LOCS_PER_SEGMENT) if min_locs is None else int(min_locs)
     )
     notes: list[str] = []
+    last = int(frame.max())  # once, not per segment (9 M localizations: 0.17 s per call of this function)
     while len(groups) > 1 and min(group_counts) < threshold:
         k = int(np.argmin(group_counts))
         if k == 0:
@@ -119,7 +120,7 @@ def split_segments(locs: LocalizationTable, *, segment_frames: int, min_locs: in
             target = k - 1
         else:
             target = k - 1 if group_counts[k - 1] <= group_counts[k + 1] else k + 1
-        a, b = bounds[groups[k][0]][0], bounds[groups[k][-1]][1]
+        a, b = bounds[groups[k][0]][0], min(bounds[groups[k][-1]][1], last)  # the last segment ends with the data
         origin = int(getattr(locs, "frame_origin", 0))  # the frames as the file numbers them
         notes.append(
             f"segment of frames {a + origin}..{b + origin} had only {group_counts[k]} localizations (< {threshold}); "
@@ -138,7 +139,6 @@ def split_segments(locs: LocalizationTable, *, segment_frames: int, min_locs: in
     n = len(groups)
     seg_counts = np.bincount(index, minlength=n)
     centres = np.bincount(index, weights=frame.astype(float), minlength=n) / np.maximum(seg_counts, 1)
-    last = int(frame.max())  # once, not per segment (9 M localizations: 0.17 s per call of this function)
     seg_bounds = np.array([[bounds[g[0]][0], min(bounds[g[-1]][1], last)] for g in groups])
     return Segments(
         index=index,
