@@ -34,6 +34,13 @@ def test_a_lower_bound_reads_as_one():
     assert plain.trust_text() == "estimated error 0.46 nm, std 0.66 nm"
 
 
+def test_a_3d_estimate_gives_its_z_error_too():
+    """The summary of a 3D estimate did not say whether its error covered z; z's is only in the JSON (QA)."""
+    q = DriftQuality(method="smss-bayes", rmse_estimate_nm=0.461, rmse_estimate_z_nm=0.381, mean_std_nm=0.423)
+    assert q.trust_text() == "estimated error 0.461 nm (z 0.381 nm), std 0.423 nm"
+    assert q.summary_lines()[1].startswith("estimated error 0.461 nm (z 0.381 nm), std 0.423 nm;")
+
+
 def test_the_summary_gives_the_whole_calls_time_when_it_is_longer():
     q = DriftQuality(method="plss-tracks", seconds=0.68, total_seconds=13.4)
     assert q.summary_lines()[0].endswith("0.68 s (13.4 s in all)")

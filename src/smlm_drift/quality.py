@@ -100,10 +100,13 @@ class DriftQuality:
 
     def trust_text(self) -> str:
         """``"estimated error 1.2 nm, std 1.1 nm"``: what was computed of the two (``">= 1.2 nm"`` where the
-        estimate is only a lower bound), ``"no error estimate"`` where neither was."""
+        estimate is only a lower bound; ``"1.2 nm (z 0.4 nm)"`` where z has its own), ``"no error estimate"``
+        where neither was."""
         at_least = ">= " if self.rmse_estimate_is_lower_bound and self.rmse_estimate_nm is not None else ""
         parts = [f"{name} {at_least}{_nm(value)}" for name, value in
                  (("estimated error", self.rmse_estimate_nm), ("std", self.mean_std_nm)) if value is not None]
+        if self.rmse_estimate_nm is not None and self.rmse_estimate_z_nm is not None:
+            parts[0] += f" (z {_nm(self.rmse_estimate_z_nm)})"  # the lateral one does not cover z
         return ", ".join(parts) or NO_ERROR_ESTIMATE
 
     def summary_lines(self) -> tuple[str, str]:
