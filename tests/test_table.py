@@ -60,3 +60,19 @@ def test_positions_are_column_major_copies(small_table):
     xy[:] = 0  # a copy: the table is not changed
     assert np.any(small_table.x_nm != 0)
     assert small_table.positions_nm(("x", "y"))[:0].shape == (0, 2)
+
+
+def test_copies_of_a_position_in_other_units_move_with_it():
+    """``metadata["position_copies"]``: a column holding x in camera pixels moves with x; others stay."""
+    import numpy as np
+
+    from smlm_drift import LocalizationTable
+
+    x = np.array([100.0, 250.0, 400.0])
+    locs = LocalizationTable.from_arrays(frame=[0, 1, 2], x_nm=x, y_nm=[5.0, 6.0, 7.0],
+                                         extra={"xpix": x / 100.0, "other": np.array([1.0, 2.0, 3.0])},
+                                         metadata={"position_copies": {"xpix": ("x", 100.0)}})
+    moved = locs.with_positions(x_nm=x - [0.0, 50.0, 100.0], y_nm=locs.y_nm - 1.0)
+    np.testing.assert_allclose(moved.columns["xpix"], [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(moved.columns["other"], [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(locs.columns["xpix"], x / 100.0)  # the input is not modified

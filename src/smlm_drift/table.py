@@ -278,7 +278,9 @@ class LocalizationTable:
         z_nm: npt.ArrayLike | None = None,
         metadata: Mapping[str, Any] | None = None,
     ) -> LocalizationTable:
-        """Return a copy with new positions (nm); every other column unchanged."""
+        """Return a copy with new positions (nm); every other column unchanged, except the copies of a
+        position in other units the reader found (``metadata["position_copies"]``: column name ->
+        ``(role, nm per unit)``, e.g. SMAP's ``xpix`` beside ``xnm``), which move with it."""
         cols = dict(self.columns)
         new = {"x": x_nm, "y": y_nm}
         if z_nm is not None:
@@ -293,6 +295,12 @@ class LocalizationTable:
             raw = values / self.scale_to_nm.get(role, 1.0)
             old_dtype = self.columns[name].dtype
             cols[name] = raw.astype(old_dtype) if np.issubdtype(old_dtype, np.floating) else raw
+        for column, (role, nm_per_unit) in dict(self.metadata.get("position_copies") or {}).items():
+            if role not in new or column not in cols or column == self.roles.get(role):
+                continue
+            shift = (np.asarray(new[role], dtype=float) - self._derived[role]) / float(nm_per_unit)
+            copy = self.columns[column]
+            cols[column] = (copy + shift).astype(copy.dtype) if np.issubdtype(copy.dtype, np.floating) else copy + shift
         return self._replace(columns=cols, metadata={**self.metadata, **(metadata or {})})
 
     def take(self, index: npt.ArrayLike) -> LocalizationTable:

@@ -84,6 +84,25 @@ def test_smap_metadata(shared_data):
     assert locs.roles["uncertainty"] == "locprecnm"
 
 
+def test_smap_pixel_positions_move_with_the_correction(shared_data, tmp_path):
+    """SMAP keeps the positions in camera pixels too (xpix = xnm / 104 nm): a corrected table whose xpix, ypix
+    kept the drift disagreed with its own xnm by up to 2 µm (QA finding)."""
+    from smlm_drift import DriftResult, apply_drift, write_localizations
+
+    locs = read_localizations(shared_data / "locan-format-examples/smap_dstorm_data.mat")
+    frames = np.arange(locs.first_frame, locs.last_frame + 1)
+    ramp = np.column_stack([np.linspace(0, 900, len(frames)), np.linspace(0, -450, len(frames))])
+    corrected = apply_drift(locs, DriftResult(frames=frames, drift_nm=ramp, axes=("x", "y")))
+    for px, nm in (("xpix", "xnm"), ("ypix", "ynm")):
+        before, after = locs.columns, corrected.columns
+        np.testing.assert_allclose(after[px] * 104.0, after[nm], atol=0.01)  # float32 columns, nm
+        assert np.abs(after[px] - before[px]).max() > 4  # the ramp's 450-900 nm: they did move
+        assert after[px].dtype == before[px].dtype
+    write_localizations(corrected, tmp_path / "c.csv")
+    back = read_localizations(tmp_path / "c.csv")
+    np.testing.assert_allclose(back.columns["xpix"] * 104.0, back.x_nm, atol=0.01)
+
+
 def test_decode_pixel_units(shared_data):
     import h5py
 

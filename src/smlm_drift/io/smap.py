@@ -78,6 +78,28 @@ def _read_smap_arrays(fh: h5py.File, path: str):
     return columns, pixel_um, n_frames
 
 
+#: SMAP's camera-pixel copies of its nm positions.
+PIXEL_COPIES = {"xpix": ("x", "xnm"), "ypix": ("y", "ynm")}
+
+
+def _pixel_copies(columns: dict, pixel_um: float | None) -> dict[str, tuple[str, float]]:
+    """``{"xpix": ("x", pixel nm), ...}`` for the pixel columns that hold the nm positions divided by the
+    camera pixel size (to float32 rounding), so that a correction moves them too (a corrected table whose
+    ``xpix`` kept the drift disagreed with its ``xnm`` by up to 2 µm); pixel columns that hold something
+    else are left as they are."""
+    if not pixel_um:
+        return {}
+    pixel_nm = float(pixel_um) * 1000.0
+    copies = {}
+    for column, (role, nm_column) in PIXEL_COPIES.items():
+        if column in columns and nm_column in columns:
+            nm, px = np.asarray(columns[nm_column], dtype=float), np.asarray(columns[column], dtype=float) * pixel_nm
+            finite = np.isfinite(nm) & np.isfinite(px)
+            if finite.any() and np.allclose(px[finite], nm[finite], rtol=1e-5, atol=1e-3):
+                copies[column] = (role, pixel_nm)
+    return copies
+
+
 def _smap_table(path: str, columns: dict, pixel_um: float | None, n_frames: float | None, *, drop_invalid: bool):
     roles = {"frame": "frame", "x": "xnm", "y": "ynm"}
     scale = {"x": 1.0, "y": 1.0}
@@ -92,6 +114,7 @@ def _smap_table(path: str, columns: dict, pixel_um: float | None, n_frames: floa
         roles=roles,
         scale_to_nm=scale,
         frame_origin=FRAME_ORIGIN,
+        metadata={"position_copies": _pixel_copies(columns, pixel_um)},
         pixel_size_nm=pixel_um * 1000.0 if pixel_um else None,
         n_frames=int(n_frames) if n_frames else None,
         drop_invalid=drop_invalid,
