@@ -192,6 +192,36 @@ def test_missing_frames_reaches_every_file(sim_dir, tmp_path, capsys):
     assert len(corrected) == len(table)
 
 
+def _tab_table(sim_dir, path):
+    """fov0 of `sim_dir` as a tab-separated table; returns its rows."""
+    table = pd.read_csv(sim_dir / "fov0_locs.csv")[["frame", "x [nm]", "y [nm]"]]
+    table.to_csv(path, sep="\t", index=False)
+    return len(table)
+
+
+TAB_COLUMNS = ["--format", "csv", "--columns", "frame=frame,x=x [nm],y=y [nm]"]
+
+
+def test_tab_delimiter_as_typed(sim_dir, tmp_path, capsys):
+    """``--delimiter '\\t'`` reads a tab-separated file (it failed with an internal error, exit 3, and no
+    batch_report.csv); a delimiter that is not one character fails the file, recorded in the report."""
+    folder = tmp_path / "in"
+    folder.mkdir()
+    n = _tab_table(sim_dir, folder / "a.tsv")
+    out = tmp_path / "out"
+    argv = ["batch", str(folder), "-o", str(out), *TAB_COLUMNS, "--method", "rcc", "--segment-frames", "100",
+            "--workers", "1", "--quiet"]
+    assert main([*argv, "--delimiter", "\\t"]) == 0, capsys.readouterr().err
+    assert list(pd.read_csv(out / "batch_report.csv")["status"]) == ["done"]
+    assert len(read_localizations(out / "a_undrift.csv")) == n
+    bad_out = tmp_path / "bad_out"
+    argv[3] = str(bad_out)
+    assert main([*argv, "--delimiter", "ab"]) == 1
+    report = pd.read_csv(bad_out / "batch_report.csv")
+    assert list(report["status"]) == ["error"]
+    assert "'ab': it must be one character" in report["message"][0]
+
+
 def test_no_progress_bar_in_a_log_file(sim_dir, tmp_path, capsys):
     """stderr that is not a terminal (a log file, a pipe: capsys here) gets the status lines and no bar: the bar
     wrote 'batch: 0file [00:00, ?file/s]' and a redrawn line per file into logs, unlike estimate's progress."""

@@ -142,3 +142,19 @@ def test_a_reader_that_stops_reading_is_no_error(shared_data):
     err = proc.stderr.read()
     assert proc.wait() == 1
     assert err == ""
+
+
+def test_tab_delimiter_as_typed_and_a_bad_one(tmp_path, capsys):
+    """``--delimiter '\\t'`` (how most users type a tab): was an internal error, exit 3; a delimiter of more
+    than one character is a one-line user error, exit 1."""
+    path = tmp_path / "f.tsv"
+    path.write_text("frame\tx [nm]\ty [nm]\n" + "".join(f"{i // 3}\t{1000 + i % 13}.5\t{2000 + i % 7}\n"
+                                                       for i in range(300)))
+    columns = ["--format", "csv", "--columns", "frame=frame,x=x [nm],y=y [nm]"]
+    assert main(["info", str(path), *columns, "--delimiter", "\\t"]) == 0
+    assert "localizations: 300" in capsys.readouterr().out
+    assert main(["info", str(path), *columns, "--delimiter", "tab"]) == 0
+    capsys.readouterr()
+    assert main(["info", str(path), *columns, "--delimiter", "\\t\\t"]) == 1
+    err = capsys.readouterr().err
+    assert "it must be one character" in err and "for a tab '\\t'" in err and len(err.strip().splitlines()) == 1

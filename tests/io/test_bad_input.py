@@ -168,6 +168,34 @@ def test_generic_tsv_guesses_delimiter(tmp_path):
     np.testing.assert_array_equal(locs.x_nm, [1.5, 3.0])
 
 
+@pytest.mark.parametrize("delimiter", ["\\t", "\t", "tab", "TAB"])
+def test_generic_tsv_delimiter_as_typed(tmp_path, delimiter):
+    """``--delimiter '\\t'`` (a backslash and t: what a shell passes for the way most users type a tab) and the
+    word 'tab' name the tab; csv.reader failed on them with a bare TypeError (exit 3 on the command line)."""
+    path = _write(tmp_path, "frame\tx [nm]\ty [nm]\n0\t1.5\t2\n1\t3\t4\n", name="t.tsv")
+    locs = read_localizations(path, format="csv", delimiter=delimiter,
+                              columns={"frame": "frame", "x": "x [nm]", "y": "y [nm]"})
+    np.testing.assert_array_equal(locs.x_nm, [1.5, 3.0])
+
+
+def test_generic_space_delimiter_word(tmp_path):
+    path = _write(tmp_path, "f x y\n0 1.5 2\n1 3 4\n", name="t.txt")
+    locs = read_localizations(path, format="csv", delimiter="space", columns={"frame": "f", "x": "x", "y": "y"})
+    np.testing.assert_array_equal(locs.y_nm, [2.0, 4.0])
+
+
+@pytest.mark.parametrize("delimiter, problem", [(";;", "it must be one character"), ("\\t\\t", "it must be one character"),
+                                                ("", "it must be one character"), (9, "it must be one character"),
+                                                ('"', "a quote or line break cannot separate columns")])
+def test_bad_delimiter_is_a_user_error_naming_value_and_fix(tmp_path, delimiter, problem):
+    path = _write(tmp_path, "f;x;y\n0;1.5;2\n", name="t.csv")
+    with pytest.raises(LocalizationFileError) as info:
+        read_localizations(path, format="csv", delimiter=delimiter, columns={"frame": "f", "x": "x", "y": "y"})
+    message = str(info.value)
+    assert f"delimiter= (--delimiter) for {str(path)!r}: {delimiter!r}: {problem}" in message
+    assert "for a tab '\\t' or 'tab'" in message
+
+
 def test_bad_pixel_size_option(tmp_path):
     with pytest.raises(ValueError, match=r"pixel_size_nm \(--pixel-size-nm\) must be a finite number of nm greater than 0, got -1"):
         read_localizations(_write(tmp_path, HEADER + "1,1,1,1\n"), pixel_size_nm=-1)

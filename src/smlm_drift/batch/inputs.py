@@ -95,11 +95,15 @@ def _is_own_output(name: str) -> bool:
 def _generic_header_lacks(path: str, read_options: Mapping[str, Any]) -> str | None:
     """For a generic table (``format="csv"``): None when the header names every column of the mapping (or no
     mapping is given: the reader then says what it needs), else the reason."""
-    from smlm_drift.io._common import guess_delimiter, read_first_line, split_header
+    from smlm_drift.io._common import guess_delimiter, normalize_delimiter, read_first_line, split_header
 
     columns = read_options.get("columns") or {}
+    try:
+        delimiter = normalize_delimiter(read_options.get("delimiter"))
+    except ValueError:  # not a delimiter: the reader refuses it for this file, recorded as its failure
+        return None
     first = read_first_line(path)
-    delimiter = read_options.get("delimiter") or guess_delimiter(first)
+    delimiter = delimiter or guess_delimiter(first)
     missing = sorted(set(columns.values()) - set(split_header(first, delimiter)))
     return f"{path!r}: the header lacks the columns {missing} named by columns= (--columns)" if missing else None
 

@@ -20,7 +20,9 @@ def add_read_options(parser: argparse.ArgumentParser, *, missing_frames_default:
     )
     group.add_argument("--units", default="nm", choices=["nm", "um", "px"], help="generic CSV: position unit")
     group.add_argument("--frame-origin", type=int, default=None, help="generic CSV: number of the first frame")
-    group.add_argument("--delimiter", default=None, help="generic CSV: column separator")
+    group.add_argument("--delimiter", default=None,
+                       help="generic CSV: column separator, one character ('\\t' or tab for a tab, space for a "
+                       "space; default: guessed from the header)")
     group.add_argument(
         "--drop-invalid",
         action="store_true",

@@ -182,7 +182,8 @@ def read_localizations(
     frame_origin : int, optional
         Generic tables: number of the first frame in the file.
     delimiter : str, optional
-        Generic tables: column separator (guessed when omitted).
+        Generic tables: column separator, one character (``'\\t'`` or ``'tab'`` for a tab, ``'space'`` for a
+        space; guessed when omitted).
     drop_invalid : bool
         Drop localizations with missing/NaN/inf positions (with a warning)
         instead of raising.

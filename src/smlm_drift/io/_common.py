@@ -263,6 +263,40 @@ def count_rows_before_footer(path: str, skiprows: int) -> int:
     return count
 
 
+#: How a delimiter may be named where one character is awkward to type: the escape a shell passes on unchanged
+#: (``--delimiter '\t'`` gives the two characters backslash and t) and words.
+DELIMITER_NAMES = {"\\t": "\t", "tab": "\t", "space": " ", "comma": ",", "semicolon": ";"}
+
+
+def normalize_delimiter(value: object, *, path: str | None = None) -> str | None:
+    """The column separator `value` names: one character, or an escape or word of ``DELIMITER_NAMES``
+    (``'\\t'``, ``'tab'``, ``'space'``, ...); None (guess it) stays None.
+
+    Raises
+    ------
+    LocalizationFileError
+        Anything else (longer text, a quote or line break, not text), naming the value and the fix.
+    """
+    if value is None:
+        return None
+    where = f" for {path!r}" if path else ""
+    if isinstance(value, str):
+        named = DELIMITER_NAMES.get(value.strip().lower() if len(value) > 1 else value)
+        if named is not None:
+            return named
+        if len(value) == 1 and value not in '"\r\n':
+            return value
+    if isinstance(value, str) and len(value) == 1:
+        problem = "a quote or line break cannot separate columns"
+    else:
+        problem = "it must be one character"
+    raise LocalizationFileError(
+        f"delimiter= (--delimiter){where}: {value!r}: {problem}; pass the one character that separates the "
+        "columns (',' or ';'), for a tab '\\t' or 'tab', for a space 'space', or leave it out to guess it "
+        "from the header"
+    )
+
+
 def guess_delimiter(first_line: str) -> str:
     """The delimiter of a header line not stated: the most frequent of comma, tab and semicolon."""
     return max((",", "\t", ";"), key=first_line.count)

@@ -13,6 +13,7 @@ from smlm_drift.io._common import (
     check_not_comment,
     count_rows_before_footer,
     guess_delimiter,
+    normalize_delimiter,
     parse_numeric_table,
     read_first_line,
     split_header,
@@ -109,11 +110,13 @@ def read_text_table(
     frame_origin : int, optional
         Number of the first frame in the file (default 0, or the layout's).
     delimiter : str, optional
-        Column separator; guessed from the header (comma, tab, semicolon) when omitted.
+        Column separator, one character; ``'\\t'`` (a backslash and t, as typed on a command line) or
+        ``'tab'`` is a tab, ``'space'`` a space.  Guessed from the header (comma, tab, semicolon) when omitted.
     pixel_size_nm : float, optional
         Needed when ``units="px"``.
     """
     path = os.fspath(path)
+    delimiter = normalize_delimiter(delimiter, path=path)
     first = read_first_line(path)
     if layout is not None:
         columns = dict(layout.roles)
