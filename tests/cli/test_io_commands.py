@@ -158,3 +158,21 @@ def test_tab_delimiter_as_typed_and_a_bad_one(tmp_path, capsys):
     assert main(["info", str(path), *columns, "--delimiter", "\\t\\t"]) == 1
     err = capsys.readouterr().err
     assert "it must be one character" in err and "for a tab '\\t'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_info_of_a_truncated_file_gives_the_median_of_the_precisions_read(tmp_path, capsys):
+    """A file cut short (``head -c 5000``): its last line lacks the precision; ``info`` said "median nan nm"."""
+    from smlm_drift import write_localizations
+    from smlm_drift.simulate import simulate_preset
+
+    full = tmp_path / "x.csv"
+    write_localizations(simulate_preset("thesis", rng=1).locs, full)
+    cut = tmp_path / "truncated.csv"
+    cut.write_bytes(full.read_bytes()[:5000])
+    n = len(read_localizations(full))
+    assert main(["info", str(cut)]) == 0
+    captured = capsys.readouterr()
+    assert "nan" not in captured.out
+    assert "uncertainty:   median 10.00 nm (from uncertainty [nm]; 1 of 119 missing or not finite, left out)" in captured.out
+    assert "line 120 has 3 of 4 fields: the file may be truncated" in captured.err
+    assert n > 119

@@ -220,6 +220,71 @@ def test_row_with_extra_values_is_an_error_not_a_silent_loss(tmp_path):
         read_localizations(path)
 
 
+def _thunderstorm_text(n=200):
+    return HEADER + "".join(f"{1 + i // 10},{1000 + 7.25 * i!r},{2000 + 3.5 * i!r},{10 + i % 3}\n" for i in range(n))
+
+
+def test_truncated_last_line_warns_naming_file_and_line(tmp_path):
+    """A file cut short (an interrupted copy: ``head -c``) ends mid-number with fewer fields than the header:
+    it was read silently, the missing cells NaN (``info`` then said "uncertainty: median nan nm")."""
+    text = _thunderstorm_text()
+    cut = text[: text.index("\n", 3000) + 9]  # the next line cut after 8 characters: frame and part of x
+    path = _write(tmp_path, cut)
+    line = cut.count("\n") + 1
+    with pytest.warns(UserWarning) as record, pytest.raises(LocalizationFileError, match=rf"1 of {line - 1} localizations"):
+        read_localizations(path)  # the row has no y: refused as invalid, as before, now after the warning
+    messages = [str(w.message) for w in record if "fields" in str(w.message)]
+    assert len(messages) == 1
+    assert f"{str(path)!r}: line {line} has 2 of 4 fields: the file may be truncated (an interrupted copy)" in messages[0]
+    value = cut[cut.rindex("\n") + 1:].split(",")[1]
+    assert f"the last value of that line, {value!r} (column 'x [nm]'), cut short as well" in messages[0]
+    assert "the missing cells are read as empty (NaN)" in messages[0]
+    with pytest.warns(UserWarning, match=f"line {line} has 2 of 4 fields"):
+        locs = read_localizations(path, drop_invalid=True)
+    assert len(locs) == line - 2
+
+
+def test_truncated_last_line_cut_mid_number_names_the_value(tmp_path):
+    text = _thunderstorm_text()
+    end = text.index("\n", 3000) + 1
+    last = text[end:text.index("\n", end)]
+    cut = text[:end] + last[: last.rindex(",") - 3]  # frame, x and y cut 3 digits short, no uncertainty
+    path = _write(tmp_path, cut)
+    with pytest.warns(UserWarning, match=rf"line {cut.count(chr(10)) + 1} has 3 of 4 fields: the file may be "
+                      r"truncated \(an interrupted copy\), and the last value of that line, '[0-9.]+' \(column "
+                      r"'y \[nm\]'\), cut short as well; the missing cells are read as empty"):
+        read_localizations(path)
+
+
+def test_short_rows_in_the_middle_warn_as_well(tmp_path):
+    """Rows with fewer fields than the header anywhere are read as the truncated last one is (missing cells
+    empty), with the same warning: counted, the first named."""
+    lines = _thunderstorm_text(50).splitlines(keepends=True)
+    lines[10] = "2,1000.5,2000.5\n"
+    lines[20] = "3,1001.5,2001.5\n"
+    path = _write(tmp_path, "".join(lines))
+    with pytest.warns(UserWarning, match=r"2 rows have fewer fields than the 4 columns of the header \(the first, "
+                      r"line 11, has 3\); the missing cells are read as empty") as record:
+        read_localizations(path)
+    assert not any("truncated" in str(w.message) for w in record)
+
+
+def test_every_row_short_is_not_called_a_truncated_file(tmp_path):
+    # a header with one name more than the rows have values: every row short, the file is not cut
+    path = _write(tmp_path, "frame,x [nm],y [nm],note\n" + "".join(f"{i + 1},{i}.5,{i}.25\n" for i in range(5)))
+    with pytest.warns(UserWarning, match=r"5 rows have fewer fields than the 4 columns of the header \(the first, "
+                      r"line 2, has 3\); the missing cells") as record:
+        read_localizations(path)
+    assert not any("truncated" in str(w.message) for w in record)
+
+
+def test_empty_cells_of_full_rows_do_not_warn(tmp_path, recwarn):
+    path = _write(tmp_path, HEADER + "1,10,20,\n2,11,21,5\n3,12,22,\n")
+    locs = read_localizations(path)
+    assert np.isnan(locs.uncertainty_nm[[0, 2]]).all()
+    assert not [w for w in recwarn if "fields" in str(w.message)]
+
+
 def test_pyarrow_reads_plain_tables_exactly_and_leaves_the_rest_to_pandas(tmp_path, text_parser):
     # exact floats (shortest repr round trip), NaN for empty cells; anything else is read by pandas
     rng = np.random.default_rng(2)

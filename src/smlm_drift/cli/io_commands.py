@@ -40,7 +40,15 @@ def describe(locs: LocalizationTable) -> str:
         lines.append(f"{axis} (nm):        {values.min():.1f} .. {values.max():.1f}  (extent {np.ptp(values):.1f})")
     if locs.uncertainty_nm is not None:
         u = locs.uncertainty_nm
-        lines.append(f"uncertainty:   median {np.median(u):.2f} nm (from {locs.roles.get('uncertainty') or locs.uncertainty_from})")
+        finite = np.isfinite(u)
+        source = f"from {locs.roles.get('uncertainty') or locs.uncertainty_from}"
+        if finite.all():
+            lines.append(f"uncertainty:   median {np.median(u):.2f} nm ({source})")
+        elif finite.any():  # empty cells (a file cut short): the median of the others, and how many are missing
+            lines.append(f"uncertainty:   median {np.median(u[finite]):.2f} nm ({source}; {(~finite).sum():,} of {n:,} "
+                         "missing or not finite, left out)")
+        else:
+            lines.append(f"uncertainty:   none ({source}: all {n:,} missing or not finite)")
     lines.append(f"pixel size:    {locs.pixel_size_nm:g} nm" if locs.pixel_size_nm else "pixel size:    not stated")
     scale = ", ".join(f"{role}={locs.roles[role]!r} (x{locs.scale_to_nm.get(role, 1.0):g} to nm)" for role in locs.axes)
     lines.append(f"roles:         frame={locs.roles['frame']!r}, {scale}")

@@ -124,6 +124,7 @@ def parse_numeric_table(
                 "fix that row (a value with a stray delimiter?) - nothing is dropped silently"
             ) from None
         raise LocalizationFileError(f"{path!r} is not a readable table: {str(exc).strip()}") from None
+    warn_short_rows(path, df, header, skiprows=skiprows, delimiter=delimiter)
     text_columns = []
     for name in header:
         col = df[name]
@@ -150,6 +151,80 @@ def parse_numeric_table(
         for name in text_columns:
             df[name] = text[name].to_numpy(dtype=object)
     return df
+
+
+def warn_short_rows(path: str, df: pd.DataFrame, header: list[str], *, skiprows: int, delimiter: str | None) -> None:
+    """Warn about data rows with fewer values than the header (pandas reads the missing cells as empty).
+
+    Such a row may be anywhere (a hand-edited file) but is most often the last one of a file cut short (an
+    interrupted copy), whose last value may be cut as well: the warning says so, naming the file and the line.
+    Only rows whose last column is empty can be short, so a table without such rows costs nothing; otherwise
+    the lines are scanned (about 0.7 s per million lines).
+    """
+    if not len(df) or not header:
+        return
+    candidates = np.flatnonzero(df[header[-1]].isna().to_numpy())
+    if not len(candidates):
+        return
+    short = _short_rows(path, skiprows, candidates, len(header), delimiter)
+    if not short:
+        return
+    line, n_fields = short[0][:2]
+    where = f"line {line} has {n_fields} of {len(header)} fields"
+    if len(short) > 1:
+        where = (f"{len(short):,} rows have fewer fields than the {len(header)} columns of the header (the first, "
+                 f"line {line}, has {n_fields})")
+    if short[-1][3] == len(df) - 1 and (len(short) == 1 or short[-2][3] < len(df) - 2):  # the last row alone: a cut file
+        last_line, _, text, _ = short[-1]
+        where += f"{'' if len(short) == 1 else f', the last (line {last_line})'}: the file may be truncated (an interrupted copy)"
+        if not _ends_with_newline(path):
+            cells = _split_line(text, delimiter)
+            where += (f", and the last value of that line, {cells[-1]!r} (column {header[len(cells) - 1]!r}), cut short "
+                      "as well")
+    warnings.warn(f"{path!r}: {where}; the missing cells are read as empty (NaN); check the file against its "
+                  "original, or fix those rows", UserWarning, stacklevel=4)
+
+
+def _split_line(text: str, delimiter: str | None) -> list[str]:
+    import csv
+
+    if delimiter is None:
+        return text.split()
+    return next(csv.reader([text], delimiter=delimiter), [])
+
+
+def _short_rows(path: str, skiprows: int, rows: np.ndarray, n_columns: int,
+                delimiter: str | None) -> list[tuple[int, int, str, int]]:
+    """(line, fields, text, row) of each data row of `rows` (sorted 0-based row numbers, blank lines not
+    counted, as pandas counts them) with fewer than `n_columns` fields."""
+    wanted = iter(rows.tolist())
+    target = next(wanted)
+    out = []
+    row = -1
+    with open(path, encoding=sniff_encoding(path), errors="replace", newline="") as fh:
+        for number, line in enumerate(fh, start=1):
+            if number <= skiprows or not line.strip():
+                continue
+            row += 1
+            if row < target:
+                continue
+            text = line.rstrip("\r\n")
+            n_fields = len(_split_line(text, delimiter))
+            if n_fields < n_columns:
+                out.append((number, n_fields, text, row))
+            target = next(wanted, None)
+            if target is None:
+                break
+    return out
+
+
+def _ends_with_newline(path: str) -> bool:
+    with open(path, "rb") as fh:
+        fh.seek(0, os.SEEK_END)
+        if fh.tell() == 0:
+            return True
+        fh.seek(-1, os.SEEK_END)
+        return fh.read(1) in (b"\n", b"\r")
 
 
 def check_unique_names(path: str, header: list[str]) -> None:
