@@ -142,3 +142,37 @@ def test_a_reader_that_stops_reading_is_no_error(shared_data):
     err = proc.stderr.read()
     assert proc.wait() == 1
     assert err == ""
+
+
+def test_tab_delimiter_as_typed_and_a_bad_one(tmp_path, capsys):
+    """``--delimiter '\\t'`` (how most users type a tab): was an internal error, exit 3; a delimiter of more
+    than one character is a one-line user error, exit 1."""
+    path = tmp_path / "f.tsv"
+    path.write_text("frame\tx [nm]\ty [nm]\n" + "".join(f"{i // 3}\t{1000 + i % 13}.5\t{2000 + i % 7}\n"
+                                                       for i in range(300)))
+    columns = ["--format", "csv", "--columns", "frame=frame,x=x [nm],y=y [nm]"]
+    assert main(["info", str(path), *columns, "--delimiter", "\\t"]) == 0
+    assert "localizations: 300" in capsys.readouterr().out
+    assert main(["info", str(path), *columns, "--delimiter", "tab"]) == 0
+    capsys.readouterr()
+    assert main(["info", str(path), *columns, "--delimiter", "\\t\\t"]) == 1
+    err = capsys.readouterr().err
+    assert "it must be one character" in err and "for a tab '\\t'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_info_of_a_truncated_file_gives_the_median_of_the_precisions_read(tmp_path, capsys):
+    """A file cut short (``head -c 5000``): its last line lacks the precision; ``info`` said "median nan nm"."""
+    from smlm_drift import write_localizations
+    from smlm_drift.simulate import simulate_preset
+
+    full = tmp_path / "x.csv"
+    write_localizations(simulate_preset("thesis", rng=1).locs, full)
+    cut = tmp_path / "truncated.csv"
+    cut.write_bytes(full.read_bytes()[:5000])
+    n = len(read_localizations(full))
+    assert main(["info", str(cut)]) == 0
+    captured = capsys.readouterr()
+    assert "nan" not in captured.out
+    assert "uncertainty:   median 10.00 nm (from uncertainty [nm]; 1 of 119 missing or not finite, left out)" in captured.out
+    assert "line 120 has 3 of 4 fields: the file may be truncated" in captured.err
+    assert n > 119
