@@ -15,7 +15,7 @@ from smlm_drift import LocalizationTable, drift_rmse_nm, read_drift_csv, read_lo
 from smlm_drift.batch import REPORT_COLUMNS, correct_files, records_to_dataframe
 from smlm_drift.batch.inputs import plan_outputs
 from smlm_drift.batch.job import FileJob, correct_one
-from smlm_drift.batch.records import completed_record
+from smlm_drift.batch.records import completed_record, read_file_report
 from smlm_drift.drift import DriftResult
 
 #: RCC on ~30 k DNA-PAINT-like localizations recovers the smooth drift to ~2 nm; a batch must not lose that.
@@ -220,3 +220,26 @@ def test_a_scheduler_file_without_an_address_is_named(tmp_path, text, message):
     path.write_text(text)
     with pytest.raises(ValueError, match=message):
         connect(str(path))
+
+
+def test_inputs_differing_only_in_extension_keep_their_own_drift(sim_folder, shared_data, tmp_path):
+    """``cell.csv`` and ``cell.hdf5`` of one folder both wrote ``cell_undrift_drift.csv`` and
+    ``cell_undrift_report.json``: both said ``done`` but one drift was lost, and every rerun redid the loser."""
+    source, sims = sim_folder
+    folder = tmp_path / "in"
+    folder.mkdir()
+    shutil.copy2(source / "cell_0_locs.csv", folder / "cell.csv")
+    picasso = shared_data / "picasso-testdata"
+    shutil.copy2(picasso / "testdata_locs.hdf5", folder / "cell.hdf5")
+    shutil.copy2(picasso / "testdata_locs.yaml", folder / "cell.yaml")
+    out = tmp_path / "out"
+    records = correct_files([folder], out, method="rcc", workers=2)
+    assert [r.status for r in records] == ["done", "done"]
+    assert sorted(os.listdir(out)) == ["batch_report.csv", "cell_csv_undrift.csv", "cell_csv_undrift_drift.csv",
+                                       "cell_csv_undrift_report.json", "cell_hdf5_undrift.hdf5",
+                                       "cell_hdf5_undrift.yaml", "cell_hdf5_undrift_drift.csv",
+                                       "cell_hdf5_undrift_report.json"]
+    _check_against_truth(records[0], sims["cell_0_locs.csv"])  # the CSV's own drift, not the HDF5's
+    for plan in plan_outputs([r.input for r in records], out):
+        assert read_file_report(plan.report_json)["input"] == plan.input
+    assert [r.status for r in correct_files([folder], out, method="rcc", workers=2)] == ["skipped", "skipped"]

@@ -120,3 +120,45 @@ def test_an_hdf5_of_a_format_without_a_writer_becomes_csv(tmp_path, shared_data)
     assert os.path.basename(plans[0].locs) == "decode_dstorm_data_undrift.csv" and plans[0].sidecars == ()
     assert os.path.basename(plans[1].locs) == "testdata_locs_undrift.hdf5"
     assert plans[1].sidecars == (str(tmp_path / "out" / "testdata_locs_undrift.yaml"),)
+
+
+def test_inputs_differing_only_in_extension_get_distinct_names(tmp_path):
+    """``cell.csv`` and ``cell.hdf5`` of one folder wrote the same ``cell_undrift_drift.csv`` and
+    ``cell_undrift_report.json`` (their corrected tables differed only by extension): one input's drift was lost."""
+    paths = [str(tmp_path / "plate" / "cell.csv"), str(tmp_path / "plate" / "cell.hdf5"),
+             str(tmp_path / "day1" / "fov.csv"), str(tmp_path / "day2" / "fov.hdf5"), str(tmp_path / "plate" / "x.h5")]
+    plans = plan_outputs(paths, tmp_path / "out")
+    assert [os.path.basename(p.locs) for p in plans] == [
+        "cell_csv_undrift.csv",
+        "cell_hdf5_undrift.hdf5",
+        "day1__fov_undrift.csv",  # the same stem in different folders: the folders tell them apart
+        "day2__fov_undrift.hdf5",
+        "x_undrift.h5",  # a stem no other input shares keeps its plain name
+    ]
+    assert [os.path.basename(p.drift_csv) for p in plans[:2]] == ["cell_csv_undrift_drift.csv",
+                                                                   "cell_hdf5_undrift_drift.csv"]
+    every_output = [os.path.normcase(o) for p in plans for o in p.outputs]
+    assert len(set(every_output)) == len(every_output)
+    # deterministic, and a suffix that meets another input's stem still gives distinct names
+    assert plan_outputs(paths, tmp_path / "out") == plans
+    crowded = [str(tmp_path / "cell.csv"), str(tmp_path / "cell.hdf5"), str(tmp_path / "cell_csv.txt"),
+               str(tmp_path / "Cell.tsv")]
+    outputs = [os.path.normcase(o).casefold() for p in plan_outputs(crowded, tmp_path / "out") for o in p.outputs]
+    assert len(set(outputs)) == len(outputs)
+
+
+def test_an_empty_table_in_a_folder_is_an_input(tmp_path):
+    """A 0-byte ``.csv`` in a folder was ignored as 'not a localization table' (exit 0), while a 0-byte ``.hdf5``
+    of the same folder, or the same file named, failed as empty: it is an input, failing when read."""
+    empty = _touch(tmp_path / "plate" / "empty.csv", "")
+    empty_txt = _touch(tmp_path / "plate" / "well2" / "empty.txt", "")
+    empty_h5 = _touch(tmp_path / "plate" / "z.hdf5", "")
+    notes = _touch(tmp_path / "plate" / "settings.csv", "exposure,gain\n100,2\n")  # another kind of table
+    found = discover_inputs(tmp_path / "plate")
+    assert found.paths == (str(empty), str(empty_h5), str(empty_txt))  # a folder's files, then its subfolders
+    assert [p for p, _ in found.ignored] == [str(notes)]
+    # read as generic tables, too: an empty text file is an input, a binary file still is not a text table
+    read = {"format": "csv", "columns": {"frame": "Frame", "x": "X", "y": "Y"}}
+    found = discover_inputs(tmp_path / "plate", read_options=read)
+    assert found.paths == (str(empty), str(empty_txt))
+    assert [p for p, _ in found.ignored] == [str(notes), str(empty_h5)]

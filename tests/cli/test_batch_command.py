@@ -60,6 +60,25 @@ def test_exit_code_one_when_every_file_was_ignored(tmp_path, capsys):
     assert sorted(report["status"]) == ["ignored", "ignored"]
 
 
+def test_an_empty_table_in_a_folder_fails_the_batch(sim_dir, tmp_path, capsys):
+    # a 0-byte .csv found in a folder was "ignored" (not a localization table ... is empty) with exit 0, while a
+    # 0-byte .hdf5 of the same folder, or the same file named, was an error (exit 1)
+    folder = tmp_path / "plate"
+    folder.mkdir()
+    (folder / "fov0_locs.csv").write_bytes((sim_dir / "fov0_locs.csv").read_bytes())
+    (folder / "interrupted.csv").write_bytes(b"")
+    (folder / "settings.csv").write_text("exposure,gain\n100,2\n")  # another kind of table: still ignored
+    argv = ["batch", str(folder), "-o", str(tmp_path / "out"), "--method", "rcc", "--segment-frames", "100"]
+    assert main(argv) == 1
+    captured = capsys.readouterr()
+    assert "3 inputs: 1 done, 1 error, 1 ignored" in captured.out
+    assert "interrupted.csv" in captured.err and "is empty (0 bytes)" in captured.err
+    report = pd.read_csv(tmp_path / "out" / "batch_report.csv").set_index("input")
+    assert report.loc[str(folder / "interrupted.csv"), "status"] == "error"
+    assert "is empty (0 bytes)" in report.loc[str(folder / "interrupted.csv"), "message"]
+    assert report.loc[str(folder / "settings.csv"), "status"] == "ignored"
+
+
 def test_exit_code_one_when_a_file_failed(sim_dir, tmp_path, capsys):
     broken = tmp_path / "broken.csv"
     broken.write_text('"frame","x [nm]","y [nm]"\n1,2,abc\n')

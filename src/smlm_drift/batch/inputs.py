@@ -2,7 +2,8 @@
 
 Inputs are files, folders (searched recursively for localization files) or glob
 patterns.  Every output lands flat in one output folder under the input's stem;
-inputs whose stems collide get the folders that tell them apart in their names.
+inputs whose stems collide get the folders that tell them apart in their names,
+and inputs of one folder that differ only in their extension get it too.
 """
 
 from __future__ import annotations
@@ -121,6 +122,14 @@ def _recognised(path: str, read_options: Mapping[str, Any]) -> str | None:
     return None
 
 
+def _is_empty(path: str) -> bool:
+    """True for a file of 0 bytes (False when it cannot be looked at: the reader then says why)."""
+    try:
+        return os.path.getsize(path) == 0
+    except OSError:
+        return False
+
+
 def _scan_folder(folder: str, skip: str | None, read_options: Mapping[str, Any]
                  ) -> tuple[list[str], list[tuple[str, str]]]:
     found: list[str] = []
@@ -133,7 +142,10 @@ def _scan_folder(folder: str, skip: str | None, read_options: Mapping[str, Any]
                 continue
             path = os.path.join(root, name)
             text = ext in _TEXT_EXTENSIONS or read_options.get("format") == "csv"
-            reason = _recognised(path, read_options) if text else None
+            # an empty text table is a damaged input (an interrupted save), not another kind of file: taken, so
+            # that it fails when read, with the reader's reason, as an empty .hdf5 does
+            empty = ext in _TEXT_EXTENSIONS and _is_empty(path)
+            reason = _recognised(path, read_options) if text and not empty else None
             if reason is None:
                 found.append(path)
             else:
@@ -152,8 +164,9 @@ def discover_inputs(inputs: str | os.PathLike | Iterable[str | os.PathLike], *,
     inputs : path-like or iterable of path-like
         Files (taken as they are, whatever their content), folders (searched recursively for
         files with an extension in ``LOCALIZATION_EXTENSIONS``; text files only when their header
-        is a known layout, the batch's own outputs never) and glob patterns (``**`` recurses; the
-        batch's own outputs are left out).
+        is a known layout or they are empty (0 bytes: they fail when read, with the reason), the
+        batch's own outputs never) and glob patterns (``**`` recurses; the batch's own outputs are
+        left out).
     out_dir : path-like, optional
         The output folder, never searched.
     read_options : mapping, optional
@@ -227,39 +240,37 @@ def _output_extension(path: str) -> str:
 
 
 def _distinct_names(paths: Sequence[str]) -> list[str]:
-    """Base names for the outputs: the stem, unless another input's output would collide with it;
-    then the folders below the colliding inputs' common folder, joined by ``__``, before the stem
-    (and the input's extension after it, for inputs of one folder that differ only in it)."""
+    """Base names for the outputs, no two alike (case ignored): the stem, unless another input has the same
+    stem; then the folders below the colliding inputs' common folder, joined by ``__``, before the stem, and
+    for inputs of one folder that differ only in their extension, that extension after it (``cell_csv``,
+    ``cell_hdf5``); a number last for what still collides (stems differing only in case).
+
+    The stem alone decides, not the corrected file's name: ``cell.csv`` and ``cell.hdf5`` give corrected
+    files of different extensions but would share ``cell_undrift_drift.csv`` and ``cell_undrift_report.json``.
+    The names depend on the set of inputs and their order only, never on which worker finishes first.
+    """
     names = [os.path.splitext(os.path.basename(p))[0] for p in paths]
-    exts = [_output_extension(p) for p in paths]
-
-    def key(i: int) -> str:
-        return (names[i] + exts[i]).casefold()
-
-    groups: dict[str, list[int]] = {}
-    for i in range(len(paths)):
-        groups.setdefault(key(i), []).append(i)
-    for members in groups.values():
-        if len(members) < 2:
-            continue
+    for members in _collisions(names):
         common = os.path.commonpath([os.path.dirname(paths[i]) for i in members])
         for i in members:
             rel = os.path.relpath(os.path.dirname(paths[i]), common)
             parts = [] if rel == "." else rel.split(os.sep)
             names[i] = "__".join([*parts, names[i]])
-    for members in _collisions(names, exts):
+    for members in _collisions(names):
         for i in members:
             names[i] = f"{names[i]}_{os.path.splitext(paths[i])[1].lstrip('.').lower() or 'noext'}"
-    for members in _collisions(names, exts):  # names differing only in case on a case-sensitive disk
-        for n, i in enumerate(members):
-            names[i] = f"{names[i]}_{n + 1}"
+    while collisions := _collisions(names):  # stems differing only in case, or a suffix met another stem
+        for members in collisions:
+            for n, i in enumerate(members):
+                names[i] = f"{names[i]}_{n + 1}"
     return names
 
 
-def _collisions(names: list[str], exts: list[str]) -> list[list[int]]:
+def _collisions(names: list[str]) -> list[list[int]]:
+    """Indices of the names that are alike once case is ignored, one list per name."""
     groups: dict[str, list[int]] = {}
-    for i, (name, ext) in enumerate(zip(names, exts)):
-        groups.setdefault((name + ext).casefold(), []).append(i)
+    for i, name in enumerate(names):
+        groups.setdefault(name.casefold(), []).append(i)
     return [m for m in groups.values() if len(m) > 1]
 
 
@@ -268,7 +279,9 @@ def plan_outputs(paths: Sequence[str], out_dir: str | os.PathLike) -> list[Outpu
 
     ``cell.csv`` → ``cell_undrift.csv``; Picasso ``.hdf5``/``.h5`` stay Picasso HDF5 (with their YAML);
     every other format (DECODE's ``.h5`` too) is written as ThunderSTORM CSV.  Inputs ``a/cell.csv`` and ``b/cell.csv``
-    become ``a__cell_undrift.csv`` and ``b__cell_undrift.csv``.
+    become ``a__cell_undrift.csv`` and ``b__cell_undrift.csv``; ``cell.csv`` and ``cell.hdf5`` of one folder become
+    ``cell_csv_undrift.csv`` and ``cell_hdf5_undrift.hdf5`` (each with its own ``_drift.csv`` and ``_report.json``).
+    A stem no other input shares keeps its plain name.
     """
     out_dir = os.path.abspath(os.fspath(out_dir))
     plans = []
