@@ -89,3 +89,17 @@ def test_the_warnings_are_in_the_report_and_warned():
     assert result.quality.rmse_estimate_nm > 3.0
     assert result.quality.warnings[0] == "an earlier warning"
     assert any("mostly noise" in text for text in result.quality.warnings)
+
+
+def test_a_far_outlier_is_left_out_of_the_revisit_count():
+    """x = 1e30 in one row overflowed the count's cell numbers: numpy's 'invalid value encountered in cast'
+    reached the user (QA finding); the row is left out, as the estimators leave it out."""
+    sim = simulate(n_frames=300, locs_per_frame=20, drift="smooth", drift_max_nm=50, rng=3)
+    x = sim.locs.x_nm.copy()
+    x[7] = 1e30
+    hostile = sim.locs.with_positions(x_nm=x, y_nm=sim.locs.y_nm)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        counted = structure_revisits(hostile)
+    plain = structure_revisits(sim.locs.take(np.flatnonzero(np.arange(len(sim.locs)) != 7)))
+    assert counted.n_revisiting == plain.n_revisiting > MIN_REVISITS

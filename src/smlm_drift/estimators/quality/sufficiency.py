@@ -77,14 +77,19 @@ def structure_revisits(locs: LocalizationTable, *, rng: np.random.Generator | in
     away: a structureless (uniform) field gives 0, a structure revisited at least once per localization on
     average gives ``n``.  `checkpoint(done, total)` is called as the neighbours are counted (raise from it to
     cancel)."""
-    n = len(locs)
     sigma = median_uncertainty_nm(locs)
     radius = float(REVISIT_RADIUS_SIGMAS * sigma)
+    extent = table_extent_nm(locs) if len(locs) >= 2 else None
+    if extent is not None and extent.n_outside:
+        # far outliers left out, as the estimators leave them out (x = 1e30 overflowed the cell numbers, and
+        # numpy's "invalid value encountered in cast" reached the user)
+        locs = locs.take(extent.inside)
+    n = len(locs)
     if n < 2:
         return Revisits(0, 0.0, 0.0, radius)
     rng = np.random.default_rng(rng)
     sample = rng.choice(n, REVISIT_SAMPLE, replace=False) if n > REVISIT_SAMPLE else np.arange(n)
-    size = np.maximum(table_extent_nm(locs).size_nm[:2], radius)
+    size = np.maximum(extent.size_nm[:2], radius)
     density = (n - 1) / float(size[0] * size[1])
     span = locs.last_frame - locs.first_frame + 1
     chance = float(density * np.pi * radius**2 * max(0.0, 1.0 - 2.0 * REVISIT_MIN_GAP_FRAMES / span))
