@@ -122,8 +122,12 @@ def test_quoted_whole_header_line(shared_data):
 
 def test_beads_file_keeps_empty_column(shared_data):
     locs = read_localizations(shared_data / "beads-cage-drift-tang2024/bead_locs_3.csv")
+    import pandas as pd
+
     assert "hmm" in locs.columns
-    assert np.isnan(locs.columns["hmm"]).sum() == 3880
+    hmm = locs.columns["hmm"]
+    assert pd.isna(hmm).sum() == 3880
+    assert set(hmm[~pd.isna(hmm)]) == {"1"}  # integers with empty cells: kept as written, not as 1.0
 
 
 def test_file_without_frames(shared_data):

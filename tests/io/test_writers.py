@@ -13,9 +13,18 @@ from smlm_drift.io import LocalizationFileError, OverwriteError
 
 
 def _same_columns(a, b):
+    import pandas as pd
+
     assert list(a.columns) == list(b.columns)
     for name in a.columns:
-        np.testing.assert_array_equal(a.columns[name], b.columns[name], err_msg=name)
+        left, right = a.columns[name], b.columns[name]
+        if left.dtype == object or right.dtype == object:  # text (NaN for an empty cell: NaN != NaN there)
+            assert left.dtype == right.dtype, name
+            empty = pd.isna(left)
+            np.testing.assert_array_equal(empty, pd.isna(right), err_msg=name)
+            np.testing.assert_array_equal(left[~empty], right[~empty], err_msg=name)
+        else:
+            np.testing.assert_array_equal(left, right, err_msg=name)
 
 
 @pytest.mark.parametrize(
@@ -234,6 +243,25 @@ def test_text_columns_survive_reading_correcting_and_both_writers(tmp_path):
     assert list(again.columns["note"]) == ["NA", "\u00b5-tag", "null"]
     assert again.columns["label"][2] == "c,d"
     assert path.read_bytes() == before
+
+
+def test_integer_columns_with_empty_cells_are_given_back_as_written(tmp_path):
+    """An integer column with an empty cell was read as floats: 64-bit ids came back rounded (2,000 distinct
+    values as 127) and small counts as '1.0' (QA finding); kept as written through a correction and the CSV
+    writer.  Integer columns without an empty cell stay integers; the positions stay numbers."""
+    ids = [str(123456789012345600 + i) for i in range(4)]
+    rows = [f"{f + 1},{100.0 + f},{200.0 + f},{i if f != 2 else ''},{n}" for f, (i, n) in enumerate(zip(ids, "1234"))]
+    path = tmp_path / "ids.csv"
+    path.write_text("frame,x [nm],y [nm],id,count\n" + "\n".join(rows) + "\n", encoding="utf-8")
+    locs = read_localizations(path)
+    assert list(locs.columns["id"][[0, 1, 3]]) == [ids[0], ids[1], ids[3]] and np.isnan(locs.columns["id"][2])
+    assert locs.columns["count"].dtype.kind == "i" and locs.x_nm.dtype.kind == "f"
+    drift = DriftResult(frames=np.arange(4), drift_nm=np.column_stack([np.arange(4.0), np.zeros(4)]))
+    write_localizations(apply_drift(locs, drift), tmp_path / "out.csv")
+    written = [line.split(",") for line in (tmp_path / "out.csv").read_text().splitlines()[1:]]
+    assert [r[3] for r in written] == [ids[0], ids[1], "", ids[3]]
+    assert [r[4] for r in written] == list("1234")
+    np.testing.assert_allclose([float(r[1]) for r in written], [100.0, 100.0, 100.0, 100.0])
 
 
 def test_a_text_cell_in_a_position_column_is_still_an_error(tmp_path):

@@ -97,13 +97,13 @@ def parse_numeric_table(
         numeric = {*numeric, *(n for n in Z_UNCERTAINTY_COLUMNS if n in header)}
     sep = r"\s+" if delimiter is None else delimiter
     encoding = sniff_encoding(path)
-    if ARROW_FOR_EXACT_FLOATS and delimiter is not None and nrows is None:
-        df = read_plain_numbers_with_arrow(path, header, skiprows=skiprows, delimiter=delimiter, encoding=encoding)
-        if df is not None:
-            return df
     layout = dict(sep=sep, skiprows=skiprows, header=None, names=header, index_col=False,
                   engine="c" if delimiter is not None else "python", skip_blank_lines=True, nrows=nrows,
                   encoding=encoding, on_bad_lines="error")
+    if ARROW_FOR_EXACT_FLOATS and delimiter is not None and nrows is None:
+        df = read_plain_numbers_with_arrow(path, header, skiprows=skiprows, delimiter=delimiter, encoding=encoding)
+        if df is not None:
+            return _keep_integers_as_written(path, df, layout, numeric)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", pd.errors.ParserWarning)
@@ -146,10 +146,40 @@ def parse_numeric_table(
             )
         df[name] = numbers.astype(float)
     if text_columns:  # read again as plain text: pandas' parser turns cells such as 'NA' or 'null' into NaN
-        text = pd.read_csv(path, **{**layout, "usecols": text_columns}, dtype=str, keep_default_na=False,
-                           na_values=[""])
-        for name in text_columns:
-            df[name] = text[name].to_numpy(dtype=object)
+        _as_text(path, df, layout, text_columns)
+    return _keep_integers_as_written(path, df, layout, numeric)
+
+
+def _as_text(path: str, df: pd.DataFrame, layout: dict, names: list[str]) -> None:
+    """Columns `names` of `df` replaced by their cells as written (object arrays of str; empty cells NaN)."""
+    text = pd.read_csv(path, **{**layout, "usecols": names}, dtype=str, keep_default_na=False, na_values=[""])
+    for name in names:
+        df[name] = text[name].to_numpy(dtype=object)
+
+
+def _keep_integers_as_written(path: str, df: pd.DataFrame, layout: dict, numeric: set[str] | None) -> pd.DataFrame:
+    """`df` with each column that plays no role, holds integers and has empty cells kept as written (text).
+
+    The parsers read such a column as floats, which a writer gave back as ``1.0`` for ``1`` and, beyond
+    2^53, rounded: 2,000 distinct 64-bit ids came back as 127 values (QA).  Read again as text, the writers
+    give every cell back unchanged.  Columns without an empty cell stay integers; role columns floats.
+    """
+    if numeric is None or not len(df):
+        return df
+    names = []
+    for name in df.columns:
+        if name in numeric:
+            continue
+        values = df[name].to_numpy()
+        if values.dtype.kind != "f":
+            continue
+        finite = np.isfinite(values)
+        if finite.all() or not finite.any():
+            continue
+        if np.array_equal(values[finite], np.floor(values[finite])):
+            names.append(name)
+    if names:
+        _as_text(path, df, layout, names)
     return df
 
 
