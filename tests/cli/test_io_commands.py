@@ -176,3 +176,18 @@ def test_info_of_a_truncated_file_gives_the_median_of_the_precisions_read(tmp_pa
     assert "uncertainty:   median 10.00 nm (from uncertainty [nm]; 1 of 119 missing or not finite, left out)" in captured.out
     assert "line 120 has 3 of 4 fields: the file may be truncated" in captured.err
     assert n > 119
+
+
+def test_a_generic_table_written_as_thunderstorm_says_what_changed(tmp_path, capsys):
+    """A generic CSV came out with other column names, nm and frames from 1 without a word (QA finding)."""
+    src = tmp_path / "generic.csv"
+    src.write_text("t,xpos,ypos,photons\n" + "".join(f"{f},{1.5 + f / 1e3},{2.5},{1000}\n" for f in range(50)))
+    assert main(["convert", str(src), str(tmp_path / "out.csv"), "--format", "csv", "--columns",
+                 "frame=t,x=xpos,y=ypos", "--units", "um", "--frame-origin", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "columns renamed 't' -> 'frame', 'xpos' -> 'x [nm]', 'ypos' -> 'y [nm]'" in out, out
+    assert "positions converted to nm" in out and "frames numbered from 1 (the input counts from 0)" in out, out
+    written = (tmp_path / "out.csv").read_text().splitlines()
+    assert written[0] == '"frame","x [nm]","y [nm]","photons"' and written[1].startswith("1,1500")
+    assert main(["convert", str(tmp_path / "out.csv"), str(tmp_path / "again.csv")]) == 0
+    assert "written as ThunderSTORM CSV" not in capsys.readouterr().out  # a ThunderSTORM input keeps its layout

@@ -105,6 +105,16 @@ def _report(args: argparse.Namespace, drift: DriftResult) -> None:
             print(bumps)
 
 
+def _print_layout_changes(locs, kind: str) -> None:
+    """Say what a ThunderSTORM CSV output changed of the input's layout (a generic table's names, units and
+    frame numbering: they were changed without a word, QA)."""
+    from smlm_drift.io.thunderstorm import layout_changes
+
+    changes = layout_changes(locs) if kind == "thunderstorm" else None
+    if changes:
+        print(f"  {changes}")
+
+
 def _check_drift_target(label: str, path: str | None, *, overwrite: bool, fix: str | None = None) -> None:
     """Refuse, before any work, to put a drift CSV over an existing file that holds something else."""
     from smlm_drift.io.drift_csv import check_drift_target
@@ -179,6 +189,7 @@ def run_correct(args: argparse.Namespace, extra: list[str]) -> int:
     if not args.quiet:
         used = f"the drift of {os.fspath(args.drift)}" if args.drift else drift.method
         print(f"corrected {len(corrected):,} localizations with {used} -> {os.fspath(args.output)} ({kind})")
+        _print_layout_changes(corrected, kind)
     _report(args, drift)
     return 0
 

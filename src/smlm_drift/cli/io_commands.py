@@ -71,6 +71,9 @@ def run_convert(args: argparse.Namespace) -> int:
     kind = write_localizations(locs, args.output, pixel_size_nm=args.pixel_size_nm, overwrite=args.overwrite)
     if not args.quiet:
         print(f"wrote {len(locs):,} localizations to {args.output} ({kind})")
+        from smlm_drift.cli.estimate_commands import _print_layout_changes
+
+        _print_layout_changes(locs, kind)
     return 0
 
 

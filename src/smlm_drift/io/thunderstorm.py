@@ -23,7 +23,7 @@ from smlm_drift.errors import MissingFramesError
 from smlm_drift.io._validate import finish_table
 from smlm_drift.table import LocalizationTable
 
-__all__ = ["read_thunderstorm", "write_thunderstorm", "looks_like_thunderstorm", "unit_scale_nm"]
+__all__ = ["read_thunderstorm", "write_thunderstorm", "looks_like_thunderstorm", "unit_scale_nm", "layout_changes"]
 
 FRAME_ORIGIN = 1
 _NAME_UNIT = re.compile(r"^(?P<base>.*?)\s*\[(?P<unit>[^\]]*)\]\s*$")
@@ -183,6 +183,25 @@ def thunderstorm_columns(locs: LocalizationTable) -> pd.DataFrame:
         # text an HDF5 file stores as bytes: written as text, not as Python's b'...'
         data[key] = np.char.decode(values, "utf-8", "replace") if values.dtype.kind == "S" else values
     return pd.DataFrame(data)
+
+
+def layout_changes(locs: LocalizationTable) -> str | None:
+    """What writing `locs` as ThunderSTORM CSV changes of the layout it was read in, in words (names of the
+    role columns, units, frame numbering); None where nothing changes (a ThunderSTORM source)."""
+    if locs.source_format == "thunderstorm":
+        return None
+    names = {"frame": "frame", "x": "x [nm]", "y": "y [nm]", "z": "z [nm]"}
+    renamed = [f"{locs.roles[role]!r} -> {new!r}" for role, new in names.items()
+               if role in locs.roles and locs.roles[role] != new]
+    changes = [f"columns renamed {', '.join(renamed)}"] if renamed else []
+    if any(locs.scale_to_nm.get(role, 1.0) != 1.0 for role in locs.axes):
+        changes.append("positions converted to nm")
+    if locs.frame_origin != FRAME_ORIGIN:
+        changes.append(f"frames numbered from {FRAME_ORIGIN} (the input counts from {locs.frame_origin})")
+    if not changes:
+        return None
+    return (f"written as ThunderSTORM CSV ({locs.source_format} input): {'; '.join(changes)}; every other column "
+            "as it was")
 
 
 def write_thunderstorm(locs: LocalizationTable, path: str | os.PathLike) -> None:
