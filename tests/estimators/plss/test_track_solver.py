@@ -77,6 +77,8 @@ def test_too_few_tracked_frames_keep_the_first_pass():
     with pytest.warns(UserWarning, match="frames have localizations linked into tracks"):
         result = estimate_drift_plss_tracks(locs, first_pass="none")
     assert np.all(result.drift_nm == 0)
+    # no std is claimed for a trace the tracks did not measure (0 +- 0.13 nm was reported: QA)
+    assert result.std_nm is None and result.parameters["first_pass_returned"] is True
 
 
 def test_weighted_prior_is_the_weighted_sum_and_unit_weights_change_nothing():

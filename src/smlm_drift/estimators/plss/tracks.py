@@ -349,12 +349,17 @@ def estimate_drift_plss_tracks(
         max_gap_frames=gap, max_iter=int(max_iter), jumps=jumps, tol_nm=tol_nm,
         learn_prior=step_std_nm is None and fixed is None, progress=progress, first_links=candidates,
         merge_consistent=merge, soft=soft)
-    std = track_uncertainty(data, group, q, order)
+    # no solve ran (too few frames tracked: the first pass returned, with a warning): the tracks' information
+    # is not this trace's, so no std is claimed for it, as the first pass (cross-correlation) claims none
+    # (0 +- 0.13 nm was reported for an unmeasured zero drift: QA)
+    first_returned = not changes
+    std = None if first_returned else track_uncertainty(data, group, q, order)
     z_parameters: dict = {}
     if "z" in axes:
         report(progress, int(max_iter), int(max_iter), f"{METHOD}: z drift")
         z = _z_drift(locs, drift, frames, first, links, progress)
-        drift, std = np.column_stack([drift, z.drift_nm]), np.column_stack([std, z.std_nm])
+        drift = np.column_stack([drift, z.drift_nm])
+        std = None if std is None else np.column_stack([std, z.std_nm])
         z_parameters = z.parameters
     drift -= drift[0]
     used = group >= 0 if group is not None else np.zeros(len(locs), bool)
@@ -368,7 +373,8 @@ def estimate_drift_plss_tracks(
                     "stage_bumps": stage_bumps_parameters(found, frames),
                     "first_pass": first_pass if isinstance(first_pass, str) else first_pass.method,
                     "first_pass_segment_frames": None if first is None else first.parameters.get("segment_frames"),
-                    "max_iter": int(max_iter), "tol_nm": float(tol_nm), "estimate_z": "z" in axes, **z_parameters},
+                    "max_iter": int(max_iter), "tol_nm": float(tol_nm), "estimate_z": "z" in axes,
+                    "first_pass_returned": first_returned, **z_parameters},
         diagnostics=PlssDiagnostics(groups=group, n_groups=count_distinct(group[used]),
                                     grouped_fraction=float(used.mean()), rounds=rounds, drift_change_nm=changes),
         seconds=time.perf_counter() - start, frame_origin=locs.frame_origin,
