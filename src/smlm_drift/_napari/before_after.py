@@ -13,6 +13,10 @@ from typing import Any
 
 from smlm_drift._napari.layers import HIDDEN_POINTS_KEY
 
+# an FRC resolution after the correction coarser than before by more than this is a warning: the quality
+# report's own threshold, so that the dock and the command line agree
+from smlm_drift.estimators.quality.report import FRC_WORSE_FRACTION
+
 __all__ = ["VIEWS", "BeforeAfter", "frc_text", "frc_warning", "FRC_WORSE_FRACTION", "OVERLAY_COLUMNS",
            "overlay_lines"]
 
@@ -49,9 +53,6 @@ def overlay_lines(text: str, width: int = OVERLAY_COLUMNS) -> str:
     return "\n".join(wrapped for line in text.splitlines() for wrapped in (textwrap.wrap(line, width) or [""]))
 
 
-#: An FRC resolution after the correction coarser than before by more than this fraction is a warning; smaller
-#: differences are within the scatter of the FRC itself (a correct estimate adds a few nm of its own error).
-FRC_WORSE_FRACTION = 0.05
 
 
 def _got_worse(before: Any, after: Any) -> bool:

@@ -185,3 +185,15 @@ def test_rccs_error_estimate_counts_the_walk_its_links_cannot_see(dense_clusters
     assert segment_walk_variance_nm2(result) > 0
     ratio = result.quality.rmse_estimate_nm / drift_rmse_nm(result, sim.truth.drift)
     assert SPLIT_RATIO_BOUNDS[0] <= ratio <= SPLIT_RATIO_BOUNDS[1]
+
+
+def test_a_correction_that_makes_the_frc_worse_is_warned_about():
+    """napari's dock warned when the correction made the FRC coarser; the command line's --report did not
+    (the locan SMAP example: 868 -> 1170 nm, applied with exit 0: QA finding)."""
+    from smlm_drift.estimators.quality.report import FRC_WORSE_FRACTION, frc_worse_warning
+
+    text = frc_worse_warning(868.0, 1170.0)
+    assert text is not None and "worse (868 nm before, 1.17e+03 nm after)" in text and "another method" in text
+    assert frc_worse_warning(100.0, 100.0 * (1 + FRC_WORSE_FRACTION) - 0.1) is None  # the FRC's own scatter
+    assert frc_worse_warning(100.0, 60.0) is None
+    assert frc_worse_warning(None, 60.0) is None and frc_worse_warning(float("nan"), 60.0) is None

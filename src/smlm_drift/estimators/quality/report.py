@@ -9,6 +9,7 @@ warnings only.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable
 
@@ -58,6 +59,23 @@ STIFF_PRIOR_RATIO = 2.0
 #: The link-measured step variance counts only above this many of its standard errors.
 #: Median of a chi-square variable with one degree of freedom (the median of y^2 for y ~ N(0, 1)).
 _MEDIAN_CHI2_1 = 0.454936
+
+
+#: An FRC resolution after the correction coarser than before by more than this fraction is warned about;
+#: smaller differences are within the scatter of the FRC itself (a correct estimate adds a few nm of its own).
+FRC_WORSE_FRACTION = 0.05
+
+
+def frc_worse_warning(before_nm: float | None, after_nm: float | None) -> str | None:
+    """The warning when the correction made the FRC resolution coarser by more than ``FRC_WORSE_FRACTION``
+    (both measured); None otherwise."""
+    if before_nm is None or after_nm is None or not (math.isfinite(before_nm) and math.isfinite(after_nm)):
+        return None
+    if after_nm <= before_nm * (1.0 + FRC_WORSE_FRACTION):
+        return None
+    return (f"the correction made the FRC resolution worse ({before_nm:.3g} nm before, {after_nm:.3g} nm after): "
+            "the drift estimate is probably not reliable; try another method or check its options before "
+            "correcting with it")
 
 
 def frc_nm(locs: LocalizationTable, checkpoint: Callable[[int, int], None] | None = None) -> float | None:
@@ -205,6 +223,10 @@ def attach_quality(
         after = frc_nm(apply_drift(locs, result, extrapolate="hold"),
                         checkpoint=frc_checkpoint(FRC_STEPS, "error estimate: FRC after"))
         frc = {"before": before, "after": after}
+        worse = frc_worse_warning(before, after)
+        if worse is not None:  # napari's dock said so; the command line's --report did not (QA)
+            warnings.warn(f"{method}: {worse}", DataSufficiencyWarning, stacklevel=4)
+            notes.append(worse)
         report(progress, 2 * FRC_STEPS, 2 * FRC_STEPS, "error estimate: FRC after")
     mean_std = None if std is None else float(np.sqrt(np.mean(std**2)))
     found = check_result(locs, result, error_nm=rmse if rmse is not None else mean_std)
