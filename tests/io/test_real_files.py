@@ -92,7 +92,8 @@ def test_smap_pixel_positions_move_with_the_correction(shared_data, tmp_path):
     locs = read_localizations(shared_data / "locan-format-examples/smap_dstorm_data.mat")
     frames = np.arange(locs.first_frame, locs.last_frame + 1)
     ramp = np.column_stack([np.linspace(0, 900, len(frames)), np.linspace(0, -450, len(frames))])
-    corrected = apply_drift(locs, DriftResult(frames=frames, drift_nm=ramp, axes=("x", "y")))
+    with pytest.warns(UserWarning, match="the drift has no z"):  # the file has z: said to stay as it is
+        corrected = apply_drift(locs, DriftResult(frames=frames, drift_nm=ramp, axes=("x", "y")))
     for px, nm in (("xpix", "xnm"), ("ypix", "ynm")):
         before, after = locs.columns, corrected.columns
         np.testing.assert_allclose(after[px] * 104.0, after[nm], atol=0.01)  # float32 columns, nm
