@@ -76,6 +76,16 @@ def input_files(args: argparse.Namespace) -> dict[str, str]:
     return files
 
 
+def print_layout_changes(locs: LocalizationTable, kind: str) -> None:
+    """Say what a ThunderSTORM CSV output changed of the input's layout (a generic table's names, units and
+    frame numbering were changed without a word: QA)."""
+    from smlm_drift.io.thunderstorm import layout_changes
+
+    changes = layout_changes(locs) if kind == "thunderstorm" else None
+    if changes:
+        print(f"  {changes}")
+
+
 def table_outputs(label: str, path: str, kind: str, *, overwrite: bool = False) -> dict[str, str]:
     """The files a table output writes: the table, and for Picasso its YAML (refused, unless `overwrite`,
     where a YAML that is not Picasso metadata already sits there)."""

@@ -12,6 +12,7 @@ import numpy as np
 from smlm_drift.cli._common import (
     add_read_options,
     input_files,
+    print_layout_changes,
     read_input,
     table_outputs,
 )
@@ -105,16 +106,6 @@ def _report(args: argparse.Namespace, drift: DriftResult) -> None:
             print(bumps)
 
 
-def _print_layout_changes(locs, kind: str) -> None:
-    """Say what a ThunderSTORM CSV output changed of the input's layout (a generic table's names, units and
-    frame numbering: they were changed without a word, QA)."""
-    from smlm_drift.io.thunderstorm import layout_changes
-
-    changes = layout_changes(locs) if kind == "thunderstorm" else None
-    if changes:
-        print(f"  {changes}")
-
-
 def _check_drift_target(label: str, path: str | None, *, overwrite: bool, fix: str | None = None) -> None:
     """Refuse, before any work, to put a drift CSV over an existing file that holds something else."""
     from smlm_drift.io.drift_csv import check_drift_target
@@ -189,7 +180,7 @@ def run_correct(args: argparse.Namespace, extra: list[str]) -> int:
     if not args.quiet:
         used = f"the drift of {os.fspath(args.drift)}" if args.drift else drift.method
         print(f"corrected {len(corrected):,} localizations with {used} -> {os.fspath(args.output)} ({kind})")
-        _print_layout_changes(corrected, kind)
+        print_layout_changes(corrected, kind)
     _report(args, drift)
     return 0
 

@@ -9,6 +9,7 @@ import numpy as np
 from smlm_drift.cli._common import (
     add_read_options,
     input_files,
+    print_layout_changes,
     read_input,
     table_outputs,
 )
@@ -71,9 +72,7 @@ def run_convert(args: argparse.Namespace) -> int:
     kind = write_localizations(locs, args.output, pixel_size_nm=args.pixel_size_nm, overwrite=args.overwrite)
     if not args.quiet:
         print(f"wrote {len(locs):,} localizations to {args.output} ({kind})")
-        from smlm_drift.cli.estimate_commands import _print_layout_changes
-
-        _print_layout_changes(locs, kind)
+        print_layout_changes(locs, kind)
     return 0
 
 

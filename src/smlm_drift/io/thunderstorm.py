@@ -159,6 +159,10 @@ def _renumber_hint(roles: dict[str, str]) -> str:
     )
 
 
+#: The names the writer gives the role columns of a table read from another format (nm, frames from 1).
+ROLE_COLUMNS = {"frame": "frame", "x": "x [nm]", "y": "y [nm]", "z": "z [nm]"}
+
+
 def thunderstorm_columns(locs: LocalizationTable) -> pd.DataFrame:
     """The columns a ThunderSTORM CSV of `locs` holds, in order.
 
@@ -168,9 +172,10 @@ def thunderstorm_columns(locs: LocalizationTable) -> pd.DataFrame:
     """
     if locs.source_format == "thunderstorm":
         return pd.DataFrame({k: np.asarray(v) for k, v in locs.columns.items()})
-    data: dict[str, np.ndarray] = {"frame": locs.frame + FRAME_ORIGIN, "x [nm]": locs.x_nm, "y [nm]": locs.y_nm}
+    data: dict[str, np.ndarray] = {ROLE_COLUMNS["frame"]: locs.frame + FRAME_ORIGIN, ROLE_COLUMNS["x"]: locs.x_nm,
+                                   ROLE_COLUMNS["y"]: locs.y_nm}
     if locs.has_z:
-        data["z [nm]"] = locs.z_nm
+        data[ROLE_COLUMNS["z"]] = locs.z_nm
     # the precision in nm, also where it came from other columns (Picasso's lpx/lpy, camera pixels): those stay
     # as they were among the other columns, and this one says it in ThunderSTORM's words
     if locs.uncertainty_nm is not None and ("uncertainty" in locs.roles or locs.uncertainty_from):
@@ -190,8 +195,7 @@ def layout_changes(locs: LocalizationTable) -> str | None:
     role columns, units, frame numbering); None where nothing changes (a ThunderSTORM source)."""
     if locs.source_format == "thunderstorm":
         return None
-    names = {"frame": "frame", "x": "x [nm]", "y": "y [nm]", "z": "z [nm]"}
-    renamed = [f"{locs.roles[role]!r} -> {new!r}" for role, new in names.items()
+    renamed = [f"{locs.roles[role]!r} -> {new!r}" for role, new in ROLE_COLUMNS.items()
                if role in locs.roles and locs.roles[role] != new]
     changes = [f"columns renamed {', '.join(renamed)}"] if renamed else []
     if any(locs.scale_to_nm.get(role, 1.0) != 1.0 for role in locs.axes):
